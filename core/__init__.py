@@ -1,0 +1,50 @@
+"""psotrack's tracking core: Bayes-based object tracking boosted by particle swarm optimisation.
+
+A plain library (no web or UI code): frame sources, motion detection, hue-histogram
+appearance, PSO, the Bayes filter, the tracker and the results document.
+"""
+
+from .frames import (
+    ArraySource,
+    FrameSource,
+    ImageFolderSource,
+    VideoError,
+    VideoFileSource,
+    VideoInfo,
+    open_frames,
+)
+from .params import (
+    PARAM_SPECS,
+    PRESETS,
+    ParamError,
+    ParamFeed,
+    ParamSpec,
+    TrackerParams,
+    make_params,
+    parse_assignment,
+    preset_params,
+)
+from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
+
+__all__ = [
+    "PARAM_SPECS",
+    "PRESETS",
+    "ArraySource",
+    "Detections",
+    "FrameSource",
+    "FrameUpdate",
+    "ImageFolderSource",
+    "ParamError",
+    "ParamFeed",
+    "ParamSpec",
+    "SwarmTrace",
+    "TrackOutput",
+    "TrackerParams",
+    "VideoError",
+    "VideoFileSource",
+    "VideoInfo",
+    "make_params",
+    "open_frames",
+    "parse_assignment",
+    "preset_params",
+]

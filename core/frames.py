@@ -1,0 +1,179 @@
+"""Frame sources: video files, folders of images, in-memory arrays.
+
+This is the only module that opens `cv2.VideoCapture`. Every source yields BGR uint8
+frames of shape (H, W, 3) and knows its `VideoInfo`.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
+
+
+class VideoError(ValueError):
+    """A path that is not a readable video or frame folder, or a frame that cannot be read."""
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What is known of a clip before decoding it all. `frames` is 0 when unknown."""
+
+    name: str
+    frames: int
+    width: int
+    height: int
+    fps: float
+
+    def to_dict(self) -> dict[str, object]:
+        return {"name": self.name, "frames": self.frames, "width": self.width,
+                "height": self.height, "fps": self.fps}
+
+
+class FrameSource(Protocol):
+    info: VideoInfo
+
+    def __iter__(self) -> Iterator[np.ndarray]: ...
+
+    def read(self, index: int) -> np.ndarray: ...
+
+
+class ArraySource:
+    """Frames held in memory, for tests and generated clips."""
+
+    def __init__(self, frames: Sequence[np.ndarray] | np.ndarray, *, fps: float = 25.0,
+                 name: str = "frames") -> None:
+        if len(frames) == 0:
+            raise VideoError(f"{name}: no frames")
+        first = np.asarray(frames[0])
+        if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
+            raise VideoError(f"{name}: frames must be uint8 (H, W, 3), got {first.dtype} {first.shape}")
+        self._frames = frames
+        self.info = VideoInfo(name, len(frames), first.shape[1], first.shape[0], float(fps))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for frame in self._frames:
+            yield np.asarray(frame)
+
+    def read(self, index: int) -> np.ndarray:
+        _check_index(self.info, index)
+        return np.asarray(self._frames[index])
+
+
+class ImageFolderSource:
+    """Sorted image files of a folder (an OTB `img/` folder, a MOT `img1/`, a CDnet `input/`)."""
+
+    def __init__(self, folder: str | Path, *, fps: float = 25.0) -> None:
+        folder = Path(folder)
+        self._paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self._paths:
+            raise VideoError(f"{folder}: no image files ({', '.join(IMAGE_SUFFIXES)})")
+        first = self._load(self._paths[0])
+        self.info = VideoInfo(folder.name if folder.name not in ("img", "img1", "input") else folder.parent.name,
+                              len(self._paths), first.shape[1], first.shape[0], float(fps))
+
+    @staticmethod
+    def _load(path: Path) -> np.ndarray:
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise VideoError(f"{path}: not a readable image")
+        return image
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for path in self._paths:
+            yield self._load(path)
+
+    def read(self, index: int) -> np.ndarray:
+        _check_index(self.info, index)
+        return self._load(self._paths[index])
+
+
+class VideoFileSource:
+    """A video file decoded by OpenCV's FFmpeg backend."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise VideoError(f"{self.path}: no such file")
+        capture = self._open()
+        try:
+            ok, frame = capture.read()
+            if not ok or frame is None:
+                raise VideoError(f"{self.path}: not a readable video (no frame could be decoded)")
+            count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
+        finally:
+            capture.release()
+        fps = fps if 0 < fps < 1000 else 25.0
+        self.info = VideoInfo(self.path.name, max(count, 0), frame.shape[1], frame.shape[0], fps)
+
+    def _open(self) -> cv2.VideoCapture:
+        capture = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG)
+        if not capture.isOpened():
+            capture.release()
+            raise VideoError(f"{self.path}: not a readable video")
+        return capture
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        capture = self._open()
+        try:
+            while True:
+                ok, frame = capture.read()
+                if not ok or frame is None:
+                    return
+                yield frame
+        finally:
+            capture.release()
+
+    def read(self, index: int) -> np.ndarray:
+        if index < 0 or (self.info.frames and index >= self.info.frames):
+            raise VideoError(f"frame index must be in [0, {self.info.frames - 1}], got {index}")
+        capture = self._open()
+        try:
+            # Seeking can land off target with some codecs; then decode forward from the start.
+            capture.set(cv2.CAP_PROP_POS_FRAMES, index)
+            position = int(capture.get(cv2.CAP_PROP_POS_FRAMES))
+            if position != index:
+                capture.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                position = 0
+            frame = None
+            for _ in range(index - position + 1):
+                ok, frame = capture.read()
+                if not ok:
+                    frame = None
+                    break
+            if frame is None:
+                raise VideoError(f"{self.path}: frame {index} cannot be decoded")
+            return frame
+        finally:
+            capture.release()
+
+
+def count_frames(source: FrameSource) -> int:
+    """Decode the whole clip to count its frames (containers sometimes misreport them)."""
+    return sum(1 for _ in source)
+
+
+def _check_index(info: VideoInfo, index: int) -> None:
+    if not 0 <= index < info.frames:
+        raise VideoError(f"frame index must be in [0, {info.frames - 1}], got {index}")
+
+
+def open_frames(path: str | Path, *, fps: float = 25.0) -> FrameSource:
+    """A video file or a folder of image files; raises VideoError naming what is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        img = path / "img"
+        return ImageFolderSource(img if img.is_dir() else path, fps=fps)
+    if not path.exists():
+        raise VideoError(f"{path}: no such file or folder")
+    return VideoFileSource(path)

@@ -1,0 +1,252 @@
+"""The tracker's one validated parameter set, its presets, and a thread-safe feed of changes.
+
+Every tunable of the algorithm lives in `TrackerParams`; `PARAM_SPECS` states each one's
+type, range and meaning, and is the single place the CLI, the REST API and the viewer read
+ranges from. Values are validated here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+Topology = Literal["global", "ring"]
+FitnessKind = Literal["bhattacharyya", "centre_surround"]
+SelectionKind = Literal["nearest_motion", "posterior"]
+DetectorKind = Literal["running_average", "mog2"]
+
+
+class ParamError(ValueError):
+    """An unknown parameter or a value outside its allowed range."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Type, range and meaning of one parameter."""
+
+    name: str
+    kind: type
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] | None = None
+    unit: str = ""
+
+    def range_text(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is bool:
+            return "true or false"
+        return f"{self.kind.__name__} in [{self.minimum:g}, {self.maximum:g}]"
+
+    def coerce(self, value: Any) -> Any:
+        """Return `value` as this parameter's type, or raise ParamError naming the range."""
+        bad = ParamError(f"{self.name} must be {self.range_text()}, got {value!r}")
+        if self.choices is not None:
+            if not isinstance(value, str) or value not in self.choices:
+                raise bad
+            return value
+        if self.kind is bool:
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, str) and value.lower() in ("true", "false", "1", "0"):
+                return value.lower() in ("true", "1")
+            raise bad
+        if isinstance(value, bool):
+            raise bad
+        try:
+            if self.kind is int:
+                if isinstance(value, float) and not value.is_integer():
+                    raise bad
+                number: float = int(value)
+            else:
+                number = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise bad from None
+        if number != number or not (self.minimum <= number <= self.maximum):  # type: ignore[operator]
+            raise bad
+        return number
+
+
+_SPECS: tuple[ParamSpec, ...] = (
+    # The swarm (paper 4.3).
+    ParamSpec("particles", int, "swarm size N", 1, 500),
+    ParamSpec("iterations", int, "PSO iterations per frame", 1, 100),
+    ParamSpec("shift_px", float, "largest centre offset when the swarm is scattered around the last window", 0, 200, unit="px"),
+    ParamSpec("scale_pct", float, "largest size change at that scattering", 0, 90, unit="%"),
+    ParamSpec("inertia", float, "w in eq. 1", 0, 1.5),
+    ParamSpec("cognitive", float, "c1 in eq. 1", 0, 4),
+    ParamSpec("social", float, "c2 in eq. 1", 0, 4),
+    ParamSpec("topology", str, "neighbourhood that p_g is taken from", choices=("global", "ring")),
+    ParamSpec("velocity_clamp", float, "largest step per iteration, as a share of the search range", 0.01, 2),
+    ParamSpec("search_factor", float, "how far particles may move, as a multiple of shift_px and scale_pct", 1, 10),
+    ParamSpec("min_window_px", float, "smallest window side", 2, 200, unit="px"),
+    ParamSpec("seed", int, "random seed; the same seed, video and parameters give the same results", 0, 2**32 - 1),
+    # Appearance (paper 4.4).
+    ParamSpec("hue_bins", int, "hue histogram bins (the paper's domain has 256 values)", 2, 256),
+    ParamSpec("sat_min", int, "pixels less saturated than this have no reliable hue", 0, 255),
+    ParamSpec("val_min", int, "pixels darker than this have no reliable hue", 0, 255),
+    ParamSpec("grey_bins", bool, "count unreliable-hue pixels in two extra bins (dark, grey) instead of by hue"),
+    ParamSpec("fitness", str, "fitness of a window", choices=("bhattacharyya", "centre_surround")),
+    ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
+    ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
+    ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
+    ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
+    ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
+    # Bayes filter (paper 4.5).
+    ParamSpec("selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")),
+    ParamSpec("motion_sigma_px", float, "spread of the motion prior in 'posterior' selection", 0.5, 200, unit="px"),
+    ParamSpec("predict_motion", bool, "scatter the swarm around the motion-predicted window, not the last one"),
+    ParamSpec("motion_smoothing", float, "weight of the newest shift in the target's motion vector", 0, 1),
+    # Loss and recovery (the paper's future work).
+    ParamSpec("max_lost_frames", int, "a track lost this long ends", 0, 10000),
+    ParamSpec("lost_search_growth", float, "search widening per lost frame", 1, 3),
+    ParamSpec("lost_search_max", float, "widest search while lost, as a multiple of shift_px", 1, 50),
+    # Motion detection (paper 4.2).
+    ParamSpec("detector", str, "background model", choices=("running_average", "mog2")),
+    ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
+    ParamSpec("bg_init_frames", int, "frames that build the background before detections count", 1, 1000),
+    ParamSpec("fg_threshold", int, "grey-level difference that counts as motion", 1, 255),
+    ParamSpec("open_px", int, "morphological opening kernel (removes specks)", 0, 51, unit="px"),
+    ParamSpec("close_px", int, "morphological closing kernel (fills holes)", 0, 51, unit="px"),
+    ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
+    ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
+    ParamSpec("border_px", int, "a track whose window leaves the frame by more than this ends", 0, 1000, unit="px"),
+    ParamSpec("duplicate_iou", float, "two tracks overlapping more than this are one object: the younger ends", 0.05, 1),
+)
+PARAM_SPECS: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """All tunables of the tracker; construct through `make_params` to validate."""
+
+    particles: int = 24
+    iterations: int = 12
+    shift_px: float = 15.0
+    scale_pct: float = 20.0
+    inertia: float = 0.7298
+    cognitive: float = 1.49618
+    social: float = 1.49618
+    topology: Topology = "global"
+    velocity_clamp: float = 0.5
+    search_factor: float = 2.0
+    min_window_px: float = 6.0
+    seed: int = 0
+    hue_bins: int = 16
+    sat_min: int = 40
+    val_min: int = 40
+    grey_bins: bool = True
+    fitness: FitnessKind = "centre_surround"
+    surround_weight: float = 0.5
+    surround_pct: float = 50.0
+    fitness_eps: float = 1e-3
+    fitness_threshold: float = 1.2
+    model_update: float = 0.0
+    selection: SelectionKind = "posterior"
+    motion_sigma_px: float = 10.0
+    predict_motion: bool = True
+    motion_smoothing: float = 0.5
+    max_lost_frames: int = 40
+    lost_search_growth: float = 1.15
+    lost_search_max: float = 5.0
+    detector: DetectorKind = "running_average"
+    bg_learning_rate: float = 0.05
+    bg_init_frames: int = 5
+    fg_threshold: int = 25
+    open_px: int = 3
+    close_px: int = 7
+    min_area_px: int = 150
+    birth_frames: int = 3
+    border_px: int = 0
+    duplicate_iou: float = 0.5
+
+    def __post_init__(self) -> None:
+        for spec in _SPECS:
+            object.__setattr__(self, spec.name, spec.coerce(getattr(self, spec.name)))
+
+    def replace(self, changes: Mapping[str, Any]) -> TrackerParams:
+        """A copy with `changes` applied; raises ParamError (and changes nothing) if any is bad."""
+        return make_params(changes, base=self)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams | None = None,
+                preset: str | None = None) -> TrackerParams:
+    """Validated parameters: `base` (or `preset`, default 'default') with `changes` applied.
+
+    Raises ParamError naming the first unknown name or out-of-range value.
+    """
+    if base is None:
+        base = preset_params(preset or "default")
+    changes = dict(changes or {})
+    unknown = sorted(set(changes) - set(PARAM_SPECS))
+    if unknown:
+        raise ParamError(f"unknown parameter {unknown[0]!r}; known: {', '.join(PARAM_SPECS)}")
+    coerced = {name: PARAM_SPECS[name].coerce(value) for name, value in changes.items()}
+    return dataclasses.replace(base, **coerced)
+
+
+# The paper as written: swarm around the last window (15 px, 20 %), 20 particles, 15 iterations,
+# F = 1/D over every pixel's hue, and the candidate nearest in motion wins (eq. 9).
+_PAPER = TrackerParams(
+    particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
+    hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
+    fitness_threshold=1.5, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    motion_smoothing=1.0, lost_search_growth=1.0, lost_search_max=1.0,
+)
+PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
+
+
+def preset_params(name: str) -> TrackerParams:
+    """The named preset; raises ParamError for an unknown name."""
+    if name not in PRESETS:
+        raise ParamError(f"preset must be one of {', '.join(sorted(PRESETS))}, got {name!r}")
+    return PRESETS[name]
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """Split a CLI `NAME=VALUE` into its parts; the value is coerced by `make_params`."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ParamError(f"expected NAME=VALUE, got {text!r}")
+    if name not in PARAM_SPECS:
+        raise ParamError(f"unknown parameter {name!r}; known: {', '.join(PARAM_SPECS)}")
+    return name, value.strip()
+
+
+class ParamFeed:
+    """Parameter changes posted from any thread, taken by the tracking loop between frames.
+
+    `post` validates at once (so a bad change is refused to its caller and nothing is
+    half-applied); `take` returns the newest full parameter set, or None if nothing changed.
+    """
+
+    def __init__(self, params: TrackerParams) -> None:
+        self._lock = threading.Lock()
+        self._params = params
+        self._changed = False
+
+    def post(self, changes: Mapping[str, Any]) -> TrackerParams:
+        with self._lock:
+            self._params = self._params.replace(changes)
+            self._changed = True
+            return self._params
+
+    def take(self) -> TrackerParams | None:
+        with self._lock:
+            if not self._changed:
+                return None
+            self._changed = False
+            return self._params
+
+    @property
+    def current(self) -> TrackerParams:
+        with self._lock:
+            return self._params

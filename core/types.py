@@ -1,0 +1,79 @@
+"""Value types that flow between the tracker's stages and out to its users."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from .params import TrackerParams
+
+TrackState = Literal["tracked", "lost"]
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Moving-object boxes from one frame.
+
+    boxes_xywh: (K, 4) float64, top-left corner, width, height in pixels.
+    areas_px: (K,) foreground pixel count of each blob.
+    """
+
+    boxes_xywh: np.ndarray
+    areas_px: np.ndarray
+
+    @staticmethod
+    def empty() -> Detections:
+        return Detections(np.zeros((0, 4)), np.zeros(0))
+
+    def __len__(self) -> int:
+        return len(self.boxes_xywh)
+
+
+@dataclass(frozen=True)
+class TrackOutput:
+    """One track in one frame. Only `tracked` boxes count as output."""
+
+    track_id: int
+    box_xywh: tuple[float, float, float, float]
+    fitness: float
+    state: TrackState
+
+    def to_dict(self) -> dict[str, object]:
+        return {"id": self.track_id, "box": [round(v, 2) for v in self.box_xywh],
+                "fitness": round(self.fitness, 4), "state": self.state}
+
+
+@dataclass(frozen=True)
+class SwarmTrace:
+    """One track's PSO search in one frame, for the viewer and for explaining a decision.
+
+    positions_xywh: (T+1, N, 4) every particle's window at each iteration (0 = scattered).
+    fitness: (T+1, N) fitness of those windows.
+    best_xywh: (N, 4) personal bests after the last iteration; best_fitness: (N,).
+    candidates: indices of the personal bests that passed `fitness_threshold`.
+    chosen: index of the candidate the Bayes filter picked, or -1 when none passed.
+    search_xywh: the region the particles were confined to.
+    """
+
+    track_id: int
+    positions_xywh: np.ndarray
+    fitness: np.ndarray
+    best_xywh: np.ndarray
+    best_fitness: np.ndarray
+    candidates: np.ndarray
+    chosen: int
+    search_xywh: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class FrameUpdate:
+    """What the tracker did with one frame."""
+
+    index: int
+    tracks: tuple[TrackOutput, ...]
+    swarms: tuple[SwarmTrace, ...]
+    detections: Detections
+    params: TrackerParams
+    ended_track_ids: tuple[int, ...] = field(default=())
