@@ -1,0 +1,80 @@
+"""The `psotrack` command: track, serve, eval, batch.
+
+Heavy imports happen inside each subcommand, so `psotrack track` starts without loading
+the web stack.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+EXIT_USAGE = 2
+
+
+def _add_param_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", default="default", help="parameter preset: default or paper")
+    parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="NAME=VALUE",
+                        help="override one parameter (repeatable); see `psotrack params`")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="psotrack", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    track = sub.add_parser("track", help="track a video file or a folder of frames offline")
+    track.add_argument("video", help="video file, or a folder of image files (e.g. an OTB img/ folder)")
+    track.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame (single target)")
+    track.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the results document")
+    track.add_argument("--mot", dest="mot_out", metavar="OUT.txt", help="write MOTChallenge text")
+    track.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_param_options(track)
+
+    params = sub.add_parser("params", help="list every parameter with its range and preset values")
+    params.add_argument("--preset", default=None)
+
+    serve = sub.add_parser("serve", help="start the REST API, web UI and live viewer")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--viewer-port", type=int, default=8080)
+    serve.add_argument("--data-dir", default=None, help="uploads, results and the job store")
+    serve.add_argument("--workers", type=int, default=2, help="jobs tracked at the same time")
+    serve.add_argument("--max-upload-mb", type=float, default=500.0)
+    serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
+    serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
+    serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
+
+    ev = sub.add_parser("eval", help="score trackers on annotated sequences")
+    ev.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
+    ev.add_argument("--trackers", default=None,
+                    help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil")
+    ev.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
+    ev.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "track":
+        from .track_cmd import run_track
+
+        return run_track(args)
+    if args.command == "params":
+        from .track_cmd import run_params
+
+        return run_params(args)
+    if args.command == "serve":
+        from .serve_cmd import run_serve
+
+        return run_serve(args)
+    if args.command == "eval":
+        from core.evaluation.cli import run_eval
+
+        return run_eval(args)
+    print(f"psotrack: unknown command {args.command}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
