@@ -95,6 +95,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
     ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
     ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
+    ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
     ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
     # Bayes filter (paper 4.5).
     ParamSpec("selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")),
@@ -109,11 +110,13 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("detector", str, "background model", choices=("running_average", "mog2")),
     ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
     ParamSpec("bg_init_frames", int, "frames that build the background before detections count", 1, 1000),
+    ParamSpec("blur_px", int, "Gaussian blur before differencing, to ignore sensor noise (0 = none)", 0, 31, unit="px"),
     ParamSpec("fg_threshold", int, "grey-level difference that counts as motion", 1, 255),
     ParamSpec("open_px", int, "morphological opening kernel (removes specks)", 0, 51, unit="px"),
     ParamSpec("close_px", int, "morphological closing kernel (fills holes)", 0, 51, unit="px"),
     ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
+    ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
     ParamSpec("border_px", int, "a track whose window leaves the frame by more than this ends", 0, 1000, unit="px"),
     ParamSpec("duplicate_iou", float, "two tracks overlapping more than this are one object: the younger ends", 0.05, 1),
 )
@@ -145,6 +148,7 @@ class TrackerParams:
     surround_pct: float = 50.0
     fitness_eps: float = 1e-3
     fitness_threshold: float = 1.2
+    model_mask: bool = True
     model_update: float = 0.0
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0
@@ -156,11 +160,13 @@ class TrackerParams:
     detector: DetectorKind = "running_average"
     bg_learning_rate: float = 0.05
     bg_init_frames: int = 5
+    blur_px: int = 5
     fg_threshold: int = 25
     open_px: int = 3
     close_px: int = 7
     min_area_px: int = 150
     birth_frames: int = 3
+    birth_motion_px: float = 3.0
     border_px: int = 0
     duplicate_iou: float = 0.5
 
@@ -197,7 +203,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    fitness_threshold=1.5, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}

@@ -1,0 +1,135 @@
+"""Appearance (paper 4.4): hue histograms, the Bhattacharyya fitness, and fast histograms of
+many windows at once from an integral histogram of the search region.
+
+Bin images hold, per pixel, its histogram bin: hue quantised to `hue_bins`; pixels whose hue
+is unreliable (dark or unsaturated) either go to two extra bins (dark, grey) or are left out
+(`EXCLUDED`), as the parameters say.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+EXCLUDED = 255  # bin value of a pixel that no histogram counts
+
+
+@dataclass(frozen=True)
+class BinScheme:
+    """How pixels map to histogram bins."""
+
+    hue_bins: int
+    sat_min: int
+    val_min: int
+    grey_bins: bool
+
+    @property
+    def n_bins(self) -> int:
+        return self.hue_bins + 2 if self.grey_bins else self.hue_bins
+
+
+def bin_image(bgr: np.ndarray, scheme: BinScheme) -> np.ndarray:
+    """Per-pixel histogram bin of a BGR image: (H, W) uint8, EXCLUDED where not counted.
+
+    Hue is OpenCV's full-range hue 0..255 (the paper's domain X of 256 values).
+    """
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV_FULL)
+    lut = (np.arange(256) * scheme.hue_bins // 256).astype(np.uint8)
+    bins = cv2.LUT(hsv[..., 0], lut)
+    if scheme.sat_min > 0 or scheme.val_min > 0:
+        dark = hsv[..., 2] < scheme.val_min
+        grey = (hsv[..., 1] < scheme.sat_min) & ~dark
+        if scheme.grey_bins:
+            bins[grey] = scheme.hue_bins
+            bins[dark] = scheme.hue_bins + 1
+        else:
+            bins[grey | dark] = EXCLUDED
+    return bins
+
+
+def histogram(bins: np.ndarray, n_bins: int, mask: np.ndarray | None = None) -> np.ndarray:
+    """Pixel counts per bin of a bin image (optionally only where `mask` is non-zero): (n_bins,)."""
+    values = bins if mask is None else bins[mask > 0]
+    values = values[values != EXCLUDED]
+    return np.bincount(values.ravel(), minlength=n_bins)[:n_bins].astype(np.float64)
+
+
+def normalise(counts: np.ndarray) -> np.ndarray:
+    """Histograms scaled to sum 1 along the last axis; an empty histogram stays all zero."""
+    total = counts.sum(axis=-1, keepdims=True)
+    return np.divide(counts, total, out=np.zeros_like(counts, dtype=np.float64), where=total > 0)
+
+
+def bhattacharyya(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Bhattacharyya coefficient of normalised histograms along the last axis (eq. 4)."""
+    return np.sqrt(p * q).sum(axis=-1)
+
+
+def bhattacharyya_distance(coefficient: np.ndarray | float) -> np.ndarray:
+    """D = sqrt(1 - BC) (eq. 5), with rounding that pushes BC past 1 taken as D = 0."""
+    return np.sqrt(np.clip(1.0 - np.asarray(coefficient, dtype=np.float64), 0.0, None))
+
+
+def fitness_from_similarity(similarity: np.ndarray, eps: float) -> np.ndarray:
+    """F = 1 / D (eq. 6) of a similarity in the role of BC, with D guarded by `eps`."""
+    return 1.0 / np.maximum(bhattacharyya_distance(similarity), eps)
+
+
+class IntegralHistogram:
+    """Histogram counts of any axis-aligned window of one region in O(n_bins) per window.
+
+    Built once per frame over the search region only (Porikli, CVPR 2005): one
+    `cv2.integral` per bin. `integral[b, y, x]` counts pixels of bin b above and left of (x, y).
+    """
+
+    def __init__(self, bins: np.ndarray, n_bins: int, origin_xy: tuple[int, int] = (0, 0)) -> None:
+        self.origin_xy = origin_xy
+        self.height, self.width = bins.shape
+        self.n_bins = n_bins
+        self.integral = np.empty((n_bins, self.height + 1, self.width + 1), dtype=np.int32)
+        for b in range(n_bins):
+            self.integral[b] = cv2.integral((bins == b).view(np.uint8), sdepth=cv2.CV_32S)
+
+    def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
+        """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
+        exclusive; windows are clipped to the region. Returns (N, n_bins) float64."""
+        ox, oy = self.origin_xy
+        x1 = np.clip(boxes_xyxy[:, 0] - ox, 0, self.width)
+        y1 = np.clip(boxes_xyxy[:, 1] - oy, 0, self.height)
+        x2 = np.clip(boxes_xyxy[:, 2] - ox, 0, self.width)
+        y2 = np.clip(boxes_xyxy[:, 3] - oy, 0, self.height)
+        x2 = np.maximum(x2, x1)
+        y2 = np.maximum(y2, y1)
+        ii = self.integral
+        total = ii[:, y2, x2] - ii[:, y1, x2] - ii[:, y2, x1] + ii[:, y1, x1]
+        return total.T.astype(np.float64)
+
+
+def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
+    """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2), x2/y2 exclusive."""
+    half_w = windows_cxcywh[:, 2] / 2
+    half_h = windows_cxcywh[:, 3] / 2
+    return np.stack([
+        np.rint(windows_cxcywh[:, 0] - half_w), np.rint(windows_cxcywh[:, 1] - half_h),
+        np.rint(windows_cxcywh[:, 0] + half_w), np.rint(windows_cxcywh[:, 1] + half_h),
+    ], axis=1).astype(np.int64)
+
+
+def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, model: np.ndarray, *,
+                      surround_weight: float = 0.0, surround_pct: float = 50.0) -> np.ndarray:
+    """Similarity of each window to the normalised `model` histogram: (N,).
+
+    With `surround_weight` 0 this is the paper's BC (eq. 4). Otherwise it is
+    BC(window) - surround_weight * BC(ring around the window): a window that shrinks inside
+    the target leaves target colour in its ring and loses, so the score is scale-aware.
+    """
+    inner = integral.counts(windows_to_xyxy(windows_cxcywh))
+    similarity = bhattacharyya(normalise(inner), model)
+    if surround_weight > 0:
+        grow = 1.0 + 2.0 * surround_pct / 100.0
+        outer_windows = windows_cxcywh * np.array([1.0, 1.0, grow, grow])
+        ring = integral.counts(windows_to_xyxy(outer_windows)) - inner
+        similarity = similarity - surround_weight * bhattacharyya(normalise(ring), model)
+    return similarity

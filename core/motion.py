@@ -1,0 +1,87 @@
+"""Motion detection (paper 4.2): background subtraction on a stationary camera.
+
+The paper's model: the first frames build the background, which then follows a running
+average of every new frame; moving objects are where a frame differs from it.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .params import TrackerParams
+from .types import Detections
+
+
+def clean_mask(mask: np.ndarray, *, open_px: int, close_px: int) -> np.ndarray:
+    """Opening removes specks, closing fills holes; kernel sides in pixels (0 = skip)."""
+    if open_px > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((open_px, open_px), np.uint8))
+    if close_px > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
+    return mask
+
+
+def mask_to_detections(mask: np.ndarray, *, min_area_px: int) -> Detections:
+    """Connected components of a 0/255 mask with at least `min_area_px` pixels."""
+    count, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    keep = [i for i in range(1, count) if stats[i, cv2.CC_STAT_AREA] >= min_area_px]
+    if not keep:
+        return Detections.empty()
+    rows = stats[keep]
+    boxes = rows[:, [cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]]
+    return Detections(boxes.astype(np.float64), rows[:, cv2.CC_STAT_AREA].astype(np.float64))
+
+
+class MotionDetector:
+    """Foreground mask and detection boxes per frame, from a running-average background
+    (the paper's) or OpenCV's MOG2."""
+
+    def __init__(self, params: TrackerParams) -> None:
+        self.params = params
+        self._background: np.ndarray | None = None
+        self._mog2: cv2.BackgroundSubtractorMOG2 | None = None
+        self.frames_seen = 0
+        self.foreground_mask: np.ndarray | None = None
+
+    def set_params(self, params: TrackerParams) -> None:
+        if params.detector != self.params.detector:
+            self._background, self._mog2 = None, None
+        self.params = params
+
+    def _raw_mask_running_average(self, frame_bgr: np.ndarray) -> np.ndarray:
+        p = self.params
+        grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        if p.blur_px > 1:
+            side = p.blur_px | 1
+            grey = cv2.GaussianBlur(grey, (side, side), 0)
+        grey_f = grey.astype(np.float32)
+        if self._background is None:
+            self._background = grey_f.copy()
+        difference = cv2.absdiff(grey_f, self._background)
+        mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
+        # While the background is being built, average the first frames equally.
+        rate = max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1)) \
+            if self.frames_seen < p.bg_init_frames else p.bg_learning_rate
+        cv2.accumulateWeighted(grey_f, self._background, rate)
+        return mask
+
+    def _raw_mask_mog2(self, frame_bgr: np.ndarray) -> np.ndarray:
+        if self._mog2 is None:
+            self._mog2 = cv2.createBackgroundSubtractorMOG2(detectShadows=True)
+        mask = self._mog2.apply(frame_bgr, learningRate=self.params.bg_learning_rate)
+        return np.where(mask == 255, 255, 0).astype(np.uint8)  # 127 marks shadows
+
+    def apply(self, frame_bgr: np.ndarray) -> Detections:
+        """Update the background with this frame and return its detections."""
+        p = self.params
+        if p.detector == "mog2":
+            raw = self._raw_mask_mog2(frame_bgr)
+        else:
+            raw = self._raw_mask_running_average(frame_bgr)
+        self.frames_seen += 1
+        mask = clean_mask(raw, open_px=p.open_px, close_px=p.close_px)
+        if self.frames_seen <= p.bg_init_frames:
+            mask[:] = 0
+        self.foreground_mask = mask
+        return mask_to_detections(mask, min_area_px=p.min_area_px)
