@@ -37,7 +37,8 @@ def generate(out_dir: Path, names: list[str]) -> None:
         folder = out_dir / name
         video = write_video(folder / "video.mp4", scene.frames, spec.fps)
         write_mot_gt(folder / "gt" / "gt.txt", scene)
-        write_seqinfo(folder / "seqinfo.ini", name, spec)
+        # imDir names the video file (no img1/ folder); readers of this layout accept that.
+        write_seqinfo(folder / "seqinfo.ini", name, spec, im_dir=video.name, im_ext=video.suffix)
         print(f"{folder}: {video.name} {video.stat().st_size / 1024:.0f} KiB, "
               f"{spec.frames} frames {spec.width}x{spec.height} @ {spec.fps:g} fps, "
               f"{len(scene.gt)} gt rows")
