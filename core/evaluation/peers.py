@@ -1,0 +1,220 @@
+"""Other trackers run on the same frames and start box, so psotrack's numbers have a context.
+
+Single target: CamShift and meanShift on a hue back-projection (16 bins, S > 60, V > 32 mask,
+as measured in notes/peers.md), OpenCV's TrackerMIL (core build), and KCF, CSRT, MOSSE when
+the contrib build is installed. Multi target: `IouLinker`, which links the same motion
+detections psotrack starts its tracks from, frame to frame by IoU with the Hungarian
+method; the gap between it and psotrack is what the swarm and the Bayes step add.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .metrics import iou_matrix_xywh
+
+log = logging.getLogger(__name__)
+
+Box = tuple[float, float, float, float]
+
+# Hue back-projection settings of the CamShift / meanShift peers (notes/peers.md, 2.3).
+HUE_BINS = 16
+SAT_MIN = 60
+VAL_MIN = 32
+MEANSHIFT_MAX_ITER = 10
+MEANSHIFT_EPS_PX = 1.0
+
+SINGLE_PEERS = ("camshift", "meanshift", "mil", "kcf", "csrt", "mosse")
+CONTRIB_PEERS = ("kcf", "csrt", "mosse")
+
+
+class PeerUnavailable(ValueError):
+    """A peer that this OpenCV build does not have (KCF, CSRT, MOSSE need opencv-contrib)."""
+
+
+class SingleTracker(Protocol):
+    name: str
+
+    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None: ...
+
+    def update(self, frame_bgr: np.ndarray) -> Box | None: ...
+
+
+def _clip_window(box_xywh: Box, width: int, height: int) -> tuple[int, int, int, int]:
+    """Integer window inside the image, at least 1x1 (OpenCV's window APIs need that)."""
+    x, y, w, h = box_xywh
+    x0 = int(np.clip(round(x), 0, width - 1))
+    y0 = int(np.clip(round(y), 0, height - 1))
+    x1 = int(np.clip(round(x + w), x0 + 1, width))
+    y1 = int(np.clip(round(y + h), y0 + 1, height))
+    return x0, y0, x1 - x0, y1 - y0
+
+
+class HueBackProjectionTracker:
+    """CamShift or meanShift on the back-projection of the start window's hue histogram."""
+
+    def __init__(self, kind: str) -> None:
+        if kind not in ("camshift", "meanshift"):
+            raise ValueError(f"kind must be 'camshift' or 'meanshift', got {kind!r}")
+        self.name = kind
+        self._hist: np.ndarray | None = None
+        self._window: tuple[int, int, int, int] = (0, 0, 1, 1)
+        self._criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, MEANSHIFT_MAX_ITER, MEANSHIFT_EPS_PX)
+
+    @staticmethod
+    def _hsv_mask(frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        hsv = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2HSV)
+        mask = cv2.inRange(hsv, (0, SAT_MIN, VAL_MIN), (180, 255, 255))
+        return hsv, mask
+
+    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None:
+        height, width = frame_bgr.shape[:2]
+        self._window = _clip_window(box_xywh, width, height)
+        x, y, w, h = self._window
+        hsv, mask = self._hsv_mask(frame_bgr)
+        hist = cv2.calcHist([hsv[y:y + h, x:x + w]], [0], mask[y:y + h, x:x + w], [HUE_BINS], [0, 180])
+        self._hist = cv2.normalize(hist, None, 0, 255, cv2.NORM_MINMAX)
+
+    def update(self, frame_bgr: np.ndarray) -> Box | None:
+        if self._hist is None:
+            raise RuntimeError(f"{self.name}: update() before init()")
+        hsv, mask = self._hsv_mask(frame_bgr)
+        prob = cv2.calcBackProject([hsv], [0], self._hist, [0, 180], 1)
+        prob &= mask
+        height, width = frame_bgr.shape[:2]
+        if self.name == "camshift":
+            rotated, window = cv2.CamShift(prob, self._window, self._criteria)
+            if rotated[1][0] <= 0 or rotated[1][1] <= 0:
+                return None  # no back-projection mass: lost; keep the last window to search from
+            # The upright box around the rotated rectangle, clipped to the image.
+            x, y, w, h = cv2.boundingRect(cv2.boxPoints(rotated).astype(np.float32))
+            box = _clip_window((x, y, w, h), width, height)
+            self._window = box
+            return tuple(float(v) for v in box)  # type: ignore[return-value]
+        _, window = cv2.meanShift(prob, self._window, self._criteria)
+        self._window = _clip_window(tuple(window), width, height)  # type: ignore[arg-type]
+        return tuple(float(v) for v in self._window)  # type: ignore[return-value]
+
+
+class OpenCVTracker:
+    """One of OpenCV's `Tracker*` objects behind the uniform interface."""
+
+    def __init__(self, name: str, factory: Callable[[], object]) -> None:
+        self.name = name
+        self._factory = factory
+        self._tracker: object | None = None
+
+    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None:
+        height, width = frame_bgr.shape[:2]
+        self._tracker = self._factory()
+        self._tracker.init(frame_bgr, _clip_window(box_xywh, width, height))  # type: ignore[attr-defined]
+
+    def update(self, frame_bgr: np.ndarray) -> Box | None:
+        if self._tracker is None:
+            raise RuntimeError(f"{self.name}: update() before init()")
+        ok, box = self._tracker.update(frame_bgr)  # type: ignore[attr-defined]
+        if not ok:
+            return None
+        return tuple(float(v) for v in box)  # type: ignore[return-value]
+
+
+def _opencv_factory(name: str) -> Callable[[], object] | None:
+    """The constructor of an OpenCV tracker in this build, or None."""
+    legacy = getattr(cv2, "legacy", None)
+    candidates = {
+        "mil": [getattr(cv2, "TrackerMIL_create", None)],
+        "kcf": [getattr(cv2, "TrackerKCF_create", None), getattr(legacy, "TrackerKCF_create", None)],
+        "csrt": [getattr(cv2, "TrackerCSRT_create", None), getattr(legacy, "TrackerCSRT_create", None)],
+        "mosse": [getattr(legacy, "TrackerMOSSE_create", None), getattr(cv2, "TrackerMOSSE_create", None)],
+    }[name]
+    return next((c for c in candidates if c is not None), None)
+
+
+def peer_availability() -> dict[str, str | None]:
+    """Each single-target peer's name -> None if usable here, else why not."""
+    out: dict[str, str | None] = {"camshift": None, "meanshift": None}
+    for name in ("mil", *CONTRIB_PEERS):
+        out[name] = None if _opencv_factory(name) is not None else (
+            f"{name}: not in this OpenCV build ({cv2.__version__}); it needs opencv-contrib-python-headless")
+    return out
+
+
+def make_peer(name: str) -> SingleTracker:
+    """A fresh single-target peer; ValueError for an unknown name, PeerUnavailable if not built."""
+    if name in ("camshift", "meanshift"):
+        return HueBackProjectionTracker(name)
+    if name not in SINGLE_PEERS:
+        raise ValueError(f"unknown peer {name!r}; known: {', '.join(SINGLE_PEERS)}")
+    factory = _opencv_factory(name)
+    if factory is None:
+        raise PeerUnavailable(peer_availability()[name] or name)
+    return OpenCVTracker(name, factory)
+
+
+# ---------------------------------------------------------------------------------------------
+# Multi target: detections linked by IoU
+
+
+@dataclass
+class _Link:
+    track_id: int
+    box_xywh: np.ndarray
+    hits: int = 1
+    missed: int = 0
+
+
+@dataclass
+class IouLinker:
+    """Links per-frame detection boxes into tracks by IoU (Hungarian assignment).
+
+    A detection continues the track it overlaps most (IoU >= min_iou, one-to-one); others
+    start tracks. A track is reported from its `birth_frames`-th hit on, only in frames
+    where it was matched, and ends after `max_missed_frames` frames without a match.
+    """
+
+    min_iou: float = 0.3
+    birth_frames: int = 3
+    max_missed_frames: int = 5
+    _links: list[_Link] = field(default_factory=list)
+    _next_id: int = 1
+
+    def update(self, boxes_xywh: np.ndarray) -> list[tuple[int, Box]]:
+        """Link this frame's (K, 4) detection boxes; returns the reported (id, box) pairs."""
+        boxes = np.asarray(boxes_xywh, dtype=np.float64).reshape(-1, 4)
+        matched_links: set[int] = set()
+        matched_dets: set[int] = set()
+        if self._links and len(boxes):
+            iou = iou_matrix_xywh(np.array([link.box_xywh for link in self._links]), boxes)
+            rows, cols = linear_sum_assignment(-iou)
+            for r, c in zip(rows, cols, strict=True):
+                if iou[r, c] >= self.min_iou:
+                    link = self._links[r]
+                    link.box_xywh, link.hits, link.missed = boxes[c], link.hits + 1, 0
+                    matched_links.add(r)
+                    matched_dets.add(int(c))
+        out: list[tuple[int, Box]] = []
+        survivors: list[_Link] = []
+        for index, link in enumerate(self._links):
+            if index in matched_links:
+                if link.hits >= self.birth_frames:
+                    out.append((link.track_id, tuple(float(v) for v in link.box_xywh)))  # type: ignore[arg-type]
+                survivors.append(link)
+            elif link.missed + 1 <= self.max_missed_frames:
+                link.missed += 1
+                survivors.append(link)
+        for c in range(len(boxes)):
+            if c not in matched_dets:
+                link = _Link(self._next_id, boxes[c])
+                self._next_id += 1
+                survivors.append(link)
+                if self.birth_frames <= 1:
+                    out.append((link.track_id, tuple(float(v) for v in link.box_xywh)))  # type: ignore[arg-type]
+        self._links = survivors
+        return out
