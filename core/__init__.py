@@ -13,6 +13,7 @@ from .frames import (
     VideoInfo,
     open_frames,
 )
+from .motion import MotionDetector
 from .params import (
     PARAM_SPECS,
     PRESETS,
@@ -24,6 +25,8 @@ from .params import (
     parse_assignment,
     preset_params,
 )
+from .results import ResultsBuilder, results_to_mot, track_frames
+from .tracker import Tracker
 from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
 
 __all__ = [
@@ -34,11 +37,14 @@ __all__ = [
     "FrameSource",
     "FrameUpdate",
     "ImageFolderSource",
+    "MotionDetector",
     "ParamError",
     "ParamFeed",
     "ParamSpec",
+    "ResultsBuilder",
     "SwarmTrace",
     "TrackOutput",
+    "Tracker",
     "TrackerParams",
     "VideoError",
     "VideoFileSource",
@@ -47,4 +53,6 @@ __all__ = [
     "open_frames",
     "parse_assignment",
     "preset_params",
+    "results_to_mot",
+    "track_frames",
 ]

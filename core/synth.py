@@ -257,6 +257,7 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
     frames = np.empty((spec.frames, height, width, 3), np.uint8)
     # owner[y, x] = index of the mover whose pixel is on top there, -1 for background/occluder.
     owner = np.empty((height, width), np.int16)
+    noise = np.empty((height, width, 3), np.float32)
     rows: list[tuple[float, ...]] = []
     for t in range(spec.frames):
         frame = static.copy()
@@ -286,8 +287,13 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
                 visibility = counts[k] / (box[2] * box[3])
                 rows.append((t, spec.movers[k].mover_id, *clipped, float(visibility)))
         if spec.noise_sigma > 0:
-            noise = rng.standard_normal((height, width, 3), dtype=np.float32) * spec.noise_sigma
-            frame = np.clip(frame + noise, 0, 255).round().astype(np.uint8)
+            # In place in one float32 buffer: this is most of the rendering time.
+            rng.standard_normal(dtype=np.float32, out=noise)
+            noise *= spec.noise_sigma
+            noise += frame
+            noise += 0.5  # round half up on the truncating cast below
+            np.clip(noise, 0, 255, out=noise)
+            frame = noise.astype(np.uint8)
         frames[t] = frame
     gt = np.array(rows, np.float64).reshape(-1, len(GT_COLUMNS))
     return Scene(spec, frames, gt)

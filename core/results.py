@@ -1,0 +1,118 @@
+"""Running the tracker over a frame source and the results document of SPEC."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .frames import FrameSource, VideoError
+from .params import ParamFeed, TrackerParams
+from .tracker import Tracker
+from .types import FrameUpdate
+
+OnFrame = Callable[[FrameUpdate, np.ndarray], None]
+
+
+class ResultsBuilder:
+    """Accumulates FrameUpdates into the results document."""
+
+    def __init__(self, video: dict[str, Any], params: TrackerParams,
+                 init_xywh: tuple[float, float, float, float] | None) -> None:
+        self.video = video
+        self.params = params.to_dict()
+        self.init_xywh = None if init_xywh is None else [float(v) for v in init_xywh]
+        self.param_changes: list[dict[str, Any]] = [{"frame": 0, "params": dict(self.params)}]
+        self.frames: list[dict[str, Any]] = []
+        self._spans: dict[int, list[int]] = {}
+        self.seconds = 0.0
+
+    def record_change(self, frame: int, old: TrackerParams, new: TrackerParams) -> None:
+        old_d, new_d = old.to_dict(), new.to_dict()
+        changed = {k: v for k, v in new_d.items() if old_d[k] != v}
+        if changed:
+            self.param_changes.append({"frame": frame, "params": changed})
+
+    def add(self, update: FrameUpdate) -> None:
+        self.frames.append({"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]})
+        for t in update.tracks:
+            if t.state == "tracked":
+                span = self._spans.setdefault(t.track_id, [update.index, update.index])
+                span[1] = update.index
+
+    def document(self, *, complete: bool, stopped_reason: str | None = None) -> dict[str, Any]:
+        done = len(self.frames)
+        video = dict(self.video)
+        ms = 1000.0 * self.seconds / done if done else 0.0
+        doc: dict[str, Any] = {
+            "video": video,
+            "params": self.params,
+            "init": self.init_xywh,
+            "param_changes": self.param_changes,
+            "frames": self.frames,
+            "tracks": [{"id": tid, "first_frame": a, "last_frame": b}
+                       for tid, (a, b) in sorted(self._spans.items())],
+            "timing": {"frames_per_second": round(1000.0 / ms, 2) if ms > 0 else 0.0,
+                       "ms_per_frame": round(ms, 3)},
+            "frames_done": done,
+            "complete": complete,
+        }
+        if stopped_reason:
+            doc["stopped_reason"] = stopped_reason
+        return doc
+
+
+def track_frames(source: FrameSource, params: TrackerParams, *,
+                 init_xywh: tuple[float, float, float, float] | None = None,
+                 feed: ParamFeed | None = None, on_frame: OnFrame | None = None,
+                 should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
+    """Track every frame of `source` and return the results document.
+
+    Parameter changes posted to `feed` apply from the next frame and are recorded in
+    `param_changes`. When `should_stop()` turns true the run stops and the document says
+    `"complete": false`. A source that ends before the frame count it announced yields
+    `"complete": false` with the reason.
+    """
+    info = source.info
+    tracker = Tracker(params, frame_size=(info.width, info.height), init_xywh=init_xywh)
+    builder = ResultsBuilder(info.to_dict(), params, init_xywh)
+    reason: str | None = None
+    try:
+        for index, frame in enumerate(source):
+            if should_stop is not None and should_stop():
+                reason = "stopped"
+                break
+            if feed is not None:
+                new = feed.take()
+                if new is not None:
+                    builder.record_change(index, tracker.params, new)
+                    tracker.set_params(new)
+            started = time.perf_counter()
+            update = tracker.update(frame)
+            builder.seconds += time.perf_counter() - started
+            builder.add(update)
+            if on_frame is not None:
+                on_frame(update, frame)
+    except VideoError as error:
+        reason = str(error)
+    done = len(builder.frames)
+    if reason is None and info.frames and done < info.frames:
+        reason = f"the video ended after {done} of {info.frames} frames (truncated or corrupt)"
+    if done == 0 and reason is None:
+        raise VideoError(f"{info.name}: no frame could be decoded")
+    return builder.document(complete=reason is None, stopped_reason=reason)
+
+
+def results_to_mot(doc: dict[str, Any]) -> str:
+    """MOTChallenge lines `frame,id,x,y,w,h,conf,-1,-1,-1` for tracked boxes, frames from 1."""
+    lines = []
+    for frame in doc["frames"]:
+        for track in frame["tracks"]:
+            if track["state"] != "tracked":
+                continue
+            x, y, w, h = track["box"]
+            lines.append(f"{frame['frame'] + 1},{track['id']},{x:.2f},{y:.2f},{w:.2f},{h:.2f},"
+                         f"{track['fitness']:.4f},-1,-1,-1")
+    return "\n".join(lines) + ("\n" if lines else "")

@@ -1,0 +1,312 @@
+"""The tracker: per frame, a PSO search per track over hue-histogram fitness, then the Bayes
+filter's pick among the candidates; in multi-target mode tracks are born from motion
+detections and end when they leave the frame or stay lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .appearance import (
+    BinScheme,
+    IntegralHistogram,
+    bin_image,
+    fitness_from_similarity,
+    histogram,
+    normalise,
+    window_similarity,
+    windows_to_xyxy,
+)
+from .bayes import select_candidate
+from .boxes import cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
+from .motion import MotionDetector
+from .params import TrackerParams
+from .pso import PsoSettings, run_pso
+from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
+
+
+def bin_scheme(params: TrackerParams) -> BinScheme:
+    return BinScheme(params.hue_bins, params.sat_min, params.val_min, params.grey_bins)
+
+
+@dataclass
+class _Track:
+    """Mutable state of one track. centre, size, velocity: (2,) pixels (per frame)."""
+
+    track_id: int
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray
+    model: np.ndarray
+    reference_bgr: np.ndarray
+    reference_mask: np.ndarray | None
+    first_frame: int
+    last_centre: np.ndarray
+    lost_frames: int = 0
+    fitness: float = 0.0
+    tracked: bool = True
+
+    def box_xywh(self) -> np.ndarray:
+        return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
+
+
+@dataclass
+class _Birth:
+    """A detection seen in consecutive frames, not yet a track."""
+
+    box_xywh: np.ndarray
+    first_centre: np.ndarray
+    frames: int = 1
+
+
+@dataclass
+class _SearchResult:
+    trace: SwarmTrace
+    window_cxcywh: np.ndarray | None
+    fitness: float
+    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    model_counts: np.ndarray | None = None
+
+
+def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme) -> np.ndarray:
+    """Normalised histogram of a target's reference patch (only its masked pixels if given)."""
+    bins = bin_image(patch_bgr, scheme)
+    counts = histogram(bins, scheme.n_bins, mask)
+    if mask is not None and counts.sum() == 0:
+        counts = histogram(bins, scheme.n_bins)
+    return normalise(counts)
+
+
+class Tracker:
+    """Tracks one target from `init_xywh`, or every moving object when it is None.
+
+    `update(frame)` takes BGR frames in order; `set_params` applies new parameters from the
+    next frame on (the random generator is seeded once, at construction).
+    """
+
+    def __init__(self, params: TrackerParams, *, frame_size: tuple[int, int],
+                 init_xywh: tuple[float, float, float, float] | None = None) -> None:
+        self.params = params
+        self.width, self.height = frame_size
+        self.rng = np.random.default_rng(params.seed)
+        self.single_target = init_xywh is not None
+        self._init_xywh = None if init_xywh is None else np.asarray(init_xywh, dtype=np.float64)
+        if self._init_xywh is not None and (self._init_xywh[2] < 1 or self._init_xywh[3] < 1):
+            raise ValueError(f"init box must have width and height >= 1 px, got {list(init_xywh or ())}")
+        self.detector = None if self.single_target else MotionDetector(params)
+        self.tracks: list[_Track] = []
+        self._births: list[_Birth] = []
+        self._next_id = 1
+        self.frame_index = 0
+
+    def set_params(self, params: TrackerParams) -> None:
+        rebuild_models = bin_scheme(params) != bin_scheme(self.params) or params.model_mask != self.params.model_mask
+        self.params = params
+        if self.detector is not None:
+            self.detector.set_params(params)
+        if rebuild_models:
+            scheme = bin_scheme(params)
+            for track in self.tracks:
+                mask = track.reference_mask if params.model_mask else None
+                track.model = reference_model(track.reference_bgr, mask, scheme)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None) -> None:
+        x, y, w, h = box_xywh
+        x1, y1 = int(max(0, np.floor(x))), int(max(0, np.floor(y)))
+        x2, y2 = int(min(self.width, np.ceil(x + w))), int(min(self.height, np.ceil(y + h)))
+        if x2 - x1 < 1 or y2 - y1 < 1:
+            return
+        patch = frame[y1:y2, x1:x2].copy()
+        patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
+        use_mask = patch_mask if self.params.model_mask else None
+        centre = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
+        self.tracks.append(_Track(
+            track_id=self._next_id, centre=centre[:2].copy(), size=centre[2:].copy(),
+            velocity=np.zeros(2), model=reference_model(patch, use_mask, bin_scheme(self.params)),
+            reference_bgr=patch, reference_mask=patch_mask, first_frame=self.frame_index,
+            last_centre=centre[:2].copy(), fitness=0.0,
+        ))
+        self._next_id += 1
+
+    def _outside_frame(self, track: _Track) -> bool:
+        margin = self.params.border_px
+        cx, cy = track.centre
+        return bool(cx < -margin or cy < -margin or cx > self.width + margin or cy > self.height + margin)
+
+    def _births_from(self, frame: np.ndarray, detections: Detections) -> None:
+        """Unmatched detections that persist and move for `birth_frames` frames start tracks."""
+        p = self.params
+        boxes = detections.boxes_xywh
+        if len(boxes) and self.tracks:
+            overlap = iou_matrix_xywh(boxes, np.array([t.box_xywh() for t in self.tracks]))
+            centres = xywh_to_cxcywh(boxes)[:, :2]
+            inside = np.array([[_contains(t.box_xywh(), c) for t in self.tracks] for c in centres])
+            track_in_det = np.array([[_contains(b, t.centre) for t in self.tracks] for b in boxes])
+            unmatched = ~((overlap > 0.05) | inside | track_in_det).any(axis=1)
+            boxes = boxes[unmatched]
+        births: list[_Birth] = []
+        for box in boxes:
+            centre = box[:2] + box[2:] / 2
+            previous = None
+            if self._births:
+                ious = iou_matrix_xywh(box, np.array([b.box_xywh for b in self._births]))[0]
+                if ious.max() >= 0.3:
+                    previous = self._births[int(np.argmax(ious))]
+            birth = _Birth(box, centre) if previous is None else \
+                _Birth(box, previous.first_centre, previous.frames + 1)
+            moved = float(np.linalg.norm(centre - birth.first_centre))
+            if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
+                mask = self.detector.foreground_mask if self.detector is not None else None
+                self._start_track(frame, box, mask)
+            else:
+                births.append(birth)
+        self._births = births
+
+    # -- search ------------------------------------------------------------------------------
+
+    def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
+        p = self.params
+        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
+        shift_px = p.shift_px * widen
+        scale = p.scale_pct / 100.0
+        if p.predict_motion and (self.single_target or track.lost_frames <= p.max_lost_frames):
+            predicted = track.centre + track.velocity
+        else:
+            predicted = track.centre.copy()
+        w, h = track.size
+        reach_px = max(shift_px * p.search_factor, 1.0)
+        size_reach = min(scale * p.search_factor, 0.95)
+        lower = np.array([max(predicted[0] - reach_px, 0.0), max(predicted[1] - reach_px, 0.0),
+                          max(p.min_window_px, w * (1 - size_reach)), max(p.min_window_px, h * (1 - size_reach))])
+        upper = np.array([min(predicted[0] + reach_px, self.width - 1.0), min(predicted[1] + reach_px, self.height - 1.0),
+                          max(min(w * (1 + size_reach), self.width), p.min_window_px),
+                          max(min(h * (1 + size_reach), self.height), p.min_window_px)])
+        upper = np.maximum(upper, lower)
+        predicted = np.clip(predicted, lower[:2], upper[:2])
+
+        surround = p.surround_weight if p.fitness == "centre_surround" else 0.0
+        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
+        rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
+        ry1 = int(max(0, np.floor(lower[1] - upper[3] * grow / 2 - 1)))
+        rx2 = int(min(self.width, np.ceil(upper[0] + upper[2] * grow / 2 + 1)))
+        ry2 = int(min(self.height, np.ceil(upper[1] + upper[3] * grow / 2 + 1)))
+        scheme = bin_scheme(p)
+        integral = IntegralHistogram(bin_image(frame[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1))
+        model = track.model
+
+        def fitness_fn(windows: np.ndarray) -> np.ndarray:
+            similarity = window_similarity(integral, windows, model, surround_weight=surround,
+                                           surround_pct=p.surround_pct)
+            return fitness_from_similarity(similarity, p.fitness_eps)
+
+        n = p.particles
+        spread = np.array([shift_px, shift_px, scale, scale])
+        offsets = self.rng.uniform(-1.0, 1.0, size=(n, 4)) * spread
+        start = np.empty((n, 4))
+        start[:, :2] = predicted + offsets[:, :2]
+        start[:, 2:] = np.array([w, h]) * (1.0 + offsets[:, 2:])
+        start[0] = [predicted[0], predicted[1], w, h]  # the prediction itself is always tried
+        settings = PsoSettings(
+            inertia=p.inertia, cognitive=p.cognitive, social=p.social,
+            v_max=np.maximum(p.velocity_clamp * (upper - lower), 1e-6), lower=lower, upper=upper,
+            topology=p.topology,
+        )
+        swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, self.rng)
+
+        candidates = np.flatnonzero(swarm.best_fitness >= p.fitness_threshold)
+        frames_since = track.lost_frames + 1
+        motion = (swarm.best_positions[candidates, :2] - track.last_centre) / frames_since
+        pick = select_candidate(motion, swarm.best_fitness[candidates], np.zeros(2), track.velocity,
+                                method=p.selection, eps=p.fitness_eps, motion_sigma_px=p.motion_sigma_px)
+        chosen = int(candidates[pick]) if pick >= 0 else -1
+        trace = SwarmTrace(
+            track_id=track.track_id,
+            positions_xywh=cxcywh_to_xywh(history), fitness=history_fitness,
+            best_xywh=cxcywh_to_xywh(swarm.best_positions), best_fitness=swarm.best_fitness.copy(),
+            candidates=candidates, chosen=chosen,
+            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
+        )
+        if chosen < 0:
+            return _SearchResult(trace, None, float(swarm.best_fitness.max()), np.zeros(2))
+        window = swarm.best_positions[chosen].copy()
+        counts = integral.counts(windows_to_xyxy(window[None]))[0] if p.model_update > 0 else None
+        return _SearchResult(trace, window, float(swarm.best_fitness[chosen]), motion[pick], counts)
+
+    def _apply(self, track: _Track, result: _SearchResult) -> None:
+        p = self.params
+        if result.window_cxcywh is None:
+            track.lost_frames += 1
+            track.tracked = False
+            track.fitness = result.fitness
+            keeps_moving = p.predict_motion and (self.single_target is False or track.lost_frames <= p.max_lost_frames)
+            if keeps_moving:
+                track.centre = track.centre + track.velocity
+            return
+        track.centre = result.window_cxcywh[:2]
+        track.size = result.window_cxcywh[2:]
+        track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+        track.last_centre = track.centre.copy()
+        track.lost_frames = 0
+        track.tracked = True
+        track.fitness = result.fitness
+        if result.model_counts is not None and result.model_counts.sum() > 0:
+            track.model = (1 - p.model_update) * track.model + p.model_update * normalise(result.model_counts)
+
+    # -- per frame ---------------------------------------------------------------------------
+
+    def update(self, frame_bgr: np.ndarray) -> FrameUpdate:
+        """Track one frame; returns every live track's state and the swarm traces."""
+        if frame_bgr.shape[:2] != (self.height, self.width):
+            raise ValueError(f"frame must be {self.width}x{self.height}, got "
+                             f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
+        p = self.params
+        detections = self.detector.apply(frame_bgr) if self.detector is not None else Detections.empty()
+        swarms: list[SwarmTrace] = []
+        if self._init_xywh is not None:
+            self._start_track(frame_bgr, self._init_xywh, None)
+            self._init_xywh = None
+            self.tracks[0].fitness = 1.0 / p.fitness_eps
+        else:
+            for track in self.tracks:
+                result = self._search(track, frame_bgr)
+                self._apply(track, result)
+                swarms.append(result.trace)
+        ended = self._end_tracks()
+        if self.detector is not None:
+            self._births_from(frame_bgr, detections)
+        outputs = tuple(
+            TrackOutput(t.track_id, tuple(float(v) for v in t.box_xywh()),  # type: ignore[arg-type]
+                        float(min(t.fitness, 1.0 / p.fitness_eps)), "tracked" if t.tracked else "lost")
+            for t in self.tracks
+        )
+        update = FrameUpdate(self.frame_index, outputs, tuple(swarms), detections, p, ended)
+        self.frame_index += 1
+        return update
+
+    def _end_tracks(self) -> tuple[int, ...]:
+        if self.single_target:
+            return ()
+        p = self.params
+        ended: set[int] = set()
+        for track in self.tracks:
+            if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)):
+                ended.add(track.track_id)
+        tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
+        if len(tracked) > 1:
+            overlap = iou_matrix_xywh(np.array([t.box_xywh() for t in tracked]),
+                                      np.array([t.box_xywh() for t in tracked]))
+            for i in range(len(tracked)):
+                for j in range(i + 1, len(tracked)):
+                    if overlap[i, j] > p.duplicate_iou:
+                        ended.add(max(tracked[i].track_id, tracked[j].track_id))
+        self.tracks = [t for t in self.tracks if t.track_id not in ended]
+        return tuple(sorted(ended))
+
+
+def _contains(box_xywh: np.ndarray, point: np.ndarray) -> bool:
+    return bool(box_xywh[0] <= point[0] <= box_xywh[0] + box_xywh[2]
+                and box_xywh[1] <= point[1] <= box_xywh[1] + box_xywh[3])
