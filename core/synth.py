@@ -35,7 +35,7 @@ MOT_MIN_VISIBILITY = 0.25
 # Background palette: low-saturation grey, green and brown, so that no mover's hue is in it.
 _BG_GREY: BGR = (128, 128, 128)
 _BG_GREEN: BGR = (95, 135, 105)
-_BG_BROWN: BGR = (95, 115, 140)
+_BG_BROWN: BGR = (85, 120, 140)
 _BG_BLOCK_PX = 16  # coarse texture cell; a finer octave at a quarter of it adds grain
 _BG_LUMA_RANGE = (0.6, 1.35)  # multiplies the palette colour: moderate contrast
 
@@ -311,8 +311,11 @@ def _fill(frame: np.ndarray, owner: np.ndarray, box: tuple[int, int, int, int], 
 # Ready-made scenes. Layouts are fractions of the frame, so smaller/shorter versions keep
 # the same story (the occlusion still happens mid-clip); sizes scale with width / 640.
 
+# Saturated hues outside the background's (OpenCV hue about 15-60): red 0, cyan 90, blue 108,
+# magenta 148, pink 169. Distractors use yellow 25 and orange 14: saturated, but in no mover.
 _RED, _BLUE, _MAGENTA = (35, 35, 205), (200, 95, 25), (190, 45, 180)
-_YELLOW, _PINK = (35, 205, 235), (120, 50, 235)
+_CYAN, _PINK = (210, 200, 30), (120, 50, 235)
+_DISTRACT_YELLOW, _DISTRACT_ORANGE = (35, 205, 235), (30, 120, 230)
 
 
 def _layout(width: int, height: int, frames: int, start: tuple[float, float],
@@ -333,13 +336,13 @@ def _text_block(width: int, height: int) -> Occluder:
 def occlusion_scene(width: int = 640, height: int = 480, frames: int = 150) -> SceneSpec:
     """One car-like target crossing left to right, wholly behind a text block mid-clip."""
     s = width / 640
-    target = Mover(1, _RED, _YELLOW, (64 * s, 40 * s),
+    target = Mover(1, _RED, _CYAN, (64 * s, 40 * s),
                    **_layout(width, height, frames, (0.1, 0.5), (0.9, 0.5)),
                    wiggle_px=(0.0, 6 * s), wiggle_period_frames=frames / 2)
     distractors = (Distractor((round(0.08 * width), round(0.12 * height), round(40 * s), round(28 * s)),
-                              (200, 190, 30)),
+                              _DISTRACT_YELLOW),
                    Distractor((round(0.78 * width), round(0.78 * height), round(46 * s), round(46 * s)),
-                              (30, 120, 230), "ellipse"))
+                              _DISTRACT_ORANGE, "ellipse"))
     return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
                      distractors, background_seed=7)
 
@@ -350,22 +353,22 @@ def three_movers_scene(width: int = 640, height: int = 480, frames: int = 150) -
     late = round(0.13 * frames)
     movers = (
         # Crosses the frame horizontally through the text block.
-        Mover(1, _RED, _YELLOW, (60 * s, 40 * s),
+        Mover(1, _RED, _CYAN, (60 * s, 40 * s),
               **_layout(width, height, frames, (0.07, 0.5), (0.95, 0.5))),
         # Walks down the left side, coming closer (growing).
         Mover(2, _BLUE, _PINK, (40 * s, 70 * s),
               **_layout(width, height, frames, (0.22, 0.13), (0.31, 0.8)),
               size_change_pct=30.0),
         # Enters from the right edge later, drifting left along the bottom, wiggling and shrinking.
-        Mover(3, _MAGENTA, _YELLOW, (54 * s, 54 * s),
+        Mover(3, _MAGENTA, _CYAN, (54 * s, 54 * s),
               **_layout(width, height, frames, (1.04, 0.84), (0.47, 0.76), first=late),
               wiggle_px=(0.0, 10 * s), wiggle_period_frames=frames / 3,
               size_change_pct=-20.0, first_frame=late),
     )
     distractors = (Distractor((round(0.72 * width), round(0.1 * height), round(44 * s), round(30 * s)),
-                              (200, 190, 30)),
+                              _DISTRACT_YELLOW),
                    Distractor((round(0.05 * width), round(0.86 * height), round(40 * s), round(40 * s)),
-                              (30, 120, 230), "ellipse"))
+                              _DISTRACT_ORANGE, "ellipse"))
     return SceneSpec(width, height, frames, 25.0, movers, (_text_block(width, height),),
                      distractors, background_seed=11)
 
@@ -373,7 +376,7 @@ def three_movers_scene(width: int = 640, height: int = 480, frames: int = 150) -
 def tiny_scene(width: int = 160, height: int = 120, frames: int = 30) -> SceneSpec:
     """One small mover at constant velocity over a textured background, for unit tests."""
     s = width / 160
-    mover = Mover(1, _RED, _YELLOW, (24 * s, 16 * s),
+    mover = Mover(1, _RED, _CYAN, (24 * s, 16 * s),
                   **_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6)))
     return SceneSpec(width, height, frames, 25.0, (mover,), background_seed=3)
 

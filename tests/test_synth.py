@@ -1,0 +1,267 @@
+"""The synthetic scenes' ground truth agrees with their pixels, and the writers round-trip."""
+
+from __future__ import annotations
+
+import configparser
+import dataclasses
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from core.synth import (
+    GT_COLUMNS,
+    Distractor,
+    Mover,
+    Occluder,
+    SceneSpec,
+    mot_gt_rows,
+    occlusion_scene,
+    render_scene,
+    three_movers_scene,
+    tiny_scene,
+    write_mot_gt,
+    write_seqinfo,
+    write_video,
+)
+
+RED, YELLOW, BLUE, PINK = (35, 35, 205), (35, 205, 235), (200, 95, 25), (120, 50, 235)
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+
+
+def colour_mask(frame: np.ndarray, *colours: tuple[int, int, int]) -> np.ndarray:
+    """Pixels exactly equal to one of `colours` (scenes rendered with noise_sigma=0)."""
+    mask = np.zeros(frame.shape[:2], bool)
+    for c in colours:
+        mask |= np.all(frame == np.array(c, np.uint8), axis=2)
+    return mask
+
+
+def box_mask(shape: tuple[int, ...], box: np.ndarray | tuple[float, ...]) -> np.ndarray:
+    x, y, w, h = (int(v) for v in box)
+    mask = np.zeros(shape[:2], bool)
+    mask[y:y + h, x:x + w] = True
+    return mask
+
+
+def noiseless(spec: SceneSpec) -> SceneSpec:
+    return dataclasses.replace(spec, noise_sigma=0.0)
+
+
+def test_tiny_scene_mover_colours_fill_exactly_the_gt_box() -> None:
+    spec = tiny_scene()
+    body, patch = spec.movers[0].body_bgr, spec.movers[0].patch_bgr
+    scene = render_scene(noiseless(spec), seed=0)
+    assert scene.frames.shape == (30, 120, 160, 3) and scene.frames.dtype == np.uint8
+    assert scene.gt.shape == (30, len(GT_COLUMNS))
+    for t in range(30):
+        (row,) = scene.gt_at(t)
+        assert row[1] == 1 and row[6] == 1.0
+        mask = colour_mask(scene.frames[t], body, patch)
+        # Inside the box every pixel is the body or patch colour; outside, none is.
+        np.testing.assert_array_equal(mask, box_mask(mask.shape, row[2:6]))
+
+
+def test_tiny_scene_moves_at_constant_velocity() -> None:
+    spec = tiny_scene()
+    track = render_scene(noiseless(spec), seed=0).track(1)
+    mover = spec.movers[0]
+    centres = track[:, 2:4] + track[:, 4:6] / 2
+    expected = np.array(mover.start_xy) + np.outer(np.arange(30), mover.velocity_px_per_frame)
+    assert np.abs(centres - expected).max() <= 1.0  # whole-pixel boxes
+    assert 1.0 <= np.hypot(*mover.velocity_px_per_frame) <= 6.0
+
+
+def test_occluder_hides_the_mover_and_visibility_counts_pixels() -> None:
+    # A 20x10 mover at x = 10 + 2t, y = 30; a 30-wide plate at x in [40, 70).
+    mover = Mover(1, RED, YELLOW, (20, 10), (20, 35), (2.0, 0.0))
+    plate = Occluder((40, 20, 30, 40), text_lines=("AB",))
+    spec = SceneSpec(120, 80, 40, movers=(mover,), occluders=(plate,), noise_sigma=0.0)
+    scene = render_scene(spec, seed=0)
+    for t in range(40):
+        (row,) = scene.gt_at(t)
+        x0 = 10 + 2 * t
+        assert tuple(row[2:6]) == (x0, 30, 20, 10)  # the box does not shrink behind the plate
+        hidden_cols = max(0, min(x0 + 20, 70) - max(x0, 40))
+        assert row[6] == pytest.approx((20 - hidden_cols) / 20)
+        mask = colour_mask(scene.frames[t], RED, YELLOW)
+        expected = box_mask(mask.shape, row[2:6]) & ~box_mask(mask.shape, plate.box_xywh)
+        np.testing.assert_array_equal(mask, expected)
+    vis = scene.track(1)[:, 6]
+    assert vis[0] == 1.0 and vis[15] == 0.0  # x0 = 40: wholly behind the plate
+    # Dark text is drawn on the plate, and stays inside it.
+    plate_px = scene.frames[0][20:60, 40:70]
+    assert (plate_px.max(axis=2) < 80).any()
+    outside = ~box_mask(scene.frames[0].shape, plate.box_xywh)
+    assert not (colour_mask(scene.frames[0], plate.text_bgr) & outside).any()
+
+
+def test_image_border_clips_the_box_and_lowers_visibility() -> None:
+    # Enters from the left: full box x = -30 + 3t, 30 wide.
+    mover = Mover(1, RED, YELLOW, (30, 20), (-25, 40), (3.0, 0.0), first_frame=2)
+    spec = SceneSpec(100, 80, 25, movers=(mover,), noise_sigma=0.0)
+    scene = render_scene(spec, seed=0)
+    assert len(scene.gt_at(0)) == 0 and len(scene.gt_at(2)) == 0  # not alive / wholly outside
+    partly = 0
+    for t in range(3, 25):
+        x0 = -40 + 3 * (t - 2)
+        inside = min(x0 + 30, 100) - max(x0, 0)
+        if inside <= 0:
+            assert len(scene.gt_at(t)) == 0
+            continue
+        (row,) = scene.gt_at(t)
+        assert tuple(row[2:6]) == (max(x0, 0), 30, inside, 20)
+        assert row[6] == pytest.approx(inside / 30)
+        partly += inside < 30
+    assert partly >= 5
+
+
+def test_a_later_mover_covers_an_earlier_one() -> None:
+    below = Mover(1, RED, YELLOW, (20, 20), (30, 30))
+    above = Mover(2, BLUE, PINK, (20, 20), (40, 30))  # overlaps the right half of mover 1
+    scene = render_scene(SceneSpec(80, 60, 1, movers=(below, above), noise_sigma=0.0), seed=0)
+    rows = {int(r[1]): r for r in scene.gt_at(0)}
+    assert rows[1][6] == pytest.approx(0.5) and rows[2][6] == 1.0
+    assert colour_mask(scene.frames[0], RED, YELLOW).sum() == 200
+
+
+def test_size_change_and_last_frame() -> None:
+    mover = Mover(1, RED, YELLOW, (20, 40), (50, 50), size_change_pct=50.0, last_frame=10)
+    track = render_scene(SceneSpec(120, 120, 20, movers=(mover,), noise_sigma=0.0), seed=0).track(1)
+    assert track[:, 0].tolist() == list(range(11))
+    assert tuple(track[0, 4:6]) == (20, 40) and tuple(track[-1, 4:6]) == (30, 60)
+
+
+def test_occlusion_scene_hides_the_target_mid_clip() -> None:
+    spec = occlusion_scene(320, 240, 60)  # a smaller version keeps the story
+    assert len(spec.movers) == 1 and len(spec.occluders) == 1
+    vis = render_scene(noiseless(spec), seed=0).track(1)[:, 6]
+    assert len(vis) == 60
+    assert vis[:10].min() == 1.0 and vis[-10:].min() == 1.0
+    hidden = np.flatnonzero(vis == 0.0)
+    assert len(hidden) >= 3 and 20 <= hidden.mean() <= 40
+
+
+def test_three_movers_scene_story() -> None:
+    spec = three_movers_scene()
+    assert [m.mover_id for m in spec.movers] == [1, 2, 3]
+    assert len({m.body_bgr for m in spec.movers}) == 3
+    for m in spec.movers:
+        assert 30 <= max(m.size_wh) <= 90 and 2 <= np.hypot(*m.velocity_px_per_frame) <= 6
+    scene = render_scene(noiseless(three_movers_scene(320, 240, 60)), seed=0)
+    min_vis = {i: scene.track(i)[:, 6].min() for i in (1, 2, 3)}
+    assert min_vis[1] == 0.0 and min_vis[2] == 1.0  # only mover 1 goes behind the plate
+
+
+def test_background_does_not_share_the_movers_hues() -> None:
+    spec = three_movers_scene(320, 240, 1)
+    plain = render_scene(dataclasses.replace(spec, movers=(), occluders=(), distractors=()), seed=0)
+    assert plain.frames[0].std() > 8  # textured, not flat
+    hsv = cv2.cvtColor(plain.frames[0], cv2.COLOR_BGR2HSV).reshape(-1, 3).astype(int)
+    assert hsv[:, 1].max() < 128  # no strongly saturated background pixel
+    coloured = hsv[hsv[:, 1] >= 30]
+    for m in spec.movers:
+        for bgr in (m.body_bgr, m.patch_bgr):
+            hue = int(cv2.cvtColor(np.uint8([[bgr]]), cv2.COLOR_BGR2HSV)[0, 0, 0])
+            gap = np.minimum(np.abs(coloured[:, 0] - hue), 180 - np.abs(coloured[:, 0] - hue))
+            assert (gap <= 10).mean() < 0.01, (m.mover_id, bgr)  # 20 degrees either side
+
+
+def test_noise_is_fresh_per_frame_and_seeded() -> None:
+    spec = dataclasses.replace(tiny_scene(), movers=(), noise_sigma=3.0)
+    a, b = render_scene(spec, seed=1), render_scene(spec, seed=1)
+    np.testing.assert_array_equal(a.frames, b.frames)
+    diff = a.frames[1].astype(float) - a.frames[0].astype(float)
+    assert diff.std() == pytest.approx(3.0 * np.sqrt(2), rel=0.1)
+    c = render_scene(spec, seed=2)
+    assert not np.array_equal(a.frames, c.frames)
+
+
+def test_distractors_are_drawn_under_movers() -> None:
+    spot = Distractor((20, 20, 30, 30), (200, 190, 30))
+    mover = Mover(1, RED, YELLOW, (10, 10), (35, 35))
+    frame = render_scene(SceneSpec(80, 60, 1, movers=(mover,), distractors=(spot,), noise_sigma=0),
+                         seed=0).frames[0]
+    assert colour_mask(frame, spot.bgr).sum() == 30 * 30 - 100
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [
+    ({"width": 4}, "width"), ({"frames": 0}, "frames"), ({"fps": 0.0}, "fps"),
+    ({"noise_sigma": -1.0}, "noise_sigma"),
+])
+def test_scene_spec_errors_name_the_parameter(kwargs: dict[str, float], name: str) -> None:
+    base = {"width": 64, "height": 48, "frames": 5}
+    with pytest.raises(ValueError, match=name):
+        SceneSpec(**(base | kwargs))  # type: ignore[arg-type]
+
+
+def test_mover_errors_name_the_parameter() -> None:
+    with pytest.raises(ValueError, match="mover_id"):
+        Mover(0, RED, YELLOW, (10, 10), (5, 5))
+    with pytest.raises(ValueError, match="body_bgr"):
+        Mover(1, (0, 0, 300), YELLOW, (10, 10), (5, 5))
+    with pytest.raises(ValueError, match="last_frame"):
+        Mover(1, RED, YELLOW, (10, 10), (5, 5), first_frame=5, last_frame=2)
+    twins = (Mover(1, RED, YELLOW, (10, 10), (5, 5)), Mover(1, BLUE, PINK, (10, 10), (5, 5)))
+    with pytest.raises(ValueError, match="distinct"):
+        SceneSpec(64, 48, 5, movers=twins)
+
+
+def test_write_video_reads_back_with_frame_count_and_size(tmp_path: Path) -> None:
+    scene = render_scene(tiny_scene(), seed=0)
+    path = write_video(tmp_path / "clip.mp4", scene.frames, 25.0)
+    capture = cv2.VideoCapture(str(path))
+    decoded = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        decoded.append(frame)
+    capture.release()
+    assert len(decoded) == 30
+    assert decoded[0].shape == (120, 160, 3)
+    # Lossy, but the same picture.
+    assert np.abs(decoded[10].astype(float) - scene.frames[10]).mean() < 8
+
+
+def test_write_mot_gt_parses_back_to_the_same_boxes(tmp_path: Path) -> None:
+    mover = Mover(1, RED, YELLOW, (20, 10), (20, 35), (2.0, 0.0))
+    other = Mover(2, BLUE, PINK, (12, 12), (90, 10), (0.0, 1.0), first_frame=3)
+    plate = Occluder((40, 20, 30, 40))
+    scene = render_scene(SceneSpec(120, 80, 40, movers=(mover, other), occluders=(plate,),
+                                   noise_sigma=0.0), seed=0)
+    path = write_mot_gt(tmp_path / "gt" / "gt.txt", scene)
+    rows = np.loadtxt(path, delimiter=",", ndmin=2)
+    assert rows.shape == (len(scene.gt), 9)
+    np.testing.assert_array_equal(rows[:, 0], scene.gt[:, 0] + 1)  # frames from 1
+    np.testing.assert_array_equal(rows[:, 1:6], scene.gt[:, 1:6])
+    np.testing.assert_allclose(rows[:, 8], scene.gt[:, 6], atol=1e-5)
+    np.testing.assert_array_equal(rows[:, 6], (scene.gt[:, 6] >= 0.25).astype(float))
+    assert set(rows[:, 7]) == {1.0}
+    assert (rows[:, 6] == 0).any() and (rows[:, 6] == 1).any()
+    assert path.read_text().splitlines() == mot_gt_rows(scene)
+
+
+def test_write_seqinfo(tmp_path: Path) -> None:
+    spec = tiny_scene()
+    path = write_seqinfo(tmp_path / "seqinfo.ini", "tiny", spec, im_dir="video.mp4", im_ext=".mp4")
+    parser = configparser.ConfigParser()
+    parser.read(path)
+    seq = parser["Sequence"]
+    assert seq["name"] == "tiny" and seq["imDir"] == "video.mp4" and seq["imExt"] == ".mp4"
+    assert (int(seq["seqLength"]), int(seq["imWidth"]), int(seq["imHeight"])) == (30, 160, 120)
+    assert float(seq["frameRate"]) == 25.0
+
+
+def test_committed_samples_match_the_generator() -> None:
+    # The ground truth does not depend on the noise, so a noiseless render is enough.
+    for name, make in (("occlusion", occlusion_scene), ("three_movers", three_movers_scene)):
+        folder = SAMPLES / name
+        scene = render_scene(noiseless(make()), seed=0)
+        assert (folder / "gt" / "gt.txt").read_text().splitlines() == mot_gt_rows(scene)
+        capture = cv2.VideoCapture(str(folder / "video.mp4"))
+        assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 150
+        assert (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))) == (640, 480)
+        capture.release()
+    assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 2 * 1024 * 1024
