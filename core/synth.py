@@ -319,11 +319,12 @@ _DISTRACT_YELLOW, _DISTRACT_ORANGE = (35, 205, 235), (30, 120, 230)
 
 
 def _layout(width: int, height: int, frames: int, start: tuple[float, float],
-            end: tuple[float, float], first: int = 0) -> dict[str, tuple[float, float]]:
+            end: tuple[float, float], first: int = 0
+            ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the frame)."""
     span = max(frames - 1 - first, 1)
-    return {"start_xy": (start[0] * width, start[1] * height),
-            "velocity_px_per_frame": ((end[0] - start[0]) * width / span,
-                                      (end[1] - start[1]) * height / span)}
+    return ((start[0] * width, start[1] * height),
+            ((end[0] - start[0]) * width / span, (end[1] - start[1]) * height / span))
 
 
 def _text_block(width: int, height: int) -> Occluder:
@@ -337,7 +338,7 @@ def occlusion_scene(width: int = 640, height: int = 480, frames: int = 150) -> S
     """One car-like target crossing left to right, wholly behind a text block mid-clip."""
     s = width / 640
     target = Mover(1, _RED, _CYAN, (64 * s, 40 * s),
-                   **_layout(width, height, frames, (0.1, 0.5), (0.9, 0.5)),
+                   *_layout(width, height, frames, (0.1, 0.5), (0.9, 0.5)),
                    wiggle_px=(0.0, 6 * s), wiggle_period_frames=frames / 2)
     distractors = (Distractor((round(0.08 * width), round(0.12 * height), round(40 * s), round(28 * s)),
                               _DISTRACT_YELLOW),
@@ -354,14 +355,14 @@ def three_movers_scene(width: int = 640, height: int = 480, frames: int = 150) -
     movers = (
         # Crosses the frame horizontally through the text block.
         Mover(1, _RED, _CYAN, (60 * s, 40 * s),
-              **_layout(width, height, frames, (0.07, 0.5), (0.95, 0.5))),
+              *_layout(width, height, frames, (0.07, 0.5), (0.95, 0.5))),
         # Walks down the left side, coming closer (growing).
         Mover(2, _BLUE, _PINK, (40 * s, 70 * s),
-              **_layout(width, height, frames, (0.22, 0.13), (0.31, 0.8)),
+              *_layout(width, height, frames, (0.22, 0.13), (0.31, 0.8)),
               size_change_pct=30.0),
         # Enters from the right edge later, drifting left along the bottom, wiggling and shrinking.
         Mover(3, _MAGENTA, _CYAN, (54 * s, 54 * s),
-              **_layout(width, height, frames, (1.04, 0.84), (0.47, 0.76), first=late),
+              *_layout(width, height, frames, (1.04, 0.84), (0.47, 0.76), first=late),
               wiggle_px=(0.0, 10 * s), wiggle_period_frames=frames / 3,
               size_change_pct=-20.0, first_frame=late),
     )
@@ -377,7 +378,7 @@ def tiny_scene(width: int = 160, height: int = 120, frames: int = 30) -> SceneSp
     """One small mover at constant velocity over a textured background, for unit tests."""
     s = width / 160
     mover = Mover(1, _RED, _CYAN, (24 * s, 16 * s),
-                  **_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6)))
+                  *_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6)))
     return SceneSpec(width, height, frames, 25.0, (mover,), background_seed=3)
 
 
@@ -403,7 +404,7 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
     size = (frames.shape[2], frames.shape[1])
     for fourcc, suffix in (("mp4v", path.suffix or ".mp4"), ("MJPG", ".avi")):
         target = path.with_suffix(suffix)
-        writer = cv2.VideoWriter(str(target), cv2.VideoWriter_fourcc(*fourcc), float(fps), size)
+        writer = cv2.VideoWriter(str(target), cv2.VideoWriter.fourcc(*fourcc), float(fps), size)
         if not writer.isOpened():
             writer.release()
             continue
