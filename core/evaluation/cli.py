@@ -1,0 +1,76 @@
+"""Entry points for `psotrack eval`: `run_eval(args)` for server/cli.py, `main_eval(argv)` standalone.
+
+Exit codes: 0 done, 2 bad arguments (unknown tracker, bad parameter, no annotated sequence).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..params import ParamError
+
+log = logging.getLogger(__name__)
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+
+
+def run_eval_cli(datasets: Sequence[str], trackers: str | Sequence[str] | None, out: str | Path, *,
+                 quick: bool = False, max_frames: int | None = None, motion_step: int = 1,
+                 motion_max_frames: int | None = None, progress: bool = True) -> int:
+    """Evaluate and write the report; a one-line summary and errors go to stderr."""
+    import cv2
+
+    from .runner import EvalOptions, evaluate
+
+    # One thread for every tracker, so ms/frame compares like with like (notes/peers.md).
+    cv2.setNumThreads(1)
+    options = EvalOptions(max_frames=max_frames, motion_frame_step=max(1, motion_step),
+                          motion_max_frames=motion_max_frames, sweep=not quick, ablation=not quick)
+    try:
+        report = evaluate(list(datasets), trackers, out, progress=progress, options=options)
+    except (ParamError, ValueError) as error:
+        sys.stderr.write(f"psotrack eval: {error}\n")
+        return EXIT_USAGE
+    sys.stderr.write(f"psotrack eval: {len(report['sequences'])} sequences, {len(report['trackers'])} trackers; "
+                     f"report in {Path(out) / 'report.md'}\n")
+    return EXIT_OK
+
+
+def run_eval(args: Any) -> int:
+    """Adapter for server/cli.py's argparse namespace (datasets, trackers, out, quick, ...)."""
+    return run_eval_cli(args.datasets, getattr(args, "trackers", None), getattr(args, "out", "psotrack-eval"),
+                        quick=bool(getattr(args, "quick", False)),
+                        max_frames=getattr(args, "max_frames", None),
+                        motion_step=getattr(args, "motion_step", 1) or 1,
+                        motion_max_frames=getattr(args, "motion_max_frames", None))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="psotrack eval", description="score trackers on annotated sequences")
+    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
+    parser.add_argument("--trackers", default=None,
+                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker")
+    parser.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
+    parser.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
+    parser.add_argument("--max-frames", type=int, default=None, help="use only the first N frames of each clip")
+    parser.add_argument("--motion-step", type=int, default=1,
+                        help="CDnet: score every N-th frame of the temporal ROI")
+    parser.add_argument("--motion-max-frames", type=int, default=None,
+                        help="CDnet: score only the first N frames of the temporal ROI")
+    return parser
+
+
+def main_eval(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    return run_eval(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main_eval())

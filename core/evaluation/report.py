@@ -1,0 +1,194 @@
+"""report.md, report.json and PNG plots of an evaluation (see runner.evaluate)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .metrics import PRECISION_THRESHOLDS_PX, SUCCESS_THRESHOLDS
+
+log = logging.getLogger(__name__)
+
+
+def _f(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "–"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _plots(report: dict[str, Any], out_dir: Path) -> list[str]:
+    """OTB success/precision curves per single-target clip and speed-accuracy charts."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written: list[str] = []
+    for seq in report["sequences"]:
+        single = seq.get("single") or {}
+        if not single:
+            continue
+        fig, (ax_s, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2))
+        for name, s in sorted(single.items(), key=lambda kv: -kv[1]["success_auc"]):
+            ax_s.plot(SUCCESS_THRESHOLDS, s["success_curve"], label=f"{name} [{s['success_auc']:.3f}]")
+            ax_p.plot(PRECISION_THRESHOLDS_PX, s["precision_curve"], label=f"{name} [{s['precision_20px']:.3f}]")
+        ax_s.set(title=f"Success plot of OPE: {seq['name']}", xlabel="overlap threshold (IoU >)",
+                 ylabel="success rate", xlim=(0, 1), ylim=(0, 1.02))
+        ax_p.set(title=f"Precision plot of OPE: {seq['name']}", xlabel="location error threshold (px)",
+                 ylabel="precision", xlim=(0, 50), ylim=(0, 1.02))
+        ax_p.axvline(20, color="grey", lw=0.6, ls=":")
+        for ax in (ax_s, ax_p):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="lower left" if ax is ax_s else "lower right")
+        fig.tight_layout()
+        name = f"otb_{_safe(seq['name'])}.png"
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    sweep = report.get("sweep") or []
+    for seq_name in sorted({r["sequence"] for r in sweep}):
+        rows = [r for r in sweep if r["sequence"] == seq_name]
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for particles in sorted({r["particles"] for r in rows}):
+            sub = sorted((r for r in rows if r["particles"] == particles), key=lambda r: r["iterations"])
+            ax.plot([r["ms_per_frame"] for r in sub], [r["success_auc"] for r in sub], "o-",
+                    label=f"{particles} particles")
+            for r in sub:
+                ax.annotate(f"{r['iterations']} it", (r["ms_per_frame"], r["success_auc"]),
+                            fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.set(title=f"psotrack speed vs accuracy: {seq_name}", xlabel="ms per frame (1 thread)",
+               ylabel="success AUC")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        name = f"speed_accuracy_{_safe(seq_name)}.png"
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    return written
+
+
+def render_markdown(report: dict[str, Any]) -> str:
+    """The human-readable report."""
+    env = report.get("environment", {})
+    lines = ["# psotrack evaluation", "",
+             f"Generated {report.get('generated_at', '')}; Python {env.get('python')}, NumPy {env.get('numpy')}, "
+             f"OpenCV {env.get('opencv')} ({env.get('opencv_threads')} thread(s)); "
+             f"contrib trackers {'available' if env.get('contrib_trackers') else 'not installed'}.", "",
+             "Single target: OTB one-pass evaluation from the first scored gt box. AUC = mean of the "
+             "success curve (IoU > t, t = 0..1 in 21 steps); P@20 = share of frames with centre error "
+             "<= 20 px; lock = share with IoU >= 0.5. A frame without a box scores IoU 0. "
+             "Multi target: CLEAR-MOT via py-motmetrics (match at IoU >= 0.5), MOTP as mean IoU of matches, "
+             "HOTA as in TrackEval. Motion: CDnet pixel counts in the temporal and spatial ROI; shadow (50) "
+             "counts as background, 85/170 are not evaluated. ms/frame is wall-clock per frame of the "
+             "tracker alone (frames are decoded beforehand).", ""]
+    for note in report.get("notes", []):
+        lines.append(f"- {note}")
+    if report.get("notes"):
+        lines.append("")
+    for seq in report["sequences"]:
+        lines += [f"## {seq['name']} ({seq['layout']}, {seq['kind']}, {seq.get('frames_used', seq['frames'])} frames)", ""]
+        for note in seq.get("notes", []):
+            lines.append(f"- {note}")
+        if seq.get("start"):
+            lines.append(f"- start box (frame {seq['start']['frame']}): {[round(v, 1) for v in seq['start']['box']]}")
+        if seq.get("temporal_roi"):
+            first, last = seq["temporal_roi"]
+            lines.append(f"- temporal ROI: frames {first}-{last} (0-based)")
+        lines.append("")
+        if seq.get("single"):
+            rows = [[name, _f(s["success_auc"]), _f(s["precision_20px"]), _f(s["lock_rate"]),
+                     _f(s["mean_iou"]), _f(s["ms_per_frame"], 1)]
+                    for name, s in sorted(seq["single"].items(), key=lambda kv: -kv[1]["success_auc"])]
+            lines += ["Single target:", ""]
+            lines += _table(["tracker", "AUC", "P@20", "lock", "mean IoU", "ms/frame"], rows) + [""]
+        if seq.get("multi"):
+            rows = [[name, _f(m["mota"]), _f(m["motp_iou"]), _f(m["idf1"]), _f(m["hota"]),
+                     str(m["id_switches"]), str(m["false_positives"]), str(m["misses"]),
+                     f"{m['mostly_tracked']}/{m['partially_tracked']}/{m['mostly_lost']}",
+                     _f(m["ms_per_frame"], 1)]
+                    for name, m in sorted(seq["multi"].items(), key=lambda kv: -kv[1]["mota"])]
+            lines += ["Multi target:", ""]
+            lines += _table(["tracker", "MOTA", "MOTP (IoU)", "IDF1", "HOTA", "IDSW", "FP", "FN",
+                             "MT/PT/ML", "ms/frame"], rows) + [""]
+        if seq.get("motion"):
+            rows = [[name, _f(m["precision"]), _f(m["recall"]), _f(m["f_measure"]), _f(m["specificity"]),
+                     _f(m["pwc"], 2), str(m["shadow_fp"]), str(m["frames_scored"]), _f(m["ms_per_frame"], 2)]
+                    for name, m in seq["motion"].items()]
+            lines += ["Motion detection (foreground masks):", ""]
+            lines += _table(["detector of", "precision", "recall", "F", "specificity", "PWC %",
+                             "shadow FP px", "frames", "ms/frame"], rows) + [""]
+        for name, why in seq.get("skipped", {}).items():
+            lines.append(f"- {name}: {why}")
+        if seq.get("skipped"):
+            lines.append("")
+    sweep = report.get("sweep") or []
+    if sweep:
+        lines += ["## Speed vs accuracy (psotrack:default, particles x iterations)", ""]
+        rows = [[r["sequence"], str(r["particles"]), str(r["iterations"]), _f(r["success_auc"]),
+                 _f(r["precision_20px"]), _f(r["ms_per_frame"], 1)] for r in sweep]
+        lines += _table(["sequence", "particles", "iterations", "AUC", "P@20", "ms/frame"], rows) + [""]
+    ablation = report.get("ablation")
+    if ablation:
+        singles, multis = ablation["single_sequences"], ablation["multi_sequences"]
+        header = ["config"] + [f"AUC {s}" for s in singles] + ["mean AUC"]
+        header += [f"MOTA / IDF1 {m}" for m in multis] + ["ms/frame"]
+        paper_row = ablation["rows"][0]
+        rows = []
+        for row in ablation["rows"]:
+            cells = [row["config"]] + [_f(row["single"][s]["success_auc"]) for s in singles]
+            delta = row["mean_success_auc"] - paper_row["mean_success_auc"]
+            cells.append(f"{_f(row['mean_success_auc'])} ({delta:+.3f})" if singles else "–")
+            cells += [f"{_f(row['multi'][m]['mota'])} / {_f(row['multi'][m]['idf1'])}" for m in multis]
+            cells.append(_f(row["mean_ms_per_frame"], 1))
+            rows.append(cells)
+        lines += ["## Ablation: each departure from the paper alone", "",
+                  "Rows: preset `paper`, then `paper` with one field set to its `default` value, then "
+                  "`default`. The bracket is the change in mean AUC against `paper`.", ""]
+        lines += _table(header, rows) + [""]
+    if report.get("plots"):
+        lines += ["## Plots", ""] + [f"- ![{p}]({p})" for p in report["plots"]] + [""]
+    return "\n".join(lines)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no NaN/inf
+    return value
+
+
+def write_report(report: dict[str, Any], out_dir: Path) -> None:
+    """Write plots, report.json and report.md into `out_dir` (created if needed)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        report["plots"] = _plots(report, out_dir)
+    except Exception:  # plots are a nicety; the numbers must still be written
+        log.exception("plotting failed")
+        report["plots"] = []
+    (out_dir / "report.json").write_text(json.dumps(_jsonable(report), indent=1))
+    (out_dir / "report.md").write_text(render_markdown(report))
