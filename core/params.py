@@ -83,6 +83,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("topology", str, "neighbourhood that p_g is taken from", choices=("global", "ring")),
     ParamSpec("velocity_clamp", float, "largest step per iteration, as a share of the search range", 0.01, 2),
     ParamSpec("search_factor", float, "how far particles may move, as a multiple of shift_px and scale_pct", 1, 10),
+    ParamSpec("size_memory", float, "EMA rate of a track's reference size, which the search may always return to (0 = never)", 0, 1),
     ParamSpec("min_window_px", float, "smallest window side", 2, 200, unit="px"),
     ParamSpec("seed", int, "random seed; the same seed, video and parameters give the same results", 0, 2**32 - 1),
     # Appearance (paper 4.4).
@@ -95,6 +96,9 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
     ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
     ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
+    ParamSpec("relative_threshold", float, "candidates below this share of the track's typical fitness are not passed either", 0, 1),
+    ParamSpec("fitness_memory", float, "EMA rate of a track's typical fitness", 0.001, 1),
+    ParamSpec("occlusion_area", float, "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)", 0, 1),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
     ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
     # Bayes filter (paper 4.5).
@@ -117,6 +121,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
     ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
+    ParamSpec("birth_max_similarity", float, "a detection whose colours match its surroundings this well (BC) is background uncovered, not an object (1 = no check)", 0, 1),
     ParamSpec("border_px", int, "a track whose window leaves the frame by more than this ends", 0, 1000, unit="px"),
     ParamSpec("duplicate_iou", float, "two tracks overlapping more than this are one object: the younger ends", 0.05, 1),
 )
@@ -137,6 +142,7 @@ class TrackerParams:
     topology: Topology = "global"
     velocity_clamp: float = 0.5
     search_factor: float = 2.0
+    size_memory: float = 0.05
     min_window_px: float = 6.0
     seed: int = 0
     hue_bins: int = 16
@@ -148,6 +154,9 @@ class TrackerParams:
     surround_pct: float = 50.0
     fitness_eps: float = 1e-3
     fitness_threshold: float = 1.2
+    relative_threshold: float = 0.75
+    fitness_memory: float = 0.1
+    occlusion_area: float = 0.6
     model_mask: bool = True
     model_update: float = 0.0
     selection: SelectionKind = "posterior"
@@ -167,6 +176,7 @@ class TrackerParams:
     min_area_px: int = 150
     birth_frames: int = 3
     birth_motion_px: float = 3.0
+    birth_max_similarity: float = 0.8
     border_px: int = 0
     duplicate_iou: float = 0.5
 
@@ -203,8 +213,8 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
-    motion_smoothing=1.0, lost_search_growth=1.0, lost_search_max=1.0,
+    fitness_threshold=1.5, birth_max_similarity=1.0, relative_threshold=0.0, occlusion_area=0.0, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    motion_smoothing=1.0, size_memory=0.0, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

@@ -12,6 +12,7 @@ import numpy as np
 from .appearance import (
     BinScheme,
     IntegralHistogram,
+    bhattacharyya,
     bin_image,
     fitness_from_similarity,
     histogram,
@@ -44,8 +45,10 @@ class _Track:
     reference_mask: np.ndarray | None
     first_frame: int
     last_centre: np.ndarray
+    reference_size: np.ndarray
     lost_frames: int = 0
     fitness: float = 0.0
+    typical_fitness: float = 0.0
     tracked: bool = True
 
     def box_xywh(self) -> np.ndarray:
@@ -128,7 +131,7 @@ class Tracker:
             track_id=self._next_id, centre=centre[:2].copy(), size=centre[2:].copy(),
             velocity=np.zeros(2), model=reference_model(patch, use_mask, bin_scheme(self.params)),
             reference_bgr=patch, reference_mask=patch_mask, first_frame=self.frame_index,
-            last_centre=centre[:2].copy(), fitness=0.0,
+            last_centre=centre[:2].copy(), reference_size=centre[2:].copy(), fitness=0.0,
         ))
         self._next_id += 1
 
@@ -160,11 +163,30 @@ class Tracker:
                 _Birth(box, previous.first_centre, previous.frames + 1)
             moved = float(np.linalg.norm(centre - birth.first_centre))
             if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
-                mask = self.detector.foreground_mask if self.detector is not None else None
-                self._start_track(frame, box, mask)
+                if self._stands_out(frame, box):
+                    mask = self.detector.foreground_mask if self.detector is not None else None
+                    self._start_track(frame, box, mask)
             else:
                 births.append(birth)
         self._births = births
+
+    def _stands_out(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
+        """Whether a detection's colours differ from its surroundings: the background a moving
+        object uncovers (its ghost in a running average) looks like what is around it."""
+        p = self.params
+        if p.birth_max_similarity >= 1.0:
+            return True
+        scheme = bin_scheme(p)
+        window = xywh_to_cxcywh(box_xywh)[None]
+        grow = 1.0 + 2.0 * p.surround_pct / 100.0
+        x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
+        x1, y1 = max(0, x1), max(0, y1)
+        x2, y2 = min(self.width, x2), min(self.height, y2)
+        integral = IntegralHistogram(bin_image(frame[y1:y2, x1:x2], scheme), scheme.n_bins, (int(x1), int(y1)))
+        inner = integral.counts(windows_to_xyxy(window))
+        ring = integral.counts(np.array([[x1, y1, x2, y2]])) - inner
+        similarity = float(bhattacharyya(normalise(inner), normalise(ring))[0])
+        return similarity <= p.birth_max_similarity
 
     # -- search ------------------------------------------------------------------------------
 
@@ -178,13 +200,16 @@ class Tracker:
         else:
             predicted = track.centre.copy()
         w, h = track.size
+        # With size memory the search may always grow back to the reference size, so a window
+        # that shrank onto the visible part of a partly hidden target can recover at once.
+        w_ref, h_ref = track.reference_size if p.size_memory > 0 else track.size
         reach_px = max(shift_px * p.search_factor, 1.0)
         size_reach = min(scale * p.search_factor, 0.95)
         lower = np.array([max(predicted[0] - reach_px, 0.0), max(predicted[1] - reach_px, 0.0),
                           max(p.min_window_px, w * (1 - size_reach)), max(p.min_window_px, h * (1 - size_reach))])
         upper = np.array([min(predicted[0] + reach_px, self.width - 1.0), min(predicted[1] + reach_px, self.height - 1.0),
-                          max(min(w * (1 + size_reach), self.width), p.min_window_px),
-                          max(min(h * (1 + size_reach), self.height), p.min_window_px)])
+                          max(min(max(w, w_ref) * (1 + size_reach), self.width), p.min_window_px),
+                          max(min(max(h, h_ref) * (1 + size_reach), self.height), p.min_window_px)])
         upper = np.maximum(upper, lower)
         predicted = np.clip(predicted, lower[:2], upper[:2])
 
@@ -210,6 +235,8 @@ class Tracker:
         start[:, :2] = predicted + offsets[:, :2]
         start[:, 2:] = np.array([w, h]) * (1.0 + offsets[:, 2:])
         start[0] = [predicted[0], predicted[1], w, h]  # the prediction itself is always tried
+        if p.size_memory > 0 and n > 1:
+            start[1] = [predicted[0], predicted[1], w_ref, h_ref]
         settings = PsoSettings(
             inertia=p.inertia, cognitive=p.cognitive, social=p.social,
             v_max=np.maximum(p.velocity_clamp * (upper - lower), 1e-6), lower=lower, upper=upper,
@@ -217,7 +244,8 @@ class Tracker:
         )
         swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, self.rng)
 
-        candidates = np.flatnonzero(swarm.best_fitness >= p.fitness_threshold)
+        threshold = max(p.fitness_threshold, p.relative_threshold * track.typical_fitness)
+        candidates = np.flatnonzero(swarm.best_fitness >= threshold)
         frames_since = track.lost_frames + 1
         motion = (swarm.best_positions[candidates, :2] - track.last_centre) / frames_since
         pick = select_candidate(motion, swarm.best_fitness[candidates], np.zeros(2), track.velocity,
@@ -246,13 +274,25 @@ class Tracker:
             if keeps_moving:
                 track.centre = track.centre + track.velocity
             return
-        track.centre = result.window_cxcywh[:2]
-        track.size = result.window_cxcywh[2:]
-        track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+        window = result.window_cxcywh
+        area_share = float(np.prod(window[2:]) / max(np.prod(track.reference_size), 1e-9))
+        if area_share < p.occlusion_area:
+            # Only part of the target is in view (behind an occluder or the frame's edge): the
+            # window fits the visible part, so keep the target's size and predicted motion.
+            predicted = track.centre + (track.velocity if p.predict_motion else 0.0)
+            track.centre = predicted
+            track.size = track.reference_size.copy()
+        else:
+            track.centre = window[:2]
+            track.size = window[2:]
+            track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+            track.reference_size = (1 - p.size_memory) * track.reference_size + p.size_memory * track.size
         track.last_centre = track.centre.copy()
         track.lost_frames = 0
         track.tracked = True
         track.fitness = result.fitness
+        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
+            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
         if result.model_counts is not None and result.model_counts.sum() > 0:
             track.model = (1 - p.model_update) * track.model + p.model_update * normalise(result.model_counts)
 
