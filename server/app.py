@@ -1,0 +1,158 @@
+"""The FastAPI application: `create_app(settings)`.
+
+The lifespan owns the long-lived objects: the SQLite store, the video library, the job
+runner and (when enabled) the viser viewer. Routers only validate, call them, and let
+the handlers below turn domain errors into HTTP status codes with `{"detail": "..."}`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import tomllib
+from collections.abc import AsyncIterator
+from importlib import metadata
+from typing import Any
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from core.frames import VideoError
+from core.params import ParamError, make_params
+
+from .deps import require_token
+from .errors import NotFoundError, ServerError
+from .jobs import JobRunner
+from .library import Library
+from .routers import jobs, meta, samples, ui, videos
+from .settings import REPO_DIR, Settings
+from .store import Store
+
+log = logging.getLogger(__name__)
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("psotrack")
+    except metadata.PackageNotFoundError:
+        try:
+            with open(REPO_DIR / "pyproject.toml", "rb") as handle:
+                return str(tomllib.load(handle)["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "unknown"
+
+
+def _start_demo(settings: Settings, library: Library, runner: JobRunner) -> None:
+    """Track the default sample so that a first visit shows a live (or finished) job."""
+    try:
+        entry = library.sample(settings.default_sample)
+    except NotFoundError as error:
+        log.warning("no demo job: %s", error)
+        return
+    # Paced at the clip's own rate so it can be watched; with the viewer on it loops.
+    job = runner.submit(entry, make_params({}), pace_fps=entry.fps, loop=settings.viewer)
+    log.info("demo job %s on sample %s", job.job_id, entry.name)
+
+
+def _start_viewer(settings: Settings, runner: JobRunner, library: Library) -> Any:
+    """The viser viewer (server/viewer, built separately): `start_viewer(settings, runner,
+    library)` returns a handle with `stop()` and `port`. A missing viewer is not fatal."""
+    try:
+        from .viewer import start_viewer  # type: ignore[attr-defined]
+    except ImportError as error:
+        log.warning("viewer not available: %s", error)
+        return None
+    return start_viewer(settings, runner, library)
+
+
+def create_app(settings: Settings) -> FastAPI:
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(settings.db_path, settings.results_dir)
+        interrupted = store.recover_interrupted()
+        if interrupted:
+            log.warning("marked %d job(s) interrupted by the last stop as failed", len(interrupted))
+        library = Library(settings, store)
+        runner = JobRunner(settings, store, library)
+        runner.start()
+        app.state.settings, app.state.store = settings, store
+        app.state.library, app.state.runner = library, runner
+        app.state.viewer = None
+        try:
+            if settings.viewer:
+                app.state.viewer = _start_viewer(settings, runner, library)
+            if settings.demo:
+                _start_demo(settings, library, runner)
+            yield
+        finally:
+            runner.shutdown()  # the producer first, then the viewer that shows it
+            if app.state.viewer is not None:
+                try:
+                    app.state.viewer.stop()
+                except Exception:
+                    log.exception("stopping the viewer failed")
+            store.close()
+
+    app = FastAPI(
+        title="psotrack",
+        version=package_version(),
+        summary="Bayes-based object tracking boosted by particle swarm optimisation",
+        lifespan=lifespan,
+        docs_url="/docs",
+    )
+    # Reachable before the lifespan has run (e.g. by dependencies in tests).
+    app.state.settings = settings
+    _add_error_handlers(app)
+    api = [Depends(require_token)]
+    for router in (meta.router, samples.router, videos.router, jobs.router):
+        app.include_router(router, prefix="/api", dependencies=api)
+    app.include_router(ui.router)
+    if settings.static_dir.is_dir():
+        app.mount("/static", StaticFiles(directory=settings.static_dir), name="static")
+    return app
+
+
+def _validation_message(error: RequestValidationError) -> str:
+    parts = []
+    for item in error.errors():
+        loc = [str(p) for p in item.get("loc", ())]
+        if loc and loc[0] == "body":
+            loc = loc[1:]
+        where = ".".join(loc) or "request body"
+        message = str(item.get("msg", "invalid"))
+        message = message.removeprefix("Value error, ")
+        parts.append(f"{where}: {message}")
+    return "; ".join(parts) or "invalid request"
+
+
+def _add_error_handlers(app: FastAPI) -> None:
+    def detail(status: int, message: str, headers: dict[str, str] | None = None) -> JSONResponse:
+        return JSONResponse({"detail": message}, status_code=status, headers=headers)
+
+    @app.exception_handler(ServerError)
+    async def server_error(_: Request, error: ServerError) -> JSONResponse:
+        return detail(error.status_code, str(error))
+
+    @app.exception_handler(ParamError)
+    async def param_error(_: Request, error: ParamError) -> JSONResponse:
+        return detail(422, str(error))
+
+    @app.exception_handler(VideoError)
+    async def video_error(_: Request, error: VideoError) -> JSONResponse:
+        return detail(422, str(error))
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_: Request, error: RequestValidationError) -> JSONResponse:
+        return detail(422, _validation_message(error))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_: Request, error: StarletteHTTPException) -> JSONResponse:
+        return detail(error.status_code, str(error.detail), getattr(error, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def unexpected(_: Request, error: Exception) -> JSONResponse:
+        log.exception("unhandled error")
+        return detail(500, f"internal server error ({type(error).__name__})")

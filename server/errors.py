@@ -1,0 +1,37 @@
+"""Domain errors of the server, each mapped to one HTTP status in `app.py`."""
+
+from __future__ import annotations
+
+
+class ServerError(Exception):
+    """Base of the errors below; `str(error)` is the message the client sees."""
+
+    status_code = 500
+
+
+class NotFoundError(ServerError):
+    """An unknown video, sample, job or frame."""
+
+    status_code = 404
+
+
+class ConflictError(ServerError):
+    """An action that does not fit the job's state (e.g. retuning a finished job)."""
+
+    status_code = 409
+
+
+class UploadTooLargeError(ServerError):
+    status_code = 413
+
+
+class NotAVideoError(ServerError):
+    """An upload that does not decode as video."""
+
+    status_code = 415
+
+
+class InvalidRequestError(ServerError):
+    """A well-formed request whose values cannot be used (a window outside the frame...)."""
+
+    status_code = 422

@@ -1,0 +1,512 @@
+"""The job runner: a bounded pool of worker threads that track clips with `core.track_frames`.
+
+A job is `queued` until a worker takes it, then `running`, then `done`, `failed` or
+`cancelled`; every transition is stored in SQLite. While a job is live it has:
+
+* a `ParamFeed` (PATCH /params and the viewer's sliders post to it; the tracker takes the
+  newest set between frames),
+* a stop request (DELETE, or the server stopping) that `should_stop` reads,
+* progress (frames done, rate) kept in memory and written to SQLite about once a second,
+* a gate between frames for pause / resume / step and for pacing (`pace_fps`),
+* subscribers called with every `(FrameUpdate, frame_bgr)` on the job's thread.
+
+`loop` reruns the clip until the job is cancelled (for the start-up demo); each completed
+pass replaces the stored results. When the server stops, live jobs end `failed` with
+error "server stopped" and their partial results are stored (`complete: false`).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+import uuid
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from core.params import ParamFeed, TrackerParams
+from core.types import FrameUpdate
+
+from .errors import ConflictError, InvalidRequestError, NotFoundError
+from .library import Library, VideoEntry
+from .settings import Settings
+from .store import FINAL_STATUSES, JobRecord, Store, utc_now
+
+log = logging.getLogger(__name__)
+
+FrameCallback = Callable[[FrameUpdate, np.ndarray], None]
+StatusCallback = Callable[["JobSnapshot"], None]
+
+SERVER_STOPPED = "server stopped"
+_CANCELLED = "cancelled"
+_FPS_SMOOTHING = 0.2
+
+
+@dataclass(frozen=True)
+class JobSnapshot:
+    """A job as clients see it: the stored record with the live state laid over it."""
+
+    job_id: str
+    status: str
+    video_id: str
+    video_name: str
+    sample: str | None
+    preset: str
+    params: dict[str, Any]
+    init: list[float] | None
+    pace_fps: float
+    loop: bool
+    paused: bool
+    frames_done: int
+    frames_total: int
+    fps: float
+    passes: int
+    error: str | None
+    created_at: str
+    started_at: str | None
+    finished_at: str | None
+    has_results: bool
+    results_complete: bool | None
+
+    @property
+    def progress(self) -> float:
+        if self.status == "done" and not self.loop:
+            return 1.0
+        return min(1.0, self.frames_done / self.frames_total) if self.frames_total else 0.0
+
+
+@dataclass(eq=False)
+class _LiveJob:
+    job_id: str
+    entry: VideoEntry
+    params: TrackerParams
+    init_xywh: tuple[float, float, float, float] | None
+    loop: bool
+    pace_fps: float
+    feed: ParamFeed
+    cond: threading.Condition = field(default_factory=threading.Condition)
+    stop_reason: str | None = None
+    paused: bool = False
+    step_credits: int = 0
+    parked: bool = False
+    started: bool = False
+    frames_done: int = 0
+    frames_seen: int = 0  # over all passes; step waits on it
+    fps: float = 0.0
+    passes: int = 0
+    last_release: float = 0.0
+    last_flush: float = 0.0
+    subscribers: dict[int, FrameCallback] = field(default_factory=dict)
+    finished: threading.Event = field(default_factory=threading.Event)
+
+    def should_stop(self) -> bool:
+        return self.stop_reason is not None
+
+    def request_stop(self, reason: str) -> None:
+        with self.cond:
+            if self.stop_reason is None:
+                self.stop_reason = reason
+            self.cond.notify_all()
+
+
+class JobRunner:
+    """Runs tracking jobs on `settings.workers` threads. Start with `start()`, end with
+    `shutdown()` (the app's lifespan does both)."""
+
+    def __init__(self, settings: Settings, store: Store, library: Library) -> None:
+        self._settings = settings
+        self._store = store
+        self._library = library
+        self._lock = threading.Lock()
+        self._live: dict[str, _LiveJob] = {}
+        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._threads: list[threading.Thread] = []
+        self._watchers: dict[int, StatusCallback] = {}
+        self._next_token = 0
+        self._closing = False
+
+    # Lifecycle ------------------------------------------------------------------------
+
+    def start(self) -> None:
+        for number in range(self._settings.workers):
+            thread = threading.Thread(target=self._work, name=f"psotrack-job-{number}", daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def shutdown(self, *, reason: str = SERVER_STOPPED, timeout_s: float = 10.0) -> None:
+        """Stop every live job (they end `failed` with `reason`) and the worker threads."""
+        with self._lock:
+            self._closing = True
+            live = list(self._live.values())
+        for job in live:
+            if self._store.update_job(job.job_id, only_if_status=("queued",), status="failed",
+                                      error=reason, finished_at=utc_now()):
+                self._forget(job)
+                self._notify(job.job_id)
+            job.request_stop(reason)
+        for _ in self._threads:
+            self._queue.put(None)
+        deadline = time.monotonic() + timeout_s
+        for thread in self._threads:
+            thread.join(max(0.0, deadline - time.monotonic()))
+            if thread.is_alive():
+                log.warning("%s did not stop within %.0f s", thread.name, timeout_s)
+        self._threads.clear()
+
+    # Jobs -----------------------------------------------------------------------------
+
+    def submit(self, entry: VideoEntry, params: TrackerParams, *, preset: str = "default",
+               init_xywh: tuple[float, float, float, float] | None = None, pace_fps: float = 0.0,
+               loop: bool = False) -> JobSnapshot:
+        """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame."""
+        if init_xywh is not None:
+            check_init(init_xywh, entry)
+        if pace_fps < 0:
+            raise InvalidRequestError(f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}")
+        job_id = uuid.uuid4().hex
+        record = JobRecord(
+            job_id=job_id, video_id=entry.video_id, video_name=entry.name,
+            sample=entry.name if entry.sample else None, status="queued", preset=preset,
+            params=params.to_dict(), init=None if init_xywh is None else [float(v) for v in init_xywh],
+            pace_fps=float(pace_fps), loop=loop, frames_done=0, frames_total=entry.frames, fps=0.0,
+            passes=0, error=None, created_at=utc_now(), started_at=None, finished_at=None,
+            results_file=None, results_complete=None,
+        )
+        job = _LiveJob(job_id, entry, params, init_xywh, loop, float(pace_fps), ParamFeed(params))
+        with self._lock:
+            if self._closing:
+                raise ConflictError("the server is stopping; no new jobs")
+            self._store.add_job(record)
+            self._live[job_id] = job
+        self._queue.put(job_id)
+        self._notify(job_id)
+        return self.get(job_id)
+
+    def get(self, job_id: str) -> JobSnapshot:
+        record = self._store.get_job(job_id)
+        if record is None:
+            raise NotFoundError(f"no job with id {job_id!r}")
+        return self._snapshot(record)
+
+    def list(self, status: str | None = None) -> list[JobSnapshot]:
+        return [self._snapshot(r) for r in self._store.list_jobs(status)]
+
+    def active_jobs(self) -> list[JobSnapshot]:
+        """Queued and running jobs, oldest first."""
+        with self._lock:
+            ids = list(self._live)
+        snapshots = []
+        for job_id in ids:
+            record = self._store.get_job(job_id)
+            if record is not None and record.status not in FINAL_STATUSES:
+                snapshots.append(self._snapshot(record))
+        return sorted(snapshots, key=lambda s: s.created_at)
+
+    def cancel(self, job_id: str) -> JobSnapshot:
+        """Cancel a queued or running job; waits (up to settings.cancel_wait_s) for it to stop."""
+        job = self._live_job(job_id, "cancel")
+        if self._store.update_job(job_id, only_if_status=("queued",), status="cancelled",
+                                  finished_at=utc_now()):
+            job.request_stop(_CANCELLED)
+            self._forget(job)
+            self._notify(job_id)
+            return self.get(job_id)
+        job.request_stop(_CANCELLED)
+        job.finished.wait(self._settings.cancel_wait_s)
+        return self.get(job_id)
+
+    def results(self, job_id: str) -> dict[str, Any]:
+        record = self._store.get_job(job_id)
+        if record is None:
+            raise NotFoundError(f"no job with id {job_id!r}")
+        if record.status not in FINAL_STATUSES:
+            raise ConflictError(f"job {job_id} is {record.status}; its results are available when it ends")
+        doc = self._store.load_results(job_id)
+        if doc is None:
+            raise ConflictError(f"job {job_id} ended {record.status} without results"
+                                + (f": {record.error}" if record.error else ""))
+        return doc
+
+    # Control (the REST API and the viewer use the same calls) --------------------------
+
+    def post_params(self, job_id: str, changes: Mapping[str, Any]) -> TrackerParams:
+        """Retune a queued or running job from its next frame on; raises ParamError (nothing
+        applied) for an unknown name or a value out of range."""
+        job = self._live_job(job_id, "retune")
+        params = job.feed.post(changes)
+        self._store.update_job(job_id, params=params.to_dict())
+        return params
+
+    def pause(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
+        """Hold a running job after its current frame; returns once it is held (or `wait_s`)."""
+        job = self._running_job(job_id, "pause")
+        with job.cond:
+            job.paused = True
+            job.step_credits = 0
+            job.cond.wait_for(lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s)
+        return self.get(job_id)
+
+    def resume(self, job_id: str) -> JobSnapshot:
+        job = self._running_job(job_id, "resume")
+        with job.cond:
+            job.paused = False
+            job.step_credits = 0
+            job.cond.notify_all()
+        return self.get(job_id)
+
+    def step(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
+        """Let exactly one more frame through a paused job (pausing it if it was not), and
+        return once that frame is done (or `wait_s`)."""
+        job = self._running_job(job_id, "step")
+        with job.cond:
+            target = job.frames_seen + 1
+            job.paused = True
+            job.step_credits += 1
+            job.cond.notify_all()
+            job.cond.wait_for(lambda: (job.frames_seen >= target and job.parked) or job.should_stop()
+                              or job.finished.is_set(), wait_s)
+        return self.get(job_id)
+
+    def set_pace(self, job_id: str, pace_fps: float) -> JobSnapshot:
+        """Frames per second a live job is held to (0 = as fast as possible)."""
+        if not 0 <= pace_fps <= 1000:
+            raise InvalidRequestError(f"pace_fps must be in [0, 1000], got {pace_fps}")
+        job = self._live_job(job_id, "pace")
+        with job.cond:
+            job.pace_fps = float(pace_fps)
+            job.cond.notify_all()
+        self._store.update_job(job_id, pace_fps=float(pace_fps))
+        return self.get(job_id)
+
+    def subscribe(self, job_id: str, callback: FrameCallback) -> Callable[[], None]:
+        """Call `callback(update, frame_bgr)` on the job's thread after every frame; returns
+        the function that unsubscribes. Keep callbacks cheap; their exceptions are logged."""
+        job = self._live_job(job_id, "subscribe to")
+        with self._lock:
+            token = self._next_token
+            self._next_token += 1
+            job.subscribers[token] = callback
+
+        def unsubscribe() -> None:
+            with self._lock:
+                job.subscribers.pop(token, None)
+
+        return unsubscribe
+
+    def watch(self, callback: StatusCallback) -> Callable[[], None]:
+        """Call `callback(snapshot)` whenever any job changes status (on the thread that
+        changed it); returns the function that stops watching."""
+        with self._lock:
+            token = self._next_token
+            self._next_token += 1
+            self._watchers[token] = callback
+
+        def unwatch() -> None:
+            with self._lock:
+                self._watchers.pop(token, None)
+
+        return unwatch
+
+    # Internals ------------------------------------------------------------------------
+
+    def _live_job(self, job_id: str, action: str) -> _LiveJob:
+        with self._lock:
+            job = self._live.get(job_id)
+        if job is not None:
+            return job
+        record = self._store.get_job(job_id)
+        if record is None:
+            raise NotFoundError(f"no job with id {job_id!r}")
+        raise ConflictError(f"cannot {action} job {job_id}: it is {record.status}")
+
+    def _running_job(self, job_id: str, action: str) -> _LiveJob:
+        job = self._live_job(job_id, action)
+        if not job.started or job.finished.is_set() or job.should_stop():
+            status = "queued" if not job.started else "ending"
+            raise ConflictError(f"cannot {action} job {job_id}: it is {status}, not running")
+        return job
+
+    def _forget(self, job: _LiveJob) -> None:
+        with self._lock:
+            self._live.pop(job.job_id, None)
+        job.finished.set()
+        with job.cond:
+            job.cond.notify_all()
+
+    def _snapshot(self, record: JobRecord) -> JobSnapshot:
+        with self._lock:
+            job = self._live.get(record.job_id)
+        live = job is not None and record.status == "running"
+        return JobSnapshot(
+            job_id=record.job_id, status=record.status, video_id=record.video_id,
+            video_name=record.video_name, sample=record.sample, preset=record.preset,
+            params=job.feed.current.to_dict() if job is not None else record.params,
+            init=record.init, pace_fps=job.pace_fps if job is not None else record.pace_fps,
+            loop=record.loop, paused=bool(live and job is not None and job.paused),
+            frames_done=job.frames_done if live and job is not None else record.frames_done,
+            frames_total=record.frames_total,
+            fps=round(job.fps, 2) if live and job is not None else record.fps,
+            passes=job.passes if live and job is not None else record.passes,
+            error=record.error, created_at=record.created_at, started_at=record.started_at,
+            finished_at=record.finished_at, has_results=record.results_file is not None,
+            results_complete=record.results_complete,
+        )
+
+    def _notify(self, job_id: str) -> None:
+        with self._lock:
+            watchers = list(self._watchers.values())
+        if not watchers:
+            return
+        try:
+            snapshot = self.get(job_id)
+        except NotFoundError:
+            return
+        for callback in watchers:
+            try:
+                callback(snapshot)
+            except Exception:
+                log.exception("job status watcher failed")
+
+    def _work(self) -> None:
+        while True:
+            job_id = self._queue.get()
+            if job_id is None:
+                return
+            with self._lock:
+                job = self._live.get(job_id)
+            if job is None or job.should_stop():
+                continue
+            try:
+                self._run(job)
+            except Exception:  # the runner's own bug; the job still must not stay 'running'
+                log.exception("job %s crashed the runner", job_id)
+                self._store.update_job(job_id, status="failed", error="internal error in the job runner",
+                                       finished_at=utc_now())
+            finally:
+                self._forget(job)
+                self._notify(job_id)
+
+    def _run(self, job: _LiveJob) -> None:
+        from core.results import ResultsBuilder, track_frames
+
+        if not self._store.update_job(job.job_id, only_if_status=("queued",), status="running",
+                                      started_at=utc_now()):
+            return
+        job.started = True
+        self._notify(job.job_id)
+        log.info("job %s started on %s", job.job_id, job.entry.name)
+        # Mirrors what the tracker produced so far, so a job that fails mid-clip still
+        # leaves partial results behind.
+        mirror: ResultsBuilder | None = None
+        saved_complete = False
+        doc: dict[str, Any] | None = None
+        error: str | None = None
+        try:
+            source = self._library.open(job.entry)
+            while True:
+                params = job.feed.current
+                mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh)
+                job.frames_done = 0
+                job.last_release = time.monotonic()
+                doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
+                                   on_frame=self._frame_hook(job, mirror), should_stop=job.should_stop)
+                if job.should_stop():
+                    break
+                job.passes += 1
+                if job.loop:
+                    doc["passes"] = job.passes
+                self._store.save_results(job.job_id, doc)
+                saved_complete = bool(doc.get("complete", True))
+                if not job.loop:
+                    break
+        except Exception as exc:  # a failing job ends 'failed' and disturbs nobody else
+            log.exception("job %s failed", job.job_id)
+            error = str(exc) or type(exc).__name__
+            if mirror is not None and mirror.frames:
+                doc = mirror.document(complete=False, stopped_reason=f"failed: {error}")
+        reason = job.stop_reason
+        if error is not None:
+            status = "failed"
+        elif reason == _CANCELLED:
+            status = "cancelled"
+        elif reason is not None:
+            status, error = "failed", reason
+        else:
+            status = "done"
+        if doc is not None and status != "done" and not saved_complete:
+            self._store.save_results(job.job_id, doc)  # partial: the core says complete: false
+        frames_done = job.frames_done
+        self._store.update_job(
+            job.job_id, status=status, error=error, finished_at=utc_now(), frames_done=frames_done,
+            fps=round(self._final_fps(doc, job), 2), passes=job.passes,
+            params=job.feed.current.to_dict(),
+        )
+        log.info("job %s %s after %d frames%s", job.job_id, status, frames_done,
+                 f": {error}" if error else "")
+
+    @staticmethod
+    def _final_fps(doc: dict[str, Any] | None, job: _LiveJob) -> float:
+        if job.pace_fps > 0 or doc is None:
+            return job.fps
+        return float(doc.get("timing", {}).get("frames_per_second", job.fps))
+
+    def _frame_hook(self, job: _LiveJob, mirror: Any) -> FrameCallback:
+        flush_s = self._settings.progress_flush_s
+
+        def on_frame(update: FrameUpdate, frame: np.ndarray) -> None:
+            mirror.add(update)
+            now = time.monotonic()
+            elapsed = now - job.last_release
+            if elapsed > 0:
+                rate = 1.0 / elapsed
+                job.fps = rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
+            with job.cond:
+                job.frames_done = update.index + 1
+                job.frames_seen += 1
+                job.cond.notify_all()
+            with self._lock:
+                subscribers = list(job.subscribers.values())
+            for callback in subscribers:
+                try:
+                    callback(update, frame)
+                except Exception:
+                    log.exception("frame subscriber of job %s failed", job.job_id)
+            if now - job.last_flush >= flush_s:
+                job.last_flush = now
+                self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2),
+                                       passes=job.passes)
+            self._gate(job)
+
+        return on_frame
+
+    @staticmethod
+    def _gate(job: _LiveJob) -> None:
+        """Hold the job between frames: pacing, then pause until resumed or stepped."""
+        with job.cond:
+            while job.pace_fps > 0 and not job.should_stop() and not job.paused:
+                delay = job.last_release + 1.0 / job.pace_fps - time.monotonic()
+                if delay <= 0:
+                    break
+                job.cond.wait(delay)
+            if job.paused and not job.should_stop():
+                job.parked = True
+                job.cond.notify_all()
+                job.cond.wait_for(lambda: not job.paused or job.step_credits > 0 or job.should_stop())
+                job.parked = False
+                if job.paused and job.step_credits > 0:
+                    job.step_credits -= 1
+            job.last_release = time.monotonic()
+
+
+def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) -> None:
+    """The first window must have a positive size and lie inside the frame."""
+    x, y, w, h = init_xywh
+    if w < 1 or h < 1:
+        raise InvalidRequestError(f"init [x, y, w, h] must have w and h >= 1 px, got {list(init_xywh)}")
+    if x < 0 or y < 0 or x + w > entry.width or y + h > entry.height:
+        raise InvalidRequestError(
+            f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got {list(init_xywh)}")

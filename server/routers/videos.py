@@ -1,0 +1,51 @@
+"""Uploading clips, listing every trackable clip, and reading single frames."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request, Response
+
+from ..deps import LibraryDep
+from ..models import ErrorBody, VideoPublic
+
+router = APIRouter(prefix="/videos", tags=["videos"])
+
+_UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {"multipart/form-data": {"schema": {
+            "type": "object", "required": ["file"],
+            "properties": {"file": {"type": "string", "format": "binary"}},
+        }}},
+    }
+}
+
+
+@router.post("", status_code=201, openapi_extra=_UPLOAD_BODY,
+             responses={413: {"model": ErrorBody}, 415: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+async def upload_video(request: Request, library: LibraryDep) -> VideoPublic:
+    """Upload a clip as multipart field `file`. It is streamed to disk (413 as soon as it passes
+    the size limit), then decoded in full to check it and count its frames (415 if it does
+    not decode)."""
+    return VideoPublic.of(await library.receive(request))
+
+
+@router.get("")
+def list_videos(library: LibraryDep) -> list[VideoPublic]:
+    """Uploaded clips, then the samples (`"sample": true`)."""
+    return [VideoPublic.of(entry) for entry in library.list()]
+
+
+@router.get("/{video_id}", responses={404: {"model": ErrorBody}})
+def get_video(video_id: str, library: LibraryDep) -> VideoPublic:
+    return VideoPublic.of(library.get(video_id))
+
+
+@router.get("/{video_id}/frames/{index}", response_class=Response,
+            responses={200: {"content": {"image/jpeg": {}}}, 404: {"model": ErrorBody}})
+def get_frame(video_id: str, index: int, library: LibraryDep,
+              quality: Annotated[int, Query(ge=10, le=100)] = 85) -> Response:
+    """Frame `index` (0-based) as JPEG of the given quality."""
+    return Response(library.frame_jpeg(video_id, index, quality=quality), media_type="image/jpeg",
+                    headers={"Cache-Control": "max-age=3600"})

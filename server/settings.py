@@ -1,0 +1,88 @@
+"""Process settings of the tracking server, built once (by `serve_cmd` or a test) and passed down.
+
+Nothing here reads the environment at import time; `default_data_dir()` reads
+XDG_DATA_HOME only when called, from `serve_cmd`.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+REPO_DIR = PACKAGE_DIR.parent
+
+
+def default_data_dir(environ: dict[str, str] | None = None) -> Path:
+    """$XDG_DATA_HOME/psotrack, or ~/.local/share/psotrack."""
+    env = os.environ if environ is None else environ
+    base = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "psotrack"
+
+
+def is_loopback(host: str) -> bool:
+    """True for 'localhost' and loopback addresses (127.0.0.0/8, ::1)."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything the server process is configured with.
+
+    max_upload_bytes: an upload larger than this is refused with 413 while it streams.
+    max_video_width / max_video_height / max_video_frames: larger clips are refused (422).
+    default_sample: the sample tracked at start-up when `demo` is on.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    viewer_port: int = 8080
+    data_dir: Path = field(default_factory=default_data_dir)
+    workers: int = 2
+    max_upload_bytes: int = 500 * 1024 * 1024
+    token: str | None = None
+    demo: bool = True
+    viewer: bool = True
+    samples_dir: Path = REPO_DIR / "samples"
+    static_dir: Path = REPO_DIR / "static"
+    default_sample: str = "three_movers"
+    max_video_width: int = 4096
+    max_video_height: int = 4096
+    max_video_frames: int = 100_000
+    upload_chunk_bytes: int = 1024 * 1024
+    # How often a running job's progress is written to SQLite (it is served live from memory).
+    progress_flush_s: float = 1.0
+    # How long DELETE waits for a running job to stop before answering.
+    cancel_wait_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data_dir", Path(self.data_dir))
+        object.__setattr__(self, "samples_dir", Path(self.samples_dir))
+        object.__setattr__(self, "static_dir", Path(self.static_dir))
+        if self.workers < 1:
+            raise ValueError(f"workers must be at least 1, got {self.workers}")
+        if self.max_upload_bytes < 1:
+            raise ValueError(f"max_upload_bytes must be positive, got {self.max_upload_bytes}")
+        for name in ("port", "viewer_port"):
+            value = getattr(self, name)
+            if not 0 <= value <= 65535:
+                raise ValueError(f"{name} must be in [0, 65535], got {value}")
+
+    @property
+    def videos_dir(self) -> Path:
+        return self.data_dir / "videos"
+
+    @property
+    def results_dir(self) -> Path:
+        return self.data_dir / "results"
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "psotrack.sqlite3"
