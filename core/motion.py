@@ -43,6 +43,10 @@ class MotionDetector:
         self._mog2: cv2.BackgroundSubtractorMOG2 | None = None
         self.frames_seen = 0
         self.foreground_mask: np.ndarray | None = None
+        # Pixels that changed over the last two frames: a moving object changes at its edges,
+        # the background it uncovered (a ghost in the running average) does not.
+        self.changed_mask: np.ndarray | None = None
+        self._recent_grey: list[np.ndarray] = []
 
     def set_params(self, params: TrackerParams) -> None:
         if params.detector != self.params.detector:
@@ -56,6 +60,8 @@ class MotionDetector:
             side = p.blur_px | 1
             grey = cv2.GaussianBlur(grey, (side, side), 0)
         grey_f = grey.astype(np.float32)
+        self._recent_grey = [*self._recent_grey[-1:], grey_f]
+        self.changed_mask = np.where(cv2.absdiff(grey_f, self._recent_grey[0]) > p.fg_threshold, 255, 0).astype(np.uint8)
         if self._background is None:
             self._background = grey_f.copy()
         difference = cv2.absdiff(grey_f, self._background)
@@ -77,6 +83,7 @@ class MotionDetector:
         p = self.params
         if p.detector == "mog2":
             raw = self._raw_mask_mog2(frame_bgr)
+            self.changed_mask = raw
         else:
             raw = self._raw_mask_running_average(frame_bgr)
         self.frames_seen += 1

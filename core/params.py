@@ -121,7 +121,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
     ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
+    ParamSpec("birth_change_share", float, "share of a new detection's pixels that must have changed over the last two frames (the uncovered background does not change)", 0, 1),
     ParamSpec("birth_max_similarity", float, "a detection whose colours match its surroundings this well (BC) is background uncovered, not an object (1 = no check)", 0, 1),
+    ParamSpec("reacquire_similarity", float, "a new detection this similar (BC) to a lost track's model re-acquires that track instead of starting one (above 1 = never)", 0, 1.01),
+    ParamSpec("match_margin_pct", float, "detections within this margin around a track's window belong to it", 0, 200, unit="%"),
     ParamSpec("border_px", int, "a track whose window leaves the frame by more than this ends", 0, 1000, unit="px"),
     ParamSpec("duplicate_iou", float, "two tracks overlapping more than this are one object: the younger ends", 0.05, 1),
 )
@@ -176,7 +179,10 @@ class TrackerParams:
     min_area_px: int = 150
     birth_frames: int = 3
     birth_motion_px: float = 3.0
+    birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
+    reacquire_similarity: float = 0.7
+    match_margin_pct: float = 25.0
     border_px: int = 0
     duplicate_iou: float = 0.5
 
@@ -213,7 +219,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, birth_max_similarity=1.0, relative_threshold=0.0, occlusion_area=0.0, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}

@@ -145,12 +145,15 @@ class Tracker:
         p = self.params
         boxes = detections.boxes_xywh
         if len(boxes) and self.tracks:
-            overlap = iou_matrix_xywh(boxes, np.array([t.box_xywh() for t in self.tracks]))
+            grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
+            track_boxes = cxcywh_to_xywh(np.array([np.concatenate([t.centre, t.size * grow]) for t in self.tracks]))
+            overlap = iou_matrix_xywh(boxes, track_boxes)
             centres = xywh_to_cxcywh(boxes)[:, :2]
-            inside = np.array([[_contains(t.box_xywh(), c) for t in self.tracks] for c in centres])
+            inside = np.array([[_contains(tb, c) for tb in track_boxes] for c in centres])
             track_in_det = np.array([[_contains(b, t.centre) for t in self.tracks] for b in boxes])
-            unmatched = ~((overlap > 0.05) | inside | track_in_det).any(axis=1)
+            unmatched = ~((overlap > 0.0) | inside | track_in_det).any(axis=1)
             boxes = boxes[unmatched]
+        boxes = np.array([b for b in boxes if not self._reacquire(frame, b)]).reshape(-1, 4)
         births: list[_Birth] = []
         for box in boxes:
             centre = box[:2] + box[2:] / 2
@@ -163,12 +166,41 @@ class Tracker:
                 _Birth(box, previous.first_centre, previous.frames + 1)
             moved = float(np.linalg.norm(centre - birth.first_centre))
             if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
-                if self._stands_out(frame, box):
+                if self._changing(box) and self._stands_out(frame, box):
                     mask = self.detector.foreground_mask if self.detector is not None else None
                     self._start_track(frame, box, mask)
             else:
                 births.append(birth)
         self._births = births
+
+    def _reacquire(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
+        """Move the lost track whose model best matches a new, changing detection onto it."""
+        p = self.params
+        lost = [t for t in self.tracks if not t.tracked]
+        if not lost or p.reacquire_similarity > 1.0 or not self._changing(box_xywh):
+            return False
+        x, y, w, h = (int(v) for v in box_xywh)
+        scheme = bin_scheme(p)
+        mask = None if self.detector is None or self.detector.foreground_mask is None \
+            else self.detector.foreground_mask[y:y + h, x:x + w]
+        observed = reference_model(frame[y:y + h, x:x + w], mask, scheme)
+        similarity = np.array([float(bhattacharyya(observed, t.model)) for t in lost])
+        best = int(np.argmax(similarity))
+        if similarity[best] < p.reacquire_similarity:
+            return False
+        track = lost[best]
+        centre = xywh_to_cxcywh(box_xywh)
+        track.centre = centre[:2].copy()
+        track.velocity = np.zeros(2)
+        return True
+
+    def _changing(self, box_xywh: np.ndarray) -> bool:
+        changed = None if self.detector is None else self.detector.changed_mask
+        if changed is None or self.params.birth_change_share <= 0:
+            return True
+        x, y, w, h = (int(v) for v in box_xywh)
+        region = changed[y:y + h, x:x + w]
+        return bool(region.size and np.count_nonzero(region) >= self.params.birth_change_share * region.size)
 
     def _stands_out(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
         """Whether a detection's colours differ from its surroundings: the background a moving
