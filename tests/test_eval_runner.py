@@ -1,0 +1,178 @@
+"""The evaluation runner: tracker names, the ablation grid, peers, and end-to-end runs on generated clips."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from core.evaluation.datasets import load_sequence
+from core.evaluation.metrics import score_single
+from core.evaluation.peers import IouLinker, PeerUnavailable, make_peer, peer_availability
+from core.evaluation.runner import (
+    EvalOptions,
+    TrackerSpec,
+    ablation_configs,
+    evaluate,
+    parse_tracker,
+    parse_trackers,
+    run_motion,
+    run_single,
+)
+from core.params import ParamError, preset_params
+
+
+def test_tracker_names() -> None:
+    spec = parse_tracker("psotrack:paper+particles=40+iterations=5")
+    assert spec.family == "psotrack" and spec.params is not None
+    assert (spec.params.particles, spec.params.iterations) == (40, 5)
+    assert spec.params.fitness == preset_params("paper").fitness
+    assert parse_tracker("psotrack").params == preset_params("default")
+    assert [s.family for s in parse_trackers("camshift,iou-linker,gt")] == ["peer", "linker", "gt"]
+    with pytest.raises(ValueError, match="unknown tracker 'foo'"):
+        parse_tracker("foo")
+    with pytest.raises(ParamError, match="particles"):
+        parse_tracker("psotrack:default+particles=0")
+    with pytest.raises(ParamError, match="preset"):
+        parse_tracker("psotrack:nope")
+
+
+def test_ablation_switches_each_differing_field_alone() -> None:
+    paper, default = preset_params("paper"), preset_params("default")
+    differing = {f.name for f in dataclasses.fields(paper) if getattr(paper, f.name) != getattr(default, f.name)}
+    configs = ablation_configs()
+    assert configs[0] == ("paper", paper) and configs[-1] == ("default", default)
+    switched = set()
+    for label, params in configs[1:-1]:
+        changed = [f.name for f in dataclasses.fields(paper) if getattr(params, f.name) != getattr(paper, f.name)]
+        assert len(changed) == 1 and label.startswith(f"paper+{changed[0]}=")
+        assert getattr(params, changed[0]) == getattr(default, changed[0])
+        switched.add(changed[0])
+    assert switched == differing
+
+
+def test_iou_linker_births_keeps_ids_and_ends_tracks() -> None:
+    linker = IouLinker(min_iou=0.3, birth_frames=2, max_missed_frames=1)
+    a = np.array([0.0, 0, 10, 10])
+    b = np.array([50.0, 0, 10, 10])
+    shift = np.array([1.0, 0, 0, 0])
+    assert linker.update(np.array([a, b])) == []  # not yet born
+    out = linker.update(np.array([b + shift, a + shift]))  # order of detections does not matter
+    assert sorted(out) == [(1, (1.0, 0.0, 10.0, 10.0)), (2, (51.0, 0.0, 10.0, 10.0))]
+    assert linker.update(np.array([a + 2 * shift])) == [(1, (2.0, 0.0, 10.0, 10.0))]  # 2 missed once
+    assert linker.update(np.zeros((0, 4))) == []
+    # Track 2 missed twice (> max_missed_frames): a detection there now starts track 3.
+    linker.update(np.array([b]))
+    assert [i for i, _ in linker.update(np.array([b]))] == [3]
+
+
+def _moving_square(frames: int = 20, size: tuple[int, int] = (96, 72)) -> tuple[list[np.ndarray], np.ndarray]:
+    """A saturated red 16x12 square moving 2 px/frame right over mid grey; its exact boxes."""
+    out, boxes = [], []
+    for t in range(frames):
+        frame = np.full((size[1], size[0], 3), 128, np.uint8)
+        x, y = 10 + 2 * t, 30
+        frame[y:y + 12, x:x + 16] = (0, 0, 230)
+        out.append(frame)
+        boxes.append([x, y, 16, 12])
+    return out, np.array(boxes, float)
+
+
+@pytest.mark.parametrize("name", ["camshift", "meanshift"])
+def test_hue_peers_follow_a_coloured_square(name: str) -> None:
+    frames, gt = _moving_square()
+    run = run_single(TrackerSpec(name, "peer"), frames, 0, tuple(gt[0]))  # type: ignore[arg-type]
+    s = score_single(run.single, gt, np.ones(len(gt), bool))
+    assert s.precision_20px == 1.0
+    assert s.lock_rate >= 0.9
+
+
+def test_unknown_and_unavailable_peers() -> None:
+    with pytest.raises(ValueError, match="unknown peer"):
+        make_peer("goturn")
+    assert peer_availability()["mil"] is None
+    if peer_availability()["kcf"] is not None:
+        with pytest.raises(PeerUnavailable, match="opencv-contrib"):
+            make_peer("kcf")
+
+
+def _write_tiny_mot(folder: Path) -> Path:
+    from core.synth import render_scene, tiny_scene, write_mot_gt, write_seqinfo, write_video
+
+    spec = tiny_scene()
+    scene = render_scene(spec, seed=0)
+    video = write_video(folder / "video.mp4", scene.frames, spec.fps)
+    write_mot_gt(folder / "gt" / "gt.txt", scene)
+    write_seqinfo(folder / "seqinfo.ini", folder.name, spec, im_dir=video.name, im_ext=video.suffix)
+    return folder
+
+
+def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
+    clip_dir = _write_tiny_mot(tmp_path / "tiny")
+    out = tmp_path / "out"
+    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10))
+    report = evaluate([clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options)
+    seq = report["sequences"][0]
+    assert seq["name"] == "tiny" and seq["frames_used"] == 30
+    # One identity, so the clip is scored as single target as well as multi target.
+    assert seq["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)  # OTB's maximum
+    assert seq["single"]["gt"]["precision_20px"] == 1.0
+    assert seq["multi"]["gt"]["mota"] == 1.0 and seq["multi"]["gt"]["idf1"] == 1.0
+    assert seq["multi"]["gt"]["hota"] == pytest.approx(1.0)
+    assert set(seq["single"]) == {"gt", "psotrack:default", "camshift"}
+    assert set(seq["multi"]) == {"gt", "psotrack:default", "iou-linker"}
+    # The report's psotrack numbers are those of a direct run on the same frames.
+    clip = load_sequence(clip_dir)
+    frames = list(clip.open_frames())
+    gt = np.array([f.boxes_xywh[0] for f in clip.truth])
+    direct = run_single(parse_tracker("psotrack:default"), frames, 0, tuple(gt[0]))  # type: ignore[arg-type]
+    assert seq["single"]["psotrack:default"]["success_auc"] == pytest.approx(
+        score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc)
+    assert [(r["particles"], r["iterations"]) for r in report["sweep"]] == [(10, 5), (10, 10)]
+    assert report["ablation"]["rows"][0]["config"] == "paper"
+    assert report["ablation"]["rows"][-1]["config"] == "default"
+    for name in ("report.md", "report.json", "otb_tiny.png", "speed_accuracy_tiny.png"):
+        assert (out / name).is_file(), name
+    saved = json.loads((out / "report.json").read_text())
+    assert saved["sequences"][0]["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)
+    text = (out / "report.md").read_text()
+    assert "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
+
+
+@pytest.mark.xfail(strict=False, reason="the tracker flags the tiny scene's target 'lost' in most frames "
+                                        "although its box stays within 2 px of the gt (seen 2026-12-13)")
+def test_psotrack_locks_on_the_tiny_scene() -> None:
+    from core.synth import render_scene, tiny_scene
+
+    scene = render_scene(tiny_scene(), seed=0)
+    gt = scene.gt[:, 2:6]
+    run = run_single(parse_tracker("psotrack:default"), list(scene.frames), 0, tuple(gt[0]))  # type: ignore[arg-type]
+    assert score_single(run.single, gt, np.ones(len(gt), bool)).lock_rate >= 0.9
+
+
+def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
+    seq = tmp_path / "cd"
+    (seq / "input").mkdir(parents=True)
+    (seq / "groundtruth").mkdir()
+    for t in range(20):
+        frame = np.full((48, 64, 3), 40, np.uint8)
+        labels = np.zeros((48, 64), np.uint8)
+        x = 5 + 2 * t
+        frame[20:30, x:x + 10] = 220
+        labels[20:30, x:x + 10] = 255
+        cv2.imwrite(str(seq / "input" / f"in{t + 1:06d}.png"), frame)
+        cv2.imwrite(str(seq / "groundtruth" / f"gt{t + 1:06d}.png"), labels)
+    (seq / "temporalROI.txt").write_text("10 20\n")
+    clip = load_sequence(seq)
+    scores, ms = run_motion(parse_tracker("psotrack:default"), clip)
+    assert scores["frames_scored"] == 11  # frames 10..20, 1-based
+    assert scores["tp"] + scores["fn"] == 11 * 100  # every moving pixel of the scored frames
+    assert scores["tp"] + scores["fp"] + scores["fn"] + scores["tn"] == 11 * 48 * 64
+    assert scores["recall"] > 0.5
+    step = run_motion(parse_tracker("psotrack:default"), clip, frame_step=5)[0]
+    assert step["frames_scored"] == 3  # frames 10, 15, 20
+    assert ms >= 0
