@@ -96,7 +96,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
     ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
     ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
-    ParamSpec("relative_threshold", float, "candidates below this share of the track's typical fitness are not passed either", 0, 1),
+    ParamSpec("relative_threshold", float, "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical one are not passed either", 0, 1),
     ParamSpec("fitness_memory", float, "EMA rate of a track's typical fitness", 0.001, 1),
     ParamSpec("occlusion_area", float, "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)", 0, 1),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),

@@ -73,6 +73,12 @@ class _SearchResult:
     model_counts: np.ndarray | None = None
 
 
+def similarity_of(fitness: np.ndarray) -> np.ndarray:
+    """The similarity s behind a fitness F = 1 / sqrt(1 - s) (eq. 5-6): thresholds relative to a
+    track's typical match are taken on s, which is linear in histogram overlap, not on F."""
+    return 1.0 - 1.0 / np.maximum(np.asarray(fitness, dtype=np.float64), 1e-9) ** 2
+
+
 def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme) -> np.ndarray:
     """Normalised histogram of a target's reference patch (only its masked pixels if given)."""
     bins = bin_image(patch_bgr, scheme)
@@ -276,8 +282,9 @@ class Tracker:
         )
         swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, self.rng)
 
-        threshold = max(p.fitness_threshold, p.relative_threshold * track.typical_fitness)
-        candidates = np.flatnonzero(swarm.best_fitness >= threshold)
+        candidates = np.flatnonzero((swarm.best_fitness >= p.fitness_threshold)
+                                    & (similarity_of(swarm.best_fitness)
+                                       >= p.relative_threshold * similarity_of(np.array(track.typical_fitness))))
         frames_since = track.lost_frames + 1
         motion = (swarm.best_positions[candidates, :2] - track.last_centre) / frames_since
         pick = select_candidate(motion, swarm.best_fitness[candidates], np.zeros(2), track.velocity,
