@@ -99,6 +99,8 @@ class _LiveJob:
     fps: float = 0.0
     passes: int = 0
     last_release: float = 0.0
+    last_frame_at: float = 0.0
+    parked_s: float = 0.0
     last_flush: float = 0.0
     subscribers: dict[int, FrameCallback] = field(default_factory=dict)
     finished: threading.Event = field(default_factory=threading.Event)
@@ -411,7 +413,7 @@ class JobRunner:
                 params = job.feed.current
                 mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh)
                 job.frames_done = 0
-                job.last_release = time.monotonic()
+                job.last_release = job.last_frame_at = time.monotonic()
                 doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
                                    on_frame=self._frame_hook(job, mirror), should_stop=job.should_stop)
                 if job.should_stop():
@@ -460,7 +462,8 @@ class JobRunner:
         def on_frame(update: FrameUpdate, frame: np.ndarray) -> None:
             mirror.add(update)
             now = time.monotonic()
-            elapsed = now - job.last_release
+            elapsed = now - job.last_frame_at - job.parked_s  # time held by pause does not count
+            job.last_frame_at, job.parked_s = now, 0.0
             if elapsed > 0:
                 rate = 1.0 / elapsed
                 job.fps = rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
@@ -495,8 +498,10 @@ class JobRunner:
             if job.paused and not job.should_stop():
                 job.parked = True
                 job.cond.notify_all()
+                parked_at = time.monotonic()
                 job.cond.wait_for(lambda: not job.paused or job.step_credits > 0 or job.should_stop())
                 job.parked = False
+                job.parked_s += time.monotonic() - parked_at
                 if job.paused and job.step_credits > 0:
                     job.step_credits -= 1
             job.last_release = time.monotonic()

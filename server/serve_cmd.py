@@ -1,0 +1,130 @@
+"""`psotrack serve`: build the settings once, check the ports, run uvicorn with the app.
+
+Exit codes: 0 after a clean stop (Ctrl-C / SIGTERM), 1 when the app fails to start,
+2 for a usage problem (a non-loopback host without a token, a port in use, a data
+folder that cannot be created).
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import logging
+import os
+import signal
+import socket
+import sys
+from pathlib import Path
+
+from .settings import Settings, default_data_dir, is_loopback
+
+EXIT_USAGE = 2
+TOKEN_ENV = "PSOTRACK_TOKEN"
+
+log = logging.getLogger("psotrack.serve")
+
+
+class _Stop(Exception):
+    """SIGTERM outside uvicorn's own signal handling."""
+
+
+def _fail(message: str) -> int:
+    print(f"psotrack serve: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    """A listening socket on host:port (raises OSError, e.g. EADDRINUSE)."""
+    family, kind, proto, _, address = socket.getaddrinfo(
+        host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
+    sock = socket.socket(family, kind, proto)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+        sock.bind(address)
+        sock.listen(2048)
+        sock.set_inheritable(True)
+    except BaseException:
+        sock.close()
+        raise
+    return sock
+
+
+def _port_problem(host: str, port: int, what: str, flag: str, error: OSError) -> str:
+    if error.errno == errno.EADDRINUSE:
+        return f"{what} port {port} on {host} is already in use; stop the other server or choose another with {flag}"
+    if error.errno == errno.EACCES:
+        return f"{what} port {port} on {host} needs privileges; choose a port above 1023 with {flag}"
+    return f"cannot listen on {host}:{port} for the {what}: {error.strerror or error}"
+
+
+def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Environ[str]) -> Settings:
+    token = args.token or environ.get(TOKEN_ENV) or None
+    data_dir = Path(args.data_dir).expanduser() if args.data_dir else default_data_dir(dict(environ))
+    return Settings(
+        host=args.host, port=args.port, viewer_port=args.viewer_port, data_dir=data_dir,
+        workers=args.workers, max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
+        token=token, demo=not args.no_demo, viewer=not args.no_viewer,
+    )
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    try:
+        settings = build_settings(args, os.environ)
+    except ValueError as error:
+        return _fail(str(error))
+    if not is_loopback(settings.host) and not settings.token:
+        return _fail(f"listening on {settings.host} (not loopback) needs an access token: "
+                     f"pass --token TOKEN or set {TOKEN_ENV}; clients then send "
+                     "'Authorization: Bearer TOKEN'")
+    try:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return _fail(f"cannot create the data folder {settings.data_dir}: {error.strerror or error}")
+
+    try:
+        sock = _bind(settings.host, settings.port)
+    except OSError as error:
+        return _fail(_port_problem(settings.host, settings.port, "API", "--port", error))
+    if settings.viewer and settings.viewer_port:
+        # viser would silently move to the next free port; refuse instead.
+        try:
+            _bind(settings.host, settings.viewer_port).close()
+        except OSError as error:
+            sock.close()
+            return _fail(_port_problem(settings.host, settings.viewer_port, "viewer", "--viewer-port", error))
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    import uvicorn
+
+    from .app import create_app
+
+    app = create_app(settings)
+    config = uvicorn.Config(
+        app, host=settings.host, port=sock.getsockname()[1], lifespan="on",
+        log_config=None, access_log=False, ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5,
+    )
+    server = uvicorn.Server(config)
+
+    def on_term(signum: int, frame: object) -> None:
+        raise _Stop()
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    log.info("psotrack %s: web UI http://%s:%d/  API docs http://%s:%d/docs  data %s",
+             app.version, shown, config.port, shown, config.port, settings.data_dir)
+    try:
+        # uvicorn handles SIGINT/SIGTERM itself (graceful shutdown, then the lifespan stops the
+        # jobs and the viewer) and re-raises the signal afterwards; that lands here.
+        server.run(sockets=[sock])
+    except (KeyboardInterrupt, _Stop):
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        sock.close()
+    if not server.started:
+        print("psotrack serve: the server failed to start (see the log above)", file=sys.stderr)
+        return 1
+    log.info("psotrack stopped")
+    return 0
