@@ -99,6 +99,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("relative_threshold", float, "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical one are not passed either", 0, 1),
     ParamSpec("fitness_memory", float, "EMA rate of a track's typical fitness", 0.001, 1),
     ParamSpec("occlusion_area", float, "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)", 0, 1),
+    ParamSpec("background_weighting", bool, "down-weight model colours that also surround the target (Comaniciu et al. 2003)"),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
     ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
     # Bayes filter (paper 4.5).
@@ -121,6 +122,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
     ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
+    ParamSpec("birth_size_change", float, "largest size change of a new detection between frames while it is confirmed (fragments of a half-detected object flicker)", 0, 10),
     ParamSpec("birth_change_share", float, "share of a new detection's pixels that must have changed over the last two frames (the uncovered background does not change)", 0, 1),
     ParamSpec("birth_max_similarity", float, "a detection whose colours match its surroundings this well (BC) is background uncovered, not an object (1 = no check)", 0, 1),
     ParamSpec("reacquire_similarity", float, "a new detection this similar (BC) to a lost track's model re-acquires that track instead of starting one (above 1 = never)", 0, 1.01),
@@ -160,6 +162,7 @@ class TrackerParams:
     relative_threshold: float = 0.75
     fitness_memory: float = 0.1
     occlusion_area: float = 0.6
+    background_weighting: bool = False
     model_mask: bool = True
     model_update: float = 0.0
     selection: SelectionKind = "posterior"
@@ -179,6 +182,7 @@ class TrackerParams:
     min_area_px: int = 150
     birth_frames: int = 3
     birth_motion_px: float = 3.0
+    birth_size_change: float = 10.0
     birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
@@ -219,7 +223,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}

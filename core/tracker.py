@@ -41,7 +41,8 @@ class _Track:
     size: np.ndarray
     velocity: np.ndarray
     model: np.ndarray
-    reference_bgr: np.ndarray
+    reference_bgr: np.ndarray  # the frame the model was taken from
+    reference_box: tuple[int, int, int, int]  # xyxy in that frame
     reference_mask: np.ndarray | None
     first_frame: int
     last_centre: np.ndarray
@@ -79,12 +80,30 @@ def similarity_of(fitness: np.ndarray) -> np.ndarray:
     return 1.0 - 1.0 / np.maximum(np.asarray(fitness, dtype=np.float64), 1e-9) ** 2
 
 
-def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme) -> np.ndarray:
-    """Normalised histogram of a target's reference patch (only its masked pixels if given)."""
+def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme,
+                    surround_bgr: np.ndarray | None = None, inner_xyxy: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """Normalised histogram of a target's reference patch (only its masked pixels if given).
+
+    With `surround_bgr` (a larger patch holding the target at `inner_xyxy`), colours that are
+    common around the target are down-weighted by min(1, o*/o_u), o the surround's histogram
+    and o* its smallest non-zero bin (the background-weighted histogram of Comaniciu et al.).
+    """
     bins = bin_image(patch_bgr, scheme)
     counts = histogram(bins, scheme.n_bins, mask)
     if mask is not None and counts.sum() == 0:
         counts = histogram(bins, scheme.n_bins)
+    if surround_bgr is not None and inner_xyxy is not None:
+        surround_bins = bin_image(surround_bgr, scheme)
+        x1, y1, x2, y2 = inner_xyxy
+        ring_mask = np.ones(surround_bins.shape, np.uint8)
+        ring_mask[y1:y2, x1:x2] = 0
+        ring = normalise(histogram(surround_bins, scheme.n_bins, ring_mask))
+        if ring.max() > 0:
+            floor = ring[ring > 0].min()
+            weights = np.minimum(1.0, np.divide(floor, ring, out=np.ones_like(ring), where=ring > 0))
+            weighted = counts * weights
+            if weighted.sum() > 0:
+                counts = weighted
     return normalise(counts)
 
 
@@ -111,17 +130,32 @@ class Tracker:
         self.frame_index = 0
 
     def set_params(self, params: TrackerParams) -> None:
-        rebuild_models = bin_scheme(params) != bin_scheme(self.params) or params.model_mask != self.params.model_mask
+        rebuild_models = (bin_scheme(params) != bin_scheme(self.params)
+                          or params.model_mask != self.params.model_mask
+                          or params.background_weighting != self.params.background_weighting
+                          or params.surround_pct != self.params.surround_pct)
         self.params = params
         if self.detector is not None:
             self.detector.set_params(params)
         if rebuild_models:
-            scheme = bin_scheme(params)
             for track in self.tracks:
                 mask = track.reference_mask if params.model_mask else None
-                track.model = reference_model(track.reference_bgr, mask, scheme)
+                track.model = self._model_for(track.reference_bgr, track.reference_box, mask)
 
     # -- lifecycle ---------------------------------------------------------------------------
+
+    def _model_for(self, frame: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None) -> np.ndarray:
+        p = self.params
+        x1, y1, x2, y2 = box_xyxy
+        patch = frame[y1:y2, x1:x2]
+        if not p.background_weighting:
+            return reference_model(patch, mask, bin_scheme(p))
+        margin_x = int(round((x2 - x1) * p.surround_pct / 100.0))
+        margin_y = int(round((y2 - y1) * p.surround_pct / 100.0))
+        sx1, sy1 = max(0, x1 - margin_x), max(0, y1 - margin_y)
+        sx2, sy2 = min(self.width, x2 + margin_x), min(self.height, y2 + margin_y)
+        return reference_model(patch, mask, bin_scheme(p), frame[sy1:sy2, sx1:sx2],
+                               (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1))
 
     def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None) -> None:
         x, y, w, h = box_xywh
@@ -129,15 +163,15 @@ class Tracker:
         x2, y2 = int(min(self.width, np.ceil(x + w))), int(min(self.height, np.ceil(y + h)))
         if x2 - x1 < 1 or y2 - y1 < 1:
             return
-        patch = frame[y1:y2, x1:x2].copy()
         patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
         use_mask = patch_mask if self.params.model_mask else None
         centre = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
         self.tracks.append(_Track(
             track_id=self._next_id, centre=centre[:2].copy(), size=centre[2:].copy(),
-            velocity=np.zeros(2), model=reference_model(patch, use_mask, bin_scheme(self.params)),
-            reference_bgr=patch, reference_mask=patch_mask, first_frame=self.frame_index,
-            last_centre=centre[:2].copy(), reference_size=centre[2:].copy(), fitness=0.0,
+            velocity=np.zeros(2), model=self._model_for(frame, (x1, y1, x2, y2), use_mask),
+            reference_bgr=frame, reference_box=(x1, y1, x2, y2), reference_mask=patch_mask,
+            first_frame=self.frame_index, last_centre=centre[:2].copy(),
+            reference_size=centre[2:].copy(), fitness=0.0,
         ))
         self._next_id += 1
 
@@ -168,8 +202,10 @@ class Tracker:
                 ious = iou_matrix_xywh(box, np.array([b.box_xywh for b in self._births]))[0]
                 if ious.max() >= 0.3:
                     previous = self._births[int(np.argmax(ious))]
-            birth = _Birth(box, centre) if previous is None else \
-                _Birth(box, previous.first_centre, previous.frames + 1)
+            steady = previous is not None and bool(np.all(
+                np.abs(box[2:] / np.maximum(previous.box_xywh[2:], 1.0) - 1.0) <= p.birth_size_change))
+            birth = _Birth(box, previous.first_centre, previous.frames + 1) if previous is not None and steady \
+                else _Birth(box, centre)
             moved = float(np.linalg.norm(centre - birth.first_centre))
             if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
                 if self._changing(box) and self._stands_out(frame, box):

@@ -86,6 +86,7 @@ class SingleTargetScores:
     """OTB OPE scores of one tracker on one sequence.
 
     success_curve: (21,) over SUCCESS_THRESHOLDS; precision_curve: (51,) over 0..50 px.
+    no_box_rate: share of scored frames where the tracker gave no (tracked) box.
     """
 
     frames_scored: int
@@ -93,6 +94,7 @@ class SingleTargetScores:
     precision_20px: float
     lock_rate: float
     mean_iou: float
+    no_box_rate: float
     success_curve: tuple[float, ...]
     precision_curve: tuple[float, ...]
 
@@ -149,6 +151,7 @@ def score_single(pred: Seq[Box | None], gt_xywh: np.ndarray, gt_valid: np.ndarra
         precision_20px=float(precision[at20]),
         lock_rate=float((iou >= LOCK_IOU).mean()) if n else 0.0,
         mean_iou=float(iou.mean()) if n else 0.0,
+        no_box_rate=float(np.isinf(err).mean()) if n else 0.0,
         success_curve=tuple(float(v) for v in success),
         precision_curve=tuple(float(v) for v in precision),
     )

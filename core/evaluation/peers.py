@@ -87,7 +87,7 @@ class HueBackProjectionTracker:
             raise RuntimeError(f"{self.name}: update() before init()")
         hsv, mask = self._hsv_mask(frame_bgr)
         prob = cv2.calcBackProject([hsv], [0], self._hist, [0, 180], 1)
-        prob &= mask
+        prob = cv2.bitwise_and(prob, mask)
         height, width = frame_bgr.shape[:2]
         if self.name == "camshift":
             rotated, window = cv2.CamShift(prob, self._window, self._criteria)

@@ -96,7 +96,8 @@ def render_markdown(report: dict[str, Any]) -> str:
              f"contrib trackers {'available' if env.get('contrib_trackers') else 'not installed'}.", "",
              "Single target: OTB one-pass evaluation from the first scored gt box. AUC = mean of the "
              "success curve (IoU > t, t = 0..1 in 21 steps); P@20 = share of frames with centre error "
-             "<= 20 px; lock = share with IoU >= 0.5. A frame without a box scores IoU 0. "
+             "<= 20 px; lock = share with IoU >= 0.5; no box = share of frames without a tracked box (IoU 0 there). "
+             "OTB's strict '>' makes 20/21 = 0.952 the highest AUC possible. "
              "Multi target: CLEAR-MOT via py-motmetrics (match at IoU >= 0.5), MOTP as mean IoU of matches, "
              "HOTA as in TrackEval. Motion: CDnet pixel counts in the temporal and spatial ROI; shadow (50) "
              "counts as background, 85/170 are not evaluated. ms/frame is wall-clock per frame of the "
@@ -117,10 +118,10 @@ def render_markdown(report: dict[str, Any]) -> str:
         lines.append("")
         if seq.get("single"):
             rows = [[name, _f(s["success_auc"]), _f(s["precision_20px"]), _f(s["lock_rate"]),
-                     _f(s["mean_iou"]), _f(s["ms_per_frame"], 1)]
+                     _f(s["mean_iou"]), _f(s.get("no_box_rate")), _f(s["ms_per_frame"], 1)]
                     for name, s in sorted(seq["single"].items(), key=lambda kv: -kv[1]["success_auc"])]
             lines += ["Single target:", ""]
-            lines += _table(["tracker", "AUC", "P@20", "lock", "mean IoU", "ms/frame"], rows) + [""]
+            lines += _table(["tracker", "AUC", "P@20", "lock", "mean IoU", "no box", "ms/frame"], rows) + [""]
         if seq.get("multi"):
             rows = [[name, _f(m["mota"]), _f(m["motp_iou"]), _f(m["idf1"]), _f(m["hota"]),
                      str(m["id_switches"]), str(m["false_positives"]), str(m["misses"]),

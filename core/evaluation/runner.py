@@ -226,10 +226,11 @@ def load_frames(clip: Clip, max_frames: int | None = None) -> list[np.ndarray]:
 
 def truth_pairs(clip: Clip, count: int) -> list[list[tuple[int, Box]]]:
     """The scored gt boxes of each frame as (id, box) pairs: what a perfect tracker outputs."""
-    out = []
+    out: list[list[tuple[int, Box]]] = []
     for frame in clip.truth[:count]:
         s = frame.scored()
-        out.append([(int(i), tuple(float(v) for v in b)) for i, b in zip(s.ids, s.boxes_xywh, strict=True)])
+        out.append([(int(i), (float(b[0]), float(b[1]), float(b[2]), float(b[3])))
+                    for i, b in zip(s.ids, s.boxes_xywh, strict=True)])
     return out
 
 
@@ -342,9 +343,9 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                     continue
                 bar.set_postfix_str(f"{clip.name} {spec.name}")
                 try:
-                    scores, ms = run_motion(spec, clip, frame_step=options.motion_frame_step,
+                    motion, ms = run_motion(spec, clip, frame_step=options.motion_frame_step,
                                             max_frames=options.motion_max_frames)
-                    entry["motion"][spec.name] = {**scores, "ms_per_frame": ms}
+                    entry["motion"][spec.name] = {**motion, "ms_per_frame": ms}
                 except Exception as error:  # a broken run must not lose the others' numbers
                     log.exception("%s on %s failed", spec.name, clip.name)
                     entry["skipped"][spec.name] = f"failed: {error}"
