@@ -66,6 +66,7 @@ def test_score_single_known_sequence() -> None:
     assert s.success_auc == pytest.approx((5 * 0.75 + 5 * 0.5 + 10 * 0.25) / 21)
     assert s.lock_rate == pytest.approx(0.5)
     assert s.mean_iou == pytest.approx(1.75 / 4)
+    assert s.no_box_rate == pytest.approx(1 / 4)
     # Centre errors 0, 2.5, 3.54, inf.
     assert s.precision_curve[0] == pytest.approx(0.25)
     assert s.precision_curve[2] == pytest.approx(0.25)

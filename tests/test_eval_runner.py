@@ -143,15 +143,14 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     assert "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
 
 
-@pytest.mark.xfail(strict=False, reason="the tracker flags the tiny scene's target 'lost' in most frames "
-                                        "although its box stays within 2 px of the gt (seen 2026-12-13)")
 def test_psotrack_locks_on_the_tiny_scene() -> None:
     from core.synth import render_scene, tiny_scene
 
     scene = render_scene(tiny_scene(), seed=0)
     gt = scene.gt[:, 2:6]
     run = run_single(parse_tracker("psotrack:default"), list(scene.frames), 0, tuple(gt[0]))  # type: ignore[arg-type]
-    assert score_single(run.single, gt, np.ones(len(gt), bool)).lock_rate >= 0.9
+    s = score_single(run.single, gt, np.ones(len(gt), bool))
+    assert s.lock_rate >= 0.9 and s.precision_20px == 1.0 and s.no_box_rate == 0.0
 
 
 def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
