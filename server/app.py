@@ -45,15 +45,15 @@ def package_version() -> str:
             return "unknown"
 
 
-def _start_demo(settings: Settings, library: Library, runner: JobRunner) -> None:
+def _start_demo(settings: Settings, library: Library, runner: JobRunner, *, loop: bool) -> None:
     """Track the default sample so that a first visit shows a live (or finished) job."""
     try:
         entry = library.sample(settings.default_sample)
     except NotFoundError as error:
         log.warning("no demo job: %s", error)
         return
-    # Paced at the clip's own rate so it can be watched; with the viewer on it loops.
-    job = runner.submit(entry, make_params({}), pace_fps=entry.fps, loop=settings.viewer)
+    # Paced at the clip's own rate so it can be watched; while a viewer shows it, it loops.
+    job = runner.submit(entry, make_params({}), pace_fps=entry.fps, loop=loop)
     log.info("demo job %s on sample %s", job.job_id, entry.name)
 
 
@@ -85,7 +85,7 @@ def create_app(settings: Settings) -> FastAPI:
             if settings.viewer:
                 app.state.viewer = _start_viewer(settings, runner, library)
             if settings.demo:
-                _start_demo(settings, library, runner)
+                _start_demo(settings, library, runner, loop=app.state.viewer is not None)
             yield
         finally:
             runner.shutdown()  # the producer first, then the viewer that shows it

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from core.frames import VideoError
 from core.params import ParamFeed, TrackerParams
 from core.types import FrameUpdate
 
@@ -426,8 +427,12 @@ class JobRunner:
                 if not job.loop:
                     break
         except Exception as exc:  # a failing job ends 'failed' and disturbs nobody else
-            log.exception("job %s failed", job.job_id)
-            error = str(exc) or type(exc).__name__
+            if isinstance(exc, VideoError):
+                log.warning("job %s failed: %s", job.job_id, exc)
+            else:
+                log.exception("job %s failed", job.job_id)
+            # Name the clip as the client knows it, not by its path on the server.
+            error = (str(exc) or type(exc).__name__).replace(str(job.entry.path), job.entry.name)
             if mirror is not None and mirror.frames:
                 doc = mirror.document(complete=False, stopped_reason=f"failed: {error}")
         reason = job.stop_reason

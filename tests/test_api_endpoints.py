@@ -358,6 +358,7 @@ def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, set
     good = client.post("/api/jobs", json={"sample": "mover"}).json()
     failed = wait_status(client, bad["job_id"])
     assert failed["status"] == "failed" and failed["error"]
+    assert str(settings.data_dir) not in failed["error"]  # no server paths in messages
     assert wait_status(client, good["job_id"])["status"] == "done"
     assert_error(client.get(f"/api/jobs/{bad['job_id']}/results"), 409, "failed")
 
