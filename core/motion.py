@@ -53,7 +53,7 @@ class MotionDetector:
             self._background, self._mog2 = None, None
         self.params = params
 
-    def _raw_mask_running_average(self, frame_bgr: np.ndarray) -> np.ndarray:
+    def _raw_mask_running_average(self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None) -> np.ndarray:
         p = self.params
         grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
         if p.blur_px > 1:
@@ -69,7 +69,12 @@ class MotionDetector:
         # While the background is being built, average the first frames equally.
         rate = max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1)) \
             if self.frames_seen < p.bg_init_frames else p.bg_learning_rate
-        cv2.accumulateWeighted(grey_f, self._background, rate)
+        learn = None
+        if hold_xywh is not None and len(hold_xywh) and self.frames_seen >= p.bg_init_frames:
+            learn = np.full(grey.shape, 255, np.uint8)
+            for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
+                learn[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = 0
+        cv2.accumulateWeighted(grey_f, self._background, rate, learn)
         return mask
 
     def _raw_mask_mog2(self, frame_bgr: np.ndarray) -> np.ndarray:
@@ -78,14 +83,17 @@ class MotionDetector:
         mask = self._mog2.apply(frame_bgr, learningRate=self.params.bg_learning_rate)
         return np.where(mask == 255, 255, 0).astype(np.uint8)  # 127 marks shadows
 
-    def apply(self, frame_bgr: np.ndarray) -> Detections:
-        """Update the background with this frame and return its detections."""
+    def apply(self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None = None) -> Detections:
+        """Update the background with this frame and return its detections.
+
+        hold_xywh: (K, 4) boxes where the running average is not updated (tracked objects).
+        """
         p = self.params
         if p.detector == "mog2":
             raw = self._raw_mask_mog2(frame_bgr)
             self.changed_mask = raw
         else:
-            raw = self._raw_mask_running_average(frame_bgr)
+            raw = self._raw_mask_running_average(frame_bgr, hold_xywh)
         self.frames_seen += 1
         mask = clean_mask(raw, open_px=p.open_px, close_px=p.close_px)
         if self.frames_seen <= p.bg_init_frames:

@@ -114,6 +114,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     # Motion detection (paper 4.2).
     ParamSpec("detector", str, "background model", choices=("running_average", "mog2")),
     ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
+    ParamSpec("bg_hold_tracks", bool, "do not learn the background inside tracked windows, so slow objects do not fade into it"),
     ParamSpec("bg_init_frames", int, "frames that build the background before detections count", 1, 1000),
     ParamSpec("blur_px", int, "Gaussian blur before differencing, to ignore sensor noise (0 = none)", 0, 31, unit="px"),
     ParamSpec("fg_threshold", int, "grey-level difference that counts as motion", 1, 255),
@@ -173,7 +174,8 @@ class TrackerParams:
     lost_search_growth: float = 1.15
     lost_search_max: float = 5.0
     detector: DetectorKind = "running_average"
-    bg_learning_rate: float = 0.05
+    bg_learning_rate: float = 0.01
+    bg_hold_tracks: bool = False
     bg_init_frames: int = 5
     blur_px: int = 5
     fg_threshold: int = 25
@@ -223,8 +225,8 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
-    motion_smoothing=1.0, size_memory=0.0, lost_search_growth=1.0, lost_search_max=1.0,
+    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

@@ -379,7 +379,11 @@ class Tracker:
             raise ValueError(f"frame must be {self.width}x{self.height}, got "
                              f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
         p = self.params
-        detections = self.detector.apply(frame_bgr) if self.detector is not None else Detections.empty()
+        detections = Detections.empty()
+        if self.detector is not None:
+            hold = np.array([t.box_xywh() for t in self.tracks if t.tracked]).reshape(-1, 4) \
+                if p.bg_hold_tracks else None
+            detections = self.detector.apply(frame_bgr, hold)
         swarms: list[SwarmTrace] = []
         if self._init_xywh is not None:
             self._start_track(frame_bgr, self._init_xywh, None)
