@@ -195,7 +195,7 @@ class JobRunner:
             raise NotFoundError(f"no job with id {job_id!r}")
         return self._snapshot(record)
 
-    def list(self, status: str | None = None) -> list[JobSnapshot]:
+    def list_jobs(self, status: str | None = None) -> list[JobSnapshot]:
         return [self._snapshot(r) for r in self._store.list_jobs(status)]
 
     def active_jobs(self) -> list[JobSnapshot]:

@@ -136,7 +136,7 @@ class Library:
             raise NotFoundError(f"no video with id {video_id!r}")
         return self._upload_entry(record)
 
-    def list(self) -> list[VideoEntry]:
+    def all_videos(self) -> list[VideoEntry]:
         return [self._upload_entry(r) for r in self._store.list_videos()] + self.samples()
 
     def _upload_entry(self, record: VideoRecord) -> VideoEntry:

@@ -16,9 +16,10 @@ from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
-_404 = {404: {"model": ErrorBody}}
-_404_409 = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}}
-_ALL = {**_404_409, 422: {"model": ErrorBody}}
+_Responses = dict[int | str, dict[str, Any]]
+_404: _Responses = {404: {"model": ErrorBody}}
+_404_409: _Responses = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}}
+_ALL: _Responses = {**_404_409, 422: {"model": ErrorBody}}
 
 
 @router.post("", status_code=201, responses=_ALL)
@@ -37,7 +38,7 @@ def create_job(body: JobCreate, library: LibraryDep, runner: RunnerDep) -> JobPu
 def list_jobs(runner: RunnerDep, status: Annotated[
         Literal["queued", "running", "done", "failed", "cancelled"] | None, Query()] = None) -> list[JobPublic]:
     """Every job, newest first; `?status=` filters."""
-    return [JobPublic.of(job) for job in runner.list(status)]
+    return [JobPublic.of(job) for job in runner.list_jobs(status)]
 
 
 @router.get("/{job_id}", responses=_404)

@@ -34,7 +34,7 @@ async def upload_video(request: Request, library: LibraryDep) -> VideoPublic:
 @router.get("")
 def list_videos(library: LibraryDep) -> list[VideoPublic]:
     """Uploaded clips, then the samples (`"sample": true`)."""
-    return [VideoPublic.of(entry) for entry in library.list()]
+    return [VideoPublic.of(entry) for entry in library.all_videos()]
 
 
 @router.get("/{video_id}", responses={404: {"model": ErrorBody}})
