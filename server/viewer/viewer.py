@@ -1,0 +1,388 @@
+"""The live viewer: a viser server that shows one job of the runner as it is tracked.
+
+The adapter between the job runner and viser. The job's thread only hands each
+`(FrameUpdate, frame)` to `_on_frame`, which keeps the newest one; a producer thread
+pushes the newest update to the scene at the stream rate (older ones are dropped), and
+does the housekeeping (job and clip lists, mirroring the job's parameters) about once a
+second. GUI callbacks (viser's thread pool) call the runner's control API
+(`post_params`, `pause`, ...), never a tracker.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import logging
+import socket
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import cv2
+import numpy as np
+
+from core.params import PRESETS, make_params
+from core.types import FrameUpdate
+
+from ..errors import ConflictError, NotFoundError
+from ..settings import is_loopback
+from .controls import STREAM_FPS_DEFAULT, STREAM_FPS_MAX, Controls
+from .scene import SceneView, ViewMode
+
+log = logging.getLogger(__name__)
+
+HOUSEKEEPING_S = 1.0
+CLIPS_REFRESH_S = 5.0
+PLOT_EVERY = 3  # pushes per uPlot update
+
+
+class ViewerStartError(RuntimeError):
+    """The viewer cannot listen where it was asked to."""
+
+
+class ViewerPortInUse(ViewerStartError):
+    """The viewer's port is taken (viser would silently move to the next one)."""
+
+
+def check_port_free(host: str, port: int) -> None:
+    """Raise ViewerPortInUse if `host:port` cannot be listened on (port 0 = any: no check)."""
+    if port == 0:
+        return
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(
+            host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
+        with socket.socket(family, kind, proto) as sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind(address)
+            sock.listen(1)
+    except OSError as error:
+        if error.errno == errno.EADDRINUSE:
+            raise ViewerPortInUse(
+                f"viewer port {port} on {host} is already in use; stop the other server or "
+                "choose another with --viewer-port") from None
+        raise ViewerStartError(f"the viewer cannot listen on {host}:{port}: "
+                               f"{error.strerror or error}") from None
+
+
+class Viewer:
+    """Shows one live job of `runner` in viser. `start()` then `stop()`.
+
+    runner: a `server.jobs.JobRunner`; library: the `server.library.Library` (clip choice).
+    """
+
+    def __init__(self, runner: Any, library: Any, *, host: str = "127.0.0.1", port: int = 8080,
+                 stream_fps: float = STREAM_FPS_DEFAULT) -> None:
+        self._runner = runner
+        self._library = library
+        self._host, self._requested_port = host, port
+        self._stream_fps = float(stream_fps)
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._latest: tuple[str, FrameUpdate, np.ndarray] | None = None
+        self._seq = 0
+        self._dirty = True
+        self._current: str | None = None  # job shown
+        self._unsubscribe: Callable[[], None] | None = None
+        self._unwatch: Callable[[], None] | None = None
+        self._started_job: str | None = None  # the last job this viewer started
+        self._mirrored: dict[str, Any] | None = None
+        self._thread: threading.Thread | None = None
+        self._follow_lock = threading.Lock()
+        self._status_line = "waiting for a job"
+        self._tracker_fps = 0.0
+        self._frames_total = 0
+        self._clips: list[tuple[str, str]] = []
+        self.server: Any = None
+        self.scene: SceneView | None = None
+        self.controls: Controls | None = None
+        self.pushed = 0  # frames pushed to viser
+        self.last_pushed: FrameUpdate | None = None
+
+    # Lifecycle ------------------------------------------------------------------------
+
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port()) if self.server is not None else self._requested_port
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self._host in ("0.0.0.0", "::") else self._host
+        return f"http://{host}:{self.port}/"
+
+    @property
+    def current_job(self) -> str | None:
+        return self._current
+
+    def start(self) -> Viewer:
+        import viser
+
+        check_port_free(self._host, self._requested_port)
+        if not is_loopback(self._host):
+            log.warning("the viewer listens on %s without any access check", self._host)
+        server = viser.ViserServer(host=self._host, port=self._requested_port, verbose=False)
+        if self._requested_port and server.get_port() != self._requested_port:  # lost a race
+            server.stop()
+            raise ViewerPortInUse(f"viewer port {self._requested_port} on {self._host} was taken "
+                                  "while the viewer started; choose another with --viewer-port")
+        # No outbound traffic: the share tunnel is the only one, and its button is hidden.
+        server.request_share_url = lambda *args, **kwargs: None
+        self.server = server
+        try:
+            self.scene = SceneView(server)
+            self.controls = Controls(server, self)
+            self._unwatch = self._runner.watch(self._on_status)
+            self._thread = threading.Thread(target=self._produce, name="psotrack-viewer", daemon=True)
+            self._thread.start()
+        except BaseException:
+            self.stop()
+            raise
+        log.info("viewer on %s", self.url)
+        return self
+
+    def stop(self) -> None:
+        """Producer first (nothing is pushed any more), then the subscriptions, then viser."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._thread is not None:
+            self._thread.join(5.0)
+            if self._thread.is_alive():
+                log.warning("the viewer's producer thread did not stop")
+            self._thread = None
+        if self._unwatch is not None:
+            self._unwatch()
+            self._unwatch = None
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+            self._unsubscribe = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    # From the job's thread: keep only the newest frame -----------------------------------
+
+    def _on_frame(self, job_id: str, update: FrameUpdate, frame_bgr: np.ndarray) -> None:
+        with self._cond:
+            if job_id != self._current:
+                return
+            self._latest = (job_id, update, frame_bgr)
+            self._seq += 1
+            self._cond.notify_all()
+
+    def _on_status(self, snapshot: Any) -> None:
+        with self._cond:
+            self._dirty = True
+            self._cond.notify_all()
+
+    # The producer ---------------------------------------------------------------------
+
+    def _produce(self) -> None:
+        pushed_seq = 0
+        last_push = 0.0
+        last_house = 0.0
+        last_clips = -CLIPS_REFRESH_S
+        while not self._stop.is_set():
+            seen = pushed_seq
+            with self._cond:
+                self._cond.wait_for(lambda: self._stop.is_set() or self._seq != seen or self._dirty,  # noqa: B023
+                                    timeout=HOUSEKEEPING_S)
+            if self._stop.is_set():
+                return
+            now = time.monotonic()
+            if self._dirty or now - last_house >= HOUSEKEEPING_S:
+                refresh_clips = now - last_clips >= CLIPS_REFRESH_S
+                self._dirty = False
+                last_house = now
+                if refresh_clips:
+                    last_clips = now
+                self._guarded(self._housekeeping, refresh_clips)
+            with self._cond:
+                fresh = self._seq != pushed_seq
+            if not fresh:
+                continue
+            # Pace the stream: wait out the rest of this frame's interval, then take the newest.
+            delay = last_push + 1.0 / self._stream_fps - time.monotonic()
+            if delay > 0 and self._stop.wait(delay):
+                return
+            with self._cond:
+                latest, pushed_seq = self._latest, self._seq
+            if latest is None or latest[0] != self._current:
+                continue
+            last_push = time.monotonic()
+            self._guarded(self.push, latest[1], latest[2])
+
+    @staticmethod
+    def _guarded(fn: Callable[..., None], *args: Any) -> None:
+        try:
+            fn(*args)
+        except Exception:
+            log.exception("viewer: %s failed", getattr(fn, "__name__", fn))
+
+    def push(self, update: FrameUpdate, frame_bgr: np.ndarray) -> None:
+        """Show one frame and its readout now (the producer calls this; so may tests)."""
+        assert self.scene is not None and self.controls is not None and self.server is not None
+        rgb = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB)
+        self.scene.show(update, rgb)
+        best = max((float(np.max(s.best_fitness)) for s in update.swarms if len(s.best_fitness)),
+                   default=0.0)
+        chosen = max((t.fitness for t in update.tracks if t.state == "tracked"), default=0.0)
+        self.controls.add_plot_point(update.index, best, chosen)
+        self.pushed += 1
+        if self.pushed % PLOT_EVERY == 1:
+            self.controls.flush_plot()
+        self.controls.show_readout(self._readout(update))
+        self.last_pushed = update
+        self.server.flush()
+
+    def _readout(self, update: FrameUpdate) -> str:
+        lines = [f"**frame** {update.index} / {self._frames_total} · **tracker** {self._tracker_fps:.1f} fps · "
+                 f"**stream** ≤{self._stream_fps:.0f} fps", "", self._status_line, ""]
+        if update.tracks:
+            lines += ["| track | state | fitness |", "|---|---|---|"]
+            lines += [f"| #{t.track_id} | {t.state} | {t.fitness:.3f} |" for t in update.tracks]
+        else:
+            lines.append("no tracks yet")
+        return "\n".join(lines)
+
+    def _housekeeping(self, refresh_clips: bool) -> None:
+        assert self.controls is not None
+        active = self._runner.active_jobs()
+        ids = [s.job_id for s in active]
+        if self._current not in ids and active:
+            preferred = self._started_job if self._started_job in ids else ids[-1]
+            self.follow(preferred)
+        self.controls.set_jobs([(s.job_id, f"{s.video_name} · {s.job_id[:8]}") for s in active],
+                               self._current)
+        snapshot = None
+        if self._current is not None:
+            try:
+                snapshot = self._runner.get(self._current)
+            except NotFoundError:
+                snapshot = None
+        if snapshot is not None:
+            self._tracker_fps = float(snapshot.fps)
+            state = "paused" if snapshot.paused else snapshot.status
+            self._frames_total = int(snapshot.frames_total)
+            self._status_line = f"**job** {snapshot.video_name} ({snapshot.job_id[:8]}) {state}"
+            if snapshot.params != self._mirrored:
+                self._mirrored = dict(snapshot.params)
+                self.controls.mirror_params(snapshot.params)
+            self.controls.mirror_pace(snapshot.pace_fps)
+        if refresh_clips or snapshot is not None:
+            if refresh_clips:
+                self._clips = [(e.video_id, f"{e.name} (sample)" if e.sample else f"{e.name} · {e.video_id[:6]}")
+                               for e in self._library.all_videos()]
+            self.controls.set_clips(self._clips,
+                                    snapshot.video_id if snapshot is not None else None)
+
+    # Following a job ------------------------------------------------------------------
+
+    def follow(self, job_id: str) -> None:
+        """Show `job_id` from its next frame on (raises ConflictError if it is not live)."""
+        with self._follow_lock:
+            if job_id == self._current and self._unsubscribe is not None:
+                return
+            unsubscribe = self._runner.subscribe(job_id, lambda u, f: self._on_frame(job_id, u, f))
+            if self._unsubscribe is not None:
+                self._unsubscribe()
+            with self._cond:
+                self._unsubscribe = unsubscribe
+                self._current = job_id
+                self._latest = None
+                self._mirrored = None
+                self._dirty = True
+                self._cond.notify_all()
+            if self.scene is not None:
+                self.scene.reset_tracks()
+            if self.controls is not None:
+                self.controls.clear_plot()
+        log.info("viewer follows job %s", job_id)
+
+    def _job(self) -> str:
+        if self._current is None:
+            raise ConflictError("no job is shown; start one by choosing a clip")
+        return self._current
+
+    # Intents from the panel (viser's thread pool) ---------------------------------------
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        self._runner.post_params(self._job(), changes)
+
+    def apply_preset(self, name: str) -> None:
+        values = PRESETS[name].to_dict()
+        self._runner.post_params(self._job(), values)
+        if self.controls is not None:
+            self.controls.mirror_params(values)
+
+    def play(self) -> None:
+        self._runner.resume(self._job())
+        self._kick()
+
+    def pause(self) -> None:
+        self._runner.pause(self._job())
+        self._kick()
+
+    def step(self) -> None:
+        self._runner.step(self._job())
+        self._kick()
+
+    def restart(self) -> None:
+        """Cancel the shown job and start the same clip again with its current settings."""
+        old = self._runner.get(self._job())
+        entry = self._library.get(old.video_id)
+        self._cancel_quietly(old.job_id)
+        new = self._runner.submit(entry, make_params(old.params), preset=old.preset,
+                                  init_xywh=tuple(old.init) if old.init else None,
+                                  pace_fps=old.pace_fps, loop=old.loop)
+        self._started_job = new.job_id
+        self.follow(new.job_id)
+
+    def choose_clip(self, video_id: str) -> None:
+        """Start a new (looping, paced) job on a clip with the shown job's settings and show it.
+        The job the viewer started before, if still live, is cancelled to free its worker."""
+        entry = self._library.get(video_id)
+        params = make_params()
+        if self._current is not None:
+            with contextlib.suppress(NotFoundError):
+                params = make_params(self._runner.get(self._current).params)
+        if self._started_job is not None:
+            self._cancel_quietly(self._started_job)
+        new = self._runner.submit(entry, params, pace_fps=entry.fps, loop=True)
+        self._started_job = new.job_id
+        self.follow(new.job_id)
+
+    def choose_job(self, job_id: str) -> None:
+        self.follow(job_id)
+
+    def set_stream_fps(self, fps: float) -> None:
+        self._stream_fps = min(max(float(fps), 0.5), STREAM_FPS_MAX)
+
+    def set_pace_fps(self, fps: float) -> None:
+        self._runner.set_pace(self._job(), fps)
+
+    def set_history_visible(self, visible: bool) -> None:
+        assert self.scene is not None
+        self.scene.set_history_visible(visible)
+
+    def set_swarm3d_visible(self, visible: bool) -> None:
+        assert self.scene is not None
+        self.scene.set_swarm3d_visible(visible)
+
+    def move_camera(self, client: Any, mode: ViewMode) -> None:
+        assert self.scene is not None
+        self.scene.move_camera(client, mode)
+
+    def _cancel_quietly(self, job_id: str) -> None:
+        with contextlib.suppress(ConflictError, NotFoundError):  # already ended
+            self._runner.cancel(job_id)
+
+    def _kick(self) -> None:
+        with self._cond:
+            self._dirty = True
+            self._cond.notify_all()
+
+
+def start_viewer(settings: Any, runner: Any, library: Any) -> Viewer:
+    """The app's lifespan hook: a started viewer on `settings.host:settings.viewer_port`."""
+    return Viewer(runner, library, host=settings.host, port=settings.viewer_port).start()
