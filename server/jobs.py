@@ -223,10 +223,11 @@ class JobRunner:
         return self.get(job_id)
 
     def results(self, job_id: str) -> dict[str, Any]:
+        """The stored results document; a looping job serves its latest complete pass."""
         record = self._store.get_job(job_id)
         if record is None:
             raise NotFoundError(f"no job with id {job_id!r}")
-        if record.status not in FINAL_STATUSES:
+        if record.status not in FINAL_STATUSES and not (record.loop and record.results_file):
             raise ConflictError(f"job {job_id} is {record.status}; its results are available when it ends")
         doc = self._store.load_results(job_id)
         if doc is None:

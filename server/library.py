@@ -19,7 +19,7 @@ from starlette.requests import Request
 
 from core.frames import FrameSource, VideoError, open_frames
 
-from .errors import InvalidRequestError, NotAVideoError, NotFoundError
+from .errors import ConflictError, InvalidRequestError, NotAVideoError, NotFoundError
 from .settings import Settings
 from .store import Store, VideoRecord, utc_now
 from .uploads import display_name, receive_upload
@@ -146,6 +146,14 @@ class Library:
             path=self._settings.videos_dir / Path(record.filename).name,
             size_bytes=record.size_bytes, created_at=record.created_at,
         )
+
+    def delete(self, video_id: str) -> None:
+        """Forget an uploaded video and delete its file (samples cannot be deleted)."""
+        entry = self.get(video_id)
+        if entry.sample:
+            raise ConflictError(f"{video_id!r} is a sample; samples cannot be deleted")
+        if self._store.delete_video(video_id):
+            entry.path.unlink(missing_ok=True)
 
     def open(self, entry: VideoEntry) -> FrameSource:
         return open_frames(entry.path)

@@ -181,6 +181,10 @@ class Store:
         rows = self._query("SELECT * FROM videos WHERE video_id = ?", (video_id,))
         return VideoRecord(**dict(rows[0])) if rows else None
 
+    def delete_video(self, video_id: str) -> bool:
+        with self._transaction() as conn:
+            return conn.execute("DELETE FROM videos WHERE video_id = ?", (video_id,)).rowcount == 1
+
     def list_videos(self) -> list[VideoRecord]:
         rows = self._query("SELECT * FROM videos ORDER BY created_at, video_id")
         return [VideoRecord(**dict(row)) for row in rows]

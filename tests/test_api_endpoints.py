@@ -179,6 +179,33 @@ def test_video_errors(client: TestClient) -> None:
     assert_error(client.get("/api/videos/sample:mover/frames/one"), 422, "index")
 
 
+def test_delete_video(client: TestClient, clip, settings: Settings) -> None:
+    video_id = upload(client, clip[0]).json()["video_id"]
+    job = client.post("/api/jobs", json={"video_id": video_id, "pace_fps": 5}).json()
+    assert_error(client.delete(f"/api/videos/{video_id}"), 409, job["job_id"])
+    client.delete(f"/api/jobs/{job['job_id']}")
+    assert client.delete(f"/api/videos/{video_id}").status_code == 204
+    assert list(settings.videos_dir.iterdir()) == []
+    assert_error(client.get(f"/api/videos/{video_id}"), 404)
+    assert_error(client.delete(f"/api/videos/{video_id}"), 404)
+    assert_error(client.delete("/api/videos/sample:mover"), 409, "sample")
+    assert client.get(f"/api/jobs/{job['job_id']}/results").status_code == 200  # kept
+
+
+def test_looping_job_serves_its_last_complete_pass(client: TestClient) -> None:
+    job_id = client.post("/api/jobs", json={"sample": "mover", "loop": True}).json()["job_id"]
+    deadline = time.monotonic() + 30
+    while client.get(f"/api/jobs/{job_id}").json()["passes"] < 2:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    job = client.get(f"/api/jobs/{job_id}").json()
+    assert job["status"] == "running" and job["loop"] is True
+    doc = client.get(f"/api/jobs/{job_id}/results").json()
+    assert doc["complete"] is True and len(doc["frames"]) == FRAMES and doc["passes"] >= 2
+    assert client.delete(f"/api/jobs/{job_id}").json()["status"] == "cancelled"
+    assert client.get(f"/api/jobs/{job_id}/results").json()["complete"] is True
+
+
 def test_text_file_named_mp4_is_refused_with_415(client: TestClient, tmp_path: Path,
                                                   settings: Settings) -> None:
     fake = tmp_path / "clip.mp4"

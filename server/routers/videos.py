@@ -6,7 +6,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 
-from ..deps import LibraryDep
+from ..deps import LibraryDep, RunnerDep
+from ..errors import ConflictError
 from ..models import ErrorBody, VideoPublic
 
 router = APIRouter(prefix="/videos", tags=["videos"])
@@ -40,6 +41,19 @@ def list_videos(library: LibraryDep) -> list[VideoPublic]:
 @router.get("/{video_id}", responses={404: {"model": ErrorBody}})
 def get_video(video_id: str, library: LibraryDep) -> VideoPublic:
     return VideoPublic.of(library.get(video_id))
+
+
+@router.delete("/{video_id}", status_code=204, response_class=Response,
+               responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}})
+def delete_video(video_id: str, library: LibraryDep, runner: RunnerDep) -> Response:
+    """Delete an uploaded video (409 for a sample or while a queued or running job uses it).
+    Finished jobs on it keep their results."""
+    library.get(video_id)
+    users = [job.job_id for job in runner.active_jobs() if job.video_id == video_id]
+    if users:
+        raise ConflictError(f"video {video_id} is in use by job(s) {', '.join(users)}; cancel them first")
+    library.delete(video_id)
+    return Response(status_code=204)
 
 
 @router.get("/{video_id}/frames/{index}", response_class=Response,
