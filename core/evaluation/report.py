@@ -66,7 +66,7 @@ def _plots(report: dict[str, Any], out_dir: Path) -> list[str]:
         written.append(name)
     sweep = report.get("sweep") or []
     for seq_name in sorted({r["sequence"] for r in sweep}):
-        rows = [r for r in sweep if r["sequence"] == seq_name]
+        rows = [r for r in sweep if r["sequence"] == seq_name and "error" not in r]
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
         for particles in sorted({r["particles"] for r in rows}):
             sub = sorted((r for r in rows if r["particles"] == particles), key=lambda r: r["iterations"])
@@ -146,7 +146,8 @@ def render_markdown(report: dict[str, Any]) -> str:
     if sweep:
         lines += ["## Speed vs accuracy (psotrack:default, particles x iterations)", ""]
         rows = [[r["sequence"], str(r["particles"]), str(r["iterations"]), _f(r["success_auc"]),
-                 _f(r["precision_20px"]), _f(r["ms_per_frame"], 1)] for r in sweep]
+                 _f(r["precision_20px"]), _f(r["ms_per_frame"], 1) + (f" (failed: {r['error']})" if "error" in r else "")]
+                for r in sweep]
         lines += _table(["sequence", "particles", "iterations", "AUC", "P@20", "ms/frame"], rows) + [""]
     ablation = report.get("ablation")
     if ablation:
@@ -155,6 +156,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         header += [f"MOTA / IDF1 {m}" for m in multis] + ["ms/frame"]
         paper_row = ablation["rows"][0]
         rows = []
+        failures: list[str] = []
         for row in ablation["rows"]:
             cells = [row["config"]] + [_f(row["single"][s]["success_auc"]) for s in singles]
             delta = row["mean_success_auc"] - paper_row["mean_success_auc"]
@@ -162,10 +164,15 @@ def render_markdown(report: dict[str, Any]) -> str:
             cells += [f"{_f(row['multi'][m]['mota'])} / {_f(row['multi'][m]['idf1'])}" for m in multis]
             cells.append(_f(row["mean_ms_per_frame"], 1))
             rows.append(cells)
+            for where, result in [*row["single"].items(), *row["multi"].items()]:
+                if "error" in result:
+                    failures.append(f"- `{row['config']}` on {where} failed: {result['error']}")
         lines += ["## Ablation: each departure from the paper alone", "",
                   "Rows: preset `paper`, then `paper` with one field set to its `default` value, then "
                   "`default`. The bracket is the change in mean AUC against `paper`.", ""]
         lines += _table(header, rows) + [""]
+        if failures:
+            lines += failures + [""]
     if report.get("plots"):
         lines += ["## Plots", ""] + [f"- ![{p}]({p})" for p in report["plots"]] + [""]
     return "\n".join(lines)

@@ -252,8 +252,9 @@ def ablation_configs() -> list[tuple[str, TrackerParams]]:
 
 
 def _mean(values: Iterable[float]) -> float:
-    values = list(values)
-    return float(np.mean(values)) if values else float("nan")
+    """Mean of the finite values (a failed run is NaN and is left out); NaN if none."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -420,11 +421,17 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
                 params = base.replace({"particles": particles, "iterations": iterations})
                 spec = TrackerSpec(f"psotrack:default+particles={particles}+iterations={iterations}",
                                    "psotrack", params)
-                run = run_single(spec, frames, start, box)
-                s = score_single(run.single, gt_boxes, gt_valid)
-                rows.append({"sequence": clip.name, "particles": particles, "iterations": iterations,
-                             "success_auc": s.success_auc, "precision_20px": s.precision_20px,
-                             "lock_rate": s.lock_rate, "ms_per_frame": run.ms_per_frame})
+                row: dict[str, Any] = {"sequence": clip.name, "particles": particles, "iterations": iterations}
+                try:
+                    run = run_single(spec, frames, start, box)
+                    s = score_single(run.single, gt_boxes, gt_valid)
+                    row.update(success_auc=s.success_auc, precision_20px=s.precision_20px,
+                               lock_rate=s.lock_rate, ms_per_frame=run.ms_per_frame)
+                except Exception as error:  # one broken setting must not lose the others
+                    log.exception("%s on %s failed", spec.name, clip.name)
+                    row.update(success_auc=float("nan"), precision_20px=float("nan"), lock_rate=float("nan"),
+                               ms_per_frame=float("nan"), error=f"{type(error).__name__}: {error}")
+                rows.append(row)
                 bar.update()
     return rows
 
@@ -441,19 +448,30 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool) -> dict[str
             spec = TrackerSpec(label, "psotrack", params)
             row: dict[str, Any] = {"config": label, "single": {}, "multi": {}}
             ms: list[float] = []
+            nan = float("nan")
             for clip, frames, start, box, gt_boxes, gt_valid in single_clips:
-                run = run_single(spec, frames, start, box)
-                s = score_single(run.single, gt_boxes, gt_valid)
-                row["single"][clip.name] = {"success_auc": s.success_auc, "precision_20px": s.precision_20px,
-                                            "ms_per_frame": run.ms_per_frame}
-                ms.append(run.ms_per_frame)
+                try:
+                    run = run_single(spec, frames, start, box)
+                    s = score_single(run.single, gt_boxes, gt_valid)
+                    row["single"][clip.name] = {"success_auc": s.success_auc, "precision_20px": s.precision_20px,
+                                                "ms_per_frame": run.ms_per_frame}
+                    ms.append(run.ms_per_frame)
+                except Exception as error:  # one broken setting must not lose the others
+                    log.exception("ablation %s on %s failed", label, clip.name)
+                    row["single"][clip.name] = {"success_auc": nan, "precision_20px": nan, "ms_per_frame": nan,
+                                                "error": f"{type(error).__name__}: {error}"}
                 bar.update()
             for clip, frames in multi_clips:
-                run = run_multi(spec, frames)
-                m = score_multi(run.multi, list(clip.truth[:len(frames)]))
-                row["multi"][clip.name] = {"mota": m.mota, "idf1": m.idf1, "hota": m.hota,
-                                           "ms_per_frame": run.ms_per_frame}
-                ms.append(run.ms_per_frame)
+                try:
+                    run = run_multi(spec, frames)
+                    m = score_multi(run.multi, list(clip.truth[:len(frames)]))
+                    row["multi"][clip.name] = {"mota": m.mota, "idf1": m.idf1, "hota": m.hota,
+                                               "ms_per_frame": run.ms_per_frame}
+                    ms.append(run.ms_per_frame)
+                except Exception as error:
+                    log.exception("ablation %s on %s failed", label, clip.name)
+                    row["multi"][clip.name] = {"mota": nan, "idf1": nan, "hota": nan, "ms_per_frame": nan,
+                                               "error": f"{type(error).__name__}: {error}"}
                 bar.update()
             row["mean_success_auc"] = _mean(v["success_auc"] for v in row["single"].values())
             row["mean_mota"] = _mean(v["mota"] for v in row["multi"].values())
