@@ -1,0 +1,221 @@
+"""The tracker on generated clips with known boxes; parameters; frame sources; the CLI."""
+
+import json
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from core import (
+    ArraySource,
+    ParamError,
+    ParamFeed,
+    Tracker,
+    VideoError,
+    make_params,
+    open_frames,
+    preset_params,
+    results_to_mot,
+    track_frames,
+)
+from core.boxes import iou_xywh
+from core.synth import occlusion_scene, render_scene, three_movers_scene, tiny_scene, write_video
+
+
+@pytest.fixture(scope="module")
+def occlusion():
+    return render_scene(occlusion_scene(320, 240, 80), seed=1)
+
+
+def _truth(scene, mover_id=1):
+    rows = scene.track(mover_id)
+    return {int(r[0]): (r[2:6], r[6]) for r in rows}
+
+
+def _locked_share(doc, truth) -> float:
+    hits = []
+    for frame in doc["frames"]:
+        box, visibility = truth.get(frame["frame"], (None, 0.0))
+        if box is None or visibility < 0.25:  # mostly hidden frames are not scored
+            continue
+        tracked = [t for t in frame["tracks"] if t["state"] == "tracked"]
+        hits.append(bool(tracked) and iou_xywh(np.array(tracked[0]["box"]), box) >= 0.5)
+    return float(np.mean(hits))
+
+
+def test_default_preset_stays_locked_through_an_occlusion(occlusion) -> None:
+    truth = _truth(occlusion)
+    doc = track_frames(ArraySource(occlusion.frames), preset_params("default"), init_xywh=tuple(truth[0][0]))
+    assert _locked_share(doc, truth) >= 0.9
+    hidden = [f for f in doc["frames"] if truth[f["frame"]][1] == 0.0]
+    assert hidden and all(f["tracks"][0]["state"] == "lost" for f in hidden)  # lost, not a wrong box
+
+
+def test_paper_preset_collapses_the_window_as_measured(occlusion) -> None:
+    # The paper's fitness alone favours sub-windows; this pins the documented failure.
+    truth = _truth(occlusion)
+    doc = track_frames(ArraySource(occlusion.frames), preset_params("paper"), init_xywh=tuple(truth[0][0]))
+    w0, h0 = truth[0][0][2:]
+    w, h = doc["frames"][20]["tracks"][0]["box"][2:]
+    assert w * h < 0.7 * w0 * h0
+
+
+def test_same_seed_same_results_and_results_document_shape(occlusion) -> None:
+    init = tuple(_truth(occlusion)[0][0])
+    frames = ArraySource(occlusion.frames[:20])
+    a = track_frames(frames, preset_params("default"), init_xywh=init)
+    b = track_frames(frames, preset_params("default"), init_xywh=init)
+    assert a["frames"] == b["frames"]
+    c = track_frames(frames, make_params({"seed": 5}), init_xywh=init)
+    assert c["frames"] != a["frames"]
+    assert a["video"] == {"name": "frames", "frames": 20, "width": 320, "height": 240, "fps": 25.0}
+    assert a["tracks"] == [{"id": 1, "first_frame": 0, "last_frame": 19}]
+    assert a["complete"] is True and a["param_changes"][0]["frame"] == 0
+    json.dumps(a)  # plain JSON
+    mot = results_to_mot(a).splitlines()
+    assert len(mot) == 20 and mot[0].startswith("1,1,") and mot[0].endswith(",-1,-1,-1")
+
+
+def test_multi_target_finds_the_movers_with_unique_ids() -> None:
+    # The committed sample (640x480, 150 frames): three movers, one through the text block.
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "three_movers"
+    doc = track_frames(open_frames(sample / "video.mp4"), preset_params("default"))
+    ids = [t["id"] for t in doc["tracks"]]
+    assert len(ids) == len(set(ids))
+    truth: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for line in (sample / "gt" / "gt.txt").read_text().splitlines():
+        f, i, x, y, w, h, conf, _, _ = (float(v) for v in line.split(","))
+        if conf:
+            truth.setdefault(int(i), []).append((int(f) - 1, np.array([x, y, w, h])))
+    well_tracked = 0
+    for rows in truth.values():
+        hits = [any(t["state"] == "tracked" and iou_xywh(np.array(t["box"]), box) >= 0.5
+                    for t in doc["frames"][frame]["tracks"]) for frame, box in rows]
+        well_tracked += np.mean(hits) >= 0.8
+    assert well_tracked >= 2
+
+
+def test_param_feed_applies_from_the_next_frame_and_is_recorded() -> None:
+    scene = render_scene(tiny_scene(), seed=0)
+    init = tuple(scene.track(1)[0][2:6])
+    feed = ParamFeed(preset_params("default"))
+    seen = []
+
+    def on_frame(update, _frame):
+        seen.append(update.params.particles)
+        if update.index == 4:
+            feed.post({"particles": 7, "shift_px": 30})
+
+    doc = track_frames(ArraySource(scene.frames), preset_params("default"), init_xywh=init, feed=feed,
+                       on_frame=on_frame)
+    assert seen[:5] == [24] * 5 and seen[5:] == [7] * (len(seen) - 5)
+    assert doc["param_changes"][1] == {"frame": 5, "params": {"particles": 7, "shift_px": 30.0}}
+    # The swarm of frame 5 has 7 particles.
+    with pytest.raises(ParamError, match=r"particles must be int in \[1, 500\], got 0"):
+        feed.post({"particles": 0, "shift_px": 1})
+    assert feed.current.shift_px == 30.0  # nothing half-applied
+
+
+def test_param_feed_is_safe_across_threads() -> None:
+    feed = ParamFeed(preset_params("default"))
+    threads = [threading.Thread(target=lambda v=v: feed.post({"particles": v})) for v in range(1, 30)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert feed.take() is not None and feed.take() is None
+
+
+def test_swarm_trace_widens_with_shift_px() -> None:
+    scene = render_scene(tiny_scene(), seed=0)
+    init = tuple(scene.track(1)[0][2:6])
+    spreads = []
+    for shift in (3.0, 25.0):
+        tracker = Tracker(make_params({"shift_px": shift}), frame_size=(160, 120), init_xywh=init)
+        tracker.update(scene.frames[0])
+        trace = tracker.update(scene.frames[1]).swarms[0]
+        assert trace.positions_xywh.shape == (tracker.params.iterations + 1, 24, 4)
+        spreads.append(trace.positions_xywh[0, :, 0].std())
+    assert spreads[1] > 3 * spreads[0]
+
+
+def test_parameters_are_validated_with_their_range() -> None:
+    with pytest.raises(ParamError, match="unknown parameter 'swarm'"):
+        make_params({"swarm": 3})
+    with pytest.raises(ParamError, match=r"inertia must be float in \[0, 1.5\], got 9"):
+        make_params({"inertia": 9})
+    with pytest.raises(ParamError, match="topology must be one of 'global', 'ring'"):
+        make_params({"topology": "star"})
+    with pytest.raises(ParamError, match="preset must be one of"):
+        preset_params("fast")
+    assert make_params({"particles": "40"}).particles == 40
+    assert preset_params("paper").particles == 20 and preset_params("paper").fitness == "bhattacharyya"
+
+
+def test_core_imports_no_web_code() -> None:
+    code = "import sys, core, core.evaluation; bad = [m for m in ('fastapi', 'pydantic', 'viser', 'uvicorn', 'server') if m in sys.modules]; print(bad)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_frame_sources(tmp_path) -> None:
+    scene = render_scene(tiny_scene(frames=12), seed=0)
+    video = write_video(tmp_path / "clip.mp4", scene.frames, 25.0)
+    source = open_frames(video)
+    assert (source.info.frames, source.info.width, source.info.height) == (12, 160, 120)
+    frames = list(source)
+    assert len(frames) == 12 and frames[0].shape == (120, 160, 3)
+    assert np.abs(source.read(7).astype(int) - frames[7].astype(int)).mean() < 1.0
+    folder = tmp_path / "seq" / "img"
+    folder.mkdir(parents=True)
+    import cv2
+
+    for i, frame in enumerate(scene.frames[:5]):
+        cv2.imwrite(str(folder / f"{i + 1:04d}.png"), frame)
+    seq = open_frames(tmp_path / "seq")
+    assert seq.info.frames == 5 and np.array_equal(seq.read(2), scene.frames[2])
+    (tmp_path / "bad.mp4").write_text("not a video")
+    with pytest.raises(VideoError, match="not a readable video"):
+        open_frames(tmp_path / "bad.mp4")
+    with pytest.raises(VideoError, match="no such file"):
+        open_frames(tmp_path / "missing.mp4")
+
+
+def _cli(*args: str):
+    return subprocess.run([sys.executable, "-m", "server.cli", *args], capture_output=True, text=True)
+
+
+def test_track_cli_end_to_end(tmp_path) -> None:
+    scene = render_scene(tiny_scene(frames=20), seed=0)
+    video = write_video(tmp_path / "clip.mp4", scene.frames, 25.0)
+    x, y, w, h = scene.track(1)[0][2:6]
+    result = _cli("track", str(video), "--init", f"{x},{y},{w},{h}", "--json", str(tmp_path / "r.json"),
+                  "--mot", str(tmp_path / "r.txt"), "--set", "particles=16")
+    assert result.returncode == 0, result.stderr
+    assert "20 frames, 1 tracks" in result.stdout
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["params"]["particles"] == 16
+    last = doc["frames"][-1]["tracks"][0]
+    assert iou_xywh(np.array(last["box"]), scene.track(1)[-1][2:6]) >= 0.5
+    assert len((tmp_path / "r.txt").read_text().splitlines()) >= 18
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["track", "/nonexistent.mp4"], "no such file"),
+    (["track", "{bad}"], "not a readable video"),
+    (["track", "{video}", "--set", "particles=0"], "particles must be int in [1, 500]"),
+    (["track", "{video}", "--set", "nope=1"], "unknown parameter 'nope'"),
+    (["track", "{video}", "--init", "1,2,3"], "--init must be X,Y,W,H"),
+    (["track", "{video}", "--preset", "fast"], "preset must be one of"),
+])
+def test_track_cli_refuses_bad_input_with_exit_2(tmp_path, args, message) -> None:
+    video = write_video(tmp_path / "clip.mp4", render_scene(tiny_scene(frames=3), seed=0).frames, 25.0)
+    (tmp_path / "bad.mp4").write_bytes(b"\x00" * 100)
+    args = [a.format(video=video, bad=tmp_path / "bad.mp4") for a in args]
+    result = _cli(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
