@@ -112,6 +112,11 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
                 truth = gt[gt[:, 0] == frame["frame"]][0, 1:]
                 hits += bool(boxes) and iou(boxes[0], truth) >= 0.5
             assert len(doc["frames"]) == FRAMES and hits >= 0.75 * FRAMES, hits
+
+            # A job still running when the server stops: 5 fps over 40 frames takes 8 s.
+            slow = client.post("/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}).json()
+            while client.get(f"/api/jobs/{slow['job_id']}").json()["frames_done"] < 2:
+                time.sleep(0.05)
             listed = client.get("/api/jobs").json()
 
         # A second server on the same port is refused, not moved elsewhere.
@@ -138,6 +143,10 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
             relisted = {j["job_id"]: j for j in client.get("/api/jobs").json()}
             assert set(relisted) == {j["job_id"] for j in listed}
             assert relisted[job_id]["status"] == "done"
+            stopped = relisted[slow["job_id"]]
+            assert stopped["status"] == "failed" and stopped["error"] == "server stopped"
+            partial = client.get(f"/api/jobs/{slow['job_id']}/results").json()
+            assert partial["complete"] is False and 2 <= len(partial["frames"]) < FRAMES
             # The demo was running or done when the server stopped; never left 'running'.
             demo = next(j for j in relisted.values() if j["sample"] == "three_movers")
             assert demo["status"] == "done" or demo["error"] == "server stopped", demo
