@@ -229,8 +229,8 @@
       $("upload-label").textContent = `Upload of ${file.name} refused`;
       const detail = body && body.detail ? (typeof body.detail === "string" ? body.detail : JSON.stringify(body.detail))
                                          : `${xhr.status} ${xhr.statusText}`;
-      const what = xhr.status === 413 ? "File too large" : (xhr.status === 415 || xhr.status === 422) ? "Not a usable video" : "Upload refused";
-      setUploadMessage(`${what}: ${detail}`, "error");
+      const why = xhr.status === 413 ? " (too large)" : (xhr.status === 415 || xhr.status === 422) ? " (not a usable video)" : "";
+      setUploadMessage(`The server refused ${file.name}${why}: ${detail}`, "error");
     });
     xhr.addEventListener("error", () => {
       done();
@@ -852,16 +852,19 @@
   /** Per-track series (fitness, centre) indexed by frame, for the plots. */
   function indexResults(doc) {
     const series = new Map();
-    let maxFitness = 0;
+    const values = [];
     for (const frame of doc.frames) {
       for (const t of frame.tracks) {
         if (!series.has(t.id)) series.set(t.id, []);
         series.get(t.id).push({ frame: frame.frame, box: t.box, fitness: t.fitness, state: t.state });
-        if (Number.isFinite(t.fitness)) maxFitness = Math.max(maxFitness, t.fitness);
+        if (Number.isFinite(t.fitness)) values.push(t.fitness);
       }
     }
     results.series = series;
-    results.maxFitness = maxFitness;
+    // The plot's top is a high percentile, not the maximum: a track's first frame scores its
+    // window against itself (a huge fitness) and would flatten everything else.
+    values.sort((a, b) => a - b);
+    results.maxFitness = values.length ? values[Math.floor(0.97 * (values.length - 1))] : 0;
   }
 
   function setupScrubber(count) {
@@ -901,6 +904,7 @@
         results.image = image;
         results.imageIndex = target;
         drawFrame();
+        drawPathPlot();
         for (let k = 1; k <= 3; k += 1) if (target + k < frameCount()) getFrame(videoId, target + k).catch(() => {});
         break;
       }
@@ -991,8 +995,8 @@
       }
       previous = { ...(previous || {}), ...change.params };
     }
-    if (changes.length <= 1) items.push(el("li", { class: "hint", text: "No changes while it ran." }));
     $("param-changes").replaceChildren(...items);
+    $("param-changes-none").hidden = changes.length > 1;
   }
 
   // Plots (drawn by hand: small and dependency-free) ------------------------------------
@@ -1020,7 +1024,7 @@
     const n = Math.max(1, frameCount() - 1);
     const doc = results.doc;
     const threshold = doc && doc.params ? doc.params.fitness_threshold : undefined;
-    const yMax = Math.max(1, results.maxFitness || 0, Number.isFinite(threshold) ? threshold : 0) * 1.1;
+    const yMax = Math.max(1, results.maxFitness || 0, Number.isFinite(threshold) ? threshold : 0) * 1.15;
     const X = (f) => pad.l + ((w - pad.l - pad.r) * f) / n;
     const Y = (v) => h - pad.b - ((h - pad.t - pad.b) * v) / yMax;
     ctx.font = `${Math.round(10 * dpr)}px system-ui, sans-serif`;
@@ -1046,13 +1050,21 @@
         ctx.strokeStyle = trackColour(id);
         ctx.lineWidth = 1.5 * dpr;
         let prev = null;
+        ctx.fillStyle = trackColour(id);
         for (const p of points) {
           if (!Number.isFinite(p.fitness)) { prev = null; continue; }
+          const clipped = p.fitness > yMax;
+          const value = Math.min(p.fitness, yMax);
           if (prev && p.frame === prev.frame + 1) {
             ctx.globalAlpha = p.state === "tracked" ? 1 : 0.35;
-            ctx.beginPath(); ctx.moveTo(X(prev.frame), Y(prev.fitness)); ctx.lineTo(X(p.frame), Y(p.fitness)); ctx.stroke();
+            ctx.beginPath(); ctx.moveTo(X(prev.frame), Y(prev.value)); ctx.lineTo(X(p.frame), Y(value)); ctx.stroke();
           }
-          prev = p;
+          if (clipped) {  // off the scale: a small arrow at the top
+            ctx.globalAlpha = 1;
+            ctx.beginPath(); ctx.moveTo(X(p.frame) - 4 * dpr, Y(yMax) + 6 * dpr); ctx.lineTo(X(p.frame) + 4 * dpr, Y(yMax) + 6 * dpr);
+            ctx.lineTo(X(p.frame), Y(yMax)); ctx.closePath(); ctx.fill();
+          }
+          prev = { frame: p.frame, value };
         }
         ctx.restore();
       }
