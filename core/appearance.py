@@ -95,13 +95,12 @@ class IntegralHistogram:
     def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
         """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
         exclusive; windows are clipped to the region. Returns (N, n_bins) float64."""
+        # np.minimum/np.maximum: np.clip's overhead dominates on arrays this small.
         ox, oy = self.origin_xy
-        x1 = np.clip(boxes_xyxy[:, 0] - ox, 0, self.width)
-        y1 = np.clip(boxes_xyxy[:, 1] - oy, 0, self.height)
-        x2 = np.clip(boxes_xyxy[:, 2] - ox, 0, self.width)
-        y2 = np.clip(boxes_xyxy[:, 3] - oy, 0, self.height)
-        x2 = np.maximum(x2, x1)
-        y2 = np.maximum(y2, y1)
+        x1 = np.minimum(np.maximum(boxes_xyxy[:, 0] - ox, 0), self.width)
+        y1 = np.minimum(np.maximum(boxes_xyxy[:, 1] - oy, 0), self.height)
+        x2 = np.minimum(np.maximum(boxes_xyxy[:, 2] - ox, x1), self.width)
+        y2 = np.minimum(np.maximum(boxes_xyxy[:, 3] - oy, y1), self.height)
         ii = self.integral
         total = ii[:, y2, x2] - ii[:, y1, x2] - ii[:, y2, x1] + ii[:, y1, x1]
         return total.T.astype(np.float64)
@@ -109,12 +108,9 @@ class IntegralHistogram:
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
     """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2), x2/y2 exclusive."""
-    half_w = windows_cxcywh[:, 2] / 2
-    half_h = windows_cxcywh[:, 3] / 2
-    return np.stack([
-        np.rint(windows_cxcywh[:, 0] - half_w), np.rint(windows_cxcywh[:, 1] - half_h),
-        np.rint(windows_cxcywh[:, 0] + half_w), np.rint(windows_cxcywh[:, 1] + half_h),
-    ], axis=1).astype(np.int64)
+    half = windows_cxcywh[:, 2:] / 2
+    corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1)
+    return np.rint(corners).astype(np.int64)
 
 
 def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, model: np.ndarray, *,

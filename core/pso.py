@@ -40,10 +40,10 @@ class PsoSettings:
 
 def neighbourhood_best(best_positions: np.ndarray, best_fitness: np.ndarray,
                        topology: Literal["global", "ring"]) -> np.ndarray:
-    """p_g for every particle: (N, D). 'ring' takes the best of each particle and its two
-    neighbours by index; 'global' the best of the swarm."""
+    """p_g for every particle: (N, D), or (1, D) for 'global' (the swarm's best, broadcast).
+    'ring' takes the best of each particle and its two neighbours by index."""
     if topology == "global":
-        return np.broadcast_to(best_positions[np.argmax(best_fitness)], best_positions.shape)
+        return best_positions[np.argmax(best_fitness)][None, :]
     neighbours = np.stack([np.roll(np.arange(len(best_fitness)), 1), np.arange(len(best_fitness)),
                            np.roll(np.arange(len(best_fitness)), -1)], axis=1)
     winner = neighbours[np.arange(len(best_fitness)), np.argmax(best_fitness[neighbours], axis=1)]
@@ -66,11 +66,11 @@ def pso_step(swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings,
     v = (settings.inertia * swarm.velocities
          + settings.cognitive * phi1 * (p - x)
          + settings.social * phi2 * (g - x))  # eq. 1
-    v = np.clip(v, -settings.v_max, settings.v_max)
+    v = np.minimum(np.maximum(v, -settings.v_max), settings.v_max)
     x = x + v  # eq. 2
     # Absorbing walls: a particle that would leave the box stops on the wall in that dimension.
     outside = (x < settings.lower) | (x > settings.upper)
-    x = np.clip(x, settings.lower, settings.upper)
+    x = np.minimum(np.maximum(x, settings.lower), settings.upper)
     v = np.where(outside, 0.0, v)
     fitness = np.asarray(fitness_fn(x), dtype=np.float64)
     improved = fitness > swarm.best_fitness

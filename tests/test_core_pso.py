@@ -64,7 +64,7 @@ def test_ring_neighbourhood_takes_the_best_of_each_particle_and_its_two_neighbou
     fitness = np.array([5.0, 1.0, 2.0, 0.0, 3.0])
     g = neighbourhood_best(positions, fitness, "ring")[:, 0]
     assert g.tolist() == [0, 0, 2, 4, 0]
-    assert neighbourhood_best(positions, fitness, "global")[:, 0].tolist() == [0, 0, 0, 0, 0]
+    assert np.broadcast_to(neighbourhood_best(positions, fitness, "global"), positions.shape)[:, 0].tolist() == [0] * 5
 
 
 def test_bayes_picks_the_candidate_nearest_in_motion() -> None:
