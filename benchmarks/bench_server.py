@@ -80,6 +80,14 @@ def wait_done(client: httpx.Client, job_id: str) -> dict:
 def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
     rows = []
     with httpx.Client(base_url=server.base, timeout=30) as client:
+        idle = client.post("/api/jobs", json={"sample": "three_movers", "pace_fps": 1}).json()["job_id"]
+        counted, stop_at = 0, time.monotonic() + seconds
+        while time.monotonic() < stop_at:
+            client.get(f"/api/jobs/{idle}").raise_for_status()
+            counted += 1
+        rows.append(("GET /api/jobs/{id}, idle server (1 job at 1 fps), 1 client",
+                     f"{counted / seconds:.0f} req/s"))
+        client.delete(f"/api/jobs/{idle}")
         jobs = [client.post("/api/jobs", json={"sample": "three_movers", "loop": True}).json()["job_id"]
                 for _ in range(2)]
         while any(client.get(f"/api/jobs/{j}").json()["status"] != "running" for j in jobs):

@@ -186,7 +186,7 @@ class Store:
             return conn.execute("DELETE FROM videos WHERE video_id = ?", (video_id,)).rowcount == 1
 
     def list_videos(self) -> list[VideoRecord]:
-        rows = self._query("SELECT * FROM videos ORDER BY created_at, video_id")
+        rows = self._query("SELECT * FROM videos ORDER BY created_at, rowid")
         return [VideoRecord(**dict(row)) for row in rows]
 
     # Jobs -----------------------------------------------------------------------------
@@ -205,9 +205,9 @@ class Store:
 
     def list_jobs(self, status: str | None = None) -> list[JobRecord]:
         if status is None:
-            rows = self._query("SELECT * FROM jobs ORDER BY created_at DESC, job_id")
+            rows = self._query("SELECT * FROM jobs ORDER BY created_at DESC, rowid DESC")
         else:
-            rows = self._query("SELECT * FROM jobs WHERE status = ? ORDER BY created_at DESC, job_id",
+            rows = self._query("SELECT * FROM jobs WHERE status = ? ORDER BY created_at DESC, rowid DESC",
                                (status,))
         return [_row_to_job(row) for row in rows]
 
