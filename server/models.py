@@ -170,6 +170,63 @@ class PacePatch(BaseModel):
     pace_fps: float = Field(ge=0, le=1000, description="frames per second; 0 = as fast as possible")
 
 
+# Results (documented shape of the core's results document; served as stored) -------------
+
+
+class TrackBox(BaseModel):
+    id: int
+    box: list[float] = Field(description="[x, y, w, h] in pixels, (x, y) the top-left corner")
+    fitness: float
+    state: Literal["tracked", "lost"] = Field(description="only 'tracked' boxes count as output")
+
+
+class FrameResult(BaseModel):
+    frame: int = Field(description="0-based")
+    tracks: list[TrackBox]
+
+
+class ParamChange(BaseModel):
+    frame: int = Field(description="the first frame the change applied to")
+    params: dict[str, Any]
+
+
+class TrackSpan(BaseModel):
+    id: int
+    first_frame: int
+    last_frame: int
+
+
+class Timing(BaseModel):
+    frames_per_second: float
+    ms_per_frame: float
+
+
+class ResultsVideo(BaseModel):
+    name: str
+    frames: int
+    width: int
+    height: int
+    fps: float
+
+
+class ResultsDocument(BaseModel):
+    """The results document of SPEC (served exactly as the core wrote it)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    video: ResultsVideo
+    params: dict[str, Any]
+    init: list[float] | None = None
+    param_changes: list[ParamChange]
+    frames: list[FrameResult]
+    tracks: list[TrackSpan]
+    timing: Timing
+    frames_done: int | None = None
+    complete: bool = Field(True, description="false when the run stopped early (cancelled, failed, stopped)")
+    stopped_reason: str | None = None
+    passes: int | None = Field(None, description="completed passes, for looping jobs")
+
+
 class ViewerPublic(BaseModel):
     enabled: bool
     port: int | None = None

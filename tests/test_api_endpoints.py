@@ -378,6 +378,19 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
             assert_error(client.post(f"/api/jobs/{job_id}/{action}"), 409)
 
 
+def test_at_most_workers_jobs_run_at_once(client: TestClient, settings: Settings) -> None:
+    assert settings.workers == 2
+    ids = [client.post("/api/jobs", json={"sample": "mover", "pace_fps": 10}).json()["job_id"]
+           for _ in range(3)]
+    wait_status(client, ids[1], ("running",))
+    statuses = [client.get(f"/api/jobs/{i}").json()["status"] for i in ids]
+    assert statuses == ["running", "running", "queued"]
+    client.delete(f"/api/jobs/{ids[0]}")
+    assert wait_status(client, ids[2], ("running",))["status"] == "running"  # its turn came
+    for job_id in ids[1:]:
+        client.delete(f"/api/jobs/{job_id}")
+
+
 def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, settings: Settings) -> None:
     video = upload(client, clip[0]).json()
     (settings.videos_dir / f"{video['video_id']}.mp4").write_bytes(b"gone bad")

@@ -12,7 +12,7 @@ from core.results import results_to_mot
 
 from ..deps import LibraryDep, RunnerDep
 from ..errors import InvalidRequestError
-from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated
+from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated, ResultsDocument
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -91,7 +91,7 @@ def pace_job(job_id: str, body: PacePatch, runner: RunnerDep) -> JobPublic:
     return JobPublic.of(runner.set_pace(job_id, body.pace_fps))
 
 
-@router.get("/{job_id}/results", responses=_404_409)
+@router.get("/{job_id}/results", responses={200: {"model": ResultsDocument}, **_404_409})
 def job_results(job_id: str, runner: RunnerDep) -> JSONResponse:
     """The results document (SPEC). Cancelled and failed jobs give their partial results with
     `complete: false`; 409 while the job is queued or running."""
