@@ -84,12 +84,17 @@ class Controls:
                                            hint="frames the job tracks per second (0 = as fast as it can)")
         with gui.add_folder("Readout"):
             self.readout = gui.add_markdown("waiting for a frame")
+            # A fixed x axis (the last PLOT_FRAMES shown frames, newest at 0): viser 1.1.1's
+            # client does not re-range a uPlot x scale reliably when the x data moves (a chart
+            # created before its data arrived stayed blank), so the x data never changes.
+            self._plot_axis = np.arange(-(PLOT_FRAMES - 1), 1, dtype=np.float64)
+            zeros = np.zeros(PLOT_FRAMES)
             self.plot = gui.add_uplot(
-                (np.zeros(0), np.zeros(0), np.zeros(0)),
-                (uplot.Series(label="frame"),
+                (self._plot_axis, zeros, zeros),
+                (uplot.Series(label="frames shown ago"),
                  uplot.Series(label="best fitness", stroke="#ffc800", width=2),
                  uplot.Series(label="chosen", stroke="#00ff46", width=1.5)),
-                title="fitness", scales={"x": uplot.Scale(time=False, auto=True)},
+                title="fitness", scales={"x": uplot.Scale(time=False, range=(-(PLOT_FRAMES - 1), 0))},
                 aspect=2.0)
         with gui.add_folder("Swarm"):
             self.preset = gui.add_button_group("Preset", tuple(PRESETS),
@@ -217,7 +222,15 @@ class Controls:
         del self._plot_x[:-PLOT_FRAMES], self._plot_best[:-PLOT_FRAMES], self._plot_chosen[:-PLOT_FRAMES]
 
     def flush_plot(self) -> None:
-        self.plot.data = (np.array(self._plot_x), np.array(self._plot_best), np.array(self._plot_chosen))
+        if not self._plot_x:
+            return
+
+        def padded(values: list[float]) -> np.ndarray:  # the oldest value repeated on the left
+            out = np.full(PLOT_FRAMES, values[0], dtype=np.float64)
+            out[PLOT_FRAMES - len(values):] = values
+            return out
+
+        self.plot.data = (self._plot_axis, padded(self._plot_best), padded(self._plot_chosen))
 
     def clear_plot(self) -> None:
         self._plot_x.clear()

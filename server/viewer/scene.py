@@ -146,7 +146,7 @@ class SceneView:
                                      jpeg_quality=JPEG_QUALITY, cast_shadow=False, receive_shadow=False)
 
     def _add_points(self, points: np.ndarray, colours: np.ndarray) -> Any:
-        return self._scene.add_point_cloud("/swarm3d/points", points, colours, point_size=0.06,
+        return self._scene.add_point_cloud("/swarm3d/points", points, colours, point_size=0.035,
                                            point_shape="circle", precision="float32",
                                            visible=self.show_swarm3d)
 
