@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -119,10 +120,13 @@ def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
 
 def bench_overhead(server: Server, work: Path) -> list[tuple[str, str]]:
     started = time.monotonic()
-    subprocess.run([sys.executable, "-m", "server.cli", "track", str(SAMPLE), "--quiet", "--json",
-                    str(work / "cli.json")], cwd=REPO, check=True, capture_output=True,
-                   env={**os.environ, "PYTHONPATH": str(REPO)})
+    cli = subprocess.run([sys.executable, "-m", "server.cli", "track", str(SAMPLE), "--quiet", "--json",
+                          str(work / "cli.json")], cwd=REPO, check=True, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(REPO)})
     cli_s = time.monotonic() - started
+    # "video.mp4: 150 frames, 4 tracks, 34.5 frames per second (...)": decode + track, no start-up.
+    found = re.search(r"(\d+) frames, \d+ tracks, ([\d.]+) frames per second", cli.stdout + cli.stderr)
+    cli_run_s = int(found.group(1)) / float(found.group(2)) if found else float("nan")
     with httpx.Client(base_url=server.base, timeout=60) as client:
         started = time.monotonic()
         with open(SAMPLE, "rb") as handle:
@@ -134,11 +138,12 @@ def bench_overhead(server: Server, work: Path) -> list[tuple[str, str]]:
         doc = client.get(f"/api/jobs/{job['job_id']}/results").json()
     tracker_s = doc["timing"]["ms_per_frame"] * len(doc["frames"]) / 1000
     return [
-        ("psotrack track three_movers (process wall time)", f"{cli_s:.2f} s"),
+        ("psotrack track three_movers: process wall time", f"{cli_s:.2f} s"),
+        ("  its own run (frames / its reported fps), no start-up", f"{cli_run_s:.2f} s"),
         ("server: upload -> done (of which upload + decode check)", f"{server_s:.2f} s ({uploaded_s:.2f} s)"),
         ("  tracker alone inside the server job", f"{tracker_s:.2f} s"),
-        ("server / CLI wall-time ratio", f"{server_s / cli_s:.2f}"),
-        ("server upload->done / tracker alone", f"{server_s / tracker_s:.2f}"),
+        ("ratio server upload->done / CLI process wall", f"{server_s / cli_s:.2f}"),
+        ("ratio server upload->done / CLI run (the overhead)", f"{server_s / cli_run_s:.2f}"),
     ]
 
 
