@@ -484,6 +484,7 @@
       if (!known.has(name)) presetSelect.append(el("option", { value: name, text: name }));
     }
     buildParamForm();
+    updateRetune();
   }
 
   function buildParamForm() {
@@ -647,6 +648,11 @@
       state.jobs = new Map(list.map((job) => [job.job_id, job]));
       renderJobs();
       onJobsUpdated();
+      if (!state.firstPollDone) {
+        state.firstPollDone = true;
+        // A first visit shows something alive: the newest job (e.g. the start-up demo).
+        if (!results.jobId && list.length) openResults(list[0].job_id, { focus: false });
+      }
     }
     const active = list ? list.some((job) => ACTIVE.has(job.status)) : false;
     schedulePoll(active ? POLL_ACTIVE_MS : POLL_IDLE_MS);
@@ -751,7 +757,7 @@
   const slider = $("frame-slider");
   const frameCanvas = $("frame-canvas");
 
-  async function openResults(jobId) {
+  async function openResults(jobId, { focus = true } = {}) {
     const job = state.jobs.get(jobId);
     if (!job) return;
     const changed = results.jobId !== jobId;
@@ -762,14 +768,18 @@
       results.loadedFor = null;
       results.image = null;
       results.imageIndex = -1;
-      results.frame = 0;
+      results.userMoved = false;
+      // A running job opens at its newest tracked frame and follows it.
+      results.frame = ACTIVE.has(job.status) ? Math.max(0, job.frames_done - 1) : 0;
     }
     $("results-empty").hidden = true;
     $("results-body").hidden = false;
     renderJobs();
     await loadResultsDoc();
-    $("results").focus({ preventScroll: true });
-    $("results").scrollIntoView({ behavior: "smooth", block: "start" });
+    if (focus) {
+      $("results").focus({ preventScroll: true });
+      $("results").scrollIntoView({ behavior: "smooth", block: "start" });
+    }
   }
 
   function videoForJob(job) {
@@ -789,6 +799,7 @@
     $("download-mot").href = motUrl;
     $("download-mot").setAttribute("download", `psotrack-${shortId(job.job_id)}.mot.txt`);
     renderResultsSummary();
+    updateRetune();
     if (ACTIVE.has(job.status)) {
       // The server gives results once a job ends; until then show its frames as they are tracked.
       setDownloadsEnabled(false);
@@ -809,6 +820,7 @@
       }
       indexResults(doc);
       setDownloadsEnabled(true);
+      if (!results.userMoved) results.frame = 0;  // watched it run: now browse it from the start
       const partial = doc.complete === false ? ` Partial results: the job stopped after ${doc.frames.length} frames.` : "";
       setNote(`${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}`);
       setupScrubber(doc.frames.length);
@@ -875,6 +887,12 @@
   }
 
   function frameCount() { return Number(slider.max) + 1; }
+
+  /** A frame the user asked for (as opposed to following a running job's newest frame). */
+  function userSeek(index) {
+    results.userMoved = true;
+    showFrame(index);
+  }
 
   function showFrame(index) {
     const n = frameCount();
@@ -950,7 +968,7 @@
         const tw = ctx.measureText(text).width + 6 * dpr;
         const th = 16 * dpr;
         const lx = Math.min(Math.max(0, x * scale), w - tw);
-        const ly = y * scale - th >= 0 ? y * scale - th : y * scale + line;
+        const ly = y * scale - th >= 0 ? y * scale - th : Math.max(0, y * scale) + line;
         ctx.fillStyle = colour;
         ctx.fillRect(lx, ly, tw, th);
         ctx.fillStyle = "#000";
@@ -970,7 +988,7 @@
       el("span", { class: "swatch", style: `background:${trackColour(t.id)}`, "aria-hidden": "true" }),
       el("span", { text: `id ${t.id}: frames ${t.first_frame}–${t.last_frame}` }),
       el("button", { type: "button", class: "link-button", text: "go to start", "aria-label": `Go to the first frame of track ${t.id}`,
-                     onclick: () => showFrame(t.first_frame) })));
+                     onclick: () => userSeek(t.first_frame) })));
     if (doc && !items.length) items.push(el("li", { text: "No tracks were found in this clip." }));
     $("track-legend").replaceChildren(...items);
   }
@@ -991,7 +1009,7 @@
         items.push(el("li", {}, el("strong", { text: `frame ${change.frame}: ` }),
           diff.length ? diff.map((k) => `${k} ${previous[k]} → ${change.params[k]}`).join(", ") : "no change",
           " ", el("button", { type: "button", class: "link-button", text: "show", "aria-label": `Go to frame ${change.frame}`,
-                              onclick: () => showFrame(change.frame) })));
+                              onclick: () => userSeek(change.frame) })));
       }
       previous = { ...(previous || {}), ...change.params };
     }
@@ -1119,16 +1137,16 @@
       const pad = fitnessPad(dpr);
       const x = (event.clientX - rect.left) * (canvas.width / rect.width);
       const f = ((x - pad.l) / (canvas.width - pad.l - pad.r)) * Math.max(1, frameCount() - 1);
-      showFrame(f);
+      userSeek(f);
     };
     canvas.addEventListener("pointerdown", (e) => { down = true; canvas.setPointerCapture(e.pointerId); seek(e); });
     canvas.addEventListener("pointermove", (e) => { if (down) seek(e); });
     canvas.addEventListener("pointerup", () => { down = false; });
   })();
 
-  slider.addEventListener("input", () => showFrame(Number(slider.value)));
-  $("frame-prev").addEventListener("click", () => showFrame(results.frame - 1));
-  $("frame-next").addEventListener("click", () => showFrame(results.frame + 1));
+  slider.addEventListener("input", () => userSeek(Number(slider.value)));
+  $("frame-prev").addEventListener("click", () => userSeek(results.frame - 1));
+  $("frame-next").addEventListener("click", () => userSeek(results.frame + 1));
   $("show-lost").addEventListener("change", drawFrame);
   $("show-ids").addEventListener("change", drawFrame);
 
@@ -1139,7 +1157,7 @@
     // Inputs (the slider included) handle their own arrow keys.
     if (target && (target.closest("input, select, textarea, [contenteditable]") || target.isContentEditable)) return;
     event.preventDefault();
-    showFrame(results.frame + (event.key === "ArrowLeft" ? -1 : 1));
+    userSeek(results.frame + (event.key === "ArrowLeft" ? -1 : 1));
   });
 
   // Downloads with a token cannot be plain links: fetch them and save the blob.
@@ -1179,7 +1197,54 @@
     } else if (wasActive || results.loadedFor !== job.job_id) {
       loadResultsDoc();
     }
+    if (wasActive !== ACTIVE.has(job.status)) updateRetune();
   }
+
+  // Retuning a running job: PATCH /api/jobs/{id}/params, applied from its next frame.
+
+  function updateRetune() {
+    const form = $("retune-form");
+    const job = results.job;
+    const show = Boolean(job && ACTIVE.has(job.status) && state.catalog);
+    form.hidden = !show;
+    if (!show) return;
+    const select = $("retune-name");
+    if (!select.options.length) {
+      select.replaceChildren(...state.catalog.params.map((p) => el("option", { value: p.name, text: p.name })));
+      select.value = "particles";
+    }
+    showRetuneRange();
+  }
+
+  function showRetuneRange() {
+    const info = state.catalog && state.catalog.params.find((p) => p.name === $("retune-name").value);
+    if (!info) return;
+    const now = results.job && results.job.params ? results.job.params[info.name] : undefined;
+    $("retune-range").textContent = `${info.description}. Allowed: ${info.range}.` +
+      (now !== undefined ? ` Now: ${now}.` : "");
+    $("retune-value").placeholder = now !== undefined ? String(now) : "";
+  }
+
+  $("retune-name").addEventListener("change", () => { $("retune-value").value = ""; showRetuneRange(); });
+  $("retune-form").addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const info = state.catalog.params.find((p) => p.name === $("retune-name").value);
+    const message = $("retune-message");
+    const text = $("retune-value").value.trim();
+    let value = text;
+    if (info.type === "bool") value = /^(true|1|yes|on)$/i.test(text) ? true : /^(false|0|no|off)$/i.test(text) ? false : text;
+    else if (info.type !== "str" && text !== "" && Number.isFinite(Number(text))) value = Number(text);
+    try {
+      const answer = await api(`/api/jobs/${results.jobId}/params`, { method: "PATCH", body: { [info.name]: value } });
+      message.className = "message ok";
+      message.textContent = `${info.name} = ${answer.params[info.name]} from the next frame on.`;
+      $("retune-value").removeAttribute("aria-invalid");
+    } catch (error) {
+      message.className = "message error";
+      message.textContent = error.detail;
+      $("retune-value").setAttribute("aria-invalid", "true");
+    }
+  });
 
   // ---------------------------------------------------------------------------------
   // 5. Live viewer
