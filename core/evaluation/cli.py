@@ -30,8 +30,16 @@ def run_eval_cli(datasets: Sequence[str], trackers: str | Sequence[str] | None, 
 
     # One thread for every tracker, so ms/frame compares like with like (notes/peers.md).
     cv2.setNumThreads(1)
+    notes = (f"command: psotrack eval {' '.join(str(d) for d in datasets)}"
+             + (f" --trackers {trackers if isinstance(trackers, str) else ','.join(trackers)}" if trackers else "")
+             + f" --out {out}" + (" --quick" if quick else "")
+             + (f" --max-frames {max_frames}" if max_frames else "")
+             + (f" --motion-step {motion_step}" if motion_step > 1 else "")
+             + (f" --motion-max-frames {motion_max_frames}" if motion_max_frames else ""),
+             f"code: {_code_version()}")
     options = EvalOptions(max_frames=max_frames, motion_frame_step=max(1, motion_step),
-                          motion_max_frames=motion_max_frames, sweep=not quick, ablation=not quick)
+                          motion_max_frames=motion_max_frames, sweep=not quick, ablation=not quick,
+                          notes=notes)
     try:
         report = evaluate(list(datasets), trackers, out, progress=progress, options=options)
     except (ParamError, ValueError) as error:
@@ -40,6 +48,21 @@ def run_eval_cli(datasets: Sequence[str], trackers: str | Sequence[str] | None, 
     sys.stderr.write(f"psotrack eval: {len(report['sequences'])} sequences, {len(report['trackers'])} trackers; "
                      f"report in {Path(out) / 'report.md'}\n")
     return EXIT_OK
+
+
+def _code_version() -> str:
+    """The git commit of this checkout, and whether it has uncommitted changes, if known."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return f"git {head}" + (" with uncommitted changes" if dirty else "")
 
 
 def run_eval(args: Any) -> int:

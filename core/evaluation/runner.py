@@ -251,6 +251,11 @@ def ablation_configs() -> list[tuple[str, TrackerParams]]:
     return configs
 
 
+def _error_text(error: Exception) -> str:
+    """One line naming the exception (OpenCV's messages span lines)."""
+    return f"{type(error).__name__}: {' '.join(str(error).split())}"
+
+
 def _mean(values: Iterable[float]) -> float:
     """Mean of the finite values (a failed run is NaN and is left out); NaN if none."""
     finite = [v for v in values if np.isfinite(v)]
@@ -273,6 +278,10 @@ class EvalOptions:
     ablation_multi: bool = True
     sweep_particles: tuple[int, ...] = SWEEP_PARTICLES
     sweep_iterations: tuple[int, ...] = SWEEP_ITERATIONS
+    # The sweep is about speed, and a shared machine adds noise: time each setting this
+    # many times and keep the fastest (the tracker is seeded, so the boxes are the same).
+    sweep_timing_repeats: int = 3
+    notes: tuple[str, ...] = ()
 
 
 def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, out_dir: str | Path, *,
@@ -295,7 +304,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     out_dir.mkdir(parents=True, exist_ok=True)
 
     availability = peer_availability()
-    notes: list[str] = []
+    notes: list[str] = list(options.notes)
     for spec in specs:
         if spec.family == "peer" and availability.get(spec.name):
             notes.append(f"{spec.name} skipped: {availability[spec.name]}")
@@ -349,7 +358,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                     entry["motion"][spec.name] = {**motion, "ms_per_frame": ms}
                 except Exception as error:  # a broken run must not lose the others' numbers
                     log.exception("%s on %s failed", spec.name, clip.name)
-                    entry["skipped"][spec.name] = f"failed: {error}"
+                    entry["skipped"][spec.name] = f"failed: {_error_text(error)}"
                 bar.update()
             continue
         frames = load_frames(clip, options.max_frames)
@@ -381,7 +390,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                         entry["skipped"][spec.name] = str(error)
                     except Exception as error:
                         log.exception("%s on %s failed", spec.name, clip.name)
-                        entry["skipped"][spec.name] = f"failed: {error}"
+                        entry["skipped"][spec.name] = f"failed: {_error_text(error)}"
                     bar.update()
         if clip.kind == "multi":
             multi_clips.append((clip, frames))
@@ -396,7 +405,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                     entry["multi"][spec.name] = {**scores_m.to_dict(), "ms_per_frame": run.ms_per_frame}
                 except Exception as error:
                     log.exception("%s on %s failed", spec.name, clip.name)
-                    entry["skipped"][spec.name] = f"failed: {error}"
+                    entry["skipped"][spec.name] = f"failed: {_error_text(error)}"
                 bar.update()
     bar.close()
 
@@ -424,13 +433,16 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
                 row: dict[str, Any] = {"sequence": clip.name, "particles": particles, "iterations": iterations}
                 try:
                     run = run_single(spec, frames, start, box)
+                    fastest = min([run.ms_per_frame] + [
+                        run_single(spec, frames, start, box).ms_per_frame
+                        for _ in range(options.sweep_timing_repeats - 1)])
                     s = score_single(run.single, gt_boxes, gt_valid)
                     row.update(success_auc=s.success_auc, precision_20px=s.precision_20px,
-                               lock_rate=s.lock_rate, ms_per_frame=run.ms_per_frame)
+                               lock_rate=s.lock_rate, ms_per_frame=fastest)
                 except Exception as error:  # one broken setting must not lose the others
                     log.exception("%s on %s failed", spec.name, clip.name)
                     row.update(success_auc=float("nan"), precision_20px=float("nan"), lock_rate=float("nan"),
-                               ms_per_frame=float("nan"), error=f"{type(error).__name__}: {error}")
+                               ms_per_frame=float("nan"), error=_error_text(error))
                 rows.append(row)
                 bar.update()
     return rows
@@ -459,7 +471,7 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool) -> dict[str
                 except Exception as error:  # one broken setting must not lose the others
                     log.exception("ablation %s on %s failed", label, clip.name)
                     row["single"][clip.name] = {"success_auc": nan, "precision_20px": nan, "ms_per_frame": nan,
-                                                "error": f"{type(error).__name__}: {error}"}
+                                                "error": _error_text(error)}
                 bar.update()
             for clip, frames in multi_clips:
                 try:
@@ -471,7 +483,7 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool) -> dict[str
                 except Exception as error:
                     log.exception("ablation %s on %s failed", label, clip.name)
                     row["multi"][clip.name] = {"mota": nan, "idf1": nan, "hota": nan, "ms_per_frame": nan,
-                                               "error": f"{type(error).__name__}: {error}"}
+                                               "error": _error_text(error)}
                 bar.update()
             row["mean_success_auc"] = _mean(v["success_auc"] for v in row["single"].values())
             row["mean_mota"] = _mean(v["mota"] for v in row["multi"].values())
