@@ -1,0 +1,66 @@
+// Small DOM and formatting helpers shared by the UI modules.
+
+export const $ = (id) => document.getElementById(id);
+
+/** Statuses of a job that is not over yet. */
+export const ACTIVE = new Set(["queued", "running"]);
+
+// Track colours: saturated hues that the sample scenes' movers and backgrounds avoid.
+export const PALETTE = ["#39ff14", "#ffe600", "#ff3df5", "#00d0ff", "#ff8c00", "#ffffff",
+                        "#a98bff", "#ff5e5e", "#7dffd4", "#c8ff00"];
+
+export const trackColour = (id) => PALETTE[(Math.max(1, id) - 1) % PALETTE.length];
+
+/** el("button", {class: "x", text: "Go", onclick: f}, ...children) */
+export function el(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs)) {
+    if (value === undefined || value === null || value === false) continue;
+    if (key === "class") node.className = value;
+    else if (key === "text") node.textContent = value;
+    else if (key.startsWith("on")) node.addEventListener(key.slice(2), value);
+    else node.setAttribute(key, value === true ? "" : value);
+  }
+  for (const child of children) {
+    if (child !== null && child !== undefined) node.append(child);
+  }
+  return node;
+}
+
+export function formatBytes(n) {
+  if (!Number.isFinite(n)) return "";
+  const units = ["B", "KB", "MB", "GB"];
+  let i = 0;
+  while (n >= 1024 && i < units.length - 1) { n /= 1024; i += 1; }
+  return `${n.toFixed(i === 0 ? 0 : 1)} ${units[i]}`;
+}
+
+export const fmt = (x, digits = 1) => (Number.isFinite(x) ? x.toFixed(digits) : "–");
+export const shortId = (id) => String(id).slice(0, 8);
+
+export function formatTime(iso) {
+  if (!iso) return "";
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? iso : d.toLocaleTimeString();
+}
+
+export const dpr = () => window.devicePixelRatio || 1;
+
+/**
+ * Size a canvas to its container's width (at most maxHeightPx tall) with the aspect
+ * aspectW:aspectH, its backing store at devicePixelRatio. Returns {w, h, scale} with
+ * scale = backing pixels per aspect unit (per video pixel when the aspect is the video's).
+ */
+export function fitCanvas(canvas, aspectW, aspectH, maxHeightPx) {
+  const parent = canvas.parentElement;
+  let cssW = parent.clientWidth || 320;
+  if (maxHeightPx && cssW * aspectH / aspectW > maxHeightPx) cssW = maxHeightPx * aspectW / aspectH;
+  const cssH = cssW * aspectH / aspectW;
+  canvas.style.width = `${Math.round(cssW)}px`;
+  canvas.style.height = `${Math.round(cssH)}px`;
+  const w = Math.max(1, Math.round(cssW * dpr()));
+  const h = Math.max(1, Math.round(cssH * dpr()));
+  if (canvas.width !== w) canvas.width = w;
+  if (canvas.height !== h) canvas.height = h;
+  return { w, h, scale: w / aspectW };
+}
