@@ -204,6 +204,7 @@ def start_job(stack: tuple, viewer: Viewer, *, pace_fps: float = 20.0, sample: s
     runner.subscribe(job.job_id, lambda update, frame: seen.append(update))
     wait_until(lambda: viewer.current_job == job.job_id and viewer.last_pushed is not None,
                what="the viewer to show the job")
+    wait_until(lambda: seen, what="a frame seen by the test's own subscriber")
     return job.job_id, seen
 
 
