@@ -114,7 +114,8 @@ def _write_tiny_mot(folder: Path) -> Path:
 def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     clip_dir = _write_tiny_mot(tmp_path / "tiny")
     out = tmp_path / "out"
-    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10), sweep_timing_repeats=1)
+    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10), sweep_timing_repeats=1,
+                          ablation_fields=("fitness",))
     report = evaluate([clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options)
     seq = report["sequences"][0]
     assert seq["name"] == "tiny" and seq["frames_used"] == 30
@@ -133,8 +134,8 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     assert seq["single"]["psotrack:default"]["success_auc"] == pytest.approx(
         score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc)
     assert [(r["particles"], r["iterations"]) for r in report["sweep"]] == [(10, 5), (10, 10)]
-    assert report["ablation"]["rows"][0]["config"] == "paper"
-    assert report["ablation"]["rows"][-1]["config"] == "default"
+    assert [r["config"] for r in report["ablation"]["rows"]] == ["paper", "paper+fitness=centre_surround", "default"]
+    assert set(report["ablation"]["rows"][1]["multi"]) == {"tiny"}
     for name in ("report.md", "report.json", "otb_tiny.png", "speed_accuracy_tiny.png"):
         assert (out / name).is_file(), name
     saved = json.loads((out / "report.json").read_text())

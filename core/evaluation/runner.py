@@ -239,11 +239,17 @@ def is_single_target(clip: Clip) -> bool:
     return clip.kind == "single" or (clip.kind == "multi" and len(clip.track_ids()) == 1)
 
 
-def ablation_configs() -> list[tuple[str, TrackerParams]]:
-    """`paper`, `paper` with each field that differs from `default` switched alone, `default`."""
+def ablation_configs(fields: Iterable[str] | None = None) -> list[tuple[str, TrackerParams]]:
+    """`paper`, `paper` with each field that differs from `default` switched alone, `default`.
+
+    fields: only these of the differing fields (None = all of them).
+    """
     paper, default = preset_params("paper"), preset_params("default")
+    wanted = None if fields is None else set(fields)
     configs = [("paper", paper)]
     for f in dataclasses.fields(TrackerParams):
+        if wanted is not None and f.name not in wanted:
+            continue
         if getattr(paper, f.name) != getattr(default, f.name):
             value = getattr(default, f.name)
             configs.append((f"paper+{f.name}={value}", paper.replace({f.name: value})))
@@ -281,6 +287,7 @@ class EvalOptions:
     # The sweep is about speed, and a shared machine adds noise: time each setting this
     # many times and keep the fastest (the tracker is seeded, so the boxes are the same).
     sweep_timing_repeats: int = 3
+    ablation_fields: tuple[str, ...] | None = None  # None: every field where paper and default differ
     notes: tuple[str, ...] = ()
 
 
@@ -412,7 +419,8 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     if options.sweep and single_clips:
         report["sweep"] = _sweep(single_clips, options, progress)
     if options.ablation and (single_clips or multi_clips):
-        report["ablation"] = _ablation(single_clips, multi_clips if options.ablation_multi else [], progress)
+        report["ablation"] = _ablation(single_clips, multi_clips if options.ablation_multi else [], progress,
+                                       options.ablation_fields)
     write_report(report, out_dir)
     return report
 
@@ -448,11 +456,12 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
     return rows
 
 
-def _ablation(single_clips: list, multi_clips: list, progress: bool) -> dict[str, Any]:
+def _ablation(single_clips: list, multi_clips: list, progress: bool,
+              fields: Iterable[str] | None = None) -> dict[str, Any]:
     """Each single departure from the paper, scored on every single- and multi-target clip."""
     from tqdm import tqdm
 
-    configs = ablation_configs()
+    configs = ablation_configs(fields)
     rows = []
     total = len(configs) * (len(single_clips) + len(multi_clips))
     with tqdm(total=total, disable=not progress, unit="run", desc="ablation") as bar:
