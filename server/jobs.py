@@ -95,6 +95,7 @@ class _LiveJob:
     step_credits: int = 0
     parked: bool = False
     started: bool = False
+    thread_id: int | None = None
     frames_done: int = 0
     frames_seen: int = 0  # over all passes; step waits on it
     fps: float = 0.0
@@ -219,7 +220,8 @@ class JobRunner:
             self._notify(job_id)
             return self.get(job_id)
         job.request_stop(_CANCELLED)
-        job.finished.wait(self._settings.cancel_wait_s)
+        if not _on_job_thread(job):
+            job.finished.wait(self._settings.cancel_wait_s)
         return self.get(job_id)
 
     def results(self, job_id: str) -> dict[str, Any]:
@@ -251,7 +253,8 @@ class JobRunner:
         with job.cond:
             job.paused = True
             job.step_credits = 0
-            job.cond.wait_for(lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s)
+            if not _on_job_thread(job):  # called from a frame callback: it cannot wait for itself
+                job.cond.wait_for(lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s)
         return self.get(job_id)
 
     def resume(self, job_id: str) -> JobSnapshot:
@@ -271,8 +274,9 @@ class JobRunner:
             job.paused = True
             job.step_credits += 1
             job.cond.notify_all()
-            job.cond.wait_for(lambda: (job.frames_seen >= target and job.parked) or job.should_stop()
-                              or job.finished.is_set(), wait_s)
+            if not _on_job_thread(job):
+                job.cond.wait_for(lambda: (job.frames_seen >= target and job.parked) or job.should_stop()
+                                  or job.finished.is_set(), wait_s)
         return self.get(job_id)
 
     def set_pace(self, job_id: str, pace_fps: float) -> JobSnapshot:
@@ -401,6 +405,7 @@ class JobRunner:
                                       started_at=utc_now()):
             return
         job.started = True
+        job.thread_id = threading.get_ident()
         self._notify(job.job_id)
         log.info("job %s started on %s", job.job_id, job.entry.name)
         # Mirrors what the tracker produced so far, so a job that fails mid-clip still
@@ -511,6 +516,10 @@ class JobRunner:
                 if job.paused and job.step_credits > 0:
                     job.step_credits -= 1
             job.last_release = time.monotonic()
+
+
+def _on_job_thread(job: _LiveJob) -> bool:
+    return job.thread_id == threading.get_ident()
 
 
 def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) -> None:

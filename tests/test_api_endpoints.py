@@ -403,27 +403,65 @@ def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, set
     assert_error(client.get(f"/api/jobs/{bad['job_id']}/results"), 409, "failed")
 
 
-def test_runner_interface_for_the_viewer(client: TestClient) -> None:
+@pytest.fixture
+def one_worker(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
+    with TestClient(create_app(make_settings(tmp_path / "data1", samples_dir, workers=1))) as client:
+        yield client
+
+
+def queued_behind_a_blocker(client: TestClient, **job) -> tuple[str, str]:
+    """A job that stays queued (the one worker is busy) until the blocker is cancelled."""
+    blocker = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 5}).json()["job_id"]
+    job_id = client.post("/api/jobs", json={"sample": "mover", **job}).json()["job_id"]
+    assert client.get(f"/api/jobs/{job_id}").json()["status"] == "queued"
+    return blocker, job_id
+
+
+def test_runner_interface_for_the_viewer(one_worker: TestClient) -> None:
+    client = one_worker
     runner = client.app.state.runner
     seen: list[int] = []
-    job = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 50}).json()
-    job_id = job["job_id"]
+    blocker, job_id = queued_behind_a_blocker(client, pace_fps=50)
 
     def boom(update, frame) -> None:
         raise RuntimeError("a broken subscriber")
 
     unsubscribe = runner.subscribe(job_id, lambda update, frame: seen.append(update.index))
     runner.subscribe(job_id, boom)
-    assert job_id in [j.job_id for j in runner.active_jobs()]
-    wait_status(client, job_id, ("running",))
-    params = runner.post_params(job_id, {"particles": 12})
-    assert params.particles == 12
+    assert [j.job_id for j in runner.active_jobs()] == [blocker, job_id]
+    assert runner.post_params(job_id, {"particles": 12}).particles == 12  # queued: applies from frame 0
     assert client.get(f"/api/jobs/{job_id}").json()["params"]["particles"] == 12
+    client.delete(f"/api/jobs/{blocker}")
     done = wait_status(client, job_id)
     assert done["status"] == "done"  # the raising subscriber did not kill it
     assert seen == list(range(FRAMES))
     unsubscribe()
     assert runner.active_jobs() == []
+    doc = client.get(f"/api/jobs/{job_id}/results").json()
+    assert doc["param_changes"][-1]["params"]["particles"] == 12
+
+
+def test_frame_callbacks_may_control_their_own_job(one_worker: TestClient) -> None:
+    client = one_worker
+    runner = client.app.state.runner
+    blocker, job_id = queued_behind_a_blocker(client)
+    seen: list[int] = []
+
+    def pause_at_five(update, frame) -> None:
+        seen.append(update.index)
+        if update.index == 5:
+            runner.pause(job_id)  # on the job's own thread: must not wait for itself
+
+    runner.subscribe(job_id, pause_at_five)
+    client.delete(f"/api/jobs/{blocker}")
+    deadline = time.monotonic() + 10
+    while not client.get(f"/api/jobs/{job_id}").json()["paused"]:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    time.sleep(0.2)
+    assert seen == list(range(6))  # held right after frame 5
+    assert client.post(f"/api/jobs/{job_id}/resume").json()["paused"] is False
+    assert wait_status(client, job_id)["status"] == "done"
 
 
 def test_token_protects_the_api_but_not_the_page(tmp_path: Path, samples_dir: Path) -> None:
