@@ -62,11 +62,11 @@ async function load() {
   updateRetune();
   if (ACTIVE.has(job.status)) {
     setDownloadsEnabled(false);
-    setNote("Tracking… boxes appear here when the job ends. Meanwhile you can step through the frames tracked so far.");
     Object.assign(view, { doc: null, loadedFor: null, series: null });
     renderLegend();
     renderParamChanges();
     setupScrubber(Math.max(1, job.frames_done));
+    await loadLive(job);
     return;
   }
   if (view.loadedFor === job.job_id && view.doc) return;
@@ -94,6 +94,35 @@ async function load() {
   renderSummary();
 }
 
+// While a job runs: the server may answer GET .../results with the results so far
+// (`complete: false`); if it says 409 (results only once the job ends), the frames tracked
+// so far are shown without boxes, and the page stops asking for running jobs' results.
+const LIVE_REFRESH_MS = 1000;
+let liveResultsRefused = false;
+
+async function loadLive(job) {
+  const waiting = job.loop
+    ? "This job loops over the clip until it is cancelled (the live viewer below shows it); its results are available once it stops."
+    : "Tracking… boxes appear here when the job ends. Meanwhile you can step through the frames tracked so far.";
+  if (liveResultsRefused) { setNote(waiting); return; }
+  view.liveAt = Date.now();
+  try {
+    const doc = await api(`/api/jobs/${job.job_id}/results`);
+    if (view.jobId !== job.job_id || !ACTIVE.has(view.job.status)) return;
+    view.doc = doc;
+    Object.assign(view, trackSeries(doc));
+    setNote(`Tracking… results so far (${doc.frames.length} frames); they update while it runs.`);
+    const atEnd = view.frame >= frameCount() - 1;
+    slider().max = String(Math.max(0, doc.frames.length - 1));
+    renderLegend();
+    renderParamChanges();
+    showFrame(atEnd && !view.userMoved ? doc.frames.length - 1 : view.frame);
+  } catch (error) {
+    if (error.status === 409) liveResultsRefused = true;
+    setNote(waiting);
+  }
+}
+
 /** Keep the open results in step with the polled job list. */
 export function jobsUpdated() {
   if (!view.jobId) return;
@@ -102,7 +131,8 @@ export function jobsUpdated() {
   const wasActive = view.job && ACTIVE.has(view.job.status);
   view.job = job;
   if (ACTIVE.has(job.status)) {
-    const n = Math.max(1, job.frames_done);
+    if (!liveResultsRefused && Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
+    const n = Math.max(1, view.doc ? view.doc.frames.length : job.frames_done);
     if (n !== frameCount()) {
       const atEnd = view.frame >= frameCount() - 1;
       slider().max = String(n - 1);
