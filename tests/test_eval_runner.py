@@ -114,7 +114,7 @@ def _write_tiny_mot(folder: Path) -> Path:
 def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     clip_dir = _write_tiny_mot(tmp_path / "tiny")
     out = tmp_path / "out"
-    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10), sweep_timing_repeats=1,
+    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10), seeds=(0,),
                           ablation_fields=("fitness",))
     report = evaluate([clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options)
     seq = report["sequences"][0]

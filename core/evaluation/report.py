@@ -144,11 +144,16 @@ def render_markdown(report: dict[str, Any]) -> str:
             lines.append("")
     sweep = report.get("sweep") or []
     if sweep:
-        lines += ["## Speed vs accuracy (psotrack:default, particles x iterations)", ""]
+        seeds = next((r["seeds"] for r in sweep if "seeds" in r), [])
+        lines += ["## Speed vs accuracy (psotrack:default, particles x iterations)", "",
+                  f"AUC, P@20 and lock are means over seeds {seeds} (sd = spread of AUC over them); "
+                  "ms/frame is the fastest of those runs.", ""]
         rows = [[r["sequence"], str(r["particles"]), str(r["iterations"]), _f(r["success_auc"]),
-                 _f(r["precision_20px"]), _f(r["ms_per_frame"], 1) + (f" (failed: {r['error']})" if "error" in r else "")]
+                 _f(r.get("success_auc_sd")), _f(r["precision_20px"]), _f(r["lock_rate"]),
+                 _f(r["ms_per_frame"], 1) + (f" (failed: {r['error']})" if "error" in r else "")]
                 for r in sweep]
-        lines += _table(["sequence", "particles", "iterations", "AUC", "P@20", "ms/frame"], rows) + [""]
+        lines += _table(["sequence", "particles", "iterations", "AUC", "sd", "P@20", "lock", "ms/frame"],
+                        rows) + [""]
     ablation = report.get("ablation")
     if ablation:
         singles, multis = ablation["single_sequences"], ablation["multi_sequences"]
@@ -169,7 +174,9 @@ def render_markdown(report: dict[str, Any]) -> str:
                     failures.append(f"- `{row['config']}` on {where} failed: {result['error']}")
         lines += ["## Ablation: each departure from the paper alone", "",
                   "Rows: preset `paper`, then `paper` with one field set to its `default` value, then "
-                  "`default`. The bracket is the change in mean AUC against `paper`.", ""]
+                  f"`default`. Single-target AUC is the mean over seeds {ablation.get('seeds')}; "
+                  "multi-target runs use seed 0. The bracket is the change in mean AUC against `paper`. "
+                  "ms/frame is the mean over the clips.", ""]
         lines += _table(header, rows) + [""]
         if failures:
             lines += failures + [""]

@@ -284,9 +284,9 @@ class EvalOptions:
     ablation_multi: bool = True
     sweep_particles: tuple[int, ...] = SWEEP_PARTICLES
     sweep_iterations: tuple[int, ...] = SWEEP_ITERATIONS
-    # The sweep is about speed, and a shared machine adds noise: time each setting this
-    # many times and keep the fastest (the tracker is seeded, so the boxes are the same).
-    sweep_timing_repeats: int = 3
+    # Seeds of the single-target runs in the sweep and the ablation: scores are averaged
+    # over them, ms/frame is the fastest of them.
+    seeds: tuple[int, ...] = (0, 1, 2)
     ablation_fields: tuple[str, ...] | None = None  # None: every field where paper and default differ
     notes: tuple[str, ...] = ()
 
@@ -420,9 +420,25 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
         report["sweep"] = _sweep(single_clips, options, progress)
     if options.ablation and (single_clips or multi_clips):
         report["ablation"] = _ablation(single_clips, multi_clips if options.ablation_multi else [], progress,
-                                       options.ablation_fields)
+                                       options.ablation_fields, options.seeds)
     write_report(report, out_dir)
     return report
+
+
+def _seeded_single(params: TrackerParams, seeds: Sequence[int], label: str, frames: Sequence[np.ndarray],
+                   start: int, box: Box, gt_boxes: np.ndarray, gt_valid: np.ndarray) -> dict[str, Any]:
+    """Scores of one setting averaged over `seeds` (one swarm draw says little on a short clip);
+    ms/frame is the fastest run, the least disturbed by other load on the machine."""
+    scores, times = [], []
+    for seed in seeds:
+        run = run_single(TrackerSpec(label, "psotrack", params.replace({"seed": seed})), frames, start, box)
+        scores.append(score_single(run.single, gt_boxes, gt_valid))
+        times.append(run.ms_per_frame)
+    auc = [s.success_auc for s in scores]
+    return {"success_auc": float(np.mean(auc)), "success_auc_sd": float(np.std(auc)),
+            "precision_20px": float(np.mean([s.precision_20px for s in scores])),
+            "lock_rate": float(np.mean([s.lock_rate for s in scores])),
+            "ms_per_frame": float(min(times)), "seeds": list(seeds)}
 
 
 def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dict[str, Any]]:
@@ -436,19 +452,12 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
         for clip, frames, start, box, gt_boxes, gt_valid in single_clips:
             for particles, iterations in grid:
                 params = base.replace({"particles": particles, "iterations": iterations})
-                spec = TrackerSpec(f"psotrack:default+particles={particles}+iterations={iterations}",
-                                   "psotrack", params)
+                label = f"psotrack:default+particles={particles}+iterations={iterations}"
                 row: dict[str, Any] = {"sequence": clip.name, "particles": particles, "iterations": iterations}
                 try:
-                    run = run_single(spec, frames, start, box)
-                    fastest = min([run.ms_per_frame] + [
-                        run_single(spec, frames, start, box).ms_per_frame
-                        for _ in range(options.sweep_timing_repeats - 1)])
-                    s = score_single(run.single, gt_boxes, gt_valid)
-                    row.update(success_auc=s.success_auc, precision_20px=s.precision_20px,
-                               lock_rate=s.lock_rate, ms_per_frame=fastest)
+                    row.update(_seeded_single(params, options.seeds, label, frames, start, box, gt_boxes, gt_valid))
                 except Exception as error:  # one broken setting must not lose the others
-                    log.exception("%s on %s failed", spec.name, clip.name)
+                    log.exception("%s on %s failed", label, clip.name)
                     row.update(success_auc=float("nan"), precision_20px=float("nan"), lock_rate=float("nan"),
                                ms_per_frame=float("nan"), error=_error_text(error))
                 rows.append(row)
@@ -457,7 +466,7 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
 
 
 def _ablation(single_clips: list, multi_clips: list, progress: bool,
-              fields: Iterable[str] | None = None) -> dict[str, Any]:
+              fields: Iterable[str] | None = None, seeds: Sequence[int] = (0,)) -> dict[str, Any]:
     """Each single departure from the paper, scored on every single- and multi-target clip."""
     from tqdm import tqdm
 
@@ -472,11 +481,9 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool,
             nan = float("nan")
             for clip, frames, start, box, gt_boxes, gt_valid in single_clips:
                 try:
-                    run = run_single(spec, frames, start, box)
-                    s = score_single(run.single, gt_boxes, gt_valid)
-                    row["single"][clip.name] = {"success_auc": s.success_auc, "precision_20px": s.precision_20px,
-                                                "ms_per_frame": run.ms_per_frame}
-                    ms.append(run.ms_per_frame)
+                    result = _seeded_single(params, seeds, label, frames, start, box, gt_boxes, gt_valid)
+                    row["single"][clip.name] = result
+                    ms.append(result["ms_per_frame"])
                 except Exception as error:  # one broken setting must not lose the others
                     log.exception("ablation %s on %s failed", label, clip.name)
                     row["single"][clip.name] = {"success_auc": nan, "precision_20px": nan, "ms_per_frame": nan,
@@ -499,7 +506,7 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool,
             row["mean_idf1"] = _mean(v["idf1"] for v in row["multi"].values())
             row["mean_ms_per_frame"] = _mean(ms)
             rows.append(row)
-    return {"single_sequences": [c[0].name for c in single_clips],
+    return {"seeds": list(seeds), "single_sequences": [c[0].name for c in single_clips],
             "multi_sequences": [c[0].name for c in multi_clips], "rows": rows}
 
 
