@@ -176,3 +176,15 @@ def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
     step = run_motion(parse_tracker("psotrack:default"), clip, frame_step=5)[0]
     assert step["frames_scored"] == 3  # frames 10, 15, 20
     assert ms >= 0
+
+
+def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.evaluation.cli import main_eval
+
+    assert main_eval([str(tmp_path / "missing"), "--out", str(tmp_path / "o"), "--quick"]) == 2
+    assert "no such file or folder" in capsys.readouterr().err
+    clip_dir = _write_tiny_mot(tmp_path / "tiny")
+    assert main_eval([str(clip_dir), "--trackers", "nope", "--out", str(tmp_path / "o")]) == 2
+    assert "unknown tracker 'nope'" in capsys.readouterr().err
+    assert main_eval([str(clip_dir), "--trackers", "gt,camshift", "--out", str(tmp_path / "o"), "--quick"]) == 0
+    assert (tmp_path / "o" / "report.md").is_file()

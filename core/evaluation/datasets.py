@@ -200,6 +200,9 @@ def parse_mot_rows(text: str, *, frame_count: int | None = None,
         per_frame.setdefault(frame - 1, []).append((track_id, x, y, w, h, ignore))
         last = max(last, frame)
     count = frame_count if frame_count else last
+    if last > count:
+        log.warning("%s: gt rows up to frame %d, beyond the %d frames of the clip; those are dropped",
+                    source, last, count)
     truth = []
     for index in range(count):
         rows = per_frame.get(index, [])
@@ -335,6 +338,8 @@ def find_sequences(path: str | Path) -> list[Sequence]:
     a `path` that holds no sequence at all raises ValueError.
     """
     path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such file or folder")
     if detect_layout(path) is not None:
         return [load_sequence(path)]
     if not path.is_dir():
