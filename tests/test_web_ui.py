@@ -271,6 +271,12 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     assert page.evaluate("document.documentElement.scrollWidth") <= 600
     _shot(page, "4-narrow.png")
 
+    # An uploaded clip can be removed again (after a confirmation).
+    page.once("dialog", lambda dialog: dialog.accept())
+    page.get_by_role("button", name=f"Remove {path.name}").click()
+    sync_api.expect(page.locator("#video-rows tr", has_text=path.name)).to_have_count(0)
+    sync_api.expect(page.locator("#upload-message")).to_contain_text("Removed")
+
 
 def test_refused_uploads_show_the_servers_reason(page, server: str) -> None:
     junk = b"this is a text file, not a video\n" * 20

@@ -94,32 +94,39 @@ async function load() {
   renderSummary();
 }
 
-// While a job runs: the server may answer GET .../results with the results so far
-// (`complete: false`); if it says 409 (results only once the job ends), the frames tracked
-// so far are shown without boxes, and the page stops asking for running jobs' results.
+// While a job runs the server may answer GET .../results with the results so far (a
+// looping job: its latest complete pass). On 409 (results once the job ends) the frames
+// tracked so far are shown without boxes; a looping job is asked again now and then.
 const LIVE_REFRESH_MS = 1000;
-let liveResultsRefused = false;
+const LOOP_RETRY_MS = 3000;
+const liveRefused = new Set();  // ids of running jobs whose results the server keeps until they end
 
 async function loadLive(job) {
   const waiting = job.loop
     ? "This job loops over the clip until it is cancelled (the live viewer below shows it); its results are available once it stops."
     : "Tracking… boxes appear here when the job ends. Meanwhile you can step through the frames tracked so far.";
-  if (liveResultsRefused) { setNote(waiting); return; }
+  if (liveRefused.has(job.job_id)) { setNote(waiting); return; }
   view.liveAt = Date.now();
   try {
     const doc = await api(`/api/jobs/${job.job_id}/results`);
     if (view.jobId !== job.job_id || !ACTIVE.has(view.job.status)) return;
     view.doc = doc;
     Object.assign(view, trackSeries(doc));
-    setNote(`Tracking… results so far (${doc.frames.length} frames); they update while it runs.`);
+    if (job.loop) view.liveAt = Date.now() + LOOP_RETRY_MS;  // a new pass comes every few seconds at most
+    setNote(job.loop
+      ? `This job loops over the clip until it is cancelled; shown: its latest complete pass (${doc.frames.length} frames).`
+      : `Tracking… results so far (${doc.frames.length} frames); they update while it runs.`);
     const atEnd = view.frame >= frameCount() - 1;
     slider().max = String(Math.max(0, doc.frames.length - 1));
     renderLegend();
     renderParamChanges();
     showFrame(atEnd && !view.userMoved ? doc.frames.length - 1 : view.frame);
   } catch (error) {
-    if (error.status === 409) liveResultsRefused = true;
-    setNote(waiting);
+    if (error.status === 409) {
+      if (job.loop) view.liveAt = Date.now() + LOOP_RETRY_MS;  // its first pass is not over yet
+      else liveRefused.add(job.job_id);
+    }
+    if (!view.doc) setNote(waiting);
   }
 }
 
@@ -131,7 +138,7 @@ export function jobsUpdated() {
   const wasActive = view.job && ACTIVE.has(view.job.status);
   view.job = job;
   if (ACTIVE.has(job.status)) {
-    if (!liveResultsRefused && Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
+    if (!liveRefused.has(job.job_id) && Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
     const n = Math.max(1, view.doc ? view.doc.frames.length : job.frames_done);
     if (n !== frameCount()) {
       const atEnd = view.frame >= frameCount() - 1;

@@ -31,10 +31,27 @@ function render() {
     el("td", { text: `${v.width}×${v.height}` }),
     el("td", { text: fmt(v.fps) }),
     el("td", { text: formatBytes(v.size_bytes) }),
-    el("td", {}, el("button", {
+    el("td", { class: "row-actions" }, el("button", {
       type: "button", class: "small", "aria-label": `Track ${v.name}`, text: "Track…",
       onclick: () => onChoose(v.video_id),
+    }), v.sample ? null : el("button", {
+      type: "button", class: "small danger", "aria-label": `Remove ${v.name}`, text: "Remove",
+      onclick: () => remove(v),
     }))));
   if (!rows.length) rows.push(el("tr", {}, el("td", { colspan: 6, text: "No videos yet: upload one." })));
   $("video-rows").replaceChildren(...rows);
+}
+
+async function remove(video) {
+  if (!window.confirm(`Remove the uploaded video “${video.name}” from the server?`)) return;
+  const message = $("upload-message");
+  try {
+    await api(`/api/videos/${encodeURIComponent(video.video_id)}`, { method: "DELETE" });
+    message.className = "message ok";
+    message.textContent = `Removed “${video.name}”.`;
+  } catch (error) {  // e.g. 409 while a job tracks it
+    message.className = "message error";
+    message.textContent = `Could not remove “${video.name}”: ${error.detail}`;
+  }
+  loadVideos();
 }
