@@ -167,33 +167,7 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     assert path.name in page.locator("#job-video option:checked").inner_text()  # selected for tracking
     _shot(page, "1-upload-and-videos.png")
 
-    # 2a. A parameter out of range: the server's 422 message shows next to the form and the field.
-    page.click("#param-details > summary")
-    page.fill("#param-particles", "0")
-    page.click("#job-start")
-    sync_api.expect(page.locator("#job-error")).to_contain_text("particles")
-    sync_api.expect(page.locator("#job-error")).to_contain_text("[1, 500]")
-    sync_api.expect(page.locator("#param-particles-error")).to_contain_text("particles")
-    assert page.get_attribute("#param-particles", "aria-invalid") == "true"
-
-    # 2b. A deliberately slow job (many particles) to watch its progress, then cancel it.
-    page.fill("#param-particles", "300")
-    page.fill("#param-iterations", "60")
-    page.click("#job-start")
-    running = page.locator("#job-list li[data-status=running]")
-    sync_api.expect(running).to_have_count(1)
-    page.wait_for_function(
-        "() => { const li = document.querySelector('#job-list li[data-status=running]');"
-        " return li && li.querySelector('progress').value > 0; }", timeout=20_000)
-    sync_api.expect(running.locator(".job-numbers")).to_contain_text("fps")
-    _shot(page, "2-job-progress.png")
-    running.get_by_role("button", name="Cancel").click()
-    sync_api.expect(page.locator("#job-list li[data-status=cancelled]")).to_have_count(1)
-
-    # 2c. The real job: preset values back, initial box drawn with the mouse on frame 0.
-    page.click("#param-reset")
-    assert page.input_value("#param-particles") == page.evaluate(
-        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name === 'particles').presets.default))")
+    # 2a. The initial box, drawn with the mouse on frame 0 (then typed exactly).
     _, _, gx, gy, gw, gh, _ = gt[gt[:, 0] == 0][0]
     page.wait_for_function("() => document.getElementById('init-canvas').width > 0")
     page.wait_for_timeout(200)  # the first frame is drawn
@@ -207,9 +181,37 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     page.mouse.up()
     drawn = [float(page.input_value(f"#init-{k}")) for k in "xywh"]
     assert np.allclose(drawn, [gx, gy, gw, gh], atol=2), drawn
-    for key, value in zip("xywh", (gx, gy, gw, gh), strict=True):  # and exact, by typing
+    for key, value in zip("xywh", (gx, gy, gw, gh), strict=True):
         page.fill(f"#init-{key}", str(int(value)))
     sync_api.expect(page.locator("#init-mode")).to_contain_text("track one object")
+
+    # 2b. A parameter out of range: the server's 422 message shows next to the form and the field.
+    page.click("#param-details > summary")
+    page.fill("#param-particles", "0")
+    page.click("#job-start")
+    sync_api.expect(page.locator("#job-error")).to_contain_text("particles")
+    sync_api.expect(page.locator("#job-error")).to_contain_text("[1, 500]")
+    sync_api.expect(page.locator("#param-particles-error")).to_contain_text("particles")
+    assert page.get_attribute("#param-particles", "aria-invalid") == "true"
+
+    # 2c. A deliberately slow job (the largest swarm) to watch its progress, then cancel it.
+    page.fill("#param-particles", "500")
+    page.fill("#param-iterations", "100")
+    page.click("#job-start")
+    running = page.locator("#job-list li[data-status=running]")
+    sync_api.expect(running).to_have_count(1)
+    page.wait_for_function(
+        "() => { const li = document.querySelector('#job-list li[data-status=running]');"
+        " return li && li.querySelector('progress').value > 0; }", timeout=20_000)
+    sync_api.expect(running.locator(".job-numbers")).to_contain_text("fps")
+    _shot(page, "2-job-progress.png")
+    running.get_by_role("button", name="Cancel").click()
+    sync_api.expect(page.locator("#job-list li[data-status=cancelled]")).to_have_count(1)
+
+    # 2d. The real job: the preset's values back, the same box.
+    page.click("#param-reset")
+    assert page.input_value("#param-particles") == page.evaluate(
+        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name === 'particles').presets.default))")
     page.click("#job-start")
     page.wait_for_selector("#job-list li[data-status=done]", timeout=30_000)
     sync_api.expect(page.locator("#results-note")).to_contain_text("Done")

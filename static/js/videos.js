@@ -1,4 +1,4 @@
-// The clips the server can track (uploads and samples), as a table with a "Track…" button.
+// The clips the server can track (uploads and samples), as a table with a "Track" button (and "Remove" for uploads).
 
 import { api } from "./api.js";
 import { state } from "./state.js";
@@ -17,7 +17,7 @@ export async function loadVideos(selectId) {
   try {
     state.videos = await api("/api/videos");
   } catch (error) {
-    $("video-rows").replaceChildren(el("tr", {}, el("td", { colspan: 6, text: error.detail })));
+    $("video-rows").replaceChildren(el("tr", {}, el("td", { colspan: 5, text: error.detail })));
     return;
   }
   render();
@@ -28,17 +28,16 @@ function render() {
   const rows = state.videos.map((v) => el("tr", { "data-video-id": v.video_id },
     el("th", { scope: "row" }, v.name, v.sample ? el("span", { class: "badge", text: "sample" }) : null),
     el("td", { text: String(v.frames) }),
-    el("td", { text: `${v.width}×${v.height}` }),
-    el("td", { text: fmt(v.fps) }),
+    el("td", { text: `${v.width}×${v.height}, ${fmt(v.fps)} fps` }),
     el("td", { text: formatBytes(v.size_bytes) }),
-    el("td", { class: "row-actions" }, el("button", {
-      type: "button", class: "small", "aria-label": `Track ${v.name}`, text: "Track…",
+    el("td", {}, el("div", { class: "row-actions" }, el("button", {
+      type: "button", class: "small", "aria-label": `Track ${v.name}`, text: "Track",
       onclick: () => onChoose(v.video_id),
     }), v.sample ? null : el("button", {
       type: "button", class: "small danger", "aria-label": `Remove ${v.name}`, text: "Remove",
       onclick: () => remove(v),
-    }))));
-  if (!rows.length) rows.push(el("tr", {}, el("td", { colspan: 6, text: "No videos yet: upload one." })));
+    })))));
+  if (!rows.length) rows.push(el("tr", {}, el("td", { colspan: 5, text: "No videos yet: upload one." })));
   $("video-rows").replaceChildren(...rows);
 }
 
