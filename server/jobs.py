@@ -105,6 +105,10 @@ class _LiveJob:
     parked_s: float = 0.0
     last_flush: float = 0.0
     subscribers: dict[int, FrameCallback] = field(default_factory=dict)
+    # What the tracker produced so far in this pass (guarded by `cond`), for the results of
+    # a running job and for the partial results of one that fails mid-clip.
+    mirror: Any = None
+    mirror_params: TrackerParams | None = None
     finished: threading.Event = field(default_factory=threading.Event)
 
     def should_stop(self) -> bool:
@@ -225,12 +229,19 @@ class JobRunner:
         return self.get(job_id)
 
     def results(self, job_id: str) -> dict[str, Any]:
-        """The stored results document; a looping job serves its latest complete pass."""
+        """The results document of an ended job. A running job gives its results so far
+        (`complete: false`, `in_progress: true`), a looping one its latest complete pass."""
         record = self._store.get_job(job_id)
         if record is None:
             raise NotFoundError(f"no job with id {job_id!r}")
         if record.status not in FINAL_STATUSES and not (record.loop and record.results_file):
-            raise ConflictError(f"job {job_id} is {record.status}; its results are available when it ends")
+            with self._lock:
+                job = self._live.get(job_id)
+            doc = self._partial_document(job) if job is not None and record.status == "running" else None
+            if doc is None:
+                raise ConflictError(f"job {job_id} is {record.status} and has no results yet")
+            doc["in_progress"] = True
+            return doc
         doc = self._store.load_results(job_id)
         if doc is None:
             raise ConflictError(f"job {job_id} ended {record.status} without results"
@@ -410,7 +421,6 @@ class JobRunner:
         log.info("job %s started on %s", job.job_id, job.entry.name)
         # Mirrors what the tracker produced so far, so a job that fails mid-clip still
         # leaves partial results behind.
-        mirror: ResultsBuilder | None = None
         saved_complete = False
         doc: dict[str, Any] | None = None
         error: str | None = None
@@ -418,11 +428,13 @@ class JobRunner:
             source = self._library.open(job.entry)
             while True:
                 params = job.feed.current
-                mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh)
+                with job.cond:
+                    job.mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh)
+                    job.mirror_params = params
                 job.frames_done = 0
                 job.last_release = job.last_frame_at = time.monotonic()
                 doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
-                                   on_frame=self._frame_hook(job, mirror), should_stop=job.should_stop)
+                                   on_frame=self._frame_hook(job), should_stop=job.should_stop)
                 if job.should_stop():
                     break
                 job.passes += 1
@@ -439,8 +451,7 @@ class JobRunner:
                 log.exception("job %s failed", job.job_id)
             # Name the clip as the client knows it, not by its path on the server.
             error = (str(exc) or type(exc).__name__).replace(str(job.entry.path), job.entry.name)
-            if mirror is not None and mirror.frames:
-                doc = mirror.document(complete=False, stopped_reason=f"failed: {error}")
+            doc = self._partial_document(job, stopped_reason=f"failed: {error}")
         reason = job.stop_reason
         if error is not None:
             status = "failed"
@@ -467,11 +478,27 @@ class JobRunner:
             return job.fps
         return float(doc.get("timing", {}).get("frames_per_second", job.fps))
 
-    def _frame_hook(self, job: _LiveJob, mirror: Any) -> FrameCallback:
+    @staticmethod
+    def _partial_document(job: _LiveJob, **extra: Any) -> dict[str, Any] | None:
+        """The results so far of the current pass, or None before its first frame."""
+        with job.cond:
+            if job.mirror is None or not job.mirror.frames:
+                return None
+            doc = job.mirror.document(complete=False, **extra)
+            # Copies, so that serialising it does not race the job thread's appends.
+            doc["frames"] = list(doc["frames"])
+            doc["param_changes"] = list(doc["param_changes"])
+            return doc
+
+    def _frame_hook(self, job: _LiveJob) -> FrameCallback:
         flush_s = self._settings.progress_flush_s
 
         def on_frame(update: FrameUpdate, frame: np.ndarray) -> None:
-            mirror.add(update)
+            with job.cond:
+                if job.mirror_params is not None and update.params != job.mirror_params:
+                    job.mirror.record_change(update.index, job.mirror_params, update.params)
+                job.mirror_params = update.params
+                job.mirror.add(update)
             now = time.monotonic()
             elapsed = now - job.last_frame_at - job.parked_s  # time held by pause does not count
             job.last_frame_at, job.parked_s = now, 0.0

@@ -225,6 +225,7 @@ class ResultsDocument(BaseModel):
     complete: bool = Field(True, description="false when the run stopped early (cancelled, failed, stopped)")
     stopped_reason: str | None = None
     passes: int | None = Field(None, description="completed passes, for looping jobs")
+    in_progress: bool | None = Field(None, description="true for the results so far of a running job")
 
 
 class ViewerPublic(BaseModel):

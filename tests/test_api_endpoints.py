@@ -345,7 +345,9 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
         assert 0 < held < FRAMES
         time.sleep(0.3)
         assert client.get(f"/api/jobs/{job_id}").json()["frames_done"] == held
-        assert_error(client.get(f"/api/jobs/{job_id}/results"), 409, "running")
+        so_far = client.get(f"/api/jobs/{job_id}/results").json()  # a running job: its results so far
+        assert so_far["complete"] is False and so_far["in_progress"] is True
+        assert [f["frame"] for f in so_far["frames"]] == list(range(held))
 
         retuned = client.patch(f"/api/jobs/{job_id}/params", json={"particles": 31, "inertia": 0.5})
         assert retuned.status_code == 200, retuned.text
@@ -357,6 +359,9 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
 
         stepped = client.post(f"/api/jobs/{job_id}/step").json()
         assert stepped["frames_done"] == held + 1 and stepped["paused"] is True
+        so_far = client.get(f"/api/jobs/{job_id}/results").json()
+        assert len(so_far["frames"]) == held + 1
+        assert {"frame": held, "params": {"particles": 31, "inertia": 0.5}} in so_far["param_changes"]
         assert client.post(f"/api/jobs/{job_id}/step").json()["frames_done"] == held + 2
         resumed = client.post(f"/api/jobs/{job_id}/resume").json()
         assert resumed["paused"] is False

@@ -93,8 +93,9 @@ def pace_job(job_id: str, body: PacePatch, runner: RunnerDep) -> JobPublic:
 
 @router.get("/{job_id}/results", responses={200: {"model": ResultsDocument}, **_404_409})
 def job_results(job_id: str, runner: RunnerDep) -> JSONResponse:
-    """The results document (SPEC). Cancelled and failed jobs give their partial results with
-    `complete: false`; 409 while the job is queued or running."""
+    """The results document (SPEC). A running job gives its results so far (`complete: false`,
+    `in_progress: true`; a looping one its latest complete pass); cancelled and failed jobs
+    their partial results with `complete: false`. 409 while queued or before the first frame."""
     return JSONResponse(runner.results(job_id))
 
 
