@@ -224,10 +224,13 @@ class Viewer:
         assert self.scene is not None and self.controls is not None and self.server is not None
         rgb = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB)
         self.scene.show(update, rgb)
-        best = max((float(np.max(s.best_fitness)) for s in update.swarms if len(s.best_fitness)),
-                   default=0.0)
-        chosen = max((t.fitness for t in update.tracks if t.state == "tracked"), default=0.0)
-        self.controls.add_plot_point(update.index, best, chosen)
+        searched = {s.track_id for s in update.swarms}
+        if searched:  # frames without a PSO search (e.g. the first, given window) are not plotted
+            best = max(float(np.max(s.best_fitness)) for s in update.swarms if len(s.best_fitness)) \
+                if any(len(s.best_fitness) for s in update.swarms) else 0.0
+            chosen = max((t.fitness for t in update.tracks if t.state == "tracked" and t.track_id in searched),
+                         default=0.0)
+            self.controls.add_plot_point(update.index, best, chosen)
         self.pushed += 1
         if self.pushed % PLOT_EVERY == 1:
             self.controls.flush_plot()
@@ -269,6 +272,8 @@ class Viewer:
                 self._mirrored = dict(snapshot.params)
                 self.controls.mirror_params(snapshot.params)
             self.controls.mirror_pace(snapshot.pace_fps)
+            if self.last_pushed is not None:  # e.g. paused: no push will refresh the status
+                self.controls.show_readout(self._readout(self.last_pushed))
         if refresh_clips or snapshot is not None:
             if refresh_clips:
                 self._clips = [(e.video_id, f"{e.name} (sample)" if e.sample else f"{e.name} · {e.video_id[:6]}")
