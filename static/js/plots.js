@@ -7,8 +7,8 @@ const PLOT_MAX_HEIGHT_PX = 260;
 
 /**
  * Per-track series from a results document: Map id -> [{frame, box, fitness, state}], and
- * the fitness plot's top: a high percentile, not the maximum, because a track's first
- * frame scores its window against itself (a huge fitness) and would flatten the rest.
+ * the fitness plot's top: a high percentile, not the maximum, and leaving out each track's
+ * first frame, where its window is scored against itself (a huge fitness).
  */
 export function trackSeries(doc) {
   const series = new Map();
@@ -16,8 +16,8 @@ export function trackSeries(doc) {
   for (const frame of doc.frames) {
     for (const t of frame.tracks) {
       if (!series.has(t.id)) series.set(t.id, []);
+      else if (Number.isFinite(t.fitness)) values.push(t.fitness);
       series.get(t.id).push({ frame: frame.frame, box: t.box, fitness: t.fitness, state: t.state });
-      if (Number.isFinite(t.fitness)) values.push(t.fitness);
     }
   }
   values.sort((a, b) => a - b);

@@ -7,7 +7,7 @@ import { api, getFrame, hasToken } from "./api.js";
 import { drawFitnessPlot, drawPathPlot, frameAtX, trackSeries } from "./plots.js";
 import { initRetune, updateRetune } from "./retune.js";
 import { jobTitle, state, videoById } from "./state.js";
-import { $, ACTIVE, dpr, el, fitCanvas, fmt, shortId, trackColour } from "./util.js";
+import { $, ACTIVE, dpr, el, fitCanvas, fmt, plural, shortId, trackColour } from "./util.js";
 
 const view = {
   jobId: null, job: null, doc: null, loadedFor: null, video: null,
@@ -81,7 +81,7 @@ async function load() {
     Object.assign(view, trackSeries(doc));
     setDownloadsEnabled(true);
     if (!view.userMoved) view.frame = 0;  // watched it run: now browse it from the start
-    const partial = doc.complete === false ? ` Partial results: the job stopped after ${doc.frames.length} frames.` : "";
+    const partial = doc.complete === false ? ` Partial results: the job stopped after ${plural(doc.frames.length, "frame")}.` : "";
     setNote(`${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}`);
     setupScrubber(doc.frames.length);
     renderLegend();
@@ -94,38 +94,34 @@ async function load() {
   renderSummary();
 }
 
-// While a job runs the server may answer GET .../results with the results so far (a
-// looping job: its latest complete pass). On 409 (results once the job ends) the frames
-// tracked so far are shown without boxes; a looping job is asked again now and then.
+// While a job runs the server answers GET .../results with the results so far (a looping
+// job: its latest complete pass). On 409 (queued, nothing tracked yet, or a server that
+// gives results only at the end) the frames tracked so far are shown without boxes, and
+// it is asked again a little later.
 const LIVE_REFRESH_MS = 1000;
-const LOOP_RETRY_MS = 3000;
-const liveRefused = new Set();  // ids of running jobs whose results the server keeps until they end
+const RETRY_MS = 3000;
 
 async function loadLive(job) {
   const waiting = job.loop
     ? "This job loops over the clip until it is cancelled (the live viewer below shows it); its results are available once it stops."
     : "Tracking… boxes appear here when the job ends. Meanwhile you can step through the frames tracked so far.";
-  if (liveRefused.has(job.job_id)) { setNote(waiting); return; }
   view.liveAt = Date.now();
   try {
     const doc = await api(`/api/jobs/${job.job_id}/results`);
     if (view.jobId !== job.job_id || !ACTIVE.has(view.job.status)) return;
     view.doc = doc;
     Object.assign(view, trackSeries(doc));
-    if (job.loop) view.liveAt = Date.now() + LOOP_RETRY_MS;  // a new pass comes every few seconds at most
+    if (job.loop) view.liveAt = Date.now() + RETRY_MS;  // a new pass comes every few seconds at most
     setNote(job.loop
       ? `This job loops over the clip until it is cancelled; shown: its latest complete pass (${doc.frames.length} frames).`
-      : `Tracking… results so far (${doc.frames.length} frames); they update while it runs.`);
+      : `Tracking… results so far (${plural(doc.frames.length, "frame")}); they update while it runs.`);
     const atEnd = view.frame >= frameCount() - 1;
     slider().max = String(Math.max(0, doc.frames.length - 1));
     renderLegend();
     renderParamChanges();
     showFrame(atEnd && !view.userMoved ? doc.frames.length - 1 : view.frame);
   } catch (error) {
-    if (error.status === 409) {
-      if (job.loop) view.liveAt = Date.now() + LOOP_RETRY_MS;  // its first pass is not over yet
-      else liveRefused.add(job.job_id);
-    }
+    if (error.status === 409) view.liveAt = Date.now() + RETRY_MS;
     if (!view.doc) setNote(waiting);
   }
 }
@@ -138,7 +134,7 @@ export function jobsUpdated() {
   const wasActive = view.job && ACTIVE.has(view.job.status);
   view.job = job;
   if (ACTIVE.has(job.status)) {
-    if (!liveRefused.has(job.job_id) && Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
+    if (Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
     const n = Math.max(1, view.doc ? view.doc.frames.length : job.frames_done);
     if (n !== frameCount()) {
       const atEnd = view.frame >= frameCount() - 1;
@@ -171,7 +167,7 @@ function renderSummary() {
   const { job, doc, video: v } = view;
   const bits = [`${jobTitle(job)} (${v.width}×${v.height})`, `job ${shortId(job.job_id)}`, `${job.preset} preset`, job.status];
   if (doc) {
-    bits.push(`${doc.frames.length} frames`, `${doc.tracks.length} track${doc.tracks.length === 1 ? "" : "s"}`);
+    bits.push(plural(doc.frames.length, "frame"), plural(doc.tracks.length, "track"));
     if (doc.timing) bits.push(`${fmt(doc.timing.frames_per_second)} fps (${fmt(doc.timing.ms_per_frame)} ms per frame)`);
   }
   $("results-summary").textContent = bits.join(" · ");

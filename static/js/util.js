@@ -36,6 +36,7 @@ export function formatBytes(n) {
 }
 
 export const fmt = (x, digits = 1) => (Number.isFinite(x) ? x.toFixed(digits) : "–");
+export const plural = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
 export const shortId = (id) => String(id).slice(0, 8);
 
 export function formatTime(iso) {
