@@ -48,7 +48,10 @@ export async function api(path, { method = "GET", body, raw = false } = {}) {
     setServerStatus(false, "cannot reach the server");
     throw new ApiError(0, "cannot reach the server; is `psotrack serve` still running?");
   }
-  if (response.status === 401) showTokenBar();
+  if (response.status === 401) {
+    setServerStatus(false, "access token needed");
+    showTokenBar();
+  }
   if (!response.ok) throw new ApiError(response.status, await errorDetail(response));
   setServerStatus(true);
   if (raw) return response;
