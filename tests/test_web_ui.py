@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -278,6 +279,30 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     page.get_by_role("button", name=f"Remove {path.name}").click()
     sync_api.expect(page.locator("#video-rows tr", has_text=path.name)).to_have_count(0)
     sync_api.expect(page.locator("#upload-message")).to_contain_text("Removed")
+
+
+def test_every_control_is_labelled_and_dropping_a_file_uploads_it(page, clip: tuple[Path, np.ndarray]) -> None:
+    page.wait_for_selector("#param-particles", state="attached")  # the parameter form is built
+    unlabelled = page.evaluate("""() => Array.from(document.querySelectorAll('input, select, textarea, button'))
+        .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label')
+                     && !e.getAttribute('aria-labelledby') && !(e.textContent || '').trim())
+        .map(e => e.outerHTML.slice(0, 80))""")
+    assert unlabelled == []
+
+    # Drop the clip on the page (a synthetic drop event carrying the file).
+    path, _ = clip
+    data = base64.b64encode(path.read_bytes()).decode()
+    transfer = page.evaluate_handle("""([name, b64]) => {
+        const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
+        const transfer = new DataTransfer();
+        transfer.items.add(new File([bytes], name, {type: 'video/mp4'}));
+        return transfer; }""", [f"dropped-{path.name}", data])
+    page.dispatch_event("#drop-zone", "dragenter", {"dataTransfer": transfer})
+    sync_api.expect(page.locator("#drop-zone")).to_have_class(re.compile("dragging"))
+    page.dispatch_event("#drop-zone", "drop", {"dataTransfer": transfer})
+    sync_api.expect(page.locator("#upload-message.ok")).to_contain_text(f"dropped-{path.name}")
+    sync_api.expect(page.locator("#video-rows tr", has_text=f"dropped-{path.name}")).to_have_count(1)
+    sync_api.expect(page.locator("#drop-zone")).not_to_have_class(re.compile("dragging"))
 
 
 def test_refused_uploads_show_the_servers_reason(page, server: str) -> None:
