@@ -28,6 +28,7 @@ from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
 from .routers import jobs, meta, samples, ui, videos
+from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
 from .store import Store
 
@@ -110,6 +111,7 @@ def create_app(settings: Settings) -> FastAPI:
     for router in (meta.router, samples.router, videos.router, jobs.router):
         app.include_router(router, prefix="/api", dependencies=api)
     app.include_router(ui.router)
+    app.include_router(viewer_relay.router)  # /viser/ page and websocket relay to the viewer
     if settings.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=settings.static_dir), name="static")
     return app
