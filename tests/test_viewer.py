@@ -377,3 +377,54 @@ def test_app_lifespan_runs_the_viewer_on_the_demo_and_reports_its_port(tmp_path:
         view = client.app.state.viewer
         wait_until(lambda: view.current_job is not None and view.pushed > 0, what="the demo shown")
     check_port_free("127.0.0.1", port)
+
+
+def test_single_port_relay_serves_the_client_and_relays_the_websocket(tmp_path: Path, samples_dir: Path) -> None:
+    import msgspec
+    import viser
+    from fastapi.testclient import TestClient
+
+    from server.app import create_app
+    from server.viewer.wsclient import decode_window
+
+    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
+                        demo=True, viewer=True, viewer_port=0, default_sample="mover")
+    with TestClient(create_app(settings)) as client:
+        page = client.get("/viser/")
+        assert page.status_code == 200 and "<html" in page.text.lower()
+        view = client.app.state.viewer
+        runner = client.app.state.runner
+        job_id = wait_until(lambda: view.current_job, what="the demo followed")
+        with client.websocket_connect("/viser", subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+            ws.send_bytes(msgspec.msgpack.encode({
+                "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (0.0, 0.0, -6.0),
+                "fov": 0.7, "near": 0.01, "far": 100.0, "image_height": 480, "image_width": 640,
+                "look_at": (0.0, 0.0, 0.0), "up_direction": (0.0, -1.0, 0.0)}))
+            uuids: dict[str, str] = {}
+            images = 0
+            while images < 2 or "shift_px" not in uuids:
+                for message in decode_window(ws.receive_bytes()):
+                    props = message.get("props")
+                    if isinstance(props, dict) and props.get("label"):
+                        uuids[props["label"]] = message["uuid"]
+                    if message.get("name") == "/video/frame":
+                        images += 1
+            ws.send_bytes(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": uuids["shift_px"],
+                                                  "updates": {"value": 33.0}}))
+            wait_until(lambda: runner.get(job_id).params["shift_px"] == 33.0, what="the relayed slider")
+
+
+def test_relay_needs_the_token_when_one_is_set(tmp_path: Path, samples_dir: Path) -> None:
+    from fastapi.testclient import TestClient
+    from starlette.websockets import WebSocketDisconnect
+
+    from server.app import create_app
+
+    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
+                        demo=False, viewer=True, viewer_port=0, token="s3cret")
+    with TestClient(create_app(settings)) as client:
+        assert client.get("/viser/").status_code == 401
+        with pytest.raises(WebSocketDisconnect), client.websocket_connect("/viser") as ws:
+            ws.receive_bytes()
+        page = client.get("/viser/?token=s3cret")
+        assert page.status_code == 200 and "psotrack_viewer_token" in page.headers.get("set-cookie", "")

@@ -111,6 +111,12 @@ class Viewer:
         return f"http://{host}:{self.port}/"
 
     @property
+    def local_ws_url(self) -> str:
+        """Where a relay in this process reaches viser."""
+        host = "127.0.0.1" if self._host in ("0.0.0.0", "::", "") else self._host
+        return f"ws://{host}:{self.port}/"
+
+    @property
     def current_job(self) -> str | None:
         return self._current
 
