@@ -22,7 +22,7 @@ jobs.initJobs({
   // A first visit shows something alive: the newest job (e.g. the start-up demo).
   firstList: (list) => { if (!results.openJobId() && list.length) results.openResults(list[0].job_id, { focus: false }); },
 });
-results.initResults(() => jobs.render());
+results.initResults(() => jobs.render(), jobs.cancelJob);
 
 function refreshAll() {
   loadHealth();

@@ -120,6 +120,8 @@ function update({ li, parts }, job) {
   parts.open.setAttribute("aria-label", `${active ? "Watch" : "Results of"} job ${shortId(job.job_id)} on ${jobTitle(job)}`);
 }
 
+export const cancelJob = (jobId) => action(jobId, "cancel");
+
 async function action(jobId, what) {
   const row = rows.get(jobId);
   try {

@@ -171,6 +171,12 @@ function renderSummary() {
     if (doc.timing) bits.push(`${fmt(doc.timing.frames_per_second)} fps (${fmt(doc.timing.ms_per_frame)} ms per frame)`);
   }
   $("results-summary").textContent = bits.join(" · ");
+  const active = ACTIVE.has(job.status);
+  $("results-progress").hidden = !active;
+  if (active) {
+    $("results-progress-bar").value = Math.min(1, Math.max(0, job.progress || 0));
+    $("results-progress-text").textContent = `${job.frames_done} / ${job.frames_total} frames · ${fmt(job.fps)} fps`;
+  }
 }
 
 // Frames -------------------------------------------------------------------------------
@@ -355,9 +361,10 @@ async function download(event) {
   }
 }
 
-/** selected(): the open job changed (the job list highlights it). */
-export function initResults(selected) {
+/** selected(): the open job changed (the job list highlights it); cancel(jobId). */
+export function initResults(selected, cancel) {
   onSelect = selected;
+  $("results-cancel").addEventListener("click", () => { if (view.jobId) cancel(view.jobId); });
   initRetune(() => view.job);
   slider().addEventListener("input", () => userSeek(Number(slider().value)));
   $("frame-prev").addEventListener("click", () => userSeek(view.frame - 1));
