@@ -168,7 +168,7 @@ function renderSummary() {
   const bits = [`${jobTitle(job)} (${v.width}×${v.height})`, `job ${shortId(job.job_id)}`, `${job.preset} preset`, job.status];
   if (doc) {
     bits.push(plural(doc.frames.length, "frame"), plural(doc.tracks.length, "track"));
-    if (doc.timing) bits.push(`${fmt(doc.timing.frames_per_second)} fps (${fmt(doc.timing.ms_per_frame)} ms per frame)`);
+    if (doc.timing && !doc.in_progress && doc.timing.frames_per_second > 0) bits.push(`${fmt(doc.timing.frames_per_second)} fps (${fmt(doc.timing.ms_per_frame)} ms per frame)`);
   }
   $("results-summary").textContent = bits.join(" · ");
   const active = ACTIVE.has(job.status);
