@@ -118,15 +118,20 @@ def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
     return rows
 
 
-def bench_overhead(server: Server, work: Path) -> list[tuple[str, str]]:
+def run_cli(work: Path) -> tuple[float, float]:
+    """`psotrack track` on the sample: (process wall time, its own run time without start-up)."""
     started = time.monotonic()
     cli = subprocess.run([sys.executable, "-m", "server.cli", "track", str(SAMPLE), "--quiet", "--json",
                           str(work / "cli.json")], cwd=REPO, check=True, capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(REPO)})
-    cli_s = time.monotonic() - started
-    # "video.mp4: 150 frames, 4 tracks, 34.5 frames per second (...)": decode + track, no start-up.
+    wall_s = time.monotonic() - started
+    # "video.mp4: 150 frames, 4 tracks, 34.5 frames per second (...)": decode + track.
     found = re.search(r"(\d+) frames, \d+ tracks, ([\d.]+) frames per second", cli.stdout + cli.stderr)
-    cli_run_s = int(found.group(1)) / float(found.group(2)) if found else float("nan")
+    return wall_s, int(found.group(1)) / float(found.group(2)) if found else float("nan")
+
+
+def run_server_job(server: Server) -> tuple[float, float, float]:
+    """Upload the sample and track it: (upload -> done, upload + decode check, tracker alone)."""
     with httpx.Client(base_url=server.base, timeout=60) as client:
         started = time.monotonic()
         with open(SAMPLE, "rb") as handle:
@@ -134,14 +139,26 @@ def bench_overhead(server: Server, work: Path) -> list[tuple[str, str]]:
         uploaded_s = time.monotonic() - started
         job = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()
         wait_done(client, job["job_id"])
-        server_s = time.monotonic() - started
+        total_s = time.monotonic() - started
         doc = client.get(f"/api/jobs/{job['job_id']}/results").json()
-    tracker_s = doc["timing"]["ms_per_frame"] * len(doc["frames"]) / 1000
+    return total_s, uploaded_s, doc["timing"]["ms_per_frame"] * len(doc["frames"]) / 1000
+
+
+def bench_overhead(server: Server, work: Path, repeats: int) -> list[tuple[str, str]]:
+    # Alternate the two and keep the fastest of each: the box may be shared, and the
+    # fastest run is the one least disturbed by others.
+    cli_runs, server_runs = [], []
+    for _ in range(repeats):
+        cli_runs.append(run_cli(work))
+        server_runs.append(run_server_job(server))
+    cli_s, cli_run_s = min(r[0] for r in cli_runs), min(r[1] for r in cli_runs)
+    server_s, uploaded_s, tracker_s = min(server_runs)
     return [
-        ("psotrack track three_movers: process wall time", f"{cli_s:.2f} s"),
+        (f"psotrack track three_movers: process wall time (best of {repeats})", f"{cli_s:.2f} s"),
         ("  its own run (frames / its reported fps), no start-up", f"{cli_run_s:.2f} s"),
-        ("server: upload -> done (of which upload + decode check)", f"{server_s:.2f} s ({uploaded_s:.2f} s)"),
-        ("  tracker alone inside the server job", f"{tracker_s:.2f} s"),
+        (f"server: upload -> done (best of {repeats}; upload + decode check)",
+         f"{server_s:.2f} s ({uploaded_s:.2f} s)"),
+        ("  tracker alone inside that server job", f"{tracker_s:.2f} s"),
         ("ratio server upload->done / CLI process wall", f"{server_s / cli_s:.2f}"),
         ("ratio server upload->done / CLI run (the overhead)", f"{server_s / cli_run_s:.2f}"),
     ]
@@ -211,6 +228,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="length of each polling run")
     parser.add_argument("--upload-mb", type=float, default=100.0)
+    parser.add_argument("--repeats", type=int, default=3, help="runs of the overhead comparison")
     args = parser.parse_args()
     rows: list[tuple[str, str]] = [("cpus", str(os.cpu_count()))]
     with tempfile.TemporaryDirectory(prefix="psotrack-bench-") as tmp:
@@ -218,7 +236,7 @@ def main() -> None:
         server = Server(work / "data", "--workers", "2")
         try:
             rows += bench_polling(server, args.seconds)
-            rows += bench_overhead(server, work)
+            rows += bench_overhead(server, work, args.repeats)
         finally:
             server.stop()
         rows += bench_upload_rss(work / "rss", work, args.upload_mb)
