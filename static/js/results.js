@@ -1,7 +1,7 @@
 // 4. Browsing a job's results: step or scrub through the frames with the boxes drawn over
 // them (tracked solid, lost dashed and faint), the fitness and path plots, the parameter
-// changes made while it ran, and the downloads. A running job shows its frames tracked so
-// far (the server gives the results document once the job ends) and follows the newest.
+// changes made while it ran, and the downloads. A running job shows its results so far and
+// follows its newest frame.
 
 import { api, getFrame, hasToken } from "./api.js";
 import { drawFitnessPlot, drawPathPlot, frameAtX, trackSeries } from "./plots.js";
@@ -111,6 +111,7 @@ async function loadLive(job) {
     if (view.jobId !== job.job_id || !ACTIVE.has(view.job.status)) return;
     view.doc = doc;
     Object.assign(view, trackSeries(doc));
+    setDownloadsEnabled(true);  // the results so far
     if (job.loop) view.liveAt = Date.now() + RETRY_MS;  // a new pass comes every few seconds at most
     setNote(job.loop
       ? `This job loops over the clip until it is cancelled; shown: its latest complete pass (${doc.frames.length} frames).`
