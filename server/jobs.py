@@ -419,9 +419,7 @@ class JobRunner:
         job.thread_id = threading.get_ident()
         self._notify(job.job_id)
         log.info("job %s started on %s", job.job_id, job.entry.name)
-        # Mirrors what the tracker produced so far, so a job that fails mid-clip still
-        # leaves partial results behind.
-        saved_complete = False
+        saved_complete = False  # a looping job's completed pass is kept over a partial one
         doc: dict[str, Any] | None = None
         error: str | None = None
         try:
