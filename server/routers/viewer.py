@@ -67,7 +67,7 @@ async def viser_relay(websocket: WebSocket) -> None:
         return
     offered = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
     try:
-        upstream = await connect(viewer.local_ws_url, subprotocols=offered or None,  # type: ignore[arg-type]
+        upstream = await connect(viewer.local_ws_url, subprotocols=offered or None,
                                  max_size=_MAX_FRAME, compression=None, open_timeout=10)
     except (TimeoutError, OSError, ConnectionClosed):
         await websocket.close(code=1011)

@@ -145,10 +145,16 @@ class Controls:
 
         (handle.on_click if click else handle.on_update)(callback)
 
+    def _param_action(self, name: str) -> Callable[[Any], None]:
+        def action(ev: Any) -> None:
+            self._actions.set_params({name: ev.target.value})
+
+        return action
+
     def _wire(self) -> None:
         a = self._actions
         for name, handle in self.params.items():
-            self._on(handle, lambda ev, name=name: a.set_params({name: ev.target.value}))
+            self._on(handle, self._param_action(name))
         self._on(self.preset, lambda ev: a.apply_preset(ev.target.value), click=True)
         self._on(self.play_button, lambda ev: a.play(), click=True)
         self._on(self.pause_button, lambda ev: a.pause(), click=True)
@@ -156,10 +162,18 @@ class Controls:
         self._on(self.restart_button, lambda ev: a.restart(), click=True)
         self._on(self.stream_fps, lambda ev: a.set_stream_fps(float(ev.target.value)))
         self._on(self.pace_fps, lambda ev: a.set_pace_fps(float(ev.target.value)))
-        self._on(self.job, lambda ev: self._job_ids.get(ev.target.value) and a.choose_job(
-            self._job_ids[ev.target.value]))
-        self._on(self.clip, lambda ev: self._clip_ids.get(ev.target.value) and a.choose_clip(
-            self._clip_ids[ev.target.value]))
+        def choose_job(ev: Any) -> None:
+            job_id = self._job_ids.get(ev.target.value)
+            if job_id is not None:
+                a.choose_job(job_id)
+
+        def choose_clip(ev: Any) -> None:
+            video_id = self._clip_ids.get(ev.target.value)
+            if video_id is not None:
+                a.choose_clip(video_id)
+
+        self._on(self.job, choose_job)
+        self._on(self.clip, choose_clip)
         self._on(self.history, lambda ev: a.set_history_visible(bool(ev.target.value)))
         self._on(self.swarm3d, lambda ev: a.set_swarm3d_visible(bool(ev.target.value)))
 

@@ -204,14 +204,15 @@ class SceneView:
             if slot.track_id is not None and slot.track_id not in by_id:
                 self._release(slot)
         for track in tracks:
-            slot = next((s for s in self.slots if s.track_id == track.track_id), None)
-            if slot is None:
-                slot = next((s for s in self.slots if s.track_id is None), None)
-                if slot is None:
+            found = next((s for s in self.slots if s.track_id == track.track_id), None)
+            if found is None:
+                found = next((s for s in self.slots if s.track_id is None), None)
+                if found is None:
                     continue  # more tracks than slots: shown only by their particles
-                slot.track_id, slot.state = track.track_id, ""
-                slot.centres.clear()
-                slot.trail.handle.colors = np.array(track_colour(track.track_id), np.uint8)
+                found.track_id, found.state = track.track_id, ""
+                found.centres.clear()
+                found.trail.handle.colors = np.array(track_colour(track.track_id), np.uint8)
+            slot = found
             box = np.array(track.box_xywh, dtype=np.float64)[None]
             lost = track.state != "tracked"
             if lost:

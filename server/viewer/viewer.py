@@ -37,6 +37,11 @@ CLIPS_REFRESH_S = 5.0
 PLOT_EVERY = 3  # pushes per uPlot update
 
 
+def _no_share(*args: Any, **kwargs: Any) -> None:
+    """Stands in for ViserServer.request_share_url: no tunnel to share.viser.studio."""
+    return None
+
+
 class ViewerStartError(RuntimeError):
     """The viewer cannot listen where it was asked to."""
 
@@ -132,7 +137,7 @@ class Viewer:
             raise ViewerPortInUse(f"viewer port {self._requested_port} on {self._host} was taken "
                                   "while the viewer started; choose another with --viewer-port")
         # No outbound traffic: the share tunnel is the only one, and its button is hidden.
-        server.request_share_url = lambda *args, **kwargs: None
+        server.request_share_url = _no_share  # type: ignore[method-assign]
         self.server = server
         try:
             self.scene = SceneView(server)
@@ -259,7 +264,8 @@ class Viewer:
         active = self._runner.active_jobs()
         ids = [s.job_id for s in active]
         if self._current not in ids and active:
-            preferred = self._started_job if self._started_job in ids else ids[-1]
+            preferred = self._started_job if self._started_job is not None and self._started_job in ids \
+                else ids[-1]
             self.follow(preferred)
         self.controls.set_jobs([(s.job_id, f"{s.video_name} · {s.job_id[:8]}") for s in active],
                                self._current)
