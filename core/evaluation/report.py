@@ -25,6 +25,11 @@ def _f(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
+def _num(value: Any) -> float:
+    """A float, NaN for a missing value (report.json stores NaN as null)."""
+    return float("nan") if value is None else float(value)
+
+
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -158,16 +163,17 @@ def render_markdown(report: dict[str, Any]) -> str:
     if ablation:
         singles, multis = ablation["single_sequences"], ablation["multi_sequences"]
         header = ["config"] + [f"AUC {s}" for s in singles] + ["mean AUC"]
-        header += [f"MOTA / IDF1 {m}" for m in multis] + ["ms/frame"]
+        header += [f"MOTA / IDF1 {m}" for m in multis] + ["ms/frame single", "ms/frame multi"]
         paper_row = ablation["rows"][0]
         rows = []
         failures: list[str] = []
         for row in ablation["rows"]:
             cells = [row["config"]] + [_f(row["single"][s]["success_auc"]) for s in singles]
-            delta = row["mean_success_auc"] - paper_row["mean_success_auc"]
-            cells.append(f"{_f(row['mean_success_auc'])} ({delta:+.3f})" if singles else "–")
+            mean, base = _num(row["mean_success_auc"]), _num(paper_row["mean_success_auc"])
+            delta = f" ({mean - base:+.3f})" if math.isfinite(mean - base) else ""
+            cells.append(f"{_f(mean)}{delta}" if singles else "–")
             cells += [f"{_f(row['multi'][m]['mota'])} / {_f(row['multi'][m]['idf1'])}" for m in multis]
-            cells.append(_f(row["mean_ms_per_frame"], 1))
+            cells += [_f(row.get("single_ms_per_frame"), 1), _f(row.get("multi_ms_per_frame"), 1)]
             rows.append(cells)
             for where, result in [*row["single"].items(), *row["multi"].items()]:
                 if "error" in result:
@@ -176,7 +182,7 @@ def render_markdown(report: dict[str, Any]) -> str:
                   "Rows: preset `paper`, then `paper` with one field set to its `default` value, then "
                   f"`default`. Single-target AUC is the mean over seeds {ablation.get('seeds')}; "
                   "multi-target runs use seed 0. The bracket is the change in mean AUC against `paper`. "
-                  "ms/frame is the mean over the clips.", ""]
+                  "ms/frame: mean over the single-target clips (fastest seed each) and over the multi-target clips.", ""]
         lines += _table(header, rows) + [""]
         if failures:
             lines += failures + [""]

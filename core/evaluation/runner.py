@@ -505,6 +505,8 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool,
             row["mean_mota"] = _mean(v["mota"] for v in row["multi"].values())
             row["mean_idf1"] = _mean(v["idf1"] for v in row["multi"].values())
             row["mean_ms_per_frame"] = _mean(ms)
+            row["single_ms_per_frame"] = _mean(v["ms_per_frame"] for v in row["single"].values())
+            row["multi_ms_per_frame"] = _mean(v["ms_per_frame"] for v in row["multi"].values())
             rows.append(row)
     return {"seeds": list(seeds), "single_sequences": [c[0].name for c in single_clips],
             "multi_sequences": [c[0].name for c in multi_clips], "rows": rows}
