@@ -22,7 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from core.params import PRESETS, make_params
+from core.params import PRESETS, ParamError, make_params
 from core.types import FrameUpdate
 
 from ..errors import ConflictError, NotFoundError
@@ -33,6 +33,9 @@ from .scene import SceneView, ViewMode
 log = logging.getLogger(__name__)
 
 HOUSEKEEPING_S = 1.0
+# After a change from the panel, the panel is not overwritten from the job for this long: a
+# slider being dragged would otherwise jump back to a value the job had a moment ago.
+MIRROR_HOLD_S = 2.0
 CLIPS_REFRESH_S = 5.0
 PLOT_EVERY = 3  # pushes per uPlot update
 
@@ -91,10 +94,10 @@ class Viewer:
         self._unsubscribe: Callable[[], None] | None = None
         self._unwatch: Callable[[], None] | None = None
         self._started_job: str | None = None  # the last job this viewer started
-        self._mirrored: dict[str, Any] | None = None
         self._thread: threading.Thread | None = None
         self._follow_lock = threading.Lock()
         self._status_line = "waiting for a job"
+        self._last_post = -MIRROR_HOLD_S
         self._tracker_fps = 0.0
         self._frames_total = 0
         self._clips: list[tuple[str, str]] = []
@@ -280,8 +283,7 @@ class Viewer:
             state = "paused" if snapshot.paused else snapshot.status
             self._frames_total = int(snapshot.frames_total)
             self._status_line = f"**job** {snapshot.video_name} ({snapshot.job_id[:8]}) {state}"
-            if snapshot.params != self._mirrored:
-                self._mirrored = dict(snapshot.params)
+            if time.monotonic() - self._last_post >= MIRROR_HOLD_S:  # only handles that differ are set
                 self.controls.mirror_params(snapshot.params)
             self.controls.mirror_pace(snapshot.pace_fps)
             if self.last_pushed is not None:  # e.g. paused: no push will refresh the status
@@ -307,7 +309,6 @@ class Viewer:
                 self._unsubscribe = unsubscribe
                 self._current = job_id
                 self._latest = None
-                self._mirrored = None
                 self._dirty = True
                 self._cond.notify_all()
             if self.scene is not None:
@@ -324,10 +325,18 @@ class Viewer:
     # Intents from the panel (viser's thread pool) ---------------------------------------
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
-        self._runner.post_params(self._job(), changes)
+        job_id = self._job()
+        self._last_post = time.monotonic()
+        try:
+            self._runner.post_params(job_id, changes)
+        except ParamError:
+            if self.controls is not None:  # put the refused control back to the job's value
+                self.controls.mirror_params(self._runner.get(job_id).params)
+            raise
 
     def apply_preset(self, name: str) -> None:
         values = PRESETS[name].to_dict()
+        self._last_post = time.monotonic()
         self._runner.post_params(self._job(), values)
         if self.controls is not None:
             self.controls.mirror_params(values)
