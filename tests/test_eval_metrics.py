@@ -173,3 +173,15 @@ def test_cdnet_empty_result_gives_defined_zeros() -> None:
     s = motion_scores(mask_counts(np.zeros((2, 2), np.uint8), np.zeros((2, 2), np.uint8)), 1)
     assert (s.precision, s.recall, s.f_measure) == (0.0, 0.0, 0.0)
     assert s.tn == 4 and s.specificity == 1.0
+
+
+def test_box_between_a_visible_and_a_hidden_person_is_kept() -> None:
+    visible = [0.0, 0, 10, 10]
+    hidden = [3.0, 0, 10, 10]  # IoU 7/13 with the visible one
+    frames = [truth([(1, visible, False), (2, hidden, True)])]
+    # The tracker box sits on the visible person (IoU 1) and also overlaps the hidden one (IoU 7/13 > 0.5).
+    s = score_multi([pred([(4, visible)])], frames)
+    assert s.ignored_predictions == 0 and s.false_positives == 0 and s.misses == 0 and s.mota == 1.0
+    # A box on the hidden person alone is dropped: neither a hit nor a false positive.
+    s = score_multi([pred([(4, visible), (5, [4.0, 0, 10, 10])])], frames)
+    assert s.ignored_predictions == 1 and s.false_positives == 0 and s.mota == 1.0

@@ -8,8 +8,8 @@ Conventions (followed so the numbers compare with published ones):
 - MOT: a gt box and a tracker box can match only at IoU >= 0.5; distances are 1 - IoU.
   CLEAR-MOT and IDF1 come from py-motmetrics with a distance matrix built here
   (motmetrics 1.4.0's own `iou_matrix` calls `np.asfarray`, which NumPy 2 removed).
-  Tracker boxes matched (IoU >= 0.5) to an ignored gt box are removed before scoring, as
-  the MOTChallenge tools do for distractors. MOTP is reported as the mean IoU of matches
+  Tracker boxes that an ignored gt box claims in a joint matching (IoU >= 0.5) are removed
+  before scoring, as TrackEval does for MOTChallenge distractors. MOTP is reported as the mean IoU of matches
   (higher is better), i.e. 1 - motmetrics' motp.
   HOTA follows Luiten et al. (IJCV 2021) and TrackEval's `hota.py`: mean over
   alpha = 0.05..0.95 of sqrt(DetA * AssA).
@@ -218,13 +218,19 @@ class MultiTargetScores:
 
 
 def drop_ignored_predictions(pred: FramePrediction, truth: FrameTruth) -> tuple[FramePrediction, int]:
-    """Remove tracker boxes that match (Hungarian, IoU >= 0.5) an ignored gt box."""
-    ignored = truth.boxes_xywh[truth.ignore]
-    if len(ignored) == 0 or len(pred.ids) == 0:
+    """Remove tracker boxes that an ignored gt box claims.
+
+    As TrackEval's MOTChallenge preprocessing: one Hungarian matching of the tracker boxes to
+    all gt boxes (pairs under IoU 0.5 cannot match); boxes matched to an ignored gt box are
+    dropped, so a box on a visible person next to a hidden one is kept.
+    """
+    if not truth.ignore.any() or len(pred.ids) == 0:
         return pred, 0
-    iou = iou_matrix_xywh(ignored, pred.boxes_xywh)
+    iou = iou_matrix_xywh(truth.boxes_xywh, pred.boxes_xywh)
+    iou[iou < MOT_MATCH_IOU - _EPS] = 0.0
     rows, cols = linear_sum_assignment(-iou)
-    drop = cols[iou[rows, cols] >= MOT_MATCH_IOU - _EPS]
+    matched = iou[rows, cols] > _EPS
+    drop = cols[matched & truth.ignore[rows]]
     keep = np.setdiff1d(np.arange(len(pred.ids)), drop)
     return FramePrediction(pred.ids[keep], pred.boxes_xywh[keep]), int(len(drop))
 
