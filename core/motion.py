@@ -33,6 +33,11 @@ def mask_to_detections(mask: np.ndarray, *, min_area_px: int) -> Detections:
     return Detections(boxes.astype(np.float64), rows[:, cv2.CC_STAT_AREA].astype(np.float64))
 
 
+def _channel_max(image: np.ndarray) -> np.ndarray:
+    b, g, r = cv2.split(image)
+    return cv2.max(cv2.max(b, g), r)
+
+
 class MotionDetector:
     """Foreground mask and detection boxes per frame, from a running-average background
     (the paper's) or OpenCV's MOG2."""
@@ -46,7 +51,7 @@ class MotionDetector:
         # Pixels that changed over the last two frames: a moving object changes at its edges,
         # the background it uncovered (a ghost in the running average) does not.
         self.changed_mask: np.ndarray | None = None
-        self._recent_grey: list[np.ndarray] = []
+        self._recent_grey: list[np.ndarray] = []  # the last two (blurred) frames
 
     def set_params(self, params: TrackerParams) -> None:
         if params.detector != self.params.detector:
@@ -55,26 +60,32 @@ class MotionDetector:
 
     def _raw_mask_running_average(self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None) -> np.ndarray:
         p = self.params
-        grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        # A coloured object can match the background's grey level; its largest channel
+        # difference still shows it.
+        grey = frame_bgr if p.colour_difference else cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
         if p.blur_px > 1:
             side = p.blur_px | 1
             grey = cv2.GaussianBlur(grey, (side, side), 0)
-        grey_f = grey.astype(np.float32)
-        self._recent_grey = [*self._recent_grey[-1:], grey_f]
-        self.changed_mask = np.where(cv2.absdiff(grey_f, self._recent_grey[0]) > p.fg_threshold, 255, 0).astype(np.uint8)
-        if self._background is None:
-            self._background = grey_f.copy()
-        difference = cv2.absdiff(grey_f, self._background)
+        # Differences in uint8: float32 colour frames cost several ms per operation at 640x480.
+        if self._background is None or self._background.shape != grey.shape:
+            self._background = grey.astype(np.float32)
+            self._recent_grey = []
+        self._recent_grey = [*self._recent_grey[-1:], grey]
+        changed = cv2.absdiff(grey, self._recent_grey[0])
+        difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
+        if grey.ndim == 3:
+            changed, difference = _channel_max(changed), _channel_max(difference)
+        self.changed_mask = np.where(changed > p.fg_threshold, 255, 0).astype(np.uint8)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
         # While the background is being built, average the first frames equally.
         rate = max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1)) \
             if self.frames_seen < p.bg_init_frames else p.bg_learning_rate
         learn = None
         if hold_xywh is not None and len(hold_xywh) and self.frames_seen >= p.bg_init_frames:
-            learn = np.full(grey.shape, 255, np.uint8)
+            learn = np.full(grey.shape[:2], 255, np.uint8)
             for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
                 learn[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = 0
-        cv2.accumulateWeighted(grey_f, self._background, rate, learn)
+        cv2.accumulateWeighted(grey, self._background, rate, learn)
         return mask
 
     def _raw_mask_mog2(self, frame_bgr: np.ndarray) -> np.ndarray:

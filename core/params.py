@@ -40,7 +40,9 @@ class ParamSpec:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind is bool:
             return "true or false"
-        return f"{self.kind.__name__} in [{self.minimum:g}, {self.maximum:g}]"
+        if self.kind is int:
+            return f"int in [{int(self.minimum or 0)}, {int(self.maximum or 0)}]"
+        return f"float in [{self.minimum:g}, {self.maximum:g}]"
 
     def coerce(self, value: Any) -> Any:
         """Return `value` as this parameter's type, or raise ParamError naming the range."""
@@ -116,6 +118,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
     ParamSpec("bg_hold_tracks", bool, "do not learn the background inside tracked windows, so slow objects do not fade into it"),
     ParamSpec("bg_init_frames", int, "frames that build the background before detections count", 1, 1000),
+    ParamSpec("colour_difference", bool, "difference frames in colour (largest channel difference), not in grey level"),
     ParamSpec("blur_px", int, "Gaussian blur before differencing, to ignore sensor noise (0 = none)", 0, 31, unit="px"),
     ParamSpec("fg_threshold", int, "grey-level difference that counts as motion", 1, 255),
     ParamSpec("open_px", int, "morphological opening kernel (removes specks)", 0, 51, unit="px"),
@@ -177,6 +180,7 @@ class TrackerParams:
     bg_learning_rate: float = 0.01
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
+    colour_difference: bool = False
     blur_px: int = 5
     fg_threshold: int = 25
     open_px: int = 3
@@ -226,7 +230,7 @@ _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
     fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
-    motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, lost_search_growth=1.0, lost_search_max=1.0,
+    motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

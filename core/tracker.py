@@ -236,6 +236,21 @@ class Tracker:
         track.velocity = np.zeros(2)
         return True
 
+    def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
+        """Fitness of a track's current window in this frame (its score on the frame it starts)."""
+        p = self.params
+        window = np.concatenate([track.centre, track.size])[None]
+        surround = p.surround_weight if p.fitness == "centre_surround" else 0.0
+        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
+        x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
+        x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
+        x2, y2 = min(self.width, int(x2) + 1), min(self.height, int(y2) + 1)
+        scheme = bin_scheme(p)
+        integral = IntegralHistogram(bin_image(frame[y1:y2, x1:x2], scheme), scheme.n_bins, (x1, y1))
+        similarity = window_similarity(integral, window, track.model, surround_weight=surround,
+                                       surround_pct=p.surround_pct)
+        return float(fitness_from_similarity(similarity, p.fitness_eps)[0])
+
     def _changing(self, box_xywh: np.ndarray) -> bool:
         changed = None if self.detector is None else self.detector.changed_mask
         if changed is None or self.params.birth_change_share <= 0:
@@ -388,7 +403,8 @@ class Tracker:
         if self._init_xywh is not None:
             self._start_track(frame_bgr, self._init_xywh, None)
             self._init_xywh = None
-            self.tracks[0].fitness = 1.0 / p.fitness_eps
+            if self.tracks:
+                self.tracks[0].fitness = self._fitness_here(self.tracks[0], frame_bgr)
         else:
             for track in self.tracks:
                 result = self._search(track, frame_bgr)
