@@ -253,7 +253,8 @@ class Viewer:
         self.server.flush()
 
     def _readout(self, update: FrameUpdate) -> str:
-        lines = [f"**frame** {update.index} / {self._frames_total} · **tracker** {self._tracker_fps:.1f} fps · "
+        total = f" / {self._frames_total}" if self._frames_total else ""
+        lines = [f"**frame** {update.index}{total} · **tracker** {self._tracker_fps:.1f} fps · "
                  f"**stream** ≤{self._stream_fps:.0f} fps", "", self._status_line, ""]
         if update.tracks:
             lines += ["| track | state | fitness |", "|---|---|---|"]
