@@ -50,6 +50,7 @@ class _Track:
     lost_frames: int = 0
     fitness: float = 0.0
     typical_fitness: float = 0.0
+    still_frames: int = 0
     tracked: bool = True
 
     def box_xywh(self) -> np.ndarray:
@@ -236,6 +237,43 @@ class Tracker:
         track.velocity = np.zeros(2)
         return True
 
+    def _settle(self, frame: np.ndarray, detections: Detections) -> None:
+        """Young tracks adopt a larger detection around them: a track born from a fragment of
+        an object (half absorbed into the background) gets the whole object and its colours."""
+        p = self.params
+        if not len(detections) or p.settle_frames == 0:
+            return
+        areas = detections.boxes_xywh[:, 2] * detections.boxes_xywh[:, 3]
+        for track in self.tracks:
+            if not track.tracked or self.frame_index - track.first_frame >= p.settle_frames:
+                continue
+            around = [i for i, box in enumerate(detections.boxes_xywh) if _contains(box, track.centre)]
+            if not around:
+                continue
+            best = max(around, key=lambda i: areas[i])
+            box = detections.boxes_xywh[best]
+            if areas[best] <= 1.3 * float(np.prod(track.size)) or not self._stands_out(frame, box):
+                continue
+            x1, y1 = int(box[0]), int(box[1])
+            x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
+            mask = self.detector.foreground_mask if self.detector is not None else None
+            patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
+            centre = xywh_to_cxcywh(box)
+            track.centre, track.size = centre[:2].copy(), centre[2:].copy()
+            track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
+            track.reference_bgr, track.reference_box, track.reference_mask = frame, (x1, y1, x2, y2), patch_mask
+            track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
+
+    def _count_still(self) -> None:
+        mask = self.detector.foreground_mask if self.detector is not None else None
+        if mask is None or self.params.max_still_frames == 0:
+            return
+        for track in self.tracks:
+            x, y, w, h = (int(round(v)) for v in track.box_xywh())
+            region = mask[max(0, y):max(0, y + h), max(0, x):max(0, x + w)]
+            moving = region.size and np.count_nonzero(region) >= self.params.still_coverage * region.size
+            track.still_frames = 0 if moving else track.still_frames + 1
+
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
@@ -410,6 +448,9 @@ class Tracker:
                 result = self._search(track, frame_bgr)
                 self._apply(track, result)
                 swarms.append(result.trace)
+        if self.detector is not None:
+            self._settle(frame_bgr, detections)
+            self._count_still()
         ended = self._end_tracks()
         if self.detector is not None:
             self._births_from(frame_bgr, detections)
@@ -428,7 +469,8 @@ class Tracker:
         p = self.params
         ended: set[int] = set()
         for track in self.tracks:
-            if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)):
+            if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)) \
+                    or (p.max_still_frames and track.still_frames > p.max_still_frames):
                 ended.add(track.track_id)
         tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
         if len(tracked) > 1:
