@@ -1,6 +1,6 @@
 """Benchmark of the live viewer, in-process, on the 640x480 sample `three_movers`.
 
-    python benchmarks/bench_viewer.py [--seconds 6] [--trials 15] [--browser]
+    python benchmarks/bench_viewer.py [--seconds 6] [--trials 15] [--soak 20] [--browser]
 
 Prints a table:
 1. frames per second the viewer delivers to one browser-less protocol client (image
@@ -10,7 +10,10 @@ Prints a table:
 2. time from a slider change sent over the websocket (GuiUpdateMessage, as a browser
    sends it) to the first frame tracked with the new value, and to that frame being
    pushed to viser (p50 / p95 over --trials changes);
-3. with --browser: image updates per second received by headless Chromium's websocket
+3. --soak SECONDS: a viewer fed the same tracked frames as fast as it takes them, with a
+   protocol client connected: push rate, process RSS growth and the size of viser's replay
+   buffer (flat memory needs fixed node names);
+4. with --browser: image updates per second received by headless Chromium's websocket
    (delivered, not necessarily displayed: see notes/viser.md on slow software WebGL).
 """
 
@@ -151,6 +154,41 @@ def browser_delivery(rig: Rig, stream_fps: float, seconds: float) -> float:
         return sum(1 for t in times if t0 <= t < t1) / (t1 - t0)
 
 
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def soak(rig: Rig, seconds: float) -> str:
+    from core import Tracker, open_frames
+
+    assert rig.viewer is not None
+    entry = rig.library.sample(SAMPLE)
+    source = open_frames(entry.path)
+    tracker = Tracker(make_params({}), frame_size=(entry.width, entry.height))
+    frames = [(tracker.update(f), f) for f in source]
+    rig.viewer.set_swarm3d_visible(True)
+    rig.viewer.set_history_visible(True)
+    client = ViserProtocolClient(f"ws://127.0.0.1:{rig.viewer.port}/")
+    client.replay_done.wait(10)
+    buffer = rig.viewer.server._websock_server._broadcast_buffer
+    for update, frame in frames[:30]:
+        rig.viewer.push(update, frame)
+    rss0, buf0, pushes = rss_mb(), len(buffer.message_from_id), 0
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        update, frame = frames[pushes % len(frames)]
+        rig.viewer.push(update, frame)
+        pushes += 1
+    elapsed = time.monotonic() - t0
+    delivered = client.images_since(t0) / elapsed
+    client.close()
+    return (f"{pushes / elapsed:.0f} pushes/s ({1000 * elapsed / pushes:.1f} ms each), {delivered:.0f}/s delivered; "
+            f"RSS {rss0:.0f} -> {rss_mb():.0f} MB; replay buffer {buf0} -> {len(buffer.message_from_id)} msgs")
+
+
 def pct(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
@@ -160,6 +198,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0)
     parser.add_argument("--trials", type=int, default=15)
+    parser.add_argument("--soak", type=float, default=20.0, help="seconds of the push soak (0 = skip)")
     parser.add_argument("--browser", action="store_true")
     args = parser.parse_args()
     rows: list[tuple[str, str]] = []
@@ -187,6 +226,8 @@ def main() -> int:
                              f"p50 {1000 * statistics.median(tracked_s):.0f} ms, p95 {1000 * pct(tracked_s, 0.95):.0f} ms"))
                 rows.append((f"slider -> that frame pushed to viser, pace {pace:g}, stream 15",
                              f"p50 {1000 * statistics.median(pushed_s):.0f} ms, p95 {1000 * pct(pushed_s, 0.95):.0f} ms"))
+            if args.soak > 0:
+                rows.append((f"soak: {args.soak:g} s of pushes, all overlays + 3-D + history on", soak(rig, args.soak)))
             if args.browser:
                 for stream in (10.0, 15.0):
                     rows.append((f"pace 25, stream {stream:g} fps -> headless Chromium",
