@@ -27,7 +27,7 @@ from .deps import require_token
 from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
-from .routers import jobs, meta, samples, ui, videos
+from .routers import exports, jobs, meta, samples, ui, videos
 from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
 from .store import Store
@@ -108,7 +108,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.settings = settings
     _add_error_handlers(app)
     api = [Depends(require_token)]
-    for router in (meta.router, samples.router, videos.router, jobs.router):
+    for router in (meta.router, samples.router, videos.router, jobs.router, exports.router):
         app.include_router(router, prefix="/api", dependencies=api)
     app.include_router(ui.router)
     app.include_router(viewer_relay.router)  # /viser/ page and websocket relay to the viewer
