@@ -20,11 +20,12 @@ class ResultsBuilder:
     """Accumulates FrameUpdates into the results document."""
 
     def __init__(self, video: dict[str, Any], params: TrackerParams,
-                 init_xywh: tuple[float, float, float, float] | None) -> None:
+                 init_xywh: tuple[float, float, float, float] | None, *, start_frame: int = 0) -> None:
         self.video = video
         self.params = params.to_dict()
         self.init_xywh = None if init_xywh is None else [float(v) for v in init_xywh]
-        self.param_changes: list[dict[str, Any]] = [{"frame": 0, "params": dict(self.params)}]
+        self.start_frame = start_frame
+        self.param_changes: list[dict[str, Any]] = [{"frame": start_frame, "params": dict(self.params)}]
         self.frames: list[dict[str, Any]] = []
         self._spans: dict[int, list[int]] = {}
         self.seconds = 0.0
@@ -59,6 +60,8 @@ class ResultsBuilder:
             "frames_done": done,
             "complete": complete,
         }
+        if self.start_frame:
+            doc["start_frame"] = self.start_frame
         if stopped_reason:
             doc["stopped_reason"] = stopped_reason
         return doc
@@ -67,8 +70,11 @@ class ResultsBuilder:
 def track_frames(source: FrameSource, params: TrackerParams, *,
                  init_xywh: tuple[float, float, float, float] | None = None,
                  feed: ParamFeed | None = None, on_frame: OnFrame | None = None,
-                 should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
+                 should_stop: Callable[[], bool] | None = None, start_frame: int = 0) -> dict[str, Any]:
     """Track every frame of `source` and return the results document.
+
+    With `start_frame` N the frames before N are decoded and skipped and tracking starts at
+    N (`init_xywh`, if given, is the box on frame N); frames keep the video's numbers.
 
     Parameter changes posted to `feed` apply from the next frame and are recorded in
     `param_changes`. When `should_stop()` turns true the run stops and the document says
@@ -76,14 +82,19 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
     `"complete": false` with the reason.
     """
     info = source.info
+    if start_frame < 0 or (info.frames and start_frame >= info.frames):
+        raise ValueError(f"start_frame must be in [0, {max(info.frames - 1, 0)}], got {start_frame}")
     tracker = Tracker(params, frame_size=(info.width, info.height), init_xywh=init_xywh)
-    builder = ResultsBuilder(info.to_dict(), params, init_xywh)
+    tracker.frame_index = start_frame
+    builder = ResultsBuilder(info.to_dict(), params, init_xywh, start_frame=start_frame)
     reason: str | None = None
     try:
         for index, frame in enumerate(source):
             if should_stop is not None and should_stop():
                 reason = "stopped"
                 break
+            if index < start_frame:
+                continue
             if feed is not None:
                 new = feed.take()
                 if new is not None:
@@ -98,8 +109,8 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
     except VideoError as error:
         reason = str(error)
     done = len(builder.frames)
-    if reason is None and info.frames and done < info.frames:
-        reason = f"the video ended after {done} of {info.frames} frames (truncated or corrupt)"
+    if reason is None and info.frames and start_frame + done < info.frames:
+        reason = f"the video ended after {start_frame + done} of {info.frames} frames (truncated or corrupt)"
     if done == 0 and reason is None:
         raise VideoError(f"{info.name}: no frame could be decoded")
     return builder.document(complete=reason is None, stopped_reason=reason)
