@@ -192,6 +192,24 @@ def test_node_names_are_fixed_so_memory_stays_flat(viewer: Viewer, scene: Any) -
     assert viewer.scene.history.live > 0 and viewer.scene.paths3d.live > 0
 
 
+def test_swarm_3d_points_and_paths(viewer: Viewer, scene: Any) -> None:
+    updates = tracked_updates(scene)
+    viewer.set_swarm3d_visible(True)
+    update, frame = updates[10]
+    viewer.push(update, frame)
+    (swarm,) = update.swarms
+    t_plus_1, n, _ = swarm.positions_xywh.shape
+    assert viewer.scene.points3d.visible and viewer.scene.paths3d.visible
+    assert viewer.scene.paths3d.live == (t_plus_1 - 1) * n
+    points = viewer.scene.points3d.points[:n]
+    width = update.tracks[0].box_xywh[2]
+    np.testing.assert_allclose(points[:, 2], -scene_mod.SWARM_Z_GAIN * swarm.positions_xywh[-1][:, 2] / width,
+                               rtol=1e-5)
+    assert np.all(viewer.scene.points3d.points[n:, 2] == geo.PARKED_Z)
+    viewer.set_swarm3d_visible(False)
+    assert not viewer.scene.points3d.visible and not viewer.scene.paths3d.visible
+
+
 # Controls drive the runner -----------------------------------------------------------------
 
 
@@ -258,6 +276,26 @@ def test_controls_over_the_protocol_retune_pause_step_and_resume(stack: tuple, v
         assert runner.get(job_id).params["fitness_threshold"] == before["fitness_threshold"]
     finally:
         client.close()
+
+
+def test_stream_is_paced_and_the_newest_frame_wins(stack: tuple, viewer: Viewer) -> None:
+    job_id, seen = start_job(stack, viewer, pace_fps=40.0, loop=True)
+    viewer.controls.stream_fps.value = 5.0  # runs its callback: the viewer's stream rate
+    time.sleep(0.5)
+    pushed: list[int] = []
+    original = viewer.push
+
+    def spy(update: Any, frame: np.ndarray) -> None:
+        pushed.append(update.index)
+        original(update, frame)
+
+    viewer.push = spy  # type: ignore[method-assign]
+    start = len(seen)
+    time.sleep(2.0)
+    tracked = len(seen) - start
+    assert 7 <= len(pushed) <= 12, pushed  # ~5 per second
+    assert tracked > 3 * len(pushed)  # the job is not held back by the stream
+    assert max(np.diff(pushed) % 40) > 1  # older frames were dropped, not queued
 
 
 def first_iteration_spread(updates: list) -> float:
