@@ -131,6 +131,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("birth_max_similarity", float, "a detection whose colours match its surroundings this well (BC) is background uncovered, not an object (1 = no check)", 0, 1),
     ParamSpec("reacquire_similarity", float, "a new detection this similar (BC) to a lost track's model re-acquires that track instead of starting one (above 1 = never)", 0, 1.01),
     ParamSpec("match_margin_pct", float, "detections within this margin around a track's window belong to it", 0, 200, unit="%"),
+    ParamSpec("distinct_share", float, "a new track keeps only moving pixels whose colour bin is rarer than this around the detection, so uncovered background (ghosts) is cut off (0 = keep all)", 0, 1),
     ParamSpec("settle_frames", int, "for this many frames after its birth a track adopts a larger detection around it (a fuller view of the object) with a new model", 0, 1000),
     ParamSpec("max_still_frames", int, "a detected track whose window shows no motion this long ends: it is background (0 = never)", 0, 100000),
     ParamSpec("still_coverage", float, "share of moving pixels below which a window shows no motion", 0, 1),
@@ -196,6 +197,7 @@ class TrackerParams:
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
     match_margin_pct: float = 25.0
+    distinct_share: float = 0.1
     settle_frames: int = 30
     max_still_frames: int = 40
     still_coverage: float = 0.02
@@ -235,7 +237,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
     hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
-    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
+    fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, distinct_share=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}

@@ -21,7 +21,7 @@ from .appearance import (
     windows_to_xyxy,
 )
 from .bayes import select_candidate
-from .boxes import cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
+from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .motion import MotionDetector
 from .params import TrackerParams
 from .pso import PsoSettings, run_pso
@@ -209,9 +209,10 @@ class Tracker:
                 else _Birth(box, centre)
             moved = float(np.linalg.norm(centre - birth.first_centre))
             if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
-                if self._changing(box) and self._stands_out(frame, box):
+                distinct = self._distinct_part(frame, box)
+                if distinct is not None and self._changing(distinct) and self._stands_out(frame, distinct):
                     mask = self.detector.foreground_mask if self.detector is not None else None
-                    self._start_track(frame, box, mask)
+                    self._start_track(frame, distinct, mask)
             else:
                 births.append(birth)
         self._births = births
@@ -251,8 +252,9 @@ class Tracker:
             if not around:
                 continue
             best = max(around, key=lambda i: areas[i])
-            box = detections.boxes_xywh[best]
-            if areas[best] <= 1.3 * float(np.prod(track.size)) or not self._stands_out(frame, box):
+            box = self._distinct_part(frame, detections.boxes_xywh[best])
+            if box is None or box[2] * box[3] <= 1.3 * float(np.prod(track.size)) \
+                    or not self._stands_out(frame, box):
                 continue
             x1, y1 = int(box[0]), int(box[1])
             x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
@@ -263,6 +265,34 @@ class Tracker:
             track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
             track.reference_bgr, track.reference_box, track.reference_mask = frame, (x1, y1, x2, y2), patch_mask
             track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
+
+    def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> np.ndarray | None:
+        """The bounding box of a detection's moving pixels whose colours are rare around it.
+
+        A running average leaves a ghost where an object stood while the background was
+        learned; the ghost has the background's colours, the object has its own. None when
+        too little of the detection is distinctive."""
+        p = self.params
+        mask = self.detector.foreground_mask if self.detector is not None else None
+        if p.distinct_share <= 0 or mask is None:
+            return box_xywh
+        x, y, w, h = (int(v) for v in box_xywh)
+        mx, my = int(w * p.surround_pct / 100.0) + 1, int(h * p.surround_pct / 100.0) + 1
+        x1, y1 = max(0, x - mx), max(0, y - my)
+        x2, y2 = min(self.width, x + w + mx), min(self.height, y + h + my)
+        scheme = bin_scheme(p)
+        bins = bin_image(frame[y1:y2, x1:x2], scheme)
+        inside = np.zeros(bins.shape, bool)
+        inside[y - y1:y - y1 + h, x - x1:x - x1 + w] = True
+        moving = inside & (mask[y1:y2, x1:x2] > 0)
+        ring = normalise(histogram(bins, scheme.n_bins, (~inside).view(np.uint8)))
+        lut = np.append(ring < p.distinct_share, False)  # EXCLUDED (255) is never distinctive
+        keep = moving & lut[np.minimum(bins, scheme.n_bins)]
+        if np.count_nonzero(keep) < max(p.min_area_px // 2, 1):
+            return None
+        ys, xs = np.nonzero(keep)
+        return np.array([xs.min() + x1, ys.min() + y1, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
+                        dtype=np.float64)
 
     def _count_still(self) -> None:
         mask = self.detector.foreground_mask if self.detector is not None else None
@@ -454,8 +484,9 @@ class Tracker:
         ended = self._end_tracks()
         if self.detector is not None:
             self._births_from(frame_bgr, detections)
+        # Boxes are reported as the part inside the frame, as annotations are.
         outputs = tuple(
-            TrackOutput(t.track_id, tuple(float(v) for v in t.box_xywh()),  # type: ignore[arg-type]
+            TrackOutput(t.track_id, tuple(float(v) for v in clip_xywh(t.box_xywh(), self.width, self.height)),  # type: ignore[arg-type]
                         float(min(t.fitness, 1.0 / p.fitness_eps)), "tracked" if t.tracked else "lost")
             for t in self.tracks
         )
