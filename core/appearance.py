@@ -91,6 +91,7 @@ class IntegralHistogram:
         self.integral = np.empty((n_bins, self.height + 1, self.width + 1), dtype=np.int32)
         for b in range(n_bins):
             self.integral[b] = cv2.integral((bins == b).view(np.uint8), sdepth=cv2.CV_32S)
+        self._flat = self.integral.reshape(n_bins, -1)
 
     def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
         """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
@@ -101,9 +102,11 @@ class IntegralHistogram:
         y1 = np.minimum(np.maximum(boxes_xyxy[:, 1] - oy, 0), self.height)
         x2 = np.minimum(np.maximum(boxes_xyxy[:, 2] - ox, x1), self.width)
         y2 = np.minimum(np.maximum(boxes_xyxy[:, 3] - oy, y1), self.height)
-        ii = self.integral
-        total = ii[:, y2, x2] - ii[:, y1, x2] - ii[:, y2, x1] + ii[:, y1, x1]
-        return total.T.astype(np.float64)
+        stride = self.width + 1
+        # One gather of the four corners of every window: [D, B, C, A] = (y2,x2) (y1,x2) (y2,x1) (y1,x1).
+        corners = np.concatenate([y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1])
+        d, b, c, a = np.take(self._flat, corners, axis=1).reshape(self.n_bins, 4, -1).transpose(1, 0, 2)
+        return (d - b - c + a).T.astype(np.float64)
 
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
@@ -121,11 +124,11 @@ def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, m
     BC(window) - surround_weight * BC(ring around the window): a window that shrinks inside
     the target leaves target colour in its ring and loses, so the score is scale-aware.
     """
-    inner = integral.counts(windows_to_xyxy(windows_cxcywh))
-    similarity = bhattacharyya(normalise(inner), model)
-    if surround_weight > 0:
-        grow = 1.0 + 2.0 * surround_pct / 100.0
-        outer_windows = windows_cxcywh * np.array([1.0, 1.0, grow, grow])
-        ring = integral.counts(windows_to_xyxy(outer_windows)) - inner
-        similarity = similarity - surround_weight * bhattacharyya(normalise(ring), model)
-    return similarity
+    if surround_weight <= 0:
+        inner = integral.counts(windows_to_xyxy(windows_cxcywh))
+        return bhattacharyya(normalise(inner), model)
+    grow = 1.0 + 2.0 * surround_pct / 100.0
+    both = np.concatenate([windows_cxcywh, windows_cxcywh * np.array([1.0, 1.0, grow, grow])])
+    counts = integral.counts(windows_to_xyxy(both))
+    inner, outer = counts[: len(windows_cxcywh)], counts[len(windows_cxcywh):]
+    return bhattacharyya(normalise(inner), model) - surround_weight * bhattacharyya(normalise(outer - inner), model)

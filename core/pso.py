@@ -61,8 +61,7 @@ def pso_step(swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings,
     """One iteration; returns the new swarm and the fitness of its new positions."""
     x, p = swarm.positions, swarm.best_positions
     g = neighbourhood_best(p, swarm.best_fitness, settings.topology)
-    phi1 = rng.random(x.shape)
-    phi2 = rng.random(x.shape)
+    phi1, phi2 = rng.random((2, *x.shape))
     v = (settings.inertia * swarm.velocities
          + settings.cognitive * phi1 * (p - x)
          + settings.social * phi2 * (g - x))  # eq. 1
