@@ -16,9 +16,11 @@ from typing import Any
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from swagger_ui_bundle import swagger_ui_path
 
 from core.frames import VideoError
 from core.params import ParamError, make_params
@@ -102,7 +104,7 @@ def create_app(settings: Settings) -> FastAPI:
         version=package_version(),
         summary="Bayes-based object tracking boosted by particle swarm optimisation",
         lifespan=lifespan,
-        docs_url="/docs",
+        docs_url=None,  # served below from the packaged Swagger UI: the default loads it from a CDN
     )
     # Reachable before the lifespan has run (e.g. by dependencies in tests).
     app.state.settings = settings
@@ -114,7 +116,22 @@ def create_app(settings: Settings) -> FastAPI:
     app.include_router(viewer_relay.router)  # /viser/ page and websocket relay to the viewer
     if settings.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=settings.static_dir), name="static")
+    _add_offline_docs(app)
     return app
+
+
+def _add_offline_docs(app: FastAPI) -> None:
+    """Swagger UI at /docs from the swagger-ui-bundle package, so the docs work offline."""
+    app.mount("/docs-assets", StaticFiles(directory=swagger_ui_path), name="docs-assets")
+
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url or "/openapi.json", title=f"{app.title} API",
+            swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+            swagger_css_url="/docs-assets/swagger-ui.css",
+            swagger_favicon_url="/docs-assets/favicon-32x32.png",
+        )
 
 
 def _validation_message(error: RequestValidationError) -> str:
