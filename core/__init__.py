@@ -25,7 +25,7 @@ from .params import (
     parse_assignment,
     preset_params,
 )
-from .results import ResultsBuilder, results_to_mot, track_frames
+from .results import ResultsBuilder, TrackingError, results_to_mot, track_frames
 from .tracker import Tracker
 from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
 
@@ -44,6 +44,7 @@ __all__ = [
     "ResultsBuilder",
     "SwarmTrace",
     "TrackOutput",
+    "TrackingError",
     "Tracker",
     "TrackerParams",
     "VideoError",

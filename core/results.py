@@ -67,6 +67,14 @@ class ResultsBuilder:
         return doc
 
 
+class TrackingError(RuntimeError):
+    """Tracking broke off with an error; `partial_results` holds the document so far."""
+
+    def __init__(self, message: str, partial_results: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.partial_results = partial_results
+
+
 def track_frames(source: FrameSource, params: TrackerParams, *,
                  init_xywh: tuple[float, float, float, float] | None = None,
                  feed: ParamFeed | None = None, on_frame: OnFrame | None = None,
@@ -108,6 +116,10 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
                 on_frame(update, frame)
     except VideoError as error:
         reason = str(error)
+    except Exception as error:
+        # Whatever broke, the frames tracked so far are not lost with it.
+        raise TrackingError(f"{type(error).__name__}: {error}",
+                            builder.document(complete=False, stopped_reason=str(error))) from error
     done = len(builder.frames)
     if reason is None and info.frames and start_frame + done < info.frames:
         reason = f"the video ended after {start_frame + done} of {info.frames} frames (truncated or corrupt)"

@@ -219,3 +219,21 @@ def test_track_cli_refuses_bad_input_with_exit_2(tmp_path, args, message) -> Non
     result = _cli(*args)
     assert result.returncode == 2
     assert message in result.stderr
+
+
+def test_an_error_mid_clip_keeps_the_frames_tracked_so_far() -> None:
+    from core import TrackingError
+
+    scene = render_scene(tiny_scene(frames=10), seed=0)
+    frames = list(scene.frames[:6]) + [np.zeros((5, 5, 3), np.uint8)]  # a frame of the wrong size
+
+    class Source:
+        info = ArraySource(scene.frames).info
+
+        def __iter__(self):
+            return iter(frames)
+
+    with pytest.raises(TrackingError, match="frame must be 160x120") as caught:
+        track_frames(Source(), preset_params("default"), init_xywh=tuple(scene.track(1)[0][2:6]))
+    partial = caught.value.partial_results
+    assert partial["complete"] is False and partial["frames_done"] == 6
