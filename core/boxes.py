@@ -16,23 +16,27 @@ def cxcywh_to_xywh(boxes_cxcywh: np.ndarray) -> np.ndarray:
     return np.concatenate([boxes[..., :2] - boxes[..., 2:] / 2, boxes[..., 2:]], axis=-1)
 
 
+def iou_xywh(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
+    """Element-wise IoU of boxes (..., 4) in broadcastable shapes; 0 where a box is empty."""
+    a = np.asarray(a_xywh, dtype=np.float64)
+    b = np.asarray(b_xywh, dtype=np.float64)
+    ax2, ay2 = a[..., 0] + a[..., 2], a[..., 1] + a[..., 3]
+    bx2, by2 = b[..., 0] + b[..., 2], b[..., 1] + b[..., 3]
+    iw = np.maximum(np.minimum(ax2, bx2) - np.maximum(a[..., 0], b[..., 0]), 0.0)
+    ih = np.maximum(np.minimum(ay2, by2) - np.maximum(a[..., 1], b[..., 1]), 0.0)
+    inter = iw * ih
+    union = np.maximum(a[..., 2], 0) * np.maximum(a[..., 3], 0) \
+        + np.maximum(b[..., 2], 0) * np.maximum(b[..., 3], 0) - inter
+    out = np.zeros(np.broadcast(ax2, bx2).shape)
+    np.divide(inter, union, out=out, where=union > 0)
+    return out
+
+
 def iou_matrix_xywh(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
-    """Intersection over union of every box of `a` (M, 4) with every box of `b` (K, 4): (M, K).
-    Degenerate boxes (zero area) have IoU 0 with everything."""
+    """IoU of every box of `a` (M, 4) with every box of `b` (K, 4): (M, K)."""
     a = np.asarray(a_xywh, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(b_xywh, dtype=np.float64).reshape(-1, 4)
-    ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
-    bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
-    iw = np.clip(np.minimum(ax2[:, None], bx2[None]) - np.maximum(a[:, 0, None], b[None, :, 0]), 0, None)
-    ih = np.clip(np.minimum(ay2[:, None], by2[None]) - np.maximum(a[:, 1, None], b[None, :, 1]), 0, None)
-    inter = iw * ih
-    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
-    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-
-
-def iou_xywh(a_xywh: np.ndarray, b_xywh: np.ndarray) -> float:
-    """IoU of two boxes."""
-    return float(iou_matrix_xywh(a_xywh, b_xywh)[0, 0])
+    return iou_xywh(a[:, None, :], b[None, :, :])
 
 
 def clip_xywh(box_xywh: np.ndarray, width: int, height: int) -> np.ndarray:

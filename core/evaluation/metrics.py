@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..boxes import iou_matrix_xywh, iou_xywh  # noqa: F401  (re-exported for the evaluation)
 from .datasets import CDNET_MOTION, CDNET_OUTSIDE_ROI, CDNET_UNKNOWN, FrameTruth
 
 SUCCESS_THRESHOLDS = np.linspace(0.0, 1.0, 21)
@@ -43,29 +44,6 @@ Box = tuple[float, float, float, float]
 
 # ---------------------------------------------------------------------------------------------
 # Boxes
-
-
-def iou_xywh(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
-    """Element-wise IoU of (N, 4) boxes a and b (or broadcastable shapes); 0 for empty boxes."""
-    a = np.asarray(a_xywh, dtype=np.float64)
-    b = np.asarray(b_xywh, dtype=np.float64)
-    ax2, ay2 = a[..., 0] + a[..., 2], a[..., 1] + a[..., 3]
-    bx2, by2 = b[..., 0] + b[..., 2], b[..., 1] + b[..., 3]
-    iw = np.clip(np.minimum(ax2, bx2) - np.maximum(a[..., 0], b[..., 0]), 0, None)
-    ih = np.clip(np.minimum(ay2, by2) - np.maximum(a[..., 1], b[..., 1]), 0, None)
-    inter = iw * ih
-    union = np.clip(a[..., 2], 0, None) * np.clip(a[..., 3], 0, None) \
-        + np.clip(b[..., 2], 0, None) * np.clip(b[..., 3], 0, None) - inter
-    out = np.zeros(np.broadcast(ax2, bx2).shape)
-    np.divide(inter, union, out=out, where=union > 0)
-    return out
-
-
-def iou_matrix_xywh(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
-    """(N, M) IoU of every box in a (N, 4) against every box in b (M, 4)."""
-    a = np.asarray(a_xywh, dtype=np.float64).reshape(-1, 4)
-    b = np.asarray(b_xywh, dtype=np.float64).reshape(-1, 4)
-    return iou_xywh(a[:, None, :], b[None, :, :])
 
 
 def centre_error_px(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
