@@ -110,6 +110,9 @@ class _LiveJob:
     mirror: Any = None
     mirror_params: TrackerParams | None = None
     finished: threading.Event = field(default_factory=threading.Event)
+    start_frame: int = 0  # track from this frame of the clip on
+    pause_after: int | None = None  # pause once this frame is tracked (a replay to a frame)
+    schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
 
     def should_stop(self) -> bool:
         return self.stop_reason is not None
@@ -169,10 +172,19 @@ class JobRunner:
 
     def submit(self, entry: VideoEntry, params: TrackerParams, *, preset: str = "default",
                init_xywh: tuple[float, float, float, float] | None = None, pace_fps: float = 0.0,
-               loop: bool = False) -> JobSnapshot:
-        """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame."""
+               loop: bool = False, start_frame: int = 0, pause_after: int | None = None,
+               schedule: Mapping[int, Mapping[str, Any]] | None = None) -> JobSnapshot:
+        """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame.
+
+        `start_frame`: skip to that frame and track from it (`init_xywh` is the box there).
+        `pause_after`: hold the job once that frame is tracked. `schedule`: parameter changes
+        posted so that they apply from the given frames (to replay a run exactly)."""
         if init_xywh is not None:
             check_init(init_xywh, entry)
+        if not 0 <= start_frame < max(entry.frames, 1):
+            raise InvalidRequestError(f"start_frame must be in [0, {entry.frames - 1}], got {start_frame}")
+        if pause_after is not None and not start_frame <= pause_after < max(entry.frames, 1):
+            raise InvalidRequestError(f"pause_after must be in [{start_frame}, {entry.frames - 1}], got {pause_after}")
         if pace_fps < 0:
             raise InvalidRequestError(f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}")
         job_id = uuid.uuid4().hex
@@ -184,7 +196,9 @@ class JobRunner:
             passes=0, error=None, created_at=utc_now(), started_at=None, finished_at=None,
             results_file=None, results_complete=None,
         )
-        job = _LiveJob(job_id, entry, params, init_xywh, loop, float(pace_fps), ParamFeed(params))
+        job = _LiveJob(job_id, entry, params, init_xywh, loop, float(pace_fps), ParamFeed(params),
+                       start_frame=start_frame, pause_after=pause_after,
+                       schedule={int(k): dict(v) for k, v in (schedule or {}).items()})
         with self._lock:
             if self._closing:
                 raise ConflictError("the server is stopping; no new jobs")
@@ -427,13 +441,21 @@ class JobRunner:
             while True:
                 params = job.feed.current
                 with job.cond:
-                    job.mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh)
+                    job.mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh,
+                                                start_frame=job.start_frame)
                     job.mirror_params = params
                 job.frames_done = 0
                 job.last_release = job.last_frame_at = time.monotonic()
                 doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
+                                   start_frame=job.start_frame,
                                    on_frame=self._frame_hook(job), should_stop=job.should_stop)
                 if job.should_stop():
+                    break
+                if not doc.get("complete", True):
+                    # The clip stopped decoding before its end (truncated or corrupt): the job
+                    # fails with the core's reason and keeps the frames tracked so far.
+                    error = str(doc.get("stopped_reason") or "the video ended early")
+                    error = error.replace(str(job.entry.path), job.entry.name)
                     break
                 job.passes += 1
                 if job.loop:
@@ -518,6 +540,13 @@ class JobRunner:
                 job.last_flush = now
                 self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2),
                                        passes=job.passes)
+            scheduled = job.schedule.get(update.index + 1)
+            if scheduled:  # taken by the tracker before the next frame: applies from it
+                job.feed.post(scheduled)
+            if job.pause_after == update.index:
+                with job.cond:
+                    job.paused = True
+                    job.step_credits = 0
             self._gate(job)
 
         return on_frame
