@@ -120,10 +120,10 @@ def test_box_edges_dashes_and_fixed_capacity() -> None:
 
 
 def test_swarm_points_rise_with_window_scale() -> None:
-    pos = np.array([[[0, 0, 10, 10], [0, 0, 20, 20]]], dtype=float)  # (1, 2, 4)
-    pts = geo.swarm_points_3d(pos, 10.0, (100, 100), 10.0, 1.5)
-    np.testing.assert_allclose(pts[0, :, 2], [-1.5, -3.0])
-    np.testing.assert_allclose(pts[0, :, :2], [[-4.5, -4.5], [-4.0, -4.0]])
+    pos = np.array([[[0, 0, 10, 10], [0, 0, 12, 12], [0, 0, 2, 2]]], dtype=float)  # (1, 3, 4)
+    pts = geo.swarm_points_3d(pos, 10.0, (100, 100), 10.0, 0.6, 2.0)
+    np.testing.assert_allclose(pts[0, :, 2], [-0.6, -1.0, -0.05], atol=1e-6)  # the last: clamped
+    np.testing.assert_allclose(pts[0, :, :2], [[-4.5, -4.5], [-4.4, -4.4], [-4.9, -4.9]], atol=1e-6)
 
 
 # Scene handles ------------------------------------------------------------------------------
@@ -203,8 +203,8 @@ def test_swarm_3d_points_and_paths(viewer: Viewer, scene: Any) -> None:
     assert viewer.scene.paths3d.live == (t_plus_1 - 1) * n
     points = viewer.scene.points3d.points[:n]
     width = update.tracks[0].box_xywh[2]
-    np.testing.assert_allclose(points[:, 2], -scene_mod.SWARM_Z_GAIN * swarm.positions_xywh[-1][:, 2] / width,
-                               rtol=1e-5)
+    lift = scene_mod.SWARM_Z_BASE + scene_mod.SWARM_Z_GAIN * (swarm.positions_xywh[-1][:, 2] / width - 1)
+    np.testing.assert_allclose(points[:, 2], -np.maximum(lift, 0.05), rtol=1e-5)
     assert np.all(viewer.scene.points3d.points[n:, 2] == geo.PARKED_Z)
     viewer.set_swarm3d_visible(False)
     assert not viewer.scene.points3d.visible and not viewer.scene.paths3d.visible

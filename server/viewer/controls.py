@@ -70,6 +70,7 @@ class Controls:
 
         gui.configure_theme(show_share_button=False, control_width="medium", dark_mode=True,
                             titlebar_content=None)
+        gui.main_panel.dock_right()  # beside the frame, not over it
         with gui.add_folder("Job"):
             self.job = gui.add_dropdown("Running job", (NO_JOB,), hint="the job the viewer shows")
             self.clip = gui.add_dropdown("Clip", ("(choose a clip)",),

@@ -101,19 +101,20 @@ def polyline_segments(points_px: np.ndarray, frame_wh: tuple[int, int], ppu: flo
 
 
 def swarm_points_3d(positions_xywh: np.ndarray, ref_width_px: float, frame_wh: tuple[int, int],
-                    ppu: float, z_gain: float) -> np.ndarray:
+                    ppu: float, z_base: float, z_gain: float, z_min: float = 0.05) -> np.ndarray:
     """Particles as points in (x, y, scale) above the image plane.
 
     positions_xywh: (T+1, N, 4) windows per PSO iteration.
     Returns (T+1, N, 3) world points: the window centre on the plane, lifted toward the
-    camera by z = -z_gain * w / ref_width_px (a window of the reference width floats at
-    -z_gain; larger windows float higher).
+    camera by z = -(z_base + z_gain * (w / ref_width_px - 1)), never closer to the plane
+    than z_min: a window of the reference width floats at -z_base, larger ones higher.
     """
     pos = np.asarray(positions_xywh, dtype=np.float64)
     centres = pos[..., :2] + pos[..., 2:4] / 2.0
     ref = ref_width_px if ref_width_px > 0 and math.isfinite(ref_width_px) else 1.0
     out = px_to_world(centres, frame_wh, ppu, 0.0)
-    out[..., 2] = (-z_gain * pos[..., 2] / ref).astype(np.float32)
+    lift = z_base + z_gain * (pos[..., 2] / ref - 1.0)
+    out[..., 2] = (-np.maximum(lift, z_min)).astype(np.float32)
     return out
 
 
@@ -137,19 +138,21 @@ def fitness_colours(fitness: np.ndarray, low: float, high: float) -> np.ndarray:
     return np.stack([r, g, b], axis=-1).astype(np.uint8)
 
 
-def flat_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, margin: float = 1.08
+def flat_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: float = 4.0 / 3.0,
+                margin: float = 1.06
                 ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
-    """(position, look_at, up) of a camera on -z that shows the whole frame (height-limited)."""
+    """(position, look_at, up) of a camera on -z that shows the whole frame on a canvas of
+    `aspect` (width / height); `fov_rad` is the vertical field of view."""
     w, h = frame_wh
-    d = (h / ppu / 2.0) / math.tan(fov_rad / 2.0) * margin
-    d = max(d, (w / ppu / 2.0) / math.tan(fov_rad / 2.0) / (4.0 / 3.0) * margin)
+    tan = math.tan(fov_rad / 2.0)
+    d = max((h / ppu / 2.0) / tan, (w / ppu / 2.0) / (tan * max(aspect, 0.1))) * margin
     return (0.0, 0.0, -d), (0.0, 0.0, 0.0), (0.0, -1.0, 0.0)
 
 
-def oblique_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float
+def oblique_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: float = 4.0 / 3.0
                    ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at, up) of a camera looking at the frame from below-left and in front,
     so the swarm's height above the plane (its scale) is visible."""
-    (_, _, z), _, up = flat_camera(frame_wh, ppu, fov_rad)
+    (_, _, z), _, up = flat_camera(frame_wh, ppu, fov_rad, aspect)
     w, h = frame_wh
     return (-0.35 * w / ppu, 0.9 * h / ppu, 0.8 * z), (0.0, 0.0, -0.8), up

@@ -41,7 +41,8 @@ MAX_TRACK_SLOTS = 8
 TRAIL_LEN = 30
 DASHES_PER_EDGE = 5
 HISTORY_MAX_BOXES = 2048
-SWARM_Z_GAIN = 1.5  # world units above the plane of a window of the track's width
+SWARM_Z_BASE = 0.6  # world units above the plane of a particle window as wide as its track's
+SWARM_Z_GAIN = 2.0  # and the extra lift per unit of relative width (scale 1.2 -> 0.4 higher)
 
 Z_HISTORY, Z_SEARCH, Z_PARTICLES, Z_CANDIDATES, Z_TRAIL, Z_BOX = -0.004, -0.006, -0.008, -0.012, -0.016, -0.02
 
@@ -247,7 +248,7 @@ class SceneView:
         points, fitness, paths = [], [], []
         for s in update.swarms:
             ref = widths.get(s.track_id) or float(np.median(s.positions_xywh[0][:, 2]))
-            p3 = geo.swarm_points_3d(s.positions_xywh, ref, wh, PPU, SWARM_Z_GAIN)
+            p3 = geo.swarm_points_3d(s.positions_xywh, ref, wh, PPU, SWARM_Z_BASE, SWARM_Z_GAIN)
             points.append(p3[-1])
             fitness.append(s.fitness[-1])
             paths.append(geo.swarm_paths_3d(p3))
@@ -293,8 +294,13 @@ class SceneView:
     def move_camera(self, client: Any, mode: ViewMode) -> None:
         """Move one client's camera to the flat (2-D) view or the oblique 3-D view."""
         fit = geo.flat_camera if mode == "flat" else geo.oblique_camera
-        position, look_at, up = fit(self.frame_wh, PPU, FOV_RAD)
+        try:
+            aspect = float(client.camera.aspect)  # this client's canvas
+        except (AssertionError, ZeroDivisionError):
+            aspect = 4.0 / 3.0  # not reported yet
+        position, look_at, up = fit(self.frame_wh, PPU, FOV_RAD, aspect)
         with client.atomic():
+            client.camera.fov = FOV_RAD
             client.camera.up_direction = up
             client.camera.position = position
             client.camera.look_at = look_at  # after position: setting position moves look_at

@@ -145,6 +145,7 @@ class Viewer:
         try:
             self.scene = SceneView(server)
             self.controls = Controls(server, self)
+            server.on_client_connect(self._on_client)  # fit each new tab's canvas
             self._unwatch = self._runner.watch(self._on_status)
             self._thread = threading.Thread(target=self._produce, name="psotrack-viewer", daemon=True)
             self._thread.start()
@@ -183,6 +184,10 @@ class Viewer:
             self._latest = (job_id, update, frame_bgr)
             self._seq += 1
             self._cond.notify_all()
+
+    def _on_client(self, client: Any) -> None:
+        if self.scene is not None:
+            self.scene.move_camera(client, "flat")
 
     def _on_status(self, snapshot: Any) -> None:
         with self._cond:
