@@ -114,6 +114,9 @@ class JobCreate(BaseModel):
     pace_fps: float = Field(default=0.0, ge=0, le=1000,
                             description="hold the job to this many frames per second (0 = as fast as possible)")
     loop: bool = Field(default=False, description="rerun the clip until the job is cancelled")
+    start_frame: int = Field(default=0, ge=0,
+                             description="skip to this frame (0-based) and track from it; `init` is then "
+                                         "the box on that frame. Results keep the video's frame numbers")
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:

@@ -31,7 +31,7 @@ def create_job(body: JobCreate, library: LibraryDep, runner: RunnerDep) -> JobPu
     params = make_params(body.params, preset=body.preset)
     init = tuple(body.init) if body.init is not None else None
     return JobPublic.of(runner.submit(entry, params, preset=body.preset, init_xywh=init,  # type: ignore[arg-type]
-                                      pace_fps=body.pace_fps, loop=body.loop))
+                                      pace_fps=body.pace_fps, loop=body.loop, start_frame=body.start_frame))
 
 
 @router.get("")
