@@ -260,3 +260,54 @@ def test_export_endpoint_errors(client: TestClient) -> None:
     assert bad.status_code == 422
     detail = bad.json()["detail"]
     assert "pascal" in detail and all(name in detail for name in ("mot", "cvat", "coco", "yolo"))
+
+
+def _wait(client: TestClient, job_id: str, until) -> dict:
+    deadline = time.monotonic() + 30
+    while True:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        if until(job):
+            return job
+        assert time.monotonic() < deadline, f"job {job_id} stuck: {job}"
+        time.sleep(0.05)
+
+
+def test_start_frame_tracks_the_box_from_that_frame(client: TestClient) -> None:
+    box = [52.0, 49.0, 24.0, 16.0]
+    job_id = client.post("/api/jobs", json={"sample": "mover", "init": box, "start_frame": 7}).json()["job_id"]
+    _wait(client, job_id, lambda j: j["status"] == "done")
+    doc = client.get(f"/api/jobs/{job_id}/results").json()
+    assert doc["start_frame"] == 7 and doc["complete"] is True
+    assert [f["frame"] for f in doc["frames"]] == list(range(7, 12))
+    assert doc["frames"][0]["tracks"][0]["box"] == box
+    assert doc["tracks"][0]["first_frame"] == 7 and doc["param_changes"][0]["frame"] == 7
+    assert client.get(f"/api/jobs/{job_id}/export?format=mot").text.startswith("8,1,52.00,49.00")
+    bad = client.post("/api/jobs", json={"sample": "mover", "init": box, "start_frame": 12})
+    assert bad.status_code == 422 and "start_frame" in bad.json()["detail"]
+
+
+def test_replay_is_exact_and_pauses_at_the_frame(client: TestClient) -> None:
+    runner = client.app.state.runner
+    library = client.app.state.library
+    from core.params import make_params
+
+    # The original: tracked from frame 2 with a parameter change applying from frame 6.
+    original = runner.submit(library.sample("mover"), make_params({"seed": 3}), init_xywh=(44, 46, 24, 16),
+                             start_frame=2, schedule={6: {"particles": 7}}).job_id
+    _wait(client, original, lambda j: j["status"] == "done")
+    doc = client.get(f"/api/jobs/{original}/results").json()
+    assert [c["frame"] for c in doc["param_changes"]] == [2, 6]
+    answer = client.post(f"/api/jobs/{original}/replay", json={"frame": 8})
+    assert answer.status_code == 201, answer.text
+    assert answer.json()["viewer"] is False and answer.json()["frame"] == 8
+    replay = answer.json()["job"]["job_id"]
+    _wait(client, replay, lambda j: j["paused"] and j["frames_done"] == 9)
+    time.sleep(0.2)
+    assert client.get(f"/api/jobs/{replay}").json()["frames_done"] == 9  # it stays at frame 8
+    so_far = client.get(f"/api/jobs/{replay}/results").json()
+    assert so_far["frames"] == doc["frames"][:7]  # frames 2..8, box for box
+    assert so_far["param_changes"] == doc["param_changes"]
+    client.delete(f"/api/jobs/{replay}")
+    outside = client.post(f"/api/jobs/{original}/replay", json={"frame": 1})
+    assert outside.status_code == 422 and "[2, 11]" in outside.json()["detail"]
+    assert client.post("/api/jobs/nope/replay", json={"frame": 1}).status_code == 404

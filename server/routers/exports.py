@@ -1,18 +1,21 @@
-"""Exports of a job's results for annotation tools: MOTChallenge, CVAT video XML, COCO, YOLO."""
+"""Reviewing a job's results: exports for annotation tools (MOTChallenge, CVAT video XML,
+COCO, YOLO), and a deterministic replay up to a frame, paused there, for the live viewer."""
 
 from __future__ import annotations
 
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
+from pydantic import BaseModel, Field
 
 from core.exports import EXPORT_FORMATS, to_coco, to_cvat_xml, to_mot, to_yolo_zip
+from core.params import make_params
 
-from ..deps import RunnerDep
-from ..errors import InvalidRequestError
-from ..models import ErrorBody
+from ..deps import LibraryDep, RunnerDep
+from ..errors import ConflictError, InvalidRequestError
+from ..models import ErrorBody, JobPublic
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -48,3 +51,42 @@ def export_results(job_id: str, runner: RunnerDep,
     media, suffix = _MEDIA[format]
     return Response(body, media_type=media,
                     headers={"Content-Disposition": f'attachment; filename="psotrack-{job_id[:8]}.{suffix}"'})
+
+
+class ReplayCreate(BaseModel):
+    frame: int = Field(ge=0, description="pause the replay once this frame (0-based) is tracked")
+
+
+class ReplayPublic(BaseModel):
+    job: JobPublic = Field(description="the replay job (running, then paused at `frame`)")
+    replay_of: str
+    frame: int
+    viewer: bool = Field(description="whether the live viewer was asked to show the replay")
+
+
+@router.post("/{job_id}/replay", status_code=201,
+             responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep,
+               library: LibraryDep) -> ReplayPublic:
+    """Rerun a job exactly (its video, seed, initial box, start frame, and every parameter
+    change at the frame it applied from) as fast as possible up to `frame`, and pause there;
+    the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
+    409 when the job has no results to replay; 422 for a frame outside its results."""
+    original = runner.get(job_id)
+    doc = runner.results(job_id)
+    frames = [int(f["frame"]) for f in doc["frames"]]
+    if not frames:
+        raise ConflictError(f"job {job_id} has no tracked frames to replay")
+    if not frames[0] <= body.frame <= frames[-1]:
+        raise InvalidRequestError(f"frame must be in [{frames[0]}, {frames[-1]}] (the job's results), got {body.frame}")
+    changes = doc["param_changes"]
+    schedule = {int(c["frame"]): c["params"] for c in changes[1:]}
+    init = doc.get("init")
+    replay = runner.submit(library.get(original.video_id), make_params(changes[0]["params"]),
+                           preset=original.preset, init_xywh=tuple(init) if init else None,  # type: ignore[arg-type]
+                           start_frame=int(doc.get("start_frame", 0)), pause_after=body.frame,
+                           schedule=schedule)
+    viewer = getattr(request.app.state, "viewer", None)
+    if viewer is not None:
+        viewer.follow(replay.job_id)
+    return ReplayPublic(job=JobPublic.of(replay), replay_of=job_id, frame=body.frame, viewer=viewer is not None)
