@@ -51,6 +51,7 @@ class ViserProtocolClient:
         self.replay_done = threading.Event()
         self.closed = threading.Event()
         self.message_count = 0
+        self.notifications: list[dict[str, Any]] = []  # props of each notification shown
         self._send({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
                     "position": (0.0, 0.0, -6.0), "fov": 0.7, "near": 0.01, "far": 100.0,
                     "image_height": 480, "image_width": 640, "look_at": (0.0, 0.0, 0.0),
@@ -80,6 +81,8 @@ class ViserProtocolClient:
             self.message_count += 1
             if kind == "ReplayDoneMessage":
                 self.replay_done.set()
+            elif kind == "NotificationShowMessage":
+                self.notifications.append(dict(message.get("props", {})))
             elif kind in ("SceneNodeUpdateMessage",) and message.get("name") == self._image_node:
                 if "_data" in message.get("updates", {}):
                     self.image_times.append(now)
