@@ -29,9 +29,17 @@ SHOTS = REPO_DIR / "artifacts" / "screenshots"
 W, H, FRAMES, FPS = 320, 240, 40, 25.0
 PAUSE_AT = 6  # the mover is still in the left half of the frame, clear of the GUI panel
 
+try:
+    import playwright.sync_api  # noqa: F401
+
+    HAVE_PLAYWRIGHT = True
+except ImportError:
+    HAVE_PLAYWRIGHT = False
+
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not CHROMIUM.exists(), reason=f"{CHROMIUM} is missing"),
+    pytest.mark.skipif(not HAVE_PLAYWRIGHT, reason="playwright is not installed (pip install -e .[test])"),
 ]
 
 
