@@ -291,7 +291,7 @@ class Viewer:
             self._status_line = f"**job** {snapshot.video_name} ({snapshot.job_id[:8]}) {state}"
             if time.monotonic() - self._last_post >= MIRROR_HOLD_S:  # only handles that differ are set
                 self.controls.mirror_params(snapshot.params)
-            self.controls.mirror_pace(snapshot.pace_fps)
+                self.controls.mirror_pace(snapshot.pace_fps)
             if self.last_pushed is not None:  # e.g. paused: no push will refresh the status
                 self.controls.show_readout(self._readout(self.last_pushed))
         if refresh_clips or snapshot is not None:
@@ -391,6 +391,7 @@ class Viewer:
         self._stream_fps = min(max(float(fps), 0.5), STREAM_FPS_MAX)
 
     def set_pace_fps(self, fps: float) -> None:
+        self._last_post = time.monotonic()
         self._runner.set_pace(self._job(), fps)
 
     def set_history_visible(self, visible: bool) -> None:
