@@ -79,6 +79,10 @@ def create_app(settings: Settings) -> FastAPI:
         if interrupted:
             log.warning("marked %d job(s) interrupted by the last stop as failed", len(interrupted))
         library = Library(settings, store)
+        leftovers = store.remove_stale_temp_files() + library.remove_orphan_files()
+        if leftovers:
+            log.warning("removed %d file(s) left by an interrupted write or upload: %s",
+                        len(leftovers), ", ".join(sorted(leftovers)))
         runner = JobRunner(settings, store, library)
         runner.start()
         app.state.settings, app.state.store = settings, store

@@ -64,6 +64,19 @@ class Library:
         self._sample_cache: dict[Path, tuple[tuple[int, int], _Probe]] = {}
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
+    def remove_orphan_files(self) -> list[str]:
+        """Delete files in the videos folder that no stored video owns: partial uploads
+        (`.part`) and clips renamed into place but never recorded, both left by a process
+        killed mid-upload. Call at start-up only, before uploads are served; their names."""
+        owned = {Path(record.filename).name for record in self._store.list_videos()}
+        removed = []
+        for path in self._settings.videos_dir.iterdir():
+            if path.is_file() and path.name not in owned:
+                with contextlib.suppress(FileNotFoundError):
+                    path.unlink()
+                    removed.append(path.name)
+        return removed
+
     # Samples --------------------------------------------------------------------------
 
     def _sample_files(self) -> dict[str, Path]:

@@ -236,6 +236,16 @@ class Store:
             )
         return ids
 
+    def remove_stale_temp_files(self) -> list[str]:
+        """Delete results temp files left by a process killed mid-write (start-up only:
+        a live writer's temp file looks the same); their names."""
+        removed = []
+        for path in self.results_dir.glob(".*.tmp"):
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed.append(path.name)
+        return removed
+
     # Results --------------------------------------------------------------------------
 
     def results_path(self, job_id: str) -> Path:

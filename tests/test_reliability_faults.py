@@ -1,0 +1,247 @@
+"""Reliability under faults (issue 7): the server process killed hard (SIGKILL) in the middle
+of an upload and of a running job, then restarted on the same data folder; jobs whose frame
+source or tracker raises mid-run.
+
+What must hold: no half-written video is listed or left on disk, the interrupted job ends
+`failed` with a reason, every finished job and its results are intact, and a crashing job
+takes neither the other jobs nor the API down.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from core.synth import render_scene, tiny_scene, write_video
+from server.app import create_app
+from server.settings import Settings
+from server.store import INTERRUPTED_ERROR
+
+REPO = Path(__file__).resolve().parents[1]
+W, H, FRAMES = 160, 120, 40
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    scene = render_scene(tiny_scene(W, H, FRAMES), seed=13)
+    return write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def serve(data_dir: Path, port: int) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir", str(data_dir),
+         "--no-viewer", "--no-demo"],
+        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise AssertionError(f"server exited {process.returncode}: {process.stderr.read()}")
+        try:
+            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        time.sleep(0.05)
+    raise AssertionError("server did not become ready")
+
+
+def wait_until(predicate, what: str, timeout_s: float = 20.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def terminal(client: httpx.Client, job_id: str) -> dict:
+    return wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
+                      in ("done", "failed", "cancelled") and j, f"job {job_id} to end")
+
+
+def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: Path) -> None:
+    data_dir, port = tmp_path / "data", free_port()
+    videos_dir, results_dir = data_dir / "videos", data_dir / "results"
+    base = f"http://127.0.0.1:{port}"
+    process = serve(data_dir, port)
+    upload_sock = None
+    try:
+        wait_ready(process, base)
+        with httpx.Client(base_url=base, timeout=20) as client:
+            video = client.post("/api/videos", files={"file": ("mover.mp4", clip.read_bytes())}).json()
+            done_id = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
+            assert terminal(client, done_id)["status"] == "done"
+            results = client.get(f"/api/jobs/{done_id}/results").json()
+            mot = client.get(f"/api/jobs/{done_id}/results.mot").text
+            # A job that is running when the server dies: 5 fps over 40 frames is 8 s.
+            slow_id = client.post("/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}).json()["job_id"]
+            wait_until(lambda: client.get(f"/api/jobs/{slow_id}").json()["frames_done"] >= 2, "the slow job")
+
+        # An upload that is half-way through its body when the server dies (chunked, no length).
+        upload_sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+        upload_sock.sendall(
+            f"POST /api/videos HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nTransfer-Encoding: chunked\r\n"
+            "Content-Type: multipart/form-data; boundary=killb\r\n\r\n".encode())
+        head = b"--killb\r\nContent-Disposition: form-data; name=\"file\"; filename=\"half.mp4\"\r\n\r\n"
+        half = head + clip.read_bytes()[: clip.stat().st_size // 2]
+        upload_sock.sendall(b"%x\r\n%s\r\n" % (len(half), half))
+        part = wait_until(lambda: [p for p in videos_dir.glob("*.part") if p.stat().st_size > 0],
+                          "the partial upload on disk")
+        process.send_signal(signal.SIGKILL)
+        process.wait(10)
+    finally:
+        if upload_sock is not None:
+            upload_sock.close()
+        if process.poll() is None:
+            process.kill()
+            process.wait(10)
+    assert process.returncode == -signal.SIGKILL
+    assert part[0].exists()  # the kill really left a partial upload behind
+    # What a kill between the rename and the database insert, or mid results write, leaves.
+    orphan = videos_dir / f"{uuid.uuid4().hex}.mp4"
+    shutil.copy(clip, orphan)
+    stale_tmp = results_dir / f".{done_id}.json.abc123.tmp"
+    stale_tmp.write_text('{"frames": [')
+
+    process = serve(data_dir, port)
+    try:
+        wait_ready(process, base)
+        with httpx.Client(base_url=base, timeout=20) as client:
+            uploads = [v for v in client.get("/api/videos").json() if not v.get("sample")]
+            assert [v["video_id"] for v in uploads] == [video["video_id"]]
+            assert sorted(p.name for p in videos_dir.iterdir()) == [f"{video['video_id']}.mp4"]
+            assert sorted(p.name for p in results_dir.iterdir()) == [f"{done_id}.json"]
+
+            slow = client.get(f"/api/jobs/{slow_id}").json()
+            assert slow["status"] == "failed" and slow["error"] == INTERRUPTED_ERROR, slow
+            finished = client.get(f"/api/jobs/{done_id}").json()
+            assert finished["status"] == "done" and finished["has_results"] is True
+            assert client.get(f"/api/jobs/{done_id}/results").json() == results
+            assert client.get(f"/api/jobs/{done_id}/results.mot").text == mot
+            with open(results_dir / f"{done_id}.json", encoding="utf-8") as handle:
+                assert json.load(handle)["complete"] is True
+
+            again = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
+            assert terminal(client, again)["status"] == "done"
+            assert client.get(f"/api/jobs/{again}/results").json()["frames"] == results["frames"]
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(10)
+
+
+# Crashing jobs, in-process --------------------------------------------------------------
+
+
+class _Exploding:
+    """A frame source that yields `good` frames of `inner`, then raises or yields garbage."""
+
+    def __init__(self, inner, good: int, mode: str) -> None:
+        self.inner, self.good, self.mode = inner, good, mode
+        self.info = inner.info
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for index, frame in enumerate(self.inner):
+            if index == self.good:
+                if self.mode == "raise":
+                    raise RuntimeError("decoder exploded")
+                yield frame[:, :, 0]  # a grey frame: the tracker fails deep inside
+                continue
+            yield frame
+
+    def read(self, index: int) -> np.ndarray:
+        return self.inner.read(index)
+
+
+@pytest.fixture
+def crash_client(tmp_path: Path, clip: Path) -> Iterator[TestClient]:
+    samples = tmp_path / "samples"
+    (samples / "mover").mkdir(parents=True)
+    shutil.copy(clip, samples / "mover" / "video.mp4")
+    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples, static_dir=tmp_path / "none",
+                        demo=False, viewer=False, workers=2, default_sample="mover")
+    with TestClient(create_app(settings)) as client:
+        yield client
+
+
+def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(crash_client: TestClient, clip: Path) -> None:
+    client = crash_client
+    library = client.app.state.library
+    raising = client.post("/api/videos", files={"file": ("a.mp4", clip.read_bytes())}).json()["video_id"]
+    garbage = client.post("/api/videos", files={"file": ("b.mp4", clip.read_bytes())}).json()["video_id"]
+    real_open = library.open
+    modes = {raising: "raise", garbage: "garbage"}
+
+    def open_with_faults(entry):
+        source = real_open(entry)
+        return _Exploding(source, 5, modes[entry.video_id]) if entry.video_id in modes else source
+
+    library.open = open_with_faults
+    good = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 100}).json()["job_id"]
+    bad = [client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)]
+    for job_id in bad:
+        job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
+                         in ("done", "failed", "cancelled") and j, "a crashing job to end")
+        assert job["status"] == "failed", job
+        assert job["error"] and "internal error in the job runner" not in job["error"], job
+        doc = client.get(f"/api/jobs/{job_id}/results").json()
+        assert doc["complete"] is False and len(doc["frames"]) == 5
+    assert "decoder exploded" in client.get(f"/api/jobs/{bad[0]}").json()["error"]
+    assert client.get("/api/health").status_code == 200
+    assert wait_until(lambda: (j := client.get(f"/api/jobs/{good}").json())["status"]
+                      in ("done", "failed") and j, "the good job")["status"] == "done"
+    # Both worker threads are still alive: two more jobs run and finish.
+    more = [client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"] for _ in range(2)]
+    for job_id in more:
+        assert wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
+                          in ("done", "failed") and j, "a later job")["status"] == "done"
+    assert all(t.is_alive() for t in client.app.state.runner._threads)
+
+
+def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestClient) -> None:
+    client = crash_client
+    runner = client.app.state.runner
+
+    def broken(*_args) -> None:
+        raise RuntimeError("a broken observer")
+
+    unwatch = runner.watch(broken)
+    try:
+        job_id = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 200}).json()["job_id"]
+        try:
+            runner.subscribe(job_id, broken)
+        except Exception:  # it may already have ended; the watcher alone is then the test
+            pass
+        job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
+                         in ("done", "failed") and j, "the observed job")
+        assert job["status"] == "done", job
+    finally:
+        unwatch()
