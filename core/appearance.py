@@ -2,7 +2,7 @@
 many windows at once from an integral histogram of the search region.
 
 Bin images hold, per pixel, its histogram bin: hue quantised to `hue_bins`; pixels whose hue
-is unreliable (dark or unsaturated) either go to two extra bins (dark, grey) or are left out
+is unreliable (dark or unsaturated) either go to extra bins by brightness or are left out
 (`EXCLUDED`), as the parameters say.
 """
 
@@ -23,11 +23,11 @@ class BinScheme:
     hue_bins: int
     sat_min: int
     val_min: int
-    grey_bins: bool
+    grey_bins: int  # brightness levels for pixels without reliable hue; 0 = leave them out
 
     @property
     def n_bins(self) -> int:
-        return self.hue_bins + 2 if self.grey_bins else self.hue_bins
+        return self.hue_bins + self.grey_bins
 
 
 def bin_image(bgr: np.ndarray, scheme: BinScheme) -> np.ndarray:
@@ -39,13 +39,13 @@ def bin_image(bgr: np.ndarray, scheme: BinScheme) -> np.ndarray:
     lut = (np.arange(256) * scheme.hue_bins // 256).astype(np.uint8)
     bins = cv2.LUT(hsv[..., 0], lut)
     if scheme.sat_min > 0 or scheme.val_min > 0:
-        dark = hsv[..., 2] < scheme.val_min
-        grey = (hsv[..., 1] < scheme.sat_min) & ~dark
+        unreliable = (hsv[..., 1] < scheme.sat_min) | (hsv[..., 2] < scheme.val_min)
         if scheme.grey_bins:
-            bins[grey] = scheme.hue_bins
-            bins[dark] = scheme.hue_bins + 1
+            # Without hue, brightness still tells a dark coat from grey asphalt.
+            levels = (np.arange(256) * scheme.grey_bins // 256 + scheme.hue_bins).astype(np.uint8)
+            bins[unreliable] = cv2.LUT(hsv[..., 2], levels)[unreliable]
         else:
-            bins[grey | dark] = EXCLUDED
+            bins[unreliable] = EXCLUDED
     return bins
 
 

@@ -92,7 +92,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("hue_bins", int, "hue histogram bins (the paper's domain has 256 values)", 2, 256),
     ParamSpec("sat_min", int, "pixels less saturated than this have no reliable hue", 0, 255),
     ParamSpec("val_min", int, "pixels darker than this have no reliable hue", 0, 255),
-    ParamSpec("grey_bins", bool, "count unreliable-hue pixels in two extra bins (dark, grey) instead of by hue"),
+    ParamSpec("grey_bins", int, "brightness bins for pixels without reliable hue (0 = leave those pixels out)", 0, 64),
     ParamSpec("fitness", str, "fitness of a window", choices=("bhattacharyya", "centre_surround")),
     ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
@@ -159,9 +159,9 @@ class TrackerParams:
     min_window_px: float = 6.0
     seed: int = 0
     hue_bins: int = 16
-    sat_min: int = 40
+    sat_min: int = 60
     val_min: int = 40
-    grey_bins: bool = True
+    grey_bins: int = 4
     fitness: FitnessKind = "centre_surround"
     surround_weight: float = 0.5
     surround_pct: float = 50.0
@@ -236,7 +236,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 # F = 1/D over every pixel's hue, and the candidate nearest in motion wins (eq. 9).
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
-    hue_bins=16, sat_min=0, val_min=0, grey_bins=False, fitness="bhattacharyya",
+    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya",
     fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, distinct_share=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )

@@ -25,7 +25,7 @@ def _random_image(seed: int, shape=(90, 120)) -> np.ndarray:
 @pytest.mark.parametrize("hue_bins", [8, 16, 32])
 def test_integral_histogram_matches_calchist_on_every_window(hue_bins: int) -> None:
     image = _random_image(hue_bins)
-    scheme = BinScheme(hue_bins, sat_min=0, val_min=0, grey_bins=False)
+    scheme = BinScheme(hue_bins, sat_min=0, val_min=0, grey_bins=0)
     hue = cv2.cvtColor(image, cv2.COLOR_BGR2HSV_FULL)[..., 0]
     origin = (20, 10)  # the region starts inside a larger frame
     integral = IntegralHistogram(bin_image(image, scheme), scheme.n_bins, origin)
@@ -44,7 +44,7 @@ def test_integral_histogram_matches_calchist_on_every_window(hue_bins: int) -> N
 
 def test_windows_outside_the_region_are_clipped_to_it() -> None:
     image = _random_image(1, (40, 40))
-    scheme = BinScheme(16, 0, 0, False)
+    scheme = BinScheme(16, 0, 0, 0)
     integral = IntegralHistogram(bin_image(image, scheme), scheme.n_bins)
     inside = integral.counts(np.array([[0, 0, 40, 40]]))
     overhanging = integral.counts(np.array([[-30, -30, 90, 90]]))
@@ -58,9 +58,12 @@ def test_unreliable_hue_goes_to_grey_and_dark_bins_or_is_excluded() -> None:
     image[0, 0] = (0, 0, 255)      # saturated red: a hue bin
     image[0, 1] = (128, 128, 128)  # grey: no saturation
     image[0, 2] = (5, 5, 10)       # dark
-    with_bins = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=True))
-    assert with_bins.tolist() == [[0, 16, 17]]
-    excluded = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=False))
+    # Two brightness bins: V 0..127 -> 16, 128..255 -> 17 (grey V=128, dark V=10).
+    with_bins = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=2))
+    assert with_bins.tolist() == [[0, 17, 16]]
+    four = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=4))
+    assert four.tolist() == [[0, 18, 16]]
+    excluded = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=0))
     assert excluded.tolist() == [[0, EXCLUDED, EXCLUDED]]
 
 
