@@ -400,6 +400,7 @@ def test_share_is_disabled_and_nothing_leaves_loopback(viewer: Viewer) -> None:
         assert client.replay_done.wait(10)
         wait_until(lambda: themes, what="the theme")
         assert themes[-1]["show_share_button"] is False
+        time.sleep(0.3)  # let the on-connect camera fit reach this client before it leaves
     finally:
         client.close()
 

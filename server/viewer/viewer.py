@@ -186,8 +186,9 @@ class Viewer:
             self._cond.notify_all()
 
     def _on_client(self, client: Any) -> None:
-        if self.scene is not None:
-            self.scene.move_camera(client, "flat")
+        server = self.server
+        if self.scene is not None and server is not None and client.client_id in server.get_clients():
+            self.scene.move_camera(client, "flat")  # (a tab closed right away is skipped)
 
     def _on_status(self, snapshot: Any) -> None:
         with self._cond:
