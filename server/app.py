@@ -20,6 +20,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 from swagger_ui_bundle import swagger_ui_path
 
 from core.frames import VideoError
@@ -29,6 +30,7 @@ from .deps import require_token
 from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
+from .models import ErrorBody
 from .routers import exports, jobs, meta, samples, ui, videos
 from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
@@ -84,7 +86,7 @@ def create_app(settings: Settings) -> FastAPI:
             log.warning("removed %d file(s) left by an interrupted write or upload: %s",
                         len(leftovers), ", ".join(sorted(leftovers)))
         runner = JobRunner(settings, store, library)
-        runner.start()
+        runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner
         app.state.viewer = None
@@ -113,6 +115,7 @@ def create_app(settings: Settings) -> FastAPI:
     # Reachable before the lifespan has run (e.g. by dependencies in tests).
     app.state.settings = settings
     _add_error_handlers(app)
+    _document_errors_as_sent(app)
     api = [Depends(require_token)]
     for router in (meta.router, samples.router, videos.router, jobs.router, exports.router):
         app.include_router(router, prefix="/api", dependencies=api)
@@ -136,6 +139,42 @@ def _add_offline_docs(app: FastAPI) -> None:
             swagger_css_url="/docs-assets/swagger-ui.css",
             swagger_favicon_url="/docs-assets/favicon-32x32.png",
         )
+
+
+def _document_errors_as_sent(app: FastAPI) -> None:
+    """Make the OpenAPI document describe the error bodies the handlers below send: every
+    4xx/5xx is JSON `{"detail": "..."}` (FastAPI would document its own 422 list of
+    objects, and a text/plain or image route's errors as text or images)."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = generate()
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        components.setdefault("ErrorBody", ErrorBody.model_json_schema())
+        error_content = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
+        for path_item in schema.get("paths", {}).values():
+            for operation in path_item.values():
+                if "requestBody" in operation:  # Starlette's answer to a body it cannot decode
+                    operation.setdefault("responses", {}).setdefault(
+                        "400", {"description": "the request body cannot be parsed"})
+                for code, response in operation.get("responses", {}).items():
+                    if code[:1] in ("4", "5"):
+                        response["content"] = dict(error_content)
+        for unused in ("HTTPValidationError", "ValidationError"):
+            components.pop(unused, None)
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
+def _allowed_methods(request: Request) -> str:
+    """Every method some route serves at this path (Starlette names only the first route's)."""
+    allowed = [method for method in ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
+               if any(route.matches({**request.scope, "method": method})[0] == Match.FULL
+                      for route in request.app.router.routes)]
+    return ", ".join(allowed)
 
 
 def _validation_message(error: RequestValidationError) -> str:
@@ -172,8 +211,11 @@ def _add_error_handlers(app: FastAPI) -> None:
         return detail(422, _validation_message(error))
 
     @app.exception_handler(StarletteHTTPException)
-    async def http_error(_: Request, error: StarletteHTTPException) -> JSONResponse:
-        return detail(error.status_code, str(error.detail), getattr(error, "headers", None))
+    async def http_error(request: Request, error: StarletteHTTPException) -> JSONResponse:
+        headers = getattr(error, "headers", None)
+        if error.status_code == 405:
+            headers = {**(headers or {}), "Allow": _allowed_methods(request)}
+        return detail(error.status_code, str(error.detail), headers)
 
     @app.exception_handler(Exception)
     async def unexpected(_: Request, error: Exception) -> JSONResponse:

@@ -1,0 +1,134 @@
+"""Property-based run of the OpenAPI document (issue 7): schemathesis generates requests for
+every operation (valid and invalid ones, unsupported methods) against the ASGI app with its
+lifespan running, and checks each response: never a 5xx, the status code, content type and
+body documented for it, `Allow` on 405.
+
+About half the requests that take a job or video id get a real one (a finished job, a job
+that keeps running, an uploaded clip) so that the paths past the 404 are exercised too.
+
+Excluded check: `positive_data_acceptance` (a schema-valid request must be accepted). The
+schema cannot say "these bytes decode as video", "at least one parameter change" or "a
+window inside the frame", so such requests get a 4xx that names the problem, as they should.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+schemathesis = pytest.importorskip("schemathesis")
+
+from fastapi.testclient import TestClient  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+from schemathesis.specs.openapi.checks import positive_data_acceptance  # noqa: E402
+
+from core.synth import render_scene, tiny_scene, write_video  # noqa: E402
+from server.app import create_app  # noqa: E402
+from server.settings import Settings  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent
+EXAMPLES_PER_OPERATION = 20
+
+
+def _app(tmp: Path):
+    scene = render_scene(tiny_scene(96, 72, 20), seed=2)
+    clip = write_video(tmp / "clip.mp4", scene.frames, 25.0)
+    (tmp / "samples" / "mover").mkdir(parents=True)
+    shutil.copy(clip, tmp / "samples" / "mover" / "video.mp4")
+    app = create_app(Settings(data_dir=tmp / "data", samples_dir=tmp / "samples", static_dir=tmp / "none",
+                              demo=False, viewer=False, workers=2, default_sample="mover"))
+    return app, clip
+
+
+class _Live:
+    """The app with its lifespan running and a few real objects to point ids at."""
+
+    def __init__(self) -> None:
+        import tempfile
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="psotrack-schema-")
+        self.app, clip = _app(Path(self._tmp.name))
+        self.client = TestClient(self.app)
+        self.client.__enter__()
+        video = self.client.post("/api/videos", files={"file": ("clip.mp4", clip.read_bytes())}).json()
+        self.video_id = video["video_id"]
+        done = self.client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
+        deadline = time.monotonic() + 20
+        while self.client.get(f"/api/jobs/{done}").json()["status"] != "done" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.job_ids = [done, self.running_job()]
+
+    def running_job(self) -> str:
+        return self.client.post("/api/jobs", json={"video_id": self.video_id, "loop": True,
+                                                   "pace_fps": 30}).json()["job_id"]
+
+    def close(self) -> None:
+        self.client.__exit__(None, None, None)
+        self._tmp.cleanup()
+
+
+_live = _Live()
+_requests = {"count": 0}
+
+
+async def _without_lifespan(scope, receive, send) -> None:
+    """The live app for schemathesis, whose client would run (and end) a lifespan per call."""
+    if scope["type"] != "lifespan":
+        _requests["count"] += 1
+        await _live.app(scope, receive, send)
+        return
+    while True:
+        message = await receive()
+        if message["type"] == "lifespan.startup":
+            await send({"type": "lifespan.startup.complete"})
+        elif message["type"] == "lifespan.shutdown":
+            await send({"type": "lifespan.shutdown.complete"})
+            return
+
+
+schema = schemathesis.openapi.from_asgi("/openapi.json", _without_lifespan)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _close_live() -> Iterator[None]:
+    yield
+    _live.close()
+
+
+def _point_at_real_objects(case) -> None:
+    params = case.path_parameters or {}
+    for key, real in (("job_id", _live.job_ids), ("video_id", [_live.video_id, "sample:mover"])):
+        value = params.get(key)
+        if value is not None and len(str(value)) % 2 == 0:
+            params[key] = real[len(str(value)) % 4 // 2]
+
+
+@schema.parametrize()
+@settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None, suppress_health_check=list(HealthCheck),
+          database=None)
+def test_every_operation_matches_its_schema_and_never_5xx(case) -> None:
+    _point_at_real_objects(case)
+    response = case.call_and_validate(excluded_checks=[positive_data_acceptance])
+    assert response.status_code < 500, response.text
+    if response.status_code >= 400:
+        body = response.json()
+        assert isinstance(body.get("detail"), str) and body["detail"], body
+
+
+def test_the_fuzzing_left_the_server_healthy() -> None:
+    """Runs after the generated requests (file order): the API answers and the workers run."""
+    client = _live.client
+    assert _requests["count"] >= 300, f"only {_requests['count']} generated requests were sent"
+    assert client.get("/api/health").status_code == 200
+    created = client.post("/api/jobs", json={"sample": "mover"})
+    assert created.status_code == 201, created.text
+    job_id = created.json()["job_id"]
+    deadline = time.monotonic() + 30
+    while (job := client.get(f"/api/jobs/{job_id}").json())["status"] not in ("done", "failed", "cancelled"):
+        assert time.monotonic() < deadline, job
+        time.sleep(0.05)
+    assert job["status"] == "done", job
