@@ -1,0 +1,296 @@
+"""Where jobs run: the executor interface, the job spec every engine receives, and the
+worker-side loop that runs one spec (`execute`).
+
+The server keeps the queue and the store; an executor only runs one `JobSpec` at a time per
+slot and returns its results document. Two implementations:
+
+* `server.executor_local.LocalExecutor` (the default): every job in its own process, so a
+  job that crashes (a segfaulting decoder, a SIGKILL) fails or retries that job only;
+* `server.executor_dask.DaskExecutor`: the jobs on a Dask cluster (`--engine dask` starts a
+  LocalCluster on 127.0.0.1, `--engine tcp://HOST:PORT` joins a running scheduler).
+
+Both run `execute(spec, control)` on the worker. `control` is the engine's channel back to
+the server: `poll()` (cancel flag and parameter changes, read at most every
+`spec.poll_interval_s`), `applied_before()` / `record_applied()` (the frame each change
+applied from, so that a retried attempt replays them at the same frames and gives identical
+results), and `emit(event)` (started / progress events, at most every
+`spec.progress_interval_s`).
+
+This module imports only the core and the standard library: workers import it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from core.frames import VideoError, open_frames
+from core.params import ParamFeed, TrackerParams, make_params
+from core.results import ResultsBuilder, track_frames
+from core.types import FrameUpdate
+
+EventCallback = Callable[[dict[str, Any]], None]
+
+# Files a batch or the library treats as videos (lower-case suffixes).
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ogv",
+                  ".flv", ".mjpeg", ".mjpg", ".y4m")
+
+
+class JobFailed(Exception):
+    """A job ended without a results document; the message is the reason clients see.
+
+    worker_lost: the worker process died (killed, crashed) on every allowed attempt.
+    """
+
+    def __init__(self, message: str, *, worker_lost: bool = False) -> None:
+        super().__init__(message)
+        self.worker_lost = worker_lost
+
+
+class VideoUnreachable(VideoError):
+    """A worker cannot read the clip a job names (shared storage not mounted there)."""
+
+
+@dataclass(frozen=True)
+class VideoRef:
+    """The clip of a job: a path every worker can read, or the file's bytes (small clips).
+
+    name: the clip's name as clients know it (used in messages instead of server paths).
+    """
+
+    name: str
+    path: str | None = None
+    data: bytes | None = field(default=None, repr=False)
+    suffix: str = ".mp4"
+
+    def __post_init__(self) -> None:
+        if (self.path is None) == (self.data is None):
+            raise ValueError("a VideoRef has exactly one of path and data")
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """One job as any engine receives it: small and picklable.
+
+    params: the full parameter set (seed included), as `TrackerParams.to_dict()`.
+    init_xywh: the first window, or None to detect and track every mover.
+    """
+
+    job_id: str
+    video: VideoRef
+    params: dict[str, Any]
+    init_xywh: tuple[float, float, float, float] | None = None
+    progress_interval_s: float = 0.5
+    poll_interval_s: float = 0.1
+
+
+class WorkerControl(Protocol):
+    """The engine's control channel as the worker-side loop sees it."""
+
+    def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
+        """(cancel requested, every parameter change posted so far as (rev, full params))."""
+        ...
+
+    def applied_before(self) -> dict[int, int]:
+        """rev -> frame of the changes an earlier attempt of this job applied."""
+        ...
+
+    def record_applied(self, rev: int, frame: int) -> None: ...
+
+    def emit(self, event: dict[str, Any]) -> None: ...
+
+
+class Executor(Protocol):
+    """What the job runner and `psotrack batch` need from an engine.
+
+    `run` blocks the calling thread until the job ends and returns its results document
+    (`complete: false` after a cancel), or raises JobFailed. `cancel` and `retune` may be
+    called from any thread while `run` is running (or just before: `cancelled()` is read
+    when the job is registered).
+    """
+
+    name: str
+
+    def start(self) -> None: ...
+
+    def capacity(self) -> int: ...
+
+    def video_ref(self, path: str | os.PathLike[str], name: str) -> VideoRef: ...
+
+    def run(self, spec: JobSpec, on_event: EventCallback, *,
+            cancelled: Callable[[], bool] = lambda: False) -> dict[str, Any]: ...
+
+    def cancel(self, job_id: str) -> None: ...
+
+    def retune(self, job_id: str, params: Mapping[str, Any]) -> None: ...
+
+    def cancel_orphans(self, job_ids: list[str]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+# Worker side --------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _local_path(video: VideoRef) -> Iterator[str]:
+    """A readable path for `video`: its own path, or a temporary file holding its bytes."""
+    if video.data is None:
+        path = str(video.path)
+        if not os.access(path, os.R_OK):
+            reason = "no such file" if not os.path.exists(path) else "permission denied"
+            raise VideoUnreachable(
+                f"worker {socket.gethostname()} (pid {os.getpid()}) cannot read {video.name} at "
+                f"{path} ({reason}): every worker must see the shared storage at the same path "
+                "as the server (--shared-dir)")
+        yield path
+        return
+    fd, tmp = tempfile.mkstemp(prefix="psotrack-", suffix=video.suffix)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(video.data)
+        yield tmp
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+class _ControlledFeed(ParamFeed):
+    """The core's ParamFeed, fed from the engine's control channel between frames."""
+
+    def __init__(self, params: TrackerParams, take: Callable[[], TrackerParams | None]) -> None:
+        super().__init__(params)
+        self._take = take
+
+    def take(self) -> TrackerParams | None:
+        return self._take()
+
+
+class _WorkerRun:
+    """Cancel polling, change replay and throttled progress for one attempt of one job."""
+
+    def __init__(self, spec: JobSpec, control: WorkerControl, params: TrackerParams,
+                 frames_total: int) -> None:
+        self.spec, self.control = spec, control
+        self.params = params
+        self.frames_total = frames_total
+        self.replay = control.applied_before()
+        self.pending: dict[int, dict[str, Any]] = {}
+        self.seen: set[int] = set()
+        self.cancel = False
+        self.frame = 0  # the frame `take` is asked for next (one take per tracked frame)
+        self.last_poll = float("-inf")
+        self.started = time.monotonic()
+        self.last_emit = self.started
+        self.frames_done = 0
+        self.buffer: list[dict[str, Any]] = []
+        self.changes: list[dict[str, Any]] = []
+
+    def should_stop(self) -> bool:
+        now = time.monotonic()
+        if now - self.last_poll >= self.spec.poll_interval_s:
+            self.last_poll = now
+            cancel, retunes = self.control.poll()
+            self.cancel = self.cancel or cancel
+            for rev, params in retunes:
+                if rev not in self.seen:
+                    self.seen.add(rev)
+                    self.pending[rev] = params
+        return self.cancel
+
+    def take(self) -> TrackerParams | None:
+        frame = self.frame
+        self.frame += 1
+        due = [rev for rev in sorted(self.pending) if self.replay.get(rev, frame) <= frame]
+        if not due:
+            return None
+        for rev in due:
+            values = self.pending.pop(rev)
+            if rev not in self.replay:
+                self.control.record_applied(rev, frame)
+        new = make_params(values)
+        old_d, new_d = self.params.to_dict(), new.to_dict()
+        changed = {k: v for k, v in new_d.items() if old_d[k] != v}
+        if changed:
+            self.changes.append({"frame": frame, "params": changed})
+        self.params = new
+        return new
+
+    def on_frame(self, update: FrameUpdate, _frame: np.ndarray) -> None:
+        self.frames_done = update.index + 1
+        self.buffer.append({"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]})
+        if time.monotonic() - self.last_emit >= self.spec.progress_interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        now = time.monotonic()
+        self.last_emit = now
+        elapsed = now - self.started
+        self.control.emit({
+            "type": "progress", "job_id": self.spec.job_id, "frames_done": self.frames_done,
+            "frames_total": self.frames_total, "fps": self.frames_done / elapsed if elapsed > 0 else 0.0,
+            "frames": self.buffer, "param_changes": self.changes,
+        })
+        self.buffer, self.changes = [], []
+
+
+def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
+    """Run one job on this worker and return its results document (`complete: false` when
+    cancelled). Raises VideoError (VideoUnreachable) for a clip it cannot open."""
+    with _local_path(spec.video) as path:
+        source = open_frames(path)
+        params = make_params(spec.params)
+        run = _WorkerRun(spec, control, params, source.info.frames)
+        control.emit({"type": "started", "job_id": spec.job_id, "pid": os.getpid(),
+                      "host": socket.gethostname(), "frames_total": source.info.frames})
+        doc = track_frames(source, params, init_xywh=spec.init_xywh,
+                           feed=_ControlledFeed(params, run.take), on_frame=run.on_frame,
+                           should_stop=run.should_stop)
+        run.flush()
+    doc["video"]["name"] = spec.video.name  # the clip's name, not a temp file's or worker path
+    return doc
+
+
+# Server side --------------------------------------------------------------------------------
+
+
+class EventMirror(ResultsBuilder):
+    """The results so far of a job running on an executor, built from its progress events
+    (what `GET /results` serves while it runs)."""
+
+    def add_event(self, event: Mapping[str, Any]) -> None:
+        self.param_changes.extend(event.get("param_changes", ()))
+        for frame in event.get("frames", ()):
+            self.frames.append(frame)
+            for track in frame["tracks"]:
+                if track["state"] == "tracked":
+                    span = self._spans.setdefault(track["id"], [frame["frame"], frame["frame"]])
+                    span[1] = frame["frame"]
+
+
+def make_executor(engine: str, *, workers: int, max_attempts: int, shared_dir: str | None = None,
+                  inline_max_bytes: int = 64 * 1024 * 1024) -> Executor:
+    """The executor for `engine`: 'local', 'dask' (a LocalCluster on 127.0.0.1) or a
+    scheduler address ('tcp://HOST:PORT', 'tls://HOST:PORT')."""
+    if engine == "local":
+        from .executor_local import LocalExecutor
+
+        return LocalExecutor(workers=workers, max_attempts=max_attempts)
+    from .executor_dask import DaskExecutor
+
+    return DaskExecutor(None if engine == "dask" else engine, workers=workers,
+                        max_attempts=max_attempts, shared_dir=shared_dir,
+                        inline_max_bytes=inline_max_bytes)
+
+
+def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Two results documents are the same run: equal but for their timing."""
+    return {k: v for k, v in a.items() if k != "timing"} == {k: v for k, v in b.items() if k != "timing"}

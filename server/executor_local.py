@@ -1,0 +1,224 @@
+"""The embedded local executor: every job in its own child process, no extra services.
+
+A shared pool (`concurrent.futures.ProcessPoolExecutor`) turns every job into
+`BrokenProcessPool` once one worker dies; here a job's process is its own, so a crash
+(SIGKILL, a segfaulting decoder) ends that job only, which is retried up to `max_attempts`
+with the same seed (identical results: the frames its parameter changes applied from are
+replayed) or fails with the reason.
+
+Children come from a `forkserver` that has the core imported, so a job starts in tens of
+milliseconds. The parent talks to each child over one duplex pipe: control (cancel,
+parameter changes) down, events (started, progress, applied changes) and the results
+document up. A cancelled child that does not stop within `cancel_grace_s` is killed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from typing import Any
+
+from .executor import EventCallback, JobFailed, JobSpec, VideoRef, execute
+
+log = logging.getLogger(__name__)
+
+_POLL_S = 0.05
+
+
+@dataclass(eq=False)
+class _JobState:
+    cancel: bool = False
+    rev: int = 0
+    retunes: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
+    applied: dict[int, int] = field(default_factory=dict)
+    conn: Connection | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    cancelled_at: float | None = None
+    result: dict[str, Any] | None = None
+
+    def send_control(self) -> None:
+        with self.lock:
+            if self.conn is not None:
+                # OSError: the child is gone; the runner's loop notices.
+                with contextlib.suppress(OSError):
+                    self.conn.send(("control", self.cancel, list(self.retunes)))
+
+
+class _PipeControl:
+    """The child's side of the pipe (see `server.executor.WorkerControl`)."""
+
+    def __init__(self, conn: Connection, applied: dict[int, int]) -> None:
+        self._conn = conn
+        self._applied = applied
+        self._cancel = False
+        self._retunes: list[tuple[int, dict[str, Any]]] = []
+
+    def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
+        while self._conn.poll(0):
+            kind, cancel, retunes = self._conn.recv()
+            if kind == "control":
+                self._cancel, self._retunes = cancel, retunes
+        return self._cancel, self._retunes
+
+    def applied_before(self) -> dict[int, int]:
+        return dict(self._applied)
+
+    def record_applied(self, rev: int, frame: int) -> None:
+        self._conn.send(("applied", rev, frame))
+
+    def emit(self, event: dict[str, Any]) -> None:
+        self._conn.send(("event", event))
+
+
+def _child_main(spec: JobSpec, conn: Connection, applied: dict[int, int]) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which cancels
+    control = _PipeControl(conn, applied)
+    try:
+        doc = execute(spec, control)
+    except Exception as error:
+        conn.send(("error", str(error) or type(error).__name__))
+    else:
+        conn.send(("done", doc))
+    finally:
+        conn.close()
+
+
+def _death(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        try:
+            return f"the job's worker process died ({signal.Signals(-exitcode).name})"
+        except ValueError:
+            pass
+    return f"the job's worker process died (exit code {exitcode})"
+
+
+class LocalExecutor:
+    """Runs each job in a child process of this one; `workers` jobs at a time."""
+
+    name = "local"
+
+    def __init__(self, *, workers: int = 2, max_attempts: int = 1, cancel_grace_s: float = 2.0) -> None:
+        if workers < 1 or max_attempts < 1:
+            raise ValueError(f"workers and max_attempts must be >= 1, got {workers}, {max_attempts}")
+        self.workers = workers
+        self.max_attempts = max_attempts
+        self.cancel_grace_s = cancel_grace_s
+        self._jobs: dict[str, _JobState] = {}
+        self._lock = threading.Lock()
+        self._ctx: Any = None
+
+    def start(self) -> None:
+        methods = multiprocessing.get_all_start_methods()
+        self._ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if "forkserver" in methods:
+            self._ctx.set_forkserver_preload(["server.executor"])
+
+    def capacity(self) -> int:
+        return self.workers
+
+    def video_ref(self, path: str | os.PathLike[str], name: str) -> VideoRef:
+        return VideoRef(name=name, path=os.fspath(path))
+
+    def run(self, spec: JobSpec, on_event: EventCallback, *,
+            cancelled: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+        if self._ctx is None:
+            self.start()
+        state = _JobState()
+        with self._lock:
+            self._jobs[spec.job_id] = state
+        if cancelled():
+            state.cancel = True
+        try:
+            for attempt in range(1, self.max_attempts + 1):
+                lost = self._attempt(spec, state, on_event)
+                if lost is None:
+                    assert state.result is not None
+                    return state.result
+                if state.cancel:
+                    raise JobFailed("cancelled; " + lost)
+                log.warning("job %s attempt %d/%d: %s", spec.job_id, attempt, self.max_attempts, lost)
+            raise JobFailed(f"{lost} on all {self.max_attempts} attempt(s)", worker_lost=True)
+        finally:
+            with self._lock:
+                self._jobs.pop(spec.job_id, None)
+
+    def _attempt(self, spec: JobSpec, state: _JobState, on_event: EventCallback) -> str | None:
+        """One child process; None when it returned a document (in state.result), else why it died."""
+        parent, child = self._ctx.Pipe(duplex=True)
+        process = self._ctx.Process(target=_child_main, args=(spec, child, dict(state.applied)),
+                                    name=f"psotrack-job-{spec.job_id[:8]}", daemon=True)
+        process.start()
+        child.close()
+        with state.lock:
+            state.conn = parent
+        state.send_control()
+        try:
+            while True:
+                if state.cancel and state.cancelled_at is None:
+                    state.cancelled_at = time.monotonic()
+                if (state.cancelled_at is not None and process.is_alive()
+                        and time.monotonic() - state.cancelled_at > self.cancel_grace_s):
+                    log.warning("job %s did not stop within %.1f s of its cancel: killed",
+                                spec.job_id, self.cancel_grace_s)
+                    process.kill()
+                try:
+                    ready = parent.poll(_POLL_S)
+                    message = parent.recv() if ready else None
+                except (EOFError, OSError):
+                    process.join(5)
+                    return _death(process.exitcode)
+                if message is None:
+                    if not process.is_alive() and not parent.poll(0):
+                        process.join(1)
+                        return _death(process.exitcode)
+                    continue
+                kind = message[0]
+                if kind == "event":
+                    on_event(message[1])
+                elif kind == "applied":
+                    state.applied[message[1]] = message[2]
+                elif kind == "done":
+                    state.result = message[1]
+                    return None
+                elif kind == "error":
+                    raise JobFailed(message[1])
+        finally:
+            with state.lock:
+                state.conn = None
+            parent.close()
+            process.join(2)
+            if process.is_alive():
+                process.kill()
+                process.join(2)
+
+    def cancel(self, job_id: str) -> None:
+        with self._lock:
+            state = self._jobs.get(job_id)
+        if state is not None:
+            state.cancel = True
+            state.send_control()
+
+    def retune(self, job_id: str, params: Mapping[str, Any]) -> None:
+        with self._lock:
+            state = self._jobs.get(job_id)
+        if state is None:
+            return
+        with state.lock:
+            state.rev += 1
+            state.retunes.append((state.rev, dict(params)))
+        state.send_control()
+
+    def cancel_orphans(self, job_ids: list[str]) -> None:
+        """Children die with the server (daemon processes): nothing is left to stop."""
+
+    def close(self) -> None:
+        for job_id in list(self._jobs):
+            self.cancel(job_id)
