@@ -149,7 +149,7 @@ def render_markdown(report: dict[str, Any]) -> str:
             lines.append("")
     sweep = report.get("sweep") or []
     if sweep:
-        seeds = next((r["seeds"] for r in sweep if "seeds" in r), [])
+        seeds: list[int] = next((r["seeds"] for r in sweep if "seeds" in r), [])
         lines += ["## Speed vs accuracy (psotrack:default, particles x iterations)", "",
                   f"AUC, P@20 and lock are means over seeds {seeds} (sd = spread of AUC over them); "
                   "ms/frame is the fastest of those runs.", ""]
