@@ -19,6 +19,20 @@ def _add_param_options(parser: argparse.ArgumentParser) -> None:
                         help="override one parameter (repeatable); see `psotrack params`")
 
 
+def _add_engine_options(parser: argparse.ArgumentParser, *, workers_help: str) -> None:
+    parser.add_argument("--engine", default="local", metavar="local|dask|tcp://HOST:PORT",
+                        help="where jobs run: this machine (default), a Dask LocalCluster on 127.0.0.1 "
+                             "(dask), or the Dask scheduler at an address (needs psotrack[dask])")
+    parser.add_argument("--workers", type=int, default=2, help=workers_help)
+    parser.add_argument("--max-attempts", type=int, default=3,
+                        help="attempts a job gets when its worker dies (1 = fail at the first loss)")
+    parser.add_argument("--shared-dir", default=None, metavar="DIR",
+                        help="a folder every Dask worker reads at the same path; clips under it are "
+                             "sent by path, others (up to --inline-max-mb) with the job")
+    parser.add_argument("--inline-max-mb", type=float, default=64.0,
+                        help="largest clip sent to remote workers with the job")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="psotrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -39,11 +53,23 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--viewer-port", type=int, default=8080)
     serve.add_argument("--data-dir", default=None, help="uploads, results and the job store")
-    serve.add_argument("--workers", type=int, default=2, help="jobs tracked at the same time")
+    _add_engine_options(serve, workers_help="jobs tracked at the same time (LocalCluster workers with --engine dask)")
+    serve.add_argument("--local-jobs", choices=("thread", "process"), default="thread",
+                       help="with --engine local: jobs on the server's threads, or each job that is not "
+                            "paced or looping in its own process")
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
     serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
     serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
+
+    batch = sub.add_parser("batch", help="track many clips, one job each, resumable")
+    batch.add_argument("source", metavar="DIR_OR_GLOB",
+                       help="a folder (its video files, recursively) or a glob such as 'clips/*.mp4'")
+    batch.add_argument("--out", default="psotrack-batch", help="folder for one results JSON per clip")
+    batch.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame of every clip")
+    batch.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_engine_options(batch, workers_help="clips tracked at the same time (LocalCluster workers with --engine dask)")
+    _add_param_options(batch)
 
     ev = sub.add_parser("eval", help="score trackers on annotated sequences")
     ev.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
@@ -68,6 +94,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .serve_cmd import run_serve
 
         return run_serve(args)
+    if args.command == "batch":
+        from .batch_cmd import run_batch
+
+        return run_batch(args)
     if args.command == "eval":
         from core.evaluation.cli import run_eval
 

@@ -33,6 +33,7 @@ from core.params import ParamFeed, TrackerParams
 from core.types import FrameUpdate
 
 from .errors import ConflictError, InvalidRequestError, NotFoundError
+from .executor import EventMirror, Executor, JobFailed, JobSpec, make_executor
 from .library import Library, VideoEntry
 from .settings import Settings
 from .store import FINAL_STATUSES, JobRecord, Store, utc_now
@@ -113,6 +114,8 @@ class _LiveJob:
     start_frame: int = 0  # track from this frame of the clip on
     pause_after: int | None = None  # pause once this frame is tracked (a replay to a frame)
     schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
+    executor: Executor | None = None  # set while the job runs on an executor, not on this thread
+    attempts: int = 0  # started attempts on an executor (a lost worker's job is retried)
 
     def should_stop(self) -> bool:
         return self.stop_reason is not None
@@ -122,14 +125,21 @@ class _LiveJob:
             if self.stop_reason is None:
                 self.stop_reason = reason
             self.cond.notify_all()
+            executor = self.executor
+        if executor is not None:
+            executor.cancel(self.job_id)
 
 
 class JobRunner:
     """Runs tracking jobs on `settings.workers` threads. Start with `start()`, end with
     `shutdown()` (the app's lifespan does both)."""
 
-    def __init__(self, settings: Settings, store: Store, library: Library) -> None:
+    def __init__(self, settings: Settings, store: Store, library: Library, *,
+                 executor: Executor | None = None) -> None:
         self._settings = settings
+        # Jobs that need this process (paced, looping, replays: the viewer's) always run on
+        # the runner's threads; with an executor, the others run there (see `_on_executor`).
+        self._executor = executor
         self._store = store
         self._library = library
         self._lock = threading.Lock()
@@ -142,8 +152,21 @@ class JobRunner:
 
     # Lifecycle ------------------------------------------------------------------------
 
-    def start(self) -> None:
-        for number in range(self._settings.workers):
+    def start(self, *, interrupted: list[str] | None = None) -> None:
+        """Start the executor (if the settings name one) and the worker threads; `interrupted`
+        jobs of a previous server are told to stop wherever they still run."""
+        settings = self._settings
+        if self._executor is None and (settings.engine != "local" or settings.local_jobs == "process"):
+            self._executor = make_executor(settings.engine, workers=settings.workers,
+                                           max_attempts=settings.max_attempts,
+                                           shared_dir=None if settings.shared_dir is None else str(settings.shared_dir),
+                                           inline_max_bytes=settings.inline_video_max_bytes)
+        if self._executor is not None:
+            self._executor.start()
+            if interrupted:
+                self._executor.cancel_orphans(interrupted)
+        slots = settings.workers if self._executor is None else max(settings.workers, self._executor.capacity())
+        for number in range(slots):
             thread = threading.Thread(target=self._work, name=f"psotrack-job-{number}", daemon=True)
             thread.start()
             self._threads.append(thread)
@@ -167,6 +190,8 @@ class JobRunner:
             if thread.is_alive():
                 log.warning("%s did not stop within %.0f s", thread.name, timeout_s)
         self._threads.clear()
+        if self._executor is not None:
+            self._executor.close()
 
     # Jobs -----------------------------------------------------------------------------
 
@@ -270,6 +295,9 @@ class JobRunner:
         job = self._live_job(job_id, "retune")
         params = job.feed.post(changes)
         self._store.update_job(job_id, params=params.to_dict())
+        executor = job.executor
+        if executor is not None:
+            executor.retune(job_id, params.to_dict())
         return params
 
     def pause(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
@@ -361,6 +389,9 @@ class JobRunner:
         if not job.started or job.finished.is_set() or job.should_stop():
             status = "queued" if not job.started else "ending"
             raise ConflictError(f"cannot {action} job {job_id}: it is {status}, not running")
+        if job.executor is not None:
+            raise ConflictError(f"cannot {action} job {job_id}: it runs on the {job.executor.name} "
+                                "executor; pause, step and pace apply to paced or looping jobs")
         return job
 
     def _forget(self, job: _LiveJob) -> None:
@@ -414,7 +445,10 @@ class JobRunner:
             if job is None or job.should_stop():
                 continue
             try:
-                self._run(job)
+                if self._on_executor(job):
+                    self._run_on_executor(job)
+                else:
+                    self._run(job)
             except Exception:  # the runner's own bug; the job still must not stay 'running'
                 log.exception("job %s crashed the runner", job_id)
                 self._store.update_job(job_id, status="failed", error="internal error in the job runner",
@@ -491,6 +525,78 @@ class JobRunner:
         )
         log.info("job %s %s after %d frames%s", job.job_id, status, frames_done,
                  f": {error}" if error else "")
+
+    def _on_executor(self, job: _LiveJob) -> bool:
+        return (self._executor is not None and not job.loop and job.pace_fps == 0
+                and job.start_frame == 0 and job.pause_after is None and not job.schedule)
+
+    def _run_on_executor(self, job: _LiveJob) -> None:
+        """Run `job` on the executor: its events update progress and the results so far."""
+        executor = self._executor
+        assert executor is not None
+        if not self._store.update_job(job.job_id, only_if_status=("queued",), status="running",
+                                      started_at=utc_now()):
+            return
+        job.started = True
+        self._notify(job.job_id)
+        params = job.feed.current
+        doc: dict[str, Any] | None = None
+        error: str | None = None
+        info = {"name": job.entry.name, "frames": job.entry.frames, "width": job.entry.width,
+                "height": job.entry.height, "fps": job.entry.fps}
+        flush_s = self._settings.progress_flush_s
+
+        def on_event(event: dict[str, Any]) -> None:
+            if event.get("type") == "started":
+                with job.cond:
+                    job.attempts += 1
+                    job.mirror = EventMirror(info, params, job.init_xywh)
+                    job.frames_done = 0
+                log.info("job %s attempt %d started on %s (pid %s)", job.job_id, job.attempts,
+                         event.get("worker") or event.get("host"), event.get("pid"))
+            elif event.get("type") == "progress" and job.mirror is not None:
+                with job.cond:
+                    job.mirror.add_event(event)
+                    job.frames_done = int(event["frames_done"])
+                    job.fps = float(event["fps"])
+                now = time.monotonic()
+                if now - job.last_flush >= flush_s:
+                    job.last_flush = now
+                    self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2))
+
+        try:
+            spec = JobSpec(job.job_id, executor.video_ref(job.entry.path, job.entry.name),
+                           params.to_dict(), job.init_xywh)
+            with job.cond:
+                job.executor = executor
+            log.info("job %s started on %s (%s executor)", job.job_id, job.entry.name, executor.name)
+            doc = executor.run(spec, on_event, cancelled=job.should_stop)
+            if not doc.get("complete", True) and job.stop_reason is None:
+                error = str(doc.get("stopped_reason") or "the video ended early")
+        except (JobFailed, OSError) as exc:
+            error = (str(exc) or type(exc).__name__).replace(str(job.entry.path), job.entry.name)
+            log.warning("job %s failed: %s", job.job_id, error)
+            doc = self._partial_document(job, stopped_reason=f"failed: {error}")
+        finally:
+            with job.cond:
+                job.executor = None
+        reason = job.stop_reason
+        if error is None and reason is not None:
+            status, error = ("cancelled", None) if reason == _CANCELLED else ("failed", reason)
+        else:
+            status = "failed" if error is not None else "done"
+        if doc is not None:
+            if status == "done":
+                job.passes = 1
+            self._store.save_results(job.job_id, doc)
+            job.frames_done = int(doc.get("frames_done", job.frames_done))
+        self._store.update_job(
+            job.job_id, status=status, error=error, finished_at=utc_now(), frames_done=job.frames_done,
+            fps=round(float((doc or {}).get("timing", {}).get("frames_per_second", job.fps)), 2),
+            passes=job.passes, params=job.feed.current.to_dict(),
+        )
+        log.info("job %s %s after %d frames on %d attempt(s)%s", job.job_id, status, job.frames_done,
+                 job.attempts, f": {error}" if error else "")
 
     @staticmethod
     def _final_fps(doc: dict[str, Any] | None, job: _LiveJob) -> float:

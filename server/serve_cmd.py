@@ -59,6 +59,17 @@ def _port_problem(host: str, port: int, what: str, flag: str, error: OSError) ->
     return f"cannot listen on {host}:{port} for the {what}: {error.strerror or error}"
 
 
+def _engine_unreachable(address: str, timeout_s: float = 5.0) -> str | None:
+    """Why the Dask scheduler at `address` cannot be reached, or None if it accepts a connection."""
+    host, _, port = address.partition("://")[2].rpartition(":")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as error:
+        return (f"cannot reach the Dask scheduler at {address}: {error.strerror or error}; "
+                "start one with `dask scheduler --host 127.0.0.1` or choose --engine local")
+    return None
+
+
 def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Environ[str]) -> Settings:
     token = args.token or environ.get(TOKEN_ENV) or None
     data_dir = Path(args.data_dir).expanduser() if args.data_dir else default_data_dir(dict(environ))
@@ -66,6 +77,9 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
         host=args.host, port=args.port, viewer_port=args.viewer_port, data_dir=data_dir,
         workers=args.workers, max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
         token=token, demo=not args.no_demo, viewer=not args.no_viewer,
+        engine=args.engine, local_jobs=args.local_jobs, max_attempts=args.max_attempts,
+        shared_dir=Path(args.shared_dir).expanduser() if args.shared_dir else None,
+        inline_video_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)),
     )
 
 
@@ -83,6 +97,10 @@ def run_serve(args: argparse.Namespace) -> int:
     except OSError as error:
         return _fail(f"cannot create the data folder {settings.data_dir}: {error.strerror or error}")
 
+    if settings.engine not in ("local", "dask"):
+        problem = _engine_unreachable(settings.engine)
+        if problem:
+            return _fail(problem)
     try:
         sock = _bind(settings.host, settings.port)
     except OSError as error:

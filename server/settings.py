@@ -32,6 +32,17 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_engine(engine: str) -> str:
+    """`engine` if it is 'local', 'dask' or tcp:// / tls:// HOST:PORT; else ValueError."""
+    if engine in ("local", "dask"):
+        return engine
+    scheme, sep, rest = engine.partition("://")
+    host, _, port = rest.rpartition(":")
+    if not sep or scheme not in ("tcp", "tls") or not host or not port.isdigit():
+        raise ValueError(f"engine must be 'local', 'dask' or tcp://HOST:PORT (or tls://), got {engine!r}")
+    return engine
+
+
 @dataclass(frozen=True)
 class Settings:
     """Everything the server process is configured with.
@@ -61,11 +72,30 @@ class Settings:
     progress_flush_s: float = 1.0
     # How long DELETE waits for a running job to stop before answering.
     cancel_wait_s: float = 5.0
+    # Where jobs run (see server/executor.py): 'local' (this machine), 'dask' (a Dask
+    # LocalCluster on 127.0.0.1) or a Dask scheduler 'tcp://HOST:PORT' / 'tls://HOST:PORT'.
+    engine: str = "local"
+    # With engine 'local': 'thread' runs jobs on the server's threads (in-process), 'process'
+    # runs each job that is not paced, looping or a replay in its own child process.
+    local_jobs: str = "thread"
+    # A folder every Dask worker can read at the same path (clips under it are sent by path).
+    shared_dir: Path | None = None
+    # Clips outside `shared_dir` up to this size are sent to remote workers with the job.
+    inline_video_max_bytes: int = 64 * 1024 * 1024
+    # Attempts a job gets when its worker dies (1 = fail at the first loss).
+    max_attempts: int = 3
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data_dir", Path(self.data_dir))
         object.__setattr__(self, "samples_dir", Path(self.samples_dir))
         object.__setattr__(self, "static_dir", Path(self.static_dir))
+        if self.shared_dir is not None:
+            object.__setattr__(self, "shared_dir", Path(self.shared_dir))
+        check_engine(self.engine)
+        if self.local_jobs not in ("thread", "process"):
+            raise ValueError(f"local_jobs must be 'thread' or 'process', got {self.local_jobs!r}")
+        if self.max_attempts < 1:
+            raise ValueError(f"max_attempts must be at least 1, got {self.max_attempts}")
         if self.workers < 1:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
         if self.max_upload_bytes < 1:

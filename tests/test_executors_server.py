@@ -1,0 +1,129 @@
+"""The server's jobs on an executor (`local_jobs="process"` and `engine="dask"`) through the
+REST API: progress while running, PATCH recorded in param_changes, DELETE within a second,
+results equal to the in-process run, pause refused with a reason; a paced job still runs
+in-process (the viewer's), and jobs a stopped server left behind end failed."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from core import make_params, open_frames, track_frames
+from core.synth import render_scene, three_movers_scene, write_video
+from server.app import create_app
+from server.executor import results_equal
+from server.settings import Settings
+from server.store import INTERRUPTED_ERROR, JobRecord, Store, utc_now
+
+
+@pytest.fixture(scope="module")
+def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("samples")
+    scene = render_scene(three_movers_scene(320, 240, 240), seed=5)
+    (root / "movers").mkdir()
+    write_video(root / "movers" / "video.mp4", scene.frames, 25.0)
+    return root
+
+
+@pytest.fixture(scope="module", params=["process", "dask"])
+def client(request: pytest.FixtureRequest, samples_dir: Path,
+           tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    engine = {"engine": "dask"} if request.param == "dask" else {"local_jobs": "process"}
+    if request.param == "dask":
+        pytest.importorskip("distributed")
+    data = tmp_path_factory.mktemp("data")
+    settings = Settings(data_dir=data, samples_dir=samples_dir, static_dir=data / "none", demo=False,
+                        viewer=False, workers=2, default_sample="movers", **engine)
+    with TestClient(create_app(settings)) as test_client:
+        yield test_client
+
+
+def wait_job(client: TestClient, job_id: str, pred, timeout_s: float = 30.0) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        if pred(job):
+            return job
+        time.sleep(0.02)
+    raise AssertionError(f"job {job_id}: {job}")
+
+
+def ended(job: dict[str, Any]) -> bool:
+    return job["status"] in ("done", "failed", "cancelled")
+
+
+def test_a_job_on_the_executor_reports_progress_takes_a_retune_and_matches_in_process(
+        client: TestClient, samples_dir: Path) -> None:
+    job_id = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()["job_id"]
+    running = wait_job(client, job_id, lambda j: j["status"] == "running" and 0 < j["frames_done"] < 240)
+    assert 0 < running["progress"] < 1
+    so_far = client.get(f"/api/jobs/{job_id}/results").json()
+    assert so_far["in_progress"] is True and so_far["frames"]
+    paused = client.post(f"/api/jobs/{job_id}/pause")
+    assert paused.status_code == 409 and "executor" in paused.json()["detail"]
+    assert client.patch(f"/api/jobs/{job_id}/params", json={"particles": 14}).status_code == 200
+    done = wait_job(client, job_id, ended)
+    assert done["status"] == "done" and done["frames_done"] == 240
+    doc = client.get(f"/api/jobs/{job_id}/results").json()
+    assert doc["complete"] is True and doc["video"]["name"] == "movers"
+    changes = doc["param_changes"]
+    assert len(changes) == 2 and changes[1]["params"] == {"particles": 14} and 0 < changes[1]["frame"] < 240
+
+    plain = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()["job_id"]
+    wait_job(client, plain, ended)
+    mine = client.get(f"/api/jobs/{plain}/results").json()
+    reference = track_frames(open_frames(samples_dir / "movers" / "video.mp4"), make_params({"seed": 4}))
+    reference["video"]["name"] = "movers"
+    assert results_equal(mine, reference)
+
+
+def test_delete_stops_a_running_job_on_the_executor_within_a_second(client: TestClient) -> None:
+    job_id = client.post("/api/jobs", json={"sample": "movers"}).json()["job_id"]
+    wait_job(client, job_id, lambda j: j["status"] == "running" and j["frames_done"] > 0)
+    asked = time.monotonic()
+    cancelled = client.delete(f"/api/jobs/{job_id}").json()
+    assert cancelled["status"] == "cancelled" and time.monotonic() - asked < 1.0
+    doc = client.get(f"/api/jobs/{job_id}/results").json()
+    assert doc["complete"] is False and doc["frames_done"] < 240
+
+
+def test_a_paced_job_still_runs_in_the_server(client: TestClient) -> None:
+    """Paced and looping jobs (the viewer's) need per-frame subscription and pause/step."""
+    runner = client.app.state.runner
+    job_id = client.post("/api/jobs", json={"sample": "movers", "pace_fps": 50}).json()["job_id"]
+    seen: list[int] = []
+    unsubscribe = runner.subscribe(job_id, lambda update, frame: seen.append(update.index))
+    wait_job(client, job_id, lambda j: j["status"] == "running" and j["frames_done"] > 2)
+    assert client.post(f"/api/jobs/{job_id}/pause").json()["paused"] is True
+    client.delete(f"/api/jobs/{job_id}")
+    unsubscribe()
+    assert seen
+
+
+def test_jobs_left_running_by_a_stopped_server_end_failed(tmp_path: Path, samples_dir: Path) -> None:
+    pytest.importorskip("distributed")
+    data = tmp_path / "data"
+    store = Store(data / "psotrack.sqlite3", data / "results")
+    store.add_job(JobRecord(
+        job_id="left-running", video_id="sample:movers", video_name="movers", sample="movers",
+        status="running", preset="default", params={}, init=None, pace_fps=0, loop=False,
+        frames_done=30, frames_total=240, fps=10.0, passes=0, error=None, created_at=utc_now(),
+        started_at=utc_now(), finished_at=None, results_file=None, results_complete=None))
+    store.close()
+    settings = Settings(data_dir=data, samples_dir=samples_dir, static_dir=data / "none", demo=False,
+                        viewer=False, workers=1, engine="dask")
+    with TestClient(create_app(settings)) as client:
+        job = client.get("/api/jobs/left-running").json()
+        assert job["status"] == "failed" and job["error"] == INTERRUPTED_ERROR
+        # Its orphaned attempt, if any still runs on the cluster, reads this cancel flag.
+        from distributed import Variable
+
+        runner = client.app.state.runner
+        flag = Variable("psotrack-ctl-left-running", client=runner._executor.client).get(timeout=5)
+        assert flag["cancel"] is True
