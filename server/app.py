@@ -8,6 +8,7 @@ the handlers below turn domain errors into HTTP status codes with `{"detail": ".
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import tomllib
 from collections.abc import AsyncIterator
@@ -26,7 +27,7 @@ from swagger_ui_bundle import swagger_ui_path
 from core.frames import VideoError
 from core.params import ParamError, make_params
 
-from .deps import require_token
+from .deps import require_token, viewer_relay_only
 from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
@@ -70,6 +71,8 @@ def _start_viewer(settings: Settings, runner: JobRunner, library: Library) -> An
     except ImportError as error:
         log.warning("viewer not available: %s", error)
         return None
+    if viewer_relay_only(settings):
+        settings = dataclasses.replace(settings, host="127.0.0.1")
     return start_viewer(settings, runner, library)
 
 

@@ -9,7 +9,7 @@ from fastapi import Depends, HTTPException, Request
 
 from .jobs import JobRunner
 from .library import Library
-from .settings import Settings
+from .settings import Settings, is_loopback
 from .store import Store
 
 
@@ -43,3 +43,10 @@ def require_token(request: Request, settings: SettingsDep) -> None:
     if scheme.lower() != "bearer" or not hmac.compare_digest(given.strip().encode(), settings.token.encode()):
         raise HTTPException(status_code=401, headers={"WWW-Authenticate": "Bearer"},
                             detail="missing or wrong token: send 'Authorization: Bearer <token>'")
+
+
+def viewer_relay_only(settings: Settings) -> bool:
+    """viser's own port cannot check a token. With a token and a non-loopback host, viser
+    listens on 127.0.0.1 only and other machines reach it through the token-checked relay
+    at /viser/ on the API's port."""
+    return bool(settings.token) and not is_loopback(settings.host)

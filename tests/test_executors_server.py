@@ -5,7 +5,6 @@ in-process (the viewer's), and jobs a stopped server left behind end failed."""
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path

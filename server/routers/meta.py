@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
+from ..deps import viewer_relay_only
 from ..models import HealthPublic, ParamsCatalog, ViewerPublic
 
 router = APIRouter(tags=["meta"])
@@ -27,5 +28,7 @@ def viewer(request: Request) -> ViewerPublic:
     port = getattr(handle, "port", None) if handle is not None else None
     if handle is None:
         return ViewerPublic(enabled=False)
+    if viewer_relay_only(request.app.state.settings):  # viser is on loopback: the relay
+        return ViewerPublic(enabled=True, port=port, url=f"{request.base_url}viser/")
     url = f"{request.url.scheme}://{request.url.hostname}:{port}/" if port else None
     return ViewerPublic(enabled=True, port=port, url=url)
