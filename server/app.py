@@ -199,7 +199,9 @@ def _add_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ServerError)
     async def server_error(_: Request, error: ServerError) -> JSONResponse:
-        return detail(error.status_code, str(error))
+        retry_after = getattr(error, "retry_after_s", None)
+        return detail(error.status_code, str(error),
+                      {"Retry-After": str(retry_after)} if retry_after is not None else None)
 
     @app.exception_handler(ParamError)
     async def param_error(_: Request, error: ParamError) -> JSONResponse:

@@ -35,3 +35,13 @@ class InvalidRequestError(ServerError):
     """A well-formed request whose values cannot be used (a window outside the frame...)."""
 
     status_code = 422
+
+
+class BusyError(ServerError):
+    """Too many requests of one kind at once; answered with `Retry-After: retry_after_s`."""
+
+    status_code = 503
+
+    def __init__(self, message: str, *, retry_after_s: int) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s

@@ -19,10 +19,10 @@ from starlette.requests import Request
 
 from core.frames import FrameSource, VideoError, open_frames
 
-from .errors import ConflictError, InvalidRequestError, NotAVideoError, NotFoundError
+from .errors import BusyError, ConflictError, InvalidRequestError, NotAVideoError, NotFoundError
 from .settings import Settings
 from .store import Store, VideoRecord, utc_now
-from .uploads import display_name, receive_upload
+from .uploads import display_name, drain_body, receive_upload
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,7 @@ class Library:
         self._store = store
         self._lock = threading.Lock()
         self._sample_cache: dict[Path, tuple[tuple[int, int], _Probe]] = {}
+        self._uploads_in_progress = 0
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
     def remove_orphan_files(self) -> list[str]:
@@ -191,13 +192,22 @@ class Library:
         """Stream an upload to disk, check it decodes, record it (see `uploads.receive_upload`)."""
         from starlette.concurrency import run_in_threadpool
 
+        settings = self._settings
+        if self._uploads_in_progress >= settings.max_concurrent_uploads:
+            await drain_body(request, max_bytes=settings.max_upload_bytes)
+            raise BusyError(f"{self._uploads_in_progress} uploads are in progress, the most taken at "
+                            f"once; retry in {settings.upload_retry_after_s} s",
+                            retry_after_s=settings.upload_retry_after_s)
+        # Counted on the event loop's thread only, so no lock.
+        self._uploads_in_progress += 1
         video_id = uuid.uuid4().hex
-        part = self._settings.videos_dir / f"{video_id}.part"
-        received = await receive_upload(request, part, max_bytes=self._settings.max_upload_bytes)
+        part = settings.videos_dir / f"{video_id}.part"
         try:
+            received = await receive_upload(request, part, max_bytes=settings.max_upload_bytes)
             return await run_in_threadpool(self._accept, video_id, received.path, received.client_name,
                                            received.size_bytes)
         finally:
+            self._uploads_in_progress -= 1
             with contextlib.suppress(FileNotFoundError):
                 part.unlink()
 

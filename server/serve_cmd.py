@@ -15,8 +15,12 @@ import signal
 import socket
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .settings import Settings, default_data_dir, is_loopback
+
+if TYPE_CHECKING:
+    import uvicorn
 
 EXIT_USAGE = 2
 TOKEN_ENV = "PSOTRACK_TOKEN"
@@ -83,6 +87,19 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
     )
 
 
+def uvicorn_config(app: object, settings: Settings, *, port: int) -> uvicorn.Config:
+    """uvicorn's settings for the app, with the limits of `settings`: connections at once
+    (more are answered 503), idle keep-alive seconds, largest request head (more: 400)."""
+    import uvicorn
+
+    return uvicorn.Config(
+        app, host=settings.host, port=port, lifespan="on", log_config=None, access_log=False,
+        ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5, http="h11",
+        limit_concurrency=settings.max_connections, timeout_keep_alive=settings.keep_alive_s,
+        h11_max_incomplete_event_size=settings.max_request_head_bytes,
+    )
+
+
 def run_serve(args: argparse.Namespace) -> int:
     try:
         settings = build_settings(args, os.environ)
@@ -119,10 +136,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from .app import create_app
 
     app = create_app(settings)
-    config = uvicorn.Config(
-        app, host=settings.host, port=sock.getsockname()[1], lifespan="on",
-        log_config=None, access_log=False, ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5,
-    )
+    config = uvicorn_config(app, settings, port=sock.getsockname()[1])
     server = uvicorn.Server(config)
 
     def on_term(signum: int, frame: object) -> None:

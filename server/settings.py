@@ -68,6 +68,15 @@ class Settings:
     max_video_height: int = 4096
     max_video_frames: int = 100_000
     upload_chunk_bytes: int = 1024 * 1024
+    # Uploads received at once (each holds a connection and a file being written, then a
+    # full decode); one more is answered 503 with Retry-After: upload_retry_after_s.
+    max_concurrent_uploads: int = 4
+    upload_retry_after_s: int = 5
+    # uvicorn's limits (serve_cmd): connections at once (more are answered 503), seconds an
+    # idle keep-alive connection stays open, largest request head in bytes (more: 400).
+    max_connections: int = 256
+    keep_alive_s: int = 5
+    max_request_head_bytes: int = 64 * 1024
     # How often a running job's progress is written to SQLite (it is served live from memory).
     progress_flush_s: float = 1.0
     # How long DELETE waits for a running job to stop before answering.
@@ -104,6 +113,10 @@ class Settings:
             value = getattr(self, name)
             if not 0 <= value <= 65535:
                 raise ValueError(f"{name} must be in [0, 65535], got {value}")
+        for name in ("max_concurrent_uploads", "upload_retry_after_s", "max_connections", "keep_alive_s",
+                     "max_request_head_bytes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
     @property
     def videos_dir(self) -> Path:

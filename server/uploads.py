@@ -110,6 +110,17 @@ def _too_large(max_bytes: int) -> str:
     return f"upload too large: the limit is {max_bytes} bytes ({max_bytes / 2**20:.1f} MiB)"
 
 
+async def drain_body(request: Request, *, max_bytes: int) -> None:
+    """Read and discard the body (up to `max_bytes` plus framing) so that a refusal sent
+    before it reaches a client still writing its upload, instead of a reset connection."""
+    seen = 0
+    with contextlib.suppress(ClientDisconnect):
+        async for chunk in request.stream():
+            seen += len(chunk)
+            if seen > max_bytes + _FRAMING_ALLOWANCE:
+                return
+
+
 async def receive_upload(request: Request, part_path: Path, *, max_bytes: int) -> ReceivedFile:
     """Stream the multipart field `file` of `request` into `part_path`.
 
