@@ -114,13 +114,15 @@ class DaskExecutor:
 
     def __init__(self, address: str | None = None, *, workers: int = 2, max_attempts: int = 3,
                  shared_dir: str | os.PathLike[str] | None = None,
-                 inline_max_bytes: int = 64 * 1024 * 1024, connect_timeout_s: float = 10.0) -> None:
+                 inline_max_bytes: int = 64 * 1024 * 1024, connect_timeout_s: float = 10.0,
+                 config: Mapping[str, Any] | None = None) -> None:
         self.address = address
         self.workers = workers
         self.max_attempts = max_attempts
         self.shared_dir = None if shared_dir is None else Path(shared_dir).resolve()
         self.inline_max_bytes = inline_max_bytes
         self.connect_timeout_s = connect_timeout_s
+        self.config = dict(config or {})  # more Dask configuration, over `worker_config`
         self.cluster: Any = None
         self.client: Any = None
         self._handlers: dict[str, EventCallback] = {}
@@ -135,7 +137,7 @@ class DaskExecutor:
             from distributed import Client, LocalCluster
         except ImportError as error:
             raise EngineError("the Dask engine needs the dask extra: pip install 'psotrack[dask]'") from error
-        dask.config.set(worker_config(self.max_attempts))
+        dask.config.set({**worker_config(self.max_attempts), **self.config})
         try:
             if self.address is None:
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
