@@ -214,13 +214,10 @@ class Library:
     def _accept(self, video_id: str, part: Path, client_name: str, size_bytes: int) -> VideoEntry:
         settings = self._settings
         try:
-            probe = _probe(part, max_frames=settings.max_video_frames)
+            probe = _probe(part, max_frames=settings.max_video_frames,
+                           max_size=(settings.max_video_width, settings.max_video_height))
         except VideoError as error:
             raise NotAVideoError(f"not a decodable video: {_reason(error, part)}") from None
-        if probe.width > settings.max_video_width or probe.height > settings.max_video_height:
-            raise InvalidRequestError(
-                f"video is {probe.width}x{probe.height}; the largest accepted is "
-                f"{settings.max_video_width}x{settings.max_video_height}")
         name = display_name(client_name)
         suffix = Path(name).suffix.lower()
         filename = video_id + (suffix if suffix in VIDEO_SUFFIXES else ".video")
@@ -243,10 +240,14 @@ def _reason(error: VideoError, path: Path) -> str:
     return str(error).replace(f"{path}: ", "").replace(str(path), "the upload")
 
 
-def _probe(path: Path, *, max_frames: int | None) -> _Probe:
+def _probe(path: Path, *, max_frames: int | None, max_size: tuple[int, int] | None = None) -> _Probe:
     """Open `path` and decode every frame to count them; raises VideoError (or
-    InvalidRequestError past `max_frames`)."""
+    InvalidRequestError past `max_frames`, or for a frame larger than `max_size` (w, h),
+    checked on the first frame before the rest is decoded)."""
     source = open_frames(path)
+    if max_size is not None and (source.info.width > max_size[0] or source.info.height > max_size[1]):
+        raise InvalidRequestError(f"video is {source.info.width}x{source.info.height}; the largest "
+                                  f"accepted is {max_size[0]}x{max_size[1]}")
     frames = 0
     for _ in source:
         frames += 1

@@ -120,10 +120,25 @@ def test_undecodable_uploads_are_refused_and_leave_nothing(client: TestClient, s
     ({"max_video_frames": 10}, ["more than 10 frames"]),
 ])
 def test_videos_over_the_configured_limits_are_refused(tmp_path: Path, samples_dir: Path, clip: Path,
-                                                      limit: dict, words: list[str]) -> None:
+                                                      limit: dict, words: list[str], monkeypatch) -> None:
+    from core import frames as frames_mod
+
+    decoded = []
+    real_iter = frames_mod.VideoFileSource.__iter__
+
+    def counting_iter(self):
+        for frame in real_iter(self):
+            decoded.append(1)
+            yield frame
+
+    monkeypatch.setattr(frames_mod.VideoFileSource, "__iter__", counting_iter)
     settings = make_settings(tmp_path, samples_dir, **limit)
     with TestClient(create_app(settings)) as client:
+        decoded.clear()
         assert_error(post_file(client, clip.read_bytes()), 422, *words)
+        # Refused as soon as the limit shows: a too-large frame before the clip is decoded,
+        # a too-long clip one frame past the limit.
+        assert len(decoded) == (0 if "max_video_frames" not in limit else limit["max_video_frames"] + 1)
         assert data_files(settings) == []
         assert uploads_listed(client) == []
 
