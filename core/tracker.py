@@ -21,6 +21,7 @@ from .appearance import (
     windows_to_xyxy,
 )
 from .bayes import select_candidate
+from .births import distinct_part, share_set, surround_similarity
 from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .motion import MotionDetector
 from .params import TrackerParams
@@ -267,41 +268,19 @@ class Tracker:
             track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
 
     def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> np.ndarray | None:
-        """The bounding box of a detection's moving pixels whose colours are rare around it.
-
-        A running average leaves a ghost where an object stood while the background was
-        learned; the ghost has the background's colours, the object has its own. None when
-        too little of the detection is distinctive."""
         p = self.params
         mask = self.detector.foreground_mask if self.detector is not None else None
         if p.distinct_share <= 0 or mask is None:
             return box_xywh
-        x, y, w, h = (int(v) for v in box_xywh)
-        mx, my = int(w * p.surround_pct / 100.0) + 1, int(h * p.surround_pct / 100.0) + 1
-        x1, y1 = max(0, x - mx), max(0, y - my)
-        x2, y2 = min(self.width, x + w + mx), min(self.height, y + h + my)
-        scheme = bin_scheme(p)
-        bins = bin_image(frame[y1:y2, x1:x2], scheme)
-        inside = np.zeros(bins.shape, bool)
-        inside[y - y1:y - y1 + h, x - x1:x - x1 + w] = True
-        moving = inside & (mask[y1:y2, x1:x2] > 0)
-        ring = normalise(histogram(bins, scheme.n_bins, (~inside).view(np.uint8)))
-        lut = np.append(ring < p.distinct_share, False)  # EXCLUDED (255) is never distinctive
-        keep = moving & lut[np.minimum(bins, scheme.n_bins)]
-        if np.count_nonzero(keep) < max(p.min_area_px // 2, 1):
-            return None
-        ys, xs = np.nonzero(keep)
-        return np.array([xs.min() + x1, ys.min() + y1, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
-                        dtype=np.float64)
+        return distinct_part(frame, box_xywh, mask, bin_scheme(p), surround_pct=p.surround_pct,
+                             rare_share=p.distinct_share, min_pixels=p.min_area_px // 2)
 
     def _count_still(self) -> None:
         mask = self.detector.foreground_mask if self.detector is not None else None
         if mask is None or self.params.max_still_frames == 0:
             return
         for track in self.tracks:
-            x, y, w, h = (int(round(v)) for v in track.box_xywh())
-            region = mask[max(0, y):max(0, y + h), max(0, x):max(0, x + w)]
-            moving = region.size and np.count_nonzero(region) >= self.params.still_coverage * region.size
+            moving = share_set(mask, track.box_xywh()) >= self.params.still_coverage
             track.still_frames = 0 if moving else track.still_frames + 1
 
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
@@ -321,29 +300,13 @@ class Tracker:
 
     def _changing(self, box_xywh: np.ndarray) -> bool:
         changed = None if self.detector is None else self.detector.changed_mask
-        if changed is None or self.params.birth_change_share <= 0:
-            return True
-        x, y, w, h = (int(v) for v in box_xywh)
-        region = changed[y:y + h, x:x + w]
-        return bool(region.size and np.count_nonzero(region) >= self.params.birth_change_share * region.size)
+        share = self.params.birth_change_share
+        return changed is None or share <= 0 or share_set(changed, box_xywh) >= share
 
     def _stands_out(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
-        """Whether a detection's colours differ from its surroundings: the background a moving
-        object uncovers (its ghost in a running average) looks like what is around it."""
         p = self.params
-        if p.birth_max_similarity >= 1.0:
-            return True
-        scheme = bin_scheme(p)
-        window = xywh_to_cxcywh(box_xywh)[None]
-        grow = 1.0 + 2.0 * p.surround_pct / 100.0
-        x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
-        x1, y1 = max(0, x1), max(0, y1)
-        x2, y2 = min(self.width, x2), min(self.height, y2)
-        integral = IntegralHistogram(bin_image(frame[y1:y2, x1:x2], scheme), scheme.n_bins, (int(x1), int(y1)))
-        inner = integral.counts(windows_to_xyxy(window))
-        ring = integral.counts(np.array([[x1, y1, x2, y2]])) - inner
-        similarity = float(bhattacharyya(normalise(inner), normalise(ring))[0])
-        return similarity <= p.birth_max_similarity
+        return p.birth_max_similarity >= 1.0 or surround_similarity(
+            frame, box_xywh, bin_scheme(p), surround_pct=p.surround_pct) <= p.birth_max_similarity
 
     # -- search ------------------------------------------------------------------------------
 
