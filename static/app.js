@@ -5,9 +5,19 @@ import { initToken, loadHealth } from "./js/api.js";
 import * as jobForm from "./js/jobform.js";
 import * as jobs from "./js/jobs.js";
 import * as results from "./js/results.js";
+import { state } from "./js/state.js";
 import { initUpload } from "./js/upload.js";
+import { parseHash, writtenHash } from "./js/urlstate.js";
 import { initVideos, loadVideos } from "./js/videos.js";
 import { loadViewer } from "./js/viewer.js";
+
+/** Open the job, frame and track the address names (a shared view), if the server has that job. */
+function openFromHash({ focus }) {
+  const wanted = parseHash(window.location.hash);
+  if (!wanted.job || !state.jobs.has(wanted.job)) return false;
+  results.openResults(wanted.job, { focus, frame: wanted.frame, track: wanted.track });
+  return true;
+}
 
 initUpload((video) => loadVideos(video.video_id));
 initVideos({ chosen: jobForm.chooseVideo, changed: jobForm.renderVideoSelect });
@@ -19,16 +29,23 @@ jobs.initJobs({
   open: (jobId) => results.openResults(jobId),
   updated: results.jobsUpdated,
   selected: results.openJobId,
-  // A first visit shows something alive: the newest job (e.g. the start-up demo).
-  firstList: (list) => { if (!results.openJobId() && list.length) results.openResults(list[0].job_id, { focus: false }); },
+  // The job the address names; else, on a first visit, something alive: the newest job
+  // (e.g. the start-up demo).
+  firstList: (list) => {
+    if (openFromHash({ focus: true })) return;
+    if (!results.openJobId() && list.length) results.openResults(list[0].job_id, { focus: false });
+  },
 });
-results.initResults(() => jobs.render(), jobs.cancelJob);
+results.initResults(() => jobs.render(), jobs.cancelJob, (job) => jobs.addJob(job));
+window.addEventListener("hashchange", () => {
+  if (window.location.hash !== writtenHash()) openFromHash({ focus: true });
+});
 
 function refreshAll() {
   loadHealth();
   loadVideos();
   jobForm.loadCatalog().then(results.catalogLoaded);
-  loadViewer();
+  loadViewer().then(results.viewerAvailable);
   jobs.schedulePoll(0);
 }
 

@@ -1,21 +1,34 @@
-// 4. Browsing a job's results: step or scrub through the frames with the boxes drawn over
-// them (tracked solid, lost dashed and faint), the fitness and path plots, the parameter
-// changes made while it ran, and the downloads. A running job shows its results so far and
-// follows its newest frame.
+// 4. Reviewing a job's results like a video analyst: play the frames at the clip's rate
+// (player.js prefetches them), step one frame or ten, jump to a track's first or last
+// frame, a frame-number box; a timeline of track lifetimes (timeline.js); the selected
+// track's panel (trackpanel.js); a fitness filter that hides weak boxes; corrections
+// (correct.js); exports; "open in viewer at this frame". The address holds job, frame
+// and track (urlstate.js). A running job shows its results so far and follows its newest frame.
 
-import { api, getFrame, hasToken } from "./api.js";
+import { api, hasToken } from "./api.js";
+import * as correct from "./correct.js";
+import { FrameRing, Player } from "./player.js";
 import { drawFitnessPlot, drawPathPlot, frameAtX, trackSeries } from "./plots.js";
 import { initRetune, updateRetune } from "./retune.js";
 import { jobTitle, state, videoById } from "./state.js";
+import { drawTimeline, frameAtTimelineX, rowAtTimelineY, timelineLayout, trackRuns } from "./timeline.js";
+import { renderTrackPanel } from "./trackpanel.js";
+import { writeHash } from "./urlstate.js";
 import { $, ACTIVE, dpr, el, fitCanvas, fmt, plural, shortId, trackColour } from "./util.js";
 
 const view = {
-  jobId: null, job: null, doc: null, loadedFor: null, video: null,
-  series: null, top: 0,
-  frame: 0, wanted: 0, loading: false, image: null, imageIndex: -1,
+  jobId: null, job: null, doc: null, shown: null, loadedFor: null, video: null,
+  byFrame: new Map(), series: null, top: 0, runs: null,
+  frame: 0, image: null, imageIndex: -1, selected: null, minFitness: 0,
   userMoved: false,  // the user picked a frame: stop following the newest one
 };
 let onSelect = () => {};
+let onJobCreated = () => {};
+let viewerEnabled = false;
+
+const ring = new FrameRing();
+const player = new Player({ ring, draw: onDraw, state: playState, ended: () => writeState(true) });
+window.psotrackPlayer = player;  // for the benchmark and the browser tests: stats(), frame
 
 export const openJobId = () => view.jobId;
 
@@ -24,21 +37,28 @@ const frameCount = () => Number(slider().max) + 1;
 
 // Opening a job ------------------------------------------------------------------------
 
-export async function openResults(jobId, { focus = true } = {}) {
+/** Open a job's results; `frame` and `track` (e.g. from the address) pick the view. */
+export async function openResults(jobId, { focus = true, frame = null, track = null } = {}) {
   const job = state.jobs.get(jobId);
   if (!job) return;
   if (view.jobId !== jobId) {
-    Object.assign(view, { doc: null, loadedFor: null, series: null, top: 0, image: null, imageIndex: -1,
-                          userMoved: false });
+    player.pause();
+    correct.reset();
+    Object.assign(view, { doc: null, shown: null, loadedFor: null, series: null, runs: null, top: 0, image: null,
+                          imageIndex: -1, userMoved: false, selected: null, byFrame: new Map() });
     // A running job opens at its newest tracked frame and follows it.
     view.frame = ACTIVE.has(job.status) ? Math.max(0, job.frames_done - 1) : 0;
   }
+  if (frame !== null) { view.frame = frame; view.userMoved = true; }
+  if (track !== null) view.selected = track;
   view.jobId = jobId;
   view.job = job;
   $("results-empty").hidden = true;
   $("results-body").hidden = false;
   onSelect();
   await load();
+  if (frame !== null) showFrame(frame);
+  writeState(true);
   if (focus) {
     $("results").focus({ preventScroll: true });
     $("results").scrollIntoView({ behavior: "smooth", block: "start" });
@@ -50,21 +70,24 @@ function videoForJob(job) {
     { video_id: job.video_id, name: jobTitle(job), frames: job.frames_total, width: 640, height: 480, fps: 25 };
 }
 
+const EXPORTS = [["download-mot", "mot", "mot.txt"], ["download-cvat", "cvat", "cvat.xml"],
+                 ["download-coco", "coco", "coco.json"], ["download-yolo", "yolo", "yolo.zip"]];
+
 async function load() {
   const job = view.job;
   view.video = videoForJob(job);
   const base = `/api/jobs/${job.job_id}`;
   $("download-json").href = `${base}/results`;
   $("download-json").setAttribute("download", `psotrack-${shortId(job.job_id)}.json`);
-  $("download-mot").href = `${base}/results.mot`;
-  $("download-mot").setAttribute("download", `psotrack-${shortId(job.job_id)}.mot.txt`);
+  for (const [id, format, suffix] of EXPORTS) {
+    $(id).href = `${base}/export?format=${format}`;
+    $(id).setAttribute("download", `psotrack-${shortId(job.job_id)}.${suffix}`);
+  }
   renderSummary();
   updateRetune();
   if (ACTIVE.has(job.status)) {
     setDownloadsEnabled(false);
-    Object.assign(view, { doc: null, loadedFor: null, series: null });
-    renderLegend();
-    renderParamChanges();
+    setDoc(null);
     setupScrubber(Math.max(1, job.frames_done));
     await loadLive(job);
     return;
@@ -73,19 +96,18 @@ async function load() {
   try {
     const doc = await api(`${base}/results`);
     if (view.jobId !== job.job_id) return;  // another job was opened meanwhile
-    view.doc = doc;
     view.loadedFor = job.job_id;
     if (doc.video && doc.video.width && !videoById(job.video_id)) {
-      view.video = { ...view.video, width: doc.video.width, height: doc.video.height, frames: doc.video.frames };
+      view.video = { ...view.video, width: doc.video.width, height: doc.video.height, frames: doc.video.frames, fps: doc.video.fps };
     }
-    Object.assign(view, trackSeries(doc));
+    setDoc(doc);
     setDownloadsEnabled(true);
     if (!view.userMoved) view.frame = 0;  // watched it run: now browse it from the start
     const partial = doc.complete === false ? ` Partial results: the job stopped after ${plural(doc.frames.length, "frame")}.` : "";
-    setNote(`${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}`);
-    setupScrubber(doc.frames.length);
-    renderLegend();
-    renderParamChanges();
+    const from = doc.start_frame ? ` Tracked from frame ${doc.start_frame}.` : "";
+    setNote(`${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}${from}`);
+    setupScrubber(docFrameCount(doc));
+    correct.jobOpened();
   } catch (error) {
     setDownloadsEnabled(false);
     setNote(`No results: ${error.detail}`, "error");
@@ -94,10 +116,37 @@ async function load() {
   renderSummary();
 }
 
+/** Frames to browse: the whole clip once it is complete, else up to the last one tracked. */
+function docFrameCount(doc) {
+  const last = doc.frames.length ? doc.frames[doc.frames.length - 1].frame : 0;
+  if (doc.complete === false || doc.in_progress) return last + 1;
+  return Math.max(last + 1, (doc.video && doc.video.frames) || 0);
+}
+
+/** A new results document (or null): derive what is drawn from it (a kept correction merged). */
+function setDoc(doc) {
+  view.doc = doc;
+  refreshShown();
+}
+
+function refreshShown() {
+  const shown = correct.displayDoc(view.doc);
+  view.shown = shown;
+  view.byFrame = new Map(shown ? shown.frames.map((f) => [f.frame, f]) : []);
+  Object.assign(view, shown ? trackSeries(shown) : { series: null, top: 0 });
+  view.runs = shown ? trackRuns(shown) : null;
+  if (shown && view.selected !== null && !view.runs.has(view.selected)) view.selected = null;
+  setupFilter();
+  renderLegend();
+  renderParamChanges();
+  correct.correctedDownload(view.doc);
+  drawPlots();
+  drawFrame();
+}
+
 // While a job runs the server answers GET .../results with the results so far (a looping
-// job: its latest complete pass). On 409 (queued, nothing tracked yet, or a server that
-// gives results only at the end) the frames tracked so far are shown without boxes, and
-// it is asked again a little later.
+// job: its latest complete pass). On 409 (queued, nothing tracked yet) the frames tracked
+// so far are shown without boxes, and it is asked again a little later.
 const LIVE_REFRESH_MS = 1000;
 const RETRY_MS = 3000;
 
@@ -109,18 +158,16 @@ async function loadLive(job) {
   try {
     const doc = await api(`/api/jobs/${job.job_id}/results`);
     if (view.jobId !== job.job_id || !ACTIVE.has(view.job.status)) return;
-    view.doc = doc;
-    Object.assign(view, trackSeries(doc));
+    setDoc(doc);
     setDownloadsEnabled(true);  // the results so far
     if (job.loop) view.liveAt = Date.now() + RETRY_MS;  // a new pass comes every few seconds at most
     setNote(job.loop
       ? `This job loops over the clip until it is cancelled; shown: its latest complete pass (${doc.frames.length} frames).`
       : `Tracking… results so far (${plural(doc.frames.length, "frame")}); they update while it runs.`);
     const atEnd = view.frame >= frameCount() - 1;
-    slider().max = String(Math.max(0, doc.frames.length - 1));
-    renderLegend();
-    renderParamChanges();
-    showFrame(atEnd && !view.userMoved ? doc.frames.length - 1 : view.frame);
+    const n = docFrameCount(doc);
+    slider().max = String(Math.max(0, n - 1));
+    if (!player.playing) showFrame(atEnd && !view.userMoved ? n - 1 : view.frame);
   } catch (error) {
     if (error.status === 409) view.liveAt = Date.now() + RETRY_MS;
     if (!view.doc) setNote(waiting);
@@ -136,11 +183,11 @@ export function jobsUpdated() {
   view.job = job;
   if (ACTIVE.has(job.status)) {
     if (Date.now() - (view.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
-    const n = Math.max(1, view.doc ? view.doc.frames.length : job.frames_done);
+    const n = Math.max(1, view.doc ? docFrameCount(view.doc) : job.frames_done);
     if (n !== frameCount()) {
       const atEnd = view.frame >= frameCount() - 1;
       slider().max = String(n - 1);
-      showFrame(atEnd && !view.userMoved ? n - 1 : view.frame);
+      if (!player.playing) showFrame(atEnd && !view.userMoved ? n - 1 : view.frame);
     }
     renderSummary();
   } else if (wasActive || view.loadedFor !== job.job_id) {
@@ -150,7 +197,7 @@ export function jobsUpdated() {
 }
 
 function setDownloadsEnabled(enabled) {
-  for (const id of ["download-json", "download-mot"]) {
+  for (const id of ["download-json", ...EXPORTS.map((e) => e[0])]) {
     const link = $(id);
     link.classList.toggle("disabled", !enabled);
     if (enabled) link.removeAttribute("aria-disabled");
@@ -166,7 +213,7 @@ function setNote(text, kind = "") {
 
 function renderSummary() {
   const { job, doc, video: v } = view;
-  const bits = [`${jobTitle(job)} (${v.width}×${v.height})`, `job ${shortId(job.job_id)}`, `${job.preset} preset`, job.status];
+  const bits = [`${jobTitle(job)} (${v.width}×${v.height}, ${fmt(v.fps || 25)} fps)`, `job ${shortId(job.job_id)}`, `${job.preset} preset`, job.status];
   if (doc) {
     bits.push(plural(doc.frames.length, "frame"), plural(doc.tracks.length, "track"));
     if (doc.timing && !doc.in_progress && doc.timing.frames_per_second > 0) bits.push(`${fmt(doc.timing.frames_per_second)} fps (${fmt(doc.timing.ms_per_frame)} ms per frame)`);
@@ -184,6 +231,7 @@ function renderSummary() {
 
 function setupScrubber(count) {
   slider().max = String(Math.max(0, count - 1));
+  $("frame-number").max = String(Math.max(0, count - 1));
   showFrame(Math.min(view.frame, Math.max(0, count - 1)));
 }
 
@@ -194,44 +242,72 @@ function userSeek(index) {
 }
 
 function showFrame(index) {
+  ring.setVideo(view.video.video_id, frameCount());
+  player.count = frameCount();
+  player.fps = view.video.fps || (view.doc && view.doc.video && view.doc.video.fps) || 25;
+  player.seek(index);
+}
+
+/** The player shows frame `index` (`image` null: the picture is still on its way). */
+function onDraw(index, image) {
   const n = frameCount();
-  index = Math.max(0, Math.min(n - 1, Math.round(index)));
   view.frame = index;
   slider().value = String(index);
   const label = `frame ${index} / ${n - 1}`;
   $("frame-label").textContent = label;
   slider().setAttribute("aria-valuetext", label);
+  if (document.activeElement !== $("frame-number")) $("frame-number").value = String(index);
   $("frame-prev").disabled = index <= 0;
   $("frame-next").disabled = index >= n - 1;
-  requestImage(index);
-  drawPlots();
-}
-
-/** Fetch frame `index`; while one is in flight only the newest request is kept. */
-async function requestImage(index) {
-  view.wanted = index;
-  if (view.loading) return;
-  view.loading = true;
-  try {
-    for (;;) {
-      const target = view.wanted;
-      const videoId = view.video.video_id;
-      let image = null;
-      try { image = await getFrame(videoId, target); } catch (error) { setNote(`Frame ${target}: ${error.detail}`, "error"); }
-      if (view.wanted !== target || view.video.video_id !== videoId) continue;
-      view.image = image;
-      view.imageIndex = target;
-      drawFrame();
-      drawPlots();
-      for (let k = 1; k <= 3; k += 1) if (target + k < frameCount()) getFrame(videoId, target + k).catch(() => {});
-      break;
-    }
-  } finally {
-    view.loading = false;
+  if (image) {
+    view.image = image;
+    view.imageIndex = index;
+    drawFrame();
   }
+  drawPlots();
+  writeState(false);
 }
 
-/** The frame with each track's box and id; tracked boxes solid, lost ones dashed and faint. */
+function playState(playing) {
+  const button = $("play-toggle");
+  button.textContent = playing ? "❚❚ Pause" : "▶ Play";
+  button.setAttribute("aria-pressed", playing ? "true" : "false");
+  $("frame-canvas").dataset.playing = playing ? "1" : "0";
+  if (!playing) writeState(true);
+}
+
+function writeState(now) {
+  if (view.jobId) writeHash({ job: view.jobId, frame: view.frame, track: view.selected }, { now });
+}
+
+/** Whether a box passes the fitness filter. */
+const visible = (t) => !(view.minFitness > 0) || (Number.isFinite(t.fitness) && t.fitness >= view.minFitness);
+
+function strokeBox(ctx, t, { scale, d, w, colour, lost, width, dash, label }) {
+  const [x, y, bw, bh] = t.box.map((c) => c * scale);
+  ctx.save();
+  ctx.strokeStyle = colour;
+  ctx.lineWidth = width;
+  if (lost) ctx.globalAlpha = 0.45;
+  if (dash) ctx.setLineDash(dash);
+  ctx.strokeRect(x, y, bw, bh);
+  if (label) {
+    ctx.setLineDash([]);
+    ctx.font = `bold ${Math.round(12 * d)}px system-ui, sans-serif`;
+    const tw = ctx.measureText(label).width + 6 * d;
+    const th = 16 * d;
+    const lx = Math.min(Math.max(0, x), w - tw);
+    const ly = y - th >= 0 ? y - th : Math.max(0, y) + width;  // above the box, or inside at the top edge
+    ctx.fillStyle = colour;
+    ctx.fillRect(lx, ly, tw, th);
+    ctx.fillStyle = "#000";
+    ctx.fillText(label, lx + 3 * d, ly + 12 * d);
+  }
+  ctx.restore();
+}
+
+/** The frame with each track's box and id; tracked boxes solid, lost ones dashed and faint;
+ * the selected track thicker; a correction's new boxes white. */
 export function drawFrame() {
   if (!view.jobId) return;
   const canvas = $("frame-canvas");
@@ -242,70 +318,108 @@ export function drawFrame() {
   ctx.fillRect(0, 0, w, h);
   if (view.image) ctx.drawImage(view.image, 0, 0, w, h);
   const index = view.imageIndex;
-  const frame = view.doc && view.doc.frames[index];
+  const frame = view.byFrame.get(index);
   const showLost = $("show-lost").checked;
   const showIds = $("show-ids").checked;
   const d = dpr();
   const line = Math.max(2, Math.round(2 * d));
   const described = [];
+  let hidden = 0;
   // Lost boxes first, so that a tracked box is never drawn under a faint one.
   const tracks = [...(frame ? frame.tracks : [])].sort((a, b) => (a.state === "tracked") - (b.state === "tracked"));
   for (const t of tracks) {
     const lost = t.state !== "tracked";
     if (lost && !showLost) continue;
-    const [x, y, bw, bh] = t.box.map((c) => c * scale);
-    const colour = trackColour(t.id);
-    ctx.save();
-    ctx.strokeStyle = colour;
-    ctx.lineWidth = line;
-    if (lost) {
-      ctx.globalAlpha = 0.45;
-      ctx.setLineDash([6 * d, 5 * d]);
-    }
-    ctx.strokeRect(x, y, bw, bh);
-    if (showIds) {
-      const text = `${t.id}${lost ? " lost" : ""}`;
-      ctx.setLineDash([]);
-      ctx.font = `bold ${Math.round(12 * d)}px system-ui, sans-serif`;
-      const tw = ctx.measureText(text).width + 6 * d;
-      const th = 16 * d;
-      const lx = Math.min(Math.max(0, x), w - tw);
-      const ly = y - th >= 0 ? y - th : Math.max(0, y) + line;  // above the box, or inside at the top edge
-      ctx.fillStyle = colour;
-      ctx.fillRect(lx, ly, tw, th);
-      ctx.fillStyle = "#000";
-      ctx.fillText(text, lx + 3 * d, ly + 12 * d);
-    }
-    ctx.restore();
+    if (!visible(t)) { hidden += 1; continue; }
+    const selected = t.id === view.selected;
+    strokeBox(ctx, t, { scale, d, w, colour: trackColour(t.id), lost, width: selected ? line * 2 : line,
+                        dash: lost ? [6 * d, 5 * d] : null, label: showIds ? `${t.id}${lost ? " lost" : ""}` : "" });
     const [bx, by, bW, bH] = t.box.map(Math.round);
     described.push(`track ${t.id} ${t.state} at x ${bx}, y ${by}, ${bW} by ${bH}`);
   }
+  for (const t of correct.overlayAt(index)) {
+    strokeBox(ctx, t, { scale, d, w, colour: "#ffffff", lost: t.state !== "tracked", width: line,
+                        dash: t.state !== "tracked" ? [6 * d, 5 * d] : null, label: `${t.id} new` });
+    const [bx, by, bW, bH] = t.box.map(Math.round);
+    described.push(`new track ${t.id} ${t.state} at x ${bx}, y ${by}, ${bW} by ${bH}`);
+  }
+  const drawn = correct.drawnBox();
+  if (drawn) {
+    strokeBox(ctx, { box: drawn }, { scale, d, w, colour: "#ffffff", lost: false, width: line, dash: [4 * d, 3 * d], label: "" });
+  }
   canvas.dataset.frame = String(index);
   canvas.dataset.scale = String(scale);
-  canvas.setAttribute("aria-label", `Frame ${index}: ${described.length ? described.join("; ") : "no boxes"}`);
+  canvas.dataset.hidden = String(hidden);
+  canvas.setAttribute("aria-label", `Frame ${index}: ${described.length ? described.join("; ") : "no boxes"}` +
+    (hidden ? `; ${hidden} below the fitness filter` : ""));
 }
 
 export function drawPlots() {
   if (!view.jobId) return;
+  const live = view.job && ACTIVE.has(view.job.status);
   drawFitnessPlot($("fitness-plot"), {
     series: view.series, top: view.top, frames: frameCount(), current: view.frame,
     threshold: view.doc && view.doc.params ? view.doc.params.fitness_threshold : undefined,
-    message: view.job && ACTIVE.has(view.job.status) ? "fitness appears when the job ends" : "no results",
+    message: live ? "fitness appears when the job ends" : "no results",
   });
   drawPathPlot($("path-plot"), { series: view.series, video: view.video, image: view.image, current: view.frame });
+  drawTimeline($("timeline"), {
+    runs: view.runs, frames: frameCount(), current: view.frame, selected: view.selected,
+    markers: (view.shown ? view.shown.param_changes || [] : []).slice(1).map((c) => c.frame),
+    message: view.shown ? "no tracks" : (live ? "tracks appear as the job runs" : "no results"),
+  });
+  renderTrackPanel({ doc: view.shown, series: view.series, id: view.selected, frames: frameCount(), current: view.frame });
 }
 
-// Legend and parameter changes ---------------------------------------------------------
+// Tracks: legend, selection, filter ------------------------------------------------------
+
+function trackIds() {
+  return view.runs ? [...view.runs.keys()] : [];
+}
+
+function selectTrack(id, { seek = false } = {}) {
+  view.selected = id;
+  for (const li of $("track-legend").querySelectorAll("li[data-track-id]")) {
+    li.classList.toggle("selected", Number(li.dataset.trackId) === id);
+  }
+  correct.trackSelected(id);
+  const span = spanOf(id);
+  if (seek && span && (view.frame < span[0] || view.frame > span[1])) userSeek(span[0]);
+  drawFrame();
+  drawPlots();
+  writeState(true);
+}
+
+/** [first, last] frame of track `id` in the shown results (any state), or null. */
+function spanOf(id) {
+  const runs = view.runs && view.runs.get(id);
+  return runs && runs.length ? [runs[0].start, runs[runs.length - 1].end] : null;
+}
 
 function renderLegend() {
-  const doc = view.doc;
-  const items = (doc ? doc.tracks : []).map((t) => el("li", { "data-track-id": t.id },
+  const doc = view.shown;
+  const items = (doc ? doc.tracks : []).map((t) => el("li", { "data-track-id": t.id, class: t.id === view.selected ? "selected" : "" },
     el("span", { class: "swatch", style: `background:${trackColour(t.id)}`, "aria-hidden": "true" }),
-    el("span", { text: `id ${t.id}: frames ${t.first_frame}–${t.last_frame}` }),
+    el("button", { type: "button", class: "link-button", text: `id ${t.id}: frames ${t.first_frame}–${t.last_frame}`,
+                   "aria-label": `Select track ${t.id}`, onclick: () => selectTrack(t.id, { seek: true }) }),
     el("button", { type: "button", class: "link-button", text: "go to start",
-                   "aria-label": `Go to the first frame of track ${t.id}`, onclick: () => userSeek(t.first_frame) })));
+                   "aria-label": `Go to the first frame of track ${t.id}`, onclick: () => { selectTrack(t.id); userSeek(t.first_frame); } })));
   if (doc && !items.length) items.push(el("li", { text: "No tracks were found in this clip." }));
   $("track-legend").replaceChildren(...items);
+}
+
+function setupFilter() {
+  const input = $("fitness-filter");
+  const top = Math.max(1, view.top || 0) * 1.15;
+  input.max = top.toFixed(2);
+  input.step = "0.01";
+  if (view.minFitness > top) view.minFitness = top;
+  input.value = String(view.minFitness);
+  renderFilterLabel();
+}
+
+function renderFilterLabel() {
+  $("fitness-filter-value").textContent = view.minFitness > 0 ? `≥ ${fmt(view.minFitness, 2)}` : "off";
 }
 
 function renderParamChanges() {
@@ -341,12 +455,37 @@ export function catalogLoaded() {
   if (view.doc) renderParamChanges();
 }
 
+/** Whether the live viewer runs (it enables "open in viewer at this frame"). */
+export function viewerAvailable(enabled) {
+  viewerEnabled = Boolean(enabled);
+  const button = $("open-in-viewer");
+  button.disabled = !viewerEnabled;
+  button.title = viewerEnabled ? "" : "The live viewer is not running on this server (started with --no-viewer).";
+}
+
+async function openInViewer() {
+  if (!view.doc || !viewerEnabled) return;
+  player.pause();
+  const node = $("viewer-replay-message");
+  try {
+    const answer = await api(`/api/jobs/${view.jobId}/replay`, { method: "POST", body: { frame: view.frame } });
+    onJobCreated(answer.job);
+    node.className = "message ok";
+    node.textContent = `Replaying job ${shortId(view.jobId)} exactly (its seed and parameters) up to frame ${answer.frame} ` +
+      `as job ${shortId(answer.job.job_id)}; the viewer below pauses there. Step, resume or cancel it from the viewer or the job list.`;
+    $("viewer").scrollIntoView({ behavior: "smooth", block: "start" });
+  } catch (error) {
+    node.className = "message error";
+    node.textContent = `The replay could not be started: ${error.detail}`;
+  }
+}
+
 // Controls -----------------------------------------------------------------------------
 
 async function download(event) {
   const link = event.currentTarget;
   if (link.classList.contains("disabled")) { event.preventDefault(); return; }
-  if (!hasToken()) return;  // a plain link does it
+  if (!hasToken() || link.href.startsWith("blob:")) return;  // a plain link does it
   // With a token a plain link cannot send it: fetch the file and save the blob.
   event.preventDefault();
   try {
@@ -362,28 +501,63 @@ async function download(event) {
   }
 }
 
-/** selected(): the open job changed (the job list highlights it); cancel(jobId). */
-export function initResults(selected, cancel) {
+/** The keys of a video review tool (CVAT's among them). */
+function onKey(event) {
+  if (!view.jobId || event.altKey || event.ctrlKey || event.metaKey) return;
+  const target = event.target;
+  if (target && target.closest && target.closest("input, select, textarea, [contenteditable]")) return;
+  const key = event.key;
+  const step = event.shiftKey ? 10 : 1;
+  if (key === " " || key === "Spacebar") {
+    if (target && target.closest && target.closest("button, a, summary")) return;  // they take Space themselves
+    event.preventDefault();
+    if (!player.playing) view.userMoved = true;
+    player.toggle();
+  } else if (key === "ArrowLeft" || key === "ArrowRight" || key === "d" || key === "f" || key === "D" || key === "F") {
+    event.preventDefault();
+    const back = key === "ArrowLeft" || key.toLowerCase() === "d";
+    userSeek(view.frame + (back ? -step : step));
+  } else if (key === "Home" || key === "End") {
+    event.preventDefault();
+    const span = view.selected !== null ? spanOf(view.selected) : null;
+    userSeek(key === "Home" ? (span ? span[0] : 0) : (span ? span[1] : frameCount() - 1));
+  } else if (key === "ArrowUp" || key === "ArrowDown") {
+    const ids = trackIds();
+    if (!ids.length) return;
+    event.preventDefault();
+    const at = ids.indexOf(view.selected);
+    const next = at < 0 ? (key === "ArrowDown" ? 0 : ids.length - 1)
+                        : Math.max(0, Math.min(ids.length - 1, at + (key === "ArrowDown" ? 1 : -1)));
+    selectTrack(ids[next]);
+  }
+}
+
+/** selected(): the open job changed (the job list highlights it); cancel(jobId); created(job): a job the page started. */
+export function initResults(selected, cancel, created = () => {}) {
   onSelect = selected;
+  onJobCreated = created;
   $("results-cancel").addEventListener("click", () => { if (view.jobId) cancel(view.jobId); });
   initRetune(() => view.job);
   slider().addEventListener("input", () => userSeek(Number(slider().value)));
   $("frame-prev").addEventListener("click", () => userSeek(view.frame - 1));
   $("frame-next").addEventListener("click", () => userSeek(view.frame + 1));
+  $("frame-back10").addEventListener("click", () => userSeek(view.frame - 10));
+  $("frame-fwd10").addEventListener("click", () => userSeek(view.frame + 10));
+  $("play-toggle").addEventListener("click", () => { view.userMoved = true; player.toggle(); });
+  const number = $("frame-number");
+  const go = () => { if (number.value.trim() !== "" && Number.isFinite(Number(number.value))) userSeek(Number(number.value)); };
+  number.addEventListener("change", go);
+  number.addEventListener("keydown", (event) => { if (event.key === "Enter") { event.preventDefault(); go(); } });
   $("show-lost").addEventListener("change", drawFrame);
   $("show-ids").addEventListener("change", drawFrame);
-  $("download-json").addEventListener("click", download);
-  $("download-mot").addEventListener("click", download);
-
-  // Left / Right step a frame anywhere on the page except in inputs (the slider has its own).
-  document.addEventListener("keydown", (event) => {
-    if (!view.jobId || event.altKey || event.ctrlKey || event.metaKey) return;
-    if (event.key !== "ArrowLeft" && event.key !== "ArrowRight") return;
-    const target = event.target;
-    if (target && target.closest && target.closest("input, select, textarea, [contenteditable]")) return;
-    event.preventDefault();
-    userSeek(view.frame + (event.key === "ArrowLeft" ? -1 : 1));
+  $("fitness-filter").addEventListener("input", () => {
+    view.minFitness = Number($("fitness-filter").value) || 0;
+    renderFilterLabel();
+    drawFrame();
   });
+  for (const id of ["download-json", "download-corrected", ...EXPORTS.map((e) => e[0])]) $(id).addEventListener("click", download);
+  $("open-in-viewer").addEventListener("click", openInViewer);
+  document.addEventListener("keydown", onKey);
 
   // Click or drag on the fitness plot to go to that frame.
   const plot = $("fitness-plot");
@@ -395,4 +569,33 @@ export function initResults(selected, cancel) {
   });
   plot.addEventListener("pointermove", (event) => { if (dragging) userSeek(frameAtX(plot, event.clientX, frameCount())); });
   plot.addEventListener("pointerup", () => { dragging = false; });
+
+  // The timeline: click (or drag) to seek; a click on a row selects its track.
+  const timeline = $("timeline");
+  let scrubbing = false;
+  const at = (event) => {
+    const rect = timeline.getBoundingClientRect();
+    const layout = timelineLayout(rect.width, trackIds().length, frameCount());
+    return { frame: frameAtTimelineX(layout, event.clientX - rect.left),
+             row: rowAtTimelineY(layout, event.clientY - rect.top, trackIds().length) };
+  };
+  timeline.addEventListener("pointerdown", (event) => {
+    scrubbing = true;
+    timeline.setPointerCapture(event.pointerId);
+    const { frame, row } = at(event);
+    if (row >= 0) view.selected = trackIds()[row];
+    userSeek(frame);
+    if (row >= 0) selectTrack(trackIds()[row]);
+  });
+  timeline.addEventListener("pointermove", (event) => { if (scrubbing) userSeek(at(event).frame); });
+  timeline.addEventListener("pointerup", () => { scrubbing = false; writeState(true); });
+
+  correct.initCorrect({
+    view: () => ({ jobId: view.jobId, job: view.job, doc: view.doc, frame: view.frame, video: view.video, selected: view.selected }),
+    redraw: drawFrame,
+    seek: userSeek,
+    pause: () => player.pause(),
+    changed: refreshShown,
+    jobCreated: (job) => onJobCreated(job),
+  });
 }

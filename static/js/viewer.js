@@ -1,4 +1,5 @@
 // 5. The live viser viewer: an iframe to it (and a link) when the server runs it.
+// `loadViewer()` resolves to whether it runs.
 
 import { api } from "./api.js";
 import { $, el } from "./util.js";
@@ -23,6 +24,7 @@ export async function loadViewer() {
     wrap.hidden = false;
     $("viewer-link").href = url;
     $("viewer-link").target = "_blank";
+    return true;
   } else {
     const url = `${window.location.protocol}//${host}:${DEFAULT_VIEWER_PORT}/`;
     message.replaceChildren(
@@ -31,4 +33,5 @@ export async function loadViewer() {
       "When it runs it is usually at ", link(url, url), ".");
     wrap.hidden = true;
   }
+  return false;
 }

@@ -1,0 +1,348 @@
+"""Reviewing results in the web UI like a video analyst: headless Chromium (Playwright) against
+a real `psotrack serve` process, on a generated clip with exact ground truth.
+
+The keyboard player (frame after Right, Shift+Right, Left, D/F, Home/End, Space), the
+address reopening the same job, frame and track, the timeline (a click at a known x goes to
+that frame), a correction re-tracked from a drawn box (the new job starts at frame N with
+that very box) kept and downloaded merged, and every export download parsed.
+
+Screenshots go to artifacts/screenshots/ (gitignored).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import httpx
+import numpy as np
+import pytest
+
+from core.exports import merge_correction
+from core.synth import render_scene, tiny_scene, write_video
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+REPO = Path(__file__).resolve().parents[1]
+SHOTS = REPO / "artifacts" / "screenshots"
+W, H, FRAMES = 320, 240, 40
+CORRECT_AT = 15
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium"),
+]
+
+sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
+expect = sync_api.expect
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def gt() -> np.ndarray:
+    return render_scene(tiny_scene(W, H, FRAMES), seed=5).gt
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    data_dir = tmp_path_factory.mktemp("data")
+    port = _free_port()
+    log = (data_dir / "serve.log").open("w")
+    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viewer-port", str(_free_port()),
+         "--data-dir", str(data_dir), "--no-viewer", "--no-demo"],
+        cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            if process.poll() is not None:
+                raise AssertionError(f"psotrack serve exited {process.returncode}: {(data_dir / 'serve.log').read_text()}")
+            try:
+                if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert time.monotonic() < deadline, "psotrack serve did not answer /api/health within 30 s"
+            time.sleep(0.1)
+        yield base
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        log.close()
+
+
+def _wait_done(base: str, job_id: str) -> dict:
+    deadline = time.monotonic() + 30
+    while (job := httpx.get(f"{base}/api/jobs/{job_id}").json())["status"] in ("queued", "running"):
+        assert time.monotonic() < deadline, f"job {job_id} did not finish"
+        time.sleep(0.05)
+    assert job["status"] == "done", job
+    return job
+
+
+@pytest.fixture(scope="module")
+def job(server: str, gt: np.ndarray, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """A finished single-target job on the uploaded clip: {job_id, video_id, doc}."""
+    spec = tiny_scene(W, H, FRAMES)
+    path = write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", render_scene(spec, seed=5).frames, spec.fps)
+    video = httpx.post(f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}).json()
+    init = [float(v) for v in gt[gt[:, 0] == 0][0][2:6]]
+    job_id = httpx.post(f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init}).json()["job_id"]
+    _wait_done(server, job_id)
+    return {"job_id": job_id, "video_id": video["video_id"],
+            "doc": httpx.get(f"{server}/api/jobs/{job_id}/results").json()}
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    with sync_api.sync_playwright() as playwright:
+        instance = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            yield instance
+        finally:
+            instance.close()
+
+
+@pytest.fixture
+def open_page(browser, server: str):
+    contexts, errors = [], []
+
+    def opener(hash_: str = ""):
+        context = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+        contexts.append(context)
+        page = context.new_page()
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.set_default_timeout(15_000)
+        page.goto(f"{server}/{hash_}")
+        return page
+
+    yield opener
+    for context in contexts:
+        context.close()
+    assert not errors, f"JavaScript errors on the page: {errors}"
+
+
+def _shot(page, name: str, selector: str = "#results") -> None:
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    page.locator(selector).screenshot(path=str(SHOTS / name))
+
+
+def _at(page, frame: int) -> None:
+    """The frame shown (the picture drawn) is `frame`."""
+    page.wait_for_selector(f"#frame-canvas[data-frame='{frame}']")
+    expect(page.locator("#frame-label")).to_have_text(f"frame {frame} / {FRAMES - 1}")
+
+
+def _stable_box(page, selector: str) -> dict:
+    """The element's box once scrolling and layout have settled."""
+    previous = None
+    for _ in range(100):
+        box = page.locator(selector).bounding_box()
+        if box == previous:
+            return box
+        previous = box
+        page.wait_for_timeout(60)
+    raise AssertionError(f"{selector} keeps moving")
+
+
+def _open(open_page, job: dict, hash_: str = ""):
+    page = open_page(hash_ or f"#job={job['job_id']}")
+    _at(page, 0 if not hash_ else int(hash_.split("frame=")[1].split("&")[0]))
+    page.click("#results-title")  # keys go to the page, not to a control
+    return page
+
+
+# Tests ---------------------------------------------------------------------------------
+
+
+def test_keyboard_player(open_page, job: dict) -> None:
+    page = _open(open_page, job)
+    for key, frame in (("ArrowRight", 1), ("Shift+ArrowRight", 11), ("ArrowLeft", 10), ("f", 11), ("d", 10),
+                       ("Shift+ArrowLeft", 0), ("ArrowLeft", 0)):
+        page.keyboard.press(key)
+        _at(page, frame)
+    # Home / End: the selected track's first and last frame (Down selects the first track).
+    page.keyboard.press("ArrowDown")
+    expect(page.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
+    page.keyboard.press("End")
+    _at(page, FRAMES - 1)
+    page.keyboard.press("Home")
+    _at(page, 0)
+    # The frame-number box.
+    page.fill("#frame-number", "23")
+    page.press("#frame-number", "Enter")
+    _at(page, 23)
+    # Space plays at the clip's rate, Space again pauses.
+    page.click("#results-title")
+    page.keyboard.press("Home")
+    page.keyboard.press("Space")
+    expect(page.locator("#play-toggle")).to_have_attribute("aria-pressed", "true")
+    page.wait_for_timeout(600)
+    page.keyboard.press("Space")
+    expect(page.locator("#play-toggle")).to_have_attribute("aria-pressed", "false")
+    stats = page.evaluate("window.psotrackPlayer.stats()")
+    shown = page.evaluate("window.psotrackPlayer.frame")
+    assert 5 <= shown <= 25, shown  # about 0.6 s at 25 fps
+    # Every frame drawn in turn (none skipped); at most one stall (a loaded machine).
+    assert stats["drawn"] == shown and stats["stalls"] <= 1, json.dumps(stats)
+    _at(page, shown)
+    # The panel of the selected track.
+    doc = job["doc"]
+    expect(page.locator("[data-stat=first]")).to_have_text("0")
+    expect(page.locator("[data-stat=last]")).to_have_text(str(FRAMES - 1))
+    lost = sum(1 for f in doc["frames"] for t in f["tracks"] if t["state"] == "lost")
+    expect(page.locator("[data-stat=lost]")).to_have_text(str(lost))
+    fitness = [t["fitness"] for f in doc["frames"][1:] for t in f["tracks"] if t["state"] == "tracked"]
+    expect(page.locator("[data-stat=min]")).to_have_text(f"{min(fitness):.3f}")
+    _shot(page, "review-1-player.png")
+
+
+def test_fitness_filter_hides_weak_boxes(open_page, job: dict) -> None:
+    page = _open(open_page, job, f"#job={job['job_id']}&frame=12&track=1")
+    fitness = next(t["fitness"] for t in job["doc"]["frames"][12]["tracks"])
+    assert "track 1 tracked" in page.get_attribute("#frame-canvas", "aria-label")
+    page.eval_on_selector("#fitness-filter", f"s => {{ s.value = {fitness + 0.01}; s.dispatchEvent(new Event('input')); }}")
+    page.wait_for_selector("#frame-canvas[data-hidden='1']")
+    assert "track 1" not in page.get_attribute("#frame-canvas", "aria-label")
+    page.eval_on_selector("#fitness-filter", f"s => {{ s.value = {fitness - 0.01}; s.dispatchEvent(new Event('input')); }}")
+    page.wait_for_selector("#frame-canvas[data-hidden='0']")
+
+
+def test_address_reopens_the_same_view_and_timeline_seeks(open_page, job: dict) -> None:
+    page = _open(open_page, job)
+    # A click on the timeline at the middle of frame 27's cell, on track 1's row.
+    page.locator("#timeline").scroll_into_view_if_needed()
+    box = _stable_box(page, "#timeline")
+    data = page.eval_on_selector("#timeline", "c => ({...c.dataset})")
+    x0, x1, frames = float(data["x0"]), float(data["x1"]), int(data["frames"])
+    assert frames == FRAMES
+    y = float(data["rowTop"]) + float(data["rowHeight"]) / 2
+    page.mouse.click(box["x"] + x0 + (27 + 0.5) * (x1 - x0) / frames, box["y"] + y)
+    _at(page, 27)
+    expect(page.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
+    page.keyboard.press("Shift+ArrowRight")
+    _at(page, 37)
+    page.wait_for_function("location.hash.includes('frame=37')")
+    url = page.url
+    assert f"job={job['job_id']}" in url and "track=1" in url
+    _shot(page, "review-2-timeline.png")
+
+    again = open_page(url[url.index("#"):])
+    _at(again, 37)
+    expect(again.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
+    expect(again.locator("#track-panel-title")).to_contain_text("Track 1")
+
+
+def test_exports_download_and_parse(open_page, job: dict) -> None:
+    page = _open(open_page, job)
+    doc = job["doc"]
+    tracked = {(f["frame"], t["id"]): t["box"] for f in doc["frames"] for t in f["tracks"] if t["state"] == "tracked"}
+    files = {}
+    for link in ("mot", "cvat", "coco", "yolo"):
+        with page.expect_download() as info:
+            page.click(f"#download-{link}")
+        files[link] = (info.value.suggested_filename, Path(info.value.path()).read_bytes())
+    name, mot = files["mot"]
+    assert name.endswith(".mot.txt")
+    rows = [line.split(",") for line in mot.decode().splitlines()]
+    assert {(int(r[0]) - 1, int(r[1])) for r in rows} == set(tracked)
+    name, cvat = files["cvat"]
+    assert name.endswith(".cvat.xml")
+    boxes = {(int(b.get("frame")), int(t.get("id"))): b for t in ET.fromstring(cvat).iter("track") for b in t.iter("box")}
+    for key, (x, y, w, h) in tracked.items():
+        b = boxes[key]
+        assert b.get("outside") == "0"
+        assert [float(b.get(k)) for k in ("xtl", "ytl", "xbr", "ybr")] == pytest.approx([x, y, x + w, y + h], abs=0.011)
+    name, coco = files["coco"]
+    assert name.endswith(".coco.json")
+    assert len(json.loads(coco)["annotations"]) == len(tracked)
+    name, yolo = files["yolo"]
+    assert name.endswith(".yolo.zip")
+    with zipfile.ZipFile(io.BytesIO(yolo)) as archive:
+        lines = [line for n in archive.namelist() if n.startswith("labels/") for line in archive.read(n).decode().splitlines()]
+    assert len(lines) == len(tracked) and all(len(line.split()) == 6 for line in lines)
+
+
+def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict, gt: np.ndarray) -> None:
+    page = _open(open_page, job, f"#job={job['job_id']}&frame={CORRECT_AT}")
+    page.select_option("#correct-track", label="a new track (id 2)")
+    page.click("#correct-draw")
+    expect(page.locator("#frame-canvas")).to_have_class("drawing")
+    # Drag the mover's true box on frame N.
+    _, _, gx, gy, gw, gh, _ = gt[gt[:, 0] == CORRECT_AT][0]
+    rect = _stable_box(page, "#frame-canvas")
+    sx, sy = rect["width"] / W, rect["height"] / H
+    page.mouse.move(rect["x"] + gx * sx + 0.5, rect["y"] + gy * sy + 0.5)
+    page.mouse.down()
+    page.mouse.move(rect["x"] + (gx + gw / 2) * sx, rect["y"] + (gy + gh / 2) * sy, steps=3)
+    page.mouse.move(rect["x"] + (gx + gw) * sx + 0.5, rect["y"] + (gy + gh) * sy + 0.5, steps=3)
+    page.mouse.up()
+    try:
+        expect(page.locator("#correct-compare")).to_be_visible(timeout=30_000)
+    except AssertionError:
+        _shot(page, "debug.png")
+        raise AssertionError(page.inner_text("#correct-message")) from None
+    _at(page, CORRECT_AT)
+    assert "new track 2 tracked" in page.get_attribute("#frame-canvas", "aria-label")
+    _shot(page, "review-3-correction-compare.png")
+
+    # The new job: from frame N, in single-target mode, its first box the drawn one.
+    newest = max(httpx.get(f"{server}/api/jobs").json(), key=lambda j: j["created_at"])
+    assert newest["job_id"] != job["job_id"] and newest["init"] is not None
+    drawn = newest["init"]
+    assert drawn == pytest.approx([gx, gy, gw, gh], abs=2)
+    fresh = httpx.get(f"{server}/api/jobs/{newest['job_id']}/results").json()
+    assert fresh["start_frame"] == CORRECT_AT and fresh["frames"][0]["frame"] == CORRECT_AT
+    assert fresh["frames"][0]["tracks"][0]["box"] == drawn
+
+    # Keep it: two tracks now; Up / Down move between them; the merged download.
+    page.click("#correct-keep")
+    expect(page.locator("#track-legend li[data-track-id]")).to_have_count(2)
+    page.click("#results-title")
+    page.keyboard.press("ArrowDown")
+    page.keyboard.press("ArrowDown")
+    expect(page.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "2")
+    page.keyboard.press("Home")
+    _at(page, CORRECT_AT)
+    page.keyboard.press("ArrowUp")
+    expect(page.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
+    with page.expect_download() as info:
+        page.click("#download-corrected")
+    merged = json.loads(Path(info.value.path()).read_text())
+    assert merged == merge_correction(job["doc"], fresh, track_id=2, from_frame=CORRECT_AT)
+    _shot(page, "review-4-correction-kept.png")
+
+    # The page remembers the choice (a new tab of the same browser profile).
+    again = page.context.new_page()
+    again.goto(page.url.split("#")[0] + f"#job={job['job_id']}&frame={CORRECT_AT + 1}")
+    _at(again, CORRECT_AT + 1)
+    expect(again.locator("#track-legend li[data-track-id]")).to_have_count(2, timeout=10_000)
+    expect(again.locator("#correct-legend")).to_contain_text("Kept")
+
+    # The page's merge for an existing track is the core's too.
+    js = page.evaluate("""async ([old, fresh, n]) => {
+        const m = await import('/static/js/correct.js');
+        return m.mergeCorrection(old, fresh, {trackId: 1, fromFrame: n}); }""", [job["doc"], fresh, CORRECT_AT])
+    assert js == merge_correction(job["doc"], fresh, track_id=1, from_frame=CORRECT_AT)
