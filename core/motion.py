@@ -51,7 +51,7 @@ class MotionDetector:
         # Pixels that changed over the last two frames: a moving object changes at its edges,
         # the background it uncovered (a ghost in the running average) does not.
         self.changed_mask: np.ndarray | None = None
-        self._recent_grey: list[np.ndarray] = []  # the last two (blurred) frames
+        self._recent_grey: list[np.ndarray] = []  # the last two blurred colour frames
 
     def set_params(self, params: TrackerParams) -> None:
         if params.detector != self.params.detector:
@@ -70,11 +70,14 @@ class MotionDetector:
         if self._background is None or self._background.shape != grey.shape:
             self._background = grey.astype(np.float32)
             self._recent_grey = []
-        self._recent_grey = [*self._recent_grey[-1:], grey]
-        changed = cv2.absdiff(grey, self._recent_grey[0])
+        # Frame-to-frame change is taken in colour whatever the background uses: an object
+        # can match its background's grey level and still change every pixel's colour.
+        blurred = cv2.GaussianBlur(frame_bgr, (p.blur_px | 1,) * 2, 0) if p.blur_px > 1 else frame_bgr
+        self._recent_grey = [*self._recent_grey[-1:], blurred]
+        changed = _channel_max(cv2.absdiff(blurred, self._recent_grey[0]))
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
-            changed, difference = _channel_max(changed), _channel_max(difference)
+            difference = _channel_max(difference)
         self.changed_mask = np.where(changed > p.fg_threshold, 255, 0).astype(np.uint8)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
         # While the background is being built, average the first frames equally.
