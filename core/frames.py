@@ -158,6 +158,72 @@ class VideoFileSource:
             capture.release()
 
 
+class FrameReader:
+    """Frames of a video file by index, cheap when they are asked for roughly in order (a
+    player's prefetch): the capture stays open where it stopped, a frame a little ahead is
+    reached by decoding forward (the frames passed are kept), and the last `keep` decoded
+    frames answer requests that arrive slightly out of order. Anything else seeks as
+    `VideoFileSource.read` does. Thread-safe; `close()` releases the capture."""
+
+    def __init__(self, path: str | Path, *, keep: int = 24, max_forward: int = 48) -> None:
+        import threading
+        from collections import OrderedDict
+
+        self._source = VideoFileSource(path)
+        self.info = self._source.info
+        self._lock = threading.Lock()
+        self._capture: cv2.VideoCapture | None = None
+        self._next = 0  # index of the frame the open capture decodes next
+        self._recent: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._keep = keep
+        self._max_forward = max_forward
+
+    def read(self, index: int) -> np.ndarray:
+        if index < 0 or (self.info.frames and index >= self.info.frames):
+            raise VideoError(f"frame index must be in [0, {self.info.frames - 1}], got {index}")
+        with self._lock:
+            hit = self._recent.get(index)
+            if hit is not None:
+                self._recent.move_to_end(index)
+                return hit
+            if self._capture is None or not 0 <= index - self._next <= self._max_forward:
+                self._reopen_at(index)
+            while self._next <= index:
+                ok, frame = self._capture.read() if self._capture is not None else (False, None)
+                if not ok or frame is None:
+                    self.close_locked()
+                    raise VideoError(f"{self._source.path}: frame {index} cannot be decoded")
+                self._remember(self._next, frame)
+                self._next += 1
+            return self._recent[index]
+
+    def _reopen_at(self, index: int) -> None:
+        self.close_locked()
+        capture = self._source._open()
+        capture.set(cv2.CAP_PROP_POS_FRAMES, index)
+        position = int(capture.get(cv2.CAP_PROP_POS_FRAMES))
+        if position != index:  # seeking landed off target: decode forward from the start
+            capture.set(cv2.CAP_PROP_POS_FRAMES, 0)
+            position = 0
+        self._capture, self._next = capture, position
+
+    def _remember(self, index: int, frame: np.ndarray) -> None:
+        self._recent[index] = frame
+        self._recent.move_to_end(index)
+        while len(self._recent) > self._keep:
+            self._recent.popitem(last=False)
+
+    def close_locked(self) -> None:
+        if self._capture is not None:
+            self._capture.release()
+            self._capture = None
+
+    def close(self) -> None:
+        with self._lock:
+            self.close_locked()
+            self._recent.clear()
+
+
 def count_frames(source: FrameSource) -> int:
     """Decode the whole clip to count its frames (containers sometimes misreport them)."""
     return sum(1 for _ in source)
