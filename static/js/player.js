@@ -134,6 +134,7 @@ export class Player {
     this.drawTimes = [];      // performance.now() of each frame drawn while playing
     this.stalls = 0;
     this.stallLog = [];       // {frame, gapMs, waitedMs} of each stall
+    this.drawMs = [];         // time the page took to draw each frame
   }
 
   /** {drawn, seconds, fps, stalls, worstGapMs} over the frames drawn while playing. */
@@ -142,7 +143,8 @@ export class Player {
     const seconds = t.length > 1 ? (t[t.length - 1] - t[0]) / 1000 : 0;
     let worst = 0;
     for (let i = 1; i < t.length; i += 1) worst = Math.max(worst, t[i] - t[i - 1]);
-    return { drawn: t.length, seconds, fps: seconds > 0 ? (t.length - 1) / seconds : 0,
+    const drawMs = this.drawMs.length ? this.drawMs.reduce((a, b) => a + b, 0) / this.drawMs.length : 0;
+    return { drawn: t.length, drawMs: Math.round(drawMs * 10) / 10, seconds, fps: seconds > 0 ? (t.length - 1) / seconds : 0,
              stalls: this.stalls, worstGapMs: Math.round(worst), clipFps: this.fps, stallLog: this.stallLog.slice(0, 20) };
   }
 
@@ -206,7 +208,9 @@ export class Player {
       this.seekToken += 1;
       this.ring.moveTo(next);
       this.drawTimes.push(now);
+      const started = performance.now();
       this.drawFn(next, image);
+      this.drawMs.push(performance.now() - started);
       // On time: the next frame is due one interval after this one was; after a wait (or a
       // slow tab) it is due one interval from now, so that no frames are rushed through.
       this.due = this.waitingSince || now - this.due > interval ? now + interval : this.due + interval;

@@ -264,16 +264,26 @@ function onDraw(index, image) {
     view.imageIndex = index;
     drawFrame();
   }
-  drawPlots();
+  // While playing the plots follow at a lower rate: the frame itself comes first.
+  const now = performance.now();
+  if (!player.playing || now - (view.plotsAt || 0) >= PLAY_PLOTS_MS) {
+    view.plotsAt = now;
+    drawPlots();
+  }
   writeState(false);
 }
+
+const PLAY_PLOTS_MS = 150;
 
 function playState(playing) {
   const button = $("play-toggle");
   button.textContent = playing ? "❚❚ Pause" : "▶ Play";
   button.setAttribute("aria-pressed", playing ? "true" : "false");
   $("frame-canvas").dataset.playing = playing ? "1" : "0";
-  if (!playing) writeState(true);
+  if (!playing) {
+    drawPlots();
+    writeState(true);
+  }
 }
 
 function writeState(now) {
