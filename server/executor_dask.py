@@ -68,11 +68,21 @@ class _DaskControl:
 
         self._job_id = job_id
         self._worker = get_worker()
+        self._key = self._worker.get_current_task()
         self._ctl = Variable(_CTL + job_id)
         self._applied_var = Variable(_APPLIED + job_id)
         self._applied: list[list[int]] = []
 
+    def _forgotten(self) -> bool:
+        """True when the scheduler no longer wants this task: its client (the server) went
+        away or cancelled the future. Dask would let the task compute on regardless."""
+        task = self._worker.state.tasks.get(self._key)
+        return task is None or task.state in ("cancelled", "released", "forgotten")
+
     def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
+        if self._forgotten():
+            log.warning("job %s: the scheduler released this task (server gone?); stopping", self._job_id)
+            return True, []
         try:
             state = self._ctl.get(timeout=_CTL_TIMEOUT_S)
         except TimeoutError:
@@ -196,7 +206,7 @@ class DaskExecutor:
             return VideoRef(name=name, data=resolved.read_bytes(), suffix=resolved.suffix or ".mp4")
         where = f"not under the shared storage {self.shared_dir}" if self.shared_dir else \
             "no shared storage is configured (--shared-dir)"
-        raise JobFailed(f"{name} is {size / 2**20:.1f} MiB, above the {self.inline_max_bytes / 2**20:.0f} MiB "
+        raise JobFailed(f"{name} is {size / 2**20:.1f} MiB, above the {self.inline_max_bytes / 2**20:.1f} MiB "
                         f"sent with a job, and {where}: put the clips (or --data-dir) on storage every "
                         "worker mounts at the same path and name it with --shared-dir")
 

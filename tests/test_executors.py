@@ -271,6 +271,28 @@ def test_orphans_of_a_previous_server_are_stopped(executor: Any, clip: Path) -> 
     assert job.ended_at - asked < 1.0 and job.doc is not None and job.doc["complete"] is False
 
 
+def test_a_job_whose_server_went_away_stops_on_the_worker(executor: Any, clip: Path) -> None:
+    """Dask lets a task compute on after its client is gone; the worker loop notices that
+    the scheduler released it and stops (measured: 0.2 s after a SIGKILLed server)."""
+    if executor.name != "dask":
+        pytest.skip("Dask only")
+    from server.executor_dask import TOPIC, DaskExecutor
+
+    server = DaskExecutor(executor.cluster.scheduler_address)
+    server.start()
+    events = Events()
+    job = Background(server, spec_for(server, clip, "gone-dask"), events)
+    events.wait(lambda e: e["type"] == "progress" and e["frames_done"] > 0)
+    server.client.close()  # the server's connection ends (as when its process dies)
+    gone = time.time()
+    job.join()
+    time.sleep(1.5)
+    mine = [(t, m) for t, m in executor.client.get_events(TOPIC) if m.get("job_id") == "gone-dask"]
+    assert mine and mine[-1][0] - gone < 1.0, f"progress {mine[-1][0] - gone:.2f} s after the server left"
+    assert mine[-1][1]["frames_done"] < 240
+    server.close()
+
+
 def test_dask_workers_run_without_the_malloc_trim_trap(executor: Any, clip: Path,
                                                        reference: dict[str, Any]) -> None:
     """The nanny's MALLOC_TRIM_THRESHOLD_=65536 made this per-frame numpy work 2x slower."""
