@@ -126,13 +126,15 @@ def test_videos_over_the_configured_limits_are_refused(tmp_path: Path, samples_d
     decoded = []
     real_iter = frames_mod.VideoFileSource.__iter__
 
-    def counting_iter(self):
+    settings = make_settings(tmp_path, samples_dir, **limit)
+
+    def counting_iter(self):  # counts the upload's frames only (other tests' threads may decode)
         for frame in real_iter(self):
-            decoded.append(1)
+            if settings.videos_dir in self.path.parents:
+                decoded.append(1)
             yield frame
 
     monkeypatch.setattr(frames_mod.VideoFileSource, "__iter__", counting_iter)
-    settings = make_settings(tmp_path, samples_dir, **limit)
     with TestClient(create_app(settings)) as client:
         decoded.clear()
         assert_error(post_file(client, clip.read_bytes()), 422, *words)

@@ -34,40 +34,41 @@ ROOT = Path(__file__).resolve().parent
 EXAMPLES_PER_OPERATION = 20
 
 
-def _app(tmp: Path):
-    scene = render_scene(tiny_scene(96, 72, 20), seed=2)
-    clip = write_video(tmp / "clip.mp4", scene.frames, 25.0)
-    (tmp / "samples" / "mover").mkdir(parents=True)
-    shutil.copy(clip, tmp / "samples" / "mover" / "video.mp4")
-    app = create_app(Settings(data_dir=tmp / "data", samples_dir=tmp / "samples", static_dir=tmp / "none",
-                              demo=False, viewer=False, workers=2, default_sample="mover"))
-    return app, clip
-
-
 class _Live:
-    """The app with its lifespan running and a few real objects to point ids at."""
+    """The app (built at import, so that schemathesis can read its schema) and, from
+    `start()` on, its lifespan running with a few real objects to point ids at."""
 
     def __init__(self) -> None:
         import tempfile
 
         self._tmp = tempfile.TemporaryDirectory(prefix="psotrack-schema-")
-        self.app, clip = _app(Path(self._tmp.name))
-        self.client = TestClient(self.app)
-        self.client.__enter__()
-        video = self.client.post("/api/videos", files={"file": ("clip.mp4", clip.read_bytes())}).json()
-        self.video_id = video["video_id"]
-        done = self.client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
-        deadline = time.monotonic() + 20
-        while self.client.get(f"/api/jobs/{done}").json()["status"] != "done" and time.monotonic() < deadline:
-            time.sleep(0.05)
-        self.job_ids = [done, self.running_job()]
+        self.root = Path(self._tmp.name)
+        self.app = create_app(Settings(
+            data_dir=self.root / "data", samples_dir=self.root / "samples", static_dir=self.root / "none",
+            demo=False, viewer=False, workers=2, default_sample="mover"))
+        self.client: TestClient | None = None
+        self.video_id = ""
+        self.job_ids: list[str] = []
 
-    def running_job(self) -> str:
-        return self.client.post("/api/jobs", json={"video_id": self.video_id, "loop": True,
-                                                   "pace_fps": 30}).json()["job_id"]
+    def start(self) -> None:
+        scene = render_scene(tiny_scene(96, 72, 20), seed=2)
+        clip = write_video(self.root / "clip.mp4", scene.frames, 25.0)
+        (self.root / "samples" / "mover").mkdir(parents=True)
+        shutil.copy(clip, self.root / "samples" / "mover" / "video.mp4")
+        self.client = client = TestClient(self.app)
+        client.__enter__()
+        self.video_id = client.post("/api/videos", files={"file": ("clip.mp4", clip.read_bytes())}).json()["video_id"]
+        done = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
+        deadline = time.monotonic() + 20
+        while client.get(f"/api/jobs/{done}").json()["status"] != "done" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        running = client.post("/api/jobs", json={"video_id": self.video_id, "loop": True,
+                                                 "pace_fps": 30}).json()["job_id"]
+        self.job_ids = [done, running]
 
     def close(self) -> None:
-        self.client.__exit__(None, None, None)
+        if self.client is not None:
+            self.client.__exit__(None, None, None)
         self._tmp.cleanup()
 
 
@@ -94,7 +95,8 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", _without_lifespan)
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _close_live() -> Iterator[None]:
+def _running_live() -> Iterator[None]:
+    _live.start()
     yield
     _live.close()
 
@@ -122,6 +124,7 @@ def test_every_operation_matches_its_schema_and_never_5xx(case) -> None:
 def test_the_fuzzing_left_the_server_healthy() -> None:
     """Runs after the generated requests (file order): the API answers and the workers run."""
     client = _live.client
+    assert client is not None
     assert _requests["count"] >= 300, f"only {_requests['count']} generated requests were sent"
     assert client.get("/api/health").status_code == 200
     created = client.post("/api/jobs", json={"sample": "mover"})
