@@ -346,3 +346,53 @@ def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict,
         const m = await import('/static/js/correct.js');
         return m.mergeCorrection(old, fresh, {trackId: 1, fromFrame: n}); }""", [job["doc"], fresh, CORRECT_AT])
     assert js == merge_correction(job["doc"], fresh, track_id=1, from_frame=CORRECT_AT)
+
+
+def _runs(doc: dict) -> dict[int, list[tuple[str, int, int]]]:
+    """Per track: (state, first, last) of each stretch of consecutive frames in one state."""
+    runs: dict[int, list[list]] = {}
+    for frame in doc["frames"]:
+        for t in frame["tracks"]:
+            track = runs.setdefault(t["id"], [])
+            if track and track[-1][2] == frame["frame"] - 1 and track[-1][0] == t["state"]:
+                track[-1][2] = frame["frame"]
+            else:
+                track.append([t["state"], frame["frame"], frame["frame"]])
+    return {k: [tuple(r) for r in v] for k, v in runs.items()}
+
+
+def test_timeline_draws_lost_stretches_and_parameter_changes(open_page, server: str,
+                                                             tmp_path_factory: pytest.TempPathFactory) -> None:
+    from core.synth import occlusion_scene
+
+    spec = occlusion_scene(W, H, 60)  # the target passes wholly behind a text block
+    scene = render_scene(spec, seed=3)
+    path = write_video(tmp_path_factory.mktemp("occ") / "occlusion.mp4", scene.frames, spec.fps)
+    video = httpx.post(f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}).json()
+    init = [float(v) for v in scene.gt[scene.gt[:, 0] == 0][0][2:6]]
+    job_id = httpx.post(f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init, "pace_fps": 60}).json()["job_id"]
+    deadline = time.monotonic() + 20
+    while httpx.get(f"{server}/api/jobs/{job_id}").json()["frames_done"] < 12:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    assert httpx.patch(f"{server}/api/jobs/{job_id}/params", json={"particles": 30}).status_code == 200
+    _wait_done(server, job_id)
+    doc = httpx.get(f"{server}/api/jobs/{job_id}/results").json()
+    changed = [c["frame"] for c in doc["param_changes"][1:]]
+    assert changed
+
+    page = open_page(f"#job={job_id}&frame=30&track=1")
+    page.wait_for_selector("#frame-canvas[data-frame='30']")
+    label = page.get_attribute("#timeline", "aria-label")
+    words = "; ".join(f"track {tid}: " + ", ".join(f"{s} {a}–{b}" for s, a, b in runs) for tid, runs in _runs(doc).items())
+    assert words in label and f"parameters changed at frame {', '.join(map(str, changed))}" in label
+    # The parameter change's tick (yellow) sits above its frame's cell.
+    data = page.eval_on_selector("#timeline", "c => ({...c.dataset})")
+    x0, x1, frames = float(data["x0"]), float(data["x1"]), int(data["frames"])
+    ratio = page.evaluate("window.devicePixelRatio")
+    x = round((x0 + (changed[0] + 0.5) * (x1 - x0) / frames) * ratio)
+    pixel = page.evaluate(f"""() => Array.from(document.getElementById('timeline').getContext('2d')
+        .getImageData({x}, {round(4 * ratio)}, 1, 1).data)""")
+    assert pixel[0] > 200 and pixel[1] > 170 and pixel[2] < 120, pixel
+    page.locator("#timeline").scroll_into_view_if_needed()
+    _shot(page, "review-5-timeline-lost-and-changes.png", ".timeline-wrap")

@@ -136,6 +136,10 @@ export function drawTimeline(canvas, { runs, frames, current, selected, markers 
     const tx = Math.min(cssW - ctx.measureText(text).width - 2, Math.max(layout.x0, X(f) + cell / 2 - ctx.measureText(text).width / 2));
     ctx.fillText(text, tx, layout.height - 5);
   }
+  // In words, for screen readers (and tests).
+  const words = ids.map((id) => `track ${id}: ${runs.get(id).map((r) => `${r.state} ${r.start}–${r.end}`).join(", ")}`);
+  if (markers.length) words.push(`parameters changed at frame ${markers.join(", ")}`);
+  canvas.setAttribute("aria-label", `Timeline of ${layout.frames} frames. ${words.join("; ") || message}`);
   // The play head.
   const px = X(current) + cell / 2;
   ctx.strokeStyle = "#e8ecf1";
