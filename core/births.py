@@ -47,9 +47,11 @@ def surround_similarity(frame_bgr: np.ndarray, box_xywh: np.ndarray, scheme: Bin
 
 
 def distinct_part(frame_bgr: np.ndarray, box_xywh: np.ndarray, foreground: np.ndarray, scheme: BinScheme, *,
-                  surround_pct: float, rare_share: float, min_pixels: int) -> np.ndarray | None:
-    """Bounding box (xywh) of a detection's moving pixels whose colour bin is rarer than
-    `rare_share` in the ring around it; None when fewer than `min_pixels` are.
+                  surround_pct: float, rare_share: float,
+                  min_pixels: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """A detection's moving pixels whose colour bin is rarer than `rare_share` in the ring
+    around it: their bounding box (xywh) and a frame-sized 0/255 mask of them; None when
+    fewer than `min_pixels` are.
 
     The ghost has the background's colours, the object its own, so this cuts the ghost off
     a detection that holds both."""
@@ -65,5 +67,8 @@ def distinct_part(frame_bgr: np.ndarray, box_xywh: np.ndarray, foreground: np.nd
     if np.count_nonzero(keep) < max(min_pixels, 1):
         return None
     ys, xs = np.nonzero(keep)
-    return np.array([xs.min() + x1, ys.min() + y1, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
-                    dtype=np.float64)
+    box = np.array([xs.min() + x1, ys.min() + y1, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
+                   dtype=np.float64)
+    mask = np.zeros(foreground.shape, np.uint8)
+    mask[y1:y2, x1:x2][keep] = 255
+    return box, mask

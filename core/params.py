@@ -181,7 +181,7 @@ class TrackerParams:
     lost_search_growth: float = 1.15
     lost_search_max: float = 5.0
     detector: DetectorKind = "running_average"
-    bg_learning_rate: float = 0.01
+    bg_learning_rate: float = 0.02
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
     colour_difference: bool = False

@@ -211,9 +211,8 @@ class Tracker:
             moved = float(np.linalg.norm(centre - birth.first_centre))
             if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
                 distinct = self._distinct_part(frame, box)
-                if distinct is not None and self._changing(distinct) and self._stands_out(frame, distinct):
-                    mask = self.detector.foreground_mask if self.detector is not None else None
-                    self._start_track(frame, distinct, mask)
+                if distinct is not None and self._changing(distinct[0]) and self._stands_out(frame, distinct[0]):
+                    self._start_track(frame, *distinct)
             else:
                 births.append(birth)
         self._births = births
@@ -253,25 +252,29 @@ class Tracker:
             if not around:
                 continue
             best = max(around, key=lambda i: areas[i])
-            box = self._distinct_part(frame, detections.boxes_xywh[best])
-            if box is None or box[2] * box[3] <= 1.3 * float(np.prod(track.size)) \
-                    or not self._stands_out(frame, box):
+            distinct = self._distinct_part(frame, detections.boxes_xywh[best])
+            if distinct is None:
+                continue
+            box, mask = distinct
+            if box[2] * box[3] <= 1.3 * float(np.prod(track.size)) or not self._stands_out(frame, box):
                 continue
             x1, y1 = int(box[0]), int(box[1])
             x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
-            mask = self.detector.foreground_mask if self.detector is not None else None
-            patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
+            patch_mask = mask[y1:y2, x1:x2].copy()
             centre = xywh_to_cxcywh(box)
             track.centre, track.size = centre[:2].copy(), centre[2:].copy()
             track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
             track.reference_bgr, track.reference_box, track.reference_mask = frame, (x1, y1, x2, y2), patch_mask
             track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
 
-    def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> np.ndarray | None:
+    def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """A detection's box and moving-pixel mask, cut down to its distinctive colours."""
         p = self.params
         mask = self.detector.foreground_mask if self.detector is not None else None
-        if p.distinct_share <= 0 or mask is None:
-            return box_xywh
+        if mask is None:
+            raise RuntimeError("distinct parts need the motion detector")
+        if p.distinct_share <= 0:
+            return box_xywh, mask
         return distinct_part(frame, box_xywh, mask, bin_scheme(p), surround_pct=p.surround_pct,
                              rare_share=p.distinct_share, min_pixels=p.min_area_px // 2)
 
