@@ -79,24 +79,25 @@ def test_same_seed_same_results_and_results_document_shape(occlusion) -> None:
 
 
 def test_multi_target_finds_the_movers_with_unique_ids() -> None:
-    # The committed sample (640x480, 150 frames): three movers, one through the text block.
-    from pathlib import Path
+    # A render of the three-movers scene (640x480: three movers, one through the text block,
+    # one entering from the edge), scored with IDF1 against its exact ground truth.
+    from core.evaluation.datasets import FrameTruth
+    from core.evaluation.metrics import FramePrediction, score_multi
+    from core.synth import MOT_MIN_VISIBILITY
 
-    sample = Path(__file__).resolve().parents[1] / "samples" / "three_movers"
-    doc = track_frames(open_frames(sample / "video.mp4"), preset_params("default"))
+    scene = render_scene(three_movers_scene(), seed=1)
+    doc = track_frames(ArraySource(scene.frames), preset_params("default"))
     ids = [t["id"] for t in doc["tracks"]]
     assert len(ids) == len(set(ids))
-    truth: dict[int, list[tuple[int, np.ndarray]]] = {}
-    for line in (sample / "gt" / "gt.txt").read_text().splitlines():
-        f, i, x, y, w, h, conf, _, _ = (float(v) for v in line.split(","))
-        if conf:
-            truth.setdefault(int(i), []).append((int(f) - 1, np.array([x, y, w, h])))
-    well_tracked = 0
-    for rows in truth.values():
-        hits = [any(t["state"] == "tracked" and iou_xywh(np.array(t["box"]), box) >= 0.5
-                    for t in doc["frames"][frame]["tracks"]) for frame, box in rows]
-        well_tracked += np.mean(hits) >= 0.8
-    assert well_tracked >= 2
+    truth, predictions = [], []
+    for index, frame in enumerate(doc["frames"]):
+        rows = scene.gt_at(index)
+        truth.append(FrameTruth(rows[:, 1].astype(np.int64), rows[:, 2:6], rows[:, 6] < MOT_MIN_VISIBILITY))
+        predictions.append(FramePrediction.from_pairs(
+            [(t["id"], t["box"]) for t in frame["tracks"] if t["state"] == "tracked"]))
+    scores = score_multi(predictions, truth)
+    assert scores.idf1 >= 0.8
+    assert scores.id_switches <= 1
 
 
 def test_param_feed_applies_from_the_next_frame_and_is_recorded() -> None:
