@@ -124,11 +124,18 @@ def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, m
     BC(window) - surround_weight * BC(ring around the window): a window that shrinks inside
     the target leaves target colour in its ring and loses, so the score is scale-aware.
     """
+    root_model = np.sqrt(model)
     if surround_weight <= 0:
-        inner = integral.counts(windows_to_xyxy(windows_cxcywh))
-        return bhattacharyya(normalise(inner), model)
+        return _coefficient_of_counts(integral.counts(windows_to_xyxy(windows_cxcywh)), root_model)
     grow = 1.0 + 2.0 * surround_pct / 100.0
     both = np.concatenate([windows_cxcywh, windows_cxcywh * np.array([1.0, 1.0, grow, grow])])
     counts = integral.counts(windows_to_xyxy(both))
     inner, outer = counts[: len(windows_cxcywh)], counts[len(windows_cxcywh):]
-    return bhattacharyya(normalise(inner), model) - surround_weight * bhattacharyya(normalise(outer - inner), model)
+    return _coefficient_of_counts(inner, root_model) - surround_weight * _coefficient_of_counts(outer - inner, root_model)
+
+
+def _coefficient_of_counts(counts: np.ndarray, root_model: np.ndarray) -> np.ndarray:
+    """BC (eq. 4) of raw counts (N, B) against a model given as its square root:
+    sum_x sqrt(c_x / T * q_x) = (sqrt(c) . sqrt(q)) / sqrt(T), without normalising c."""
+    total = counts.sum(axis=1)
+    return np.divide(np.sqrt(counts) @ root_model, np.sqrt(total), out=np.zeros(len(counts)), where=total > 0)

@@ -83,3 +83,21 @@ def test_bhattacharyya_equations() -> None:
 
 def test_windows_to_xyxy_rounds_centre_size_to_pixels() -> None:
     assert windows_to_xyxy(np.array([[10.0, 20.0, 4.0, 6.0]])).tolist() == [[8, 17, 12, 23]]
+
+
+def test_window_similarity_is_bc_of_the_window_minus_weighted_bc_of_its_ring() -> None:
+    from core.appearance import window_similarity
+
+    image = _random_image(5, (60, 80))
+    scheme = BinScheme(8, 0, 0, 0)
+    bins = bin_image(image, scheme)
+    integral = IntegralHistogram(bins, scheme.n_bins)
+    model = normalise(np.bincount(bins[10:30, 20:40].ravel(), minlength=8).astype(float))
+    window = np.array([[30.0, 20.0, 20.0, 20.0]])  # x 20..40, y 10..30
+    inner = normalise(np.bincount(bins[10:30, 20:40].ravel(), minlength=8).astype(float))
+    outer = bins[5:35, 15:45]  # surround_pct 25: 5 px (25 % of 20) on every side
+    ring = np.bincount(outer.ravel(), minlength=8) - np.bincount(bins[10:30, 20:40].ravel(), minlength=8)
+    expected = bhattacharyya(inner, model) - 0.5 * bhattacharyya(normalise(ring.astype(float)), model)
+    got = window_similarity(integral, window, model, surround_weight=0.5, surround_pct=25)
+    assert got[0] == pytest.approx(expected)
+    assert window_similarity(integral, window, model)[0] == pytest.approx(1.0)
