@@ -13,8 +13,9 @@ Generates `--clips` clips (three movers, 320x240), then per round, interleaved:
 
 Prints the best wall time over rounds, the speed-up of 2 workers over 1, and the median
 per-frame tracker time inside the workers against in-process (`timing.ms_per_frame`).
-Cluster start-up is not counted. The results of every mode are checked equal to the
-in-process ones (same seed).
+Cluster start-up is not counted. The results of every mode are compared with the
+in-process ones (same seed); every worker process runs a warm-up job first so that all of
+them import the tracker at the same moment (a checkout edited meanwhile would differ).
 """
 
 from __future__ import annotations
@@ -125,7 +126,12 @@ def main() -> int:
         except ImportError:
             print("dask not installed: Dask rows skipped (pip install 'dask[distributed]')", file=sys.stderr)
 
+    # Every process imports the tracker now, so that all of them run the same code.
+    for executor in [*local.values(), *dask.values()]:
+        on_executor(executor, clips[:1], tmp / "warm-up")
+
     runs: dict[str, list[float]] = {}
+    same: dict[str, bool] = {}
     ms: dict[str, list[float]] = {}
     reference: list[dict[str, Any]] | None = None
     modes: list[tuple[str, Any]] = [
@@ -141,8 +147,8 @@ def main() -> int:
                 seconds, docs = run()
                 if reference is None:
                     reference = docs
-                if not all(results_equal({**a, "video": {}}, {**b, "video": {}}) for a, b in zip(docs, reference, strict=True)):
-                    raise SystemExit(f"{name}: results differ from the in-process run")
+                same[name] = same.get(name, True) and all(
+                    results_equal({**a, "video": {}}, {**b, "video": {}}) for a, b in zip(docs, reference, strict=True))
                 runs.setdefault(name, []).append(seconds)
                 ms.setdefault(name, []).extend(d["timing"]["ms_per_frame"] for d in docs)
                 print(f"round {round_number + 1} {name:<18} {seconds:6.2f} s", file=sys.stderr)
@@ -154,10 +160,10 @@ def main() -> int:
     print(f"\n{args.clips} clips x {args.frames} frames (320x240, three movers), best of {args.rounds} "
           f"round(s), {os.cpu_count()} CPUs; load average now {os.getloadavg()[0]:.1f}\n")
     print("| engine | workers | batch wall s | speed-up 2 vs 1 worker | speed-up vs serial | "
-          "tracker ms/frame (median) | vs in-process |")
-    print("|---|---|---|---|---|---|---|")
+          "tracker ms/frame (median) | vs in-process | results = in-process |")
+    print("|---|---|---|---|---|---|---|---|")
     serial_s = min(runs["serial in-process"])
-    print(f"| serial in-process | - | {serial_s:.2f} | - | 1.00 | {base_ms:.2f} | 1.00 |")
+    print(f"| serial in-process | - | {serial_s:.2f} | - | 1.00 | {base_ms:.2f} | 1.00 | - |")
     for family in ("threads", "local", "dask", "trap"):
         one, two = f"{family} 1", f"{family} 2"
         if one not in runs:
@@ -168,7 +174,8 @@ def main() -> int:
             wall = min(runs[name])
             speed = f"{min(runs[one]) / wall:.2f}" if workers == 2 else "-"
             m = statistics.median(ms[name])
-            print(f"| {label} | {workers} | {wall:.2f} | {speed} | {serial_s / wall:.2f} | {m:.2f} | {m / base_ms:.2f} |")
+            print(f"| {label} | {workers} | {wall:.2f} | {speed} | {serial_s / wall:.2f} | {m:.2f} | "
+                  f"{m / base_ms:.2f} | {'yes' if same[name] else 'NO'} |")
     return 0
 
 
