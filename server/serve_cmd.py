@@ -89,12 +89,16 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
 
 def uvicorn_config(app: object, settings: Settings, *, port: int) -> uvicorn.Config:
     """uvicorn's settings for the app, with the limits of `settings`: connections at once
-    (more are answered 503), idle keep-alive seconds, largest request head (more: 400)."""
+    (more are answered 503), idle keep-alive seconds, largest request head (more: 400),
+    seconds to send a request head (then the connection is closed)."""
     import uvicorn
+
+    from .http_protocol import head_timeout_protocol
 
     return uvicorn.Config(
         app, host=settings.host, port=port, lifespan="on", log_config=None, access_log=False,
-        ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5, http="h11",
+        ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5,
+        http=head_timeout_protocol(settings.request_head_timeout_s),
         limit_concurrency=settings.max_connections, timeout_keep_alive=settings.keep_alive_s,
         h11_max_incomplete_event_size=settings.max_request_head_bytes,
     )

@@ -77,6 +77,8 @@ class Settings:
     max_connections: int = 256
     keep_alive_s: int = 5
     max_request_head_bytes: int = 64 * 1024
+    # A connection that sends no complete request head for this long is closed (slowloris).
+    request_head_timeout_s: float = 10.0
     # How often a running job's progress is written to SQLite (it is served live from memory).
     progress_flush_s: float = 1.0
     # How long DELETE waits for a running job to stop before answering.
@@ -114,7 +116,7 @@ class Settings:
             if not 0 <= value <= 65535:
                 raise ValueError(f"{name} must be in [0, 65535], got {value}")
         for name in ("max_concurrent_uploads", "upload_retry_after_s", "max_connections", "keep_alive_s",
-                     "max_request_head_bytes"):
+                     "max_request_head_bytes", "request_head_timeout_s"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 

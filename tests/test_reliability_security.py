@@ -256,12 +256,13 @@ def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(tmp_path:
 
 
 @pytest.fixture
-def live_uvicorn(tmp_path: Path, samples_dir: Path) -> Iterator[tuple[int, Settings]]:
+def live_uvicorn(tmp_path: Path, samples_dir: Path, request) -> Iterator[tuple[int, Settings]]:
     """uvicorn with serve_cmd's configuration, in a thread, on 127.0.0.1."""
     import uvicorn
 
     settings = make_settings(tmp_path, samples_dir, max_connections=4, keep_alive_s=1,
-                             max_request_head_bytes=8192)
+                             max_request_head_bytes=8192, request_head_timeout_s=1.0,
+                             **getattr(request, "param", {}))
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
@@ -307,6 +308,28 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
         assert conn.recv(1) == b""  # closed by the server
         assert time.monotonic() - started < settings.keep_alive_s + 2
 
+    # A connection that never completes a request head is closed after request_head_timeout_s
+    # (uvicorn alone waits forever), on a fresh connection and after a response alike.
+    with socket.create_connection(("127.0.0.1", port), timeout=5) as silent, \
+            socket.create_connection(("127.0.0.1", port), timeout=5) as partial, \
+            socket.create_connection(("127.0.0.1", port), timeout=5) as second:
+        partial.sendall(b"GET /api/health HTTP/1.1\r\nHo")
+        second.sendall(ok)
+        assert second.recv(65536).startswith(b"HTTP/1.1 200")
+        second.sendall(b"GET /api/health HTTP/1.1\r\n")  # the next head, never finished
+        started = time.monotonic()
+        assert silent.recv(1) == b"" and partial.recv(1) == b"" and second.recv(1) == b""
+        assert time.monotonic() - started < settings.request_head_timeout_s + 2
+
+    # A request whose body takes longer than the head deadline is not cut off.
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as slow:
+        body = b'{"sample": "nope"}'
+        slow.sendall(b"POST /api/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+                     b"Content-Length: %d\r\n\r\n" % len(body) + body[:5])
+        time.sleep(settings.request_head_timeout_s + 0.5)
+        slow.sendall(body[5:])
+        assert slow.recv(65536).startswith(b"HTTP/1.1 404")
+
     # More connections than max_connections at once: the extra request gets 503.
     held = []
     try:
@@ -320,3 +343,21 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
             conn.close()
     time.sleep(0.2)
     assert _request(port, ok).startswith(b"HTTP/1.1 200")
+
+
+@pytest.mark.parametrize("live_uvicorn", [{"viewer": True, "viewer_port": 0, "demo": True}], indirect=True)
+def test_the_head_deadline_leaves_websockets_alone(live_uvicorn: tuple[int, Settings]) -> None:
+    """The viewer's relay websocket outlives request_head_timeout_s."""
+    import viser
+    from websockets.sync.client import connect
+
+    port, settings = live_uvicorn
+    with connect(f"ws://127.0.0.1:{port}/viser", subprotocols=[f"viser-v{viser.__version__}"],
+                 max_size=None, compression=None, open_timeout=10) as ws:
+        ws.recv(timeout=10)
+        time.sleep(settings.request_head_timeout_s + 1.0)
+        pong = ws.ping()  # still open: the relay and viser answer a ping
+        deadline = time.monotonic() + 10
+        while not pong.is_set() and time.monotonic() < deadline:
+            ws.recv(timeout=10)  # keep reading, or the client's queue stops it reading the pong
+        assert pong.is_set()
