@@ -311,3 +311,18 @@ def test_replay_is_exact_and_pauses_at_the_frame(client: TestClient) -> None:
     outside = client.post(f"/api/jobs/{original}/replay", json={"frame": 1})
     assert outside.status_code == 422 and "[2, 11]" in outside.json()["detail"]
     assert client.post("/api/jobs/nope/replay", json={"frame": 1}).status_code == 404
+
+
+def test_export_of_a_posted_document(client: TestClient) -> None:
+    doc = _doc()
+    answer = client.post("/api/exports?format=cvat&name=clip-corrected", json=doc)
+    assert answer.status_code == 200, answer.text
+    assert answer.headers["content-disposition"] == 'attachment; filename="clip-corrected.cvat.xml"'
+    assert sorted(_read_cvat(answer.text)) == [1, 2]
+    yolo = client.post("/api/exports?format=yolo", json=doc)
+    assert yolo.headers["content-type"] == "application/zip"
+    bad = client.post("/api/exports?format=coco", json={"frames": "nope"})
+    assert bad.status_code == 422 and "frames" in bad.json()["detail"]
+    unknown = client.post("/api/exports?format=voc", json=doc)
+    assert unknown.status_code == 422 and "voc" in unknown.json()["detail"]
+    assert client.post("/api/exports?format=mot&name=../x", json=doc).status_code == 422

@@ -332,6 +332,11 @@ def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict,
         page.click("#download-corrected")
     merged = json.loads(Path(info.value.path()).read_text())
     assert merged == merge_correction(job["doc"], fresh, track_id=2, from_frame=CORRECT_AT)
+    with page.expect_download() as info:  # the merged results as CVAT XML, through POST /api/exports
+        page.click("#download-corrected-cvat")
+    assert info.value.suggested_filename.endswith("-corrected.cvat.xml")
+    tracks = {t.get("id"): t for t in ET.fromstring(Path(info.value.path()).read_text()).iter("track")}
+    assert sorted(tracks) == ["1", "2"] and tracks["2"].find("box").get("frame") == str(CORRECT_AT)
     _shot(page, "review-4-correction-kept.png")
 
     # The page remembers the choice (a new tab of the same browser profile).

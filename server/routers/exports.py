@@ -4,7 +4,7 @@ COCO, YOLO), and a deterministic replay up to a frame, paused there, for the liv
 from __future__ import annotations
 
 import json
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
@@ -15,9 +15,9 @@ from core.params import make_params
 
 from ..deps import LibraryDep, RunnerDep
 from ..errors import ConflictError, InvalidRequestError
-from ..models import ErrorBody, JobPublic
+from ..models import ErrorBody, JobPublic, ResultsDocument
 
-router = APIRouter(prefix="/jobs", tags=["jobs"])
+router = APIRouter(tags=["exports"])
 
 # format -> (media type, file name suffix)
 _MEDIA = {
@@ -28,7 +28,7 @@ _MEDIA = {
 }
 
 
-@router.get("/{job_id}/export", response_class=Response,
+@router.get("/jobs/{job_id}/export", response_class=Response,
             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}},
                        404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
 def export_results(job_id: str, runner: RunnerDep,
@@ -37,9 +37,28 @@ def export_results(job_id: str, runner: RunnerDep,
     1.1 XML), `coco` (COCO JSON, score = fitness, track id in attributes) or `yolo` (zip of
     Ultralytics text files `class cx cy w h track_id`, normalised). A running job gives its
     results so far. 404 unknown job, 409 no results yet, 422 unknown format."""
+    _check_format(format)
+    return _export(runner.results(job_id), format, f"psotrack-{job_id[:8]}")
+
+
+@router.post("/exports", response_class=Response,
+             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}}, 422: {"model": ErrorBody}})
+def export_document(doc: ResultsDocument,
+                    format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
+                    name: Annotated[str, Query(pattern=r"^[\w.-]{1,80}$", description="file name stem")] = "psotrack"
+                    ) -> Response:
+    """A results document sent in the body (e.g. one merged with a correction by the web UI)
+    in one of the export formats. 422 for a malformed document or an unknown format."""
+    _check_format(format)
+    return _export(doc.model_dump(), format, name)
+
+
+def _check_format(format: str) -> None:
     if format not in EXPORT_FORMATS:
         raise InvalidRequestError(f"unknown export format {format!r}; formats: {', '.join(EXPORT_FORMATS)}")
-    doc = runner.results(job_id)
+
+
+def _export(doc: dict[str, Any], format: str, stem: str) -> Response:
     if format == "mot":
         body: bytes = to_mot(doc).encode()
     elif format == "cvat":
@@ -49,8 +68,7 @@ def export_results(job_id: str, runner: RunnerDep,
     else:
         body = to_yolo_zip(doc)
     media, suffix = _MEDIA[format]
-    return Response(body, media_type=media,
-                    headers={"Content-Disposition": f'attachment; filename="psotrack-{job_id[:8]}.{suffix}"'})
+    return Response(body, media_type=media, headers={"Content-Disposition": f'attachment; filename="{stem}.{suffix}"'})
 
 
 class ReplayCreate(BaseModel):
@@ -64,7 +82,7 @@ class ReplayPublic(BaseModel):
     viewer: bool = Field(description="whether the live viewer was asked to show the replay")
 
 
-@router.post("/{job_id}/replay", status_code=201,
+@router.post("/jobs/{job_id}/replay", status_code=201,
              responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
 def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep,
                library: LibraryDep) -> ReplayPublic:

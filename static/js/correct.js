@@ -91,6 +91,9 @@ export function initCorrect(h) {
   $("correct-keep").addEventListener("click", () => choose(true));
   $("correct-discard").addEventListener("click", () => choose(false));
   $("correct-undo").addEventListener("click", undoChoice);
+  for (const link of $("corrected-downloads").querySelectorAll("a[data-format]")) {
+    link.addEventListener("click", (event) => { event.preventDefault(); exportCorrected(link.dataset.format); });
+  }
   const canvas = $("frame-canvas");
   canvas.addEventListener("pointerdown", (event) => {
     if (!drawing) return;
@@ -262,8 +265,7 @@ function renderCompare() {
   const c = correction;
   const comparing = Boolean(c && c.doc);
   $("correct-compare").hidden = !comparing;
-  const link = $("download-corrected");
-  link.hidden = !(comparing && c.kept === true);
+  $("corrected-downloads").hidden = !(comparing && c.kept === true);
   if (!comparing) return;
   const who = c.new_track ? `new track ${c.track_id}` : `track ${c.track_id}`;
   if (c.kept === null) {
@@ -297,6 +299,26 @@ export function correctedDownload(doc) {
   link.dataset.url = url;
   link.href = url;
   link.setAttribute("download", `psotrack-${shortId(correction.jobId)}-corrected.json`);
+}
+
+/** The merged results in an export format: POST /api/exports with the document, saved as a file. */
+async function exportCorrected(format) {
+  const doc = hooks.view().doc;
+  if (!correction || correction.kept !== true || !doc) return;
+  const name = `psotrack-${shortId(correction.jobId)}-corrected`;
+  try {
+    const response = await api(`/api/exports?format=${format}&name=${name}`, { method: "POST", body: displayDoc(doc), raw: true });
+    const disposition = response.headers.get("Content-Disposition") || "";
+    const file = (disposition.match(/filename="([^"]+)"/) || [])[1] || `${name}.${format}`;
+    const url = URL.createObjectURL(await response.blob());
+    const a = el("a", { href: url, download: file });
+    document.body.append(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(url), 10_000);
+  } catch (error) {
+    message(`The export failed: ${error.detail}`, "error");
+  }
 }
 
 /** Forget the choice (old and new are compared again). */

@@ -11,6 +11,8 @@ export const BEHIND = 10;    // and behind it
 export const PARALLEL = 6;   // requests in flight (a browser's per-host limit)
 export const START_BUFFER = 8;     // frames decoded ahead before the clock starts
 export const START_WAIT_MS = 1500; // the longest it waits for them
+export const RETRY_MS = 1000;      // a frame that failed to load is asked for again after this
+export const GIVE_UP_MS = 8000;    // playing waits this long for one frame, then pauses
 
 /** Decoded frames of one video around a play head. */
 export class FrameRing {
@@ -46,7 +48,7 @@ export class FrameRing {
   load(index) {
     const slot = this.slots.get(index);
     if (slot && !slot.failed) return slot.promise;
-    return this._start(index, true);
+    return this._start(index);
   }
 
   /** Move the play head: keep [index - BEHIND, index + AHEAD] and fill it, nearest first. */
@@ -67,12 +69,14 @@ export class FrameRing {
     for (let k = 1; k <= BEHIND; k += 1) wanted.splice(Math.min(wanted.length, 2 * k), 0, this.head - k);
     for (const index of wanted) {
       if (this.inflight >= PARALLEL) return;
-      if (index < 0 || index >= this.count || this.slots.has(index)) continue;
-      this._start(index, false);
+      if (index < 0 || index >= this.count) continue;
+      const slot = this.slots.get(index);
+      if (slot && !(slot.failed && performance.now() - slot.failedAt > RETRY_MS)) continue;
+      this._start(index);
     }
   }
 
-  _start(index, urgent) {
+  _start(index) {
     const slot = { image: null, ready: false, failed: false, promise: null };
     this.inflight += 1;
     const videoId = this.videoId;
@@ -82,13 +86,14 @@ export class FrameRing {
       return image;
     }, (error) => {
       slot.failed = true;
+      slot.failedAt = performance.now();
       throw error;
     }).finally(() => {
       this.inflight -= 1;
       if (videoId === this.videoId) this._pump();
     });
     slot.promise.catch(() => {});
-    if (urgent || videoId === this.videoId) this.slots.set(index, slot);
+    this.slots.set(index, slot);
     return slot.promise;
   }
 }
@@ -109,11 +114,13 @@ async function decode(url) {
 }
 
 /**
- * The play clock. opts: {ring, draw(index, image), ended()}; set `fps` and `count` as they
+ * The play clock. opts: {ring, draw(index, image), ended(), state(playing), gaveUp(index)}
+ * (frame `index` did not arrive within GIVE_UP_MS); set `fps` and `count` as they
  * become known. `seek` shows a frame as soon as it is decoded; `play` runs from the current one.
  */
 export class Player {
-  constructor({ ring, draw, ended = () => {}, state = () => {} }) {
+  constructor({ ring, draw, ended = () => {}, state = () => {}, gaveUp = () => {} }) {
+    this.gaveUp = gaveUp;
     this.ring = ring;
     this.drawFn = draw;
     this.ended = ended;
@@ -196,6 +203,7 @@ export class Player {
       if (!image) {
         if (!this.waitingSince) this.waitingSince = now;
         this.ring.moveTo(this.frame);
+        if (now - this.waitingSince > GIVE_UP_MS) { this.pause(); this.gaveUp(next); }
         return;
       }
       const interval = 1000 / this.fps;

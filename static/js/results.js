@@ -27,7 +27,8 @@ let onJobCreated = () => {};
 let viewerEnabled = false;
 
 const ring = new FrameRing();
-const player = new Player({ ring, draw: onDraw, state: playState, ended: () => writeState(true) });
+const player = new Player({ ring, draw: onDraw, state: playState, ended: () => writeState(true),
+                            gaveUp: (index) => setNote(`Paused: frame ${index} did not arrive from the server.`, "error") });
 window.psotrackPlayer = player;  // for the benchmark and the browser tests: stats(), frame
 
 export const openJobId = () => view.jobId;
