@@ -19,7 +19,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 from xml.etree import ElementTree as ET
 
@@ -106,7 +106,8 @@ def to_coco(doc: Doc, *, label: str = DEFAULT_LABEL) -> dict[str, Any]:
     the fitness, `attributes.track_id`), one category (id 1)."""
     video = doc.get("video", {})
     width, height = int(video.get("width", 0)), int(video.get("height", 0))
-    images, annotations = [], []
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
     for frame in doc["frames"]:
         index = int(frame["frame"])
         images.append({"id": index + 1, "file_name": frame_name(index) + ".jpg", "width": width,
@@ -174,7 +175,7 @@ def to_yolo_zip(doc: Doc, *, label: str = DEFAULT_LABEL) -> bytes:
     return buffer.getvalue()
 
 
-def track_spans(frames: list[Mapping[str, Any]]) -> list[dict[str, int]]:
+def track_spans(frames: Sequence[Mapping[str, Any]]) -> list[dict[str, int]]:
     """The `tracks` list of a results document: each id's first and last tracked frame."""
     spans: dict[int, list[int]] = {}
     for frame in frames:
@@ -196,7 +197,7 @@ def merge_correction(old: Doc, new: Doc, *, track_id: int, from_frame: int,
         raise ValueError(f"from_frame must be >= 0, got {from_frame}")
     replacement = {int(f["frame"]): [dict(t, id=track_id) for t in f["tracks"] if int(t["id"]) == new_track_id]
                    for f in new["frames"] if int(f["frame"]) >= from_frame}
-    frames = []
+    frames: list[dict[str, Any]] = []
     for frame in old["frames"]:
         index = int(frame["frame"])
         tracks = [dict(t) for t in frame["tracks"]]
@@ -205,7 +206,7 @@ def merge_correction(old: Doc, new: Doc, *, track_id: int, from_frame: int,
         frames.append({"frame": index, "tracks": tracks})
     frames += [{"frame": index, "tracks": tracks} for index, tracks in sorted(replacement.items())]
     frames.sort(key=lambda f: f["frame"])
-    merged = {key: value for key, value in old.items() if key not in ("frames", "tracks")}
+    merged: dict[str, Any] = {key: value for key, value in old.items() if key not in ("frames", "tracks")}
     merged["frames"] = frames
     merged["tracks"] = track_spans(frames)
     merged["corrections"] = [*old.get("corrections", []), {"track_id": track_id, "from_frame": from_frame}]
