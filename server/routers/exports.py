@@ -101,7 +101,7 @@ def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: Runner
     schedule = {int(c["frame"]): c["params"] for c in changes[1:]}
     init = doc.get("init")
     replay = runner.submit(library.get(original.video_id), make_params(changes[0]["params"]),
-                           preset=original.preset, init_xywh=tuple(init) if init else None,  # type: ignore[arg-type]
+                           preset=original.preset, init_xywh=tuple(init) if init else None,
                            start_frame=int(doc.get("start_frame", 0)), pause_after=body.frame,
                            schedule=schedule)
     viewer = getattr(request.app.state, "viewer", None)
