@@ -249,6 +249,14 @@ def test_address_reopens_the_same_view_and_timeline_seeks(open_page, job: dict) 
     assert f"job={job['job_id']}" in url and "track=1" in url
     _shot(page, "review-2-timeline.png")
 
+    # The address's grammar, and junk in it ignored.
+    parsed = page.evaluate("""async () => {
+        const m = await import('/static/js/urlstate.js');
+        return [m.parseHash('#job=ab12&frame=7&track=3'), m.parseHash('#job=<x>&frame=-1&track=two'),
+                m.formatHash({job: 'ab12', frame: 0, track: null})]; }""")
+    assert parsed == [{"job": "ab12", "frame": 7, "track": 3}, {"job": None, "frame": None, "track": None},
+                      "#job=ab12&frame=0"]
+
     again = open_page(url[url.index("#"):])
     _at(again, 37)
     expect(again.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
