@@ -178,7 +178,8 @@ class PacePatch(BaseModel):
 
 class TrackBox(BaseModel):
     id: int
-    box: list[float] = Field(description="[x, y, w, h] in pixels, (x, y) the top-left corner")
+    box: list[float] = Field(min_length=4, max_length=4,
+                             description="[x, y, w, h] in pixels, (x, y) the top-left corner")
     fitness: float
     state: Literal["tracked", "lost"] = Field(description="only 'tracked' boxes count as output")
 
