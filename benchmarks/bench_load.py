@@ -259,7 +259,7 @@ def main() -> int:
             rss_thread.join(5)
 
     accepted = [o for o in outcomes if o.video is not None]
-    refused_clean = sum(1 for o in outcomes for s, r in zip(o.statuses, o.retry_after) if s in (429, 503) and r)
+    refused_clean = sum(1 for o in outcomes for s, r in zip(o.statuses, o.retry_after, strict=True) if s in (429, 503) and r)
     first_refused = sum(1 for o in outcomes if o.statuses and o.statuses[0] in (429, 503))
     bad = [o for o in outcomes if o.error is not None]
     unfinished = [o for o in outcomes if o.video is None and o.error is None]

@@ -17,6 +17,7 @@ from uvicorn.protocols.http.h11_impl import H11Protocol
 
 class HeadTimeoutH11Protocol(H11Protocol):
     head_timeout_s: float = 10.0
+    _head_deadline: asyncio.TimerHandle | None = None
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
@@ -41,7 +42,7 @@ class HeadTimeoutH11Protocol(H11Protocol):
         self._head_deadline = self.loop.call_later(self.head_timeout_s, self._on_head_deadline)
 
     def _cancel_head_deadline(self) -> None:
-        deadline = getattr(self, "_head_deadline", None)
+        deadline = self._head_deadline
         if deadline is not None:
             deadline.cancel()
             self._head_deadline = None

@@ -15,7 +15,7 @@ import signal
 import socket
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .settings import Settings, default_data_dir, is_loopback
 
@@ -87,7 +87,7 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
     )
 
 
-def uvicorn_config(app: object, settings: Settings, *, port: int) -> uvicorn.Config:
+def uvicorn_config(app: Any, settings: Settings, *, port: int) -> uvicorn.Config:
     """uvicorn's settings for the app, with the limits of `settings`: connections at once
     (more are answered 503), idle keep-alive seconds, largest request head (more: 400),
     seconds to send a request head (then the connection is closed)."""

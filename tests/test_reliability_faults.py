@@ -9,6 +9,7 @@ takes neither the other jobs nor the API down.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -207,22 +208,23 @@ def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(crash_client: Test
     library.open = open_with_faults
     good = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 100}).json()["job_id"]
     bad = [client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)]
+    def ended(job_id: str) -> dict:
+        return wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
+                          in ("done", "failed", "cancelled") and j, f"job {job_id} to end")
+
     for job_id in bad:
-        job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                         in ("done", "failed", "cancelled") and j, "a crashing job to end")
+        job = ended(job_id)
         assert job["status"] == "failed", job
         assert job["error"] and "internal error in the job runner" not in job["error"], job
         doc = client.get(f"/api/jobs/{job_id}/results").json()
         assert doc["complete"] is False and len(doc["frames"]) == 5
     assert "decoder exploded" in client.get(f"/api/jobs/{bad[0]}").json()["error"]
     assert client.get("/api/health").status_code == 200
-    assert wait_until(lambda: (j := client.get(f"/api/jobs/{good}").json())["status"]
-                      in ("done", "failed") and j, "the good job")["status"] == "done"
+    assert ended(good)["status"] == "done"
     # Both worker threads are still alive: two more jobs run and finish.
     more = [client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"] for _ in range(2)]
     for job_id in more:
-        assert wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                          in ("done", "failed") and j, "a later job")["status"] == "done"
+        assert ended(job_id)["status"] == "done"
     assert all(t.is_alive() for t in client.app.state.runner._threads)
 
 
@@ -236,10 +238,8 @@ def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestCl
     unwatch = runner.watch(broken)
     try:
         job_id = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 200}).json()["job_id"]
-        try:
+        with contextlib.suppress(Exception):  # it may have ended already; then the watcher is the test
             runner.subscribe(job_id, broken)
-        except Exception:  # it may already have ended; the watcher alone is then the test
-            pass
         job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
                          in ("done", "failed") and j, "the observed job")
         assert job["status"] == "done", job

@@ -7,7 +7,6 @@ limits. Traffic goes to 127.0.0.1 only.
 from __future__ import annotations
 
 import asyncio
-import shutil
 import socket
 import threading
 import time
