@@ -73,6 +73,10 @@ class JobSnapshot:
     finished_at: str | None
     has_results: bool
     results_complete: bool | None
+    # Where a queued or running job runs: "server" (its threads: per-frame subscription,
+    # pause, step and pace work) or the executor's name ("local" processes, "dask").
+    # Not kept after the job ends (then "server").
+    runs_on: str = "server"
 
     @property
     def progress(self) -> float:
@@ -418,6 +422,8 @@ class JobRunner:
             error=record.error, created_at=record.created_at, started_at=record.started_at,
             finished_at=record.finished_at, has_results=record.results_file is not None,
             results_complete=record.results_complete,
+            runs_on=self._executor.name if self._executor is not None and job is not None
+            and self._on_executor(job) else "server",
         )
 
     def _notify(self, job_id: str) -> None:

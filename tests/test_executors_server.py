@@ -61,6 +61,8 @@ def test_a_job_on_the_executor_reports_progress_takes_a_retune_and_matches_in_pr
         client: TestClient, samples_dir: Path) -> None:
     job_id = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()["job_id"]
     running = wait_job(client, job_id, lambda j: j["status"] == "running" and 0 < j["frames_done"] < 240)
+    runner = client.app.state.runner
+    assert runner.get(job_id).runs_on == ("dask" if runner._settings.engine == "dask" else "local")
     assert 0 < running["progress"] < 1
     so_far = client.get(f"/api/jobs/{job_id}/results").json()
     assert so_far["in_progress"] is True and so_far["frames"]
@@ -99,6 +101,7 @@ def test_a_paced_job_still_runs_in_the_server(client: TestClient) -> None:
     seen: list[int] = []
     unsubscribe = runner.subscribe(job_id, lambda update, frame: seen.append(update.index))
     wait_job(client, job_id, lambda j: j["status"] == "running" and j["frames_done"] > 2)
+    assert runner.get(job_id).runs_on == "server"
     assert client.post(f"/api/jobs/{job_id}/pause").json()["paused"] is True
     client.delete(f"/api/jobs/{job_id}")
     unsubscribe()
