@@ -1,13 +1,15 @@
 """Playback of a job's frames in the web UI, in headless Chromium against a real `psotrack serve`.
 
-    python benchmarks/bench_player.py [--seconds 4] [--frames 300] [--rates 25,50,100]
+    python benchmarks/bench_player.py [--seconds 4] [--frames 300] [--rates 25,50,100] [--repeats 1]
 
 For a generated 640x480 clip encoded at each rate, a finished job is opened at
 `#job=...&frame=0` and played (Space) for --seconds, twice: "cold" (nothing fetched yet)
 and "warm" (the same frames again, from the browser's cache). The page's player counts the
 frames it actually draws (`window.psotrackPlayer.stats()`). Prints a table: frames drawn
 per second against the clip's rate, stalls (gaps over two frame intervals), the worst gap,
-and, as context, the server's time to serve one JPEG frame (sequential GETs).
+and, as context, the server's time to serve one JPEG frame (sequential GETs). With
+--repeats N each row is the best of N plays (fewest stalls, then most frames), as the
+numbers depend on what else the machine is doing (its load average is printed).
 """
 
 from __future__ import annotations
@@ -94,6 +96,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="play time per run")
     parser.add_argument("--frames", type=int, default=300, help="frames of the generated clip")
     parser.add_argument("--rates", default="25,50,100", help="clip frame rates to try (comma separated)")
+    parser.add_argument("--repeats", type=int, default=1, help="plays per row; the best is shown")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -109,20 +112,27 @@ def main() -> None:
                 path = write_video(Path(tmp) / f"clip{rate:g}.mp4", scene.frames, rate)
                 video_id, job_id = finished_job(base, path, init)
                 serve_ms = jpeg_ms(base, video_id, args.frames)
-                page = browser.new_page(viewport={"width": 1280, "height": 900})
-                page.goto(f"{base}/#job={job_id}&frame=0")
-                page.wait_for_selector("#frame-canvas[data-frame='0']", timeout=30_000)
                 seconds = min(args.seconds, (args.frames - 10) / rate)  # do not run off the clip's end
-                for label in ("cold", "warm"):
-                    stats = play(page, seconds)
-                    rows.append((rate, label, stats, serve_ms))
-                page.close()
+                plays: dict[str, list[dict]] = {"cold": [], "warm": []}
+                for _ in range(args.repeats):  # a fresh browser context (empty cache) each time
+                    context = browser.new_context(viewport={"width": 1280, "height": 900})
+                    page = context.new_page()
+                    page.goto(f"{base}/#job={job_id}&frame=0")
+                    page.wait_for_selector("#frame-canvas[data-frame='0']", timeout=30_000)
+                    plays["cold"].append(play(page, seconds))
+                    plays["warm"].append(play(page, seconds))  # the same frames, from the cache
+                    context.close()
+                for label, runs in plays.items():
+                    best = min(runs, key=lambda s: (s["stalls"], -s["drawn"]))
+                    rows.append((rate, label, best, serve_ms))
         finally:
             browser.close()
             process.send_signal(signal.SIGINT)
             process.wait(15)
 
-    print("Playback of a 640x480 job in headless Chromium (frames drawn by the page's player)")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"Playback of a 640x480 job in headless Chromium (frames drawn by the page's player); "
+          f"{os.cpu_count()} CPUs, load average {load}, best of {args.repeats}")
     print()
     print("| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip | stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
