@@ -97,7 +97,14 @@ def dask_executor(workers: int, *, trap: bool = False) -> Any:
     # trap: what Dask's nanny sets by default, which psotrack unsets.
     config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 65536} if trap else None
     executor = DaskExecutor(None, workers=workers, max_attempts=3, config=config)
+    before = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     executor.start()
+    # A LocalCluster's nannies live in this process and set pre-spawn-environ here too
+    # ("poisoning the process running the Nanny", says Dask): undo it for the other rows.
+    if before is None:
+        os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    else:
+        os.environ["MALLOC_TRIM_THRESHOLD_"] = before
     return executor
 
 
@@ -117,6 +124,8 @@ def main() -> int:
     local = {n: LocalExecutor(workers=n, max_attempts=1) for n in (1, 2)}
     for executor in local.values():
         executor.start()
+        # The forkserver starts with this process's environment, before any Dask cluster.
+        on_executor(executor, clips[:1], tmp / "warm-up")
     dask: dict[str, Any] = {}
     if not args.no_dask:
         try:
@@ -127,7 +136,7 @@ def main() -> int:
             print("dask not installed: Dask rows skipped (pip install 'dask[distributed]')", file=sys.stderr)
 
     # Every process imports the tracker now, so that all of them run the same code.
-    for executor in [*local.values(), *dask.values()]:
+    for executor in dask.values():
         on_executor(executor, clips[:1], tmp / "warm-up")
 
     runs: dict[str, list[float]] = {}
