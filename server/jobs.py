@@ -497,10 +497,11 @@ class JobRunner:
                     error = str(doc.get("stopped_reason") or "the video ended early")
                     error = error.replace(str(job.entry.path), job.entry.name)
                     break
-                job.passes += 1
+                # Results first, then the count: a client that sees pass N can read its results.
                 if job.loop:
-                    doc["passes"] = job.passes
+                    doc["passes"] = job.passes + 1
                 self._store.save_results(job.job_id, doc)
+                job.passes += 1
                 saved_complete = bool(doc.get("complete", True))
                 if not job.loop:
                     break
