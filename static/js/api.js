@@ -9,6 +9,15 @@ let onTokenChanged = () => {};
 
 export const hasToken = () => Boolean(token);
 
+/** `url` with the access token as a query parameter, for pages that cannot send a header
+ * (the viewer relay sets a cookie from it for its websocket). */
+export function withToken(url) {
+  if (!token) return url;
+  const u = new URL(url, window.location.href);
+  u.searchParams.set("token", token);
+  return u.toString();
+}
+
 export function authHeaders(extra = {}) {
   return token ? { ...extra, Authorization: `Bearer ${token}` } : extra;
 }

@@ -1,7 +1,7 @@
 // 5. The live viser viewer: an iframe to it (and a link) when the server runs it.
 // `loadViewer()` resolves to whether it runs.
 
-import { api } from "./api.js";
+import { api, withToken } from "./api.js";
 import { $, el } from "./util.js";
 
 const DEFAULT_VIEWER_PORT = 8080;
@@ -14,7 +14,10 @@ export async function loadViewer() {
   const host = window.location.hostname || "127.0.0.1";
   const link = (url, text) => el("a", { href: url, target: "_blank", rel: "noopener", text });
   if (info && info.enabled) {
-    const url = info.url || `${window.location.protocol}//${host}:${info.port || DEFAULT_VIEWER_PORT}/`;
+    // Through the relay (/viser/) the token travels once in the address; viser's own port
+    // has no access check, so it is never sent there.
+    const base = info.url || `${window.location.protocol}//${host}:${info.port || DEFAULT_VIEWER_PORT}/`;
+    const url = new URL(base, window.location.href).pathname.startsWith("/viser") ? withToken(base) : base;
     message.replaceChildren(
       "Every particle's window, the candidates, the chosen window per track and the trails, live; " +
       "its sliders retune the running job. ", link(url, "Open it in a new tab"), ".");
