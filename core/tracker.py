@@ -322,6 +322,8 @@ class Tracker:
             predicted = track.centre + track.velocity
         else:
             predicted = track.centre.copy()
+        # A prediction off the frame (a fast or lost track) searches from the nearest edge.
+        predicted = np.clip(predicted, 0.0, [self.width - 1.0, self.height - 1.0])
         w, h = track.size
         # With size memory the search may always grow back to the reference size, so a window
         # that shrank onto the visible part of a partly hidden target can recover at once.

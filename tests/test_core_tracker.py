@@ -238,3 +238,14 @@ def test_an_error_mid_clip_keeps_the_frames_tracked_so_far() -> None:
         track_frames(Source(), preset_params("default"), init_xywh=tuple(scene.track(1)[0][2:6]))
     partial = caught.value.partial_results
     assert partial["complete"] is False and partial["frames_done"] == 6
+
+
+def test_a_prediction_far_off_the_frame_still_searches_inside_it() -> None:
+    scene = render_scene(tiny_scene(frames=6), seed=0)
+    tracker = Tracker(make_params({"predict_motion": True}, preset="paper"), frame_size=(160, 120),
+                      init_xywh=tuple(scene.track(1)[0][2:6]))
+    tracker.update(scene.frames[0])
+    tracker.tracks[0].velocity = np.array([5000.0, -5000.0])  # as after a wild jump
+    update = tracker.update(scene.frames[1])
+    x, y, w, h = update.swarms[0].search_xywh
+    assert w > 0 and h > 0 and 0 <= x < 160 and 0 <= y < 120
