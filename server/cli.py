@@ -25,7 +25,8 @@ def _add_engine_options(parser: argparse.ArgumentParser, *, workers_help: str) -
                              "(dask), or the Dask scheduler at an address (needs psotrack[dask])")
     parser.add_argument("--workers", type=int, default=2, help=workers_help)
     parser.add_argument("--max-attempts", type=int, default=3,
-                        help="attempts a job gets when its worker dies (1 = fail at the first loss)")
+                        help="attempts a job gets when its worker dies (1 = fail at the first loss); "
+                             "a remote scheduler uses its own distributed.scheduler.allowed-failures")
     parser.add_argument("--shared-dir", default=None, metavar="DIR",
                         help="a folder every Dask worker reads at the same path; clips under it are "
                              "sent by path, others (up to --inline-max-mb) with the job")
