@@ -7,7 +7,7 @@ with the same seed (identical results: the frames its parameter changes applied 
 replayed) or fails with the reason.
 
 Children come from a `forkserver` that has the core imported, so a job starts in tens of
-milliseconds. The parent talks to each child over one duplex pipe: control (cancel,
+milliseconds; it runs with one BLAS thread per process (`server.executor_child_env`). The parent talks to each child over one duplex pipe: control (cancel,
 parameter changes) down, events (started, progress, applied changes) and the results
 document up. A cancelled child that does not stop within `cancel_grace_s` is killed.
 """
@@ -119,7 +119,8 @@ class LocalExecutor:
         methods = multiprocessing.get_all_start_methods()
         self._ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if "forkserver" in methods:
-            self._ctx.set_forkserver_preload(["server.executor"])
+            # The environment module before numpy is imported (see its docstring).
+            self._ctx.set_forkserver_preload(["server.executor_child_env", "server.executor"])
 
     def capacity(self) -> int:
         return self.workers
