@@ -274,8 +274,10 @@ class Viewer:
         active = self._runner.active_jobs()
         ids = [s.job_id for s in active]
         if self._current not in ids and active:
+            # Only jobs on the server's threads send frames; prefer the newest of those.
+            watchable = [s.job_id for s in active if s.runs_on == "server"] or ids
             preferred = self._started_job if self._started_job is not None and self._started_job in ids \
-                else ids[-1]
+                else watchable[-1]
             self.follow(preferred)
         self.controls.set_jobs([(s.job_id, f"{s.video_name} · {s.job_id[:8]}") for s in active],
                                self._current)
