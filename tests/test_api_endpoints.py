@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from support import assert_error, iou, wait_job
 
 from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
@@ -61,34 +62,6 @@ def client(settings: Settings) -> Iterator[TestClient]:
 def upload(client: TestClient, path: Path, name: str | None = None):
     with open(path, "rb") as handle:
         return client.post("/api/videos", files={"file": (name or path.name, handle, "video/mp4")})
-
-
-def wait_status(client: TestClient, job_id: str, statuses=("done", "failed", "cancelled"),
-                timeout_s: float = 30.0) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in statuses:
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} still {job['status']} after {timeout_s} s")
-
-
-def iou(a, b) -> float:
-    ax, ay, aw, ah = a
-    bx, by, bw, bh = b
-    ix = max(0.0, min(ax + aw, bx + bw) - max(ax, bx))
-    iy = max(0.0, min(ay + ah, by + bh) - max(ay, by))
-    inter = ix * iy
-    return inter / (aw * ah + bw * bh - inter)
-
-
-def assert_error(response, status: int, *words: str) -> None:
-    assert response.status_code == status, response.text
-    body = response.json()
-    assert set(body) == {"detail"} and isinstance(body["detail"], str), body
-    for word in words:
-        assert word in body["detail"], (word, body["detail"])
 
 
 # Meta ---------------------------------------------------------------------------------
@@ -256,7 +229,7 @@ def test_job_on_upload_tracks_the_known_boxes(client: TestClient, clip) -> None:
     assert response.status_code == 201, response.text
     created = response.json()
     assert created["status"] in ("queued", "running") and created["frames_total"] == FRAMES
-    job = wait_status(client, created["job_id"])
+    job = wait_job(client, created["job_id"])
     assert job["status"] == "done", job
     assert job["frames_done"] == FRAMES and job["progress"] == 1.0 and job["error"] is None
     assert created["job_id"] in [j["job_id"] for j in client.get("/api/jobs").json()]
@@ -288,8 +261,8 @@ def test_job_on_sample_by_name_and_by_id(client: TestClient) -> None:
     b = client.post("/api/jobs", json={"video_id": "sample:mover", "params": {"particles": 10}}).json()
     assert a["sample"] == "mover" and a["params"]["particles"] == 20  # the paper's swarm
     assert b["params"]["particles"] == 10
-    assert wait_status(client, a["job_id"])["status"] == "done"
-    assert wait_status(client, b["job_id"])["status"] == "done"
+    assert wait_job(client, a["job_id"])["status"] == "done"
+    assert wait_job(client, b["job_id"])["status"] == "done"
 
 
 def test_job_request_errors(client: TestClient) -> None:
@@ -326,7 +299,7 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
         # Paced at 20 fps the 40-frame clip takes 2 s: long enough to act on, short to wait for.
         running = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 20}).json()
         queued = client.post("/api/jobs", json={"sample": "mover"}).json()
-        running = wait_status(client, running["job_id"], ("running",))
+        running = wait_job(client, running["job_id"], statuses=("running",))
         job_id = running["job_id"]
         assert client.get(f"/api/jobs/{queued['job_id']}").json()["status"] == "queued"
 
@@ -387,11 +360,11 @@ def test_at_most_workers_jobs_run_at_once(client: TestClient, settings: Settings
     assert settings.workers == 2
     ids = [client.post("/api/jobs", json={"sample": "mover", "pace_fps": 10}).json()["job_id"]
            for _ in range(3)]
-    wait_status(client, ids[1], ("running",))
+    wait_job(client, ids[1], statuses=("running",))
     statuses = [client.get(f"/api/jobs/{i}").json()["status"] for i in ids]
     assert statuses == ["running", "running", "queued"]
     client.delete(f"/api/jobs/{ids[0]}")
-    assert wait_status(client, ids[2], ("running",))["status"] == "running"  # its turn came
+    assert wait_job(client, ids[2], statuses=("running",))["status"] == "running"  # its turn came
     for job_id in ids[1:]:
         client.delete(f"/api/jobs/{job_id}")
 
@@ -401,10 +374,10 @@ def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, set
     (settings.videos_dir / f"{video['video_id']}.mp4").write_bytes(b"gone bad")
     bad = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()
     good = client.post("/api/jobs", json={"sample": "mover"}).json()
-    failed = wait_status(client, bad["job_id"])
+    failed = wait_job(client, bad["job_id"])
     assert failed["status"] == "failed" and failed["error"]
     assert str(settings.data_dir) not in failed["error"]  # no server paths in messages
-    assert wait_status(client, good["job_id"])["status"] == "done"
+    assert wait_job(client, good["job_id"])["status"] == "done"
     assert_error(client.get(f"/api/jobs/{bad['job_id']}/results"), 409, "failed")
 
 
@@ -437,7 +410,7 @@ def test_runner_interface_for_the_viewer(one_worker: TestClient) -> None:
     assert runner.post_params(job_id, {"particles": 12}).particles == 12  # queued: applies from frame 0
     assert client.get(f"/api/jobs/{job_id}").json()["params"]["particles"] == 12
     client.delete(f"/api/jobs/{blocker}")
-    done = wait_status(client, job_id)
+    done = wait_job(client, job_id)
     assert done["status"] == "done"  # the raising subscriber did not kill it
     assert seen == list(range(FRAMES))
     unsubscribe()
@@ -466,7 +439,7 @@ def test_frame_callbacks_may_control_their_own_job(one_worker: TestClient) -> No
     time.sleep(0.2)
     assert seen == list(range(6))  # held right after frame 5
     assert client.post(f"/api/jobs/{job_id}/resume").json()["paused"] is False
-    assert wait_status(client, job_id)["status"] == "done"
+    assert wait_job(client, job_id)["status"] == "done"
 
 
 def test_token_protects_the_api_but_not_the_page(tmp_path: Path, samples_dir: Path) -> None:
@@ -482,7 +455,7 @@ def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(tmp_path: Path, sa
     settings = make_settings(tmp_path / "data", samples_dir)
     with TestClient(create_app(settings)) as client:
         job_id = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
-        wait_status(client, job_id)
+        wait_job(client, job_id)
         before = client.get(f"/api/jobs/{job_id}/results").json()
     # A job a crashed server left running.
     store = Store(settings.db_path, settings.results_dir)

@@ -11,13 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import shutil
 import signal
 import socket
 import subprocess
-import sys
-import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,13 +23,13 @@ import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from support import free_port, serve, wait_job, wait_ready, wait_until
 
 from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
 from server.settings import Settings
 from server.store import INTERRUPTED_ERROR
 
-REPO = Path(__file__).resolve().parents[1]
 W, H, FRAMES = 160, 120, 40
 
 
@@ -42,66 +39,24 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def serve(data_dir: Path, port: int) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir", str(data_dir),
-         "--no-viewer", "--no-demo"],
-        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
-def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise AssertionError(f"server exited {process.returncode}: {process.stderr.read()}")
-        try:
-            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.05)
-    raise AssertionError("server did not become ready")
-
-
-def wait_until(predicate, what: str, timeout_s: float = 20.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
-def terminal(client: httpx.Client, job_id: str) -> dict:
-    return wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                      in ("done", "failed", "cancelled") and j, f"job {job_id} to end")
-
-
 def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: Path) -> None:
     data_dir, port = tmp_path / "data", free_port()
     videos_dir, results_dir = data_dir / "videos", data_dir / "results"
     base = f"http://127.0.0.1:{port}"
-    process = serve(data_dir, port)
+    process = serve(data_dir, port, "--no-demo", viewer_port=False, stdout=subprocess.DEVNULL)
     upload_sock = None
     try:
-        wait_ready(process, base)
+        wait_ready(process, base, interval_s=0.05)
         with httpx.Client(base_url=base, timeout=20) as client:
             video = client.post("/api/videos", files={"file": ("mover.mp4", clip.read_bytes())}).json()
             done_id = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
-            assert terminal(client, done_id)["status"] == "done"
+            assert wait_job(client, done_id, 20.0, interval_s=0.02)["status"] == "done"
             results = client.get(f"/api/jobs/{done_id}/results").json()
             mot = client.get(f"/api/jobs/{done_id}/results.mot").text
             # A job that is running when the server dies: 5 fps over 40 frames is 8 s.
             slow_id = client.post("/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}).json()["job_id"]
-            wait_until(lambda: client.get(f"/api/jobs/{slow_id}").json()["frames_done"] >= 2, "the slow job")
+            wait_until(lambda: client.get(f"/api/jobs/{slow_id}").json()["frames_done"] >= 2, "the slow job",
+                       20.0)
 
         # An upload that is half-way through its body when the server dies (chunked, no length).
         upload_sock = socket.create_connection(("127.0.0.1", port), timeout=10)
@@ -112,7 +67,7 @@ def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: P
         half = head + clip.read_bytes()[: clip.stat().st_size // 2]
         upload_sock.sendall(b"%x\r\n%s\r\n" % (len(half), half))
         part = wait_until(lambda: [p for p in videos_dir.glob("*.part") if p.stat().st_size > 0],
-                          "the partial upload on disk")
+                          "the partial upload on disk", 20.0)
         process.send_signal(signal.SIGKILL)
         process.wait(10)
     finally:
@@ -129,9 +84,9 @@ def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: P
     stale_tmp = results_dir / f".{done_id}.json.abc123.tmp"
     stale_tmp.write_text('{"frames": [')
 
-    process = serve(data_dir, port)
+    process = serve(data_dir, port, "--no-demo", viewer_port=False, stdout=subprocess.DEVNULL)
     try:
-        wait_ready(process, base)
+        wait_ready(process, base, interval_s=0.05)
         with httpx.Client(base_url=base, timeout=20) as client:
             uploads = [v for v in client.get("/api/videos").json() if not v.get("sample")]
             assert [v["video_id"] for v in uploads] == [video["video_id"]]
@@ -148,7 +103,7 @@ def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: P
                 assert json.load(handle)["complete"] is True
 
             again = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
-            assert terminal(client, again)["status"] == "done"
+            assert wait_job(client, again, 20.0, interval_s=0.02)["status"] == "done"
             assert client.get(f"/api/jobs/{again}/results").json()["frames"] == results["frames"]
     finally:
         process.send_signal(signal.SIGINT)
@@ -209,8 +164,7 @@ def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(crash_client: Test
     good = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 100}).json()["job_id"]
     bad = [client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)]
     def ended(job_id: str) -> dict:
-        return wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                          in ("done", "failed", "cancelled") and j, f"job {job_id} to end")
+        return wait_job(client, job_id, 20.0, interval_s=0.02)
 
     for job_id in bad:
         job = ended(job_id)
@@ -241,7 +195,7 @@ def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestCl
         with contextlib.suppress(Exception):  # it may have ended already; then the watcher is the test
             runner.subscribe(job_id, broken)
         job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                         in ("done", "failed") and j, "the observed job")
+                         in ("done", "failed") and j, "the observed job", 20.0)
         assert job["status"] == "done", job
     finally:
         unwatch()

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import asyncio
 import shutil
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from support import assert_error, make_settings, wait_job
 
 from core.frames import count_frames, open_frames
 from core.synth import render_scene, tiny_scene, write_video
@@ -39,13 +39,6 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory, clip: Path) -> Path:
     return root
 
 
-def make_settings(tmp_path: Path, samples_dir: Path, **changes) -> Settings:
-    base = dict(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "no_static",
-                demo=False, viewer=False, workers=2, default_sample="mover")
-    base.update(changes)
-    return Settings(**base)
-
-
 @pytest.fixture
 def settings(tmp_path: Path, samples_dir: Path) -> Settings:
     return make_settings(tmp_path, samples_dir)
@@ -63,15 +56,6 @@ def data_files(settings: Settings) -> list[str]:
                   if p.is_file() and p.name not in DB_FILES)
 
 
-def assert_error(response, status: int, *words: str) -> str:
-    assert response.status_code == status, response.text
-    body = response.json()
-    assert set(body) == {"detail"} and isinstance(body["detail"], str), body
-    for word in words:
-        assert word in body["detail"], (word, body["detail"])
-    return body["detail"]
-
-
 def post_file(client: TestClient, content: bytes, filename: str = "clip.mp4"):
     return client.post("/api/videos", files={"file": (filename, content, "video/mp4")})
 
@@ -81,16 +65,6 @@ def raw_multipart(filename: bytes, content: bytes, boundary: bytes = b"relbound"
     body = (b"--" + boundary + b"\r\nContent-Disposition: form-data; name=\"file\"; filename=\"" + filename
             + b"\"\r\nContent-Type: video/mp4\r\n\r\n" + content + b"\r\n--" + boundary + b"--\r\n")
     return body, {"content-type": "multipart/form-data; boundary=" + boundary.decode()}
-
-
-def wait_status(client: TestClient, job_id: str, timeout_s: float = 30.0) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in ("done", "failed", "cancelled"):
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} still {job['status']} after {timeout_s} s")
 
 
 def uploads_listed(client: TestClient) -> list[dict]:
@@ -289,7 +263,7 @@ def test_bad_job_parameters_name_the_parameter(client: TestClient) -> None:
 
 def test_finished_jobs_refuse_cancel_and_retune(client: TestClient) -> None:
     job_id = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
-    assert wait_status(client, job_id)["status"] == "done"
+    assert wait_job(client, job_id)["status"] == "done"
     before = client.get(f"/api/jobs/{job_id}/results").json()
     assert_error(client.delete(f"/api/jobs/{job_id}"), 409, job_id, "done")
     assert_error(client.patch(f"/api/jobs/{job_id}/params", json={"particles": 30}), 409, "retune", "done")
@@ -322,7 +296,7 @@ def test_video_corrupt_half_way_fails_the_job_and_keeps_the_frames_so_far(
     stored = settings.videos_dir / f"{video['video_id']}.mp4"
     shutil.copy(broken, stored)  # the disk copy goes bad after the upload was checked
     job_id = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
-    job = wait_status(client, job_id)
+    job = wait_job(client, job_id)
     assert job["status"] == "failed", job
     assert f"after {decodable} of {FRAMES} frames" in job["error"], job["error"]
     assert str(settings.data_dir) not in job["error"]
@@ -332,4 +306,4 @@ def test_video_corrupt_half_way_fails_the_job_and_keeps_the_frames_so_far(
     assert client.get(f"/api/jobs/{job_id}/results.mot").status_code == 200
     # The API and the other worker are fine.
     other = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
-    assert wait_status(client, other)["status"] == "done"
+    assert wait_job(client, other)["status"] == "done"

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from support import make_settings
 
 from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
@@ -33,16 +34,9 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def make_settings(tmp_path: Path, samples_dir: Path, **changes) -> Settings:
-    base = dict(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "no_static",
-                demo=False, viewer=False, workers=1, default_sample="mover")
-    base.update(changes)
-    return Settings(**base)
-
-
 @pytest.fixture
 def client(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    with TestClient(create_app(make_settings(tmp_path, samples_dir))) as test_client:
+    with TestClient(create_app(make_settings(tmp_path, samples_dir, workers=1))) as test_client:
         yield test_client
 
 
@@ -81,7 +75,7 @@ def test_no_cors_headers_by_default(client: TestClient) -> None:
 
 
 def test_the_token_guards_every_api_operation(tmp_path: Path, samples_dir: Path) -> None:
-    with TestClient(create_app(make_settings(tmp_path, samples_dir, token="t0k"))) as client:
+    with TestClient(create_app(make_settings(tmp_path, samples_dir, workers=1, token="t0k"))) as client:
         paths = client.get("/openapi.json").json()["paths"]
         operations = [(method, path) for path, item in paths.items() if path.startswith("/api/")
                       for method in item]
@@ -119,7 +113,7 @@ def test_viewer_with_a_token_listens_on_loopback_and_is_reached_through_the_rela
     reachable from other machines, only through /viser/ which checks the token."""
     if not Path("/proc/net/tcp").exists():
         pytest.skip("needs /proc/net/tcp")
-    settings = make_settings(tmp_path, samples_dir, host="0.0.0.0", token="s3cret", viewer=True, viewer_port=0)
+    settings = make_settings(tmp_path, samples_dir, workers=1, host="0.0.0.0", token="s3cret", viewer=True, viewer_port=0)
     with TestClient(create_app(settings)) as client:
         viewer = client.app.state.viewer
         assert viewer is not None
@@ -171,7 +165,7 @@ def test_viser_share_tunnel_is_neutralised(tmp_path: Path, samples_dir: Path, mo
     monkeypatch.setattr(viser._tunnel.ViserTunnel, "__init__", no_tunnel)
     monkeypatch.setattr(socket.socket, "connect", checked(real_connect))
     monkeypatch.setattr(socket.socket, "connect_ex", checked(real_connect_ex))
-    settings = make_settings(tmp_path, samples_dir, viewer=True, viewer_port=0, demo=True)
+    settings = make_settings(tmp_path, samples_dir, workers=1, viewer=True, viewer_port=0, demo=True)
     with TestClient(create_app(settings)) as client:
         viewer = client.app.state.viewer
         assert viewer.server.request_share_url() is None
@@ -190,7 +184,7 @@ def test_viser_share_tunnel_is_neutralised(tmp_path: Path, samples_dir: Path, mo
 
 
 def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(tmp_path: Path, samples_dir: Path) -> None:
-    settings = make_settings(tmp_path, samples_dir, max_concurrent_uploads=1, upload_retry_after_s=7)
+    settings = make_settings(tmp_path, samples_dir, workers=1, max_concurrent_uploads=1, upload_retry_after_s=7)
     app = create_app(settings)
     clip = (samples_dir / "mover" / "video.mp4").read_bytes()
     boundary = b"limitb"
@@ -259,7 +253,7 @@ def live_uvicorn(tmp_path: Path, samples_dir: Path, request) -> Iterator[tuple[i
     """uvicorn with serve_cmd's configuration, in a thread, on 127.0.0.1."""
     import uvicorn
 
-    settings = make_settings(tmp_path, samples_dir, max_connections=4, keep_alive_s=1,
+    settings = make_settings(tmp_path, samples_dir, workers=1, max_connections=4, keep_alive_s=1,
                              max_request_head_bytes=8192, request_head_timeout_s=1.0,
                              **getattr(request, "param", {}))
     sock = socket.socket()

@@ -13,11 +13,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import signal
-import socket
-import subprocess
-import sys
 import time
 import zipfile
 from collections.abc import Iterator
@@ -27,6 +22,7 @@ from xml.etree import ElementTree as ET
 import httpx
 import numpy as np
 import pytest
+from support import REPO, serving, wait_job
 
 from core.exports import merge_correction
 from core.synth import render_scene, tiny_scene, write_video
@@ -34,7 +30,6 @@ from core.synth import render_scene, tiny_scene, write_video
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-REPO = Path(__file__).resolve().parents[1]
 SHOTS = REPO / "artifacts" / "screenshots"
 W, H, FRAMES = 320, 240, 40
 CORRECT_AT = 15
@@ -48,12 +43,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright pac
 expect = sync_api.expect
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def gt() -> np.ndarray:
     return render_scene(tiny_scene(W, H, FRAMES), seed=5).gt
@@ -61,43 +50,13 @@ def gt() -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    data_dir = tmp_path_factory.mktemp("data")
-    port = _free_port()
-    log = (data_dir / "serve.log").open("w")
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viewer-port", str(_free_port()),
-         "--data-dir", str(data_dir), "--no-viewer", "--no-demo"],
-        cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if process.poll() is not None:
-                raise AssertionError(f"psotrack serve exited {process.returncode}: {(data_dir / 'serve.log').read_text()}")
-            try:
-                if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.monotonic() < deadline, "psotrack serve did not answer /api/health within 30 s"
-            time.sleep(0.1)
+    with serving(tmp_path_factory.mktemp("data"), "--no-demo") as base:
         yield base
-    finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        log.close()
 
 
 def _wait_done(base: str, job_id: str) -> dict:
-    deadline = time.monotonic() + 30
-    while (job := httpx.get(f"{base}/api/jobs/{job_id}").json())["status"] in ("queued", "running"):
-        assert time.monotonic() < deadline, f"job {job_id} did not finish"
-        time.sleep(0.05)
+    with httpx.Client(base_url=base) as client:
+        job = wait_job(client, job_id, 30.0, interval_s=0.05)
     assert job["status"] == "done", job
     return job
 

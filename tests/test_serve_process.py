@@ -4,8 +4,6 @@ against its known boxes, stop it with SIGINT, restart it on the same data folder
 from __future__ import annotations
 
 import os
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -13,69 +11,11 @@ from pathlib import Path
 
 import httpx
 import pytest
+from support import REPO, free_port, iou, serve, stop, wait_job, wait_ready
 
 from core.synth import render_scene, tiny_scene, write_video
 
-REPO = Path(__file__).resolve().parents[1]
 W, H, FRAMES = 320, 240, 40
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def serve(data_dir: Path, port: int, *extra: str) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viewer-port",
-         str(free_port()), "--data-dir", str(data_dir), "--no-viewer", *extra],
-        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise AssertionError(f"server exited {process.returncode}: {process.stderr.read()}")
-        try:
-            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.1)
-    raise AssertionError("server did not become ready")
-
-
-def stop(process: subprocess.Popen, timeout_s: float = 20.0) -> tuple[int, str]:
-    process.send_signal(signal.SIGINT)
-    try:
-        _, err = process.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        _, err = process.communicate()
-        raise AssertionError(f"no clean exit within {timeout_s} s: {err}") from None
-    return process.returncode, err
-
-
-def wait_job(client: httpx.Client, job_id: str, timeout_s: float = 60.0) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in ("done", "failed", "cancelled"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} not finished: {job}")
-
-
-def iou(a, b) -> float:
-    ax, ay, aw, ah = a
-    bx, by, bw, bh = b
-    ix = max(0.0, min(ax + aw, bx + bw) - max(ax, bx))
-    iy = max(0.0, min(ay + ah, by + bh) - max(ay, by))
-    inter = ix * iy
-    return inter / (aw * ah + bw * bh - inter)
 
 
 def test_serve_track_stop_restart(tmp_path: Path) -> None:
@@ -102,7 +42,7 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
                                                        "init": [float(v) for v in gt[0, 1:]]})
             assert response.status_code == 201, response.text
             job_id = response.json()["job_id"]
-            assert wait_job(client, job_id)["status"] == "done"
+            assert wait_job(client, job_id, 60.0, interval_s=0.1)["status"] == "done"
             doc = client.get(f"/api/jobs/{job_id}/results").json()
             mot = client.get(f"/api/jobs/{job_id}/results.mot").text
 
@@ -170,11 +110,7 @@ def test_non_loopback_host_needs_a_token(tmp_path: Path) -> None:
 
 def test_token_from_the_environment_guards_the_api(tmp_path: Path) -> None:
     port = free_port()
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": "tok-123"}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir", str(tmp_path),
-         "--no-viewer", "--no-demo"],
-        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = serve(tmp_path, port, "--no-demo", viewer_port=False, env={"PSOTRACK_TOKEN": "tok-123"})
     base = f"http://127.0.0.1:{port}"
     response = None
     try:

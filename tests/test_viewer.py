@@ -8,12 +8,13 @@ import dataclasses
 import shutil
 import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from support import free_port, wait_until
 
 from core import Tracker, make_params
 from core.params import PRESETS
@@ -28,22 +29,6 @@ from server.viewer import scene as scene_mod
 from server.viewer.wsclient import ViserProtocolClient
 
 W, H, FRAMES, FPS = 320, 240, 40, 25.0
-
-
-def wait_until(predicate: Callable[[], Any], timeout_s: float = 10.0, what: str = "condition") -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 @pytest.fixture(scope="module")

@@ -13,13 +13,7 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import re
-import signal
-import socket
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,13 +21,13 @@ import cv2
 import httpx
 import numpy as np
 import pytest
+from support import REPO, serving
 
 from core.synth import render_scene, tiny_scene, write_video
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-REPO = Path(__file__).resolve().parents[1]
 SHOTS = REPO / "artifacts" / "screenshots"
 W, H, FRAMES = 320, 240, 40
 MAX_UPLOAD_MB = 1  # small, so that a 413 is cheap to provoke
@@ -50,12 +44,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright pac
 # Fixtures ------------------------------------------------------------------------------
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray]:
     """A 320x240, 40-frame clip of one mover and its exact ground truth rows."""
@@ -67,38 +55,8 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    data_dir = tmp_path_factory.mktemp("data")
-    port = _free_port()
-    log = (data_dir / "serve.log").open("w")
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viewer-port", str(_free_port()),
-         "--data-dir", str(data_dir), "--no-viewer", "--no-demo", "--max-upload-mb", str(MAX_UPLOAD_MB)],
-        cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if process.poll() is not None:
-                raise AssertionError(f"psotrack serve exited {process.returncode}: "
-                                     f"{(data_dir / 'serve.log').read_text()}")
-            try:
-                if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.monotonic() > deadline:
-                raise AssertionError("psotrack serve did not answer /api/health within 30 s")
-            time.sleep(0.1)
+    with serving(tmp_path_factory.mktemp("data"), "--no-demo", "--max-upload-mb", str(MAX_UPLOAD_MB)) as base:
         yield base
-    finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        log.close()
 
 
 @pytest.fixture(scope="module")

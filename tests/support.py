@@ -1,0 +1,152 @@
+"""Helpers shared by the test modules: a real `psotrack serve` subprocess, waiting and error checks.
+
+pytest puts this folder on sys.path for the test modules in it (rootdir-based, prepend import mode),
+so the tests import these as `from support import ...`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import httpx
+
+from server.settings import Settings
+
+REPO = Path(__file__).resolve().parents[1]
+TERMINAL_STATUSES = ("done", "failed", "cancelled")
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def serve(data_dir: Path, port: int, *extra: str, viewer_port: bool = True, env: dict[str, str] | None = None,
+          stdout: int | IO[Any] | None = subprocess.PIPE,
+          stderr: int | IO[Any] | None = subprocess.PIPE) -> subprocess.Popen:
+    """Start `psotrack serve --port port [--viewer-port <free>] --data-dir data_dir --no-viewer *extra`.
+
+    The process runs from the repository with PSOTRACK_TOKEN empty unless `env` sets it (`env` is added
+    to os.environ). `viewer_port` passes a free --viewer-port; stdout and stderr go where given (text)."""
+    viewer = ["--viewer-port", str(free_port())] if viewer_port else []
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), *viewer, "--data-dir", str(data_dir),
+         "--no-viewer", *extra],
+        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": "", **(env or {})},
+        stdout=stdout, stderr=stderr, text=True)
+
+
+def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0, *, interval_s: float = 0.1,
+               log: Path | None = None) -> None:
+    """Poll base/api/health until it answers 200; fail if the process exits first (showing its stderr,
+    or the `log` file its output goes to) or after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            output = log.read_text() if log is not None else process.stderr.read()
+            raise AssertionError(f"psotrack serve exited {process.returncode}: {output}")
+        try:
+            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        time.sleep(interval_s)
+    raise AssertionError(f"psotrack serve did not answer /api/health within {timeout_s} s")
+
+
+def stop(process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = True) -> tuple[int, str | None]:
+    """SIGINT the server and wait for it: (exit code, its stderr if piped). A server still running after
+    timeout_s is killed, and then with `check` that is an AssertionError."""
+    process.send_signal(signal.SIGINT)
+    try:
+        _, err = process.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        _, err = process.communicate()
+        if check:
+            raise AssertionError(f"no clean exit within {timeout_s} s: {err}") from None
+    return process.returncode, err
+
+
+@contextlib.contextmanager
+def serving(data_dir: Path, *extra: str, ready_s: float = 30.0, stop_s: float = 15.0) -> Iterator[str]:
+    """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base address,
+    and stops it (SIGINT, killed after stop_s) afterwards."""
+    port = free_port()
+    log_path = data_dir / "serve.log"
+    log = log_path.open("w")
+    process = serve(data_dir, port, *extra, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_ready(process, base, ready_s, log=log_path)
+        yield base
+    finally:
+        stop(process, stop_s, check=False)
+        log.close()
+
+
+def wait_until(predicate: Callable[[], Any], what: str = "condition", timeout_s: float = 10.0, *,
+               interval_s: float = 0.02) -> Any:
+    """The first truthy value of predicate(), polled every interval_s; fail after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval_s)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def wait_job(client: Any, job_id: str, timeout_s: float = 30.0, *, statuses: tuple[str, ...] = TERMINAL_STATUSES,
+             interval_s: float = 0.05) -> dict:
+    """Poll GET /api/jobs/{job_id} on `client` (httpx.Client or TestClient) until its status is one of
+    `statuses`; returns the job. Fails after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    job: dict = {}
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        time.sleep(interval_s)
+    raise AssertionError(f"job {job_id} still {job.get('status')} after {timeout_s} s: {job}")
+
+
+def make_settings(tmp_path: Path, samples_dir: Path, *, workers: int = 2, **changes: Any) -> Settings:
+    """In-process server settings in tmp_path (data/, no static UI) on samples_dir's "mover" sample,
+    without demo job or viewer; `changes` override any of them."""
+    base: dict[str, Any] = dict(data_dir=tmp_path / "data", samples_dir=samples_dir,
+                                static_dir=tmp_path / "no_static", demo=False, viewer=False, workers=workers,
+                                default_sample="mover")
+    base.update(changes)
+    return Settings(**base)
+
+
+def iou(a, b) -> float:
+    """Intersection over union of two (x, y, w, h) boxes."""
+    ax, ay, aw, ah = a
+    bx, by, bw, bh = b
+    ix = max(0.0, min(ax + aw, bx + bw) - max(ax, bx))
+    iy = max(0.0, min(ay + ah, by + bh) - max(ay, by))
+    inter = ix * iy
+    return inter / (aw * ah + bw * bh - inter)
+
+
+def assert_error(response, status: int, *words: str) -> str:
+    """The response has `status` and a {"detail": str} body naming every word; returns the detail."""
+    assert response.status_code == status, response.text
+    body = response.json()
+    assert set(body) == {"detail"} and isinstance(body["detail"], str), body
+    for word in words:
+        assert word in body["detail"], (word, body["detail"])
+    return body["detail"]
