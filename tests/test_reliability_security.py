@@ -276,6 +276,26 @@ def live_uvicorn(tmp_path: Path, samples_dir: Path, request) -> Iterator[tuple[i
         sock.close()
 
 
+def _read_response(conn: socket.socket) -> bytes:
+    """One whole HTTP response (head and Content-Length body): the body may come in a later
+    segment than the head, and a test that then waits for the close must not read it instead."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        chunk = conn.recv(65536)
+        if not chunk:
+            return data
+        data += chunk
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = next((int(line.split(b":", 1)[1]) for line in head.split(b"\r\n")
+                   if line.lower().startswith(b"content-length:")), 0)
+    while len(body) < length:
+        chunk = conn.recv(65536)
+        if not chunk:
+            break
+        body += chunk
+    return head + b"\r\n\r\n" + body
+
+
 def _request(port: int, head: bytes, timeout_s: float = 5.0) -> bytes:
     with socket.create_connection(("127.0.0.1", port), timeout=timeout_s) as conn:
         conn.sendall(head)
@@ -296,7 +316,7 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
     # An idle keep-alive connection is closed after keep_alive_s.
     with socket.create_connection(("127.0.0.1", port), timeout=5) as conn:
         conn.sendall(ok)
-        assert conn.recv(65536).startswith(b"HTTP/1.1 200")
+        assert _read_response(conn).startswith(b"HTTP/1.1 200")
         started = time.monotonic()
         assert conn.recv(1) == b""  # closed by the server
         assert time.monotonic() - started < settings.keep_alive_s + 2
@@ -308,7 +328,7 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
             socket.create_connection(("127.0.0.1", port), timeout=5) as second:
         partial.sendall(b"GET /api/health HTTP/1.1\r\nHo")
         second.sendall(ok)
-        assert second.recv(65536).startswith(b"HTTP/1.1 200")
+        assert _read_response(second).startswith(b"HTTP/1.1 200")
         second.sendall(b"GET /api/health HTTP/1.1\r\n")  # the next head, never finished
         started = time.monotonic()
         assert silent.recv(1) == b"" and partial.recv(1) == b"" and second.recv(1) == b""

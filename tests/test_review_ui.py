@@ -115,14 +115,16 @@ def _at(page, frame: int) -> None:
 
 
 def _stable_box(page, selector: str) -> dict:
-    """The element's box once scrolling and layout have settled."""
-    previous = None
-    for _ in range(100):
+    """The element's box once scrolling and layout have settled: the same for half a second
+    (on a loaded machine panels still fill in and move it after a shorter quiet spell)."""
+    previous, same = None, 0
+    for _ in range(200):
         box = page.locator(selector).bounding_box()
-        if box == previous:
+        same = same + 1 if box == previous else 0
+        if same >= 5:
             return box
         previous = box
-        page.wait_for_timeout(60)
+        page.wait_for_timeout(100)
     raise AssertionError(f"{selector} keeps moving")
 
 
