@@ -22,15 +22,11 @@ from xml.etree import ElementTree as ET
 import httpx
 import numpy as np
 import pytest
-from support import REPO, serving, wait_job
+from support import CHROMIUM, SHOTS, serving, wait_job
 
 from core.exports import merge_correction
 from core.synth import render_scene, tiny_scene, write_video
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-SHOTS = REPO / "artifacts" / "screenshots"
 W, H, FRAMES = 320, 240, 40
 CORRECT_AT = 15
 
@@ -72,16 +68,6 @@ def job(server: str, gt: np.ndarray, tmp_path_factory: pytest.TempPathFactory) -
     _wait_done(server, job_id)
     return {"job_id": job_id, "video_id": video["video_id"],
             "doc": httpx.get(f"{server}/api/jobs/{job_id}/results").json()}
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
-    with sync_api.sync_playwright() as playwright:
-        instance = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        try:
-            yield instance
-        finally:
-            instance.close()
 
 
 @pytest.fixture

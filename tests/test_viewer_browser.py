@@ -12,20 +12,17 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
+from support import CHROMIUM, CHROMIUM_ARGS, SHOTS
 
 from core import make_params
 from core.synth import render_scene, tiny_scene, write_video
 from server.jobs import JobRunner
 from server.library import Library
-from server.settings import REPO_DIR, Settings
+from server.settings import Settings
 from server.store import Store
 from server.viewer import Viewer
 from server.viewer import scene as scene_mod
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-SHOTS = REPO_DIR / "artifacts" / "screenshots"
 W, H, FRAMES, FPS = 320, 240, 40, 25.0
 PAUSE_AT = 6  # the mover is still in the left half of the frame, clear of the GUI panel
 

@@ -21,14 +21,10 @@ import cv2
 import httpx
 import numpy as np
 import pytest
-from support import REPO, serving
+from support import CHROMIUM, SHOTS, serving
 
 from core.synth import render_scene, tiny_scene, write_video
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-SHOTS = REPO / "artifacts" / "screenshots"
 W, H, FRAMES = 320, 240, 40
 MAX_UPLOAD_MB = 1  # small, so that a 413 is cheap to provoke
 CHECK_FRAME = 21
@@ -57,16 +53,6 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray]:
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     with serving(tmp_path_factory.mktemp("data"), "--no-demo", "--max-upload-mb", str(MAX_UPLOAD_MB)) as base:
         yield base
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
-    with sync_api.sync_playwright() as playwright:
-        instance = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        try:
-            yield instance
-        finally:
-            instance.close()
 
 
 @pytest.fixture
