@@ -51,7 +51,7 @@ class MotionDetector:
         # Pixels that changed over the last two frames: a moving object changes at its edges,
         # the background it uncovered (a ghost in the running average) does not.
         self.changed_mask: np.ndarray | None = None
-        self._recent_grey: list[np.ndarray] = []  # the last two blurred colour frames
+        self._recent_frames: list[np.ndarray] = []  # the last two blurred colour frames
 
     def set_params(self, params: TrackerParams) -> None:
         if params.detector != self.params.detector:
@@ -69,12 +69,15 @@ class MotionDetector:
         # Differences in uint8: float32 colour frames cost several ms per operation at 640x480.
         if self._background is None or self._background.shape != grey.shape:
             self._background = grey.astype(np.float32)
-            self._recent_grey = []
+            self._recent_frames = []
         # Frame-to-frame change is taken in colour whatever the background uses: an object
         # can match its background's grey level and still change every pixel's colour.
-        blurred = cv2.GaussianBlur(frame_bgr, (p.blur_px | 1,) * 2, 0) if p.blur_px > 1 else frame_bgr
-        self._recent_grey = [*self._recent_grey[-1:], blurred]
-        changed = _channel_max(cv2.absdiff(blurred, self._recent_grey[0]))
+        if p.colour_difference:
+            blurred = grey  # already the blurred colour frame
+        else:
+            blurred = cv2.GaussianBlur(frame_bgr, (p.blur_px | 1,) * 2, 0) if p.blur_px > 1 else frame_bgr
+        self._recent_frames = [*self._recent_frames[-1:], blurred]
+        changed = _channel_max(cv2.absdiff(blurred, self._recent_frames[0]))
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
             difference = _channel_max(difference)
