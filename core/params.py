@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 Topology = Literal["global", "ring"]
-FitnessKind = Literal["bhattacharyya", "centre_surround"]
+FitnessKind = Literal["bhattacharyya", "centre_surround", "discriminative"]
 SelectionKind = Literal["nearest_motion", "posterior"]
 DetectorKind = Literal["running_average", "mog2"]
 
@@ -93,9 +93,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("sat_min", int, "pixels less saturated than this have no reliable hue", 0, 255),
     ParamSpec("val_min", int, "pixels darker than this have no reliable hue", 0, 255),
     ParamSpec("grey_bins", int, "brightness bins for pixels without reliable hue (0 = leave those pixels out)", 0, 64),
-    ParamSpec("fitness", str, "fitness of a window", choices=("bhattacharyya", "centre_surround")),
+    ParamSpec("fitness", str, "fitness of a window: hue histograms (the paper's, optionally centre-surround), or the discriminative model (joint-colour object/surround likelihood, gradient cells, grey template) searched over (cx, cy, scale) with the aspect ratio held", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
+    ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
+    ParamSpec("likelihood_surround", float, "discriminative: side of the surround the colour likelihood is learned against, as a multiple of the target's side", 1.2, 6),
+    ParamSpec("gradient_bins", int, "discriminative: gradient orientation bins", 2, 36),
+    ParamSpec("gradient_cells", int, "discriminative: cells per side of a window's orientation-histogram grid", 1, 8),
+    ParamSpec("gradient_weight", float, "discriminative: weight of the gradient cue (0 = off)", 0, 5),
+    ParamSpec("template_px", int, "discriminative: width of the grey template", 4, 64, unit="px"),
+    ParamSpec("template_weight", float, "discriminative: weight of the grey template's NCC (0 = off)", 0, 5),
+    ParamSpec("search_radius", float, "discriminative: reach of the search around the predicted centre, as a multiple of the target's size sqrt(w*h)", 0.05, 10),
+    ParamSpec("scale_step_pct", float, "discriminative: largest scale change per frame", 0, 50, unit="%"),
+    ParamSpec("scale_smoothing", float, "discriminative: share of the found scale change applied per frame", 0, 1),
+    ParamSpec("motion_penalty", float, "discriminative: weight of the motion prior d^2/r^2 (d from the predicted centre, r the search radius) in the swarm's posterior", 0, 20),
     ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
     ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
     ParamSpec("relative_threshold", float, "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical one are not passed either", 0, 1),
@@ -103,7 +114,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("occlusion_area", float, "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)", 0, 1),
     ParamSpec("background_weighting", bool, "down-weight model colours that also surround the target (Comaniciu et al. 2003)"),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
-    ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
+    ParamSpec("model_update", float, "share of the reference model replaced per tracked frame", 0, 1),
     # Bayes filter (paper 4.5).
     ParamSpec("selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")),
     ParamSpec("motion_sigma_px", float, "spread of the motion prior in 'posterior' selection", 0.5, 200, unit="px"),
@@ -162,9 +173,20 @@ class TrackerParams:
     sat_min: int = 60
     val_min: int = 40
     grey_bins: int = 4
-    fitness: FitnessKind = "centre_surround"
+    fitness: FitnessKind = "discriminative"
     surround_weight: float = 0.5
     surround_pct: float = 50.0
+    rgb_bins: int = 16
+    likelihood_surround: float = 2.0
+    gradient_bins: int = 9
+    gradient_cells: int = 2
+    gradient_weight: float = 1.0
+    template_px: int = 16
+    template_weight: float = 0.5
+    search_radius: float = 1.0
+    scale_step_pct: float = 3.0
+    scale_smoothing: float = 0.2
+    motion_penalty: float = 0.3
     fitness_eps: float = 1e-3
     fitness_threshold: float = 1.2
     relative_threshold: float = 0.75
@@ -172,7 +194,7 @@ class TrackerParams:
     occlusion_area: float = 0.6
     background_weighting: bool = False
     model_mask: bool = True
-    model_update: float = 0.0
+    model_update: float = 0.04
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0
     predict_motion: bool = True

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from .appearance import (
@@ -26,11 +27,19 @@ from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .motion import MotionDetector
 from .params import TrackerParams
 from .pso import PsoSettings, run_pso
+from .search import ScaleSearch, run_search, windows_of
+from .target_model import ModelSettings, TargetModel, blend_models, build_model
 from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
 
 
 def bin_scheme(params: TrackerParams) -> BinScheme:
     return BinScheme(params.hue_bins, params.sat_min, params.val_min, params.grey_bins)
+
+
+def model_settings(params: TrackerParams) -> ModelSettings:
+    return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
+                         params.gradient_bins, params.gradient_cells, params.gradient_weight,
+                         params.template_px, params.template_weight)
 
 
 @dataclass
@@ -53,6 +62,7 @@ class _Track:
     typical_fitness: float = 0.0
     still_frames: int = 0
     tracked: bool = True
+    target_model: TargetModel | None = None  # the discriminative fitness's model
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
@@ -136,6 +146,7 @@ class Tracker:
                           or params.model_mask != self.params.model_mask
                           or params.background_weighting != self.params.background_weighting
                           or params.surround_pct != self.params.surround_pct)
+        rebuild_target_models = model_settings(params) != model_settings(self.params)
         self.params = params
         if self.detector is not None:
             self.detector.set_params(params)
@@ -143,6 +154,12 @@ class Tracker:
             for track in self.tracks:
                 mask = track.reference_mask if params.model_mask else None
                 track.model = self._model_for(track.reference_bgr, track.reference_box, mask)
+        if params.fitness == "discriminative":
+            for track in self.tracks:
+                if track.target_model is None or rebuild_target_models:
+                    x1, y1, x2, y2 = track.reference_box
+                    track.target_model = build_model(track.reference_bgr, np.array([x1, y1, x2 - x1, y2 - y1], float),
+                                                     model_settings(params))
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -174,6 +191,8 @@ class Tracker:
             reference_bgr=frame, reference_box=(x1, y1, x2, y2), reference_mask=patch_mask,
             first_frame=self.frame_index, last_centre=centre[:2].copy(),
             reference_size=centre[2:].copy(), fitness=0.0,
+            target_model=build_model(frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params))
+            if self.params.fitness == "discriminative" else None,
         ))
         self._next_id += 1
 
@@ -289,6 +308,9 @@ class Tracker:
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
+        if p.fitness == "discriminative" and track.target_model is not None:
+            outcome = self._swarm_search(track, frame, iterations_only_start=True)
+            return float(outcome.best_appearance[0])
         window = np.concatenate([track.centre, track.size])[None]
         surround = p.surround_weight if p.fitness == "centre_surround" else 0.0
         grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
@@ -313,8 +335,73 @@ class Tracker:
 
     # -- search ------------------------------------------------------------------------------
 
+    def _swarm_search(self, track: _Track, frame: np.ndarray, *, iterations_only_start: bool = False):
+        """The discriminative search around where the track is expected: moving on its
+        velocity while tracked; where it was last seen, ever wider, while lost."""
+        p = self.params
+        assert track.target_model is not None
+        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
+        predicted = track.centre + track.velocity if (p.predict_motion and track.tracked) else track.centre
+        search = ScaleSearch(
+            particles=1 if iterations_only_start else p.particles,
+            iterations=0 if iterations_only_start else p.iterations,
+            pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
+            search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
+            widen=widen)
+        if self._grey is None:
+            self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
+
+    def _search_discriminative(self, track: _Track, frame: np.ndarray) -> _SearchResult:
+        p = self.params
+        outcome = self._swarm_search(track, frame)
+        size = track.size
+        typical = track.typical_fitness
+        candidates = np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical) \
+            if typical > 0 else np.arange(len(outcome.best_appearance))
+        chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
+        rx1, ry1, rx2, ry2 = outcome.region_xyxy
+        trace = SwarmTrace(
+            track_id=track.track_id,
+            positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)), fitness=outcome.fitness,
+            best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)), best_fitness=outcome.best_fitness.copy(),
+            candidates=candidates, chosen=chosen,
+            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
+        )
+        if chosen < 0:
+            return _SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
+        best = outcome.best_xys[chosen]
+        scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
+        window = np.concatenate([best[:2], size * scale])
+        motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
+        return _SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
+
+    def _apply_discriminative(self, track: _Track, frame: np.ndarray, result: _SearchResult) -> None:
+        p = self.params
+        if result.window_cxcywh is None:
+            # Lost: stay where last seen (a target that turned is not where its old velocity
+            # points), keep the model frozen, search ever wider from there.
+            track.lost_frames += 1
+            track.tracked = False
+            track.fitness = result.fitness
+            return
+        window = result.window_cxcywh
+        track.centre, track.size = window[:2].copy(), window[2:].copy()
+        track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+        track.last_centre = track.centre.copy()
+        track.lost_frames = 0
+        track.tracked = True
+        track.fitness = result.fitness
+        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
+            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
+        if p.model_update > 0 and track.target_model is not None:
+            fresh = build_model(frame, track.box_xywh(), model_settings(p))
+            track.target_model = blend_models(track.target_model, fresh, p.model_update)
+
     def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
         p = self.params
+        if p.fitness == "discriminative" and track.target_model is not None:
+            return self._search_discriminative(track, frame)
         widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
         shift_px = p.shift_px * widen
         scale = p.scale_pct / 100.0
@@ -430,6 +517,7 @@ class Tracker:
             raise ValueError(f"frame must be {self.width}x{self.height}, got "
                              f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
         p = self.params
+        self._grey: np.ndarray | None = None
         detections = Detections.empty()
         if self.detector is not None:
             hold = np.array([t.box_xywh() for t in self.tracks if t.tracked]).reshape(-1, 4) \
@@ -444,7 +532,10 @@ class Tracker:
         else:
             for track in self.tracks:
                 result = self._search(track, frame_bgr)
-                self._apply(track, result)
+                if p.fitness == "discriminative" and track.target_model is not None:
+                    self._apply_discriminative(track, frame_bgr, result)
+                else:
+                    self._apply(track, result)
                 swarms.append(result.trace)
         if self.detector is not None:
             self._settle(frame_bgr, detections)

@@ -1,0 +1,98 @@
+"""The `default` preset's window search: a particle swarm over (cx, cy, s), the target's
+aspect ratio held and its scale change bounded per frame, maximising the posterior
+appearance(window) - motion_penalty * d^2 / r^2 (a Gaussian motion prior in log form, d the
+distance from the predicted centre, r the search radius). Pure functions; the tracker holds
+the state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pso import PsoSettings, run_pso
+from .target_model import ModelSettings, RegionScorer, TargetModel
+
+
+@dataclass(frozen=True)
+class ScaleSearch:
+    """How far and how the swarm searches (from TrackerParams; see params.py)."""
+
+    particles: int
+    iterations: int
+    pso: tuple[float, float, float]  # inertia, cognitive, social
+    velocity_clamp: float
+    topology: str
+    search_radius: float  # reach, as a multiple of the target's size sqrt(w * h)
+    scale_step_pct: float
+    motion_penalty: float
+    widen: float  # growth of the reach while lost (1 when tracked)
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    """positions_xys: (T+1, N, 3) every particle at every iteration; fitness: (T+1, N) posterior;
+    best_xys / best_fitness / best_appearance: (N, 3) / (N,) / (N,) personal bests;
+    region_xyxy: the pixels the scorer was built over."""
+
+    positions_xys: np.ndarray
+    fitness: np.ndarray
+    best_xys: np.ndarray
+    best_fitness: np.ndarray
+    best_appearance: np.ndarray
+    region_xyxy: tuple[int, int, int, int]
+    scorer: RegionScorer
+
+
+def search_radius_px(size_wh: np.ndarray, search: ScaleSearch) -> float:
+    """The reach of the search around the predicted centre: it follows the target's size."""
+    return max(float(search.search_radius * np.sqrt(size_wh[0] * size_wh[1]) * search.widen), 2.0)
+
+
+def windows_of(xys: np.ndarray, size_wh: np.ndarray) -> np.ndarray:
+    """(..., 3) swarm positions (cx, cy, s) as (..., 4) windows (cx, cy, w * s, h * s)."""
+    return np.concatenate([xys[..., :2], xys[..., 2:3] * size_wh], axis=-1)
+
+
+def search_region(predicted: np.ndarray, size_wh: np.ndarray, radius_px: float, scale_step: float,
+                  surround_pct: float, frame_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+    """Pixels any window of the search (with its surround ring) can touch, inside the frame."""
+    grow = (1.0 + scale_step) * (1.0 + 2.0 * surround_pct / 100.0)
+    half = size_wh * grow / 2 + radius_px + 1
+    x1 = int(max(0, np.floor(predicted[0] - half[0])))
+    y1 = int(max(0, np.floor(predicted[1] - half[1])))
+    x2 = int(min(frame_wh[0], np.ceil(predicted[0] + half[0])))
+    y2 = int(min(frame_wh[1], np.ceil(predicted[1] + half[1])))
+    return x1, y1, max(x2, x1 + 1), max(y2, y1 + 1)
+
+
+def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, size_wh: np.ndarray,
+               model: TargetModel, model_settings: ModelSettings, search: ScaleSearch,
+               rng: np.random.Generator) -> SearchOutcome:
+    """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`."""
+    height, width = grey.shape
+    radius = search_radius_px(size_wh, search)
+    step = search.scale_step_pct / 100.0
+    region = search_region(predicted, size_wh, radius, step, model_settings.surround_pct, (width, height))
+    scorer = RegionScorer(frame_bgr, grey, region, model, model_settings, size_wh)
+    centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
+    lower = np.array([max(centre[0] - radius, 0.0), max(centre[1] - radius, 0.0), 1.0 - step])
+    upper = np.array([min(centre[0] + radius, width - 1.0), min(centre[1] + radius, height - 1.0), 1.0 + step])
+    upper = np.maximum(upper, lower)
+
+    def posterior(xys: np.ndarray) -> np.ndarray:
+        d2 = ((xys[:, :2] - centre) ** 2).sum(axis=1)
+        return scorer.appearance(windows_of(xys, size_wh)) - search.motion_penalty * d2 / radius**2
+
+    n = search.particles
+    start = rng.uniform(lower, upper, size=(n, 3))
+    start[0] = [centre[0], centre[1], 1.0]  # the prediction itself is always tried
+    inertia, cognitive, social = search.pso
+    settings = PsoSettings(inertia=inertia, cognitive=cognitive, social=social,
+                           v_max=np.maximum(search.velocity_clamp * (upper - lower), 1e-6),
+                           lower=lower, upper=upper, topology=search.topology)  # type: ignore[arg-type]
+    swarm, history, history_fitness = run_pso(start, posterior, settings, search.iterations, rng)
+    best_appearance = scorer.appearance(windows_of(swarm.best_positions, size_wh))
+    return SearchOutcome(history, history_fitness, swarm.best_positions, swarm.best_fitness,
+                         best_appearance, region, scorer)

@@ -1,0 +1,242 @@
+"""A discriminative target model for the `default` preset: what tells the target from what
+surrounds it, scored for any window in O(1) through integral images.
+
+Three cues, each built from the target's box in one frame and compared per window:
+- colour: an object-versus-surround likelihood over joint RGB bins (DAT, Possegger et al.,
+  CVPR 2015): P(object | c) = (H_O(c) + 1) / (H_S(c) + 2), H_S taken over a surround that
+  holds the object. Hue alone is noise on dark, unsaturated targets; joint bins keep brightness.
+- gradient: orientation histograms of a grid of cells, L2-normalised: shadows and asphalt
+  have few edges, people have many (integral orientation histograms, Porikli 2005).
+- template: normalised cross-correlation of a small grey template, one `cv2.matchTemplate`
+  over the search region for every position at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .boxes import xywh_to_cxcywh
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """How a target model is built and scored (from TrackerParams; see params.py)."""
+
+    rgb_bins: int
+    likelihood_surround: float
+    surround_pct: float
+    surround_weight: float
+    gradient_bins: int
+    gradient_cells: int
+    gradient_weight: float
+    template_px: int
+    template_weight: float
+
+
+@dataclass(frozen=True)
+class TargetModel:
+    """colour_likelihood: (rgb_bins^3,) float32 P(object | bin); gradient: (cells^2 * bins,)
+    unit vector; template: (th, tw) float32 grey patch; aspect = height / width of the target."""
+
+    colour_likelihood: np.ndarray
+    gradient: np.ndarray
+    template: np.ndarray
+    aspect: float
+
+
+def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
+    """Per-pixel joint colour bin of a BGR image: (H, W) int32 in [0, rgb_bins^3)."""
+    q = (bgr.astype(np.int32) * rgb_bins) >> 8
+    return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
+
+
+def _box_xyxy(box_cxcywh: np.ndarray, grow: float, width: int, height: int) -> tuple[int, int, int, int]:
+    cx, cy, w, h = box_cxcywh
+    x1 = int(np.clip(round(cx - w * grow / 2), 0, width - 1))
+    y1 = int(np.clip(round(cy - h * grow / 2), 0, height - 1))
+    x2 = int(np.clip(round(cx + w * grow / 2), x1 + 1, width))
+    y2 = int(np.clip(round(cy + h * grow / 2), y1 + 1, height))
+    return x1, y1, x2, y2
+
+
+def colour_likelihood(frame_bgr: np.ndarray, box_cxcywh: np.ndarray, settings: ModelSettings) -> np.ndarray:
+    """P(object | joint colour bin) of the target in `box_cxcywh` against its surround."""
+    height, width = frame_bgr.shape[:2]
+    n_bins = settings.rgb_bins ** 3
+    sx1, sy1, sx2, sy2 = _box_xyxy(box_cxcywh, settings.likelihood_surround, width, height)
+    ox1, oy1, ox2, oy2 = _box_xyxy(box_cxcywh, 1.0, width, height)
+    bins = colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
+    surround = np.bincount(bins.ravel(), minlength=n_bins).astype(np.float32)
+    inner = bins[oy1 - sy1:oy2 - sy1, ox1 - sx1:ox2 - sx1]
+    obj = np.bincount(inner.ravel(), minlength=n_bins).astype(np.float32)
+    return (obj + 1.0) / (surround + 2.0)
+
+
+def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
+    """Integral images of gradient magnitude per unsigned orientation bin: (n_bins, H+1, W+1)."""
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude, angle = cv2.cartToPolar(gx, gy)
+    index = (np.mod(angle, np.pi) * (n_bins / np.pi)).astype(np.int32) % n_bins
+    out = np.empty((n_bins, grey.shape[0] + 1, grey.shape[1] + 1), np.float64)
+    for b in range(n_bins):
+        out[b] = cv2.integral(np.where(index == b, magnitude, 0.0).astype(np.float32), sdepth=cv2.CV_64F)
+    return out
+
+
+def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
+    """Sums of an integral image (..., H+1, W+1) over integer windows (N, 4) given in the
+    integral's own pixels, clipped to it: (..., N)."""
+    h, w = integral.shape[-2] - 1, integral.shape[-1] - 1
+    x1 = np.clip(boxes_xyxy[:, 0], 0, w)
+    y1 = np.clip(boxes_xyxy[:, 1], 0, h)
+    x2 = np.clip(boxes_xyxy[:, 2], x1, w)
+    y2 = np.clip(boxes_xyxy[:, 3], y1, h)
+    return integral[..., y2, x2] - integral[..., y1, x2] - integral[..., y2, x1] + integral[..., y1, x1]
+
+
+def cell_boxes(windows_xyxy: np.ndarray, cells: int) -> np.ndarray:
+    """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major."""
+    x1, y1, x2, y2 = (windows_xyxy[:, i:i + 1].astype(np.float64) for i in range(4))
+    edges = np.linspace(0.0, 1.0, cells + 1)
+    xs = np.rint(x1 + (x2 - x1) * edges).astype(np.int64)  # (N, cells+1)
+    ys = np.rint(y1 + (y2 - y1) * edges).astype(np.int64)
+    out = np.empty((len(windows_xyxy), cells, cells, 4), np.int64)
+    out[..., 0] = xs[:, None, :-1]
+    out[..., 2] = xs[:, None, 1:]
+    out[..., 1] = ys[:, :-1, None]
+    out[..., 3] = ys[:, 1:, None]
+    return out.reshape(-1, 4)
+
+
+def gradient_descriptors(integrals: np.ndarray, windows_xyxy: np.ndarray, cells: int) -> np.ndarray:
+    """Unit-length cell orientation histograms of windows (N, 4) in the integrals' pixels:
+    (N, cells^2 * n_bins)."""
+    sums = window_sums(integrals, cell_boxes(windows_xyxy, cells))  # (n_bins, N * cells^2)
+    n_bins = integrals.shape[0]
+    desc = sums.T.reshape(len(windows_xyxy), cells * cells * n_bins)
+    norm = np.linalg.norm(desc, axis=1, keepdims=True)
+    return np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
+
+
+def template_size(box_wh: np.ndarray, template_px: int) -> tuple[int, int]:
+    """(tw, th): the template's side along the target's width is `template_px`."""
+    w, h = float(box_wh[0]), float(box_wh[1])
+    return template_px, max(4, int(round(template_px * h / max(w, 1e-6))))
+
+
+def grey_template(grey: np.ndarray, box_cxcywh: np.ndarray, template_px: int) -> np.ndarray:
+    """The target's grey patch resized to the template size: (th, tw) float32."""
+    height, width = grey.shape
+    x1, y1, x2, y2 = _box_xyxy(box_cxcywh, 1.0, width, height)
+    tw, th = template_size(box_cxcywh[2:], template_px)
+    return cv2.resize(grey[y1:y2, x1:x2], (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
+
+
+def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings) -> TargetModel:
+    """The target model of the object in `box_xywh` of this frame."""
+    box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
+    grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+    height, width = grey.shape
+    x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
+    integrals = orientation_integrals(grey[y1:y2, x1:x2], settings.gradient_bins)
+    gradient = gradient_descriptors(integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells)[0]
+    return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient,
+                       grey_template(grey, box, settings.template_px), float(box[3] / max(box[2], 1e-6)))
+
+
+def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
+    """Exponential forgetting: (1 - rate) of the old model and `rate` of the new one."""
+    if rate <= 0:
+        return old
+    gradient = (1 - rate) * old.gradient + rate * new.gradient
+    norm = float(np.linalg.norm(gradient))
+    template = new.template if new.template.shape != old.template.shape else \
+        (1 - rate) * old.template + rate * new.template
+    return TargetModel((1 - rate) * old.colour_likelihood + rate * new.colour_likelihood,
+                       gradient / norm if norm > 0 else old.gradient, template.astype(np.float32), old.aspect)
+
+
+class RegionScorer:
+    """Every cue of one model over one search region of one frame, built once per frame.
+
+    `appearance(windows_cxcywh)` scores windows (N, 4) in frame pixels:
+    colour = mean likelihood in the window - surround_weight * mean in its ring;
+    + gradient_weight * cosine of cell orientation histograms;
+    + template_weight * NCC of the grey template (at the region's template scale).
+    """
+
+    def __init__(self, frame_bgr: np.ndarray, grey: np.ndarray, region_xyxy: tuple[int, int, int, int],
+                 model: TargetModel, settings: ModelSettings, window_wh: np.ndarray) -> None:
+        x1, y1, x2, y2 = region_xyxy
+        self.origin = np.array([x1, y1, x1, y1])
+        self.settings = settings
+        self.model = model
+        patch = frame_bgr[y1:y2, x1:x2]
+        likelihood = model.colour_likelihood[colour_bin_image(patch, settings.rgb_bins)]
+        self._colour = cv2.integral(likelihood.astype(np.float32), sdepth=cv2.CV_64F)
+        grey_patch = grey[y1:y2, x1:x2]
+        self._gradient = orientation_integrals(grey_patch, settings.gradient_bins) \
+            if settings.gradient_weight > 0 else None
+        self._ncc: np.ndarray | None = None
+        if settings.template_weight > 0:
+            th, tw = model.template.shape
+            self._scale = tw / max(float(window_wh[0]), 1e-6)
+            small_w, small_h = int(round(grey_patch.shape[1] * self._scale)), int(round(grey_patch.shape[0] * self._scale))
+            if small_w >= tw and small_h >= th:
+                small = cv2.resize(grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA).astype(np.float32)
+                self._ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
+
+    def _local(self, windows_cxcywh: np.ndarray, grow: float = 1.0) -> np.ndarray:
+        half = windows_cxcywh[:, 2:] * (grow / 2)
+        corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1)
+        return np.rint(corners).astype(np.int64) - self.origin
+
+    def colour(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        s = self.settings
+        inner = self._local(windows_cxcywh)
+        outer = self._local(windows_cxcywh, 1.0 + 2.0 * s.surround_pct / 100.0)
+        h, w = self._colour.shape[0] - 1, self._colour.shape[1] - 1
+        inner_area = _clipped_area(inner, w, h)
+        outer_area = _clipped_area(outer, w, h)
+        inner_sum = window_sums(self._colour, inner)
+        ring_sum = window_sums(self._colour, outer) - inner_sum
+        inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(len(inner)), where=inner_area > 0)
+        ring_area = outer_area - inner_area
+        ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(len(inner)), where=ring_area > 0)
+        return inner_mean - s.surround_weight * ring_mean
+
+    def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        if self._gradient is None:
+            return np.zeros(len(windows_cxcywh))
+        desc = gradient_descriptors(self._gradient, self._local(windows_cxcywh), self.settings.gradient_cells)
+        return desc @ self.model.gradient
+
+    def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        if self._ncc is None:
+            return np.zeros(len(windows_cxcywh))
+        th, tw = self.model.template.shape
+        local = windows_cxcywh[:, :2] - self.origin[:2]
+        col = np.clip(np.rint(local[:, 0] * self._scale - tw / 2), 0, self._ncc.shape[1] - 1).astype(np.int64)
+        row = np.clip(np.rint(local[:, 1] * self._scale - th / 2), 0, self._ncc.shape[0] - 1).astype(np.int64)
+        return self._ncc[row, col].astype(np.float64)
+
+    def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        s = self.settings
+        score = self.colour(windows_cxcywh)
+        if s.gradient_weight > 0:
+            score = score + s.gradient_weight * self.gradient(windows_cxcywh)
+        if s.template_weight > 0:
+            score = score + s.template_weight * self.template(windows_cxcywh)
+        return score
+
+
+def _clipped_area(boxes_xyxy: np.ndarray, width: int, height: int) -> np.ndarray:
+    x1 = np.clip(boxes_xyxy[:, 0], 0, width)
+    y1 = np.clip(boxes_xyxy[:, 1], 0, height)
+    x2 = np.clip(boxes_xyxy[:, 2], x1, width)
+    y2 = np.clip(boxes_xyxy[:, 3], y1, height)
+    return ((x2 - x1) * (y2 - y1)).astype(np.float64)
