@@ -107,6 +107,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("scale_step_pct", float, "discriminative: largest scale change per frame", 0, 50, unit="%"),
     ParamSpec("scale_smoothing", float, "discriminative: share of the found scale change applied per frame", 0, 1),
     ParamSpec("motion_penalty", float, "discriminative: weight of the motion prior d^2/r^2 (d from the predicted centre, r the search radius) in the swarm's posterior", 0, 20),
+    ParamSpec("motion_penalty_max", float, "discriminative: the most a window loses for its motion (a truncated prior: a target that truly turned still wins on appearance)", 0, 20),
     ParamSpec("fitness_eps", float, "guard on D in F = 1/D (eq. 6) and in eq. 9", 1e-9, 0.5),
     ParamSpec("fitness_threshold", float, "candidates below it are not passed to the Bayes filter", 0, 1000),
     ParamSpec("relative_threshold", float, "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical one are not passed either", 0, 1),
@@ -115,6 +116,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("background_weighting", bool, "down-weight model colours that also surround the target (Comaniciu et al. 2003)"),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
     ParamSpec("model_update", float, "share of the reference model replaced per tracked frame", 0, 1),
+    ParamSpec("update_threshold", float, "discriminative: a frame whose match is below this share of the track's typical one updates neither the model nor the typical match (a partly hidden target, or a look-alike)", 0, 1.5),
     # Bayes filter (paper 4.5).
     ParamSpec("selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")),
     ParamSpec("motion_sigma_px", float, "spread of the motion prior in 'posterior' selection", 0.5, 200, unit="px"),
@@ -179,14 +181,15 @@ class TrackerParams:
     rgb_bins: int = 16
     likelihood_surround: float = 2.0
     gradient_bins: int = 9
-    gradient_cells: int = 2
+    gradient_cells: int = 3
     gradient_weight: float = 1.0
     template_px: int = 16
     template_weight: float = 0.5
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
     scale_smoothing: float = 0.2
-    motion_penalty: float = 0.3
+    motion_penalty: float = 3.0
+    motion_penalty_max: float = 0.3
     fitness_eps: float = 1e-3
     fitness_threshold: float = 1.2
     relative_threshold: float = 0.75
@@ -195,6 +198,7 @@ class TrackerParams:
     background_weighting: bool = False
     model_mask: bool = True
     model_update: float = 0.04
+    update_threshold: float = 0.95
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0
     predict_motion: bool = True

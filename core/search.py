@@ -1,7 +1,8 @@
 """The `default` preset's window search: a particle swarm over (cx, cy, s), the target's
 aspect ratio held and its scale change bounded per frame, maximising the posterior
-appearance(window) - motion_penalty * d^2 / r^2 (a Gaussian motion prior in log form, d the
-distance from the predicted centre, r the search radius). Pure functions; the tracker holds
+appearance(window) - min(motion_penalty * d^2 / r^2, motion_penalty_max): a Gaussian motion
+prior in log form (d the distance from the predicted centre, r the search radius), truncated so
+that a target that truly turned (a ball bouncing) can still win on appearance. Pure functions; the tracker holds
 the state.
 """
 
@@ -27,6 +28,7 @@ class ScaleSearch:
     search_radius: float  # reach, as a multiple of the target's size sqrt(w * h)
     scale_step_pct: float
     motion_penalty: float
+    motion_penalty_max: float
     widen: float  # growth of the reach while lost (1 when tracked)
 
 
@@ -83,7 +85,8 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
 
     def posterior(xys: np.ndarray) -> np.ndarray:
         d2 = ((xys[:, :2] - centre) ** 2).sum(axis=1)
-        return scorer.appearance(windows_of(xys, size_wh)) - search.motion_penalty * d2 / radius**2
+        penalty = np.minimum(search.motion_penalty * d2 / radius**2, search.motion_penalty_max)
+        return scorer.appearance(windows_of(xys, size_wh)) - penalty
 
     n = search.particles
     start = rng.uniform(lower, upper, size=(n, 3))

@@ -347,7 +347,7 @@ class Tracker:
             iterations=0 if iterations_only_start else p.iterations,
             pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
             search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
-            widen=widen)
+            motion_penalty_max=p.motion_penalty_max, widen=widen)
         if self._grey is None:
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
@@ -392,6 +392,8 @@ class Tracker:
         track.lost_frames = 0
         track.tracked = True
         track.fitness = result.fitness
+        if track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness:
+            return  # an uncertain match (partly hidden, or a look-alike): learn nothing from it
         track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
             (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
         if p.model_update > 0 and track.target_model is not None:
