@@ -96,6 +96,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("fitness", str, "fitness of a window: hue histograms (the paper's, optionally centre-surround), or the discriminative model (joint-colour object/surround likelihood, gradient cells, grey template) searched over (cx, cy, scale) with the aspect ratio held", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
+    ParamSpec("detected_fitness", str, "fitness of tracks born from detections (multi-target mode); `fitness` is that of a target given by its box", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
     ParamSpec("likelihood_surround", float, "discriminative: side of the surround the colour likelihood is learned against, as a multiple of the target's side", 1.2, 6),
     ParamSpec("gradient_bins", int, "discriminative: gradient orientation bins", 2, 36),
@@ -115,7 +116,8 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("occlusion_area", float, "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)", 0, 1),
     ParamSpec("background_weighting", bool, "down-weight model colours that also surround the target (Comaniciu et al. 2003)"),
     ParamSpec("model_mask", bool, "build a detected track's model from its moving pixels only, not its whole box"),
-    ParamSpec("model_update", float, "share of the reference model replaced per tracked frame", 0, 1),
+    ParamSpec("model_update", float, "share of the reference histogram replaced per tracked frame", 0, 1),
+    ParamSpec("learning_rate", float, "discriminative: share of the target model replaced per confident frame", 0, 1),
     ParamSpec("update_threshold", float, "discriminative: a frame whose match is below this share of the track's typical one updates neither the model nor the typical match (a partly hidden target, or a look-alike)", 0, 1.5),
     # Bayes filter (paper 4.5).
     ParamSpec("selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")),
@@ -176,6 +178,7 @@ class TrackerParams:
     val_min: int = 40
     grey_bins: int = 4
     fitness: FitnessKind = "discriminative"
+    detected_fitness: FitnessKind = "centre_surround"
     surround_weight: float = 0.5
     surround_pct: float = 50.0
     rgb_bins: int = 16
@@ -197,7 +200,8 @@ class TrackerParams:
     occlusion_area: float = 0.6
     background_weighting: bool = False
     model_mask: bool = True
-    model_update: float = 0.04
+    model_update: float = 0.0
+    learning_rate: float = 0.04
     update_threshold: float = 0.95
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0
@@ -262,7 +266,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 # F = 1/D over every pixel's hue, and the candidate nearest in motion wins (eq. 9).
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
-    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya",
+    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya", detected_fitness="bhattacharyya",
     fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, distinct_share=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )

@@ -30,6 +30,7 @@ class ScaleSearch:
     motion_penalty: float
     motion_penalty_max: float
     widen: float  # growth of the reach while lost (1 when tracked)
+    lost_travel_px: float = 0.0  # how far the target could have gone since it was lost
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,10 @@ class SearchOutcome:
 
 
 def search_radius_px(size_wh: np.ndarray, search: ScaleSearch) -> float:
-    """The reach of the search around the predicted centre: it follows the target's size."""
-    return max(float(search.search_radius * np.sqrt(size_wh[0] * size_wh[1]) * search.widen), 2.0)
+    """The reach of the search around the predicted centre: it follows the target's size, and
+    while lost also the distance the target could have gone at its last speed."""
+    reach = search.search_radius * np.sqrt(size_wh[0] * size_wh[1]) * search.widen + search.lost_travel_px
+    return max(float(reach), 2.0)
 
 
 def windows_of(xys: np.ndarray, size_wh: np.ndarray) -> np.ndarray:

@@ -141,6 +141,11 @@ class Tracker:
         self._next_id = 1
         self.frame_index = 0
 
+    def _fitness_kind(self) -> str:
+        """The fitness of this tracker's tracks: one for a target the user boxed, one for
+        tracks born from detections."""
+        return self.params.fitness if self.single_target else self.params.detected_fitness
+
     def set_params(self, params: TrackerParams) -> None:
         rebuild_models = (bin_scheme(params) != bin_scheme(self.params)
                           or params.model_mask != self.params.model_mask
@@ -154,7 +159,7 @@ class Tracker:
             for track in self.tracks:
                 mask = track.reference_mask if params.model_mask else None
                 track.model = self._model_for(track.reference_bgr, track.reference_box, mask)
-        if params.fitness == "discriminative":
+        if self._fitness_kind() == "discriminative":
             for track in self.tracks:
                 if track.target_model is None or rebuild_target_models:
                     x1, y1, x2, y2 = track.reference_box
@@ -192,7 +197,7 @@ class Tracker:
             first_frame=self.frame_index, last_centre=centre[:2].copy(),
             reference_size=centre[2:].copy(), fitness=0.0,
             target_model=build_model(frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params))
-            if self.params.fitness == "discriminative" else None,
+            if self._fitness_kind() == "discriminative" else None,
         ))
         self._next_id += 1
 
@@ -308,11 +313,11 @@ class Tracker:
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
-        if p.fitness == "discriminative" and track.target_model is not None:
+        if self._fitness_kind() == "discriminative" and track.target_model is not None:
             outcome = self._swarm_search(track, frame, iterations_only_start=True)
             return float(outcome.best_appearance[0])
         window = np.concatenate([track.centre, track.size])[None]
-        surround = p.surround_weight if p.fitness == "centre_surround" else 0.0
+        surround = p.surround_weight if self._fitness_kind() == "centre_surround" else 0.0
         grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
         x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
         x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
@@ -347,7 +352,8 @@ class Tracker:
             iterations=0 if iterations_only_start else p.iterations,
             pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
             search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
-            motion_penalty_max=p.motion_penalty_max, widen=widen)
+            motion_penalty_max=p.motion_penalty_max, widen=widen,
+            lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames)
         if self._grey is None:
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
@@ -396,13 +402,13 @@ class Tracker:
             return  # an uncertain match (partly hidden, or a look-alike): learn nothing from it
         track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
             (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
-        if p.model_update > 0 and track.target_model is not None:
+        if p.learning_rate > 0 and track.target_model is not None:
             fresh = build_model(frame, track.box_xywh(), model_settings(p))
-            track.target_model = blend_models(track.target_model, fresh, p.model_update)
+            track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
 
     def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
         p = self.params
-        if p.fitness == "discriminative" and track.target_model is not None:
+        if self._fitness_kind() == "discriminative" and track.target_model is not None:
             return self._search_discriminative(track, frame)
         widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
         shift_px = p.shift_px * widen
@@ -427,7 +433,7 @@ class Tracker:
         upper = np.maximum(upper, lower)
         predicted = np.clip(predicted, lower[:2], upper[:2])
 
-        surround = p.surround_weight if p.fitness == "centre_surround" else 0.0
+        surround = p.surround_weight if self._fitness_kind() == "centre_surround" else 0.0
         grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
         rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
         ry1 = int(max(0, np.floor(lower[1] - upper[3] * grow / 2 - 1)))
@@ -534,7 +540,7 @@ class Tracker:
         else:
             for track in self.tracks:
                 result = self._search(track, frame_bgr)
-                if p.fitness == "discriminative" and track.target_model is not None:
+                if self._fitness_kind() == "discriminative" and track.target_model is not None:
                     self._apply_discriminative(track, frame_bgr, result)
                 else:
                     self._apply(track, result)
