@@ -4,6 +4,7 @@ A plain library (no web or UI code): frame sources, motion detection, hue-histog
 appearance, PSO, the Bayes filter, the tracker and the results document.
 """
 
+from .detection_file import DetectionTable, parse_detections, read_detections
 from .frames import (
     ArraySource,
     FrameSource,
@@ -33,6 +34,7 @@ __all__ = [
     "PARAM_SPECS",
     "PRESETS",
     "ArraySource",
+    "DetectionTable",
     "Detections",
     "FrameSource",
     "FrameUpdate",
@@ -53,7 +55,9 @@ __all__ = [
     "make_params",
     "open_frames",
     "parse_assignment",
+    "parse_detections",
     "preset_params",
+    "read_detections",
     "results_to_mot",
     "track_frames",
 ]

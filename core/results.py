@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .detection_file import DetectionTable
 from .frames import FrameSource, VideoError
 from .params import ParamFeed, TrackerParams
 from .tracker import Tracker
@@ -78,8 +79,12 @@ class TrackingError(RuntimeError):
 def track_frames(source: FrameSource, params: TrackerParams, *,
                  init_xywh: tuple[float, float, float, float] | None = None,
                  feed: ParamFeed | None = None, on_frame: OnFrame | None = None,
-                 should_stop: Callable[[], bool] | None = None, start_frame: int = 0) -> dict[str, Any]:
+                 should_stop: Callable[[], bool] | None = None, start_frame: int = 0,
+                 detections: DetectionTable | None = None) -> dict[str, Any]:
     """Track every frame of `source` and return the results document.
+
+    `detections`: an outside detector's boxes (a MOTChallenge det.txt); each frame's are
+    passed to `Tracker.update`, which uses them for births as `params.births` says.
 
     With `start_frame` N the frames before N are decoded and skipped and tracking starts at
     N (`init_xywh`, if given, is the box on frame N); frames keep the video's numbers.
@@ -108,8 +113,9 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
                 if new is not None:
                     builder.record_change(index, tracker.params, new)
                     tracker.set_params(new)
+            boxes = None if detections is None else detections.for_frame(index)
             started = time.perf_counter()
-            update = tracker.update(frame)
+            update = tracker.update(frame, boxes)
             builder.seconds += time.perf_counter() - started
             builder.add(update)
             if on_frame is not None:

@@ -424,8 +424,13 @@ class Tracker:
 
     # -- per frame ---------------------------------------------------------------------------
 
-    def update(self, frame_bgr: np.ndarray) -> FrameUpdate:
-        """Track one frame; returns every live track's state and the swarm traces."""
+    def update(self, frame_bgr: np.ndarray, detections: Detections | None = None) -> FrameUpdate:
+        """Track one frame; returns every live track's state and the swarm traces.
+
+        detections: boxes from an outside detector for this frame; used for births when
+        params.births is 'detector' or 'both'.
+        """
+        self.external_detections = detections
         if frame_bgr.shape[:2] != (self.height, self.width):
             raise ValueError(f"frame must be {self.width}x{self.height}, got "
                              f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
