@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame (single target)")
     track.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the results document")
     track.add_argument("--mot", dest="mot_out", metavar="OUT.txt", help="write MOTChallenge text")
+    track.add_argument("--detections", metavar="DET.txt",
+                       help="boxes from an outside detector, MOTChallenge det.txt "
+                            "(frame,-1,x,y,w,h,score,...; frames from 1): births from them as the "
+                            "births parameter says; not with --init")
     track.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_param_options(track)
 

@@ -15,6 +15,7 @@ from typing import Any
 from core import (
     PARAM_SPECS,
     PRESETS,
+    DetectionTable,
     FrameUpdate,
     ParamError,
     VideoError,
@@ -22,6 +23,7 @@ from core import (
     open_frames,
     parse_assignment,
     preset_params,
+    read_detections,
     results_to_mot,
     track_frames,
 )
@@ -58,6 +60,17 @@ def run_track(args: argparse.Namespace) -> int:
         init = parse_init(args.init) if args.init else None
     except ValueError as error:
         return _fail(str(error))
+    if init is not None and args.detections:
+        return _fail("--detections gives births to multi-target tracking; with --init one window "
+                     "is tracked and nothing is born: give one or the other")
+    detections: DetectionTable | None = None
+    if args.detections:
+        try:
+            detections = read_detections(args.detections)
+        except OSError as error:
+            return _fail(f"--detections {args.detections}: cannot read it ({error.strerror or error})")
+        except ValueError as error:
+            return _fail(f"--detections: {error}")
     try:
         source = open_frames(args.video)
     except VideoError as error:
@@ -66,6 +79,9 @@ def run_track(args: argparse.Namespace) -> int:
     if init is not None and (init[0] + init[2] <= 0 or init[1] + init[3] <= 0
                              or init[0] >= info.width or init[1] >= info.height):
         return _fail(f"--init box {list(init)} lies outside the {info.width}x{info.height} frame")
+    if detections is not None and info.frames and detections.frame_count > info.frames:
+        return _fail(f"--detections {args.detections} has boxes on frame {detections.frame_count} "
+                     f"but {info.name} has {info.frames} frames: is it the file of another sequence?")
 
     from tqdm import tqdm
 
@@ -77,7 +93,7 @@ def run_track(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     try:
-        doc = track_frames(source, params, init_xywh=init, on_frame=on_frame)
+        doc = track_frames(source, params, init_xywh=init, on_frame=on_frame, detections=detections)
     except VideoError as error:
         bar.close()
         return _fail(str(error))
@@ -90,8 +106,9 @@ def run_track(args: argparse.Namespace) -> int:
     frames = doc["frames_done"]
     fps = frames / seconds if seconds > 0 else 0.0
     note = "" if doc["complete"] else f" (incomplete: {doc.get('stopped_reason')})"
+    boxes = f", {len(detections)} boxes from {args.detections}" if detections is not None else ""
     print(f"{info.name}: {frames} frames, {len(doc['tracks'])} tracks, {fps:.1f} frames per second "
-          f"(tracker alone {doc['timing']['frames_per_second']:.1f}){note}")
+          f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}")
     return 0
 
 
