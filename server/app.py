@@ -85,10 +85,11 @@ def create_app(settings: Settings) -> FastAPI:
             log.warning("marked %d job(s) interrupted by the last stop as failed", len(interrupted))
         library = Library(settings, store)
         leftovers = store.remove_stale_temp_files() + library.remove_orphan_files()
+        runner = JobRunner(settings, store, library)
+        leftovers += runner.remove_orphan_detections()
         if leftovers:
             log.warning("removed %d file(s) left by an interrupted write or upload: %s",
                         len(leftovers), ", ".join(sorted(leftovers)))
-        runner = JobRunner(settings, store, library)
         runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner

@@ -32,6 +32,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from core.detection_file import parse_detections
 from core.frames import VideoError, open_frames
 from core.params import ParamFeed, TrackerParams, make_params
 from core.results import ResultsBuilder, track_frames
@@ -82,12 +83,17 @@ class JobSpec:
 
     params: the full parameter set (seed included), as `TrackerParams.to_dict()`.
     init_xywh: the first window, or None to detect and track every mover.
+    detections_text: an outside detector's boxes, the text of a MOTChallenge det.txt (sent
+        with the job, so a worker needs no access to the server's files); None: none.
+    detections_name: that file's name, for messages.
     """
 
     job_id: str
     video: VideoRef
     params: dict[str, Any]
     init_xywh: tuple[float, float, float, float] | None = None
+    detections_text: str | None = field(default=None, repr=False)
+    detections_name: str | None = None
     progress_interval_s: float = 0.5
     poll_interval_s: float = 0.1
 
@@ -245,6 +251,8 @@ class _WorkerRun:
 def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
     """Run one job on this worker and return its results document (`complete: false` when
     cancelled). Raises VideoError (VideoUnreachable) for a clip it cannot open."""
+    detections = None if spec.detections_text is None else \
+        parse_detections(spec.detections_text, source=spec.detections_name or "detections")
     with _local_path(spec.video) as path:
         source = open_frames(path)
         params = make_params(spec.params)
@@ -253,7 +261,7 @@ def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
                       "host": socket.gethostname(), "frames_total": source.info.frames})
         doc = track_frames(source, params, init_xywh=spec.init_xywh,
                            feed=_ControlledFeed(params, run.take), on_frame=run.on_frame,
-                           should_stop=run.should_stop)
+                           should_stop=run.should_stop, detections=detections)
         run.flush()
     doc["video"]["name"] = spec.video.name  # the clip's name, not a temp file's or worker path
     return doc

@@ -17,17 +17,22 @@ error "server stopped" and their partial results are stored (`complete: false`).
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import queue
+import shutil
 import threading
 import time
 import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from core.detection_file import DetectionTable, parse_detections
 from core.frames import VideoError
 from core.params import ParamFeed, TrackerParams
 from core.types import FrameUpdate
@@ -73,6 +78,7 @@ class JobSnapshot:
     finished_at: str | None
     has_results: bool
     results_complete: bool | None
+    detections_name: str | None = None  # the job's detection file, as uploaded (None: none)
     # Where a queued or running job runs: "server" (its threads: per-frame subscription,
     # pause, step and pace work) or the executor's name ("local" processes, "dask").
     # Not kept after the job ends (then "server").
@@ -83,6 +89,32 @@ class JobSnapshot:
         if self.status == "done" and not self.loop:
             return 1.0
         return min(1.0, self.frames_done / self.frames_total) if self.frames_total else 0.0
+
+    @property
+    def has_detections(self) -> bool:
+        return self.detections_name is not None
+
+
+@dataclass(frozen=True)
+class DetectionsFile:
+    """A validated MOTChallenge detection file for a new job. `submit` moves it into the
+    detections folder as `<job_id>.det.txt` (copies it, with `copy`, e.g. another job's).
+
+    name: the file's name as the client knows it (a label, used in messages).
+    """
+
+    path: Path
+    name: str
+    copy: bool = False
+
+
+def check_detections(table: DetectionTable, entry: VideoEntry, name: str) -> None:
+    """A detection file must not name frames the clip does not have (it would be another
+    sequence's); InvalidRequestError otherwise."""
+    if entry.frames and table.frame_count > entry.frames:
+        raise InvalidRequestError(
+            f"detections {name} has boxes on frame {table.frame_count} (frames count from 1) but "
+            f"{entry.name} has {entry.frames} frames: is it the file of another sequence?")
 
 
 @dataclass(eq=False)
@@ -119,6 +151,8 @@ class _LiveJob:
     pause_after: int | None = None  # pause once this frame is tracked (a replay to a frame)
     schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
     executor: Executor | None = None  # set while the job runs on an executor, not on this thread
+    detections_path: Path | None = None  # the job's detection file (MOTChallenge det.txt)
+    detections_name: str | None = None
     attempts: int = 0  # started attempts on an executor (a lost worker's job is retried)
 
     def should_stop(self) -> bool:
@@ -202,14 +236,20 @@ class JobRunner:
     def submit(self, entry: VideoEntry, params: TrackerParams, *, preset: str = "default",
                init_xywh: tuple[float, float, float, float] | None = None, pace_fps: float = 0.0,
                loop: bool = False, start_frame: int = 0, pause_after: int | None = None,
-               schedule: Mapping[int, Mapping[str, Any]] | None = None) -> JobSnapshot:
+               schedule: Mapping[int, Mapping[str, Any]] | None = None,
+               detections: DetectionsFile | None = None) -> JobSnapshot:
         """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame.
 
         `start_frame`: skip to that frame and track from it (`init_xywh` is the box there).
         `pause_after`: hold the job once that frame is tracked. `schedule`: parameter changes
-        posted so that they apply from the given frames (to replay a run exactly)."""
+        posted so that they apply from the given frames (to replay a run exactly).
+        `detections`: an outside detector's boxes (validated by the caller), for births; not
+        with `init_xywh`."""
         if init_xywh is not None:
             check_init(init_xywh, entry)
+        if init_xywh is not None and detections is not None:
+            raise InvalidRequestError("detections give births to multi-target tracking; with init one "
+                                      "window is tracked and nothing is born: give one or the other")
         if not 0 <= start_frame < max(entry.frames, 1):
             raise InvalidRequestError(f"start_frame must be in [0, {entry.frames - 1}], got {start_frame}")
         if pause_after is not None and not start_frame <= pause_after < max(entry.frames, 1):
@@ -217,6 +257,14 @@ class JobRunner:
         if pace_fps < 0:
             raise InvalidRequestError(f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}")
         job_id = uuid.uuid4().hex
+        stored: Path | None = None
+        if detections is not None:
+            stored = self._settings.detections_dir / f"{job_id}.det.txt"
+            stored.parent.mkdir(parents=True, exist_ok=True)
+            if detections.copy:
+                shutil.copyfile(detections.path, stored)
+            else:
+                os.replace(detections.path, stored)
         record = JobRecord(
             job_id=job_id, video_id=entry.video_id, video_name=entry.name,
             sample=entry.name if entry.sample else None, status="queued", preset=preset,
@@ -224,18 +272,52 @@ class JobRunner:
             pace_fps=float(pace_fps), loop=loop, frames_done=0, frames_total=entry.frames, fps=0.0,
             passes=0, error=None, created_at=utc_now(), started_at=None, finished_at=None,
             results_file=None, results_complete=None,
+            detections_file=None if stored is None else stored.name,
+            detections_name=None if detections is None else detections.name,
         )
         job = _LiveJob(job_id, entry, params, init_xywh, loop, float(pace_fps), ParamFeed(params),
                        start_frame=start_frame, pause_after=pause_after,
-                       schedule={int(k): dict(v) for k, v in (schedule or {}).items()})
-        with self._lock:
-            if self._closing:
-                raise ConflictError("the server is stopping; no new jobs")
-            self._store.add_job(record)
-            self._live[job_id] = job
+                       schedule={int(k): dict(v) for k, v in (schedule or {}).items()},
+                       detections_path=stored, detections_name=record.detections_name)
+        try:
+            with self._lock:
+                if self._closing:
+                    raise ConflictError("the server is stopping; no new jobs")
+                self._store.add_job(record)
+                self._live[job_id] = job
+        except BaseException:
+            if stored is not None:
+                with contextlib.suppress(FileNotFoundError):
+                    stored.unlink()
+            raise
         self._queue.put(job_id)
         self._notify(job_id)
         return self.get(job_id)
+
+    def detections_of(self, job_id: str) -> DetectionsFile | None:
+        """The detection file of a job, to give a new job the same one (None: it has none)."""
+        record = self._store.get_job(job_id)
+        if record is None:
+            raise NotFoundError(f"no job with id {job_id!r}")
+        if record.detections_file is None:
+            return None
+        return DetectionsFile(self._settings.detections_dir / Path(record.detections_file).name,
+                              record.detections_name or record.detections_file, copy=True)
+
+    def remove_orphan_detections(self) -> list[str]:
+        """Delete files in the detections folder that no stored job owns (left by a process
+        killed during a submit). Start-up only; their names."""
+        folder = self._settings.detections_dir
+        if not folder.is_dir():
+            return []
+        owned = {r.detections_file for r in self._store.list_jobs() if r.detections_file}
+        removed = []
+        for path in folder.iterdir():
+            if path.is_file() and path.name not in owned:
+                with contextlib.suppress(FileNotFoundError):
+                    path.unlink()
+                    removed.append(path.name)
+        return removed
 
     def get(self, job_id: str) -> JobSnapshot:
         record = self._store.get_job(job_id)
@@ -421,7 +503,7 @@ class JobRunner:
             passes=job.passes if live and job is not None else record.passes,
             error=record.error, created_at=record.created_at, started_at=record.started_at,
             finished_at=record.finished_at, has_results=record.results_file is not None,
-            results_complete=record.results_complete,
+            results_complete=record.results_complete, detections_name=record.detections_name,
             runs_on=self._executor.name if self._executor is not None and job is not None
             and self._on_executor(job) else "server",
         )
@@ -477,6 +559,7 @@ class JobRunner:
         doc: dict[str, Any] | None = None
         error: str | None = None
         try:
+            detections = self._read_detections(job)
             source = self._library.open(job.entry)
             while True:
                 params = job.feed.current
@@ -487,7 +570,7 @@ class JobRunner:
                 job.frames_done = 0
                 job.last_release = job.last_frame_at = time.monotonic()
                 doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
-                                   start_frame=job.start_frame,
+                                   start_frame=job.start_frame, detections=detections,
                                    on_frame=self._frame_hook(job), should_stop=job.should_stop)
                 if job.should_stop():
                     break
@@ -572,8 +655,12 @@ class JobRunner:
                     self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2))
 
         try:
+            detections_text = None
+            if job.detections_path is not None:
+                detections_text = _read_text(job.detections_path, job.detections_name)
             spec = JobSpec(job.job_id, executor.video_ref(job.entry.path, job.entry.name),
-                           params.to_dict(), job.init_xywh)
+                           params.to_dict(), job.init_xywh, detections_text=detections_text,
+                           detections_name=job.detections_name)
             with job.cond:
                 job.executor = executor
             log.info("job %s started on %s (%s executor)", job.job_id, job.entry.name, executor.name)
@@ -604,6 +691,13 @@ class JobRunner:
         )
         log.info("job %s %s after %d frames on %d attempt(s)%s", job.job_id, status, job.frames_done,
                  job.attempts, f": {error}" if error else "")
+
+    @staticmethod
+    def _read_detections(job: _LiveJob) -> DetectionTable | None:
+        if job.detections_path is None:
+            return None
+        name = job.detections_name or job.detections_path.name
+        return parse_detections(_read_text(job.detections_path, name), source=name)
 
     @staticmethod
     def _final_fps(doc: dict[str, Any] | None, job: _LiveJob) -> float:
@@ -683,6 +777,15 @@ class JobRunner:
                 if job.paused and job.step_credits > 0:
                     job.step_credits -= 1
             job.last_release = time.monotonic()
+
+
+def _read_text(path: Path, name: str | None) -> str:
+    """A stored detection file's text; OSError naming the file as the client knows it."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise OSError(f"cannot read the job's detections {name or path.name}: "
+                      f"{error.strerror or error}") from None
 
 
 def _on_job_thread(job: _LiveJob) -> bool:

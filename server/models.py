@@ -148,6 +148,8 @@ class JobPublic(BaseModel):
     passes: int = Field(description="completed passes over the clip (more than 1 only with loop)")
     has_results: bool
     results_complete: bool | None
+    has_detections: bool = Field(description="whether the job was created with a detections file")
+    detections_name: str | None = Field(description="that file's name as uploaded (a label only)")
 
     @classmethod
     def of(cls, job: JobSnapshot) -> JobPublic:
@@ -158,6 +160,7 @@ class JobPublic(BaseModel):
             video_id=job.video_id, video_name=job.video_name, sample=job.sample, preset=job.preset,
             params=job.params, init=job.init, pace_fps=job.pace_fps, loop=job.loop, paused=job.paused,
             passes=job.passes, has_results=job.has_results, results_complete=job.results_complete,
+            has_detections=job.has_detections, detections_name=job.detections_name,
         )
 
 

@@ -95,6 +95,9 @@ class Settings:
     inline_video_max_bytes: int = 64 * 1024 * 1024
     # Attempts a job gets when its worker dies (1 = fail at the first loss).
     max_attempts: int = 3
+    # A job's detections file (MOTChallenge det.txt, uploaded with POST /api/jobs) larger
+    # than this is refused with 413 while it streams. MOT17's largest det.txt is about 3 MiB.
+    max_detections_bytes: int = 32 * 1024 * 1024
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data_dir", Path(self.data_dir))
@@ -109,8 +112,9 @@ class Settings:
             raise ValueError(f"max_attempts must be at least 1, got {self.max_attempts}")
         if self.workers < 1:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
-        if self.max_upload_bytes < 1:
-            raise ValueError(f"max_upload_bytes must be positive, got {self.max_upload_bytes}")
+        for name in ("max_upload_bytes", "max_detections_bytes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("port", "viewer_port"):
             value = getattr(self, name)
             if not 0 <= value <= 65535:
@@ -123,6 +127,11 @@ class Settings:
     @property
     def videos_dir(self) -> Path:
         return self.data_dir / "videos"
+
+    @property
+    def detections_dir(self) -> Path:
+        """Jobs' detection files, `<job_id>.det.txt`."""
+        return self.data_dir / "detections"
 
     @property
     def results_dir(self) -> Path:

@@ -59,10 +59,14 @@ CREATE TABLE IF NOT EXISTS jobs (
     started_at       TEXT,
     finished_at      TEXT,
     results_file     TEXT,
-    results_complete INTEGER
+    results_complete INTEGER,
+    detections_file  TEXT,
+    detections_name  TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_created ON jobs (created_at);
 """
+# Columns added after the first release: a database written before them gets them at open.
+_ADDED_JOB_COLUMNS = {"detections_file": "TEXT", "detections_name": "TEXT"}
 
 
 def utc_now() -> str:
@@ -105,6 +109,9 @@ class JobRecord:
     finished_at: str | None
     results_file: str | None
     results_complete: bool | None
+    # The job's MOTChallenge detection file in the detections folder, and its uploaded name.
+    detections_file: str | None = None
+    detections_name: str | None = None
 
 
 def write_json_atomic(path: Path, doc: Any) -> None:
@@ -147,6 +154,10 @@ class Store:
             for statement in _SCHEMA.split(";"):
                 if statement.strip():
                     conn.execute(statement)
+            present = {row["name"] for row in conn.execute("PRAGMA table_info(jobs)").fetchall()}
+            for column, kind in _ADDED_JOB_COLUMNS.items():
+                if column not in present:
+                    conn.execute(f"ALTER TABLE jobs ADD COLUMN {column} {kind}")
 
     def close(self) -> None:
         with self._lock:

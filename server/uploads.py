@@ -42,16 +42,20 @@ class ReceivedFile:
 
 
 class _PartCollector:
-    """Callbacks for MultipartParser that write the `file` part to `handle`."""
+    """Callbacks for MultipartParser that write the `field` part to `handle` and keep the
+    other (small) fields' values in `fields`."""
 
-    def __init__(self, handle: BinaryIO, max_bytes: int) -> None:
+    def __init__(self, handle: BinaryIO, max_bytes: int, field: str = FIELD_NAME) -> None:
         self.handle = handle
         self.max_bytes = max_bytes
+        self.field = field
         self.size = 0
         self.other_bytes = 0
         self.found = False
         self.client_name = ""
+        self.fields: dict[str, bytearray] = {}
         self._in_file = False
+        self._other: bytearray | None = None
         self._header_field = b""
         self._header_value = b""
         self._headers: dict[bytes, bytes] = {}
@@ -70,6 +74,7 @@ class _PartCollector:
     def _part_begin(self) -> None:
         self._headers = {}
         self._in_file = False
+        self._other = None
 
     def _header_field_cb(self, data: bytes, start: int, end: int) -> None:
         self._header_field += data[start:end]
@@ -85,17 +90,21 @@ class _PartCollector:
     def _headers_finished(self) -> None:
         _, options = parse_options_header(self._headers.get(b"content-disposition", b""))
         name = options.get(b"name", b"").decode("latin-1")
-        if name == FIELD_NAME and not self.found:
+        if name == self.field and not self.found:
             self._in_file = True
             self.found = True
             self.client_name = options.get(b"filename", b"").decode("utf-8", "replace")
+        elif name not in self.fields:  # the first part of a name counts
+            self._other = self.fields[name] = bytearray()
 
     def _part_data(self, data: bytes, start: int, end: int) -> None:
         if not self._in_file:
             self.other_bytes += end - start
             if self.other_bytes > _MAX_OTHER_FIELD_BYTES:
                 raise InvalidRequestError(
-                    f"form fields other than '{FIELD_NAME}' are limited to {_MAX_OTHER_FIELD_BYTES} bytes")
+                    f"form fields other than '{self.field}' are limited to {_MAX_OTHER_FIELD_BYTES} bytes")
+            if self._other is not None:
+                self._other += data[start:end]
             return
         self.size += end - start
         if self.size > self.max_bytes:
@@ -104,6 +113,7 @@ class _PartCollector:
 
     def _part_end(self) -> None:
         self._in_file = False
+        self._other = None
 
 
 def _too_large(max_bytes: int) -> str:
@@ -128,11 +138,33 @@ async def receive_upload(request: Request, part_path: Path, *, max_bytes: int) -
     Content-Length announces more), InvalidRequestError (422) for a body that is not
     multipart or has no `file` field. `part_path` is deleted on any error.
     """
+    form = await receive_form(request, part_path, max_bytes=max_bytes, field=FIELD_NAME)
+    if form.file is None:
+        raise InvalidRequestError(f"the multipart body has no '{FIELD_NAME}' field")
+    if form.file.size_bytes == 0:
+        with contextlib.suppress(FileNotFoundError):
+            part_path.unlink()
+        raise InvalidRequestError(f"the '{FIELD_NAME}' field is empty")
+    return form.file
+
+
+@dataclass(frozen=True)
+class ReceivedForm:
+    """A multipart body: its file part on disk (None when it had none) and its other fields."""
+
+    file: ReceivedFile | None
+    fields: dict[str, str]
+
+
+async def receive_form(request: Request, part_path: Path, *, max_bytes: int, field: str) -> ReceivedForm:
+    """Stream the multipart field `field` of `request` into `part_path`; the other fields
+    (64 KiB in all) are returned as text. Errors as `receive_upload`; without a `field` part,
+    `part_path` is deleted and `file` is None."""
     content_type, options = parse_options_header(request.headers.get("content-type", ""))
     boundary = options.get(b"boundary")
     if content_type != b"multipart/form-data" or not boundary:
         raise InvalidRequestError(
-            f"expected a multipart/form-data body with a '{FIELD_NAME}' field, "
+            f"expected a multipart/form-data body with a '{field}' field, "
             f"got content type {content_type.decode('latin-1') or 'none'!r}")
     announced = request.headers.get("content-length")
     if announced and announced.isdigit() and int(announced) > max_bytes + _FRAMING_ALLOWANCE:
@@ -141,7 +173,7 @@ async def receive_upload(request: Request, part_path: Path, *, max_bytes: int) -
     part_path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with open(part_path, "wb") as handle:
-            collector = _PartCollector(handle, max_bytes)
+            collector = _PartCollector(handle, max_bytes, field)
             parser = MultipartParser(boundary, collector.callbacks())  # type: ignore[arg-type]
             try:
                 async for chunk in request.stream():
@@ -152,14 +184,20 @@ async def receive_upload(request: Request, part_path: Path, *, max_bytes: int) -
             parser.finalize()
             handle.flush()
             os.fsync(handle.fileno())
-        if not collector.found:
-            raise InvalidRequestError(f"the multipart body has no '{FIELD_NAME}' field")
-        if collector.size == 0:
-            raise InvalidRequestError(f"the '{FIELD_NAME}' field is empty")
+        fields = {}
+        for name, value in collector.fields.items():
+            try:
+                fields[name] = value.decode("utf-8")
+            except UnicodeDecodeError:
+                raise InvalidRequestError(f"form field '{name}' is not UTF-8 text") from None
     except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             part_path.unlink()
         if isinstance(error, ValueError):  # python-multipart's parse errors
             raise InvalidRequestError(f"malformed multipart body: {error}") from None
         raise
-    return ReceivedFile(part_path, collector.client_name, collector.size)
+    if not collector.found:
+        with contextlib.suppress(FileNotFoundError):
+            part_path.unlink()
+        return ReceivedForm(None, fields)
+    return ReceivedForm(ReceivedFile(part_path, collector.client_name, collector.size), fields)

@@ -86,8 +86,8 @@ class ReplayPublic(BaseModel):
              responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
 def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep,
                library: LibraryDep) -> ReplayPublic:
-    """Rerun a job exactly (its video, seed, initial box, start frame, and every parameter
-    change at the frame it applied from) as fast as possible up to `frame`, and pause there;
+    """Rerun a job exactly (its video, seed, initial box, start frame, detections file, and
+    every parameter change at the frame it applied from) as fast as possible up to `frame`, and pause there;
     the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
     409 when the job has no results to replay; 422 for a frame outside its results."""
     original = runner.get(job_id)
@@ -103,7 +103,7 @@ def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: Runner
     replay = runner.submit(library.get(original.video_id), make_params(changes[0]["params"]),
                            preset=original.preset, init_xywh=tuple(init) if init else None,
                            start_frame=int(doc.get("start_frame", 0)), pause_after=body.frame,
-                           schedule=schedule)
+                           schedule=schedule, detections=runner.detections_of(job_id))
     viewer = getattr(request.app.state, "viewer", None)
     if viewer is not None:
         viewer.follow(replay.job_id)

@@ -2,17 +2,27 @@
 
 from __future__ import annotations
 
+import contextlib
+import uuid
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Body, Query, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, PlainTextResponse
+from pydantic import ValidationError
+from python_multipart.multipart import parse_options_header
+from starlette.concurrency import run_in_threadpool
 
+from core.detection_file import parse_detections
 from core.params import make_params
 from core.results import results_to_mot
 
-from ..deps import LibraryDep, RunnerDep
+from ..deps import LibraryDep, RunnerDep, SettingsDep
 from ..errors import InvalidRequestError
+from ..jobs import DetectionsFile, JobRunner, check_detections
+from ..library import Library
 from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated, ResultsDocument
+from ..uploads import display_name, receive_form
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -21,17 +31,92 @@ _404: _Responses = {404: {"model": ErrorBody}}
 _404_409: _Responses = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}}
 _ALL: _Responses = {**_404_409, 422: {"model": ErrorBody}}
 
+JOB_FIELD = "job"
+DETECTIONS_FIELD = "detections"
+_CREATE_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {"schema": JobCreate.model_json_schema()},
+            "multipart/form-data": {"schema": {
+                "type": "object", "required": [JOB_FIELD],
+                "properties": {
+                    JOB_FIELD: {"type": "string", "description": "the job as a JSON object, the same "
+                                "as the application/json body"},
+                    DETECTIONS_FIELD: {"type": "string", "format": "binary", "description":
+                                       "an outside detector's boxes, a MOTChallenge det.txt "
+                                       "(frame,id,x,y,w,h[,conf[,x,y,z]] per line, frames from 1)"},
+                },
+            }},
+        },
+    }
+}
 
-@router.post("", status_code=201, responses=_ALL)
-def create_job(body: JobCreate, library: LibraryDep, runner: RunnerDep) -> JobPublic:
-    """Queue a job on an uploaded video or a sample. 404 for an unknown video or sample,
-    422 for a parameter out of range (the message names it and its range) or a window
-    outside the frame."""
+
+@router.post("", status_code=201, openapi_extra=_CREATE_BODY,
+             responses={**_ALL, 413: {"model": ErrorBody}})
+async def create_job(request: Request, library: LibraryDep, runner: RunnerDep,
+                     settings: SettingsDep) -> JobPublic:
+    """Queue a job on an uploaded video or a sample: a JSON body, or multipart/form-data with
+    that JSON as field `job` and a MOTChallenge det.txt as field `detections` (boxes from an
+    outside detector, for births; stored with the job). 404 for an unknown video or sample,
+    422 for a parameter out of range (the message names it and its range), a window outside
+    the frame, or a malformed detections file (the message names the line); 413 for a
+    detections file over the limit."""
+    content_type, _ = parse_options_header(request.headers.get("content-type", ""))
+    if content_type != b"multipart/form-data":
+        if content_type and content_type != b"application/json" and not content_type.endswith(b"+json"):
+            raise InvalidRequestError(
+                "expected a JSON body (application/json), or multipart/form-data with the job's JSON "
+                f"as field '{JOB_FIELD}', got content type {content_type.decode('latin-1')!r}")
+        body = _job_body(await request.body())
+        return await run_in_threadpool(_submit, body, library, runner, None)
+    part = settings.detections_dir / f".{uuid.uuid4().hex}.part"
+    try:
+        form = await receive_form(request, part, max_bytes=settings.max_detections_bytes,
+                                  field=DETECTIONS_FIELD)
+        if JOB_FIELD not in form.fields:
+            raise InvalidRequestError(f"the multipart body has no '{JOB_FIELD}' field (the job as a "
+                                      "JSON object, e.g. {\"sample\": \"three_movers\"})")
+        body = _job_body(form.fields[JOB_FIELD].encode("utf-8"), prefix=JOB_FIELD)
+        detections = None
+        if form.file is not None:
+            name = display_name(form.file.client_name) if form.file.client_name else DETECTIONS_FIELD
+            detections = DetectionsFile(part, name)
+        return await run_in_threadpool(_submit, body, library, runner, detections)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            part.unlink()
+
+
+def _job_body(raw: bytes, *, prefix: str = "body") -> JobCreate:
+    """The JobCreate in `raw` JSON; errors as FastAPI states a body's (422, naming the field)."""
+    try:
+        return JobCreate.model_validate_json(raw)
+    except ValidationError as error:
+        raise RequestValidationError(
+            [{**item, "loc": (prefix, *item["loc"])} for item in error.errors(include_url=False)]) from None
+
+
+def _submit(body: JobCreate, library: Library, runner: JobRunner,
+            detections: DetectionsFile | None) -> JobPublic:
     entry = library.get(body.video_id) if body.video_id is not None else library.sample(body.sample or "")
     params = make_params(body.params, preset=body.preset)
     init = tuple(body.init) if body.init is not None else None
+    if detections is not None and init is None:
+        try:
+            text = detections.path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as error:
+            raise InvalidRequestError(f"detections {detections.name}: not a UTF-8 text file "
+                                      f"(byte {error.start}); expected a MOTChallenge det.txt") from None
+        try:
+            table = parse_detections(text, source=detections.name)
+        except ValueError as error:
+            raise InvalidRequestError(f"detections {error}") from None
+        check_detections(table, entry, detections.name)
     return JobPublic.of(runner.submit(entry, params, preset=body.preset, init_xywh=init,  # type: ignore[arg-type]
-                                      pace_fps=body.pace_fps, loop=body.loop, start_frame=body.start_frame))
+                                      pace_fps=body.pace_fps, loop=body.loop, start_frame=body.start_frame,
+                                      detections=detections))
 
 
 @router.get("")

@@ -369,7 +369,8 @@ class Viewer:
         self._cancel_quietly(old.job_id)
         new = self._runner.submit(entry, make_params(old.params), preset=old.preset,
                                   init_xywh=tuple(old.init) if old.init else None,
-                                  pace_fps=old.pace_fps, loop=old.loop)
+                                  pace_fps=old.pace_fps, loop=old.loop,
+                                  detections=self._runner.detections_of(old.job_id))
         self._started_job = new.job_id
         self.follow(new.job_id)
 
