@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --engine local: jobs on the server's threads, or each job that is not "
                             "paced or looping in its own process")
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
+    serve.add_argument("--max-detections-mb", type=float, default=32.0,
+                       help="largest detections file (det.txt) a job can be created with")
     serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
     serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")

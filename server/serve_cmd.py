@@ -80,6 +80,7 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
     return Settings(
         host=args.host, port=args.port, viewer_port=args.viewer_port, data_dir=data_dir,
         workers=args.workers, max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
+        max_detections_bytes=max(1, int(args.max_detections_mb * 1024 * 1024)),
         token=token, demo=not args.no_demo, viewer=not args.no_viewer,
         engine=args.engine, local_jobs=args.local_jobs, max_attempts=args.max_attempts,
         shared_dir=Path(args.shared_dir).expanduser() if args.shared_dir else None,

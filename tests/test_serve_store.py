@@ -51,3 +51,27 @@ def test_jobs_survive_reopen_and_interrupted_ones_fail(tmp_path: Path) -> None:
     assert all(by_id[k].status == "failed" and by_id[k].error == INTERRUPTED_ERROR for k in "bc")
     assert store.load_results("b") is None
     store.close()
+
+
+def test_a_database_from_before_detections_gains_their_columns(tmp_path: Path) -> None:
+    import dataclasses
+    import sqlite3
+
+    from server import store as store_module
+
+    old_schema = store_module._SCHEMA.replace(",\n    detections_file  TEXT,\n    detections_name  TEXT", "")
+    assert "detections" not in old_schema
+    conn = sqlite3.connect(tmp_path / "db.sqlite3")
+    conn.executescript(old_schema)
+    row = {k: v for k, v in store_module._job_to_row(job("old", "done", "2026-01-01T00:00:00.000Z")).items()
+           if not k.startswith("detections")}
+    conn.execute(f"INSERT INTO jobs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})", tuple(row.values()))
+    conn.commit()
+    conn.close()
+
+    store = Store(tmp_path / "db.sqlite3", tmp_path / "results")
+    assert store.get_job("old") is not None and store.get_job("old").detections_file is None
+    store.add_job(dataclasses.replace(job("new", "queued", "2026-01-02T00:00:00.000Z"),
+                                      detections_file="new.det.txt", detections_name="det.txt"))
+    assert store.get_job("new").detections_name == "det.txt"
+    store.close()
