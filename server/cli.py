@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame (single target)")
     track.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the results document")
     track.add_argument("--mot", dest="mot_out", metavar="OUT.txt", help="write MOTChallenge text")
+    track.add_argument("--detections", metavar="DET.txt",
+                       help="boxes from an outside detector, MOTChallenge det.txt "
+                            "(frame,-1,x,y,w,h,score,...; frames from 1): births from them as the "
+                            "births parameter says; not with --init")
     track.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_param_options(track)
 
@@ -59,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --engine local: jobs on the server's threads, or each job that is not "
                             "paced or looping in its own process")
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
+    serve.add_argument("--max-detections-mb", type=float, default=32.0,
+                       help="largest detections file (det.txt) a job can be created with")
     serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
     serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
