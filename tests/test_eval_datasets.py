@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import cv2
@@ -14,10 +15,13 @@ from core.evaluation.datasets import (
     parse_mot_rows,
     parse_otb_rows,
     parse_temporal_roi,
+    parse_vot_rows,
+    polygon_bbox_xywh,
     read_mask,
 )
 
-DATA = Path("/work/shared/data")
+# The shared real data: $PSOTRACK_DATA, else ../shared/data beside the project root.
+DATA = Path(os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
 
 
 def _images(folder: Path, count: int, *, pattern: str = "{:04d}.jpg", size: tuple[int, int] = (32, 24)) -> None:
@@ -103,6 +107,36 @@ def test_mot_folder_without_frames_is_an_error(tmp_path: Path) -> None:
         load_sequence(tmp_path / "x")
 
 
+# A rotated square: corners (10, 2), (18, 10), (10, 18), (2, 10); by hand its bounding box
+# spans x 2..18 and y 2..18, i.e. [2, 2, 16, 16].
+VOT_DIAMOND = "10.0,2.0,18.0,10.0,10.0,18.0,2.0,10.0"
+
+
+def test_vot_rows_polygons_boxes_and_missing_frames() -> None:
+    boxes, valid = parse_vot_rows(f"{VOT_DIAMOND}\n3,4,5,6\n0\nnan,nan,nan,nan\n\n1,1,1,1,1,1,1,1\n\n")
+    assert len(boxes) == 6  # the interior empty line is a frame, the trailing one is not
+    np.testing.assert_allclose(boxes[:2], [[2, 2, 16, 16], [3, 4, 5, 6]])  # 0-based as written
+    assert valid.tolist() == [True, True, False, False, False, False]  # code 0, NaN, empty, zero size
+    np.testing.assert_allclose(polygon_bbox_xywh(np.array([[492, 463, 539, 463, 539, 417, 492, 417.0]])),
+                               [[492, 417, 47, 46]])
+    with pytest.raises(ValueError, match="line 1 must have 8 numbers"):
+        parse_vot_rows("1,2,3,4,5,6\n")
+
+
+@pytest.mark.parametrize("frames_in", ["imgs", "color", "."])
+def test_vot_folder(tmp_path: Path, frames_in: str) -> None:
+    seq = tmp_path / "ball"
+    _images(seq / frames_in if frames_in != "." else seq, 3, pattern="{:08d}.jpg")
+    (seq / "groundtruth.txt").write_text(f"{VOT_DIAMOND}\n12,3,20,11,12,19,4,11\n0\n")
+    clip = load_sequence(seq)
+    assert (clip.name, clip.kind, clip.layout, clip.frame_count) == ("ball", "single", "vot", 3)
+    assert clip.frames_path == (seq / frames_in if frames_in != "." else seq)
+    assert clip.first_box() == (0, (2.0, 2.0, 16.0, 16.0))
+    np.testing.assert_allclose(clip.truth[1].boxes_xywh, [[4, 3, 16, 16]])
+    assert [bool(f.ignore[0]) for f in clip.truth] == [False, False, True]
+    assert len(list(clip.open_frames())) == 3  # groundtruth.txt beside the frames is not a frame
+
+
 def _cdnet(folder: Path, count: int = 4, roi: str = "2 4") -> None:
     _images(folder / "input", count, pattern="in{:06d}.jpg")
     (folder / "groundtruth").mkdir()
@@ -147,13 +181,28 @@ def test_find_sequences_in_a_parent_folder_skips_unannotated(tmp_path: Path) -> 
     (tmp_path / "videos").mkdir()  # no annotations
     names = sorted(s.name for s in find_sequences(tmp_path))
     assert names == ["cd", "otb"]
+    _images(tmp_path / "vot" / "imgs", 2, pattern="{:08d}.jpg")
+    (tmp_path / "vot" / "groundtruth.txt").write_text(f"{VOT_DIAMOND}\n{VOT_DIAMOND}\n")
+    assert sorted((s.name, s.layout) for s in find_sequences(tmp_path)) == [
+        ("cd", "cdnet"), ("otb", "otb"), ("vot", "vot")]
     with pytest.raises(ValueError, match="holds no annotated sequence"):
         find_sequences(tmp_path / "videos")
 
 
-@pytest.mark.skipif(not (DATA / "otb_crossing").is_dir(), reason="/work/shared/data/otb_crossing is not present")
+@pytest.mark.skipif(not (DATA / "otb_crossing").is_dir(), reason=f"{DATA / 'otb_crossing'} is not present")
 def test_real_otb_crossing_reader() -> None:
     clip = load_sequence(DATA / "otb_crossing")
     assert clip.frame_count == 120 and len(clip.truth) == 120
     assert clip.first_box() == (0, (204.0, 150.0, 17.0, 50.0))  # "205,151,17,50" after the 1-based shift
+    assert all(not f.ignore.any() for f in clip.truth)
+
+
+@pytest.mark.skipif(not (DATA / "vot2015_ball1").is_dir(),
+                    reason=f"{DATA / 'vot2015_ball1'} is not present (set PSOTRACK_DATA to the shared data)")
+def test_real_vot_ball1_reader() -> None:
+    clip = load_sequence(DATA / "vot2015_ball1")
+    assert (clip.layout, clip.kind, clip.frame_count, len(clip.truth)) == ("vot", "single", 105, 105)
+    assert clip.frames_path == DATA / "vot2015_ball1" / "imgs" and clip.notes == ()
+    # Line 1 is "492,463,539,463,539,417,492,417": x 492..539, y 417..463.
+    assert clip.first_box() == (0, (492.0, 417.0, 47.0, 46.0))
     assert all(not f.ignore.any() for f in clip.truth)

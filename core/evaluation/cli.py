@@ -76,7 +76,7 @@ def run_eval(args: Any) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="psotrack eval", description="score trackers on annotated sequences")
-    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
+    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, VOT, MOTChallenge, CDnet) or parents of them")
     parser.add_argument("--trackers", default=None,
                         help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker")
     parser.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")

@@ -1,4 +1,4 @@
-"""Readers for annotated sequences: OTB, MOTChallenge (and the project's samples), CDnet.
+"""Readers for annotated sequences: OTB, VOT, MOTChallenge (and the project's samples), CDnet.
 
 Every reader returns one `Sequence` whose frames are numbered from 0, whatever the
 dataset's own convention (OTB rows, MOT frame numbers and CDnet file numbers start at 1).
@@ -7,6 +7,9 @@ Boxes are `[x, y, w, h]` in pixels with (x, y) the top-left corner, 0-based.
 Layouts recognised by `load_sequence`:
 - OTB: `img/` + `groundtruth_rect.txt` (or `groundtruth_rect.N.txt` for sequences with
   several targets: pass the file itself to pick one).
+- VOT: `groundtruth.txt` of polygons (`x1,y1,...,x4,y4`) or boxes (`x,y,w,h`), one line per
+  frame, with the frames in `imgs/` (VOT2013-2016 copies), `color/` (VOT2017+) or beside it.
+  The single box is the polygon's axis-aligned bounding box.
 - MOTChallenge: `gt/gt.txt` + `img1/` or a video file (named by `seqinfo.ini`'s `imDir`
   when present). The project's `samples/<name>/` use this layout with `video.mp4`.
 - CDnet: `input/` + `groundtruth/` + `temporalROI.txt`, optional `ROI.bmp`.
@@ -28,10 +31,11 @@ from ..frames import IMAGE_SUFFIXES, FrameSource, open_frames
 log = logging.getLogger(__name__)
 
 SequenceKind = Literal["single", "multi", "motion"]
-Layout = Literal["otb", "mot", "cdnet"]
+Layout = Literal["otb", "vot", "mot", "cdnet"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg")
-LAYOUTS_TEXT = ("OTB (img/ + groundtruth_rect.txt), MOTChallenge (gt/gt.txt + img1/ or a video file), "
+LAYOUTS_TEXT = ("OTB (img/ + groundtruth_rect.txt), VOT (groundtruth.txt + imgs/, color/ or frames beside it), "
+                "MOTChallenge (gt/gt.txt + img1/ or a video file), "
                 "CDnet (input/ + groundtruth/ + temporalROI.txt)")
 
 # CDnet ground-truth labels (changedetection.net).
@@ -163,6 +167,80 @@ def _load_otb(folder: Path, gt_file: Path) -> Sequence:
     name = folder.name if gt_file.name == "groundtruth_rect.txt" else f"{folder.name}.{gt_file.name.split('.')[1]}"
     return Sequence(name=name, kind="single", layout="otb", path=folder, frames_path=img,
                     frame_count=count, truth=tuple(truth), notes=tuple(notes))
+
+
+# ---------------------------------------------------------------------------------------------
+# VOT
+
+VOT_GT_FILE = "groundtruth.txt"
+VOT_FRAME_FOLDERS = ("imgs", "color")
+
+
+def polygon_bbox_xywh(polygon_xy: np.ndarray) -> np.ndarray:
+    """Axis-aligned bounding boxes of (N, 2K) polygons `x1,y1,...,xK,yK` as (N, 4) xywh."""
+    points = np.asarray(polygon_xy, dtype=np.float64).reshape(len(polygon_xy), -1, 2)
+    low = points.min(axis=1)
+    high = points.max(axis=1)
+    return np.concatenate([low, high - low], axis=1)
+
+
+def parse_vot_rows(text: str, *, source: str = VOT_GT_FILE) -> tuple[np.ndarray, np.ndarray]:
+    """VOT ground truth, one line per frame, as boxes_xywh (N, 4) and valid (N,) bool.
+
+    A line is a polygon of 8 values `x1,y1,...,x4,y4` (read as its axis-aligned bounding box)
+    or a box of 4 values `x,y,w,h`. Coordinates are taken as they are: VOT's are 0-based
+    (the toolkit and TraX use them directly, unlike OTB's MATLAB corners). An empty line, a
+    single value (VOT's codes for frames without an annotation), NaN or a zero-size box is
+    not valid. Trailing empty lines are not frames.
+    """
+    lines = text.rstrip().splitlines()
+    boxes = np.zeros((len(lines), 4))
+    valid = np.zeros(len(lines), dtype=bool)
+    for index, line in enumerate(lines):
+        parts = [p for p in _SEPARATORS.split(line.strip()) if p]
+        if len(parts) <= 1:
+            continue
+        if len(parts) not in (4, 8):
+            raise ValueError(f"{source}: line {index + 1} must have 8 numbers x1,y1,...,x4,y4 or 4 numbers "
+                             f"x,y,w,h, got {len(parts)}: {line.strip()!r}")
+        try:
+            values = np.array([float(p) for p in parts])
+        except ValueError:
+            raise ValueError(f"{source}: line {index + 1} is not numeric: {line.strip()!r}") from None
+        box = polygon_bbox_xywh(values[None, :])[0] if len(values) == 8 else values
+        if np.isfinite(box).all() and box[2] > 0 and box[3] > 0:
+            boxes[index], valid[index] = box, True
+    return boxes, valid
+
+
+def _vot_frames_path(folder: Path) -> Path | None:
+    """Where a VOT sequence's frames are: `imgs/`, `color/`, or the folder itself."""
+    for name in VOT_FRAME_FOLDERS:
+        if (folder / name).is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in (folder / name).iterdir()):
+            return folder / name
+    if any(p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES for p in folder.iterdir()):
+        return folder
+    return None
+
+
+def _load_vot(folder: Path) -> Sequence:
+    frames_path = _vot_frames_path(folder)
+    if frames_path is None:
+        raise ValueError(f"{folder}: has {VOT_GT_FILE} but no frames in {'/, '.join(VOT_FRAME_FOLDERS)}/ or beside it")
+    paths = sorted(p for p in frames_path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    gt_file = folder / VOT_GT_FILE
+    boxes, valid = parse_vot_rows(gt_file.read_text(), source=str(gt_file))
+    notes: list[str] = []
+    if len(boxes) != len(paths):
+        notes.append(f"{len(boxes)} gt lines for {len(paths)} frames; frames without a line are not scored")
+    truth = []
+    for index in range(len(paths)):
+        if index < len(boxes):
+            truth.append(FrameTruth(np.array([1]), boxes[index:index + 1], np.array([not valid[index]])))
+        else:
+            truth.append(FrameTruth.empty())
+    return Sequence(name=folder.name, kind="single", layout="vot", path=folder, frames_path=frames_path,
+                    frame_count=len(paths), truth=tuple(truth), notes=tuple(notes))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -305,6 +383,8 @@ def detect_layout(path: Path) -> Layout | None:
         return "mot"
     if (path / "input").is_dir() and (path / "groundtruth").is_dir() and (path / "temporalROI.txt").is_file():
         return "cdnet"
+    if (path / VOT_GT_FILE).is_file() and _vot_frames_path(path) is not None:
+        return "vot"
     return None
 
 
@@ -328,6 +408,8 @@ def load_sequence(path: str | Path) -> Sequence:
         return _load_mot(path)
     if layout == "cdnet":
         return _load_cdnet(path)
+    if layout == "vot":
+        return _load_vot(path)
     raise ValueError(f"{path}: not an annotated sequence; looked for {LAYOUTS_TEXT}")
 
 
@@ -375,5 +457,6 @@ def read_mask(path: Path) -> np.ndarray:
 __all__ = [
     "CDNET_MOTION", "CDNET_OUTSIDE_ROI", "CDNET_SHADOW", "CDNET_STATIC", "CDNET_UNKNOWN",
     "FrameTruth", "Sequence", "detect_layout", "find_sequences", "load_sequence",
-    "parse_mot_rows", "parse_otb_rows", "parse_temporal_roi", "read_mask",
+    "parse_mot_rows", "parse_otb_rows", "parse_temporal_roi", "parse_vot_rows", "polygon_bbox_xywh",
+    "read_mask",
 ]
