@@ -119,6 +119,10 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     report = evaluate([clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options)
     seq = report["sequences"][0]
     assert seq["name"] == "tiny" and seq["frames_used"] == 30
+    assert seq["split"] == "unsplit"  # a generated clip: no README names it
+    assert report["splits"]["counts"] == {"unsplit": 1}
+    auc = {r["tracker"]: r["mean"] for r in report["splits"]["means"]["single"]["success_auc"]}
+    assert auc["gt"] == pytest.approx(20 / 21) and set(auc) == {"gt", "psotrack:default", "camshift"}
     # One identity, so the clip is scored as single target as well as multi target.
     assert seq["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)  # OTB's maximum
     assert seq["single"]["gt"]["precision_20px"] == 1.0
@@ -141,6 +145,8 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     saved = json.loads((out / "report.json").read_text())
     assert saved["sequences"][0]["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)
     text = (out / "report.md").read_text()
+    assert "## Splits: dev vs report" in text and "| tracker | unsplit AUC (1 seq) |" in text
+    assert saved["splits"]["sequences"] == {"tiny": "unsplit"}
     assert "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
 
 
@@ -187,4 +193,7 @@ def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert main_eval([str(clip_dir), "--trackers", "nope", "--out", str(tmp_path / "o")]) == 2
     assert "unknown tracker 'nope'" in capsys.readouterr().err
     assert main_eval([str(clip_dir), "--trackers", "gt,camshift", "--out", str(tmp_path / "o"), "--quick"]) == 0
+    err = capsys.readouterr().err
+    assert "psotrack eval: unsplit mean AUC (1 seq): gt 0.952" in err
+    assert "psotrack eval: unsplit mean MOTA/IDF1 (1 seq): gt 1.000/1.000" in err
     assert (tmp_path / "o" / "report.md").is_file()

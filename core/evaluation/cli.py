@@ -45,6 +45,10 @@ def run_eval_cli(datasets: Sequence[str], trackers: str | Sequence[str] | None, 
     except (ParamError, ValueError) as error:
         sys.stderr.write(f"psotrack eval: {error}\n")
         return EXIT_USAGE
+    from .report import summary_lines
+
+    for line in summary_lines(report.get("splits") or {}):
+        sys.stderr.write(f"psotrack eval: {line}\n")
     sys.stderr.write(f"psotrack eval: {len(report['sequences'])} sequences, {len(report['trackers'])} trackers; "
                      f"report in {Path(out) / 'report.md'}\n")
     return EXIT_OK

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .metrics import PRECISION_THRESHOLDS_PX, SUCCESS_THRESHOLDS
+from .splits import UNSPLIT
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +93,93 @@ def _plots(report: dict[str, Any], out_dir: Path) -> list[str]:
     return written
 
 
+_SECTION_TITLES = {"single": "Single target", "multi": "Multi target", "motion": "Motion detection"}
+_METRIC_NAMES = {"success_auc": "AUC", "mota": "MOTA", "idf1": "IDF1", "f_measure": "F"}
+
+
+def _split_rows(splits: dict[str, Any], section: str) -> tuple[list[str], list[list[str]]]:
+    """One table of a section's per-split means: a row per tracker, columns per split and metric,
+    plus `x CSRT` columns in the splits where the reference ran."""
+    metrics: dict[str, list[dict[str, Any]]] = splits.get("means", {}).get(section, {})
+    order = [s for s in splits.get("order", []) if any(r["split"] == s for rows in metrics.values() for r in rows)]
+    reference = splits.get("reference", "csrt")
+    cells: dict[tuple[str, str, str], dict[str, Any]] = {
+        (r["tracker"], r["split"], metric): r for metric, rows in metrics.items() for r in rows}
+    trackers = list(dict.fromkeys(r["tracker"] for rows in metrics.values() for r in rows))
+    header = ["tracker"]
+    columns: list[tuple[str, str, bool]] = []  # (split, metric, ratio column?)
+    for split in order:
+        count = max((cells[k]["sequences"] for k in cells if k[1] == split), default=0)
+        for metric in metrics:
+            header.append(f"{split} {_METRIC_NAMES.get(metric, metric)} ({count} seq)")
+            columns.append((split, metric, False))
+            if any(cells[k]["reference_ratio"] is not None for k in cells if k[1:] == (split, metric)):
+                header.append(f"{split} x {reference.upper()}")
+                columns.append((split, metric, True))
+    rows = []
+    for tracker in trackers:
+        row = [tracker]
+        for split, metric, ratio in columns:
+            cell = cells.get((tracker, split, metric))
+            if cell is None:
+                row.append("–")
+            elif ratio:
+                row.append(_f(cell["reference_ratio"], 2))
+            else:
+                n = max((c["sequences"] for k, c in cells.items() if k[1:] == (split, metric)), default=0)
+                row.append(_f(cell["mean"]) + (f" ({cell['sequences']} of {n})" if cell["sequences"] < n else ""))
+        rows.append(row)
+    return header, rows
+
+
+def render_splits(splits: dict[str, Any]) -> list[str]:
+    """The per-split means as markdown: which sequence is in which split, then a table per section."""
+    if not splits or not splits.get("sequences"):
+        return []
+    by_split: dict[str, list[str]] = {}
+    for name, split in splits["sequences"].items():
+        by_split.setdefault(split, []).append(name)
+    lines = ["## Splits: dev vs report", "",
+             "Tune on **dev**, only report **report** (the split is read from the data folder's README.md; "
+             f"sequences it does not name are `{UNSPLIT}`). Each cell is the mean over the split's sequences "
+             "where the tracker has a score (\"k of n\" when it lacks some); "
+             f"`x {splits.get('reference', 'csrt').upper()}` is the tracker's mean divided by "
+             f"{splits.get('reference', 'csrt').upper()}'s over the sequences where both ran.", ""]
+    for split in splits.get("order", []):
+        lines.append(f"- {split}: {', '.join(sorted(by_split.get(split, [])))}")
+    lines.append("")
+    for section, title in _SECTION_TITLES.items():
+        header, rows = _split_rows(splits, section)
+        if rows:
+            lines += [f"{title}:", ""] + _table(header, rows) + [""]
+    return lines
+
+
+def summary_lines(splits: dict[str, Any]) -> list[str]:
+    """A few lines for stderr: per split, each single-target tracker's mean AUC (x CSRT), best first,
+    and each multi-target tracker's mean MOTA / IDF1."""
+    means = splits.get("means", {})
+    reference = splits.get("reference", "csrt").upper()
+    lines = []
+    for split in splits.get("order", []):
+        auc = sorted((r for r in means.get("single", {}).get("success_auc", []) if r["split"] == split),
+                     key=lambda r: -r["mean"])
+        if auc:
+            n = max(r["sequences"] for r in auc)
+            parts = [f"{r['tracker']} {r['mean']:.3f}"
+                     + (f" ({r['reference_ratio']:.2f}x {reference})"
+                        if r["reference_ratio"] is not None and r["tracker"] != splits.get("reference") else "")
+                     for r in auc]
+            lines.append(f"{split} mean AUC ({n} seq): " + ", ".join(parts))
+        mota = {r["tracker"]: r for r in means.get("multi", {}).get("mota", []) if r["split"] == split}
+        idf1 = {r["tracker"]: r for r in means.get("multi", {}).get("idf1", []) if r["split"] == split}
+        if mota:
+            n = max(r["sequences"] for r in mota.values())
+            parts = [f"{t} {mota[t]['mean']:.3f}/{idf1[t]['mean']:.3f}" for t in mota if t in idf1]
+            lines.append(f"{split} mean MOTA/IDF1 ({n} seq): " + ", ".join(parts))
+    return lines
+
+
 def render_markdown(report: dict[str, Any]) -> str:
     """The human-readable report."""
     env = report.get("environment", {})
@@ -111,8 +199,10 @@ def render_markdown(report: dict[str, Any]) -> str:
         lines.append(f"- {note}")
     if report.get("notes"):
         lines.append("")
+    lines += render_splits(report.get("splits") or {})
     for seq in report["sequences"]:
-        lines += [f"## {seq['name']} ({seq['layout']}, {seq['kind']}, {seq.get('frames_used', seq['frames'])} frames)", ""]
+        lines += [f"## {seq['name']} ({seq.get('split', UNSPLIT)}; {seq['layout']}, {seq['kind']}, "
+                  f"{seq.get('frames_used', seq['frames'])} frames)", ""]
         for note in seq.get("notes", []):
             lines.append(f"- {note}")
         if seq.get("start"):

@@ -35,6 +35,7 @@ from .metrics import (
     single_truth_arrays,
 )
 from .peers import SINGLE_PEERS, IouLinker, PeerUnavailable, make_peer, peer_availability
+from .splits import sequence_split, split_summary
 
 log = logging.getLogger(__name__)
 
@@ -340,6 +341,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
         "trackers": [s.name for s in specs],
         "environment": _environment(),
         "notes": notes,
+        "splits": {},  # filled in at the end: per-split means (splits.split_summary)
         "sequences": [],
         "sweep": [],
         "ablation": None,
@@ -348,6 +350,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     multi_clips: list[tuple[Clip, list[np.ndarray]]] = []
     for clip in clips:
         entry: dict[str, Any] = {"name": clip.name, "kind": clip.kind, "layout": clip.layout,
+                                 "split": sequence_split(clip.path),
                                  "path": str(clip.path), "frames": clip.frame_count,
                                  "notes": list(clip.notes), "single": {}, "multi": {}, "motion": {},
                                  "skipped": {}}
@@ -421,6 +424,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     if options.ablation and (single_clips or multi_clips):
         report["ablation"] = _ablation(single_clips, multi_clips if options.ablation_multi else [], progress,
                                        options.ablation_fields, options.seeds)
+    report["splits"] = split_summary(report["sequences"])
     write_report(report, out_dir)
     return report
 
