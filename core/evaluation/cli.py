@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="psotrack eval", description="score trackers on annotated sequences")
     parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, VOT, MOTChallenge, CDnet) or parents of them")
     parser.add_argument("--trackers", default=None,
-                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker")
+                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker,hog-linker")
     parser.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
     parser.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
     parser.add_argument("--max-frames", type=int, default=None, help="use only the first N frames of each clip")

@@ -4,7 +4,9 @@ Single target: CamShift and meanShift on a hue back-projection (16 bins, S > 60,
 as measured in notes/peers.md), OpenCV's TrackerMIL (core build), and KCF, CSRT, MOSSE when
 the contrib build is installed. Multi target: `IouLinker`, which links the same motion
 detections psotrack starts its tracks from, frame to frame by IoU with the Hungarian
-method; the gap between it and psotrack is what the swarm and the Bayes step add.
+method (`iou-linker`); the gap between it and psotrack is what the swarm and the Bayes step
+add. `hog-linker` links OpenCV's HOG people detections (core/people.py) the same way: a
+detector that finds people who never move, which no background model can.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..params import TrackerParams
+from ..people import detect_people, people_hog
 from .metrics import iou_matrix_xywh
 
 log = logging.getLogger(__name__)
@@ -33,6 +37,13 @@ MEANSHIFT_EPS_PX = 1.0
 
 SINGLE_PEERS = ("camshift", "meanshift", "mil", "kcf", "csrt", "mosse")
 CONTRIB_PEERS = ("kcf", "csrt", "mosse")
+LINKER_PEERS = ("iou-linker", "hog-linker")
+
+# hog-linker: TUD-Stadtmitte's people are 128-226 px tall, above the ~100 px the 64x128 window
+# needs, so frames are not upscaled (1.3x measured MOTA 0.24 vs 0.21 there at 1.8x the cost;
+# left at 1 so the peer is the detector as shipped, not tuned on our clips).
+HOG_UPSCALE = 1.0
+HOG_MIN_SCORE = 0.0
 
 
 class PeerUnavailable(ValueError):
@@ -218,3 +229,36 @@ class IouLinker:
                     out.append((link.track_id, tuple(float(v) for v in link.box_xywh)))  # type: ignore[arg-type]
         self._links = survivors
         return out
+
+
+class DetectionLinker:
+    """A per-frame box detector and an `IouLinker`: the multi-target peers.
+
+    detect: frame (H, W, 3) BGR uint8 -> (K, 4) xywh boxes.
+    """
+
+    def __init__(self, name: str, detect: Callable[[np.ndarray], np.ndarray], linker: IouLinker) -> None:
+        self.name = name
+        self._detect = detect
+        self._linker = linker
+
+    def update(self, frame_bgr: np.ndarray) -> list[tuple[int, Box]]:
+        """Detect in this frame and link; the reported (id, box) pairs."""
+        return self._linker.update(self._detect(frame_bgr))
+
+
+def make_linker_peer(name: str, params: TrackerParams) -> DetectionLinker:
+    """`iou-linker` (psotrack's motion detector, configured by `params`) or `hog-linker` (HOG
+    people detections); both link with IoU >= 0.3, `params.birth_frames` hits to report a track
+    and 5 missed frames to end it, so they differ only in the detector."""
+    linker = IouLinker(birth_frames=params.birth_frames)
+    if name == "iou-linker":
+        from ..motion import MotionDetector
+
+        motion = MotionDetector(params)
+        return DetectionLinker(name, lambda frame: motion.apply(frame).boxes_xywh, linker)
+    if name == "hog-linker":
+        hog = people_hog()
+        return DetectionLinker(name, lambda frame: detect_people(
+            frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog).boxes_xywh, linker)
+    raise ValueError(f"unknown linker peer {name!r}; known: {', '.join(LINKER_PEERS)}")

@@ -2,8 +2,8 @@
 
 Every tracker sees the same decoded frames (a clip is decoded once into memory, so decoding
 is not in anyone's ms/frame) and, on single-target sequences, the same start box: the first
-scored gt box. Multi-target sequences run psotrack without a start box and the IoU-linker
-peer on the same motion detector. CDnet sequences score each psotrack preset's motion
+scored gt box. Multi-target sequences run psotrack without a start box, the IoU-linker
+peer on the same motion detector and the HOG-linker peer on HOG people detections. CDnet sequences score each psotrack preset's motion
 detector masks. ms/frame is the wall-clock time of a tracker's whole run divided by the
 frames it saw, on one thread (`cv2.setNumThreads(1)` is the caller's choice).
 """
@@ -34,7 +34,14 @@ from .metrics import (
     score_single,
     single_truth_arrays,
 )
-from .peers import SINGLE_PEERS, IouLinker, PeerUnavailable, make_peer, peer_availability
+from .peers import (
+    LINKER_PEERS,
+    SINGLE_PEERS,
+    PeerUnavailable,
+    make_linker_peer,
+    make_peer,
+    peer_availability,
+)
 from .splits import sequence_split, split_summary
 
 log = logging.getLogger(__name__)
@@ -42,7 +49,7 @@ log = logging.getLogger(__name__)
 Family = Literal["psotrack", "peer", "linker", "gt"]
 
 DEFAULT_TRACKERS = ("psotrack:default", "psotrack:paper", "camshift", "meanshift", "mil",
-                    "kcf", "csrt", "mosse", "iou-linker")
+                    "kcf", "csrt", "mosse", "iou-linker", "hog-linker")
 SWEEP_PARTICLES = (10, 20, 40)
 SWEEP_ITERATIONS = (5, 10, 15)
 MAX_FRAMES_IN_MEMORY = 3000
@@ -52,7 +59,7 @@ MAX_FRAMES_IN_MEMORY = 3000
 class TrackerSpec:
     """A tracker named on the command line.
 
-    `psotrack:<preset>[+name=value...]`, a single-target peer name, `iou-linker`, or `gt`
+    `psotrack:<preset>[+name=value...]`, a single-target peer name, `iou-linker`, `hog-linker`, or `gt`
     (replays the ground truth: a sanity check that must score 1).
     """
 
@@ -73,12 +80,12 @@ def parse_tracker(name: str) -> TrackerSpec:
         return TrackerSpec(text, "psotrack", params)
     if text in SINGLE_PEERS:
         return TrackerSpec(text, "peer")
-    if text == "iou-linker":
+    if text in LINKER_PEERS:
         return TrackerSpec(text, "linker", preset_params("default"))
     if text == "gt":
         return TrackerSpec(text, "gt")
     raise ValueError(f"unknown tracker {name!r}; use psotrack:<preset>[+name=value...], "
-                     f"{', '.join(SINGLE_PEERS)}, iou-linker or gt")
+                     f"{', '.join(SINGLE_PEERS)}, {', '.join(LINKER_PEERS)} or gt")
 
 
 def parse_trackers(names: Iterable[str] | str | None) -> list[TrackerSpec]:
@@ -152,7 +159,7 @@ def run_single(spec: TrackerSpec, frames: Sequence[np.ndarray], start: int, box:
 
 def run_multi(spec: TrackerSpec, frames: Sequence[np.ndarray],
               truth_pairs: Sequence[list[tuple[int, Box]]] | None = None) -> RunResult:
-    """Run a multi-target tracker (psotrack without init, the IoU linker, or gt) over `frames`."""
+    """Run a multi-target tracker (psotrack without init, a linker peer, or gt) over `frames`."""
     begun = time.perf_counter()
     if spec.family == "psotrack":
         assert spec.params is not None
@@ -160,12 +167,9 @@ def run_multi(spec: TrackerSpec, frames: Sequence[np.ndarray],
         preds = [FramePrediction.from_pairs(_tracked_pairs(f)) for f in doc["frames"]]
         preds += [FramePrediction.from_pairs([])] * (len(frames) - len(preds))
     elif spec.family == "linker":
-        from ..motion import MotionDetector
-
         assert spec.params is not None
-        detector = MotionDetector(spec.params)
-        linker = IouLinker(birth_frames=spec.params.birth_frames)
-        preds = [FramePrediction.from_pairs(linker.update(detector.apply(f).boxes_xywh)) for f in frames]
+        peer = make_linker_peer(spec.name, spec.params)
+        preds = [FramePrediction.from_pairs(peer.update(f)) for f in frames]
     elif spec.family == "gt":
         if truth_pairs is None:
             raise ValueError("the gt tracker needs the truth boxes")
