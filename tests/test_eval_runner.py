@@ -32,7 +32,8 @@ def test_tracker_names() -> None:
     assert (spec.params.particles, spec.params.iterations) == (40, 5)
     assert spec.params.fitness == preset_params("paper").fitness
     assert parse_tracker("psotrack").params == preset_params("default")
-    assert [s.family for s in parse_trackers("camshift,iou-linker,gt")] == ["peer", "linker", "gt"]
+    assert [s.family for s in parse_trackers("camshift,iou-linker,hog-linker,knn,mog2,gt")] == [
+        "peer", "linker", "linker", "motion", "motion", "gt"]
     with pytest.raises(ValueError, match="unknown tracker 'foo'"):
         parse_tracker("foo")
     with pytest.raises(ParamError, match="particles"):
@@ -182,6 +183,28 @@ def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
     step = run_motion(parse_tracker("psotrack:default"), clip, frame_step=5)[0]
     assert step["frames_scored"] == 3  # frames 10, 15, 20
     assert ms >= 0
+    for name in ("knn", "mog2"):  # OpenCV's raw subtractors, scored the same way
+        peer, _ = run_motion(parse_tracker(name), clip)
+        assert peer["frames_scored"] == 11 and peer["tp"] + peer["fn"] == 11 * 100
+        assert peer["fp"] == 0 and peer["recall"] > 0.4, (name, peer)  # MOG2 absorbs the square's
+        # trailing half within its 5-frame stay (1/min(2n, 500) learns fast early): recall 0.47
+
+
+@pytest.mark.parametrize("name", ["knn", "mog2"])
+def test_motion_peers_count_their_shadow_label_as_background(name: str) -> None:
+    from core.evaluation.peers import BackgroundSubtractorPeer
+
+    background = np.full((48, 64, 3), (120, 140, 160), np.uint8)
+    peer = BackgroundSubtractorPeer(name)
+    for _ in range(30):
+        peer.apply(background)  # KNN calls everything foreground in its first frame
+    frame = background.copy()
+    frame[10:30, 5:25] = (0.7 * background[10:30, 5:25]).astype(np.uint8)  # a shadow: same colour, darker
+    frame[10:30, 35:55] = (20, 230, 20)  # an object
+    mask = peer.apply(frame)
+    assert set(np.unique(mask).tolist()) == {0, 255}
+    assert mask[10:30, 5:25].max() == 0  # labelled 127 (shadow) by OpenCV: background here
+    assert mask[10:30, 35:55].min() == 255 and np.count_nonzero(mask) == 400
 
 
 def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -87,3 +87,6 @@ def test_split_means_and_ratio_to_csrt_over_shared_sequences() -> None:
     lines = summary_lines(summary)
     assert lines[0] == "dev mean AUC (3 seq): csrt 0.767, pso 0.500 (0.71x CSRT)"
     assert lines[1] == "report mean AUC (1 seq): pso 0.500"
+    motion = split_summary([{"name": "hw", "split": "dev", "motion": {"knn": {"f_measure": 0.8},
+                                                                     "mog2": {"f_measure": 0.7}}}])
+    assert summary_lines(motion) == ["dev mean motion F (1 seq): knn 0.800, mog2 0.700"]

@@ -6,7 +6,9 @@ the contrib build is installed. Multi target: `IouLinker`, which links the same 
 detections psotrack starts its tracks from, frame to frame by IoU with the Hungarian
 method (`iou-linker`); the gap between it and psotrack is what the swarm and the Bayes step
 add. `hog-linker` links OpenCV's HOG people detections (core/people.py) the same way: a
-detector that finds people who never move, which no background model can.
+detector that finds people who never move, which no background model can. Motion (CDnet):
+OpenCV's own KNN and MOG2 background subtractors with their defaults (`knn`, `mog2`), next to
+psotrack's detector.
 """
 
 from __future__ import annotations
@@ -44,6 +46,10 @@ LINKER_PEERS = ("iou-linker", "hog-linker")
 # left at 1 so the peer is the detector as shipped, not tuned on our clips).
 HOG_UPSCALE = 1.0
 HOG_MIN_SCORE = 0.0
+
+MOTION_PEERS = ("knn", "mog2")
+SHADOW_LABEL = 127  # what KNN and MOG2 write for a shadow with detectShadows=True: background here
+FOREGROUND_LABEL = 255
 
 
 class PeerUnavailable(ValueError):
@@ -262,3 +268,27 @@ def make_linker_peer(name: str, params: TrackerParams) -> DetectionLinker:
         return DetectionLinker(name, lambda frame: detect_people(
             frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog).boxes_xywh, linker)
     raise ValueError(f"unknown linker peer {name!r}; known: {', '.join(LINKER_PEERS)}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Motion: OpenCV's background subtractors as they ship
+
+
+class BackgroundSubtractorPeer:
+    """OpenCV's KNN or MOG2 subtractor with its defaults (history 500, shadow detection on,
+    automatic learning rate 1/min(2n, history)); the raw mask, shadows as background."""
+
+    def __init__(self, name: str) -> None:
+        if name == "knn":
+            self._subtractor: cv2.BackgroundSubtractor = cv2.createBackgroundSubtractorKNN(detectShadows=True)
+        elif name == "mog2":
+            self._subtractor = cv2.createBackgroundSubtractorMOG2(detectShadows=True)
+        else:
+            raise ValueError(f"unknown motion peer {name!r}; known: {', '.join(MOTION_PEERS)}")
+        self.name = name
+
+    def apply(self, frame_bgr: np.ndarray) -> np.ndarray:
+        """Learn this frame; its (H, W) uint8 foreground mask, 255 moving and 0 otherwise
+        (the subtractor's shadow label 127 becomes 0)."""
+        labels = self._subtractor.apply(frame_bgr)
+        return np.where(labels == FOREGROUND_LABEL, FOREGROUND_LABEL, 0).astype(np.uint8)

@@ -157,7 +157,7 @@ def render_splits(splits: dict[str, Any]) -> list[str]:
 
 def summary_lines(splits: dict[str, Any]) -> list[str]:
     """A few lines for stderr: per split, each single-target tracker's mean AUC (x CSRT), best first,
-    and each multi-target tracker's mean MOTA / IDF1."""
+    each multi-target tracker's mean MOTA / IDF1 and each motion detector's mean F, best first."""
     means = splits.get("means", {})
     reference = splits.get("reference", "csrt").upper()
     lines = []
@@ -177,6 +177,12 @@ def summary_lines(splits: dict[str, Any]) -> list[str]:
             n = max(r["sequences"] for r in mota.values())
             parts = [f"{t} {mota[t]['mean']:.3f}/{idf1[t]['mean']:.3f}" for t in mota if t in idf1]
             lines.append(f"{split} mean MOTA/IDF1 ({n} seq): " + ", ".join(parts))
+        f_rows = sorted((r for r in means.get("motion", {}).get("f_measure", []) if r["split"] == split),
+                        key=lambda r: -r["mean"])
+        if f_rows:
+            n = max(r["sequences"] for r in f_rows)
+            lines.append(f"{split} mean motion F ({n} seq): "
+                         + ", ".join(f"{r['tracker']} {r['mean']:.3f}" for r in f_rows))
     return lines
 
 
@@ -193,7 +199,9 @@ def render_markdown(report: dict[str, Any]) -> str:
              "OTB's strict '>' makes 20/21 = 0.952 the highest AUC possible. "
              "Multi target: CLEAR-MOT via py-motmetrics (match at IoU >= 0.5), MOTP as mean IoU of matches, "
              "HOTA as in TrackEval. Motion: CDnet pixel counts in the temporal and spatial ROI; shadow (50) "
-             "counts as background, 85/170 are not evaluated. ms/frame is wall-clock per frame of the "
+             "counts as background, 85/170 are not evaluated; `knn` and `mog2` are OpenCV's subtractors with their "
+             "defaults and raw masks (their shadow label 127 is background), psotrack rows are its cleaned detector mask. "
+             "ms/frame is wall-clock per frame of the "
              "tracker alone (frames are decoded beforehand).", ""]
     for note in report.get("notes", []):
         lines.append(f"- {note}")

@@ -3,9 +3,12 @@
 Every tracker sees the same decoded frames (a clip is decoded once into memory, so decoding
 is not in anyone's ms/frame) and, on single-target sequences, the same start box: the first
 scored gt box. Multi-target sequences run psotrack without a start box, the IoU-linker
-peer on the same motion detector and the HOG-linker peer on HOG people detections. CDnet sequences score each psotrack preset's motion
-detector masks. ms/frame is the wall-clock time of a tracker's whole run divided by the
-frames it saw, on one thread (`cv2.setNumThreads(1)` is the caller's choice).
+peer on the same motion detector and the HOG-linker peer on HOG people detections. CDnet
+sequences score each psotrack preset's motion detector masks and OpenCV's raw KNN and MOG2
+subtractors (`knn`, `mog2`). ms/frame is the wall-clock time of a tracker's whole run
+divided by the frames it saw, on one thread (`cv2.setNumThreads(1)` is the caller's choice).
+Each sequence carries its split (dev / report / unsplit, see splits.py) and the report
+ends with per-split means.
 """
 
 from __future__ import annotations
@@ -36,7 +39,9 @@ from .metrics import (
 )
 from .peers import (
     LINKER_PEERS,
+    MOTION_PEERS,
     SINGLE_PEERS,
+    BackgroundSubtractorPeer,
     PeerUnavailable,
     make_linker_peer,
     make_peer,
@@ -46,20 +51,22 @@ from .splits import sequence_split, split_summary
 
 log = logging.getLogger(__name__)
 
-Family = Literal["psotrack", "peer", "linker", "gt"]
+Family = Literal["psotrack", "peer", "linker", "motion", "gt"]
 
 DEFAULT_TRACKERS = ("psotrack:default", "psotrack:paper", "camshift", "meanshift", "mil",
-                    "kcf", "csrt", "mosse", "iou-linker", "hog-linker")
+                    "kcf", "csrt", "mosse", "iou-linker", "hog-linker", "knn", "mog2")
 SWEEP_PARTICLES = (10, 20, 40)
 SWEEP_ITERATIONS = (5, 10, 15)
 MAX_FRAMES_IN_MEMORY = 3000
+MOTION_FAMILIES = ("psotrack", "motion")  # scored on CDnet masks
 
 
 @dataclass(frozen=True)
 class TrackerSpec:
     """A tracker named on the command line.
 
-    `psotrack:<preset>[+name=value...]`, a single-target peer name, `iou-linker`, `hog-linker`, or `gt`
+    `psotrack:<preset>[+name=value...]`, a single-target peer name, `iou-linker`, `hog-linker`,
+    a motion peer (`knn`, `mog2`: CDnet only) or `gt`
     (replays the ground truth: a sanity check that must score 1).
     """
 
@@ -82,10 +89,12 @@ def parse_tracker(name: str) -> TrackerSpec:
         return TrackerSpec(text, "peer")
     if text in LINKER_PEERS:
         return TrackerSpec(text, "linker", preset_params("default"))
+    if text in MOTION_PEERS:
+        return TrackerSpec(text, "motion")
     if text == "gt":
         return TrackerSpec(text, "gt")
     raise ValueError(f"unknown tracker {name!r}; use psotrack:<preset>[+name=value...], "
-                     f"{', '.join(SINGLE_PEERS)}, {', '.join(LINKER_PEERS)} or gt")
+                     f"{', '.join(SINGLE_PEERS)}, {', '.join((*LINKER_PEERS, *MOTION_PEERS))} or gt")
 
 
 def parse_trackers(names: Iterable[str] | str | None) -> list[TrackerSpec]:
@@ -180,19 +189,37 @@ def run_multi(spec: TrackerSpec, frames: Sequence[np.ndarray],
     return RunResult(ms, multi=preds)
 
 
+def _motion_masks(spec: TrackerSpec) -> Callable[[np.ndarray], np.ndarray]:
+    """frame -> (H, W) foreground mask of `spec`'s detector: psotrack's cleaned detector mask
+    (configured by its params) or a raw OpenCV subtractor's."""
+    if spec.family == "motion":
+        peer = BackgroundSubtractorPeer(spec.name)
+        return peer.apply
+    if spec.family != "psotrack" or spec.params is None:
+        raise ValueError(f"{spec.name} has no motion detector")
+    from ..motion import MotionDetector
+
+    detector = MotionDetector(spec.params)
+
+    def apply(frame: np.ndarray) -> np.ndarray:
+        detector.apply(frame)
+        mask = detector.foreground_mask
+        return mask if mask is not None else np.zeros(frame.shape[:2], np.uint8)
+
+    return apply
+
+
 def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
                max_frames: int | None = None) -> tuple[dict[str, Any], float]:
     """Score `spec`'s motion detector on a CDnet clip: every frame is fed to the detector
     (the background needs them), every `frame_step`-th frame of the temporal ROI is scored."""
-    from ..motion import MotionDetector
-
-    if spec.params is None or clip.temporal_roi is None:
-        raise ValueError(f"{spec.name} has no motion detector, or {clip.name} has no temporal ROI")
+    if clip.temporal_roi is None:
+        raise ValueError(f"{clip.name} has no temporal ROI")
+    detect = _motion_masks(spec)
     first, last = clip.temporal_roi
     if max_frames is not None:
         last = min(last, first + max_frames - 1)
     roi = read_mask(clip.roi_path) if clip.roi_path is not None else None
-    detector = MotionDetector(spec.params)
     counts = MaskCounts()
     scored = 0
     seconds = 0.0
@@ -201,13 +228,10 @@ def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
         if index > last:
             break
         begun = time.perf_counter()
-        detector.apply(frame)
+        mask = detect(frame)
         seconds += time.perf_counter() - begun
         seen += 1
         if index >= first and (index - first) % frame_step == 0:
-            mask = detector.foreground_mask
-            if mask is None:
-                mask = np.zeros(frame.shape[:2], np.uint8)
             counts = counts + mask_counts(mask, read_mask(clip.mask_paths[index]), roi)
             scored += 1
     scores = motion_scores(counts, scored).to_dict()
@@ -332,7 +356,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     jobs = 0
     for clip in clips:
         if clip.kind == "motion":
-            jobs += sum(s.family == "psotrack" for s in usable)
+            jobs += sum(s.family in MOTION_FAMILIES for s in usable)
             continue
         if is_single_target(clip):
             jobs += sum(s.family in ("psotrack", "peer", "gt") for s in usable)
@@ -362,7 +386,7 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
         if clip.kind == "motion":
             entry["temporal_roi"] = list(clip.temporal_roi or ())
             for spec in usable:
-                if spec.family != "psotrack":
+                if spec.family not in MOTION_FAMILIES:
                     entry["skipped"][spec.name] = "not a motion detector"
                     continue
                 bar.set_postfix_str(f"{clip.name} {spec.name}")
