@@ -45,6 +45,10 @@ def run_eval_cli(datasets: Sequence[str], trackers: str | Sequence[str] | None, 
     except (ParamError, ValueError) as error:
         sys.stderr.write(f"psotrack eval: {error}\n")
         return EXIT_USAGE
+    from .report import summary_lines
+
+    for line in summary_lines(report.get("splits") or {}):
+        sys.stderr.write(f"psotrack eval: {line}\n")
     sys.stderr.write(f"psotrack eval: {len(report['sequences'])} sequences, {len(report['trackers'])} trackers; "
                      f"report in {Path(out) / 'report.md'}\n")
     return EXIT_OK
@@ -76,9 +80,9 @@ def run_eval(args: Any) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="psotrack eval", description="score trackers on annotated sequences")
-    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
+    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, VOT, MOTChallenge, CDnet) or parents of them")
     parser.add_argument("--trackers", default=None,
-                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker")
+                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker,hog-linker")
     parser.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
     parser.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
     parser.add_argument("--max-frames", type=int, default=None, help="use only the first N frames of each clip")
