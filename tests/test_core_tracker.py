@@ -45,12 +45,18 @@ def _locked_share(doc, truth) -> float:
     return float(np.mean(hits))
 
 
-def test_default_preset_stays_locked_through_an_occlusion(occlusion) -> None:
+def test_default_preset_is_lost_while_hidden_and_reacquires_after_an_occlusion(occlusion) -> None:
     truth = _truth(occlusion)
     doc = track_frames(ArraySource(occlusion.frames), preset_params("default"), init_xywh=tuple(truth[0][0]))
-    assert _locked_share(doc, truth) >= 0.9
+    # Measured 0.71 on this render: the discriminative model loses the target once about a
+    # quarter of it is hidden and finds it again once it is mostly out (the hue preset held
+    # a predicted box through the partial frames: 0.93). See README, Known limits.
+    assert _locked_share(doc, truth) >= 0.65
     hidden = [f for f in doc["frames"] if truth[f["frame"]][1] == 0.0]
     assert hidden and all(f["tracks"][0]["state"] == "lost" for f in hidden)  # lost, not a wrong box
+    after = [f for f in doc["frames"] if f["frame"] > hidden[-1]["frame"] + 15]
+    boxes = [(f["tracks"][0], truth[f["frame"]][0]) for f in after]
+    assert boxes and all(t["state"] == "tracked" and iou_xywh(np.array(t["box"]), b) >= 0.5 for t, b in boxes)
 
 
 def test_paper_preset_collapses_the_window_as_measured(occlusion) -> None:
@@ -131,12 +137,13 @@ def test_param_feed_is_safe_across_threads() -> None:
     assert feed.take() is not None and feed.take() is None
 
 
-def test_swarm_trace_widens_with_shift_px() -> None:
+@pytest.mark.parametrize(("preset", "reach"), [("paper", "shift_px"), ("default", "search_radius")])
+def test_swarm_trace_widens_with_its_reach(preset: str, reach: str) -> None:
     scene = render_scene(tiny_scene(), seed=0)
     init = tuple(scene.track(1)[0][2:6])
     spreads = []
-    for shift in (3.0, 25.0):
-        tracker = Tracker(make_params({"shift_px": shift}), frame_size=(160, 120), init_xywh=init)
+    for shift in ((3.0, 25.0) if reach == "shift_px" else (0.1, 1.0)):
+        tracker = Tracker(make_params({reach: shift, "particles": 24}, preset=preset), frame_size=(160, 120), init_xywh=init)
         tracker.update(scene.frames[0])
         trace = tracker.update(scene.frames[1]).swarms[0]
         assert trace.positions_xywh.shape == (tracker.params.iterations + 1, 24, 4)

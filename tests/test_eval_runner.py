@@ -139,7 +139,7 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     assert seq["single"]["psotrack:default"]["success_auc"] == pytest.approx(
         score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc)
     assert [(r["particles"], r["iterations"]) for r in report["sweep"]] == [(10, 5), (10, 10)]
-    assert [r["config"] for r in report["ablation"]["rows"]] == ["paper", "paper+fitness=centre_surround", "default"]
+    assert [r["config"] for r in report["ablation"]["rows"]] == ["paper", "paper+fitness=discriminative", "default"]
     assert set(report["ablation"]["rows"][1]["multi"]) == {"tiny"}
     for name in ("report.md", "report.json", "otb_tiny.png", "speed_accuracy_tiny.png"):
         assert (out / name).is_file(), name
