@@ -17,6 +17,7 @@ Topology = Literal["global", "ring"]
 FitnessKind = Literal["bhattacharyya", "centre_surround", "discriminative"]
 SelectionKind = Literal["nearest_motion", "posterior"]
 DetectorKind = Literal["running_average", "mog2"]
+BirthKind = Literal["motion", "detector", "both"]
 
 
 class ParamError(ValueError):
@@ -139,7 +140,13 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("open_px", int, "morphological opening kernel (removes specks)", 0, 51, unit="px"),
     ParamSpec("close_px", int, "morphological closing kernel (fills holes)", 0, 51, unit="px"),
     ParamSpec("min_area_px", int, "smallest detection", 1, 1_000_000, unit="px"),
-    ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track", 1, 100),
+    ParamSpec("births", str, "what starts tracks in multi-target mode: moving blobs, an object detector (OpenCV's HOG people detector, or the boxes of a detections file), or both", choices=("motion", "detector", "both")),
+    ParamSpec("detector_every", int, "births from the HOG people detector: run it every N frames", 1, 1000),
+    ParamSpec("detector_upscale", float, "births from the HOG people detector: frame scale before detection (its window finds people about 100 px tall and taller)", 0.5, 4),
+    ParamSpec("detector_min_score", float, "births from the HOG people detector: lowest SVM score kept", -5, 5),
+    ParamSpec("detection_match_iou", float, "a detection overlapping a track's box this much (IoU) belongs to it", 0.01, 1),
+    ParamSpec("detection_weight", float, "share of a matched detection's box a tracked box moves onto", 0, 1),
+    ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track (detector runs, for detector births)", 1, 100),
     ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
     ParamSpec("birth_size_change", float, "largest size change of a new detection between frames while it is confirmed (fragments of a half-detected object flicker)", 0, 10),
     ParamSpec("birth_change_share", float, "share of a new detection's pixels that must have changed over the last two frames (the uncovered background does not change)", 0, 1),
@@ -220,6 +227,12 @@ class TrackerParams:
     open_px: int = 3
     close_px: int = 7
     min_area_px: int = 150
+    births: BirthKind = "motion"
+    detector_every: int = 5
+    detector_upscale: float = 1.0
+    detector_min_score: float = 0.0
+    detection_match_iou: float = 0.3
+    detection_weight: float = 0.5
     birth_frames: int = 3
     birth_motion_px: float = 3.0
     birth_size_change: float = 10.0

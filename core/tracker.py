@@ -24,7 +24,9 @@ from .appearance import (
 from .bayes import select_candidate
 from .births import distinct_part, share_set, surround_similarity
 from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
+from .lifecycle import PendingBirth, assign_detections, confirm_births
 from .motion import MotionDetector
+from .people import detect_people, people_hog
 from .params import TrackerParams
 from .pso import PsoSettings, run_pso
 from .search import ScaleSearch, run_search, windows_of
@@ -63,6 +65,7 @@ class _Track:
     still_frames: int = 0
     tracked: bool = True
     target_model: TargetModel | None = None  # the discriminative fitness's model
+    from_detector: bool = False  # born from an object detector: standing still is no reason to end
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
@@ -140,6 +143,10 @@ class Tracker:
         self._births: list[_Birth] = []
         self._next_id = 1
         self.frame_index = 0
+        self.external_detections: Detections | None = None
+        self._pending: list[PendingBirth] = []
+        self._hog: cv2.HOGDescriptor | None = None
+        self._grey: np.ndarray | None = None
 
     def _fitness_kind(self) -> str:
         """The fitness of this tracker's tracks: one for a target the user boxed, one for
@@ -530,7 +537,7 @@ class Tracker:
             raise ValueError(f"frame must be {self.width}x{self.height}, got "
                              f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
         p = self.params
-        self._grey: np.ndarray | None = None
+        self._grey = None
         detections = Detections.empty()
         if self.detector is not None:
             hold = np.array([t.box_xywh() for t in self.tracks if t.tracked]).reshape(-1, 4) \
@@ -550,12 +557,17 @@ class Tracker:
                 else:
                     self._apply(track, result)
                 swarms.append(result.trace)
+        people = self._object_detections(frame_bgr)
+        if people is not None:
+            self._follow_detections(people)
         if self.detector is not None:
             self._settle(frame_bgr, detections)
             self._count_still()
         ended = self._end_tracks()
-        if self.detector is not None:
+        if self.detector is not None and p.births != "detector":
             self._births_from(frame_bgr, detections)
+        if people is not None:
+            self._births_from_detector(frame_bgr, people)
         # Boxes are reported as the part inside the frame, as annotations are.
         outputs = tuple(
             TrackOutput(t.track_id, tuple(float(v) for v in clip_xywh(t.box_xywh(), self.width, self.height)),  # type: ignore[arg-type]
@@ -566,6 +578,57 @@ class Tracker:
         self.frame_index += 1
         return update
 
+    # -- births and corrections from an object detector -------------------------------------
+
+    def _object_detections(self, frame: np.ndarray) -> np.ndarray | None:
+        """This frame's object boxes (K, 4) when births use a detector and it ran: the
+        caller's (a detections file) or OpenCV's HOG people detector every `detector_every`
+        frames; None otherwise."""
+        p = self.params
+        if self.single_target or p.births == "motion":
+            return None
+        if self.external_detections is not None:
+            return self.external_detections.boxes_xywh
+        if self.frame_index % p.detector_every:
+            return None
+        if self._hog is None:
+            self._hog = people_hog()
+        return detect_people(frame, upscale=p.detector_upscale, min_score=p.detector_min_score,
+                             hog=self._hog).boxes_xywh
+
+    def _follow_detections(self, boxes_xywh: np.ndarray) -> None:
+        """Tracks matched by a detection move part way onto it (the detector's box fixes the
+        swarm's drift in size); a lost track matched by one is found again there."""
+        p = self.params
+        if not self.tracks or not len(boxes_xywh):
+            return
+        link = assign_detections(np.array([t.box_xywh() for t in self.tracks]), boxes_xywh,
+                                 min_iou=p.detection_match_iou)
+        for ti, di in link.pairs:
+            track = self.tracks[int(ti)]
+            box = xywh_to_cxcywh(boxes_xywh[int(di)])
+            weight = p.detection_weight if track.tracked else 1.0
+            track.centre = (1 - weight) * track.centre + weight * box[:2]
+            track.size = (1 - weight) * track.size + weight * box[2:]
+            track.reference_size = track.size.copy()
+            track.last_centre = track.centre.copy()
+            if not track.tracked:
+                track.tracked, track.lost_frames, track.velocity = True, 0, np.zeros(2)
+            track.still_frames = 0
+
+    def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
+        """Detections that belong to no track and persist `birth_frames` detector runs start
+        tracks (people who stand still from the first frame are never in a motion mask)."""
+        p = self.params
+        grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
+        track_boxes = np.array([cxcywh_to_xywh(np.concatenate([t.centre, t.size * grow])) for t in self.tracks])
+        free = assign_detections(track_boxes.reshape(-1, 4), boxes_xywh, min_iou=p.detection_match_iou).unmatched
+        self._pending, born = confirm_births(self._pending, boxes_xywh[free], min_iou=p.detection_match_iou,
+                                             birth_hits=p.birth_frames)
+        for box in born:
+            self._start_track(frame, box, None)
+            self.tracks[-1].from_detector = True
+
     def _end_tracks(self) -> tuple[int, ...]:
         if self.single_target:
             return ()
@@ -573,7 +636,7 @@ class Tracker:
         ended: set[int] = set()
         for track in self.tracks:
             if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)) \
-                    or (p.max_still_frames and track.still_frames > p.max_still_frames):
+                    or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames):
                 ended.add(track.track_id)
         tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
         if len(tracked) > 1:
