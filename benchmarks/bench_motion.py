@@ -1,0 +1,111 @@
+"""Motion masks scored the CDnet way: our detector variants against raw OpenCV KNN and MOG2.
+
+    PYTHONPATH=. python benchmarks/bench_motion.py [--step 5] [--variants V1,V2,...] [SEQ ...]
+
+A variant is `psotrack:<preset>[+name=value...]` (our MotionDetector, as `psotrack eval`
+scores it) or `knn` / `mog2` (OpenCV's subtractor with its own defaults and
+`detectShadows=True`; 127 = shadow counts as background, nothing else done to the mask).
+Every frame is fed to every detector; every `--step`-th frame of the temporal ROI is scored
+with core.evaluation.metrics.mask_counts (gt 255 = motion, 50 = shadow = background,
+85/170 not evaluated, ROI.bmp as the spatial ROI), so the numbers are those of `psotrack eval
+--motion-step STEP`. ms/frame is the detector's own time per frame, one OpenCV thread.
+
+Prints one table: variant x sequence -> F, precision, recall, shadow FP px, ms/frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from core.evaluation.datasets import load_sequence, read_mask  # noqa: E402
+from core.evaluation.metrics import MaskCounts, mask_counts, motion_scores  # noqa: E402
+from core.evaluation.runner import parse_tracker  # noqa: E402
+from core.motion import MotionDetector  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data"
+SEQUENCES = ("cdnet2014_highway", "cdnet2014_pedestrians")
+VARIANTS = ("psotrack:paper", "psotrack:default", "knn", "mog2")
+
+MaskFn = Callable[[np.ndarray], np.ndarray]
+
+
+def make_variant(name: str) -> MaskFn:
+    """A function frame -> 0/255 foreground mask for the variant `name`."""
+    if name in ("knn", "mog2"):
+        subtractor = cv2.createBackgroundSubtractorKNN(detectShadows=True) if name == "knn" \
+            else cv2.createBackgroundSubtractorMOG2(detectShadows=True)
+
+        def peer(frame: np.ndarray) -> np.ndarray:
+            return np.where(subtractor.apply(frame) == 255, 255, 0).astype(np.uint8)
+
+        return peer
+    spec = parse_tracker(name)
+    if spec.params is None:
+        raise ValueError(f"{name}: not a psotrack variant, knn or mog2")
+    detector = MotionDetector(spec.params)
+
+    def ours(frame: np.ndarray) -> np.ndarray:
+        detector.apply(frame)
+        mask = detector.foreground_mask
+        return np.zeros(frame.shape[:2], np.uint8) if mask is None else mask
+
+    return ours
+
+
+def score(name: str, folder: Path, step: int, max_frames: int | None) -> dict[str, float]:
+    clip = load_sequence(folder)
+    assert clip.temporal_roi is not None
+    first, last = clip.temporal_roi
+    if max_frames is not None:
+        last = min(last, first + max_frames - 1)
+    roi = read_mask(clip.roi_path) if clip.roi_path is not None else None
+    masks = make_variant(name)
+    counts, scored, seconds, seen = MaskCounts(), 0, 0.0, 0
+    for index, frame in enumerate(clip.open_frames()):
+        if index > last:
+            break
+        begun = time.perf_counter()
+        mask = masks(frame)
+        seconds += time.perf_counter() - begun
+        seen += 1
+        if index >= first and (index - first) % step == 0:
+            counts = counts + mask_counts(mask, read_mask(clip.mask_paths[index]), roi)
+            scored += 1
+    s = motion_scores(counts, scored)
+    return {"f": s.f_measure, "precision": s.precision, "recall": s.recall,
+            "shadow_fp": float(s.shadow_fp), "ms_per_frame": 1000.0 * seconds / max(1, seen)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sequences", nargs="*", default=[str(DATA / s) for s in SEQUENCES])
+    parser.add_argument("--variants", default=",".join(VARIANTS), help="comma list")
+    parser.add_argument("--step", type=int, default=5, help="score every N-th frame of the temporal ROI")
+    parser.add_argument("--max-frames", type=int, default=None, help="score only the first N frames of the ROI")
+    args = parser.parse_args(argv)
+    cv2.setNumThreads(1)
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    print(f"step {args.step}" + (f", first {args.max_frames} ROI frames" if args.max_frames else ""))
+    print("| variant | sequence | F | precision | recall | shadow FP px | ms/frame |")
+    print("|---|---|---|---|---|---|---|")
+    for folder in args.sequences:
+        path = Path(folder)
+        for name in variants:
+            r = score(name, path, max(1, args.step), args.max_frames)
+            print(f"| {name} | {path.name} | {r['f']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} "
+                  f"| {int(r['shadow_fp'])} | {r['ms_per_frame']:.2f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
