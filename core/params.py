@@ -16,7 +16,8 @@ from typing import Any, Literal
 Topology = Literal["global", "ring"]
 FitnessKind = Literal["bhattacharyya", "centre_surround"]
 SelectionKind = Literal["nearest_motion", "posterior"]
-DetectorKind = Literal["running_average", "mog2"]
+DetectorKind = Literal["running_average", "mog2", "knn"]
+BackgroundInit = Literal["average", "median"]
 
 
 class ParamError(ValueError):
@@ -114,10 +115,23 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("lost_search_growth", float, "search widening per lost frame", 1, 3),
     ParamSpec("lost_search_max", float, "widest search while lost, as a multiple of shift_px", 1, 50),
     # Motion detection (paper 4.2).
-    ParamSpec("detector", str, "background model", choices=("running_average", "mog2")),
+    ParamSpec("detector", str, "background model: the paper's running average, OpenCV's MOG2, or OpenCV's KNN (Zivkovic 2006; its shadow label counts as background)", choices=("running_average", "mog2", "knn")),
+    ParamSpec("knn_history", int, "KNN: frames of history; a stopped object fades into the background over about this many", 1, 100000, unit="frames"),
+    ParamSpec("knn_dist2_threshold", float, "KNN: squared colour distance within which a background sample matches a pixel", 1, 100000, unit="grey levels²"),
     ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
     ParamSpec("bg_hold_tracks", bool, "do not learn the background inside tracked windows, so slow objects do not fade into it"),
     ParamSpec("bg_init_frames", int, "frames that build the background before detections count", 1, 1000),
+    ParamSpec("bg_init", str, "how those frames build it: their running mean (the paper), or their per-pixel median, so an object present from frame 1 that moves during them is not baked in", choices=("average", "median")),
+    ParamSpec("ghost_frames", int, "a foreground blob that shows no frame-to-frame change this long is background uncovered (a ghost) or a stopped object, and is masked out until the model learns it (0 = never)", 0, 100000, unit="frames"),
+    ParamSpec("ghost_change_share", float, "share of a blob's pixels that must have changed over the last two frames for it to count as moving, not still", 0, 1),
+    ParamSpec("shadow_removal", bool, "remove moving cast shadows: Cucchiara's HSV test (PAMI 2003) paired with a gradient-texture test, so a dark textured object is kept"),
+    ParamSpec("shadow_alpha", float, "shadow: lowest V/V_bg (how dark a shadow may be)", 0, 1),
+    ParamSpec("shadow_beta", float, "shadow: highest V/V_bg (how faint a shadow may be)", 0, 1),
+    ParamSpec("shadow_sat", int, "shadow: largest |S - S_bg| (OpenCV 8-bit HSV)", 0, 255, unit="levels"),
+    ParamSpec("shadow_hue", int, "shadow: largest hue difference (OpenCV hue, 0-179, circular)", 0, 90, unit="levels"),
+    ParamSpec("shadow_texture", float, "shadow: smallest normalised correlation of frame and background gradients in the window (a shadow keeps the background's texture)", -1, 1),
+    ParamSpec("shadow_flat_grad", float, "shadow: RMS gradient below which frame and background windows are both flat, so texture cannot contradict the shadow", 0, 1000, unit="levels/px"),
+    ParamSpec("shadow_window_px", int, "shadow: side of the window the gradient correlation is taken over", 1, 51, unit="px"),
     ParamSpec("colour_difference", bool, "difference frames in colour (largest channel difference), not in grey level"),
     ParamSpec("blur_px", int, "Gaussian blur before differencing, to ignore sensor noise (0 = none)", 0, 31, unit="px"),
     ParamSpec("fg_threshold", int, "grey-level difference that counts as motion", 1, 255),
@@ -181,9 +195,22 @@ class TrackerParams:
     lost_search_growth: float = 1.15
     lost_search_max: float = 5.0
     detector: DetectorKind = "running_average"
+    knn_history: int = 500
+    knn_dist2_threshold: float = 400.0
     bg_learning_rate: float = 0.02
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
+    bg_init: BackgroundInit = "average"
+    ghost_frames: int = 0
+    ghost_change_share: float = 0.02
+    shadow_removal: bool = False
+    shadow_alpha: float = 0.4
+    shadow_beta: float = 0.95
+    shadow_sat: int = 40
+    shadow_hue: int = 48
+    shadow_texture: float = 0.5
+    shadow_flat_grad: float = 4.0
+    shadow_window_px: int = 7
     colour_difference: bool = False
     blur_px: int = 5
     fg_threshold: int = 25
