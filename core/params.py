@@ -197,12 +197,18 @@ class TrackerParams:
     detector: DetectorKind = "running_average"
     knn_history: int = 500
     knn_dist2_threshold: float = 400.0
-    bg_learning_rate: float = 0.02
+    # 0.005, not 0.02: passing cars left trails in the faster average (CDnet highway F 0.742 ->
+    # 0.820, pedestrians 0.882 -> 0.955, step 5; three_movers IDF1 0.872 -> 0.890).
+    bg_learning_rate: float = 0.005
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
+    # Median start and ghost masking: no gain measured on three_movers (IDF1 0.879 with a
+    # 5-frame median, 0.815 with 10, ghost_frames=30 unchanged) or CDnet, so off.
     bg_init: BackgroundInit = "average"
     ghost_frames: int = 0
     ghost_change_share: float = 0.02
+    # Off with the running average (CDnet F 0.818 -> 0.816 highway, 0.957 -> 0.951 pedestrians,
+    # step 10); on with detector='knn' it is the best mask found (0.953 / 0.944, step 5).
     shadow_removal: bool = False
     shadow_alpha: float = 0.4
     shadow_beta: float = 0.95

@@ -89,7 +89,7 @@ def square_clip(rng: np.random.Generator, frames: int, box_at, colour=(250, 200,
     return out, boxes
 
 
-@pytest.mark.parametrize("changes", [{}, {"detector": "running_average"}, {"shadow_removal": False}])
+@pytest.mark.parametrize("changes", [{}, {"shadow_removal": True}, {"detector": "knn", "shadow_removal": True}])
 def test_detector_finds_a_moving_square_within_a_few_px(changes):
     rng = np.random.default_rng(3)
     frames, boxes = square_clip(rng, 40, lambda t: (10 + 3 * t, 50, 20) if t >= 10 else None)
