@@ -1,0 +1,105 @@
+"""Leave-one-out ablation of the `default` preset on single-target sequences.
+
+Each row takes one departure of `default` back out (or changes one design choice) and
+reports the mean success AUC over seeds on every sequence, so each parameter's effect is
+measured where it is used: on top of everything else, not alone on the paper preset.
+Runs the **dev** split unless told otherwise (tune on dev, never on report):
+
+    python benchmarks/ablation_single.py                       # dev sequences of ../shared/data
+    python benchmarks/ablation_single.py --split report        # only to report, never to tune
+    python benchmarks/ablation_single.py --data DIR --seeds 3 --rows gradient_weight=0,template_weight=0
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from core.evaluation.datasets import find_sequences  # noqa: E402
+from core.evaluation.metrics import score_single  # noqa: E402
+from core.evaluation.splits import sequence_split  # noqa: E402
+from core.params import make_params  # noqa: E402
+from core.tracker import Tracker  # noqa: E402
+
+# Row label -> parameter changes on `default`. Each is one departure taken back out.
+ROWS: dict[str, dict[str, object]] = {
+    "default": {},
+    "hue centre-surround fitness, free (w, h) search": {"fitness": "centre_surround"},
+    "no gradient cue": {"gradient_weight": 0.0},
+    "no template cue": {"template_weight": 0.0},
+    "2x2 gradient cells (not 3x3)": {"gradient_cells": 2},
+    "no motion prior": {"motion_penalty": 0.0},
+    "untruncated motion prior": {"motion_penalty_max": 20.0},
+    "scale step 20 % (not 3 %)": {"scale_step_pct": 20.0},
+    "learn from every frame (update_threshold 0)": {"update_threshold": 0.0},
+    "never learn (learning_rate 0)": {"learning_rate": 0.0},
+    "search radius 0.5x size": {"search_radius": 0.5},
+    "search radius 2x size": {"search_radius": 2.0},
+}
+
+
+def run_once(frames: list[np.ndarray], start: int, box: tuple[float, ...], changes: dict[str, object],
+             seed: int) -> tuple[list, float]:
+    params = make_params({**changes, "seed": seed})
+    height, width = frames[0].shape[:2]
+    tracker = Tracker(params, frame_size=(width, height), init_xywh=box)  # type: ignore[arg-type]
+    out: list = [None] * len(frames)
+    begun = time.perf_counter()
+    for index in range(start, len(frames)):
+        update = tracker.update(frames[index])
+        tracked = [t for t in update.tracks if t.state == "tracked"]
+        out[index] = tracked[0].box_xywh if tracked else None
+    return out, 1000 * (time.perf_counter() - begun) / max(1, len(frames) - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=Path(os.environ.get("PSOTRACK_DATA", ROOT.parent / "shared" / "data")))
+    parser.add_argument("--split", default="dev", help="dev, report, unsplit or all")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--rows", default=None, help="extra rows as NAME=VALUE+NAME=VALUE,... (replaces the built-in rows)")
+    args = parser.parse_args()
+    if not args.data.is_dir():
+        sys.exit(f"no data folder at {args.data} (set PSOTRACK_DATA)")
+    rows = ROWS if args.rows is None else {"default": {}, **{
+        row: dict(item.split("=", 1) for item in row.split("+")) for row in args.rows.split(",")}}
+    clips = []
+    for seq in find_sequences(args.data):
+        if seq.kind != "single" or (args.split != "all" and sequence_split(seq.path) != args.split):
+            continue
+        first = seq.first_box()
+        if first is None:
+            continue
+        frames = [f for f in seq.open_frames()][: seq.frame_count]
+        gt = np.array([fr.scored().boxes_xywh[0] if len(fr.scored()) else [np.nan] * 4 for fr in seq.truth])
+        valid = np.isfinite(gt).all(axis=1)
+        clips.append((seq.name, frames, first, np.nan_to_num(gt), valid))
+    if not clips:
+        sys.exit(f"no single-target {args.split} sequences under {args.data}")
+    names = [c[0] for c in clips]
+    print(f"split {args.split}, seeds 0-{args.seeds - 1}, mean success AUC")
+    print("| change from default | " + " | ".join(names) + " | mean | ms/frame |")
+    print("|---" * (len(names) + 3) + "|")
+    for label, changes in rows.items():
+        aucs, times = [], []
+        for _, frames, (start, box), gt, valid in clips:
+            per_seed = []
+            for seed in range(args.seeds):
+                out, ms = run_once(frames, start, box, changes, seed)
+                per_seed.append(score_single(out, gt, valid).success_auc)
+                times.append(ms)
+            aucs.append(float(np.mean(per_seed)))
+        cells = " | ".join(f"{a:.3f}" for a in aucs)
+        print(f"| {label} | {cells} | {np.mean(aucs):.3f} | {np.median(times):.1f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
