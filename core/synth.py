@@ -1,10 +1,12 @@
 """Synthetic scenes with exact ground truth, for tests, benchmarks and the sample clips.
 
 A scene is a smooth textured background, a few static coloured distractors, movers
-(two-tone filled rectangles on known paths) and static occluders (a light plate with
-large dark text, as in the paper's Figure 4) drawn over the movers. Because every mover
-is a rectangle of whole pixels, its box is exact, and its visibility is counted from
-masks rather than estimated.
+(two-tone or striped filled rectangles on known paths) and static occluders (a light plate
+with large dark text, as in the paper's Figure 4, a plain bar or a brick wall) drawn over
+the movers, optionally under a global brightness ramp. Because every mover is a rectangle
+of whole pixels, its box is exact, and its visibility is counted from masks rather than
+estimated. `GENERATED_SETTINGS` is a family of named scene designs, each rendered per
+seed, split into settings for tuning and settings held out of it.
 
 Ground-truth convention: frames from 0, box = the mover's full extent clipped to the
 image as top-left x, y, width, height in pixels; visibility = visible pixels / the
@@ -16,7 +18,8 @@ frames from 1.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import zlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -39,6 +42,10 @@ _BG_BROWN: BGR = (85, 120, 140)
 _BG_BLOCK_PX = 16  # coarse texture cell; a finer octave at a quarter of it adds grain
 _BG_LUMA_RANGE = (0.6, 1.35)  # multiplies the palette colour: moderate contrast
 
+MoverPattern = Literal["two_tone", "stripes"]
+OccluderStyle = Literal["text", "plain", "bricks"]
+BackgroundPalette = Literal["natural", "grey"]
+
 
 def _check_bgr(name: str, value: Sequence[int]) -> None:
     if len(value) != 3 or any(not 0 <= int(c) <= 255 for c in value):
@@ -47,13 +54,15 @@ def _check_bgr(name: str, value: Sequence[int]) -> None:
 
 @dataclass(frozen=True)
 class Mover:
-    """A two-tone rectangle on a straight path with an optional sinusoidal wiggle.
+    """A two-tone or striped rectangle on a straight path with an optional sinusoidal wiggle.
 
     Centre at frame t (first_frame <= t <= last_frame), with s = t - first_frame:
         start_xy + velocity_px_per_frame * s + wiggle_px * sin(2 pi s / wiggle_period_frames)
     Size grows linearly from size_wh at first_frame to size_wh * (1 + size_change_pct/100)
-    at last_frame. last_frame None means the last frame of the clip. The body is
-    body_bgr; an inner patch (the middle half in each direction) is patch_bgr.
+    at last_frame. last_frame None means the last frame of the clip. pattern "two_tone":
+    the body is body_bgr and an inner patch (the middle half in each direction) is
+    patch_bgr; "stripes": horizontal bands stripe_px high, alternating body_bgr and
+    patch_bgr from the top.
     """
 
     mover_id: int
@@ -67,6 +76,8 @@ class Mover:
     size_change_pct: float = 0.0
     first_frame: int = 0
     last_frame: int | None = None
+    pattern: MoverPattern = "two_tone"
+    stripe_px: int = 4
 
     def __post_init__(self) -> None:
         if self.mover_id < 1:
@@ -83,6 +94,10 @@ class Mover:
             raise ValueError(f"first_frame must be >= 0, got {self.first_frame}")
         if self.last_frame is not None and self.last_frame < self.first_frame:
             raise ValueError(f"last_frame must be >= first_frame ({self.first_frame}), got {self.last_frame}")
+        if self.pattern not in ("two_tone", "stripes"):
+            raise ValueError(f"pattern must be 'two_tone' or 'stripes', got {self.pattern!r}")
+        if self.stripe_px < 1:
+            raise ValueError(f"stripe_px must be >= 1, got {self.stripe_px}")
 
     def box_at(self, frame: int, clip_frames: int) -> tuple[int, int, int, int] | None:
         """Full (unclipped) box x, y, w, h in whole pixels at `frame`, or None when not alive."""
@@ -102,18 +117,30 @@ class Mover:
 
 @dataclass(frozen=True)
 class Occluder:
-    """A static opaque plate drawn over the movers, with lines of large dark text on it."""
+    """A static opaque shape drawn over the movers.
+
+    style "text": a plate_bgr plate with lines of large dark text (text_bgr) on it;
+    "plain": a solid plate_bgr bar, pole or wall; "bricks": a wall of plate_bgr bricks
+    brick_px high with text_bgr mortar lines. A box reaching past the image border makes a
+    wall edge.
+    """
 
     box_xywh: tuple[int, int, int, int]
     text_lines: tuple[str, ...] = ("PETS", "2007", "TEXT")
     plate_bgr: BGR = (222, 226, 228)
     text_bgr: BGR = (28, 28, 32)
+    style: OccluderStyle = "text"
+    brick_px: int = 12
 
     def __post_init__(self) -> None:
         if min(self.box_xywh[2:]) < 1:
             raise ValueError(f"Occluder box_xywh width and height must be >= 1, got {self.box_xywh}")
         _check_bgr("plate_bgr", self.plate_bgr)
         _check_bgr("text_bgr", self.text_bgr)
+        if self.style not in ("text", "plain", "bricks"):
+            raise ValueError(f"style must be 'text', 'plain' or 'bricks', got {self.style!r}")
+        if self.brick_px < 3:
+            raise ValueError(f"brick_px must be >= 3, got {self.brick_px}")
 
 
 @dataclass(frozen=True)
@@ -136,6 +163,11 @@ class SceneSpec:
 
     Movers are drawn in order (a later one covers an earlier one), occluders over all movers.
     noise_sigma is the standard deviation of fresh per-frame Gaussian pixel noise (grey levels).
+    Background texture: bg_block_px is the coarse cell (larger = smoother), bg_luma_range the
+    (low, high) brightness multipliers of the palette colour (wider = more contrast),
+    bg_palette "natural" (greys, greens, browns) or "grey". light_ramp is the brightness
+    gain at the last frame, rising or falling linearly from 1 at frame 0 (a cloud, dusk);
+    it applies to the whole picture before the noise, and does not change the ground truth.
     """
 
     width: int
@@ -147,6 +179,10 @@ class SceneSpec:
     distractors: tuple[Distractor, ...] = ()
     background_seed: int = 0
     noise_sigma: float = 3.0
+    bg_block_px: int = _BG_BLOCK_PX
+    bg_luma_range: tuple[float, float] = _BG_LUMA_RANGE
+    bg_palette: BackgroundPalette = "natural"
+    light_ramp: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value, low in (("width", self.width, 16), ("height", self.height, 16),
@@ -160,6 +196,22 @@ class SceneSpec:
         ids = [m.mover_id for m in self.movers]
         if len(set(ids)) != len(ids):
             raise ValueError(f"movers must have distinct mover_id values, got {ids}")
+        _check_texture(self.bg_block_px, self.bg_luma_range, self.bg_palette)
+        if not 0.1 <= self.light_ramp <= 4.0:
+            raise ValueError(f"light_ramp must be in [0.1, 4] (gain at the last frame), got {self.light_ramp}")
+
+    def light_gain(self, frame: int) -> float:
+        """Brightness multiplier at `frame`: 1 at frame 0, light_ramp at the last frame."""
+        return 1.0 + (self.light_ramp - 1.0) * frame / max(self.frames - 1, 1)
+
+
+def _check_texture(block_px: int, luma_range: tuple[float, float], palette: str) -> None:
+    if not 4 <= block_px <= 256:
+        raise ValueError(f"bg_block_px must be in [4, 256], got {block_px}")
+    if len(luma_range) != 2 or not 0 <= luma_range[0] <= luma_range[1] <= 3:
+        raise ValueError(f"bg_luma_range must be (low, high) with 0 <= low <= high <= 3, got {luma_range}")
+    if palette not in ("natural", "grey"):
+        raise ValueError(f"bg_palette must be 'natural' or 'grey', got {palette!r}")
 
 
 @dataclass(frozen=True)
@@ -188,22 +240,32 @@ class Scene:
 # Rendering
 
 
-def make_background(width: int, height: int, *, seed: int) -> np.ndarray:
-    """Smooth random texture of greys, greens and browns, (H, W, 3) uint8 BGR."""
+def make_background(width: int, height: int, *, seed: int, block_px: int = _BG_BLOCK_PX,
+                    luma_range: tuple[float, float] = _BG_LUMA_RANGE,
+                    palette: BackgroundPalette = "natural") -> np.ndarray:
+    """Smooth random texture of greys, greens and browns (or greys only), (H, W, 3) uint8 BGR.
+
+    block_px: the coarse texture cell; luma_range: (low, high) brightness multipliers.
+    """
+    _check_texture(block_px, luma_range, palette)
     rng = np.random.default_rng(seed)
 
     def field_(block_px: int) -> np.ndarray:
         grid = rng.random((height // block_px + 2, width // block_px + 2)).astype(np.float32)
         return cv2.resize(grid, (width, height), interpolation=cv2.INTER_CUBIC)
 
-    greenness = np.clip(field_(_BG_BLOCK_PX * 4), 0, 1)[..., None]  # large patches of grass/soil
-    brownness = np.clip(field_(_BG_BLOCK_PX * 2), 0, 1)[..., None]
-    luma = 0.75 * field_(_BG_BLOCK_PX) + 0.25 * field_(_BG_BLOCK_PX // 4)
-    low, high = _BG_LUMA_RANGE
+    # The fields are drawn in this order whatever the palette, so a seed gives one texture.
+    greenness = np.clip(field_(block_px * 4), 0, 1)[..., None]  # large patches of grass/soil
+    brownness = np.clip(field_(block_px * 2), 0, 1)[..., None]
+    luma = 0.75 * field_(block_px) + 0.25 * field_(block_px // 4)
+    low, high = luma_range
     luma = (low + (high - low) * np.clip(luma, 0, 1))[..., None]
     grey, green, brown = (np.array(c, np.float32) for c in (_BG_GREY, _BG_GREEN, _BG_BROWN))
-    colour = grey + greenness * (green - grey)
-    colour = colour + 0.6 * brownness * (brown - colour)
+    if palette == "grey":
+        colour = np.broadcast_to(grey, (height, width, 3))
+    else:
+        colour = grey + greenness * (green - grey)
+        colour = colour + 0.6 * brownness * (brown - colour)
     return np.clip(colour * luma, 0, 255).astype(np.uint8)
 
 
@@ -215,10 +277,14 @@ def _clip_box(box: tuple[int, int, int, int], width: int, height: int) -> tuple[
 
 
 def _occluder_patch(occ: Occluder) -> np.ndarray:
-    """The plate with its text, (h, w, 3) uint8; the text is fitted to the plate's width."""
+    """The occluder's pixels, (h, w, 3) uint8; text is fitted to the plate's width."""
     w, h = occ.box_xywh[2], occ.box_xywh[3]
     plate = np.empty((h, w, 3), np.uint8)
     plate[:] = occ.plate_bgr
+    if occ.style == "plain":
+        return plate
+    if occ.style == "bricks":
+        return _bricks(plate, occ.brick_px, occ.text_bgr)
     lines = [line for line in occ.text_lines if line]
     if not lines:
         return plate
@@ -235,8 +301,21 @@ def _occluder_patch(occ: Occluder) -> np.ndarray:
     return plate
 
 
+def _bricks(plate: np.ndarray, brick_px: int, mortar_bgr: BGR) -> np.ndarray:
+    """Draw rows of bricks (2 x brick_px wide, offset by half a brick every other row) in place."""
+    h, w = plate.shape[:2]
+    brick_w = 2 * brick_px
+    for row, y in enumerate(range(0, h, brick_px)):
+        plate[y, :] = mortar_bgr
+        offset = (row % 2) * brick_px
+        for x in range(offset % brick_w, w, brick_w):
+            plate[y:y + brick_px, x] = mortar_bgr
+    return plate
+
+
 def _static_layer(spec: SceneSpec) -> np.ndarray:
-    frame = make_background(spec.width, spec.height, seed=spec.background_seed)
+    frame = make_background(spec.width, spec.height, seed=spec.background_seed, block_px=spec.bg_block_px,
+                            luma_range=spec.bg_luma_range, palette=spec.bg_palette)
     for d in spec.distractors:
         x, y, w, h = d.box_xywh
         if d.shape == "rect":
@@ -270,10 +349,15 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             alive.append((k, box))
             x, y, w, h = box
             _fill(frame, owner, (x, y, w, h), mover.body_bgr, k, width, height)
-            # Inner patch: the middle half in each direction, at least 1 px.
-            pw, ph = max(1, w // 2), max(1, h // 2)
-            _fill(frame, owner, (x + (w - pw) // 2, y + (h - ph) // 2, pw, ph), mover.patch_bgr, k,
-                  width, height)
+            if mover.pattern == "stripes":
+                for sy in range(y + mover.stripe_px, y + h, 2 * mover.stripe_px):
+                    _fill(frame, owner, (x, sy, w, min(mover.stripe_px, y + h - sy)), mover.patch_bgr, k,
+                          width, height)
+            else:
+                # Inner patch: the middle half in each direction, at least 1 px.
+                pw, ph = max(1, w // 2), max(1, h // 2)
+                _fill(frame, owner, (x + (w - pw) // 2, y + (h - ph) // 2, pw, ph), mover.patch_bgr, k,
+                      width, height)
         for (cx, cy, cw, ch), (ox, oy, _, _), patch in occluders:
             if cw and ch:
                 frame[cy:cy + ch, cx:cx + cw] = patch[cy - oy:cy - oy + ch, cx - ox:cx - ox + cw]
@@ -286,11 +370,18 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
                     continue  # wholly outside the image: no row
                 visibility = counts[k] / (box[2] * box[3])
                 rows.append((t, spec.movers[k].mover_id, *clipped, float(visibility)))
-        if spec.noise_sigma > 0:
+        gain = spec.light_gain(t)
+        if spec.noise_sigma > 0 or gain != 1.0:
             # In place in one float32 buffer: this is most of the rendering time.
-            rng.standard_normal(dtype=np.float32, out=noise)
-            noise *= spec.noise_sigma
-            noise += frame
+            if spec.noise_sigma > 0:
+                rng.standard_normal(dtype=np.float32, out=noise)
+                noise *= spec.noise_sigma
+            else:
+                noise.fill(0.0)
+            if gain == 1.0:
+                noise += frame
+            else:
+                noise += np.multiply(frame, np.float32(gain), dtype=np.float32)
             noise += 0.5  # round half up on the truncating cast below
             np.clip(noise, 0, 255, out=noise)
             frame = noise.astype(np.uint8)
@@ -380,6 +471,256 @@ def tiny_scene(width: int = 160, height: int = 120, frames: int = 30) -> SceneSp
     mover = Mover(1, _RED, _CYAN, (24 * s, 16 * s),
                   *_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6)))
     return SceneSpec(width, height, frames, 25.0, (mover,), background_seed=3)
+
+
+# ---------------------------------------------------------------------------------------
+# Generated settings: scene designs as data, each rendered per seed. The split keeps some
+# designs out of tuning, so a test scene is not the scene the tracker was tuned on.
+
+SettingSplit = Literal["tuning", "held_out"]
+SettingKind = Literal["occlusion", "multi"]
+SceneDesign = Callable[[np.random.Generator, int, int, int], SceneSpec]
+"""(rng, width, height, frames) -> SceneSpec; rng jitters paths and picks the background."""
+
+_DARK_BODY, _DARK_PATCH = (44, 44, 50), (66, 64, 70)  # dark clothes: low saturation, low value
+_YELLOW_STRIPE, _GREEN = (40, 190, 220), (60, 170, 40)
+_DARK_RED = (50, 45, 170)  # a look-alike of _RED
+_POLE_BGR, _WALL_BGR, _MORTAR_BGR = (70, 72, 78), (92, 110, 150), (190, 195, 200)
+
+
+@dataclass(frozen=True)
+class GeneratedSetting:
+    """A named scene design with its split and default size.
+
+    kind "occlusion": one target (id 1), fully visible at frame 0, hidden mid-clip down to
+    a visibility of at most `hidden_to` (0 = wholly hidden), fully visible again later.
+    kind "multi": several movers. `varies` says what the design changes against the
+    original scenes.
+    """
+
+    name: str
+    split: SettingSplit
+    kind: SettingKind
+    varies: str
+    design: SceneDesign = field(repr=False)
+    width: int = 640
+    height: int = 480
+    frames: int = 150
+    hidden_to: float = 0.0
+
+    def spec(self, seed: int, *, width: int | None = None, height: int | None = None,
+             frames: int | None = None) -> SceneSpec:
+        """The scene for `seed` (path jitter, background); sizes default to the setting's."""
+        if seed < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
+        rng = np.random.default_rng([zlib.crc32(self.name.encode()), seed])
+        return self.design(rng, width or self.width, height or self.height, frames or self.frames)
+
+
+def _corner_distractors(width: int, height: int) -> tuple[Distractor, ...]:
+    s = width / 640
+    return (Distractor((round(0.06 * width), round(0.08 * height), round(40 * s), round(28 * s)),
+                       _DISTRACT_YELLOW),
+            Distractor((round(0.84 * width), round(0.84 * height), round(44 * s), round(44 * s)),
+                       _DISTRACT_ORANGE, "ellipse"))
+
+
+def _bg_seed(rng: np.random.Generator) -> int:
+    return int(rng.integers(0, 2**31 - 1))
+
+
+def _crossing_path(rng: np.random.Generator, width: int, height: int, frames: int, y: float,
+                   x0: float = 0.08, x1: float = 0.92) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Left-to-right path at height fraction y, start, end and y jittered by the rng."""
+    dy = rng.uniform(-0.03, 0.03)
+    return _layout(width, height, frames, (x0 + rng.uniform(-0.02, 0.02), y + dy),
+                   (x1 + rng.uniform(-0.02, 0.02), y + dy + rng.uniform(-0.02, 0.02)))
+
+
+def _text_plate_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    s = width / 640
+    target = Mover(1, _RED, _CYAN, (64 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5),
+                   wiggle_px=(0.0, 6 * s), wiggle_period_frames=frames / 2)
+    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
+                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+
+
+def _fast_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # Crosses 0.9 of the frame in `frames` (60 by default: about 10 px/frame at 640 wide).
+    s = width / 640
+    target = Mover(1, _BLUE, _PINK, (48 * s, 36 * s),
+                   *_crossing_path(rng, width, height, frames, 0.5, 0.07, 0.95))
+    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
+                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+
+
+def _growing_bar_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # Comes closer: 40x26 -> 2.2x; mid-clip it is about 64 wide, behind a 0.15-wide bar.
+    s = width / 640
+    target = Mover(1, _MAGENTA, _CYAN, (40 * s, 26 * s), *_crossing_path(rng, width, height, frames, 0.45),
+                   size_change_pct=120.0)
+    w = round(0.15 * width)
+    bar = Occluder((round(0.5 * width - w / 2), round(0.1 * height), w, round(0.8 * height)),
+                   plate_bgr=(150, 140, 120), style="plain")
+    return SceneSpec(width, height, frames, 25.0, (target,), (bar,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng))
+
+
+def _bricks_fine_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    s = width / 640
+    target = Mover(1, _RED, _CYAN, (56 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5))
+    w, h = round(0.22 * width), round(0.3 * height)
+    plate = Occluder((round(0.5 * width - w / 2), round(0.5 * height - h / 2), w, h), plate_bgr=_WALL_BGR,
+                     text_bgr=_MORTAR_BGR, style="bricks", brick_px=max(3, round(12 * s)))
+    return SceneSpec(width, height, frames, 25.0, (target,), (plate,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng), bg_block_px=6, bg_luma_range=(0.45, 1.6))
+
+
+def _pole_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # The pole is 0.6 of the target's width: it hides the middle (all of the inner patch),
+    # never the whole target.
+    s = width / 640
+    size = (60 * s, 44 * s)
+    target = Mover(1, _RED, _CYAN, size, *_crossing_path(rng, width, height, frames, 0.55),
+                   wiggle_px=(0.0, 4 * s), wiggle_period_frames=frames / 3)
+    w = max(1, round(0.6 * size[0]))
+    pole = Occluder((round(0.5 * width - w / 2), -1, w, round(0.9 * height)), plate_bgr=_POLE_BGR, style="plain")
+    return SceneSpec(width, height, frames, 25.0, (target,), (pole,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng), bg_block_px=32, bg_luma_range=(0.8, 1.2))
+
+
+def _dark_pedestrian_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # Upright, dark and grey on a grey background, bobbing as it walks, behind the text plate.
+    s = width / 640
+    target = Mover(1, _DARK_BODY, _DARK_PATCH, (26 * s, 64 * s),
+                   *_crossing_path(rng, width, height, frames, 0.5, 0.12, 0.88),
+                   wiggle_px=(0.0, 3 * s), wiggle_period_frames=12.0)
+    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
+                     _corner_distractors(width, height), background_seed=_bg_seed(rng), bg_palette="grey")
+
+
+def _light_ramp_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # Dusk: the whole picture darkens to 0.55 of its brightness over the clip.
+    spec = _text_plate_design(rng, width, height, frames)
+    return SceneSpec(width, height, frames, 25.0, spec.movers, spec.occluders, spec.distractors,
+                     background_seed=spec.background_seed, light_ramp=0.55)
+
+
+def _small_large_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # A 24x16 target (at 960 wide) behind a plate 4x its width.
+    s = width / 960
+    target = Mover(1, _RED, _CYAN, (24 * s, 16 * s), *_crossing_path(rng, width, height, frames, 0.6),
+                   wiggle_px=(0.0, 4 * s), wiggle_period_frames=frames / 2)
+    w, h = round(0.1 * width), round(0.16 * height)
+    plate = Occluder((round(0.5 * width - w / 2), round(0.6 * height - h / 2), w, h), text_lines=("BUS", "STOP"))
+    return SceneSpec(width, height, frames, 25.0, (target,), (plate,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng))
+
+
+def _striped_low_wall_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # A striped body walks behind a low brick wall that runs off the bottom edge: mid-clip
+    # only its top (under half) shows.
+    s = width / 640
+    target = Mover(1, _YELLOW_STRIPE, _GREEN, (44 * s, 60 * s), *_layout(
+        width, height, frames, (0.08 + rng.uniform(-0.02, 0.02), 0.47), (0.92 + rng.uniform(-0.02, 0.02), 0.47)),
+        pattern="stripes", stripe_px=max(1, round(6 * s)))
+    wall = Occluder((round(0.35 * width), round(0.46 * height), round(0.3 * width), round(0.6 * height)),
+                    plate_bgr=_WALL_BGR, text_bgr=_MORTAR_BGR, style="bricks", brick_px=max(3, round(10 * s)))
+    return SceneSpec(width, height, frames, 25.0, (target,), (wall,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng))
+
+
+def _four_movers_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    s = width / 640
+    late = round(0.2 * frames)
+    movers = (
+        Mover(1, _RED, _CYAN, (60 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5, 0.08, 0.94)),
+        Mover(2, _BLUE, _PINK, (36 * s, 60 * s), *_layout(width, height, frames, (0.2, 0.12), (0.28, 0.8)),
+              size_change_pct=40.0),
+        Mover(3, _YELLOW_STRIPE, _MAGENTA, (50 * s, 36 * s),
+              *_layout(width, height, frames, (0.95, 0.2), (0.45, 0.24), first=late),
+              pattern="stripes", stripe_px=max(1, round(6 * s)), first_frame=late, size_change_pct=-30.0),
+        Mover(4, _MAGENTA, _GREEN, (44 * s, 44 * s), *_layout(width, height, frames, (0.7, 0.85), (0.9, 0.7)),
+              wiggle_px=(8 * s, 0.0), wiggle_period_frames=frames / 4),
+    )
+    return SceneSpec(width, height, frames, 25.0, movers, (_text_block(width, height),),
+                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+
+
+def _crossing_lookalikes_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # Two red-bodied movers cross mid-clip; the second passes in front of the first.
+    s = width / 640
+    dy = rng.uniform(-0.03, 0.03)
+    movers = (
+        Mover(1, _RED, _CYAN, (56 * s, 40 * s), *_layout(width, height, frames, (0.08, 0.42 + dy), (0.92, 0.52 + dy))),
+        Mover(2, _DARK_RED, _PINK, (56 * s, 40 * s),
+              *_layout(width, height, frames, (0.92, 0.56 + dy), (0.08, 0.46 + dy))),
+    )
+    return SceneSpec(width, height, frames, 25.0, movers, (), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng))
+
+
+def _five_movers_dusk_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    s = width / 640
+    late = round(0.25 * frames)
+    movers = (
+        Mover(1, _RED, _CYAN, (56 * s, 38 * s), *_crossing_path(rng, width, height, frames, 0.35, 0.08, 0.94)),
+        Mover(2, _DARK_BODY, _DARK_PATCH, (24 * s, 60 * s), *_layout(width, height, frames, (0.85, 0.6), (0.15, 0.62)),
+              wiggle_px=(0.0, 3 * s), wiggle_period_frames=12.0),
+        Mover(3, _BLUE, _PINK, (40 * s, 40 * s), *_layout(width, height, frames, (0.12, 0.85), (0.4, 0.7)),
+              size_change_pct=-35.0),
+        Mover(4, _YELLOW_STRIPE, _GREEN, (38 * s, 52 * s),
+              *_layout(width, height, frames, (0.6, 1.05), (0.75, 0.4), first=late),
+              pattern="stripes", stripe_px=max(1, round(5 * s)), first_frame=late),
+        Mover(5, _MAGENTA, _CYAN, (30 * s, 20 * s), *_layout(width, height, frames, (0.3, 0.12), (0.8, 0.14))),
+    )
+    w = round(0.035 * width)
+    pole = Occluder((round(0.5 * width - w / 2), -1, w, round(0.95 * height)), plate_bgr=_POLE_BGR, style="plain")
+    return SceneSpec(width, height, frames, 25.0, movers, (pole,), _corner_distractors(width, height),
+                     background_seed=_bg_seed(rng), bg_block_px=28, bg_luma_range=(0.75, 1.25), light_ramp=0.6)
+
+
+GENERATED_SETTINGS: dict[str, GeneratedSetting] = {g.name: g for g in (
+    GeneratedSetting("text_plate", "tuning", "occlusion",
+                     "the original occlusion design, path and background jittered per seed", _text_plate_design),
+    GeneratedSetting("fast_mover", "tuning", "occlusion",
+                     "speed: about 10 px/frame at 640 wide (3x), smaller target", _fast_design, frames=60),
+    GeneratedSetting("growing_bar", "tuning", "occlusion",
+                     "size: grows 2.2x while crossing; occluder: a plain vertical bar", _growing_bar_design),
+    GeneratedSetting("bricks_fine_texture", "tuning", "occlusion",
+                     "texture: fine high-contrast background; occluder: a brick plate", _bricks_fine_design),
+    GeneratedSetting("four_movers", "tuning", "multi",
+                     "count 4: two-tone, striped, growing, shrinking (late) movers; text plate",
+                     _four_movers_design),
+    GeneratedSetting("pole", "held_out", "occlusion",
+                     "occluder: a pole 0.6 of the target wide (partial, splits it); coarse low-contrast "
+                     "background", _pole_design, hidden_to=0.45),
+    GeneratedSetting("dark_pedestrian", "held_out", "occlusion",
+                     "appearance: upright dark low-saturation body on a grey background, bobbing",
+                     _dark_pedestrian_design),
+    GeneratedSetting("light_ramp", "held_out", "occlusion",
+                     "light: brightness falls linearly to 0.55 over the clip", _light_ramp_design),
+    GeneratedSetting("small_in_large", "held_out", "occlusion",
+                     "size: a 24x16 target in a 960x540 frame, smaller text plate", _small_large_design,
+                     width=960, height=540, frames=120),
+    GeneratedSetting("striped_low_wall", "held_out", "occlusion",
+                     "appearance: striped body; occluder: a low brick wall off the bottom edge (partial)",
+                     _striped_low_wall_design, hidden_to=0.45),
+    GeneratedSetting("crossing_lookalikes", "held_out", "multi",
+                     "count 2: look-alike red movers crossing, one in front of the other",
+                     _crossing_lookalikes_design),
+    GeneratedSetting("five_movers_dusk", "held_out", "multi",
+                     "count 5 (one dark, one striped, one late), a pole, coarse texture, light falls to 0.6",
+                     _five_movers_dusk_design),
+)}
+"""Name -> setting; `settings_in(split)` selects a split."""
+
+
+def settings_in(split: SettingSplit | Literal["all"]) -> list[GeneratedSetting]:
+    """The settings of one split ('tuning', 'held_out') or all of them, in definition order."""
+    if split not in ("tuning", "held_out", "all"):
+        raise ValueError(f"split must be 'tuning', 'held_out' or 'all', got {split!r}")
+    return [g for g in GENERATED_SETTINGS.values() if split == "all" or g.split == split]
 
 
 # ---------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import configparser
 import dataclasses
+import hashlib
 from pathlib import Path
 
 import cv2
@@ -11,14 +12,17 @@ import numpy as np
 import pytest
 
 from core.synth import (
+    GENERATED_SETTINGS,
     GT_COLUMNS,
     Distractor,
     Mover,
     Occluder,
     SceneSpec,
+    make_background,
     mot_gt_rows,
     occlusion_scene,
     render_scene,
+    settings_in,
     three_movers_scene,
     tiny_scene,
     write_mot_gt,
@@ -265,3 +269,146 @@ def test_committed_samples_match_the_generator() -> None:
         assert (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))) == (640, 480)
         capture.release()
     assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 2 * 1024 * 1024
+
+
+# ---------------------------------------------------------------------------------------
+# Generator variety and the generated settings
+
+# sha256 prefixes of the renders before SceneSpec grew texture, shape, pattern and light
+# fields: with their defaults, the original scenes must stay byte-identical.
+ORIGINAL_RENDERS = {
+    "occlusion_scene": (occlusion_scene, 1, "b53fc28df8058683", "c11c6a4efa48cfb2"),
+    "tiny_scene": (tiny_scene, 0, "feeaa84e97771da6", "25d1548496d6a686"),
+}
+SMALL = {"width": 160, "height": 120}  # tests render the settings small: layouts are fractions
+
+
+def _sha(array: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", sorted(ORIGINAL_RENDERS))
+def test_default_fields_render_the_original_scenes_byte_identical(name: str) -> None:
+    make, seed, frames_sha, gt_sha = ORIGINAL_RENDERS[name]
+    scene = render_scene(make(), seed=seed)
+    assert (_sha(scene.frames), _sha(scene.gt)) == (frames_sha, gt_sha)
+
+
+def test_settings_split_into_tuning_and_held_out() -> None:
+    held_out = settings_in("held_out")
+    assert sum(g.kind == "occlusion" for g in held_out) >= 4
+    assert sum(g.kind == "multi" for g in held_out) >= 2
+    assert settings_in("tuning") and len(settings_in("all")) == len(GENERATED_SETTINGS)
+    assert {g.name for g in held_out}.isdisjoint(g.name for g in settings_in("tuning"))
+    with pytest.raises(ValueError, match="split must be"):
+        settings_in("test")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED_SETTINGS))
+def test_every_setting_renders_with_boxes_inside_the_frame(name: str) -> None:
+    setting = GENERATED_SETTINGS[name]
+    spec = setting.spec(0, **SMALL, frames=40)
+    scene = render_scene(noiseless(spec), seed=0)
+    x, y, w, h = scene.gt[:, 2:6].T
+    assert (x >= 0).all() and (y >= 0).all() and (w >= 1).all() and (h >= 1).all()
+    assert (x + w <= spec.width).all() and (y + h <= spec.height).all()
+    assert len(np.unique(scene.gt[:, 1])) == (1 if setting.kind == "occlusion" else len(spec.movers))
+    # Seeds give different renders of the same design.
+    other = setting.spec(1, **SMALL, frames=40)
+    assert other.background_seed != spec.background_seed
+    assert setting.spec(0, **SMALL, frames=40) == spec
+
+
+@pytest.mark.parametrize("name", sorted(g.name for g in settings_in("all") if g.kind == "occlusion"))
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_occlusion_settings_hide_the_target_then_show_it_again(name: str, seed: int) -> None:
+    setting = GENERATED_SETTINGS[name]
+    frames = min(setting.frames, 60)
+    spec = setting.spec(seed, width=setting.width // 4, height=setting.height // 4, frames=frames)
+    track = render_scene(noiseless(spec), seed=0).track(1)
+    vis = track[:, 6]
+    assert len(track) == frames and vis[0] == 1.0  # the tracker starts on a whole target
+    low = int(vis.argmin())
+    assert vis[low] <= setting.hidden_to + 0.05  # a few pixels' slack at a quarter size
+    assert vis[low] < 0.5
+    assert (vis[low:] == 1.0).any()  # visible again after
+
+
+def test_crossing_movers_boxes_overlap_and_look_alike() -> None:
+    spec = GENERATED_SETTINGS["crossing_lookalikes"].spec(0, **SMALL, frames=60)
+    scene = render_scene(noiseless(spec), seed=0)
+    overlaps = 0
+    for t in range(spec.frames):
+        a, b = scene.gt_at(t)[:, 2:6]
+        ix = min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0])
+        iy = min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1])
+        overlaps += ix > 0 and iy > 0
+    assert overlaps >= 3
+    first, second = spec.movers
+    assert np.abs(np.subtract(first.body_bgr, second.body_bgr)).max() <= 40  # both red bodies
+
+
+def test_light_ramp_scales_mean_brightness_by_the_promised_factor() -> None:
+    setting = GENERATED_SETTINGS["light_ramp"]
+    spec = setting.spec(0, **SMALL, frames=30)
+    assert spec.light_ramp == pytest.approx(0.55)
+    frames = render_scene(noiseless(spec), seed=0).frames.astype(np.float64)
+    assert frames[-1].mean() / frames[0].mean() == pytest.approx(0.55, rel=0.03)
+    # Linear in between, and the ground truth does not depend on the light.
+    assert frames[15].mean() / frames[0].mean() == pytest.approx(spec.light_gain(15), rel=0.03)
+    flat = dataclasses.replace(spec, light_ramp=1.0)
+    np.testing.assert_array_equal(render_scene(noiseless(flat), seed=0).gt, render_scene(noiseless(spec), seed=0).gt)
+
+
+def test_growing_setting_grows_and_the_fast_one_is_fast() -> None:
+    track = render_scene(noiseless(GENERATED_SETTINGS["growing_bar"].spec(0)), seed=0).track(1)
+    assert track[-1, 4] / track[0, 4] == pytest.approx(2.2, rel=0.05)
+    fast = GENERATED_SETTINGS["fast_mover"].spec(0).movers[0]
+    assert np.hypot(*fast.velocity_px_per_frame) >= 9.0
+
+
+def test_striped_mover_and_occluder_styles_draw_what_they_say() -> None:
+    stripes = Mover(1, RED, YELLOW, (20, 16), (40, 30), pattern="stripes", stripe_px=4)
+    bar = Occluder((70, 0, 10, 80), plate_bgr=(90, 90, 90), style="plain")
+    wall = Occluder((90, 40, 30, 60), plate_bgr=(90, 110, 150), text_bgr=(200, 200, 200), style="bricks",
+                    brick_px=6)
+    spec = SceneSpec(120, 80, 1, movers=(stripes,), occluders=(bar, wall), noise_sigma=0.0)
+    frame = render_scene(spec, seed=0).frames[0]
+    # Rows 22-25 body, 26-29 patch, 30-33 body, 34-37 patch.
+    assert colour_mask(frame[22:26, 30:50], RED).all() and colour_mask(frame[26:30, 30:50], YELLOW).all()
+    assert colour_mask(frame[34:38, 30:50], YELLOW).all()
+    assert colour_mask(frame[:, 70:80], (90, 90, 90)).all()  # a plain bar, no text
+    wall_px = frame[40:80, 90:120]
+    assert colour_mask(wall_px, (200, 200, 200)).any() and colour_mask(wall_px, (90, 110, 150)).any()
+    assert colour_mask(frame[40:41, 90:120], (200, 200, 200)).all()  # a mortar line tops each brick row
+
+
+def test_background_texture_fields() -> None:
+    coarse = make_background(160, 120, seed=3, block_px=48, luma_range=(0.9, 1.1)).astype(float)
+    fine = make_background(160, 120, seed=3, block_px=4, luma_range=(0.4, 1.6)).astype(float)
+    assert coarse.std() < fine.std()
+    assert np.abs(np.diff(coarse, axis=1)).mean() < np.abs(np.diff(fine, axis=1)).mean()
+    grey = make_background(160, 120, seed=3, palette="grey").astype(int)
+    assert np.abs(grey[..., 0] - grey[..., 2]).max() <= 1  # no hue
+
+
+@pytest.mark.parametrize(("cls", "kwargs", "name"), [
+    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_block_px": 2}, "bg_block_px"),
+    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_luma_range": (1.2, 0.8)}, "bg_luma_range"),
+    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_palette": "pink"}, "bg_palette"),
+    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "light_ramp": 0.0}, "light_ramp"),
+    (Mover, {"mover_id": 1, "body_bgr": RED, "patch_bgr": YELLOW, "size_wh": (4, 4), "start_xy": (0, 0),
+             "pattern": "dots"}, "pattern"),
+    (Mover, {"mover_id": 1, "body_bgr": RED, "patch_bgr": YELLOW, "size_wh": (4, 4), "start_xy": (0, 0),
+             "stripe_px": 0}, "stripe_px"),
+    (Occluder, {"box_xywh": (0, 0, 4, 4), "style": "glass"}, "style"),
+    (Occluder, {"box_xywh": (0, 0, 4, 4), "brick_px": 1}, "brick_px"),
+])
+def test_new_fields_are_validated_with_the_parameter_name(cls: type, kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        cls(**kwargs)
+
+
+def test_setting_seed_must_be_non_negative() -> None:
+    with pytest.raises(ValueError, match="seed"):
+        GENERATED_SETTINGS["pole"].spec(-1)
