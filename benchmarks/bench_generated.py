@@ -6,7 +6,9 @@
 Layout: <out>/<split>/<setting>_s<seed>/{video.mp4, gt/gt.txt, seqinfo.ini}, as
 samples/generate.py writes the samples. The render seed is the setting's seed, so a
 folder is reproducible from its name. Occlusion settings have one target (scored as a
-single-target clip); multi settings several (scored with MOTA/IDF1).
+single-target clip); multi settings several (scored with MOTA/IDF1). <out>/README.md gets
+the split table the evaluator reads (core/evaluation/splits.py), so its report gives
+per-split means for `tuning` and `held_out` instead of `unsplit`.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
 from core.synth import (  # noqa: E402
+    GENERATED_SETTINGS,
     GeneratedSetting,
     render_scene,
     settings_in,
@@ -38,6 +41,20 @@ def write_setting(setting: GeneratedSetting, seed: int, out_dir: Path, *, frames
     write_mot_gt(folder / "gt" / "gt.txt", scene)
     write_seqinfo(folder / "seqinfo.ini", name, spec, im_dir=video.name, im_ext=video.suffix)
     return folder
+
+
+def write_readme(out_dir: Path) -> Path:
+    """<out>/README.md: the split of each split folder present, then every setting."""
+    splits = sorted(p.name for p in out_dir.iterdir() if p.is_dir() and p.name in ("tuning", "held_out"))
+    lines = ["# Generated clips (benchmarks/bench_generated.py)", "",
+             "Tune on `tuning`; report `held_out` only.", "", "| folder | split |", "| --- | --- |"]
+    lines += [f"| {name} | {name} |" for name in splits]
+    lines += ["", "| setting | split | kind | size | varies |", "| --- | --- | --- | --- | --- |"]
+    lines += [f"| {g.name} | {g.split} | {g.kind} | {g.width}x{g.height}x{g.frames} | {g.varies} |"
+              for g in GENERATED_SETTINGS.values()]
+    path = out_dir / "README.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def main() -> None:
@@ -61,6 +78,7 @@ def main() -> None:
             start = time.perf_counter()
             folder = write_setting(setting, seed, args.out, frames=args.frames)
             print(f"{folder}: {setting.kind}, {time.perf_counter() - start:.1f} s  ({setting.varies})")
+    print(f"{write_readme(args.out)}: split table")
 
 
 if __name__ == "__main__":

@@ -412,3 +412,22 @@ def test_new_fields_are_validated_with_the_parameter_name(cls: type, kwargs: dic
 def test_setting_seed_must_be_non_negative() -> None:
     with pytest.raises(ValueError, match="seed"):
         GENERATED_SETTINGS["pole"].spec(-1)
+
+
+def test_bench_generated_writes_mot_folders_the_evaluator_splits(tmp_path: Path) -> None:
+    import importlib.util
+
+    from core.evaluation.datasets import load_sequence
+    from core.evaluation.splits import sequence_split
+
+    module_path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_generated.py"
+    module_spec = importlib.util.spec_from_file_location("bench_generated", module_path)
+    assert module_spec is not None and module_spec.loader is not None
+    bench = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(bench)
+    folder = bench.write_setting(GENERATED_SETTINGS["pole"], 3, tmp_path, frames=6)
+    bench.write_readme(tmp_path)
+    assert folder == tmp_path / "held_out" / "pole_s3"
+    sequence = load_sequence(folder)
+    assert (sequence.kind, sequence.frame_count, sequence.name) == ("multi", 6, "pole_s3")
+    assert sequence_split(folder) == "held_out"
