@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -514,7 +514,9 @@ class GeneratedSetting:
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
         rng = np.random.default_rng([zlib.crc32(self.name.encode()), seed])
-        return self.design(rng, width or self.width, height or self.height, frames or self.frames)
+        return self.design(rng, self.width if width is None else width,
+                           self.height if height is None else height,
+                           self.frames if frames is None else frames)
 
 
 def _corner_distractors(width: int, height: int) -> tuple[Distractor, ...]:
@@ -601,9 +603,7 @@ def _dark_pedestrian_design(rng: np.random.Generator, width: int, height: int, f
 
 def _light_ramp_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
     # Dusk: the whole picture darkens to 0.55 of its brightness over the clip.
-    spec = _text_plate_design(rng, width, height, frames)
-    return SceneSpec(width, height, frames, 25.0, spec.movers, spec.occluders, spec.distractors,
-                     background_seed=spec.background_seed, light_ramp=0.55)
+    return replace(_text_plate_design(rng, width, height, frames), light_ramp=0.55)
 
 
 def _small_large_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
