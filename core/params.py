@@ -207,7 +207,7 @@ class TrackerParams:
     gradient_bins: int = 9
     gradient_cells: int = 3
     gradient_weight: float = 1.0
-    template_px: int = 16
+    template_px: int = 24
     template_weight: float = 0.5
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
