@@ -158,6 +158,9 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("detector_every", int, "births from the HOG people detector: run it every N frames", 1, 1000),
     ParamSpec("detector_upscale", float, "births from the HOG people detector: frame scale before detection (its window finds people about 100 px tall and taller)", 0.5, 4),
     ParamSpec("detector_min_score", float, "births from the HOG people detector: lowest SVM score kept", -5, 5),
+    ParamSpec("detector_box_width", float, "births from the HOG people detector: share of the detector window's width kept as the person's box, centred (its window pads the person)", 0.1, 1),
+    ParamSpec("detector_box_height", float, "births from the HOG people detector: share of the detector window's height kept as the person's box, centred", 0.1, 1),
+    ParamSpec("detector_max_misses", int, "a track born from detections ends after this many detector runs in a row without a matching detection (0 = never)", 0, 1000),
     ParamSpec("detection_match_iou", float, "a detection overlapping a track's box this much (IoU) belongs to it", 0.01, 1),
     ParamSpec("detection_weight", float, "share of a matched detection's box a tracked box moves onto", 0, 1),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track (detector runs, for detector births)", 1, 100),
@@ -264,6 +267,9 @@ class TrackerParams:
     detector_every: int = 5
     detector_upscale: float = 1.0
     detector_min_score: float = 0.0
+    detector_box_width: float = 0.7
+    detector_box_height: float = 0.9
+    detector_max_misses: int = 0
     detection_match_iou: float = 0.3
     detection_weight: float = 0.5
     birth_frames: int = 3

@@ -55,9 +55,19 @@ def shrink_window_xywh(windows_xywh: np.ndarray) -> np.ndarray:
     return np.stack([x + SHRINK_X_FRAC * w, y + SHRINK_Y_FRAC * h, SHRINK_W_FRAC * w, SHRINK_H_FRAC * h], axis=1)
 
 
+def keep_centre_xywh(windows_xywh: np.ndarray, *, width_share: float, height_share: float) -> np.ndarray:
+    """The centred part (K, 4) of (K, 4) windows keeping `width_share` of each window's width
+    and `height_share` of its height (a tighter box than peopledetect.py's drawing)."""
+    windows = np.asarray(windows_xywh, dtype=np.float64).reshape(-1, 4)
+    x, y, w, h = windows.T
+    return np.stack([x + (1 - width_share) / 2 * w, y + (1 - height_share) / 2 * h,
+                     width_share * w, height_share * h], axis=1)
+
+
 def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px: tuple[int, int] = (8, 8),
                   padding_px: tuple[int, int] = (8, 8), scale_step: float = 1.05, min_score: float = 0.0,
-                  hog: cv2.HOGDescriptor | None = None) -> PeopleDetections:
+                  hog: cv2.HOGDescriptor | None = None,
+                  box_share: tuple[float, float] | None = None) -> PeopleDetections:
     """Person boxes in one BGR frame by HOG `detectMultiScale`, in the frame's own pixels.
 
     frame_bgr: (H, W, 3) uint8. upscale: the frame is resized by this factor before
@@ -65,6 +75,8 @@ def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px:
     win_stride_px, padding_px, scale_step: `detectMultiScale`'s winStride, padding, scale.
     min_score: windows with a lower SVM score are dropped.
     hog: a descriptor from `people_hog()` to reuse across frames (built here if None).
+    box_share: (width, height) share of the window kept, centred (`keep_centre_xywh`); None
+        shrinks as peopledetect.py draws (`shrink_window_xywh`).
     """
     if frame_bgr.ndim != 3 or frame_bgr.shape[2] != 3 or frame_bgr.dtype != np.uint8:
         raise ValueError(f"frame_bgr must be uint8 (H, W, 3), got {frame_bgr.dtype} {frame_bgr.shape}")
@@ -85,5 +97,7 @@ def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px:
         return PeopleDetections.empty()
     scores = np.asarray(weights, dtype=np.float64).reshape(-1)
     keep = scores >= min_score
-    boxes = shrink_window_xywh(np.asarray(windows, dtype=np.float64)[keep]) / upscale
+    kept = np.asarray(windows, dtype=np.float64)[keep]
+    boxes = (shrink_window_xywh(kept) if box_share is None
+             else keep_centre_xywh(kept, width_share=box_share[0], height_share=box_share[1])) / upscale
     return PeopleDetections(boxes, scores[keep])

@@ -66,6 +66,7 @@ class _Track:
     tracked: bool = True
     target_model: TargetModel | None = None  # the discriminative fitness's model
     from_detector: bool = False  # born from an object detector: standing still is no reason to end
+    detector_misses: int = 0  # detector runs in a row without a matching detection
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
@@ -594,12 +595,14 @@ class Tracker:
         if self._hog is None:
             self._hog = people_hog()
         return detect_people(frame, upscale=p.detector_upscale, min_score=p.detector_min_score,
-                             hog=self._hog).boxes_xywh
+                             hog=self._hog, box_share=(p.detector_box_width, p.detector_box_height)).boxes_xywh
 
     def _follow_detections(self, boxes_xywh: np.ndarray) -> None:
         """Tracks matched by a detection move part way onto it (the detector's box fixes the
         swarm's drift in size); a lost track matched by one is found again there."""
         p = self.params
+        for track in self.tracks:
+            track.detector_misses += 1
         if not self.tracks or not len(boxes_xywh):
             return
         link = assign_detections(np.array([t.box_xywh() for t in self.tracks]), boxes_xywh,
@@ -615,6 +618,7 @@ class Tracker:
             if not track.tracked:
                 track.tracked, track.lost_frames, track.velocity = True, 0, np.zeros(2)
             track.still_frames = 0
+            track.detector_misses = 0
 
     def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
         """Detections that belong to no track and persist `birth_frames` detector runs start
@@ -636,7 +640,8 @@ class Tracker:
         ended: set[int] = set()
         for track in self.tracks:
             if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)) \
-                    or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames):
+                    or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames) \
+                    or (p.detector_max_misses and track.from_detector and track.detector_misses >= p.detector_max_misses):
                 ended.add(track.track_id)
         tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
         if len(tracked) > 1:
