@@ -98,7 +98,8 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("fitness", str, "fitness of a window: hue histograms (the paper's, optionally centre-surround), or the discriminative model (joint-colour object/surround likelihood, gradient cells, grey template) searched over (cx, cy, scale) with the aspect ratio held", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
-    ParamSpec("detected_fitness", str, "fitness of tracks born from detections (multi-target mode); `fitness` is that of a target given by its box", choices=("bhattacharyya", "centre_surround", "discriminative")),
+    ParamSpec("detected_fitness", str, "fitness of tracks born from motion detections (multi-target mode); `fitness` is that of a target given by its box", choices=("bhattacharyya", "centre_surround", "discriminative")),
+    ParamSpec("detector_fitness", str, "fitness of tracks born from the object detector's boxes (births='detector' or 'both')", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
     ParamSpec("likelihood_surround", float, "discriminative: side of the surround the colour likelihood is learned against, as a multiple of the target's side", 1.2, 6),
     ParamSpec("gradient_bins", int, "discriminative: gradient orientation bins", 2, 36),
@@ -203,6 +204,8 @@ class TrackerParams:
     grey_bins: int = 4
     fitness: FitnessKind = "discriminative"
     detected_fitness: FitnessKind = "centre_surround"
+    # TUD-Stadtmitte, births=detector every=1: IDF1 0.19 with centre_surround, 0.26 with this.
+    detector_fitness: FitnessKind = "discriminative"
     surround_weight: float = 0.5
     surround_pct: float = 50.0
     rgb_bins: int = 16
@@ -267,9 +270,14 @@ class TrackerParams:
     detector_every: int = 5
     detector_upscale: float = 1.0
     detector_min_score: float = 0.0
-    detector_box_width: float = 0.7
-    detector_box_height: float = 0.9
-    detector_max_misses: int = 0
+    # HOG boxes on TUD-Stadtmitte: median 195 px tall with peopledetect.py's shrink (0.7 x 0.9)
+    # against gt's 155; centred 0.56 x 0.78 doubles their precision at IoU 0.5 (FP 280 -> 76,
+    # TP 522 -> 726 over 179 frames).
+    detector_box_width: float = 0.56
+    detector_box_height: float = 0.78
+    # Tracking by detection: without it a track that lost its person coasts on the swarm's best
+    # look-alike (TUD every=1: FP 292 with 0, 42-56 with 3 over seeds 0-2).
+    detector_max_misses: int = 3
     detection_match_iou: float = 0.3
     detection_weight: float = 0.5
     birth_frames: int = 3
@@ -318,7 +326,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 # F = 1/D over every pixel's hue, and the candidate nearest in motion wins (eq. 9).
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
-    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya", detected_fitness="bhattacharyya",
+    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya", detected_fitness="bhattacharyya", detector_fitness="bhattacharyya",
     fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, distinct_share=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )

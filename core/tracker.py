@@ -26,8 +26,8 @@ from .births import distinct_part, share_set, surround_similarity
 from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .lifecycle import PendingBirth, assign_detections, confirm_births
 from .motion import MotionDetector
-from .people import detect_people, people_hog
 from .params import TrackerParams
+from .people import detect_people, people_hog
 from .pso import PsoSettings, run_pso
 from .search import ScaleSearch, run_search, windows_of
 from .target_model import ModelSettings, TargetModel, blend_models, build_model
@@ -149,10 +149,14 @@ class Tracker:
         self._hog: cv2.HOGDescriptor | None = None
         self._grey: np.ndarray | None = None
 
-    def _fitness_kind(self) -> str:
-        """The fitness of this tracker's tracks: one for a target the user boxed, one for
-        tracks born from detections."""
-        return self.params.fitness if self.single_target else self.params.detected_fitness
+    def _fitness_kind(self, track: _Track | None = None, *, from_detector: bool = False) -> str:
+        """The fitness of a track: one for a target the user boxed, one for tracks born from
+        motion detections, one for tracks born from an object detector's boxes."""
+        if self.single_target:
+            return self.params.fitness
+        if from_detector or (track is not None and track.from_detector):
+            return self.params.detector_fitness
+        return self.params.detected_fitness
 
     def set_params(self, params: TrackerParams) -> None:
         rebuild_models = (bin_scheme(params) != bin_scheme(self.params)
@@ -167,12 +171,11 @@ class Tracker:
             for track in self.tracks:
                 mask = track.reference_mask if params.model_mask else None
                 track.model = self._model_for(track.reference_bgr, track.reference_box, mask)
-        if self._fitness_kind() == "discriminative":
-            for track in self.tracks:
-                if track.target_model is None or rebuild_target_models:
-                    x1, y1, x2, y2 = track.reference_box
-                    track.target_model = build_model(track.reference_bgr, np.array([x1, y1, x2 - x1, y2 - y1], float),
-                                                     model_settings(params))
+        for track in self.tracks:
+            if self._fitness_kind(track) == "discriminative" and (track.target_model is None or rebuild_target_models):
+                x1, y1, x2, y2 = track.reference_box
+                track.target_model = build_model(track.reference_bgr, np.array([x1, y1, x2 - x1, y2 - y1], float),
+                                                 model_settings(params))
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -189,7 +192,8 @@ class Tracker:
         return reference_model(patch, mask, bin_scheme(p), frame[sy1:sy2, sx1:sx2],
                                (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1))
 
-    def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None) -> None:
+    def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None, *,
+                     from_detector: bool = False) -> None:
         x, y, w, h = box_xywh
         x1, y1 = int(max(0, np.floor(x))), int(max(0, np.floor(y)))
         x2, y2 = int(min(self.width, np.ceil(x + w))), int(min(self.height, np.ceil(y + h)))
@@ -205,7 +209,8 @@ class Tracker:
             first_frame=self.frame_index, last_centre=centre[:2].copy(),
             reference_size=centre[2:].copy(), fitness=0.0,
             target_model=build_model(frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params))
-            if self._fitness_kind() == "discriminative" else None,
+            if self._fitness_kind(from_detector=from_detector) == "discriminative" else None,
+            from_detector=from_detector,
         ))
         self._next_id += 1
 
@@ -321,11 +326,11 @@ class Tracker:
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
-        if self._fitness_kind() == "discriminative" and track.target_model is not None:
+        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
             outcome = self._swarm_search(track, frame, iterations_only_start=True)
             return float(outcome.best_appearance[0])
         window = np.concatenate([track.centre, track.size])[None]
-        surround = p.surround_weight if self._fitness_kind() == "centre_surround" else 0.0
+        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
         grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
         x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
         x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
@@ -416,7 +421,7 @@ class Tracker:
 
     def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
         p = self.params
-        if self._fitness_kind() == "discriminative" and track.target_model is not None:
+        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
             return self._search_discriminative(track, frame)
         widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
         shift_px = p.shift_px * widen
@@ -441,7 +446,7 @@ class Tracker:
         upper = np.maximum(upper, lower)
         predicted = np.clip(predicted, lower[:2], upper[:2])
 
-        surround = p.surround_weight if self._fitness_kind() == "centre_surround" else 0.0
+        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
         grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
         rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
         ry1 = int(max(0, np.floor(lower[1] - upper[3] * grow / 2 - 1)))
@@ -553,7 +558,7 @@ class Tracker:
         else:
             for track in self.tracks:
                 result = self._search(track, frame_bgr)
-                if self._fitness_kind() == "discriminative" and track.target_model is not None:
+                if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
                     self._apply_discriminative(track, frame_bgr, result)
                 else:
                     self._apply(track, result)
@@ -630,8 +635,12 @@ class Tracker:
         self._pending, born = confirm_births(self._pending, boxes_xywh[free], min_iou=p.detection_match_iou,
                                              birth_hits=p.birth_frames)
         for box in born:
-            self._start_track(frame, box, None)
-            self.tracks[-1].from_detector = True
+            self._start_track(frame, box, None, from_detector=True)
+            if self.tracks and self.tracks[-1].from_detector and self.tracks[-1].first_frame == self.frame_index:
+                # Its typical match is its score where it was born: starting from 0, the first
+                # search's pick, whatever it is, would set a bar that nothing fails.
+                track = self.tracks[-1]
+                track.fitness = track.typical_fitness = self._fitness_here(track, frame)
 
     def _end_tracks(self) -> tuple[int, ...]:
         if self.single_target:

@@ -1,0 +1,88 @@
+"""Track lifecycle from injected detections (births='detector'): exact counts, as norfair's tests."""
+
+import numpy as np
+
+from core.lifecycle import assign_detections, confirm_births
+from core.params import make_params
+from core.tracker import Tracker
+from core.types import Detections
+
+SIZE = (160, 120)
+BOX = np.array([[60.0, 30, 24, 60]])
+
+
+def _blank() -> np.ndarray:
+    return np.full((SIZE[1], SIZE[0], 3), 90, np.uint8)
+
+
+def _person() -> np.ndarray:
+    frame = _blank()
+    frame[30:90, 60:84] = (40, 40, 200)
+    frame[30:50, 66:78] = (150, 200, 230)
+    return frame
+
+
+def _detections(boxes: np.ndarray) -> Detections:
+    return Detections(np.asarray(boxes, float).reshape(-1, 4), np.zeros(len(boxes)))
+
+
+def _tracker(**changes: object) -> Tracker:
+    return Tracker(make_params({"births": "detector", "particles": 8, "iterations": 3, **changes}), frame_size=SIZE)
+
+
+def test_assign_detections_pairs_by_overlap_and_leaves_the_rest() -> None:
+    tracks = np.array([[0.0, 0, 10, 10], [50, 50, 10, 10]])
+    dets = np.array([[51.0, 51, 10, 10], [100, 100, 10, 10], [1, 0, 10, 10]])
+    link = assign_detections(tracks, dets, min_iou=0.3)
+    assert sorted(map(tuple, link.pairs.tolist())) == [(0, 2), (1, 0)]
+    assert link.unmatched.tolist() == [1]
+    assert assign_detections(np.zeros((0, 4)), dets, min_iou=0.3).unmatched.tolist() == [0, 1, 2]
+
+
+def test_confirm_births_needs_birth_hits_runs_in_a_row() -> None:
+    pending, born = confirm_births([], BOX, min_iou=0.3, birth_hits=2)
+    assert len(born) == 0 and pending[0].hits == 1
+    pending, born = confirm_births(pending, BOX + 1, min_iou=0.3, birth_hits=2)
+    assert len(born) == 1 and pending == []
+    pending, born = confirm_births([], BOX, min_iou=0.3, birth_hits=2)
+    pending, born = confirm_births(pending, np.zeros((0, 4)), min_iou=0.3, birth_hits=2)
+    assert pending == [] and len(born) == 0  # not seen again: dropped
+
+
+def test_a_track_is_born_after_exactly_birth_frames_detector_runs() -> None:
+    tracker = _tracker(birth_frames=3)
+    counts = [len(tracker.update(_person(), detections=_detections(BOX)).tracks) for _ in range(4)]
+    assert counts == [0, 0, 1, 1]
+    assert tracker.tracks[0].from_detector and tracker.tracks[0].target_model is not None  # discriminative
+
+
+def test_a_detector_born_track_ends_after_max_lost_frames_plus_one_without_it() -> None:
+    tracker = _tracker(birth_frames=1, max_lost_frames=4, detector_max_misses=0)
+    assert len(tracker.update(_person(), detections=_detections(BOX)).tracks) == 1
+    ended_at = None
+    for index in range(1, 12):
+        update = tracker.update(_blank(), detections=_detections(np.zeros((0, 4))))
+        if update.ended_track_ids:
+            ended_at = index
+            break
+    assert ended_at == 4 + 1
+
+
+def test_a_detector_born_track_ends_after_detector_max_misses_runs_without_a_match() -> None:
+    tracker = _tracker(birth_frames=1, detector_max_misses=3, max_lost_frames=100)
+    tracker.update(_person(), detections=_detections(BOX))
+    alive = [len(tracker.update(_person(), detections=_detections(np.zeros((0, 4)))).tracks) for _ in range(4)]
+    assert alive == [1, 1, 0, 0]
+    # a matching detection resets the count
+    tracker = _tracker(birth_frames=1, detector_max_misses=3, max_lost_frames=100)
+    tracker.update(_person(), detections=_detections(BOX))
+    empty = _detections(np.zeros((0, 4)))
+    runs = [empty, empty, _detections(BOX), empty, empty]
+    assert [len(tracker.update(_person(), detections=d).tracks) for d in runs] == [1, 1, 1, 1, 1]
+
+
+def test_motion_births_are_unchanged_by_the_detector_parameters() -> None:
+    params = make_params({"detector_max_misses": 1, "detector_fitness": "centre_surround"})
+    tracker = Tracker(params, frame_size=SIZE)
+    tracker.update(_person())
+    assert tracker._object_detections(_person()) is None
