@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .boxes import iou_matrix_xywh
 
@@ -30,6 +29,10 @@ def assign_detections(track_boxes_xywh: np.ndarray, detection_boxes_xywh: np.nda
     dets = np.asarray(detection_boxes_xywh, dtype=np.float64).reshape(-1, 4)
     if len(tracks) == 0 or len(dets) == 0:
         return Assignment(np.zeros((0, 2), np.int64), np.arange(len(dets)))
+    # Imported here: scipy.optimize costs half a second at start-up, and only detector
+    # births need it.
+    from scipy.optimize import linear_sum_assignment
+
     iou = iou_matrix_xywh(tracks, dets)
     rows, cols = linear_sum_assignment(-iou)
     keep = iou[rows, cols] >= min_iou

@@ -80,21 +80,23 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
     magnitude, angle = cv2.cartToPolar(gx, gy)
-    index = (np.mod(angle, np.pi) * (n_bins / np.pi)).astype(np.int32) % n_bins
-    out = np.empty((n_bins, grey.shape[0] + 1, grey.shape[1] + 1), np.float64)
-    for b in range(n_bins):
-        out[b] = cv2.integral(np.where(index == b, magnitude, 0.0).astype(np.float32), sdepth=cv2.CV_64F)
-    return out
+    index = (np.mod(angle, np.pi) * (n_bins / np.pi)).astype(np.intp) % n_bins
+    per_bin = np.zeros((*grey.shape, n_bins), np.float32)
+    np.put_along_axis(per_bin, index[..., None], magnitude[..., None], axis=2)
+    # One multi-channel integral for all bins; channels last in, bins first out.
+    integral = cv2.integral(per_bin, sdepth=cv2.CV_64F)
+    return np.moveaxis(integral.reshape(grey.shape[0] + 1, grey.shape[1] + 1, n_bins), 2, 0)
 
 
 def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     """Sums of an integral image (..., H+1, W+1) over integer windows (N, 4) given in the
     integral's own pixels, clipped to it: (..., N)."""
     h, w = integral.shape[-2] - 1, integral.shape[-1] - 1
-    x1 = np.clip(boxes_xyxy[:, 0], 0, w)
-    y1 = np.clip(boxes_xyxy[:, 1], 0, h)
-    x2 = np.clip(boxes_xyxy[:, 2], x1, w)
-    y2 = np.clip(boxes_xyxy[:, 3], y1, h)
+    # np.minimum/np.maximum: np.clip's overhead dominates on arrays this small.
+    x1 = np.minimum(np.maximum(boxes_xyxy[:, 0], 0), w)
+    y1 = np.minimum(np.maximum(boxes_xyxy[:, 1], 0), h)
+    x2 = np.minimum(np.maximum(boxes_xyxy[:, 2], x1), w)
+    y2 = np.minimum(np.maximum(boxes_xyxy[:, 3], y1), h)
     return integral[..., y2, x2] - integral[..., y1, x2] - integral[..., y2, x1] + integral[..., y1, x1]
 
 
@@ -235,8 +237,8 @@ class RegionScorer:
 
 
 def _clipped_area(boxes_xyxy: np.ndarray, width: int, height: int) -> np.ndarray:
-    x1 = np.clip(boxes_xyxy[:, 0], 0, width)
-    y1 = np.clip(boxes_xyxy[:, 1], 0, height)
-    x2 = np.clip(boxes_xyxy[:, 2], x1, width)
-    y2 = np.clip(boxes_xyxy[:, 3], y1, height)
+    x1 = np.minimum(np.maximum(boxes_xyxy[:, 0], 0), width)
+    y1 = np.minimum(np.maximum(boxes_xyxy[:, 1], 0), height)
+    x2 = np.minimum(np.maximum(boxes_xyxy[:, 2], x1), width)
+    y2 = np.minimum(np.maximum(boxes_xyxy[:, 3], y1), height)
     return ((x2 - x1) * (y2 - y1)).astype(np.float64)
