@@ -1,0 +1,140 @@
+"""The discriminative target model and its swarm search, against independent computations:
+histograms counted pixel by pixel, gradients from numpy, NCC written out, a known optimum."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from core.params import make_params
+from core.search import ScaleSearch, run_search
+from core.target_model import (
+    ModelSettings,
+    RegionScorer,
+    build_model,
+    colour_bin_image,
+    colour_likelihood,
+    gradient_descriptors,
+    orientation_integrals,
+)
+from core.tracker import Tracker, model_settings
+
+SETTINGS = ModelSettings(rgb_bins=4, likelihood_surround=2.0, surround_pct=50.0, surround_weight=0.5,
+                         gradient_bins=9, gradient_cells=2, gradient_weight=1.0, template_px=16,
+                         template_weight=0.5)
+
+
+def _scene(seed: int = 0, target_xy: tuple[int, int] = (60, 40)) -> np.ndarray:
+    """A grey textured frame with a red/blue striped 20x30 target at `target_xy`."""
+    rng = np.random.default_rng(seed)
+    frame = rng.integers(90, 140, size=(120, 160, 3), dtype=np.uint8)
+    x, y = target_xy
+    frame[y:y + 30, x:x + 20] = (30, 30, 200)
+    frame[y + 5:y + 30:10, x:x + 20] = (200, 60, 30)
+    return frame
+
+
+def test_colour_bins_are_joint_rgb_quantised() -> None:
+    pixel = np.array([[[255, 0, 130]]], np.uint8)  # B, G, R
+    # 4 bins per channel: B 255 -> 3, G 0 -> 0, R 130 -> 2; index (b * 4 + g) * 4 + r.
+    assert colour_bin_image(pixel, 4)[0, 0] == (3 * 4 + 0) * 4 + 2
+
+
+def test_colour_likelihood_is_object_over_surround_counts() -> None:
+    frame = _scene()
+    box = np.array([70.0, 55.0, 20.0, 30.0])  # cx, cy, w, h of the target at (60, 40)
+    likelihood = colour_likelihood(frame, box, SETTINGS)
+    # Counted pixel by pixel over the object box and the 2x surround (which holds it).
+    bins = [(int(b) * 4 // 256 * 4 + int(g) * 4 // 256) * 4 + int(r) * 4 // 256 for b, g, r in frame.reshape(-1, 3)]
+    bins_img = np.array(bins).reshape(frame.shape[:2])
+    obj = np.bincount(bins_img[40:70, 60:80].ravel(), minlength=64)
+    surround = np.bincount(bins_img[25:85, 50:90].ravel(), minlength=64)
+    np.testing.assert_allclose(likelihood, (obj + 1) / (surround + 2), rtol=1e-6)
+    red = (0 * 4 + 0) * 4 + 3  # (B 30, G 30, R 200)
+    assert likelihood[red] > 0.9 and likelihood[(2 * 4 + 2) * 4 + 2] < 0.1  # target vs background grey
+
+
+def test_orientation_integrals_match_a_direct_sum() -> None:
+    rng = np.random.default_rng(1)
+    grey = rng.integers(0, 255, size=(24, 32)).astype(np.uint8)
+    integrals = orientation_integrals(grey, 9)
+    gx = cv2.Sobel(grey, cv2.CV_64F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_64F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    angle = np.mod(np.arctan2(gy, gx), np.pi)
+    index = np.minimum((angle / np.pi * 9).astype(int), 8)
+    y1, y2, x1, x2 = 3, 17, 5, 29
+    for b in range(9):
+        direct = magnitude[y1:y2, x1:x2][index[y1:y2, x1:x2] == b].sum()
+        window = integrals[b, y2, x2] - integrals[b, y1, x2] - integrals[b, y2, x1] + integrals[b, y1, x1]
+        assert window == pytest.approx(direct, rel=2e-3, abs=1.0)
+
+
+def test_gradient_descriptor_is_unit_length_and_orders_cells() -> None:
+    grey = np.zeros((40, 40), np.uint8)
+    grey[:, 20:] = 200  # one vertical edge at x = 20
+    integrals = orientation_integrals(grey, 9)
+    desc = gradient_descriptors(integrals, np.array([[0, 0, 40, 40], [0, 0, 10, 40]]), 2)
+    assert np.linalg.norm(desc[0]) == pytest.approx(1.0)
+    assert not desc[1].any()  # a flat window has no gradients: all zero, not NaN
+    # The edge is horizontal gradient (orientation bin 0), in every cell touching x = 20.
+    assert desc[0].reshape(4, 9)[:, 1:].sum() == pytest.approx(0.0, abs=1e-9)
+
+
+def test_template_score_is_the_ncc_of_the_window() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    scorer = RegionScorer(frame, grey, (0, 0, 160, 120), model, SETTINGS, np.array([20.0, 30.0]))
+    at_target = scorer.template(np.array([[70.0, 55.0, 20.0, 30.0]]))[0]
+    away = scorer.template(np.array([[30.0, 60.0, 20.0, 30.0]]))[0]
+    assert at_target == pytest.approx(1.0, abs=0.02) and away < 0.5
+
+
+def test_appearance_peaks_on_the_target() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    moved = _scene(seed=2, target_xy=(75, 50))
+    grey = cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY)
+    scorer = RegionScorer(moved, grey, (0, 0, 160, 120), model, SETTINGS, np.array([20.0, 30.0]))
+    xs, ys = np.meshgrid(np.arange(40, 121, 1.0), np.arange(30, 91, 1.0))
+    windows = np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, 20.0), np.full(xs.size, 30.0)])
+    best = windows[np.argmax(scorer.appearance(windows))]
+    assert abs(best[0] - 85) <= 1 and abs(best[1] - 65) <= 1  # the target's centre
+
+
+def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    moved = _scene(seed=3, target_xy=(68, 46))
+    search = ScaleSearch(particles=24, iterations=12, pso=(0.7298, 1.49618, 1.49618), velocity_clamp=0.5,
+                         topology="global", search_radius=1.0, scale_step_pct=3.0, motion_penalty=0.0,
+                         motion_penalty_max=0.0, widen=1.0)
+    outcome = run_search(moved, cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY), np.array([70.0, 55.0]),
+                         np.array([20.0, 30.0]), model, SETTINGS, search, np.random.default_rng(0))
+    best = outcome.best_xys[np.argmax(outcome.best_fitness)]
+    assert abs(best[0] - 78) <= 1.5 and abs(best[1] - 61) <= 1.5
+    assert 0.97 <= best[2] <= 1.03  # the scale moves at most scale_step_pct per frame
+    assert outcome.positions_xys.shape == (13, 24, 3)
+
+
+def test_tracker_follows_a_target_and_is_lost_when_it_vanishes() -> None:
+    params = make_params({})
+    tracker = Tracker(params, frame_size=(160, 120), init_xywh=(60.0, 40.0, 20.0, 30.0))
+    tracker.update(_scene(0, (60, 40)))
+    for step in range(1, 8):
+        update = tracker.update(_scene(step, (60 + 3 * step, 40 + step)))
+    assert update.tracks[0].state == "tracked"
+    x, y, w, h = update.tracks[0].box_xywh
+    assert abs(x - 81) <= 2 and abs(y - 47) <= 2 and w / h == pytest.approx(20 / 30, rel=1e-6)
+    blank = np.full((120, 160, 3), 115, np.uint8)
+    assert tracker.update(blank).tracks[0].state == "lost"
+
+
+def test_model_settings_come_from_the_parameters() -> None:
+    p = make_params({"rgb_bins": 8, "template_px": 20})
+    settings = model_settings(p)
+    assert settings.rgb_bins == 8 and settings.template_px == 20
+    with pytest.raises(ValueError, match="rgb_bins must be int in"):
+        make_params({"rgb_bins": 40})
