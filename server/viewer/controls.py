@@ -23,9 +23,12 @@ from .scene import ViewMode
 log = logging.getLogger(__name__)
 
 # The tunables with a control, and the step of each (ranges come from PARAM_SPECS).
+# shift_px / scale_pct / fitness_threshold steer the hue search (the paper's, and tracks born
+# from motion); search_radius / scale_step_pct / motion_penalty steer the discriminative one.
 PARAM_CONTROLS: dict[str, float] = {
     "particles": 1, "iterations": 1, "shift_px": 0.5, "scale_pct": 1, "inertia": 0.01,
     "cognitive": 0.01, "social": 0.01, "fitness_threshold": 0.05,
+    "search_radius": 0.05, "scale_step_pct": 0.5, "motion_penalty": 0.1,
 }
 # Wide ranges are number fields; a slider over [0, 1000] cannot be aimed.
 NUMBER_FIELDS = frozenset({"fitness_threshold"})

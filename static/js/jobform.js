@@ -9,7 +9,8 @@ import { $, el } from "./util.js";
 
 // The parameters SPEC.md names (shown first); the rest go under "More parameters".
 const MAIN_PARAMS = ["particles", "iterations", "shift_px", "scale_pct", "inertia",
-                     "cognitive", "social", "fitness_threshold", "seed"];
+                     "cognitive", "social", "fitness_threshold", "seed",
+                     "fitness", "search_radius", "scale_step_pct", "motion_penalty", "births"];
 
 const fields = new Map();  // name -> {info, input, error, field}
 let onCreated = () => {};
