@@ -130,6 +130,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     # Loss and recovery (the paper's future work).
     ParamSpec("max_lost_frames", int, "a track lost this long ends", 0, 10000),
     ParamSpec("lost_search_growth", float, "search widening per lost frame", 1, 3),
+    ParamSpec("lost_seeds", int, "discriminative: while lost, this many particles start at the grey template's best matches in the widened search (a re-detection)", 0, 500),
     ParamSpec("lost_search_max", float, "widest search while lost, as a multiple of shift_px", 1, 50),
     # Motion detection (paper 4.2).
     ParamSpec("detector", str, "background model: the paper's running average, OpenCV's MOG2, or OpenCV's KNN (Zivkovic 2006; its shadow label counts as background)", choices=("running_average", "mog2", "knn")),
@@ -237,6 +238,7 @@ class TrackerParams:
     max_lost_frames: int = 40
     lost_search_growth: float = 1.15
     lost_search_max: float = 5.0
+    lost_seeds: int = 4
     detector: DetectorKind = "running_average"
     knn_history: int = 500
     knn_dist2_threshold: float = 400.0

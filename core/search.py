@@ -31,6 +31,7 @@ class ScaleSearch:
     motion_penalty_max: float
     widen: float  # growth of the reach while lost (1 when tracked)
     lost_travel_px: float = 0.0  # how far the target could have gone since it was lost
+    lost_seeds: int = 0  # particles started at the template's best matches while lost
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,12 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
     n = search.particles
     start = rng.uniform(lower, upper, size=(n, 3))
     start[0] = [centre[0], centre[1], 1.0]  # the prediction itself is always tried
+    if search.widen > 1 and search.lost_seeds > 0:
+        # Lost: some particles start where the template matches best (a re-detection).
+        peaks = scorer.template_peaks(min(search.lost_seeds, n - 1))
+        if len(peaks):
+            start[1:1 + len(peaks), :2] = np.clip(peaks, lower[:2], upper[:2])
+            start[1:1 + len(peaks), 2] = 1.0
     inertia, cognitive, social = search.pso
     settings = PsoSettings(inertia=inertia, cognitive=cognitive, social=social,
                            v_max=np.maximum(search.velocity_clamp * (upper - lower), 1e-6),

@@ -226,6 +226,22 @@ class RegionScorer:
         row = np.clip(np.rint(local[:, 1] * self._scale - th / 2), 0, self._ncc.shape[0] - 1).astype(np.int64)
         return self._ncc[row, col].astype(np.float64)
 
+    def template_peaks(self, count: int) -> np.ndarray:
+        """Centres (K, 2), K <= count, in frame pixels of the template's best matches in the
+        region, at least a template apart: where a dense search would look first."""
+        if self._ncc is None or count <= 0:
+            return np.zeros((0, 2))
+        th, tw = self.model.template.shape
+        ncc = self._ncc.copy()
+        peaks = []
+        for _ in range(count):
+            row, col = np.unravel_index(int(np.argmax(ncc)), ncc.shape)
+            if not np.isfinite(ncc[row, col]) or ncc[row, col] <= -1:
+                break
+            peaks.append(((col + tw / 2) / self._scale + self.origin[0], (row + th / 2) / self._scale + self.origin[1]))
+            ncc[max(0, row - th // 2):row + th // 2 + 1, max(0, col - tw // 2):col + tw // 2 + 1] = -np.inf
+        return np.array(peaks).reshape(-1, 2)
+
     def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         s = self.settings
         score = self.colour(windows_cxcywh)

@@ -366,7 +366,7 @@ class Tracker:
             pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
             search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
             motion_penalty_max=p.motion_penalty_max, widen=widen,
-            lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames)
+            lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames, lost_seeds=p.lost_seeds)
         if self._grey is None:
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
