@@ -36,11 +36,13 @@ ROWS: dict[str, dict[str, object]] = {
     "no gradient cue": {"gradient_weight": 0.0},
     "no template cue": {"template_weight": 0.0},
     "2x2 gradient cells (not 3x3)": {"gradient_cells": 2},
+    "16 px template (not 24)": {"template_px": 16},
     "no motion prior": {"motion_penalty": 0.0},
     "untruncated motion prior": {"motion_penalty_max": 20.0},
     "scale step 20 % (not 3 %)": {"scale_step_pct": 20.0},
     "learn from every frame (update_threshold 0)": {"update_threshold": 0.0},
     "never learn (learning_rate 0)": {"learning_rate": 0.0},
+    "no re-detection seeds while lost (lost_seeds 0)": {"lost_seeds": 0},
     "search radius 0.5x size": {"search_radius": 0.5},
     "search radius 2x size": {"search_radius": 2.0},
 }
