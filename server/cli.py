@@ -78,12 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_options(batch, workers_help="clips tracked at the same time (LocalCluster workers with --engine dask)")
     _add_param_options(batch)
 
-    ev = sub.add_parser("eval", help="score trackers on annotated sequences")
-    ev.add_argument("datasets", nargs="+", help="sequence folders (OTB, MOTChallenge, CDnet) or parents of them")
-    ev.add_argument("--trackers", default=None,
-                    help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil")
-    ev.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
-    ev.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
+    from core.evaluation.cli import add_arguments as add_eval_arguments
+
+    add_eval_arguments(sub.add_parser("eval", help="score trackers on annotated sequences"))
     return parser
 
 

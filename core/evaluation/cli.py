@@ -78,11 +78,13 @@ def run_eval(args: Any) -> int:
                         motion_max_frames=getattr(args, "motion_max_frames", None))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="psotrack eval", description="score trackers on annotated sequences")
-    parser.add_argument("datasets", nargs="+", help="sequence folders (OTB, VOT, MOTChallenge, CDnet) or parents of them")
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of `psotrack eval`, declared once for this module and server/cli.py."""
+    parser.add_argument("datasets", nargs="+",
+                        help="sequence folders (OTB, VOT, MOTChallenge, CDnet) or parents of them")
     parser.add_argument("--trackers", default=None,
-                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,iou-linker,hog-linker")
+                        help="comma list, e.g. psotrack:default,psotrack:paper,camshift,meanshift,mil,csrt,"
+                             "iou-linker,hog-linker,knn,mog2; psotrack:default+NAME=VALUE+... for variants")
     parser.add_argument("--out", default="psotrack-eval", help="folder for report.md, report.json and plots")
     parser.add_argument("--quick", action="store_true", help="skip the speed-accuracy sweep and the ablation")
     parser.add_argument("--max-frames", type=int, default=None, help="use only the first N frames of each clip")
@@ -91,6 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--motion-max-frames", type=int, default=None,
                         help="CDnet: score only the first N frames of the temporal ROI")
     return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    return add_arguments(argparse.ArgumentParser(prog="psotrack eval",
+                                                 description="score trackers on annotated sequences"))
 
 
 def main_eval(argv: Sequence[str] | None = None) -> int:
