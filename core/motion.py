@@ -13,6 +13,8 @@ and KNN are the alternative models. On any of them three optional steps apply:
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 
@@ -266,7 +268,8 @@ class MotionDetector:
         return mask
 
     def apply(self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None = None) -> Detections:
-        """Update the background with this frame and return its detections.
+        """Update the background with this frame and return its detections, which carry the
+        foreground and changed masks (also kept as attributes until the next frame).
 
         hold_xywh: (K, 4) boxes where the running average is not updated (tracked objects).
         """
@@ -279,7 +282,7 @@ class MotionDetector:
                 self._seed(np.median(np.stack(self._init_frames), axis=0).astype(np.uint8))
                 self._init_frames = []
             self.foreground_mask = np.zeros(frame_bgr.shape[:2], np.uint8)
-            return Detections.empty()
+            return self._with_masks(Detections.empty())
         if p.detector == "mog2":
             raw = self._raw_mask_mog2(frame_bgr)
             self.changed_mask = raw
@@ -304,4 +307,8 @@ class MotionDetector:
         if p.ghost_frames > 0:
             mask = self._suppress_ghosts(frame_bgr, model_mask, mask)
         self.foreground_mask = mask
-        return mask_to_detections(mask, min_area_px=p.min_area_px)
+        return self._with_masks(mask_to_detections(mask, min_area_px=p.min_area_px))
+
+    def _with_masks(self, detections: Detections) -> Detections:
+        """The detections carrying this frame's masks (the attributes stay for older readers)."""
+        return dataclasses.replace(detections, foreground_mask=self.foreground_mask, changed_mask=self.changed_mask)

@@ -14,14 +14,18 @@ TrackState = Literal["tracked", "lost"]
 
 @dataclass(frozen=True)
 class Detections:
-    """Moving-object boxes from one frame.
+    """Object boxes from one frame, with the motion detector's masks when it made them.
 
     boxes_xywh: (K, 4) float64, top-left corner, width, height in pixels.
     areas_px: (K,) foreground pixel count of each blob.
+    foreground_mask: (H, W) uint8 0/255 moving pixels, or None (not from a motion detector).
+    changed_mask: (H, W) uint8 0/255 pixels that changed over the last two frames, or None.
     """
 
     boxes_xywh: np.ndarray
     areas_px: np.ndarray
+    foreground_mask: np.ndarray | None = None
+    changed_mask: np.ndarray | None = None
 
     @staticmethod
     def empty() -> Detections:
