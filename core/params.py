@@ -89,6 +89,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("search_factor", float, "how far particles may move, as a multiple of shift_px and scale_pct", 1, 10),
     ParamSpec("size_memory", float, "EMA rate of a track's reference size, which the search may always return to (0 = never)", 0, 1),
     ParamSpec("min_window_px", float, "smallest window side", 2, 200, unit="px"),
+    ParamSpec("size_reach_max", float, "largest share by which a window may shrink or grow in one frame's hue search (scale_pct * search_factor is clamped to it)", 0, 0.99),
     ParamSpec("seed", int, "random seed; the same seed, video and parameters give the same results", 0, 2**32 - 1),
     # Appearance (paper 4.4).
     ParamSpec("hue_bins", int, "hue histogram bins (the paper's domain has 256 values)", 2, 256),
@@ -164,6 +165,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("detector_max_misses", int, "a track born from detections ends after this many detector runs in a row without a matching detection (0 = never)", 0, 1000),
     ParamSpec("detection_match_iou", float, "a detection overlapping a track's box this much (IoU) belongs to it", 0.01, 1),
     ParamSpec("detection_weight", float, "share of a matched detection's box a tracked box moves onto", 0, 1),
+    ParamSpec("birth_link_iou", float, "a motion detection overlapping a not yet confirmed birth of the previous frame this much (IoU) continues it", 0.01, 1),
     ParamSpec("birth_frames", int, "frames a detection must persist before it starts a track (detector runs, for detector births)", 1, 100),
     ParamSpec("birth_motion_px", float, "a new detection must move this far over birth_frames (ghosts of the background do not)", 0, 1000, unit="px"),
     ParamSpec("birth_size_change", float, "largest size change of a new detection between frames while it is confirmed (fragments of a half-detected object flicker)", 0, 10),
@@ -173,6 +175,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("match_margin_pct", float, "detections within this margin around a track's window belong to it", 0, 200, unit="%"),
     ParamSpec("distinct_share", float, "a new track keeps only moving pixels whose colour bin is rarer than this around the detection, so uncovered background (ghosts) is cut off (0 = keep all)", 0, 1),
     ParamSpec("settle_frames", int, "for this many frames after its birth a track adopts a larger detection around it (a fuller view of the object) with a new model", 0, 1000),
+    ParamSpec("settle_area_factor", float, "a detection around a young track is adopted only when its distinct part is more than this many times the track's area", 1, 10),
     ParamSpec("max_still_frames", int, "a detected track whose window shows no motion this long ends: it is background (0 = never)", 0, 100000),
     ParamSpec("still_coverage", float, "share of moving pixels below which a window shows no motion", 0, 1),
     ParamSpec("border_px", int, "a track whose window leaves the frame by more than this ends", 0, 1000, unit="px"),
@@ -197,6 +200,7 @@ class TrackerParams:
     search_factor: float = 2.0
     size_memory: float = 0.05
     min_window_px: float = 6.0
+    size_reach_max: float = 0.95
     seed: int = 0
     hue_bins: int = 16
     sat_min: int = 60
@@ -280,6 +284,7 @@ class TrackerParams:
     detector_max_misses: int = 3
     detection_match_iou: float = 0.3
     detection_weight: float = 0.5
+    birth_link_iou: float = 0.3
     birth_frames: int = 3
     birth_motion_px: float = 3.0
     birth_size_change: float = 10.0
@@ -289,6 +294,7 @@ class TrackerParams:
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
     settle_frames: int = 30
+    settle_area_factor: float = 1.3
     max_still_frames: int = 40
     still_coverage: float = 0.02
     border_px: int = 0

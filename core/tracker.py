@@ -5,37 +5,31 @@ detections and end when they leave the frame or stay lost.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from .appearance import (
-    BinScheme,
-    IntegralHistogram,
     bhattacharyya,
-    bin_image,
-    fitness_from_similarity,
-    histogram,
     normalise,
-    window_similarity,
-    windows_to_xyxy,
 )
-from .bayes import select_candidate
 from .births import distinct_part, share_set, surround_similarity
 from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
+from .hue_search import (
+    bin_scheme,
+    hue_fitness_here,
+    hue_model,
+    reference_model,
+    run_hue_search,
+)
 from .lifecycle import PendingBirth, assign_detections, confirm_births
 from .motion import MotionDetector
 from .params import TrackerParams
 from .people import detect_people, people_hog
-from .pso import PsoSettings, run_pso
 from .search import ScaleSearch, run_search, windows_of
 from .target_model import ModelSettings, TargetModel, blend_models, build_model
-from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
-
-
-def bin_scheme(params: TrackerParams) -> BinScheme:
-    return BinScheme(params.hue_bins, params.sat_min, params.val_min, params.grey_bins)
+from .types import Detections, FrameUpdate, SearchResult, SwarmTrace, TrackOutput
 
 
 def model_settings(params: TrackerParams) -> ModelSettings:
@@ -79,48 +73,6 @@ class _Birth:
     box_xywh: np.ndarray
     first_centre: np.ndarray
     frames: int = 1
-
-
-@dataclass
-class _SearchResult:
-    trace: SwarmTrace
-    window_cxcywh: np.ndarray | None
-    fitness: float
-    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    model_counts: np.ndarray | None = None
-
-
-def similarity_of(fitness: np.ndarray) -> np.ndarray:
-    """The similarity s behind a fitness F = 1 / sqrt(1 - s) (eq. 5-6): thresholds relative to a
-    track's typical match are taken on s, which is linear in histogram overlap, not on F."""
-    return 1.0 - 1.0 / np.maximum(np.asarray(fitness, dtype=np.float64), 1e-9) ** 2
-
-
-def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme,
-                    surround_bgr: np.ndarray | None = None, inner_xyxy: tuple[int, int, int, int] | None = None) -> np.ndarray:
-    """Normalised histogram of a target's reference patch (only its masked pixels if given).
-
-    With `surround_bgr` (a larger patch holding the target at `inner_xyxy`), colours that are
-    common around the target are down-weighted by min(1, o*/o_u), o the surround's histogram
-    and o* its smallest non-zero bin (the background-weighted histogram of Comaniciu et al.).
-    """
-    bins = bin_image(patch_bgr, scheme)
-    counts = histogram(bins, scheme.n_bins, mask)
-    if mask is not None and counts.sum() == 0:
-        counts = histogram(bins, scheme.n_bins)
-    if surround_bgr is not None and inner_xyxy is not None:
-        surround_bins = bin_image(surround_bgr, scheme)
-        x1, y1, x2, y2 = inner_xyxy
-        ring_mask = np.ones(surround_bins.shape, np.uint8)
-        ring_mask[y1:y2, x1:x2] = 0
-        ring = normalise(histogram(surround_bins, scheme.n_bins, ring_mask))
-        if ring.max() > 0:
-            floor = ring[ring > 0].min()
-            weights = np.minimum(1.0, np.divide(floor, ring, out=np.ones_like(ring), where=ring > 0))
-            weighted = counts * weights
-            if weighted.sum() > 0:
-                counts = weighted
-    return normalise(counts)
 
 
 class Tracker:
@@ -180,17 +132,7 @@ class Tracker:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def _model_for(self, frame: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None) -> np.ndarray:
-        p = self.params
-        x1, y1, x2, y2 = box_xyxy
-        patch = frame[y1:y2, x1:x2]
-        if not p.background_weighting:
-            return reference_model(patch, mask, bin_scheme(p))
-        margin_x = int(round((x2 - x1) * p.surround_pct / 100.0))
-        margin_y = int(round((y2 - y1) * p.surround_pct / 100.0))
-        sx1, sy1 = max(0, x1 - margin_x), max(0, y1 - margin_y)
-        sx2, sy2 = min(self.width, x2 + margin_x), min(self.height, y2 + margin_y)
-        return reference_model(patch, mask, bin_scheme(p), frame[sy1:sy2, sx1:sx2],
-                               (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1))
+        return hue_model(frame, box_xyxy, mask, self.params)
 
     def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None, *,
                      from_detector: bool = False) -> None:
@@ -329,17 +271,7 @@ class Tracker:
         if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
             outcome = self._swarm_search(track, frame, iterations_only_start=True)
             return float(outcome.best_appearance[0])
-        window = np.concatenate([track.centre, track.size])[None]
-        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
-        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
-        x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
-        x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
-        x2, y2 = min(self.width, int(x2) + 1), min(self.height, int(y2) + 1)
-        scheme = bin_scheme(p)
-        integral = IntegralHistogram(bin_image(frame[y1:y2, x1:x2], scheme), scheme.n_bins, (x1, y1))
-        similarity = window_similarity(integral, window, track.model, surround_weight=surround,
-                                       surround_pct=p.surround_pct)
-        return float(fitness_from_similarity(similarity, p.fitness_eps)[0])
+        return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
 
     def _changing(self, box_xywh: np.ndarray) -> bool:
         changed = None if self.detector is None else self.detector.changed_mask
@@ -371,7 +303,7 @@ class Tracker:
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
 
-    def _search_discriminative(self, track: _Track, frame: np.ndarray) -> _SearchResult:
+    def _search_discriminative(self, track: _Track, frame: np.ndarray) -> SearchResult:
         p = self.params
         outcome = self._swarm_search(track, frame)
         size = track.size
@@ -388,14 +320,14 @@ class Tracker:
             search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
         )
         if chosen < 0:
-            return _SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
+            return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
         best = outcome.best_xys[chosen]
         scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
         window = np.concatenate([best[:2], size * scale])
         motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
-        return _SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
+        return SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
 
-    def _apply_discriminative(self, track: _Track, frame: np.ndarray, result: _SearchResult) -> None:
+    def _apply_discriminative(self, track: _Track, frame: np.ndarray, result: SearchResult) -> None:
         p = self.params
         if result.window_cxcywh is None:
             # Lost: stay where last seen (a target that turned is not where its old velocity
@@ -419,86 +351,14 @@ class Tracker:
             fresh = build_model(frame, track.box_xywh(), model_settings(p))
             track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
 
-    def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
+    def _search(self, track: _Track, frame: np.ndarray) -> SearchResult:
         p = self.params
         if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
             return self._search_discriminative(track, frame)
-        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
-        shift_px = p.shift_px * widen
-        scale = p.scale_pct / 100.0
-        if p.predict_motion and (self.single_target or track.lost_frames <= p.max_lost_frames):
-            predicted = track.centre + track.velocity
-        else:
-            predicted = track.centre.copy()
-        # A prediction off the frame (a fast or lost track) searches from the nearest edge.
-        predicted = np.clip(predicted, 0.0, [self.width - 1.0, self.height - 1.0])
-        w, h = track.size
-        # With size memory the search may always grow back to the reference size, so a window
-        # that shrank onto the visible part of a partly hidden target can recover at once.
-        w_ref, h_ref = track.reference_size if p.size_memory > 0 else track.size
-        reach_px = max(shift_px * p.search_factor, 1.0)
-        size_reach = min(scale * p.search_factor, 0.95)
-        lower = np.array([max(predicted[0] - reach_px, 0.0), max(predicted[1] - reach_px, 0.0),
-                          max(p.min_window_px, w * (1 - size_reach)), max(p.min_window_px, h * (1 - size_reach))])
-        upper = np.array([min(predicted[0] + reach_px, self.width - 1.0), min(predicted[1] + reach_px, self.height - 1.0),
-                          max(min(max(w, w_ref) * (1 + size_reach), self.width), p.min_window_px),
-                          max(min(max(h, h_ref) * (1 + size_reach), self.height), p.min_window_px)])
-        upper = np.maximum(upper, lower)
-        predicted = np.clip(predicted, lower[:2], upper[:2])
+        return run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
+                              single_target=self.single_target, rng=self.rng)
 
-        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
-        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
-        rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
-        ry1 = int(max(0, np.floor(lower[1] - upper[3] * grow / 2 - 1)))
-        rx2 = int(min(self.width, np.ceil(upper[0] + upper[2] * grow / 2 + 1)))
-        ry2 = int(min(self.height, np.ceil(upper[1] + upper[3] * grow / 2 + 1)))
-        scheme = bin_scheme(p)
-        integral = IntegralHistogram(bin_image(frame[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1))
-        model = track.model
-
-        def fitness_fn(windows: np.ndarray) -> np.ndarray:
-            similarity = window_similarity(integral, windows, model, surround_weight=surround,
-                                           surround_pct=p.surround_pct)
-            return fitness_from_similarity(similarity, p.fitness_eps)
-
-        n = p.particles
-        spread = np.array([shift_px, shift_px, scale, scale])
-        offsets = self.rng.uniform(-1.0, 1.0, size=(n, 4)) * spread
-        start = np.empty((n, 4))
-        start[:, :2] = predicted + offsets[:, :2]
-        start[:, 2:] = np.array([w, h]) * (1.0 + offsets[:, 2:])
-        start[0] = [predicted[0], predicted[1], w, h]  # the prediction itself is always tried
-        if p.size_memory > 0 and n > 1:
-            start[1] = [predicted[0], predicted[1], w_ref, h_ref]
-        settings = PsoSettings(
-            inertia=p.inertia, cognitive=p.cognitive, social=p.social,
-            v_max=np.maximum(p.velocity_clamp * (upper - lower), 1e-6), lower=lower, upper=upper,
-            topology=p.topology,
-        )
-        swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, self.rng)
-
-        candidates = np.flatnonzero((swarm.best_fitness >= p.fitness_threshold)
-                                    & (similarity_of(swarm.best_fitness)
-                                       >= p.relative_threshold * similarity_of(np.array(track.typical_fitness))))
-        frames_since = track.lost_frames + 1
-        motion = (swarm.best_positions[candidates, :2] - track.last_centre) / frames_since
-        pick = select_candidate(motion, swarm.best_fitness[candidates], np.zeros(2), track.velocity,
-                                method=p.selection, eps=p.fitness_eps, motion_sigma_px=p.motion_sigma_px)
-        chosen = int(candidates[pick]) if pick >= 0 else -1
-        trace = SwarmTrace(
-            track_id=track.track_id,
-            positions_xywh=cxcywh_to_xywh(history), fitness=history_fitness,
-            best_xywh=cxcywh_to_xywh(swarm.best_positions), best_fitness=swarm.best_fitness.copy(),
-            candidates=candidates, chosen=chosen,
-            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
-        )
-        if chosen < 0:
-            return _SearchResult(trace, None, float(swarm.best_fitness.max()), np.zeros(2))
-        window = swarm.best_positions[chosen].copy()
-        counts = integral.counts(windows_to_xyxy(window[None]))[0] if p.model_update > 0 else None
-        return _SearchResult(trace, window, float(swarm.best_fitness[chosen]), motion[pick], counts)
-
-    def _apply(self, track: _Track, result: _SearchResult) -> None:
+    def _apply(self, track: _Track, result: SearchResult) -> None:
         p = self.params
         if result.window_cxcywh is None:
             track.lost_frames += 1

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -81,3 +81,42 @@ class FrameUpdate:
     detections: Detections
     params: TrackerParams
     ended_track_ids: tuple[int, ...] = field(default=())
+
+
+class TrackLike(Protocol):
+    """What the pure stages read of a track (the tracker's mutable `_Track`); they never write it.
+
+    centre, size, velocity, last_centre, reference_size: (2,) pixels (per frame);
+    model: the hue reference histogram (n_bins,).
+    """
+
+    track_id: int
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray
+    model: np.ndarray
+    first_frame: int
+    last_centre: np.ndarray
+    reference_size: np.ndarray
+    lost_frames: int
+    fitness: float
+    typical_fitness: float
+    still_frames: int
+    tracked: bool
+    from_detector: bool
+    detector_misses: int
+
+    def box_xywh(self) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """One track's search in one frame: its trace, the chosen window (cx, cy, w, h) or None
+    when no candidate passed, that window's fitness (the best one when none passed), the
+    target's shift per frame, and the chosen window's histogram counts for a model update."""
+
+    trace: SwarmTrace
+    window_cxcywh: np.ndarray | None
+    fitness: float
+    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    model_counts: np.ndarray | None = None
