@@ -11,19 +11,26 @@ import cv2
 import numpy as np
 
 from .appearance import (
-    bhattacharyya,
     normalise,
 )
-from .births import distinct_part, share_set, surround_similarity
-from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
+from .boxes import clip_xywh, cxcywh_to_xywh, xywh_to_cxcywh
 from .hue_search import (
     bin_scheme,
     hue_fitness_here,
     hue_model,
-    reference_model,
     run_hue_search,
 )
-from .lifecycle import PendingBirth, assign_detections, confirm_births
+from .lifecycle import (
+    MotionBirth,
+    PendingBirth,
+    assign_detections,
+    detector_births,
+    followed_box,
+    motion_births,
+    settlement,
+    still_frames_after,
+    tracks_to_end,
+)
 from .motion import MotionDetector
 from .params import TrackerParams
 from .people import detect_people, people_hog
@@ -66,15 +73,6 @@ class _Track:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
 
 
-@dataclass
-class _Birth:
-    """A detection seen in consecutive frames, not yet a track."""
-
-    box_xywh: np.ndarray
-    first_centre: np.ndarray
-    frames: int = 1
-
-
 class Tracker:
     """Tracks one target from `init_xywh`, or every moving object when it is None.
 
@@ -93,7 +91,7 @@ class Tracker:
             raise ValueError(f"init box must have width and height >= 1 px, got {list(init_xywh or ())}")
         self.detector = None if self.single_target else MotionDetector(params)
         self.tracks: list[_Track] = []
-        self._births: list[_Birth] = []
+        self._births: list[MotionBirth] = []
         self._next_id = 1
         self.frame_index = 0
         self.external_detections: Detections | None = None
@@ -156,114 +154,36 @@ class Tracker:
         ))
         self._next_id += 1
 
-    def _outside_frame(self, track: _Track) -> bool:
-        margin = self.params.border_px
-        cx, cy = track.centre
-        return bool(cx < -margin or cy < -margin or cx > self.width + margin or cy > self.height + margin)
-
-    def _births_from(self, frame: np.ndarray, detections: Detections) -> None:
-        """Unmatched detections that persist and move for `birth_frames` frames start tracks."""
-        p = self.params
-        boxes = detections.boxes_xywh
-        if len(boxes) and self.tracks:
-            grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
-            track_boxes = cxcywh_to_xywh(np.array([np.concatenate([t.centre, t.size * grow]) for t in self.tracks]))
-            overlap = iou_matrix_xywh(boxes, track_boxes)
-            centres = xywh_to_cxcywh(boxes)[:, :2]
-            inside = np.array([[_contains(tb, c) for tb in track_boxes] for c in centres])
-            track_in_det = np.array([[_contains(b, t.centre) for t in self.tracks] for b in boxes])
-            unmatched = ~((overlap > 0.0) | inside | track_in_det).any(axis=1)
-            boxes = boxes[unmatched]
-        boxes = np.array([b for b in boxes if not self._reacquire(frame, b)]).reshape(-1, 4)
-        births: list[_Birth] = []
-        for box in boxes:
-            centre = box[:2] + box[2:] / 2
-            previous = None
-            if self._births:
-                ious = iou_matrix_xywh(box, np.array([b.box_xywh for b in self._births]))[0]
-                if ious.max() >= 0.3:
-                    previous = self._births[int(np.argmax(ious))]
-            steady = previous is not None and bool(np.all(
-                np.abs(box[2:] / np.maximum(previous.box_xywh[2:], 1.0) - 1.0) <= p.birth_size_change))
-            birth = _Birth(box, previous.first_centre, previous.frames + 1) if previous is not None and steady \
-                else _Birth(box, centre)
-            moved = float(np.linalg.norm(centre - birth.first_centre))
-            if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
-                distinct = self._distinct_part(frame, box)
-                if distinct is not None and self._changing(distinct[0]) and self._stands_out(frame, distinct[0]):
-                    self._start_track(frame, *distinct)
-            else:
-                births.append(birth)
-        self._births = births
-
-    def _reacquire(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
-        """Move the lost track whose model best matches a new, changing detection onto it."""
-        p = self.params
-        lost = [t for t in self.tracks if not t.tracked]
-        if not lost or p.reacquire_similarity > 1.0 or not self._changing(box_xywh):
-            return False
-        x, y, w, h = (int(v) for v in box_xywh)
-        scheme = bin_scheme(p)
-        mask = None if self.detector is None or self.detector.foreground_mask is None \
-            else self.detector.foreground_mask[y:y + h, x:x + w]
-        observed = reference_model(frame[y:y + h, x:x + w], mask, scheme)
-        similarity = np.array([float(bhattacharyya(observed, t.model)) for t in lost])
-        best = int(np.argmax(similarity))
-        if similarity[best] < p.reacquire_similarity:
-            return False
-        track = lost[best]
-        centre = xywh_to_cxcywh(box_xywh)
-        track.centre = centre[:2].copy()
-        track.velocity = np.zeros(2)
-        return True
+    def _motion_births(self, frame: np.ndarray, detections: Detections) -> None:
+        """Births, and re-acquisitions of lost tracks, from this frame's motion detections."""
+        step = motion_births(frame, detections, self.tracks, self._births, self.params)
+        for index, box in step.reacquired:
+            track = self.tracks[index]
+            track.centre = xywh_to_cxcywh(box)[:2].copy()
+            track.velocity = np.zeros(2)
+        for box, mask in step.starts:
+            self._start_track(frame, box, mask)
+        self._births = step.pending
 
     def _settle(self, frame: np.ndarray, detections: Detections) -> None:
-        """Young tracks adopt a larger detection around them: a track born from a fragment of
-        an object (half absorbed into the background) gets the whole object and its colours."""
+        """Young tracks adopt a larger detection around them (see lifecycle.settlement)."""
         p = self.params
-        if not len(detections) or p.settle_frames == 0:
-            return
-        areas = detections.boxes_xywh[:, 2] * detections.boxes_xywh[:, 3]
         for track in self.tracks:
-            if not track.tracked or self.frame_index - track.first_frame >= p.settle_frames:
+            found = settlement(frame, detections, track, self.frame_index, p)
+            if found is None:
                 continue
-            around = [i for i, box in enumerate(detections.boxes_xywh) if _contains(box, track.centre)]
-            if not around:
-                continue
-            best = max(around, key=lambda i: areas[i])
-            distinct = self._distinct_part(frame, detections.boxes_xywh[best])
-            if distinct is None:
-                continue
-            box, mask = distinct
-            if box[2] * box[3] <= 1.3 * float(np.prod(track.size)) or not self._stands_out(frame, box):
-                continue
-            x1, y1 = int(box[0]), int(box[1])
-            x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
-            patch_mask = mask[y1:y2, x1:x2].copy()
-            centre = xywh_to_cxcywh(box)
+            centre = xywh_to_cxcywh(found.box_xywh)
             track.centre, track.size = centre[:2].copy(), centre[2:].copy()
             track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
-            track.reference_bgr, track.reference_box, track.reference_mask = frame, (x1, y1, x2, y2), patch_mask
-            track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
+            track.reference_bgr, track.reference_box, track.reference_mask = frame, found.box_xyxy, found.patch_mask
+            track.model = self._model_for(frame, found.box_xyxy, found.patch_mask if p.model_mask else None)
 
-    def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """A detection's box and moving-pixel mask, cut down to its distinctive colours."""
-        p = self.params
-        mask = self.detector.foreground_mask if self.detector is not None else None
-        if mask is None:
-            raise RuntimeError("distinct parts need the motion detector")
-        if p.distinct_share <= 0:
-            return box_xywh, mask
-        return distinct_part(frame, box_xywh, mask, bin_scheme(p), surround_pct=p.surround_pct,
-                             rare_share=p.distinct_share, min_pixels=p.min_area_px // 2)
-
-    def _count_still(self) -> None:
-        mask = self.detector.foreground_mask if self.detector is not None else None
+    def _count_still(self, detections: Detections) -> None:
+        mask = detections.foreground_mask
         if mask is None or self.params.max_still_frames == 0:
             return
         for track in self.tracks:
-            moving = share_set(mask, track.box_xywh()) >= self.params.still_coverage
-            track.still_frames = 0 if moving else track.still_frames + 1
+            track.still_frames = still_frames_after(mask, track, self.params)
 
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
@@ -272,16 +192,6 @@ class Tracker:
             outcome = self._swarm_search(track, frame, iterations_only_start=True)
             return float(outcome.best_appearance[0])
         return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
-
-    def _changing(self, box_xywh: np.ndarray) -> bool:
-        changed = None if self.detector is None else self.detector.changed_mask
-        share = self.params.birth_change_share
-        return changed is None or share <= 0 or share_set(changed, box_xywh) >= share
-
-    def _stands_out(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
-        p = self.params
-        return p.birth_max_similarity >= 1.0 or surround_similarity(
-            frame, box_xywh, bin_scheme(p), surround_pct=p.surround_pct) <= p.birth_max_similarity
 
     # -- search ------------------------------------------------------------------------------
 
@@ -428,10 +338,10 @@ class Tracker:
             self._follow_detections(people)
         if self.detector is not None:
             self._settle(frame_bgr, detections)
-            self._count_still()
+            self._count_still(detections)
         ended = self._end_tracks()
         if self.detector is not None and p.births != "detector":
-            self._births_from(frame_bgr, detections)
+            self._motion_births(frame_bgr, detections)
         if people is not None:
             self._births_from_detector(frame_bgr, people)
         # Boxes are reported as the part inside the frame, as annotations are.
@@ -474,10 +384,7 @@ class Tracker:
                                  min_iou=p.detection_match_iou)
         for ti, di in link.pairs:
             track = self.tracks[int(ti)]
-            box = xywh_to_cxcywh(boxes_xywh[int(di)])
-            weight = p.detection_weight if track.tracked else 1.0
-            track.centre = (1 - weight) * track.centre + weight * box[:2]
-            track.size = (1 - weight) * track.size + weight * box[2:]
+            track.centre, track.size = followed_box(track, boxes_xywh[int(di)], p)
             track.reference_size = track.size.copy()
             track.last_centre = track.centre.copy()
             if not track.tracked:
@@ -488,12 +395,7 @@ class Tracker:
     def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
         """Detections that belong to no track and persist `birth_frames` detector runs start
         tracks (people who stand still from the first frame are never in a motion mask)."""
-        p = self.params
-        grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
-        track_boxes = np.array([cxcywh_to_xywh(np.concatenate([t.centre, t.size * grow])) for t in self.tracks])
-        free = assign_detections(track_boxes.reshape(-1, 4), boxes_xywh, min_iou=p.detection_match_iou).unmatched
-        self._pending, born = confirm_births(self._pending, boxes_xywh[free], min_iou=p.detection_match_iou,
-                                             birth_hits=p.birth_frames)
+        self._pending, born = detector_births(self.tracks, self._pending, boxes_xywh, self.params)
         for box in born:
             self._start_track(frame, box, None, from_detector=True)
             if self.tracks and self.tracks[-1].from_detector and self.tracks[-1].first_frame == self.frame_index:
@@ -505,25 +407,6 @@ class Tracker:
     def _end_tracks(self) -> tuple[int, ...]:
         if self.single_target:
             return ()
-        p = self.params
-        ended: set[int] = set()
-        for track in self.tracks:
-            if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)) \
-                    or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames) \
-                    or (p.detector_max_misses and track.from_detector and track.detector_misses >= p.detector_max_misses):
-                ended.add(track.track_id)
-        tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
-        if len(tracked) > 1:
-            overlap = iou_matrix_xywh(np.array([t.box_xywh() for t in tracked]),
-                                      np.array([t.box_xywh() for t in tracked]))
-            for i in range(len(tracked)):
-                for j in range(i + 1, len(tracked)):
-                    if overlap[i, j] > p.duplicate_iou:
-                        ended.add(max(tracked[i].track_id, tracked[j].track_id))
+        ended = tracks_to_end(self.tracks, self.params, (self.width, self.height))
         self.tracks = [t for t in self.tracks if t.track_id not in ended]
-        return tuple(sorted(ended))
-
-
-def _contains(box_xywh: np.ndarray, point: np.ndarray) -> bool:
-    return bool(box_xywh[0] <= point[0] <= box_xywh[0] + box_xywh[2]
-                and box_xywh[1] <= point[1] <= box_xywh[1] + box_xywh[3])
+        return ended
