@@ -24,7 +24,7 @@ from .bayes import select_candidate
 from .boxes import cxcywh_to_xywh
 from .params import TrackerParams
 from .pso import PsoSettings, run_pso
-from .types import SearchResult, SwarmTrace, TrackLike
+from .types import SearchResult, SwarmTrace, TrackFix, TrackLike
 
 
 def bin_scheme(params: TrackerParams) -> BinScheme:
@@ -248,3 +248,42 @@ def hue_fitness_here(frame_bgr: np.ndarray, track: TrackLike, params: TrackerPar
     similarity = window_similarity(integral, window, track.model, surround_weight=surround,
                                    surround_pct=p.surround_pct)
     return float(fitness_from_similarity(similarity, p.fitness_eps)[0])
+
+
+def typical_after(typical_fitness: float, fitness: float, memory: float) -> float:
+    """A track's typical fitness after a match: its EMA (rate `memory`), the match itself at first."""
+    return fitness if typical_fitness == 0 else (1 - memory) * typical_fitness + memory * fitness
+
+
+def hue_fix(track: TrackLike, result: SearchResult, params: TrackerParams, *, single_target: bool) -> TrackFix:
+    """A track's state after its hue search: lost (coasting on its velocity while it may) when
+    nothing passed; on the chosen window otherwise, keeping its size and predicted motion when
+    the window holds under `occlusion_area` of the reference area (a partly hidden target).
+    `learn` says the window's histogram counts are there to update the model with."""
+    p = params
+    if result.window_cxcywh is None:
+        lost_frames = track.lost_frames + 1
+        keeps_moving = p.predict_motion and (single_target is False or lost_frames <= p.max_lost_frames)
+        centre = track.centre + track.velocity if keeps_moving else track.centre
+        return TrackFix(centre, track.size, track.velocity, track.last_centre, track.reference_size,
+                        lost_frames, False, result.fitness, track.typical_fitness)
+    window = result.window_cxcywh
+    area_share = float(np.prod(window[2:]) / max(np.prod(track.reference_size), 1e-9))
+    velocity, reference_size = track.velocity, track.reference_size
+    if area_share < p.occlusion_area:
+        # Only part of the target is in view (behind an occluder or the frame's edge): the
+        # window fits the visible part, so keep the target's size and predicted motion.
+        centre = track.centre + (track.velocity if p.predict_motion else 0.0)
+        size = track.reference_size.copy()
+    else:
+        centre, size = window[:2], window[2:]
+        velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+        reference_size = (1 - p.size_memory) * track.reference_size + p.size_memory * size
+    learn = result.model_counts is not None and bool(result.model_counts.sum() > 0)
+    return TrackFix(centre, size, velocity, centre.copy(), reference_size, 0, True, result.fitness,
+                    typical_after(track.typical_fitness, result.fitness, p.fitness_memory), learn)
+
+
+def blend_hue_model(model: np.ndarray, counts: np.ndarray, rate: float) -> np.ndarray:
+    """The reference histogram with share `rate` replaced by the chosen window's (normalised) counts."""
+    return (1 - rate) * model + rate * normalise(counts)

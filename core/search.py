@@ -12,8 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .boxes import cxcywh_to_xywh
+from .hue_search import typical_after
+from .params import TrackerParams
 from .pso import PsoSettings, run_pso
 from .target_model import ModelSettings, RegionScorer, TargetModel
+from .types import SearchResult, SwarmTrace, TrackFix, TrackLike
 
 
 @dataclass(frozen=True)
@@ -102,3 +106,75 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
     best_appearance = scorer.appearance(windows_of(swarm.best_positions, size_wh))
     return SearchOutcome(history, history_fitness, swarm.best_positions, swarm.best_fitness,
                          best_appearance, region, scorer)
+
+
+# -- from a track and the parameters to the search and back ------------------------------------
+
+
+def model_settings(params: TrackerParams) -> ModelSettings:
+    """The discriminative target model's settings."""
+    return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
+                         params.gradient_bins, params.gradient_cells, params.gradient_weight,
+                         params.template_px, params.template_weight)
+
+
+def discriminative_search(frame_bgr: np.ndarray, grey: np.ndarray, track: TrackLike, target_model: TargetModel,
+                          params: TrackerParams, rng: np.random.Generator, *, start_only: bool = False) -> SearchOutcome:
+    """The search around where the track is expected: moving on its velocity while tracked;
+    where it was last seen, ever wider, while lost. `start_only` scores the prediction alone."""
+    p = params
+    widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
+    predicted = track.centre + track.velocity if (p.predict_motion and track.tracked) else track.centre
+    search = ScaleSearch(
+        particles=1 if start_only else p.particles,
+        iterations=0 if start_only else p.iterations,
+        pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
+        search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
+        motion_penalty_max=p.motion_penalty_max, widen=widen,
+        lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames)
+    return run_search(frame_bgr, grey, predicted, track.size, target_model, model_settings(p), search, rng)
+
+
+def pick_discriminative(outcome: SearchOutcome, track: TrackLike, params: TrackerParams) -> SearchResult:
+    """The best posterior among personal bests whose appearance is at least `relative_threshold`
+    of the track's typical one (all of them before it has one); its scale change smoothed."""
+    p = params
+    size = track.size
+    typical = track.typical_fitness
+    candidates = np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical) \
+        if typical > 0 else np.arange(len(outcome.best_appearance))
+    chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
+    rx1, ry1, rx2, ry2 = outcome.region_xyxy
+    trace = SwarmTrace(
+        track_id=track.track_id,
+        positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)), fitness=outcome.fitness,
+        best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)), best_fitness=outcome.best_fitness.copy(),
+        candidates=candidates, chosen=chosen,
+        search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
+    )
+    if chosen < 0:
+        return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
+    best = outcome.best_xys[chosen]
+    scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
+    window = np.concatenate([best[:2], size * scale])
+    motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
+    return SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
+
+
+def discriminative_fix(track: TrackLike, result: SearchResult, params: TrackerParams) -> TrackFix:
+    """A track's state after its discriminative search. Lost: it stays where last seen (a target
+    that turned is not where its old velocity points) and its model is frozen. Found: it moves
+    onto the window; a match under `update_threshold` of its typical one (partly hidden, or a
+    look-alike) updates neither the typical match nor the model (`learn`)."""
+    p = params
+    if result.window_cxcywh is None:
+        return TrackFix(track.centre, track.size, track.velocity, track.last_centre, track.reference_size,
+                        track.lost_frames + 1, False, result.fitness, track.typical_fitness)
+    window = result.window_cxcywh
+    centre, size = window[:2].copy(), window[2:].copy()
+    velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+    uncertain = track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness
+    typical = track.typical_fitness if uncertain else \
+        typical_after(track.typical_fitness, result.fitness, p.fitness_memory)
+    return TrackFix(centre, size, velocity, centre.copy(), track.reference_size, 0, True, result.fitness,
+                    typical, learn=not uncertain and p.learning_rate > 0)

@@ -10,13 +10,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .appearance import (
-    normalise,
-)
 from .boxes import clip_xywh, cxcywh_to_xywh, xywh_to_cxcywh
 from .hue_search import (
     bin_scheme,
+    blend_hue_model,
     hue_fitness_here,
+    hue_fix,
     hue_model,
     run_hue_search,
 )
@@ -34,15 +33,9 @@ from .lifecycle import (
 from .motion import MotionDetector
 from .params import TrackerParams
 from .people import detect_people, people_hog
-from .search import ScaleSearch, run_search, windows_of
-from .target_model import ModelSettings, TargetModel, blend_models, build_model
-from .types import Detections, FrameUpdate, SearchResult, SwarmTrace, TrackOutput
-
-
-def model_settings(params: TrackerParams) -> ModelSettings:
-    return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
-                         params.gradient_bins, params.gradient_cells, params.gradient_weight,
-                         params.template_px, params.template_weight)
+from .search import discriminative_fix, discriminative_search, model_settings, pick_discriminative
+from .target_model import TargetModel, blend_models, build_model
+from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackOutput
 
 
 @dataclass
@@ -188,117 +181,49 @@ class Tracker:
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
-        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-            outcome = self._swarm_search(track, frame, iterations_only_start=True)
+        if self._discriminative(track) and track.target_model is not None:
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, track.target_model, p, self.rng,
+                                            start_only=True)
             return float(outcome.best_appearance[0])
         return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
 
     # -- search ------------------------------------------------------------------------------
 
-    def _swarm_search(self, track: _Track, frame: np.ndarray, *, iterations_only_start: bool = False):
-        """The discriminative search around where the track is expected: moving on its
-        velocity while tracked; where it was last seen, ever wider, while lost."""
-        p = self.params
-        assert track.target_model is not None
-        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
-        predicted = track.centre + track.velocity if (p.predict_motion and track.tracked) else track.centre
-        search = ScaleSearch(
-            particles=1 if iterations_only_start else p.particles,
-            iterations=0 if iterations_only_start else p.iterations,
-            pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
-            search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
-            motion_penalty_max=p.motion_penalty_max, widen=widen,
-            lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames)
-        if self._grey is None:
+    def _grey_frame(self, frame: np.ndarray) -> np.ndarray:
+        if self._grey is None:  # one conversion per frame, shared by the tracks' searches
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
+        return self._grey
 
-    def _search_discriminative(self, track: _Track, frame: np.ndarray) -> SearchResult:
-        p = self.params
-        outcome = self._swarm_search(track, frame)
-        size = track.size
-        typical = track.typical_fitness
-        candidates = np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical) \
-            if typical > 0 else np.arange(len(outcome.best_appearance))
-        chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
-        rx1, ry1, rx2, ry2 = outcome.region_xyxy
-        trace = SwarmTrace(
-            track_id=track.track_id,
-            positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)), fitness=outcome.fitness,
-            best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)), best_fitness=outcome.best_fitness.copy(),
-            candidates=candidates, chosen=chosen,
-            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
-        )
-        if chosen < 0:
-            return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
-        best = outcome.best_xys[chosen]
-        scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
-        window = np.concatenate([best[:2], size * scale])
-        motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
-        return SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
+    def _discriminative(self, track: _Track) -> bool:
+        return self._fitness_kind(track) == "discriminative" and track.target_model is not None
 
-    def _apply_discriminative(self, track: _Track, frame: np.ndarray, result: SearchResult) -> None:
+    def _search_and_fix(self, track: _Track, frame: np.ndarray) -> SwarmTrace:
+        """One track's search in this frame, stored as its new state; returns the search's trace."""
         p = self.params
-        if result.window_cxcywh is None:
-            # Lost: stay where last seen (a target that turned is not where its old velocity
-            # points), keep the model frozen, search ever wider from there.
-            track.lost_frames += 1
-            track.tracked = False
-            track.fitness = result.fitness
-            return
-        window = result.window_cxcywh
-        track.centre, track.size = window[:2].copy(), window[2:].copy()
-        track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
-        track.last_centre = track.centre.copy()
-        track.lost_frames = 0
-        track.tracked = True
-        track.fitness = result.fitness
-        if track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness:
-            return  # an uncertain match (partly hidden, or a look-alike): learn nothing from it
-        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
-            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
-        if p.learning_rate > 0 and track.target_model is not None:
-            fresh = build_model(frame, track.box_xywh(), model_settings(p))
-            track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
-
-    def _search(self, track: _Track, frame: np.ndarray) -> SearchResult:
-        p = self.params
-        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-            return self._search_discriminative(track, frame)
-        return run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
-                              single_target=self.single_target, rng=self.rng)
-
-    def _apply(self, track: _Track, result: SearchResult) -> None:
-        p = self.params
-        if result.window_cxcywh is None:
-            track.lost_frames += 1
-            track.tracked = False
-            track.fitness = result.fitness
-            keeps_moving = p.predict_motion and (self.single_target is False or track.lost_frames <= p.max_lost_frames)
-            if keeps_moving:
-                track.centre = track.centre + track.velocity
-            return
-        window = result.window_cxcywh
-        area_share = float(np.prod(window[2:]) / max(np.prod(track.reference_size), 1e-9))
-        if area_share < p.occlusion_area:
-            # Only part of the target is in view (behind an occluder or the frame's edge): the
-            # window fits the visible part, so keep the target's size and predicted motion.
-            predicted = track.centre + (track.velocity if p.predict_motion else 0.0)
-            track.centre = predicted
-            track.size = track.reference_size.copy()
+        if self._discriminative(track):
+            assert track.target_model is not None
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, track.target_model, p, self.rng)
+            result = pick_discriminative(outcome, track, p)
+            fix = discriminative_fix(track, result, p)
+            self._store(track, fix)
+            if fix.learn and track.target_model is not None:
+                fresh = build_model(frame, track.box_xywh(), model_settings(p))
+                track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
-            track.centre = window[:2]
-            track.size = window[2:]
-            track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
-            track.reference_size = (1 - p.size_memory) * track.reference_size + p.size_memory * track.size
-        track.last_centre = track.centre.copy()
-        track.lost_frames = 0
-        track.tracked = True
-        track.fitness = result.fitness
-        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
-            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
-        if result.model_counts is not None and result.model_counts.sum() > 0:
-            track.model = (1 - p.model_update) * track.model + p.model_update * normalise(result.model_counts)
+            result = run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
+                                    single_target=self.single_target, rng=self.rng)
+            fix = hue_fix(track, result, p, single_target=self.single_target)
+            self._store(track, fix)
+            if fix.learn and result.model_counts is not None:
+                track.model = blend_hue_model(track.model, result.model_counts, p.model_update)
+        return result.trace
+
+    @staticmethod
+    def _store(track: _Track, fix: TrackFix) -> None:
+        track.centre, track.size, track.velocity = fix.centre, fix.size, fix.velocity
+        track.last_centre, track.reference_size = fix.last_centre, fix.reference_size
+        track.lost_frames, track.tracked = fix.lost_frames, fix.tracked
+        track.fitness, track.typical_fitness = fix.fitness, fix.typical_fitness
 
     # -- per frame ---------------------------------------------------------------------------
 
@@ -326,13 +251,7 @@ class Tracker:
             if self.tracks:
                 self.tracks[0].fitness = self._fitness_here(self.tracks[0], frame_bgr)
         else:
-            for track in self.tracks:
-                result = self._search(track, frame_bgr)
-                if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-                    self._apply_discriminative(track, frame_bgr, result)
-                else:
-                    self._apply(track, result)
-                swarms.append(result.trace)
+            swarms = [self._search_and_fix(track, frame_bgr) for track in self.tracks]
         people = self._object_detections(frame_bgr)
         if people is not None:
             self._follow_detections(people)

@@ -120,3 +120,23 @@ class SearchResult:
     fitness: float
     motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
     model_counts: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TrackFix:
+    """A track's state after one frame's search, for the tracker to store.
+
+    centre, size, velocity, last_centre, reference_size: (2,) pixels (per frame);
+    learn: whether the track's appearance model learns from this frame's window.
+    """
+
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray
+    last_centre: np.ndarray
+    reference_size: np.ndarray
+    lost_frames: int
+    tracked: bool
+    fitness: float
+    typical_fitness: float
+    learn: bool = False
