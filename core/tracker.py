@@ -1,6 +1,11 @@
-"""The tracker: per frame, a PSO search per track over hue-histogram fitness, then the Bayes
-filter's pick among the candidates; in multi-target mode tracks are born from motion
-detections and end when they leave the frame or stay lost.
+"""The tracker: the state the pure stages work on, and their order per frame.
+
+detection (core/motion.py's MotionDetector, or an object detector's boxes) -> search per
+track (core/hue_search.py: the paper's hue PSO and Bayes pick; core/search.py: the
+discriminative search) -> lifecycle (core/lifecycle.py: corrections from detections,
+settling, ends, births). The stages return decisions and new values; only this module
+writes them into the tracks, and it holds the random generator, the pending births and the
+object detector.
 """
 
 from __future__ import annotations
@@ -181,8 +186,9 @@ class Tracker:
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
-        if self._discriminative(track) and track.target_model is not None:
-            outcome = discriminative_search(frame, self._grey_frame(frame), track, track.target_model, p, self.rng,
+        target_model = track.target_model
+        if self._fitness_kind(track) == "discriminative" and target_model is not None:
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng,
                                             start_only=True)
             return float(outcome.best_appearance[0])
         return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
@@ -194,15 +200,12 @@ class Tracker:
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return self._grey
 
-    def _discriminative(self, track: _Track) -> bool:
-        return self._fitness_kind(track) == "discriminative" and track.target_model is not None
-
     def _search_and_fix(self, track: _Track, frame: np.ndarray) -> SwarmTrace:
         """One track's search in this frame, stored as its new state; returns the search's trace."""
         p = self.params
-        if self._discriminative(track):
-            assert track.target_model is not None
-            outcome = discriminative_search(frame, self._grey_frame(frame), track, track.target_model, p, self.rng)
+        target_model = track.target_model
+        if self._fitness_kind(track) == "discriminative" and target_model is not None:
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng)
             result = pick_discriminative(outcome, track, p)
             fix = discriminative_fix(track, result, p)
             self._store(track, fix)

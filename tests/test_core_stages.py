@@ -1,0 +1,161 @@
+"""The tracker's pure stages on hand-made inputs: exact decisions of the motion lifecycle, the
+hue search's bounds, and the masks the motion detector hands on in its Detections."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from core.boxes import cxcywh_to_xywh
+from core.hue_search import hue_bounds, scatter
+from core.lifecycle import (
+    MotionBirth,
+    distinct_box,
+    motion_births,
+    outside_frame,
+    settlement,
+    still_frames_after,
+    tracks_to_end,
+)
+from core.motion import MotionDetector
+from core.params import make_params
+from core.types import Detections
+
+SIZE = (160, 120)
+
+
+@dataclass
+class FakeTrack:
+    """Just the fields the stages read (core.types.TrackLike)."""
+
+    track_id: int
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    model: np.ndarray = field(default_factory=lambda: np.full(20, 0.05))
+    first_frame: int = 0
+    last_centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    reference_size: np.ndarray = field(default_factory=lambda: np.ones(2))
+    lost_frames: int = 0
+    fitness: float = 0.0
+    typical_fitness: float = 0.0
+    still_frames: int = 0
+    tracked: bool = True
+    from_detector: bool = False
+    detector_misses: int = 0
+
+    def box_xywh(self) -> np.ndarray:
+        return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
+
+
+def _track(track_id: int, cx: float, cy: float, w: float = 20, h: float = 20, **kw: object) -> FakeTrack:
+    return FakeTrack(track_id, np.array([cx, cy], float), np.array([w, h], float), **kw)  # type: ignore[arg-type]
+
+
+def _scene() -> tuple[np.ndarray, np.ndarray]:
+    """A grey frame with a red 30x20 block at (60, 40) and its foreground mask."""
+    frame = np.full((SIZE[1], SIZE[0], 3), 90, np.uint8)
+    frame[40:60, 60:90] = (30, 30, 220)
+    mask = np.zeros(frame.shape[:2], np.uint8)
+    mask[40:60, 60:90] = 255
+    return frame, mask
+
+
+def test_the_motion_detector_hands_its_masks_on_in_its_detections() -> None:
+    detector = MotionDetector(make_params())
+    blank = np.full((SIZE[1], SIZE[0], 3), 90, np.uint8)
+    frame = blank.copy()
+    frame[40:60, 60:90] = 250
+    for _ in range(6):
+        detections = detector.apply(blank)
+    detections = detector.apply(frame)
+    assert detections.foreground_mask is detector.foreground_mask
+    assert detections.changed_mask is detector.changed_mask
+    assert len(detections) == 1
+    assert Detections.empty().foreground_mask is None and Detections.empty().changed_mask is None
+
+
+def test_tracks_end_when_lost_too_long_lost_outside_still_or_duplicated() -> None:
+    p = make_params({"max_lost_frames": 5, "max_still_frames": 10, "border_px": 0, "duplicate_iou": 0.5})
+    tracks = [
+        _track(1, 50, 50, lost_frames=6, tracked=False),  # lost too long
+        _track(2, -5, 50, lost_frames=1, tracked=False),  # lost outside the frame
+        _track(3, -5, 80, lost_frames=0, tracked=True),  # outside, but tracked: stays
+        _track(4, 120, 20, still_frames=11),  # still too long
+        _track(5, 120, 100, still_frames=11, from_detector=True),  # detector-born: stillness is no reason
+        _track(6, 80, 90), _track(7, 81, 90),  # duplicates: the younger (7) ends
+    ]
+    assert tracks_to_end(tracks, p, SIZE) == (1, 2, 4, 7)
+    assert [t.track_id for t in tracks] == [1, 2, 3, 4, 5, 6, 7]  # read, not written
+
+
+def test_outside_frame_counts_the_border() -> None:
+    assert not outside_frame(np.array([-3.0, 10]), SIZE, 5)
+    assert outside_frame(np.array([-6.0, 10]), SIZE, 5)
+    assert outside_frame(np.array([10.0, SIZE[1] + 6]), SIZE, 5)
+
+
+def test_still_frames_count_up_without_motion_and_reset_with_it() -> None:
+    _, mask = _scene()
+    p = make_params({"still_coverage": 0.5})
+    assert still_frames_after(mask, _track(1, 75, 50, 30, 20, still_frames=4), p) == 0
+    assert still_frames_after(mask, _track(1, 20, 20, still_frames=4), p) == 5
+
+
+def test_a_birth_starts_after_birth_frames_linked_frames_that_move() -> None:
+    frame, mask = _scene()
+    p = make_params({"birth_frames": 2, "birth_motion_px": 3.0, "birth_link_iou": 0.3, "distinct_share": 0.0,
+                     "birth_change_share": 0.0, "birth_max_similarity": 1.0, "reacquire_similarity": 1.01})
+    first = motion_births(frame, Detections(np.array([[56.0, 40, 30, 20]]), np.zeros(1), mask, None), [], [], p)
+    assert first.starts == [] and len(first.pending) == 1 and first.pending[0].frames == 1
+    second = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None), [],
+                           first.pending, p)
+    assert len(second.starts) == 1 and second.pending == [] and second.reacquired == []
+    np.testing.assert_array_equal(second.starts[0][0], [60.0, 40, 30, 20])
+    # Below birth_link_iou the detection is a new birth, not the old one's second frame.
+    strict = p.replace({"birth_link_iou": 0.9})
+    again = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None), [],
+                          first.pending, strict)
+    assert again.starts == [] and again.pending[0].frames == 1
+
+
+def test_a_detection_on_a_track_is_no_birth() -> None:
+    frame, mask = _scene()
+    p = make_params({"birth_frames": 1, "birth_motion_px": 0.0})
+    pending = [MotionBirth(np.array([60.0, 40, 30, 20]), np.array([70.0, 50]))]
+    step = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None),
+                         [_track(1, 75, 50)], pending, p)
+    assert step.starts == [] and step.pending == [] and step.reacquired == []
+
+
+def test_a_young_track_settles_on_a_detection_more_than_settle_area_factor_its_size() -> None:
+    frame, mask = _scene()
+    detections = Detections(np.array([[60.0, 40, 30, 20]]), np.array([600.0]), mask, None)
+    p = make_params({"distinct_share": 0.0, "birth_max_similarity": 1.0, "settle_frames": 10, "settle_area_factor": 1.3})
+    small = _track(1, 70, 50, 15, 15)  # 225 px against the detection's 600
+    found = settlement(frame, detections, small, 3, p)
+    assert found is not None and found.box_xyxy == (60, 40, 90, 60) and found.patch_mask.shape == (20, 30)
+    assert settlement(frame, detections, _track(1, 70, 50, 25, 20), 3, p) is None  # 500 * 1.3 > 600
+    assert settlement(frame, detections, small, 10, p) is None  # too old
+    assert settlement(frame, detections, small, 3, p.replace({"settle_area_factor": 3.0})) is None
+
+
+def test_distinct_parts_need_the_foreground_mask() -> None:
+    frame, _ = _scene()
+    with pytest.raises(RuntimeError, match="foreground mask"):
+        distinct_box(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1)), np.array([60.0, 40, 30, 20]),
+                     make_params())
+
+
+def test_hue_bounds_clamp_the_size_reach_and_stay_in_the_frame() -> None:
+    track = _track(1, 5, 60, 40, 40)
+    track.reference_size = np.array([40.0, 40.0])
+    p = make_params({"scale_pct": 60.0, "search_factor": 2.0, "size_reach_max": 0.5, "min_window_px": 2.0,
+                     "predict_motion": False, "shift_px": 10.0})
+    bounds = hue_bounds(track, p, SIZE, single_target=True)
+    np.testing.assert_allclose(bounds.lower, [0.0, 40.0, 20.0, 20.0])  # 40 * (1 - 0.5); x clipped at 0
+    np.testing.assert_allclose(bounds.upper, [25.0, 80.0, 60.0, 60.0])
+    start = scatter(bounds, 8, size_memory=0.0, rng=np.random.default_rng(0))
+    np.testing.assert_array_equal(start[0], [5.0, 60.0, 40.0, 40.0])  # the prediction is always tried
