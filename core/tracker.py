@@ -1,47 +1,46 @@
-"""The tracker: per frame, a PSO search per track over hue-histogram fitness, then the Bayes
-filter's pick among the candidates; in multi-target mode tracks are born from motion
-detections and end when they leave the frame or stay lost.
+"""The tracker: the state the pure stages work on, and their order per frame.
+
+detection (core/motion.py's MotionDetector, or an object detector's boxes) -> search per
+track (core/hue_search.py: the paper's hue PSO and Bayes pick; core/search.py: the
+discriminative search) -> lifecycle (core/lifecycle.py: corrections from detections,
+settling, ends, births). The stages return decisions and new values; only this module
+writes them into the tracks, and it holds the random generator, the pending births and the
+object detector.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from .appearance import (
-    BinScheme,
-    IntegralHistogram,
-    bhattacharyya,
-    bin_image,
-    fitness_from_similarity,
-    histogram,
-    normalise,
-    window_similarity,
-    windows_to_xyxy,
+from .boxes import clip_xywh, cxcywh_to_xywh, xywh_to_cxcywh
+from .hue_search import (
+    bin_scheme,
+    blend_hue_model,
+    hue_fitness_here,
+    hue_fix,
+    hue_model,
+    run_hue_search,
 )
-from .bayes import select_candidate
-from .births import distinct_part, share_set, surround_similarity
-from .boxes import clip_xywh, cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
-from .lifecycle import PendingBirth, assign_detections, confirm_births
+from .lifecycle import (
+    MotionBirth,
+    PendingBirth,
+    assign_detections,
+    detector_births,
+    followed_box,
+    motion_births,
+    settlement,
+    still_frames_after,
+    tracks_to_end,
+)
 from .motion import MotionDetector
 from .params import TrackerParams
 from .people import detect_people, people_hog
-from .pso import PsoSettings, run_pso
-from .search import ScaleSearch, run_search, windows_of
-from .target_model import ModelSettings, TargetModel, blend_models, build_model
-from .types import Detections, FrameUpdate, SwarmTrace, TrackOutput
-
-
-def bin_scheme(params: TrackerParams) -> BinScheme:
-    return BinScheme(params.hue_bins, params.sat_min, params.val_min, params.grey_bins)
-
-
-def model_settings(params: TrackerParams) -> ModelSettings:
-    return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
-                         params.gradient_bins, params.gradient_cells, params.gradient_weight,
-                         params.template_px, params.template_weight)
+from .search import discriminative_fix, discriminative_search, model_settings, pick_discriminative
+from .target_model import TargetModel, blend_models, build_model
+from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackOutput
 
 
 @dataclass
@@ -72,57 +71,6 @@ class _Track:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
 
 
-@dataclass
-class _Birth:
-    """A detection seen in consecutive frames, not yet a track."""
-
-    box_xywh: np.ndarray
-    first_centre: np.ndarray
-    frames: int = 1
-
-
-@dataclass
-class _SearchResult:
-    trace: SwarmTrace
-    window_cxcywh: np.ndarray | None
-    fitness: float
-    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    model_counts: np.ndarray | None = None
-
-
-def similarity_of(fitness: np.ndarray) -> np.ndarray:
-    """The similarity s behind a fitness F = 1 / sqrt(1 - s) (eq. 5-6): thresholds relative to a
-    track's typical match are taken on s, which is linear in histogram overlap, not on F."""
-    return 1.0 - 1.0 / np.maximum(np.asarray(fitness, dtype=np.float64), 1e-9) ** 2
-
-
-def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme,
-                    surround_bgr: np.ndarray | None = None, inner_xyxy: tuple[int, int, int, int] | None = None) -> np.ndarray:
-    """Normalised histogram of a target's reference patch (only its masked pixels if given).
-
-    With `surround_bgr` (a larger patch holding the target at `inner_xyxy`), colours that are
-    common around the target are down-weighted by min(1, o*/o_u), o the surround's histogram
-    and o* its smallest non-zero bin (the background-weighted histogram of Comaniciu et al.).
-    """
-    bins = bin_image(patch_bgr, scheme)
-    counts = histogram(bins, scheme.n_bins, mask)
-    if mask is not None and counts.sum() == 0:
-        counts = histogram(bins, scheme.n_bins)
-    if surround_bgr is not None and inner_xyxy is not None:
-        surround_bins = bin_image(surround_bgr, scheme)
-        x1, y1, x2, y2 = inner_xyxy
-        ring_mask = np.ones(surround_bins.shape, np.uint8)
-        ring_mask[y1:y2, x1:x2] = 0
-        ring = normalise(histogram(surround_bins, scheme.n_bins, ring_mask))
-        if ring.max() > 0:
-            floor = ring[ring > 0].min()
-            weights = np.minimum(1.0, np.divide(floor, ring, out=np.ones_like(ring), where=ring > 0))
-            weighted = counts * weights
-            if weighted.sum() > 0:
-                counts = weighted
-    return normalise(counts)
-
-
 class Tracker:
     """Tracks one target from `init_xywh`, or every moving object when it is None.
 
@@ -141,7 +89,7 @@ class Tracker:
             raise ValueError(f"init box must have width and height >= 1 px, got {list(init_xywh or ())}")
         self.detector = None if self.single_target else MotionDetector(params)
         self.tracks: list[_Track] = []
-        self._births: list[_Birth] = []
+        self._births: list[MotionBirth] = []
         self._next_id = 1
         self.frame_index = 0
         self.external_detections: Detections | None = None
@@ -180,17 +128,7 @@ class Tracker:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def _model_for(self, frame: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None) -> np.ndarray:
-        p = self.params
-        x1, y1, x2, y2 = box_xyxy
-        patch = frame[y1:y2, x1:x2]
-        if not p.background_weighting:
-            return reference_model(patch, mask, bin_scheme(p))
-        margin_x = int(round((x2 - x1) * p.surround_pct / 100.0))
-        margin_y = int(round((y2 - y1) * p.surround_pct / 100.0))
-        sx1, sy1 = max(0, x1 - margin_x), max(0, y1 - margin_y)
-        sx2, sy2 = min(self.width, x2 + margin_x), min(self.height, y2 + margin_y)
-        return reference_model(patch, mask, bin_scheme(p), frame[sy1:sy2, sx1:sx2],
-                               (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1))
+        return hue_model(frame, box_xyxy, mask, self.params)
 
     def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None, *,
                      from_detector: bool = False) -> None:
@@ -214,321 +152,81 @@ class Tracker:
         ))
         self._next_id += 1
 
-    def _outside_frame(self, track: _Track) -> bool:
-        margin = self.params.border_px
-        cx, cy = track.centre
-        return bool(cx < -margin or cy < -margin or cx > self.width + margin or cy > self.height + margin)
-
-    def _births_from(self, frame: np.ndarray, detections: Detections) -> None:
-        """Unmatched detections that persist and move for `birth_frames` frames start tracks."""
-        p = self.params
-        boxes = detections.boxes_xywh
-        if len(boxes) and self.tracks:
-            grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
-            track_boxes = cxcywh_to_xywh(np.array([np.concatenate([t.centre, t.size * grow]) for t in self.tracks]))
-            overlap = iou_matrix_xywh(boxes, track_boxes)
-            centres = xywh_to_cxcywh(boxes)[:, :2]
-            inside = np.array([[_contains(tb, c) for tb in track_boxes] for c in centres])
-            track_in_det = np.array([[_contains(b, t.centre) for t in self.tracks] for b in boxes])
-            unmatched = ~((overlap > 0.0) | inside | track_in_det).any(axis=1)
-            boxes = boxes[unmatched]
-        boxes = np.array([b for b in boxes if not self._reacquire(frame, b)]).reshape(-1, 4)
-        births: list[_Birth] = []
-        for box in boxes:
-            centre = box[:2] + box[2:] / 2
-            previous = None
-            if self._births:
-                ious = iou_matrix_xywh(box, np.array([b.box_xywh for b in self._births]))[0]
-                if ious.max() >= 0.3:
-                    previous = self._births[int(np.argmax(ious))]
-            steady = previous is not None and bool(np.all(
-                np.abs(box[2:] / np.maximum(previous.box_xywh[2:], 1.0) - 1.0) <= p.birth_size_change))
-            birth = _Birth(box, previous.first_centre, previous.frames + 1) if previous is not None and steady \
-                else _Birth(box, centre)
-            moved = float(np.linalg.norm(centre - birth.first_centre))
-            if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
-                distinct = self._distinct_part(frame, box)
-                if distinct is not None and self._changing(distinct[0]) and self._stands_out(frame, distinct[0]):
-                    self._start_track(frame, *distinct)
-            else:
-                births.append(birth)
-        self._births = births
-
-    def _reacquire(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
-        """Move the lost track whose model best matches a new, changing detection onto it."""
-        p = self.params
-        lost = [t for t in self.tracks if not t.tracked]
-        if not lost or p.reacquire_similarity > 1.0 or not self._changing(box_xywh):
-            return False
-        x, y, w, h = (int(v) for v in box_xywh)
-        scheme = bin_scheme(p)
-        mask = None if self.detector is None or self.detector.foreground_mask is None \
-            else self.detector.foreground_mask[y:y + h, x:x + w]
-        observed = reference_model(frame[y:y + h, x:x + w], mask, scheme)
-        similarity = np.array([float(bhattacharyya(observed, t.model)) for t in lost])
-        best = int(np.argmax(similarity))
-        if similarity[best] < p.reacquire_similarity:
-            return False
-        track = lost[best]
-        centre = xywh_to_cxcywh(box_xywh)
-        track.centre = centre[:2].copy()
-        track.velocity = np.zeros(2)
-        return True
+    def _motion_births(self, frame: np.ndarray, detections: Detections) -> None:
+        """Births, and re-acquisitions of lost tracks, from this frame's motion detections."""
+        step = motion_births(frame, detections, self.tracks, self._births, self.params)
+        for index, box in step.reacquired:
+            track = self.tracks[index]
+            track.centre = xywh_to_cxcywh(box)[:2].copy()
+            track.velocity = np.zeros(2)
+        for box, mask in step.starts:
+            self._start_track(frame, box, mask)
+        self._births = step.pending
 
     def _settle(self, frame: np.ndarray, detections: Detections) -> None:
-        """Young tracks adopt a larger detection around them: a track born from a fragment of
-        an object (half absorbed into the background) gets the whole object and its colours."""
+        """Young tracks adopt a larger detection around them (see lifecycle.settlement)."""
         p = self.params
-        if not len(detections) or p.settle_frames == 0:
-            return
-        areas = detections.boxes_xywh[:, 2] * detections.boxes_xywh[:, 3]
         for track in self.tracks:
-            if not track.tracked or self.frame_index - track.first_frame >= p.settle_frames:
+            found = settlement(frame, detections, track, self.frame_index, p)
+            if found is None:
                 continue
-            around = [i for i, box in enumerate(detections.boxes_xywh) if _contains(box, track.centre)]
-            if not around:
-                continue
-            best = max(around, key=lambda i: areas[i])
-            distinct = self._distinct_part(frame, detections.boxes_xywh[best])
-            if distinct is None:
-                continue
-            box, mask = distinct
-            if box[2] * box[3] <= 1.3 * float(np.prod(track.size)) or not self._stands_out(frame, box):
-                continue
-            x1, y1 = int(box[0]), int(box[1])
-            x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
-            patch_mask = mask[y1:y2, x1:x2].copy()
-            centre = xywh_to_cxcywh(box)
+            centre = xywh_to_cxcywh(found.box_xywh)
             track.centre, track.size = centre[:2].copy(), centre[2:].copy()
             track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
-            track.reference_bgr, track.reference_box, track.reference_mask = frame, (x1, y1, x2, y2), patch_mask
-            track.model = self._model_for(frame, (x1, y1, x2, y2), patch_mask if p.model_mask else None)
+            track.reference_bgr, track.reference_box, track.reference_mask = frame, found.box_xyxy, found.patch_mask
+            track.model = self._model_for(frame, found.box_xyxy, found.patch_mask if p.model_mask else None)
 
-    def _distinct_part(self, frame: np.ndarray, box_xywh: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """A detection's box and moving-pixel mask, cut down to its distinctive colours."""
-        p = self.params
-        mask = self.detector.foreground_mask if self.detector is not None else None
-        if mask is None:
-            raise RuntimeError("distinct parts need the motion detector")
-        if p.distinct_share <= 0:
-            return box_xywh, mask
-        return distinct_part(frame, box_xywh, mask, bin_scheme(p), surround_pct=p.surround_pct,
-                             rare_share=p.distinct_share, min_pixels=p.min_area_px // 2)
-
-    def _count_still(self) -> None:
-        mask = self.detector.foreground_mask if self.detector is not None else None
+    def _count_still(self, detections: Detections) -> None:
+        mask = detections.foreground_mask
         if mask is None or self.params.max_still_frames == 0:
             return
         for track in self.tracks:
-            moving = share_set(mask, track.box_xywh()) >= self.params.still_coverage
-            track.still_frames = 0 if moving else track.still_frames + 1
+            track.still_frames = still_frames_after(mask, track, self.params)
 
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self.params
-        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-            outcome = self._swarm_search(track, frame, iterations_only_start=True)
+        target_model = track.target_model
+        if self._fitness_kind(track) == "discriminative" and target_model is not None:
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng,
+                                            start_only=True)
             return float(outcome.best_appearance[0])
-        window = np.concatenate([track.centre, track.size])[None]
-        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
-        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
-        x1, y1, x2, y2 = windows_to_xyxy(window * np.array([1.0, 1.0, grow, grow]))[0]
-        x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
-        x2, y2 = min(self.width, int(x2) + 1), min(self.height, int(y2) + 1)
-        scheme = bin_scheme(p)
-        integral = IntegralHistogram(bin_image(frame[y1:y2, x1:x2], scheme), scheme.n_bins, (x1, y1))
-        similarity = window_similarity(integral, window, track.model, surround_weight=surround,
-                                       surround_pct=p.surround_pct)
-        return float(fitness_from_similarity(similarity, p.fitness_eps)[0])
-
-    def _changing(self, box_xywh: np.ndarray) -> bool:
-        changed = None if self.detector is None else self.detector.changed_mask
-        share = self.params.birth_change_share
-        return changed is None or share <= 0 or share_set(changed, box_xywh) >= share
-
-    def _stands_out(self, frame: np.ndarray, box_xywh: np.ndarray) -> bool:
-        p = self.params
-        return p.birth_max_similarity >= 1.0 or surround_similarity(
-            frame, box_xywh, bin_scheme(p), surround_pct=p.surround_pct) <= p.birth_max_similarity
+        return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
 
     # -- search ------------------------------------------------------------------------------
 
-    def _swarm_search(self, track: _Track, frame: np.ndarray, *, iterations_only_start: bool = False):
-        """The discriminative search around where the track is expected: moving on its
-        velocity while tracked; where it was last seen, ever wider, while lost."""
-        p = self.params
-        assert track.target_model is not None
-        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
-        predicted = track.centre + track.velocity if (p.predict_motion and track.tracked) else track.centre
-        search = ScaleSearch(
-            particles=1 if iterations_only_start else p.particles,
-            iterations=0 if iterations_only_start else p.iterations,
-            pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
-            search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
-            motion_penalty_max=p.motion_penalty_max, widen=widen,
-            lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames, lost_seeds=p.lost_seeds)
-        if self._grey is None:
+    def _grey_frame(self, frame: np.ndarray) -> np.ndarray:
+        if self._grey is None:  # one conversion per frame, shared by the tracks' searches
             self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        return run_search(frame, self._grey, predicted, track.size, track.target_model, model_settings(p), search, self.rng)
+        return self._grey
 
-    def _search_discriminative(self, track: _Track, frame: np.ndarray) -> _SearchResult:
+    def _search_and_fix(self, track: _Track, frame: np.ndarray) -> SwarmTrace:
+        """One track's search in this frame, stored as its new state; returns the search's trace."""
         p = self.params
-        outcome = self._swarm_search(track, frame)
-        size = track.size
-        typical = track.typical_fitness
-        candidates = np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical) \
-            if typical > 0 else np.arange(len(outcome.best_appearance))
-        chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
-        rx1, ry1, rx2, ry2 = outcome.region_xyxy
-        trace = SwarmTrace(
-            track_id=track.track_id,
-            positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)), fitness=outcome.fitness,
-            best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)), best_fitness=outcome.best_fitness.copy(),
-            candidates=candidates, chosen=chosen,
-            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
-        )
-        if chosen < 0:
-            return _SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
-        best = outcome.best_xys[chosen]
-        scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
-        window = np.concatenate([best[:2], size * scale])
-        motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
-        return _SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)
-
-    def _apply_discriminative(self, track: _Track, frame: np.ndarray, result: _SearchResult) -> None:
-        p = self.params
-        if result.window_cxcywh is None:
-            # Lost: stay where last seen (a target that turned is not where its old velocity
-            # points), keep the model frozen, search ever wider from there.
-            track.lost_frames += 1
-            track.tracked = False
-            track.fitness = result.fitness
-            return
-        window = result.window_cxcywh
-        track.centre, track.size = window[:2].copy(), window[2:].copy()
-        track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
-        track.last_centre = track.centre.copy()
-        track.lost_frames = 0
-        track.tracked = True
-        track.fitness = result.fitness
-        if track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness:
-            return  # an uncertain match (partly hidden, or a look-alike): learn nothing from it
-        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
-            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
-        if p.learning_rate > 0 and track.target_model is not None:
-            fresh = build_model(frame, track.box_xywh(), model_settings(p))
-            track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
-
-    def _search(self, track: _Track, frame: np.ndarray) -> _SearchResult:
-        p = self.params
-        if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-            return self._search_discriminative(track, frame)
-        widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
-        shift_px = p.shift_px * widen
-        scale = p.scale_pct / 100.0
-        if p.predict_motion and (self.single_target or track.lost_frames <= p.max_lost_frames):
-            predicted = track.centre + track.velocity
+        target_model = track.target_model
+        if self._fitness_kind(track) == "discriminative" and target_model is not None:
+            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng)
+            result = pick_discriminative(outcome, track, p)
+            fix = discriminative_fix(track, result, p)
+            self._store(track, fix)
+            if fix.learn and track.target_model is not None:
+                fresh = build_model(frame, track.box_xywh(), model_settings(p))
+                track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
-            predicted = track.centre.copy()
-        # A prediction off the frame (a fast or lost track) searches from the nearest edge.
-        predicted = np.clip(predicted, 0.0, [self.width - 1.0, self.height - 1.0])
-        w, h = track.size
-        # With size memory the search may always grow back to the reference size, so a window
-        # that shrank onto the visible part of a partly hidden target can recover at once.
-        w_ref, h_ref = track.reference_size if p.size_memory > 0 else track.size
-        reach_px = max(shift_px * p.search_factor, 1.0)
-        size_reach = min(scale * p.search_factor, 0.95)
-        lower = np.array([max(predicted[0] - reach_px, 0.0), max(predicted[1] - reach_px, 0.0),
-                          max(p.min_window_px, w * (1 - size_reach)), max(p.min_window_px, h * (1 - size_reach))])
-        upper = np.array([min(predicted[0] + reach_px, self.width - 1.0), min(predicted[1] + reach_px, self.height - 1.0),
-                          max(min(max(w, w_ref) * (1 + size_reach), self.width), p.min_window_px),
-                          max(min(max(h, h_ref) * (1 + size_reach), self.height), p.min_window_px)])
-        upper = np.maximum(upper, lower)
-        predicted = np.clip(predicted, lower[:2], upper[:2])
+            result = run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
+                                    single_target=self.single_target, rng=self.rng)
+            fix = hue_fix(track, result, p, single_target=self.single_target)
+            self._store(track, fix)
+            if fix.learn and result.model_counts is not None:
+                track.model = blend_hue_model(track.model, result.model_counts, p.model_update)
+        return result.trace
 
-        surround = p.surround_weight if self._fitness_kind(track) == "centre_surround" else 0.0
-        grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
-        rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
-        ry1 = int(max(0, np.floor(lower[1] - upper[3] * grow / 2 - 1)))
-        rx2 = int(min(self.width, np.ceil(upper[0] + upper[2] * grow / 2 + 1)))
-        ry2 = int(min(self.height, np.ceil(upper[1] + upper[3] * grow / 2 + 1)))
-        scheme = bin_scheme(p)
-        integral = IntegralHistogram(bin_image(frame[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1))
-        model = track.model
-
-        def fitness_fn(windows: np.ndarray) -> np.ndarray:
-            similarity = window_similarity(integral, windows, model, surround_weight=surround,
-                                           surround_pct=p.surround_pct)
-            return fitness_from_similarity(similarity, p.fitness_eps)
-
-        n = p.particles
-        spread = np.array([shift_px, shift_px, scale, scale])
-        offsets = self.rng.uniform(-1.0, 1.0, size=(n, 4)) * spread
-        start = np.empty((n, 4))
-        start[:, :2] = predicted + offsets[:, :2]
-        start[:, 2:] = np.array([w, h]) * (1.0 + offsets[:, 2:])
-        start[0] = [predicted[0], predicted[1], w, h]  # the prediction itself is always tried
-        if p.size_memory > 0 and n > 1:
-            start[1] = [predicted[0], predicted[1], w_ref, h_ref]
-        settings = PsoSettings(
-            inertia=p.inertia, cognitive=p.cognitive, social=p.social,
-            v_max=np.maximum(p.velocity_clamp * (upper - lower), 1e-6), lower=lower, upper=upper,
-            topology=p.topology,
-        )
-        swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, self.rng)
-
-        candidates = np.flatnonzero((swarm.best_fitness >= p.fitness_threshold)
-                                    & (similarity_of(swarm.best_fitness)
-                                       >= p.relative_threshold * similarity_of(np.array(track.typical_fitness))))
-        frames_since = track.lost_frames + 1
-        motion = (swarm.best_positions[candidates, :2] - track.last_centre) / frames_since
-        pick = select_candidate(motion, swarm.best_fitness[candidates], np.zeros(2), track.velocity,
-                                method=p.selection, eps=p.fitness_eps, motion_sigma_px=p.motion_sigma_px)
-        chosen = int(candidates[pick]) if pick >= 0 else -1
-        trace = SwarmTrace(
-            track_id=track.track_id,
-            positions_xywh=cxcywh_to_xywh(history), fitness=history_fitness,
-            best_xywh=cxcywh_to_xywh(swarm.best_positions), best_fitness=swarm.best_fitness.copy(),
-            candidates=candidates, chosen=chosen,
-            search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
-        )
-        if chosen < 0:
-            return _SearchResult(trace, None, float(swarm.best_fitness.max()), np.zeros(2))
-        window = swarm.best_positions[chosen].copy()
-        counts = integral.counts(windows_to_xyxy(window[None]))[0] if p.model_update > 0 else None
-        return _SearchResult(trace, window, float(swarm.best_fitness[chosen]), motion[pick], counts)
-
-    def _apply(self, track: _Track, result: _SearchResult) -> None:
-        p = self.params
-        if result.window_cxcywh is None:
-            track.lost_frames += 1
-            track.tracked = False
-            track.fitness = result.fitness
-            keeps_moving = p.predict_motion and (self.single_target is False or track.lost_frames <= p.max_lost_frames)
-            if keeps_moving:
-                track.centre = track.centre + track.velocity
-            return
-        window = result.window_cxcywh
-        area_share = float(np.prod(window[2:]) / max(np.prod(track.reference_size), 1e-9))
-        if area_share < p.occlusion_area:
-            # Only part of the target is in view (behind an occluder or the frame's edge): the
-            # window fits the visible part, so keep the target's size and predicted motion.
-            predicted = track.centre + (track.velocity if p.predict_motion else 0.0)
-            track.centre = predicted
-            track.size = track.reference_size.copy()
-        else:
-            track.centre = window[:2]
-            track.size = window[2:]
-            track.velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
-            track.reference_size = (1 - p.size_memory) * track.reference_size + p.size_memory * track.size
-        track.last_centre = track.centre.copy()
-        track.lost_frames = 0
-        track.tracked = True
-        track.fitness = result.fitness
-        track.typical_fitness = result.fitness if track.typical_fitness == 0 else \
-            (1 - p.fitness_memory) * track.typical_fitness + p.fitness_memory * result.fitness
-        if result.model_counts is not None and result.model_counts.sum() > 0:
-            track.model = (1 - p.model_update) * track.model + p.model_update * normalise(result.model_counts)
+    @staticmethod
+    def _store(track: _Track, fix: TrackFix) -> None:
+        track.centre, track.size, track.velocity = fix.centre, fix.size, fix.velocity
+        track.last_centre, track.reference_size = fix.last_centre, fix.reference_size
+        track.lost_frames, track.tracked = fix.lost_frames, fix.tracked
+        track.fitness, track.typical_fitness = fix.fitness, fix.typical_fitness
 
     # -- per frame ---------------------------------------------------------------------------
 
@@ -556,22 +254,16 @@ class Tracker:
             if self.tracks:
                 self.tracks[0].fitness = self._fitness_here(self.tracks[0], frame_bgr)
         else:
-            for track in self.tracks:
-                result = self._search(track, frame_bgr)
-                if self._fitness_kind(track) == "discriminative" and track.target_model is not None:
-                    self._apply_discriminative(track, frame_bgr, result)
-                else:
-                    self._apply(track, result)
-                swarms.append(result.trace)
+            swarms = [self._search_and_fix(track, frame_bgr) for track in self.tracks]
         people = self._object_detections(frame_bgr)
         if people is not None:
             self._follow_detections(people)
         if self.detector is not None:
             self._settle(frame_bgr, detections)
-            self._count_still()
+            self._count_still(detections)
         ended = self._end_tracks()
         if self.detector is not None and p.births != "detector":
-            self._births_from(frame_bgr, detections)
+            self._motion_births(frame_bgr, detections)
         if people is not None:
             self._births_from_detector(frame_bgr, people)
         # Boxes are reported as the part inside the frame, as annotations are.
@@ -614,10 +306,7 @@ class Tracker:
                                  min_iou=p.detection_match_iou)
         for ti, di in link.pairs:
             track = self.tracks[int(ti)]
-            box = xywh_to_cxcywh(boxes_xywh[int(di)])
-            weight = p.detection_weight if track.tracked else 1.0
-            track.centre = (1 - weight) * track.centre + weight * box[:2]
-            track.size = (1 - weight) * track.size + weight * box[2:]
+            track.centre, track.size = followed_box(track, boxes_xywh[int(di)], p)
             track.reference_size = track.size.copy()
             track.last_centre = track.centre.copy()
             if not track.tracked:
@@ -628,12 +317,7 @@ class Tracker:
     def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
         """Detections that belong to no track and persist `birth_frames` detector runs start
         tracks (people who stand still from the first frame are never in a motion mask)."""
-        p = self.params
-        grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
-        track_boxes = np.array([cxcywh_to_xywh(np.concatenate([t.centre, t.size * grow])) for t in self.tracks])
-        free = assign_detections(track_boxes.reshape(-1, 4), boxes_xywh, min_iou=p.detection_match_iou).unmatched
-        self._pending, born = confirm_births(self._pending, boxes_xywh[free], min_iou=p.detection_match_iou,
-                                             birth_hits=p.birth_frames)
+        self._pending, born = detector_births(self.tracks, self._pending, boxes_xywh, self.params)
         for box in born:
             self._start_track(frame, box, None, from_detector=True)
             if self.tracks and self.tracks[-1].from_detector and self.tracks[-1].first_frame == self.frame_index:
@@ -645,25 +329,6 @@ class Tracker:
     def _end_tracks(self) -> tuple[int, ...]:
         if self.single_target:
             return ()
-        p = self.params
-        ended: set[int] = set()
-        for track in self.tracks:
-            if track.lost_frames > p.max_lost_frames or (not track.tracked and self._outside_frame(track)) \
-                    or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames) \
-                    or (p.detector_max_misses and track.from_detector and track.detector_misses >= p.detector_max_misses):
-                ended.add(track.track_id)
-        tracked = [t for t in self.tracks if t.tracked and t.track_id not in ended]
-        if len(tracked) > 1:
-            overlap = iou_matrix_xywh(np.array([t.box_xywh() for t in tracked]),
-                                      np.array([t.box_xywh() for t in tracked]))
-            for i in range(len(tracked)):
-                for j in range(i + 1, len(tracked)):
-                    if overlap[i, j] > p.duplicate_iou:
-                        ended.add(max(tracked[i].track_id, tracked[j].track_id))
+        ended = tracks_to_end(self.tracks, self.params, (self.width, self.height))
         self.tracks = [t for t in self.tracks if t.track_id not in ended]
-        return tuple(sorted(ended))
-
-
-def _contains(box_xywh: np.ndarray, point: np.ndarray) -> bool:
-    return bool(box_xywh[0] <= point[0] <= box_xywh[0] + box_xywh[2]
-                and box_xywh[1] <= point[1] <= box_xywh[1] + box_xywh[3])
+        return ended

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -14,14 +14,18 @@ TrackState = Literal["tracked", "lost"]
 
 @dataclass(frozen=True)
 class Detections:
-    """Moving-object boxes from one frame.
+    """Object boxes from one frame, with the motion detector's masks when it made them.
 
     boxes_xywh: (K, 4) float64, top-left corner, width, height in pixels.
     areas_px: (K,) foreground pixel count of each blob.
+    foreground_mask: (H, W) uint8 0/255 moving pixels, or None (not from a motion detector).
+    changed_mask: (H, W) uint8 0/255 pixels that changed over the last two frames, or None.
     """
 
     boxes_xywh: np.ndarray
     areas_px: np.ndarray
+    foreground_mask: np.ndarray | None = None
+    changed_mask: np.ndarray | None = None
 
     @staticmethod
     def empty() -> Detections:
@@ -77,3 +81,62 @@ class FrameUpdate:
     detections: Detections
     params: TrackerParams
     ended_track_ids: tuple[int, ...] = field(default=())
+
+
+class TrackLike(Protocol):
+    """What the pure stages read of a track (the tracker's mutable `_Track`); they never write it.
+
+    centre, size, velocity, last_centre, reference_size: (2,) pixels (per frame);
+    model: the hue reference histogram (n_bins,).
+    """
+
+    track_id: int
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray
+    model: np.ndarray
+    first_frame: int
+    last_centre: np.ndarray
+    reference_size: np.ndarray
+    lost_frames: int
+    fitness: float
+    typical_fitness: float
+    still_frames: int
+    tracked: bool
+    from_detector: bool
+    detector_misses: int
+
+    def box_xywh(self) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """One track's search in one frame: its trace, the chosen window (cx, cy, w, h) or None
+    when no candidate passed, that window's fitness (the best one when none passed), the
+    target's shift per frame, and the chosen window's histogram counts for a model update."""
+
+    trace: SwarmTrace
+    window_cxcywh: np.ndarray | None
+    fitness: float
+    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    model_counts: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TrackFix:
+    """A track's state after one frame's search, for the tracker to store.
+
+    centre, size, velocity, last_centre, reference_size: (2,) pixels (per frame);
+    learn: whether the track's appearance model learns from this frame's window.
+    """
+
+    centre: np.ndarray
+    size: np.ndarray
+    velocity: np.ndarray
+    last_centre: np.ndarray
+    reference_size: np.ndarray
+    lost_frames: int
+    tracked: bool
+    fitness: float
+    typical_fitness: float
+    learn: bool = False
