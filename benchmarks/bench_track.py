@@ -2,15 +2,16 @@
 
     python benchmarks/bench_track.py [--repeats 5]
 
-Prints a table: whole-process wall time of each (start-up included, timed alternately in the
-same run), their ratio, the tracker's own ms per frame (PSO search + filter), and the floor
-(decode + BGR->HSV per frame). Uses the project's 640x480 sample clips.
+Prints a table: whole-process wall time of `psotrack track --init` with each preset and of the
+peer (start-up included, timed alternately in the same run), the ratios, the tracker's own ms
+per frame, and the floor (decode + BGR->HSV per frame). Uses the project's 640x480 samples.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -77,27 +78,29 @@ def main() -> int:
         sample = ROOT / "samples" / name
         video = str(sample / "video.mp4")
         box = first_box(sample)
-        out = Path(tempfile.mkdtemp()) / "r.json"
-        ours, peer = [], []
-        for _ in range(args.repeats):  # alternate, so machine noise hits both alike
-            ours.append(timed([sys.executable, "-m", "server.cli", "track", video, "--quiet", "--preset", "paper",
-                               "--init", ",".join(map(str, box)), "--json", str(out)]))
-            peer.append(timed([sys.executable, "-c", CAMSHIFT, video, *map(str, box)]))
-        doc = json.loads(out.read_text())
+        outs = {preset: Path(tempfile.mkdtemp()) / f"{preset}.json" for preset in ("paper", "default")}
+        times: dict[str, list[float]] = {"paper": [], "default": [], "camshift": []}
+        for _ in range(args.repeats):  # alternate, so machine noise hits all three alike
+            for preset, out in outs.items():
+                times[preset].append(timed([sys.executable, "-m", "server.cli", "track", video, "--quiet",
+                                            "--preset", preset, "--init", ",".join(map(str, box)),
+                                            "--json", str(out)]))
+            times["camshift"].append(timed([sys.executable, "-c", CAMSHIFT, video, *map(str, box)]))
+        docs = {preset: json.loads(out.read_text()) for preset, out in outs.items()}
         floor = float(subprocess.run([sys.executable, "-c", FLOOR, video], check=True, capture_output=True,
                                      text=True).stdout)
-        default_out = Path(tempfile.mkdtemp()) / "d.json"
-        subprocess.run([sys.executable, "-m", "server.cli", "track", video, "--quiet", "--init",
-                        ",".join(map(str, box)), "--json", str(default_out)], check=True, capture_output=True)
-        default_ms = json.loads(default_out.read_text())["timing"]["ms_per_frame"]
-        rows.append((name, doc["frames_done"], statistics.median(ours), statistics.median(peer),
-                     doc["timing"]["ms_per_frame"], default_ms, floor))
-    print("| clip | frames | psotrack track --preset paper (s) | decode + CamShift (s) | ratio | "
-          "PSO+filter ms/frame (paper) | PSO+filter ms/frame (default) | floor ms/frame (decode+HSV) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name, frames, ours_s, peer_s, ms, default_ms, floor in rows:
-        print(f"| {name} | {frames} | {ours_s:.2f} | {peer_s:.2f} | {ours_s / peer_s:.2f} | {ms:.2f} | "
-              f"{default_ms:.2f} | {floor:.2f} |")
+        median = {key: statistics.median(values) for key, values in times.items()}
+        rows.append((name, docs["paper"]["frames_done"], median, docs, floor))
+    print(f"{args.repeats} alternate runs each, medians; CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
+    print("| clip | frames | decode + CamShift (s) | paper process (s) | ratio | default process (s) | ratio | "
+          "ms/frame paper | ms/frame default | floor ms/frame (decode+HSV) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, frames, median, docs, floor in rows:
+        peer = median["camshift"]
+        print(f"| {name} | {frames} | {peer:.2f} | {median['paper']:.2f} | {median['paper'] / peer:.2f} | "
+              f"{median['default']:.2f} | {median['default'] / peer:.2f} | "
+              f"{docs['paper']['timing']['ms_per_frame']:.2f} | {docs['default']['timing']['ms_per_frame']:.2f} | "
+              f"{floor:.2f} |")
     return 0
 
 
