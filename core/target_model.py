@@ -84,7 +84,7 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     per_bin = np.zeros((*grey.shape, n_bins), np.float32)
     np.put_along_axis(per_bin, index[..., None], magnitude[..., None], axis=2)
     # One multi-channel integral for all bins; channels last in, bins first out.
-    integral = cv2.integral(per_bin, sdepth=cv2.CV_64F)
+    integral = cv2.integral(per_bin, sdepth=cv2.CV_32F)
     return np.moveaxis(integral.reshape(grey.shape[0] + 1, grey.shape[1] + 1, n_bins), 2, 0)
 
 
