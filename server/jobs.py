@@ -250,6 +250,9 @@ class JobRunner:
         if init_xywh is not None and detections is not None:
             raise InvalidRequestError("detections give births to multi-target tracking; with init one "
                                       "window is tracked and nothing is born: give one or the other")
+        if detections is not None and params.births == "motion":
+            raise InvalidRequestError("a detections file starts tracks only with params.births 'detector' "
+                                      "or 'both'; this job has births 'motion'")
         if not 0 <= start_frame < max(entry.frames, 1):
             raise InvalidRequestError(f"start_frame must be in [0, {entry.frames - 1}], got {start_frame}")
         if pause_after is not None and not start_frame <= pause_after < max(entry.frames, 1):

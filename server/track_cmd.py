@@ -82,6 +82,9 @@ def run_track(args: argparse.Namespace) -> int:
     if detections is not None and info.frames and detections.frame_count > info.frames:
         return _fail(f"--detections {args.detections} has boxes on frame {detections.frame_count} "
                      f"but {info.name} has {info.frames} frames: is it the file of another sequence?")
+    if detections is not None and params.births == "motion":
+        return _fail(f"--detections {args.detections}: detections start tracks only with "
+                     "--set births=detector (or both); this run has births=motion")
 
     from tqdm import tqdm
 

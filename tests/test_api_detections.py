@@ -18,7 +18,7 @@ from support import assert_error, serving, wait_job
 from core.synth import render_scene, tiny_scene, write_video
 
 FRAMES = 16
-SMALL_PARAMS = {"particles": 8, "iterations": 2}
+SMALL_PARAMS = {"particles": 8, "iterations": 2, "births": "detector"}
 
 
 @pytest.fixture(scope="module")
@@ -91,6 +91,8 @@ def test_bad_detections_files_are_refused_and_nothing_is_half_created(
                      f"frame {FRAMES + 1}", f"{FRAMES} frames")
         assert_error(_create(client, job, b"\xff\xfe\x00binary"), 422, "not a UTF-8 text file")
         assert_error(_create(client, {**job, "init": [10, 10, 20, 20]}, det), 422, "init")
+        motion = {**job, "params": {**SMALL_PARAMS, "births": "motion"}}
+        assert_error(_create(client, motion, det), 422, "births", "'motion'")
         assert_error(_create(client, {**job, "particles": 3}, det), 422, "particles")
         assert_error(_create(client, {"video_id": "nope"}, det), 404, "nope")
         assert_error(_create(client, job, "1,-1,1,2,3,4,0.9\n" * 1000), 413, "too large")

@@ -8,8 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from core.boxes import iou_xywh
 from core.synth import render_scene, tiny_scene, write_video
 
 FRAMES = 12
@@ -36,12 +38,28 @@ def test_track_with_a_detections_file_runs_and_says_how_many_boxes(clip, tmp_pat
     video, det = clip
     out = tmp_path / "r.json"
     result = _cli("track", str(video), "--detections", str(det), "--json", str(out), "--quiet",
-                  "--set", "particles=10", "--set", "iterations=3")
+                  "--set", "particles=10", "--set", "iterations=3", "--set", "births=detector")
     assert result.returncode == 0, result.stderr
     boxes = len(det.read_text().splitlines())
     assert f"{FRAMES} frames" in result.stdout and f"{boxes} boxes from {det}" in result.stdout
     doc = json.loads(out.read_text())
     assert doc["complete"] and doc["frames_done"] == FRAMES
+    # The file's boxes are the mover's true boxes: a track is born from them after birth_frames
+    # (3) detector runs and follows the mover from then on.
+    truth = {int(line.split(",")[0]) - 1: [float(v) for v in line.split(",")[2:6]]
+             for line in det.read_text().splitlines()}
+    tracked = {f["frame"]: [t for t in f["tracks"] if t["state"] == "tracked"] for f in doc["frames"]}
+    assert all(not tracked[i] for i in range(2))
+    for index in range(3, FRAMES):
+        assert len(tracked[index]) == 1, index
+        assert iou_xywh(np.array(tracked[index][0]["box"]), np.array(truth[index])) >= 0.5, index
+
+
+def test_detections_without_detector_births_are_refused(clip) -> None:
+    video, det = clip
+    result = _cli("track", str(video), "--detections", str(det), "--quiet")
+    assert result.returncode == 2
+    assert "births=detector" in result.stderr and str(det) in result.stderr
 
 
 @pytest.mark.parametrize(("content", "message"), [
