@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -27,9 +26,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from core.evaluation.datasets import load_sequence, read_mask  # noqa: E402
-from core.evaluation.metrics import MaskCounts, mask_counts, motion_scores  # noqa: E402
-from core.evaluation.runner import parse_tracker  # noqa: E402
+from core.evaluation.datasets import load_sequence  # noqa: E402
+from core.evaluation.runner import parse_tracker, score_masks  # noqa: E402
 from core.motion import MotionDetector  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
@@ -63,27 +61,9 @@ def make_variant(name: str) -> MaskFn:
 
 
 def score(name: str, folder: Path, step: int, max_frames: int | None) -> dict[str, float]:
-    clip = load_sequence(folder)
-    assert clip.temporal_roi is not None
-    first, last = clip.temporal_roi
-    if max_frames is not None:
-        last = min(last, first + max_frames - 1)
-    roi = read_mask(clip.roi_path) if clip.roi_path is not None else None
-    masks = make_variant(name)
-    counts, scored, seconds, seen = MaskCounts(), 0, 0.0, 0
-    for index, frame in enumerate(clip.open_frames()):
-        if index > last:
-            break
-        begun = time.perf_counter()
-        mask = masks(frame)
-        seconds += time.perf_counter() - begun
-        seen += 1
-        if index >= first and (index - first) % step == 0:
-            counts = counts + mask_counts(mask, read_mask(clip.mask_paths[index]), roi)
-            scored += 1
-    s = motion_scores(counts, scored)
+    s, ms = score_masks(make_variant(name), load_sequence(folder), frame_step=step, max_frames=max_frames)
     return {"f": s.f_measure, "precision": s.precision, "recall": s.recall,
-            "shadow_fp": float(s.shadow_fp), "ms_per_frame": 1000.0 * seconds / max(1, seen)}
+            "shadow_fp": float(s.shadow_fp), "ms_per_frame": ms}
 
 
 def main(argv: list[str] | None = None) -> int:

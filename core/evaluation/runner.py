@@ -31,6 +31,7 @@ from .metrics import (
     Box,
     FramePrediction,
     MaskCounts,
+    MotionScores,
     mask_counts,
     motion_scores,
     score_multi,
@@ -209,13 +210,13 @@ def _motion_masks(spec: TrackerSpec) -> Callable[[np.ndarray], np.ndarray]:
     return apply
 
 
-def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
-               max_frames: int | None = None) -> tuple[dict[str, Any], float]:
-    """Score `spec`'s motion detector on a CDnet clip: every frame is fed to the detector
-    (the background needs them), every `frame_step`-th frame of the temporal ROI is scored."""
+def score_masks(detect: Callable[[np.ndarray], np.ndarray], clip: Clip, *, frame_step: int = 1,
+                max_frames: int | None = None) -> tuple[MotionScores, float]:
+    """Score a mask function on a CDnet clip: every frame is fed to it (a background model
+    needs them), every `frame_step`-th frame of the temporal ROI is scored. Returns the
+    scores and the function's ms per frame."""
     if clip.temporal_roi is None:
         raise ValueError(f"{clip.name} has no temporal ROI")
-    detect = _motion_masks(spec)
     first, last = clip.temporal_roi
     if max_frames is not None:
         last = min(last, first + max_frames - 1)
@@ -234,8 +235,14 @@ def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
         if index >= first and (index - first) % frame_step == 0:
             counts = counts + mask_counts(mask, read_mask(clip.mask_paths[index]), roi)
             scored += 1
-    scores = motion_scores(counts, scored).to_dict()
-    return scores, 1000.0 * seconds / max(1, seen)
+    return motion_scores(counts, scored), 1000.0 * seconds / max(1, seen)
+
+
+def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
+               max_frames: int | None = None) -> tuple[dict[str, Any], float]:
+    """Score `spec`'s motion detector on a CDnet clip (see `score_masks`)."""
+    scores, ms = score_masks(_motion_masks(spec), clip, frame_step=frame_step, max_frames=max_frames)
+    return scores.to_dict(), ms
 
 
 # ---------------------------------------------------------------------------------------------
