@@ -2,8 +2,8 @@
 aspect ratio held and its scale change bounded per frame, maximising the posterior
 appearance(window) - min(motion_penalty * d^2 / r^2, motion_penalty_max): a Gaussian motion
 prior in log form (d the distance from the predicted centre, r the search radius), truncated so
-that a target that truly turned (a ball bouncing) can still win on appearance. Pure functions; the tracker holds
-the state.
+that a target that truly turned (a ball bouncing) can still win on appearance.
+Pure functions; the tracker holds the state.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 from .boxes import cxcywh_to_xywh
 from .hue_search import typical_after
-from .params import TrackerParams
+from .params import Topology, TrackerParams
 from .pso import PsoSettings, run_pso
 from .target_model import ModelSettings, RegionScorer, TargetModel
 from .types import SearchResult, SwarmTrace, TrackFix, TrackLike
@@ -28,7 +28,7 @@ class ScaleSearch:
     iterations: int
     pso: tuple[float, float, float]  # inertia, cognitive, social
     velocity_clamp: float
-    topology: str
+    topology: Topology
     search_radius: float  # reach, as a multiple of the target's size sqrt(w * h)
     scale_step_pct: float
     motion_penalty: float
@@ -36,6 +36,7 @@ class ScaleSearch:
     widen: float  # growth of the reach while lost (1 when tracked)
     lost_travel_px: float = 0.0  # how far the target could have gone since it was lost
     lost_seeds: int = 0  # particles started at the template's best matches while lost
+    lost: bool = False
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
     n = search.particles
     start = rng.uniform(lower, upper, size=(n, 3))
     start[0] = [centre[0], centre[1], 1.0]  # the prediction itself is always tried
-    if search.widen > 1 and search.lost_seeds > 0:
+    if search.lost and search.lost_seeds > 0:
         # Lost: some particles start where the template matches best (a re-detection).
         peaks = scorer.template_peaks(min(search.lost_seeds, n - 1))
         if len(peaks):
@@ -108,7 +109,7 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
     inertia, cognitive, social = search.pso
     settings = PsoSettings(inertia=inertia, cognitive=cognitive, social=social,
                            v_max=np.maximum(search.velocity_clamp * (upper - lower), 1e-6),
-                           lower=lower, upper=upper, topology=search.topology)  # type: ignore[arg-type]
+                           lower=lower, upper=upper, topology=search.topology)
     swarm, history, history_fitness = run_pso(start, posterior, settings, search.iterations, rng)
     best_appearance = scorer.appearance(windows_of(swarm.best_positions, size_wh))
     return SearchOutcome(history, history_fitness, swarm.best_positions, swarm.best_fitness,
@@ -138,7 +139,8 @@ def discriminative_search(frame_bgr: np.ndarray, grey: np.ndarray, track: TrackL
         pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
         search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
         motion_penalty_max=p.motion_penalty_max, widen=widen,
-        lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames, lost_seeds=p.lost_seeds)
+        lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames, lost_seeds=p.lost_seeds,
+        lost=not track.tracked)
     return run_search(frame_bgr, grey, predicted, track.size, target_model, model_settings(p), search, rng)
 
 
