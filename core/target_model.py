@@ -39,12 +39,11 @@ class ModelSettings:
 @dataclass(frozen=True)
 class TargetModel:
     """colour_likelihood: (rgb_bins^3,) float32 P(object | bin); gradient: (cells^2 * bins,)
-    unit vector; template: (th, tw) float32 grey patch; aspect = height / width of the target."""
+    unit vector; template: (th, tw) float32 grey patch."""
 
     colour_likelihood: np.ndarray
     gradient: np.ndarray
     template: np.ndarray
-    aspect: float
 
 
 def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
@@ -147,7 +146,7 @@ def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSett
     integrals = orientation_integrals(grey[y1:y2, x1:x2], settings.gradient_bins)
     gradient = gradient_descriptors(integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells)[0]
     return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient,
-                       grey_template(grey, box, settings.template_px), float(box[3] / max(box[2], 1e-6)))
+                       grey_template(grey, box, settings.template_px))
 
 
 def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
@@ -156,10 +155,11 @@ def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel
         return old
     gradient = (1 - rate) * old.gradient + rate * new.gradient
     norm = float(np.linalg.norm(gradient))
-    template = new.template if new.template.shape != old.template.shape else \
-        (1 - rate) * old.template + rate * new.template
+    fresh = new.template if new.template.shape == old.template.shape else \
+        cv2.resize(new.template, old.template.shape[::-1], interpolation=cv2.INTER_AREA)
+    template = (1 - rate) * old.template + rate * fresh
     return TargetModel((1 - rate) * old.colour_likelihood + rate * new.colour_likelihood,
-                       gradient / norm if norm > 0 else old.gradient, template.astype(np.float32), old.aspect)
+                       gradient / norm if norm > 0 else old.gradient, template.astype(np.float32))
 
 
 class RegionScorer:
