@@ -99,7 +99,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("fitness", str, "fitness of a window: hue histograms (the paper's, optionally centre-surround), or the discriminative model (joint-colour object/surround likelihood, gradient cells, grey template) searched over (cx, cy, scale) with the aspect ratio held", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("surround_weight", float, "weight of the surround's similarity subtracted from the window's", 0, 2),
     ParamSpec("surround_pct", float, "width of the surround ring, in percent of the window side", 5, 200, unit="%"),
-    ParamSpec("detected_fitness", str, "fitness of tracks born from motion detections (multi-target mode); `fitness` is that of a target given by its box", choices=("bhattacharyya", "centre_surround", "discriminative")),
+    ParamSpec("motion_fitness", str, "fitness of tracks born from motion detections (multi-target mode); `fitness` is that of a target given by its box", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("detector_fitness", str, "fitness of tracks born from the object detector's boxes (births='detector' or 'both')", choices=("bhattacharyya", "centre_surround", "discriminative")),
     ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
     ParamSpec("likelihood_surround", float, "discriminative: side of the surround the colour likelihood is learned against, as a multiple of the target's side", 1.2, 6),
@@ -208,7 +208,7 @@ class TrackerParams:
     val_min: int = 40
     grey_bins: int = 4
     fitness: FitnessKind = "discriminative"
-    detected_fitness: FitnessKind = "centre_surround"
+    motion_fitness: FitnessKind = "centre_surround"
     # TUD-Stadtmitte, births=detector every=1: IDF1 0.19 with centre_surround, 0.26 with this.
     detector_fitness: FitnessKind = "discriminative"
     surround_weight: float = 0.5
@@ -334,7 +334,7 @@ def make_params(changes: Mapping[str, Any] | None = None, *, base: TrackerParams
 # F = 1/D over every pixel's hue, and the candidate nearest in motion wins (eq. 9).
 _PAPER = TrackerParams(
     particles=20, iterations=15, shift_px=15.0, scale_pct=20.0, topology="global",
-    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya", detected_fitness="bhattacharyya", detector_fitness="bhattacharyya",
+    hue_bins=16, sat_min=0, val_min=0, grey_bins=0, fitness="bhattacharyya", motion_fitness="bhattacharyya", detector_fitness="bhattacharyya",
     fitness_threshold=1.5, birth_max_similarity=1.0, birth_change_share=0.0, bg_hold_tracks=False, birth_size_change=10.0, reacquire_similarity=1.01, match_margin_pct=0.0, settle_frames=0, max_still_frames=0, distinct_share=0.0, relative_threshold=0.0, occlusion_area=0.0, background_weighting=False, model_mask=False, model_update=0.0, selection="nearest_motion", predict_motion=False,
     motion_smoothing=1.0, size_memory=0.0, bg_learning_rate=0.05, colour_difference=False, lost_search_growth=1.0, lost_search_max=1.0,
 )

@@ -104,7 +104,7 @@ class Tracker:
             return self.params.fitness
         if from_detector or (track is not None and track.from_detector):
             return self.params.detector_fitness
-        return self.params.detected_fitness
+        return self.params.motion_fitness
 
     def set_params(self, params: TrackerParams) -> None:
         rebuild_models = (bin_scheme(params) != bin_scheme(self.params)
