@@ -89,6 +89,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("search_factor", float, "how far particles may move, as a multiple of shift_px and scale_pct", 1, 10),
     ParamSpec("size_memory", float, "EMA rate of a track's reference size, which the search may always return to (0 = never)", 0, 1),
     ParamSpec("min_window_px", float, "smallest window side", 2, 200, unit="px"),
+    ParamSpec("min_visible_px", float, "a box whose part inside the frame is narrower or lower than this is reported lost, not tracked (a target leaving the frame; 0 = off)", 0, 200, unit="px"),
     ParamSpec("size_reach_max", float, "largest share by which a window may shrink or grow in one frame's hue search (scale_pct * search_factor is clamped to it)", 0, 0.99),
     ParamSpec("seed", int, "random seed; the same seed, video and parameters give the same results", 0, 2**32 - 1),
     # Appearance (paper 4.4).
@@ -201,6 +202,7 @@ class TrackerParams:
     search_factor: float = 2.0
     size_memory: float = 0.05
     min_window_px: float = 6.0
+    min_visible_px: float = 2.0
     size_reach_max: float = 0.95
     seed: int = 0
     hue_bins: int = 16

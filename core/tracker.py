@@ -40,7 +40,7 @@ from .params import TrackerParams
 from .people import detect_people, people_hog
 from .search import discriminative_fix, discriminative_search, model_settings, pick_discriminative
 from .target_model import TargetModel, blend_models, build_model
-from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackOutput
+from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackLike, TrackOutput, TrackState
 
 
 @dataclass
@@ -69,6 +69,18 @@ class _Track:
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
+
+
+def track_output(track: TrackLike, frame_wh: tuple[int, int], params: TrackerParams) -> TrackOutput:
+    """What a track reports in a frame: its box clipped to the frame, as annotations are, and
+    `lost` when that part is narrower or lower than `min_visible_px` (a target sliding off
+    the edge is not a tracked box of zero width). Reporting only: the track's own state,
+    and so the search, is not changed."""
+    box = clip_xywh(track.box_xywh(), *frame_wh)
+    visible = bool(box[2] >= params.min_visible_px and box[3] >= params.min_visible_px)
+    state: TrackState = "tracked" if track.tracked and visible else "lost"
+    return TrackOutput(track.track_id, (float(box[0]), float(box[1]), float(box[2]), float(box[3])),
+                       float(min(track.fitness, 1.0 / params.fitness_eps)), state)
 
 
 class Tracker:
@@ -266,12 +278,7 @@ class Tracker:
             self._motion_births(frame_bgr, detections)
         if people is not None:
             self._births_from_detector(frame_bgr, people)
-        # Boxes are reported as the part inside the frame, as annotations are.
-        outputs = tuple(
-            TrackOutput(t.track_id, tuple(float(v) for v in clip_xywh(t.box_xywh(), self.width, self.height)),  # type: ignore[arg-type]
-                        float(min(t.fitness, 1.0 / p.fitness_eps)), "tracked" if t.tracked else "lost")
-            for t in self.tracks
-        )
+        outputs = tuple(track_output(t, (self.width, self.height), p) for t in self.tracks)
         update = FrameUpdate(self.frame_index, outputs, tuple(swarms), detections, p, ended)
         self.frame_index += 1
         return update

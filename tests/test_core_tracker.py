@@ -256,3 +256,68 @@ def test_a_prediction_far_off_the_frame_still_searches_inside_it() -> None:
     update = tracker.update(scene.frames[1])
     x, y, w, h = update.swarms[0].search_xywh
     assert w > 0 and h > 0 and 0 <= x < 160 and 0 <= y < 120
+
+
+# A target that leaves the frame ---------------------------------------------------------
+
+
+def _leaving_clip(width: int = 160, height: int = 120, frames: int = 30) -> np.ndarray:
+    """A red 20x24 block moving 3 px per frame to the right from x = 100, out of the frame."""
+    background = np.random.default_rng(0).integers(60, 200, (height, width, 3), dtype=np.uint8)
+    clip = np.repeat(background[None], frames, axis=0)
+    for index in range(frames):
+        x = 100 + 3 * index
+        clip[index, 50:74, min(x, width):min(x + 20, width)] = (30, 40, 220)
+    return clip
+
+
+class _StubTrack:
+    def __init__(self, box_xywh, tracked=True) -> None:
+        self.track_id, self.fitness, self.tracked = 1, 0.8, tracked
+        self._box = np.asarray(box_xywh, dtype=np.float64)
+
+    def box_xywh(self) -> np.ndarray:
+        return self._box
+
+
+def test_a_box_clipped_below_min_visible_px_is_reported_lost() -> None:
+    from core.tracker import track_output
+
+    p = preset_params("default")
+    assert p.min_visible_px == 2.0
+    inside = track_output(_StubTrack([630.0, 100.0, 20.0, 26.6]), (640, 480), p)
+    assert inside.state == "tracked" and inside.box_xywh == pytest.approx((630.0, 100.0, 10.0, 26.6))
+    # The issue's box: slid off the right edge, clipped to [640, 103.6, 0, 26.6].
+    gone = track_output(_StubTrack([645.0, 103.6, 20.0, 26.6]), (640, 480), p)
+    assert gone.state == "lost" and gone.box_xywh == pytest.approx((640.0, 103.6, 0.0, 26.6))
+    sliver = track_output(_StubTrack([638.5, 100.0, 20.0, 26.6]), (640, 480), p)
+    assert sliver.state == "lost" and sliver.box_xywh[2] == pytest.approx(1.5)
+    assert track_output(_StubTrack([10.0, -25.0, 20.0, 26.0]), (640, 480), p).state == "lost"  # 1 px high
+    assert track_output(_StubTrack([10.0, 10.0, 20.0, 26.0], tracked=False), (640, 480), p).state == "lost"
+    # 0 turns the check off (the earlier behaviour).
+    off = make_params({"min_visible_px": 0})
+    assert track_output(_StubTrack([645.0, 103.6, 20.0, 26.6]), (640, 480), off).state == "tracked"
+    with pytest.raises(ParamError, match=r"min_visible_px must be float in \[0, 200\]"):
+        make_params({"min_visible_px": -1})
+
+
+def test_a_target_leaving_the_frame_is_lost_once_too_little_of_it_is_inside() -> None:
+    clip = _leaving_clip()
+    # The paper's preset follows the block to the edge: its last tracked windows there are
+    # 5.7 and 4.0 px wide (measured), tracked with min_visible_px 0, lost with 6.
+    base = preset_params("paper")
+    before = track_frames(ArraySource(clip), base.replace({"min_visible_px": 0}), init_xywh=(100, 50, 20, 24))
+    after = track_frames(ArraySource(clip), base.replace({"min_visible_px": 6}), init_xywh=(100, 50, 20, 24))
+    thin = [f["frame"] for f in before["frames"] for t in f["tracks"] if t["state"] == "tracked" and t["box"][2] < 6]
+    assert thin, "the clip no longer drives the window to the edge"
+    for old, new in zip(before["frames"], after["frames"], strict=True):
+        for a, b in zip(old["tracks"], new["tracks"], strict=True):
+            assert a["box"] == b["box"] and a["fitness"] == b["fitness"]  # tracking itself is unchanged
+            want = "lost" if old["frame"] in thin else a["state"]
+            assert b["state"] == want
+    assert after["tracks"] == [{"id": 1, "first_frame": 0, "last_frame": min(thin) - 1}]
+    # The default preset, on the default parameters: no tracked box is ever under 2 px.
+    doc = track_frames(ArraySource(clip), preset_params("default"), init_xywh=(100, 50, 20, 24))
+    boxes = [t for f in doc["frames"] for t in f["tracks"]]
+    assert all(min(t["box"][2:]) >= 2 for t in boxes if t["state"] == "tracked")
+    assert boxes[-1]["state"] == "lost"
