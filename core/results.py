@@ -134,14 +134,23 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
     return builder.document(complete=reason is None, stopped_reason=reason)
 
 
+# The confidence column of the MOTChallenge export: every row is a box the tracker reports as
+# `tracked` (lost boxes are not written), so each has the same confidence, including a track's
+# first row. The fitness behind it is not a probability (its scale depends on the fitness kind;
+# a new track's first frame has none); it stays in the results document.
+MOT_CONFIDENCE = 1.0
+
+
 def results_to_mot(doc: dict[str, Any]) -> str:
-    """MOTChallenge lines `frame,id,x,y,w,h,conf,-1,-1,-1` for tracked boxes, frames from 1."""
+    """MOTChallenge lines `frame,id,x,y,w,h,conf,-1,-1,-1` for tracked boxes: frames from 1,
+    and x, y 1-based as MOTChallenge's are (the document's pixel (0, 0) is MOT's (1, 1));
+    conf is MOT_CONFIDENCE (1) on every row."""
     lines = []
     for frame in doc["frames"]:
         for track in frame["tracks"]:
             if track["state"] != "tracked":
                 continue
             x, y, w, h = track["box"]
-            lines.append(f"{frame['frame'] + 1},{track['id']},{x:.2f},{y:.2f},{w:.2f},{h:.2f},"
-                         f"{track['fitness']:.4f},-1,-1,-1")
+            lines.append(f"{frame['frame'] + 1},{track['id']},{x + 1:.2f},{y + 1:.2f},{w:.2f},{h:.2f},"
+                         f"{MOT_CONFIDENCE:g},-1,-1,-1")
     return "\n".join(lines) + ("\n" if lines else "")

@@ -374,6 +374,8 @@ class JobRunner:
         if doc is None:
             raise ConflictError(f"job {job_id} ended {record.status} without results"
                                 + (f": {record.error}" if record.error else ""))
+        # Results stored by earlier versions named an upload by its stored file (`<id>.mp4`).
+        doc.setdefault("video", {})["name"] = record.video_name
         return doc
 
     # Control (the REST API and the viewer use the same calls) --------------------------
@@ -567,14 +569,16 @@ class JobRunner:
             while True:
                 params = job.feed.current
                 with job.cond:
-                    job.mirror = ResultsBuilder(source.info.to_dict(), params, job.init_xywh,
-                                                start_frame=job.start_frame)
+                    job.mirror = ResultsBuilder({**source.info.to_dict(), "name": job.entry.name}, params,
+                                                job.init_xywh, start_frame=job.start_frame)
                     job.mirror_params = params
                 job.frames_done = 0
                 job.last_release = job.last_frame_at = time.monotonic()
                 doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
                                    start_frame=job.start_frame, detections=detections,
                                    on_frame=self._frame_hook(job), should_stop=job.should_stop)
+                # The clip as the client named it (an upload's file name), not the stored file's.
+                doc["video"]["name"] = job.entry.name
                 if job.should_stop():
                     break
                 if not doc.get("complete", True):

@@ -253,7 +253,9 @@ def test_job_on_upload_tracks_the_known_boxes(client: TestClient, clip) -> None:
     assert len(lines) == tracked and all(len(line) == 10 for line in lines)
     first = lines[0]
     assert first[0] == "1"  # MOT frames count from 1
-    assert iou([float(v) for v in first[2:6]], gt[0, 1:]) > 0.9
+    x, y, w, h = (float(v) for v in first[2:6])
+    assert iou([x - 1, y - 1, w, h], gt[0, 1:]) > 0.9  # and x, y from 1 (MOTChallenge)
+    assert all(line[6] == "1" for line in lines)  # conf 1 on every row, the first included
 
 
 def test_job_on_sample_by_name_and_by_id(client: TestClient) -> None:

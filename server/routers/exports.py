@@ -4,17 +4,21 @@ COCO, YOLO), and a deterministic replay up to a frame, paused there, for the liv
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Iterator
 from typing import Annotated, Any
 
+import numpy as np
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from core.exports import EXPORT_FORMATS, to_coco, to_cvat_xml, to_mot, to_yolo_zip
+from core.frames import VideoError
 from core.params import make_params
 
 from ..deps import LibraryDep, RunnerDep
-from ..errors import ConflictError, InvalidRequestError
+from ..errors import ConflictError, InvalidRequestError, NotFoundError
+from ..library import Library, VideoEntry
 from ..models import ErrorBody, JobPublic, ResultsDocument
 
 router = APIRouter(tags=["exports"])
@@ -28,29 +32,51 @@ _MEDIA = {
 }
 
 
+_IMAGES = Query(description="yolo only: put the frames in the zip as images/frame_NNNNNN.jpg (false: labels "
+                            "only, for big clips; data.yaml says how to add them)")
+
+
 @router.get("/jobs/{job_id}/export", response_class=Response,
             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}},
                        404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
-def export_results(job_id: str, runner: RunnerDep,
-                   format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot") -> Response:
-    """The results document as a download: `mot` (MOTChallenge text), `cvat` (CVAT for video
-    1.1 XML), `coco` (COCO JSON, score = fitness, track id in attributes) or `yolo` (zip of
-    Ultralytics text files `class cx cy w h track_id`, normalised). A running job gives its
-    results so far. 404 unknown job, 409 no results yet, 422 unknown format."""
+def export_results(job_id: str, runner: RunnerDep, library: LibraryDep,
+                   format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
+                   images: Annotated[bool, _IMAGES] = True) -> Response:
+    """The results document as a download: `mot` (MOTChallenge text, x, y from 1, conf 1),
+    `cvat` (CVAT for video 1.1 XML), `coco` (COCO JSON with CocoVID/TAO video fields, score =
+    fitness) or `yolo` (an Ultralytics dataset zip: 5-column labels, track ids in `ids/` and
+    `mot.txt`, `data.yaml`, and the frames as JPEG unless `images=false`). A running job gives
+    its results so far. 404 unknown job, 409 no results yet (or its video is gone and images
+    were asked for), 422 unknown format."""
     _check_format(format)
-    return _export(runner.results(job_id), format, f"psotrack-{job_id[:8]}")
+    doc = runner.results(job_id)
+    frames = None
+    if format == "yolo" and images:
+        try:
+            entry = library.get(runner.get(job_id).video_id)
+        except NotFoundError as error:
+            raise ConflictError(f"the job's video is gone ({error}); export with images=false "
+                                "for the labels alone") from None
+        frames = _video_frames(library, entry, doc)
+    return _export(doc, format, f"psotrack-{job_id[:8]}", frames)
 
 
 @router.post("/exports", response_class=Response,
-             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}}, 422: {"model": ErrorBody}})
-def export_document(doc: ResultsDocument,
+             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}},
+                        404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+def export_document(doc: ResultsDocument, library: LibraryDep,
                     format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
-                    name: Annotated[str, Query(pattern=r"^[\w.-]{1,80}$", description="file name stem")] = "psotrack"
+                    name: Annotated[str, Query(pattern=r"^[\w.-]{1,80}$", description="file name stem")] = "psotrack",
+                    video_id: Annotated[str | None, Query(description="yolo only: the video the document tracks, "
+                                                                      "whose frames go in the zip as JPEG")] = None,
                     ) -> Response:
     """A results document sent in the body (e.g. one merged with a correction by the web UI)
-    in one of the export formats. 422 for a malformed document or an unknown format."""
+    in one of the export formats; a `yolo` zip holds the frames only when `video_id` names
+    the video. 422 for a malformed document or an unknown format, 404 unknown video."""
     _check_format(format)
-    return _export(doc.model_dump(), format, name)
+    body = doc.model_dump()
+    frames = _video_frames(library, library.get(video_id), body) if format == "yolo" and video_id else None
+    return _export(body, format, name, frames)
 
 
 def _check_format(format: str) -> None:
@@ -58,7 +84,27 @@ def _check_format(format: str) -> None:
         raise InvalidRequestError(f"unknown export format {format!r}; formats: {', '.join(EXPORT_FORMATS)}")
 
 
-def _export(doc: dict[str, Any], format: str, stem: str) -> Response:
+def _video_frames(library: Library, entry: VideoEntry, doc: dict[str, Any]) -> Iterator[tuple[int, np.ndarray]]:
+    """The video's frames up to the document's last, (0-based index, BGR), decoded in order
+    by the core's frame reader; 409 when the file cannot be opened."""
+    try:
+        source = library.open(entry)
+    except VideoError as error:
+        raise ConflictError(f"the video of these results cannot be read ({error}); "
+                            "export with images=false for the labels alone") from None
+    last = max((int(f["frame"]) for f in doc["frames"]), default=-1)
+
+    def frames() -> Iterator[tuple[int, np.ndarray]]:
+        for index, frame in enumerate(source):
+            if index > last:
+                break
+            yield index, frame
+
+    return frames()
+
+
+def _export(doc: dict[str, Any], format: str, stem: str,
+            frames: Iterable[tuple[int, np.ndarray]] | None = None) -> Response:
     if format == "mot":
         body: bytes = to_mot(doc).encode()
     elif format == "cvat":
@@ -66,7 +112,7 @@ def _export(doc: dict[str, Any], format: str, stem: str) -> Response:
     elif format == "coco":
         body = json.dumps(to_coco(doc)).encode()
     else:
-        body = to_yolo_zip(doc)
+        body = to_yolo_zip(doc, images=frames)
     media, suffix = _MEDIA[format]
     return Response(body, media_type=media, headers={"Content-Disposition": f'attachment; filename="{stem}.{suffix}"'})
 
