@@ -237,7 +237,11 @@ def test_exports_download_and_parse(open_page, job: dict) -> None:
     assert name.endswith(".yolo.zip")
     with zipfile.ZipFile(io.BytesIO(yolo)) as archive:
         lines = [line for n in archive.namelist() if n.startswith("labels/") for line in archive.read(n).decode().splitlines()]
-    assert len(lines) == len(tracked) and all(len(line.split()) == 6 for line in lines)
+        ids = [line for n in archive.namelist() if n.startswith("ids/") for line in archive.read(n).decode().splitlines()]
+        jpegs = [n for n in archive.namelist() if n.startswith("images/")]
+    # Ultralytics' 5 columns, the track ids beside them, and the frames.
+    assert len(lines) == len(tracked) and all(len(line.split()) == 5 for line in lines)
+    assert len(ids) == len(lines) and len(jpegs) == len(doc["frames"])
 
 
 def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict, gt: np.ndarray) -> None:

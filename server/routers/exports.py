@@ -4,6 +4,7 @@ COCO, YOLO), and a deterministic replay up to a frame, paused there, for the liv
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Iterable, Iterator
 from typing import Annotated, Any
 
@@ -21,6 +22,7 @@ from ..errors import ConflictError, InvalidRequestError, NotFoundError
 from ..library import Library, VideoEntry
 from ..models import ErrorBody, JobPublic, ResultsDocument
 
+log = logging.getLogger(__name__)
 router = APIRouter(tags=["exports"])
 
 # format -> (media type, file name suffix)
@@ -95,10 +97,13 @@ def _video_frames(library: Library, entry: VideoEntry, doc: dict[str, Any]) -> I
     last = max((int(f["frame"]) for f in doc["frames"]), default=-1)
 
     def frames() -> Iterator[tuple[int, np.ndarray]]:
-        for index, frame in enumerate(source):
-            if index > last:
-                break
-            yield index, frame
+        try:
+            for index, frame in enumerate(source):
+                if index > last:
+                    break
+                yield index, frame
+        except VideoError as error:  # a clip that stops decoding: the frames before it are kept
+            log.warning("export of %s: frames after the last decoded one left out: %s", entry.name, error)
 
     return frames()
 

@@ -303,11 +303,13 @@ export function correctedDownload(doc) {
 
 /** The merged results in an export format: POST /api/exports with the document, saved as a file. */
 async function exportCorrected(format) {
-  const doc = hooks.view().doc;
+  const { doc, job } = hooks.view();
   if (!correction || correction.kept !== true || !doc) return;
   const name = `psotrack-${shortId(correction.jobId)}-corrected`;
+  // YOLO: the server puts the job's frames in the zip when it is told the video.
+  const video = format === "yolo" && job && job.video_id ? `&video_id=${encodeURIComponent(job.video_id)}` : "";
   try {
-    const response = await api(`/api/exports?format=${format}&name=${name}`, { method: "POST", body: displayDoc(doc), raw: true });
+    const response = await api(`/api/exports?format=${format}&name=${name}${video}`, { method: "POST", body: displayDoc(doc), raw: true });
     const disposition = response.headers.get("Content-Disposition") || "";
     const file = (disposition.match(/filename="([^"]+)"/) || [])[1] || `${name}.${format}`;
     const url = URL.createObjectURL(await response.blob());
