@@ -39,6 +39,54 @@ class VideoInfo:
                 "height": self.height, "fps": self.fps}
 
 
+@dataclass(frozen=True)
+class ContainerInfo:
+    """What a video file's container claims, read without decoding a frame.
+
+    `frames` is the container's frame count (0 when it has none, and it may lie); `fps` is
+    as stored (0 or absurd values are possible); `codec` is the FourCC text ('MJPG', 'avc1').
+    """
+
+    width: int
+    height: int
+    frames: int
+    fps: float
+    codec: str
+
+    @property
+    def pixels(self) -> int:
+        return self.width * self.height
+
+
+def probe_container(path: str | Path) -> ContainerInfo:
+    """The container's claims about the video file at `path`, without decoding a frame.
+
+    Opening a capture reads the headers only (measured on a 16000x12000 MJPG bomb: RSS grows by
+    about 6 MB at open and by 1.4 GB at the first `read`), so limits can be checked here before
+    any frame buffer is allocated. Raises VideoError for a file FFmpeg cannot open or whose
+    frame size is not stated.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise VideoError(f"{path}: no such file")
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        if not capture.isOpened():
+            raise VideoError(f"{path}: not a readable video")
+        width = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
+        height = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
+        frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
+        fourcc = int(capture.get(cv2.CAP_PROP_FOURCC) or 0)
+    finally:
+        capture.release()
+    if width <= 0 or height <= 0:
+        raise VideoError(f"{path}: not a readable video (the container states no frame size)")
+    codec = "".join(chr((fourcc >> (8 * i)) & 0xFF) for i in range(4)).strip("\x00 ")
+    codec = codec if codec.isprintable() else f"0x{fourcc:08x}"
+    return ContainerInfo(width, height, max(frames, 0), fps if fps == fps else 0.0, codec)
+
+
 class FrameSource(Protocol):
     info: VideoInfo
 

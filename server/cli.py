@@ -65,6 +65,17 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
     serve.add_argument("--max-detections-mb", type=float, default=32.0,
                        help="largest detections file (det.txt) a job can be created with")
+    serve.add_argument("--max-video-pixels", type=int, default=4096 * 4096,
+                       help="most pixels (width x height) of an uploaded video's frame")
+    serve.add_argument("--max-video-size", default="4096x4096", metavar="WxH",
+                       help="largest frame width and height of an uploaded video")
+    serve.add_argument("--max-video-frames", type=int, default=100_000,
+                       help="most frames of an uploaded video")
+    serve.add_argument("--max-video-duration-s", type=float, default=6 * 3600.0,
+                       help="longest uploaded video (frames / fps)")
+    serve.add_argument("--decode-memory-mb", type=float, default=512.0,
+                       help="decoded bytes (width x height x 3 x frames in flight) of the decodes "
+                            "running at once; more are answered 503 with Retry-After")
     serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
     serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")

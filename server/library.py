@@ -19,7 +19,8 @@ from starlette.requests import Request
 
 from core.frames import FrameReader, FrameSource, VideoError, open_frames
 
-from .errors import BusyError, ConflictError, InvalidRequestError, NotAVideoError, NotFoundError
+from .decoding import DecodeBudget, DecoderProcess
+from .errors import BusyError, ConflictError, InvalidRequestError, NotFoundError
 from .settings import Settings
 from .store import Store, VideoRecord, utc_now
 from .uploads import display_name, drain_body, receive_upload
@@ -68,6 +69,8 @@ class Library:
         # asks for them in order): (path, mtime, size) -> FrameReader, oldest first.
         self._readers: dict[tuple[Path, int, int], FrameReader] = {}
         self._uploads_in_progress = 0
+        self.decode_budget = DecodeBudget(settings.decode_memory_bytes,
+                                          retry_after_s=settings.upload_retry_after_s)
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
     def remove_orphan_files(self) -> list[str]:
@@ -236,11 +239,9 @@ class Library:
 
     def _accept(self, video_id: str, part: Path, client_name: str, size_bytes: int) -> VideoEntry:
         settings = self._settings
-        try:
-            probe = _probe(part, max_frames=settings.max_video_frames,
-                           max_size=(settings.max_video_width, settings.max_video_height))
-        except VideoError as error:
-            raise NotAVideoError(f"not a decodable video: {_reason(error, part)}") from None
+        decoder = DecoderProcess(limits=settings.media_limits, budget=self.decode_budget,
+                                 timeout_s=settings.decode_timeout_s, fault_file=settings.decode_fault_file)
+        probe = decoder.probe(part)
         name = display_name(client_name)
         suffix = Path(name).suffix.lower()
         filename = video_id + (suffix if suffix in VIDEO_SUFFIXES else ".video")
@@ -258,19 +259,10 @@ class Library:
         return self._upload_entry(record)
 
 
-def _reason(error: VideoError, path: Path) -> str:
-    """The VideoError's message without the server's own file path."""
-    return str(error).replace(f"{path}: ", "").replace(str(path), "the upload")
-
-
-def _probe(path: Path, *, max_frames: int | None, max_size: tuple[int, int] | None = None) -> _Probe:
-    """Open `path` and decode every frame to count them; raises VideoError (or
-    InvalidRequestError past `max_frames`, or for a frame larger than `max_size` (w, h),
-    checked on the first frame before the rest is decoded)."""
+def _probe(path: Path, *, max_frames: int | None) -> _Probe:
+    """Open `path` (a sample: trusted) and decode every frame to count them; raises VideoError
+    (or InvalidRequestError past `max_frames`)."""
     source = open_frames(path)
-    if max_size is not None and (source.info.width > max_size[0] or source.info.height > max_size[1]):
-        raise InvalidRequestError(f"video is {source.info.width}x{source.info.height}; the largest "
-                                  f"accepted is {max_size[0]}x{max_size[1]}")
     frames = 0
     for _ in source:
         frames += 1

@@ -24,6 +24,9 @@ if TYPE_CHECKING:
 
 EXIT_USAGE = 2
 TOKEN_ENV = "PSOTRACK_TOKEN"
+# Test hook (tests/test_reliability_media.py): while the file it names exists, decoding
+# children abort, as a decoder crashing on a crafted file would.
+DECODE_FAULT_ENV = "PSOTRACK_DECODE_FAULT_FILE"
 
 log = logging.getLogger("psotrack.serve")
 
@@ -77,6 +80,10 @@ def _engine_unreachable(address: str, timeout_s: float = 5.0) -> str | None:
 def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Environ[str]) -> Settings:
     token = args.token or environ.get(TOKEN_ENV) or None
     data_dir = Path(args.data_dir).expanduser() if args.data_dir else default_data_dir(dict(environ))
+    width, sep, height = args.max_video_size.lower().partition("x")
+    if not sep or not width.isdigit() or not height.isdigit():
+        raise ValueError(f"--max-video-size must be WIDTHxHEIGHT, got {args.max_video_size!r}")
+    fault_file = environ.get(DECODE_FAULT_ENV) or None
     return Settings(
         host=args.host, port=args.port, viewer_port=args.viewer_port, data_dir=data_dir,
         workers=args.workers, max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
@@ -85,6 +92,10 @@ def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Envir
         engine=args.engine, local_jobs=args.local_jobs, max_attempts=args.max_attempts,
         shared_dir=Path(args.shared_dir).expanduser() if args.shared_dir else None,
         inline_video_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)),
+        max_video_width=int(width), max_video_height=int(height), max_video_pixels=args.max_video_pixels,
+        max_video_frames=args.max_video_frames, max_video_duration_s=args.max_video_duration_s,
+        decode_memory_bytes=max(1, int(args.decode_memory_mb * 1024 * 1024)),
+        decode_fault_file=Path(fault_file) if fault_file else None,
     )
 
 

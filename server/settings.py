@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .limits import MediaLimits
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
 
@@ -67,6 +69,17 @@ class Settings:
     max_video_width: int = 4096
     max_video_height: int = 4096
     max_video_frames: int = 100_000
+    # Pixels of one frame (width x height) and frames / fps of a clip; larger claims are refused
+    # (422) from the container's header, before a frame is decoded.
+    max_video_pixels: int = 4096 * 4096
+    max_video_duration_s: float = 6 * 3600.0
+    # Decoded bytes (width x height x 3 x frames in flight) of the decodes running at once; one
+    # more is answered 503 with Retry-After: upload_retry_after_s.
+    decode_memory_bytes: int = 512 * 1024 * 1024
+    # An upload probe's child process is killed after this long (422).
+    decode_timeout_s: float = 120.0
+    # Test hook: while this file exists, decoding children abort (a decoder crash).
+    decode_fault_file: Path | None = None
     upload_chunk_bytes: int = 1024 * 1024
     # Uploads received at once (each holds a connection and a file being written, then a
     # full decode); one more is answered 503 with Retry-After: upload_retry_after_s.
@@ -105,6 +118,8 @@ class Settings:
         object.__setattr__(self, "static_dir", Path(self.static_dir))
         if self.shared_dir is not None:
             object.__setattr__(self, "shared_dir", Path(self.shared_dir))
+        if self.decode_fault_file is not None:
+            object.__setattr__(self, "decode_fault_file", Path(self.decode_fault_file))
         check_engine(self.engine)
         if self.local_jobs not in ("thread", "process"):
             raise ValueError(f"local_jobs must be 'thread' or 'process', got {self.local_jobs!r}")
@@ -112,7 +127,9 @@ class Settings:
             raise ValueError(f"max_attempts must be at least 1, got {self.max_attempts}")
         if self.workers < 1:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
-        for name in ("max_upload_bytes", "max_detections_bytes"):
+        for name in ("max_upload_bytes", "max_detections_bytes", "max_video_width", "max_video_height",
+                     "max_video_pixels", "max_video_frames", "max_video_duration_s", "decode_memory_bytes",
+                     "decode_timeout_s"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("port", "viewer_port"):
@@ -123,6 +140,12 @@ class Settings:
                      "max_request_head_bytes", "request_head_timeout_s"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+    @property
+    def media_limits(self) -> MediaLimits:
+        return MediaLimits(max_width=self.max_video_width, max_height=self.max_video_height,
+                           max_pixels=self.max_video_pixels, max_frames=self.max_video_frames,
+                           max_duration_s=self.max_video_duration_s)
 
     @property
     def videos_dir(self) -> Path:

@@ -112,9 +112,9 @@ def test_videos_over_the_configured_limits_are_refused(tmp_path: Path, samples_d
     with TestClient(create_app(settings)) as client:
         decoded.clear()
         assert_error(post_file(client, clip.read_bytes()), 422, *words)
-        # Refused as soon as the limit shows: a too-large frame before the clip is decoded,
-        # a too-long clip one frame past the limit.
-        assert len(decoded) == (0 if "max_video_frames" not in limit else limit["max_video_frames"] + 1)
+        # Refused from the container's claims: no frame is decoded, and none in the server process
+        # at all (the upload probe decodes in a child, server/decoding.py).
+        assert decoded == []
         assert data_files(settings) == []
         assert uploads_listed(client) == []
 

@@ -1,0 +1,208 @@
+"""Decoding untrusted media outside the server process, under limits and a memory budget.
+
+An upload is probed in a child process (multiprocessing 'forkserver', cv2 preloaded) whose
+address space is capped with RLIMIT_AS. The child first reads the container's claims
+(`core.frames.probe_container`, no frame decoded) and sends them; the server checks them
+against `MediaLimits` (422) and admits the decode against the `DecodeBudget` (503 +
+Retry-After) before the child is told to decode. A child that crashes, runs out of memory or
+overruns its time ends that request only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import os
+import resource
+import signal
+import threading
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+from core.frames import ContainerInfo, VideoError, open_frames, probe_container
+
+from .errors import BusyError, NotAVideoError
+from .limits import MediaLimits
+
+log = logging.getLogger(__name__)
+
+# A decoder holds its own frame and OpenCV's BGR copy of it at least.
+FRAMES_IN_FLIGHT = 2
+
+
+def decode_cost_bytes(info: ContainerInfo) -> int:
+    """Decoded bytes a decode of `info` holds at once: width x height x 3 x frames in flight."""
+    return info.pixels * 3 * FRAMES_IN_FLIGHT
+
+
+class DecodeBudget:
+    """Decoded bytes admitted at once; a decode that does not fit is refused, not queued."""
+
+    def __init__(self, capacity_bytes: int, *, retry_after_s: int) -> None:
+        self.capacity_bytes = capacity_bytes
+        self.retry_after_s = retry_after_s
+        self._used = 0
+        self._lock = threading.Lock()
+
+    @property
+    def used_bytes(self) -> int:
+        with self._lock:
+            return self._used
+
+    @contextlib.contextmanager
+    def admit(self, cost_bytes: int) -> Any:
+        """Hold `cost_bytes` of the budget for the `with` block; BusyError (503) when they do not fit."""
+        with self._lock:
+            if self._used + cost_bytes > self.capacity_bytes:
+                used = self._used
+                raise BusyError(
+                    f"decoding this video needs {cost_bytes / 2**20:.0f} MiB of the decode memory budget; "
+                    f"{used / 2**20:.0f} of {self.capacity_bytes / 2**20:.0f} MiB are in use; retry in "
+                    f"{self.retry_after_s} s", retry_after_s=self.retry_after_s)
+            self._used += cost_bytes
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._used -= cost_bytes
+
+
+@dataclass(frozen=True)
+class ProbedVideo:
+    """An upload's container claims and its decoded frame count."""
+
+    frames: int
+    width: int
+    height: int
+    fps: float
+    codec: str
+
+
+_context_lock = threading.Lock()
+_context: Any = None
+
+
+def _mp_context() -> Any:
+    global _context  # one forkserver per process, started at first use (not at import)
+    with _context_lock:
+        if _context is None:
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload(["cv2", "numpy", "core.frames"])
+            _context = context
+        return _context
+
+
+class DecoderProcess:
+    """Runs `probe` for one file in a child process; one instance per request."""
+
+    def __init__(self, *, limits: MediaLimits, budget: DecodeBudget, timeout_s: float,
+                 fault_file: Path | None = None) -> None:
+        self.limits = limits
+        self.budget = budget
+        self.timeout_s = timeout_s
+        self.fault_file = fault_file
+
+    def probe(self, path: Path) -> ProbedVideo:
+        """Check the container's claims, then decode every frame to count them.
+
+        Raises InvalidRequestError (422) past a limit, BusyError (503) over the budget,
+        NotAVideoError (415) for a file that does not decode or a decoder that crashes.
+        """
+        parent_end, child_end = _mp_context().Pipe()
+        process = _mp_context().Process(
+            target=_probe_child, name="psotrack-decode", daemon=True,
+            args=(child_end, str(path), self.limits.address_space_bytes, self.limits.max_frames,
+                  str(self.fault_file) if self.fault_file else None))
+        process.start()
+        child_end.close()
+        try:
+            kind, value = self._receive(parent_end, process)
+            if kind != "header":
+                raise AssertionError(f"unexpected message {kind!r} from the decoder")
+            info: ContainerInfo = value
+            self.limits.check(info)
+            with self.budget.admit(decode_cost_bytes(info)):
+                parent_end.send("decode")
+                kind, value = self._receive(parent_end, process)
+            if kind != "frames":
+                raise AssertionError(f"unexpected message {kind!r} from the decoder")
+            return ProbedVideo(int(value), info.width, info.height, info.fps, info.codec)
+        finally:
+            parent_end.close()
+            process.join(timeout=1.0)
+            if process.is_alive():
+                process.kill()
+                process.join()
+
+    def _receive(self, connection: Connection, process: Any) -> tuple[str, Any]:
+        if not connection.poll(self.timeout_s):
+            process.kill()
+            raise NotAVideoError(f"not a decodable video: the decoder did not finish within "
+                                 f"{self.timeout_s:g} s")
+        try:
+            kind, value = connection.recv()
+        except (EOFError, OSError):
+            process.join(timeout=5.0)
+            raise NotAVideoError(f"not a decodable video: the decoder {_death(process.exitcode)}") from None
+        if kind == "error":
+            raise NotAVideoError(f"not a decodable video: {value}")
+        if kind == "memory":
+            raise NotAVideoError(f"not a decodable video: the decoder ran out of memory (its limit is "
+                                 f"{self.limits.address_space_bytes / 2**20:.0f} MiB of address space)")
+        return kind, value
+
+
+def _death(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"crashed ({name})"
+    return f"stopped without an answer (exit code {exitcode})"
+
+
+def _probe_child(connection: Connection, path: str, address_space_bytes: int, max_frames: int,
+                 fault_file: str | None) -> None:
+    """The child's side: cap the address space, send the header, decode when told to."""
+    resource.setrlimit(resource.RLIMIT_AS, (address_space_bytes, address_space_bytes))
+    if fault_file is not None and os.path.exists(fault_file):
+        os.abort()  # test hook: a decoder that crashes on a crafted file
+    try:
+        try:
+            info = probe_container(path)
+        except VideoError as error:
+            connection.send(("error", _without_path(str(error), path)))
+            return
+        connection.send(("header", info))
+        if connection.recv() != "decode":
+            return
+        frames = 0
+        for _ in open_frames(path):
+            frames += 1
+            if frames > max_frames:
+                connection.send(("error", f"video has more than {max_frames} frames, the most accepted"))
+                return
+        if frames == 0:
+            connection.send(("error", "no frame could be decoded"))
+            return
+        connection.send(("frames", frames))
+    except (EOFError, BrokenPipeError):  # the server gave up on this request
+        return
+    except VideoError as error:
+        connection.send(("error", _without_path(str(error), path)))
+    except MemoryError:
+        connection.send(("memory", None))
+    except Exception as error:  # cv2.error for an allocation refused under RLIMIT_AS, among others
+        text = str(error)
+        if "memory" in text.lower() or "alloc" in text.lower():
+            connection.send(("memory", None))
+        else:
+            connection.send(("error", f"the decoder failed: {_without_path(text, path)[:300]}"))
+
+
+def _without_path(text: str, path: str) -> str:
+    return text.replace(f"{path}: ", "").replace(path, "the upload")

@@ -1,0 +1,55 @@
+"""Limits on what an uploaded video may claim (checked from its container, before decoding)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from .errors import InvalidRequestError
+
+if TYPE_CHECKING:
+    from core.frames import ContainerInfo
+
+# Address space a decoding child needs before any frame: Python, numpy, OpenCV and FFmpeg
+# mapped, thread stacks (measured: about 560 MB of VmSize after `import cv2`, 680 MB after a
+# 4096x4096 frame).
+CHILD_BASE_ADDRESS_SPACE = 1024 * 2**20
+# The decoders' own reference frames and scratch buffers, as a multiple of one BGR frame.
+DECODER_FRAME_OVERHEAD = 4
+
+
+@dataclass(frozen=True)
+class MediaLimits:
+    """What an upload may claim. max_pixels: width x height of one frame; max_duration_s:
+    frames / fps (an fps of 0 or above max_fps is refused, since the duration is then unknown)."""
+
+    max_width: int
+    max_height: int
+    max_pixels: int
+    max_frames: int
+    max_duration_s: float
+    max_fps: float = 1000.0
+
+    def check(self, info: ContainerInfo) -> None:
+        """Raise InvalidRequestError (422) naming the first limit `info` exceeds."""
+        if info.width > self.max_width or info.height > self.max_height:
+            raise InvalidRequestError(f"video is {info.width}x{info.height}; the largest accepted is "
+                                      f"{self.max_width}x{self.max_height}")
+        if info.pixels > self.max_pixels:
+            raise InvalidRequestError(f"video frames have {info.pixels} pixels ({info.width}x{info.height}); "
+                                      f"the most accepted is {self.max_pixels}")
+        if info.frames > self.max_frames:
+            raise InvalidRequestError(f"video has {info.frames} frames by its container's count; more "
+                                      f"than {self.max_frames} frames are not accepted")
+        if not 0 < info.fps <= self.max_fps:
+            raise InvalidRequestError(f"video frame rate must be in (0, {self.max_fps:g}] fps, the "
+                                      f"container states {info.fps:g}")
+        duration_s = info.frames / info.fps
+        if duration_s > self.max_duration_s:
+            raise InvalidRequestError(f"video lasts {duration_s:.0f} s ({info.frames} frames at "
+                                      f"{info.fps:g} fps); the longest accepted is {self.max_duration_s:.0f} s")
+
+    @property
+    def address_space_bytes(self) -> int:
+        """RLIMIT_AS for a decoding child: its base plus the largest accepted frame's buffers."""
+        return CHILD_BASE_ADDRESS_SPACE + self.max_pixels * 3 * DECODER_FRAME_OVERHEAD
