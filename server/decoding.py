@@ -129,6 +129,9 @@ class DecoderProcess:
                 kind, value = self._receive(parent_end, process)
             if kind != "frames":
                 raise AssertionError(f"unexpected message {kind!r} from the decoder")
+            if info.frames == 0 and value == 1:  # image2's claims: no count, one frame
+                raise NotAVideoError(f"not a decodable video: the upload is a single image "
+                                     f"({info.codec or 'unknown codec'}, {info.width}x{info.height})")
             return ProbedVideo(int(value), info.width, info.height, info.fps, info.codec)
         finally:
             parent_end.close()

@@ -85,16 +85,21 @@ def stop(process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = Tr
 
 
 @contextlib.contextmanager
-def serving(data_dir: Path, *extra: str, ready_s: float = 30.0, stop_s: float = 15.0) -> Iterator[str]:
+def serving(data_dir: Path, *extra: str, ready_s: float = 30.0, stop_s: float = 15.0,
+            env: dict[str, str] | None = None, on_start: Callable[[subprocess.Popen], None] | None = None,
+            ) -> Iterator[str]:
     """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base address,
-    and stops it (SIGINT, killed after stop_s) afterwards."""
+    and stops it (SIGINT, killed after stop_s) afterwards. `env` is added to its environment;
+    `on_start` is called with the process once it answers."""
     port = free_port()
     log_path = data_dir / "serve.log"
     log = log_path.open("w")
-    process = serve(data_dir, port, *extra, stdout=log, stderr=subprocess.STDOUT)
+    process = serve(data_dir, port, *extra, env=env, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
     try:
         wait_ready(process, base, ready_s, log=log_path)
+        if on_start is not None:
+            on_start(process)
         yield base
     finally:
         stop(process, stop_s, check=False)
