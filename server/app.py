@@ -107,6 +107,7 @@ def create_app(settings: Settings) -> FastAPI:
                     app.state.viewer.stop()
                 except Exception:
                     log.exception("stopping the viewer failed")
+            library.close()
             store.close()
 
     app = FastAPI(

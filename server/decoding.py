@@ -24,7 +24,7 @@ from typing import Any
 
 from core.frames import ContainerInfo, VideoError, open_frames, probe_container
 
-from .errors import BusyError, NotAVideoError
+from .errors import BusyError, NotAVideoError, ServerError
 from .limits import MediaLimits
 
 log = logging.getLogger(__name__)
@@ -209,3 +209,133 @@ def _probe_child(connection: Connection, path: str, address_space_bytes: int, ma
 
 def _without_path(text: str, path: str) -> str:
     return text.replace(f"{path}: ", "").replace(path, "the upload")
+
+
+# Frames served to the player -----------------------------------------------------------
+
+# Decoded frames a frame worker keeps per open reader (a player's slightly out-of-order
+# prefetch is answered from them), in bytes; and readers it keeps open.
+_FRAME_CACHE_BYTES = 64 * 2**20
+_READERS_KEPT = 2
+
+
+class DecoderCrashedError(ServerError):
+    """A decoding child died (a crash, or killed over its memory or time limit)."""
+
+    status_code = 502
+
+
+class FrameWorker:
+    """One long-lived child process that decodes frames and encodes them as JPEG, under
+    RLIMIT_AS. Requests are served one at a time; a child that dies fails the request it was
+    serving (502) and is started again for the next one. Thread-safe."""
+
+    def __init__(self, *, limits: MediaLimits, budget: DecodeBudget, timeout_s: float,
+                 fault_file: Path | None = None) -> None:
+        self.limits = limits
+        self.budget = budget
+        self.timeout_s = timeout_s
+        self.fault_file = fault_file
+        self.address_space_bytes = limits.address_space_bytes + _FRAME_CACHE_BYTES * _READERS_KEPT
+        self._lock = threading.Lock()
+        self._process: Any = None
+        self._connection: Connection | None = None
+
+    def jpeg(self, path: Path, index: int, *, width: int, height: int, quality: int) -> bytes:
+        """Frame `index` of the video file at `path` (width x height, as probed) as JPEG bytes.
+
+        Raises BusyError (503) over the decode budget, VideoError for a frame that does not
+        decode, DecoderCrashedError (502) when the child dies or overruns `timeout_s`.
+        """
+        cost = width * height * 3 * FRAMES_IN_FLIGHT
+        with self.budget.admit(cost), self._lock:
+            connection, process = self._started()
+            try:
+                connection.send(("frame", str(path), index, quality))
+                if not connection.poll(self.timeout_s):
+                    process.kill()
+                    raise DecoderCrashedError(f"the frame decoder did not answer within {self.timeout_s:g} s")
+                kind, value = connection.recv()
+            except (EOFError, OSError):
+                process.join(timeout=5.0)
+                raise DecoderCrashedError(f"the frame decoder {_death(process.exitcode)} on frame {index}; "
+                                          "it is restarted for the next request") from None
+            except DecoderCrashedError:
+                self._forget()
+                raise
+            if kind == "error":
+                raise VideoError(value)
+            if kind == "memory":
+                raise DecoderCrashedError(f"the frame decoder ran out of memory on frame {index} (its limit "
+                                          f"is {self.address_space_bytes / 2**20:.0f} MiB of address space)")
+            return bytes(value)
+
+    def _started(self) -> tuple[Connection, Any]:
+        if self._process is not None and not self._process.is_alive():
+            self._forget()
+        if self._process is None or self._connection is None:
+            parent_end, child_end = _mp_context().Pipe()
+            process = _mp_context().Process(
+                target=_frame_child, name="psotrack-frames", daemon=True,
+                args=(child_end, self.address_space_bytes, str(self.fault_file) if self.fault_file else None))
+            process.start()
+            child_end.close()
+            self._process, self._connection = process, parent_end
+        return self._connection, self._process
+
+    def _forget(self) -> None:
+        if self._connection is not None:
+            self._connection.close()
+        if self._process is not None:
+            if self._process.is_alive():
+                self._process.kill()
+            self._process.join(timeout=5.0)
+        self._process = self._connection = None
+
+    def close(self) -> None:
+        with self._lock:
+            self._forget()
+
+
+def _frame_child(connection: Connection, address_space_bytes: int, fault_file: str | None) -> None:
+    """The frame worker's side: serve ("frame", path, index, quality) until the pipe closes."""
+    import cv2
+
+    from core.frames import FrameReader
+
+    resource.setrlimit(resource.RLIMIT_AS, (address_space_bytes, address_space_bytes))
+    readers: dict[tuple[str, int, int], FrameReader] = {}
+    while True:
+        try:
+            _, path, index, quality = connection.recv()
+        except (EOFError, OSError):
+            break
+        if fault_file is not None and os.path.exists(fault_file):
+            os.abort()  # test hook: a decoder that crashes on a crafted file
+        try:
+            stat = os.stat(path)
+            key = (path, stat.st_mtime_ns, stat.st_size)
+            reader = readers.pop(key, None)
+            if reader is None:
+                info = probe_container(path)
+                frame_bytes = max(1, info.pixels * 3)
+                reader = FrameReader(path, keep=max(1, min(24, _FRAME_CACHE_BYTES // frame_bytes)))
+            readers[key] = reader
+            while len(readers) > _READERS_KEPT:
+                readers.pop(next(iter(readers))).close()
+            frame = reader.read(index)
+            ok, encoded = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if not ok:
+                connection.send(("error", f"frame {index} cannot be encoded as JPEG"))
+                continue
+            connection.send(("jpeg", encoded.tobytes()))
+        except (VideoError, OSError) as error:
+            connection.send(("error", _without_path(str(error), path)))
+        except MemoryError:
+            readers.clear()
+            connection.send(("memory", None))
+        except Exception as error:  # cv2.error, among them allocations refused under RLIMIT_AS
+            readers.clear()
+            text = str(error)
+            kind = "memory" if "memory" in text.lower() or "alloc" in text.lower() else "error"
+            connection.send((kind, None if kind == "memory" else f"the decoder failed: {text[:300]}"))

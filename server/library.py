@@ -19,7 +19,7 @@ from starlette.requests import Request
 
 from core.frames import FrameReader, FrameSource, VideoError, open_frames
 
-from .decoding import DecodeBudget, DecoderProcess
+from .decoding import DecodeBudget, DecoderProcess, FrameWorker
 from .errors import BusyError, ConflictError, InvalidRequestError, NotFoundError
 from .settings import Settings
 from .store import Store, VideoRecord, utc_now
@@ -71,6 +71,10 @@ class Library:
         self._uploads_in_progress = 0
         self.decode_budget = DecodeBudget(settings.decode_memory_bytes,
                                           retry_after_s=settings.upload_retry_after_s)
+        # Frames of video files are decoded in this child process (started at first use).
+        self._frame_worker = FrameWorker(limits=settings.media_limits, budget=self.decode_budget,
+                                         timeout_s=settings.decode_timeout_s,
+                                         fault_file=settings.decode_fault_file)
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
     def remove_orphan_files(self) -> list[str]:
@@ -180,6 +184,13 @@ class Library:
                     self._readers.pop(key).close()
             entry.path.unlink(missing_ok=True)
 
+    def close(self) -> None:
+        """Stop the frame worker and release the open readers."""
+        self._frame_worker.close()
+        with self._lock:
+            while self._readers:
+                self._readers.pop(next(iter(self._readers))).close()
+
     def open(self, entry: VideoEntry) -> FrameSource:
         return open_frames(entry.path)
 
@@ -204,6 +215,9 @@ class Library:
         if not 0 <= index < entry.frames:
             raise NotFoundError(f"frame index must be in [0, {entry.frames - 1}], got {index}")
         try:
+            if entry.path.is_file():
+                return self._frame_worker.jpeg(entry.path, index, width=entry.width, height=entry.height,
+                                               quality=quality)
             frame = self._frame_reader(entry).read(index)
         except VideoError as error:
             raise NotFoundError(f"frame {index} of {video_id!r} cannot be decoded: {error}") from None

@@ -185,6 +185,23 @@ def test_a_crashing_decoder_ends_only_its_request(base: str, clip: bytes, fault_
     assert httpx.get(f"{base}/api/videos/{video_id}/frames/0", timeout=10).status_code == 200
 
 
+def test_a_crashing_frame_decoder_ends_only_its_request(base: str, clip: bytes, fault_file: Path) -> None:
+    response = upload(base, clip)
+    assert response.status_code == 201, response.text
+    frame = f"{base}/api/videos/{response.json()['video_id']}/frames/"
+    assert httpx.get(frame + "1", timeout=10).status_code == 200
+    fault_file.touch()
+    try:
+        assert_error(httpx.get(frame + "2", timeout=10), 502, "frame decoder crashed", "SIGABRT", "restarted")
+        assert_healthy(base)
+    finally:
+        fault_file.unlink()
+    for index in (2, 3, 9):  # a new worker answers
+        answer = httpx.get(frame + str(index), timeout=10)
+        assert answer.status_code == 200 and answer.content[:2] == b"\xff\xd8"
+    assert_error(httpx.get(frame + "10", timeout=10), 404, "frame index")
+
+
 def test_decodes_over_the_memory_budget_get_503_with_retry_after(tmp_path: Path, clip: bytes) -> None:
     # 64x48x3x2 bytes = 18 KiB per decode; a budget of 10 KiB admits none.
     with serving(tmp_path, "--no-demo", "--decode-memory-mb", "0.01") as address:
@@ -192,6 +209,10 @@ def test_decodes_over_the_memory_budget_get_503_with_retry_after(tmp_path: Path,
         assert_error(response, 503, "decode memory budget")
         assert int(response.headers["retry-after"]) >= 1
         assert_healthy(address)
+        sample = httpx.get(address + "/api/samples", timeout=10).json()[0]
+        frame = httpx.get(f"{address}/api/videos/{sample['video_id']}/frames/0", timeout=10)
+        assert_error(frame, 503, "decode memory budget")
+        assert "retry-after" in frame.headers
 
 
 def _peak_rss_bytes(pid: int) -> int:

@@ -24,11 +24,14 @@ _UPLOAD_BODY = {
 
 
 @router.post("", status_code=201, openapi_extra=_UPLOAD_BODY,
-             responses={413: {"model": ErrorBody}, 415: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+             responses={413: {"model": ErrorBody}, 415: {"model": ErrorBody}, 422: {"model": ErrorBody},
+                        503: {"model": ErrorBody}})
 async def upload_video(request: Request, library: LibraryDep) -> VideoPublic:
     """Upload a clip as multipart field `file`. It is streamed to disk (413 as soon as it passes
-    the size limit), then decoded in full to check it and count its frames (415 if it does
-    not decode)."""
+    the size limit); then, in a child process, its container's claims are checked against the
+    limits before any frame is decoded (422), and it is decoded in full to count its frames
+    (415 if it does not decode or its decoder crashes; 503 + Retry-After when the decode memory
+    budget is in use)."""
     return VideoPublic.of(await library.receive(request))
 
 
@@ -57,9 +60,11 @@ def delete_video(video_id: str, library: LibraryDep, runner: RunnerDep) -> Respo
 
 
 @router.get("/{video_id}/frames/{index}", response_class=Response,
-            responses={200: {"content": {"image/jpeg": {}}}, 404: {"model": ErrorBody}})
+            responses={200: {"content": {"image/jpeg": {}}}, 404: {"model": ErrorBody}, 502: {"model": ErrorBody},
+                       503: {"model": ErrorBody}})
 def get_frame(video_id: str, index: int, library: LibraryDep,
               quality: Annotated[int, Query(ge=10, le=100)] = 85) -> Response:
-    """Frame `index` (0-based) as JPEG of the given quality."""
+    """Frame `index` (0-based) as JPEG of the given quality, decoded in a child process (502 if
+    it crashes; 503 + Retry-After when the decode memory budget is in use)."""
     return Response(library.frame_jpeg(video_id, index, quality=quality), media_type="image/jpeg",
                     headers={"Cache-Control": "max-age=3600"})
