@@ -24,7 +24,7 @@ from typing import Any
 
 from core.frames import ContainerInfo, VideoError, open_frames, probe_container
 
-from .errors import BusyError, NotAVideoError, ServerError
+from .errors import BusyError, InvalidRequestError, NotAVideoError, ServerError
 from .limits import MediaLimits
 
 log = logging.getLogger(__name__)
@@ -152,6 +152,8 @@ class DecoderProcess:
             raise NotAVideoError(f"not a decodable video: the decoder {_death(process.exitcode)}") from None
         if kind == "error":
             raise NotAVideoError(f"not a decodable video: {value}")
+        if kind == "limit":
+            raise InvalidRequestError(value)
         if kind == "memory":
             raise NotAVideoError(f"not a decodable video: the decoder ran out of memory (its limit is "
                                  f"{self.limits.address_space_bytes / 2**20:.0f} MiB of address space)")
@@ -187,7 +189,7 @@ def _probe_child(connection: Connection, path: str, address_space_bytes: int, ma
         for _ in open_frames(path):
             frames += 1
             if frames > max_frames:
-                connection.send(("error", f"video has more than {max_frames} frames, the most accepted"))
+                connection.send(("limit", f"video has more than {max_frames} frames, the most accepted"))
                 return
         if frames == 0:
             connection.send(("error", "no frame could be decoded"))

@@ -166,6 +166,13 @@ def test_hostile_files_are_refused_and_the_server_carries_on(base: str, clip: by
     assert upload(base, clip).status_code == 201  # and the next good upload is accepted
 
 
+def test_frames_beyond_the_containers_claim_are_counted_against_the_limit(tmp_path: Path, clip: bytes) -> None:
+    # The header says 3 frames, 10 decode; with --max-video-frames 5 the decode stops at the sixth.
+    with serving(tmp_path, "--no-demo", "--max-video-frames", "5") as address:
+        assert_error(upload(address, patched_avi(clip, length=3)), 422, "more than 5 frames")
+        assert_healthy(address)
+
+
 def test_a_zero_fps_header_is_read_as_ffmpegs_default(base: str, clip: bytes) -> None:
     response = upload(base, patched_avi(clip, rate=0, us_per_frame=0))
     assert response.status_code == 201, response.text
