@@ -139,6 +139,32 @@ def test_a_bomb_is_refused_from_its_header(base: str, bomb: bytes) -> None:
     assert_healthy(base)
 
 
+def test_a_bomb_whose_avi_header_lies_is_refused_with_its_real_size(base: str, bomb: bytes) -> None:
+    # FFmpeg reads the size from the first JPEG's header (SOF), not from the AVI's.
+    data = bytearray(bomb)
+    avih, strf = data.find(b"avih"), data.find(b"strf")
+    struct.pack_into("<II", data, avih + 40, 640, 480)
+    struct.pack_into("<ii", data, strf + 12, 640, 480)
+    assert_error(upload(base, bytes(data), "bomb.avi"), 422, f"{BOMB_W}x{BOMB_H}")
+    assert_healthy(base)
+
+
+def test_a_frame_that_grows_mid_clip_is_decoded_outside_the_server(tmp_path: Path, bomb: bytes) -> None:
+    # A raw MJPEG stream: three 64x48 JPEGs, the bomb's 16000x12000 JPEG, one more 64x48. The
+    # header check sees 64x48; the big frame is decoded (about 300 MB) in the child, which OpenCV
+    # scales to the first frame's size, so the clip is accepted, and the server never holds it.
+    small = cv2.imencode(".jpg", np.full((48, 64, 3), 100, np.uint8))[1].tobytes()
+    movi = bomb.find(b"movi")
+    big = bomb[bomb.find(b"\xff\xd8", movi): bomb.rfind(b"\xff\xd9") + 2]
+    started: list[int] = []
+    with serving(tmp_path, "--no-demo", on_start=lambda process: started.append(process.pid)) as address:
+        response = upload(address, small * 3 + big + small, "grow.mjpeg")
+        assert response.status_code == 201, response.text
+        assert (response.json()["width"], response.json()["height"], response.json()["frames"]) == (64, 48, 5)
+        assert _peak_rss_bytes(started[0]) < 300 * 2**20
+        assert_healthy(address)
+
+
 def _patched(clip: bytes, **fields: int) -> bytes:
     return patched_avi(clip, **fields)
 
