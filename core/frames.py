@@ -72,7 +72,7 @@ def probe_container(path: str | Path) -> ContainerInfo:
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     try:
         if not capture.isOpened():
-            raise VideoError(f"{path}: not a readable video")
+            raise VideoError(f"{path}: not a readable video (FFmpeg cannot open its container or codec)")
         width = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
         height = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
         frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)

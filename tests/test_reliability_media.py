@@ -199,6 +199,21 @@ def test_frames_beyond_the_containers_claim_are_counted_against_the_limit(tmp_pa
         assert_healthy(address)
 
 
+def test_a_claimed_frame_count_within_the_limit_is_replaced_by_the_decoded_one(base: str, clip: bytes) -> None:
+    response = upload(base, patched_avi(clip, length=50_000))
+    assert response.status_code == 201, response.text
+    assert response.json()["frames"] == 10
+
+
+def test_an_unknown_codec_is_refused(base: str, clip: bytes) -> None:
+    data = bytearray(clip)
+    strh, strf = data.find(b"strh"), data.find(b"strf")
+    data[strh + 12: strh + 16] = b"ZZZZ"  # strh fccHandler
+    data[strf + 24: strf + 28] = b"ZZZZ"  # BITMAPINFOHEADER biCompression
+    assert_error(upload(base, bytes(data)), 415, "not a decodable video", "container or codec")
+    assert_healthy(base)
+
+
 def test_a_zero_fps_header_is_read_as_ffmpegs_default(base: str, clip: bytes) -> None:
     response = upload(base, patched_avi(clip, rate=0, us_per_frame=0))
     assert response.status_code == 201, response.text
