@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 from starlette.requests import Request
 
-from core.frames import FrameReader, FrameSource, VideoError, open_frames
+from core.frames import FrameSource, VideoError, open_frames
 
 from .decoding import DecodeBudget, DecoderProcess, FrameWorker
 from .errors import BusyError, ConflictError, InvalidRequestError, NotFoundError
@@ -26,8 +26,6 @@ from .store import Store, VideoRecord, utc_now
 from .uploads import display_name, drain_body, receive_upload
 
 log = logging.getLogger(__name__)
-
-_READERS_KEPT = 4
 
 SAMPLE_PREFIX = "sample:"
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ogv",
@@ -65,9 +63,6 @@ class Library:
         self._store = store
         self._lock = threading.Lock()
         self._sample_cache: dict[Path, tuple[tuple[int, int], _Probe]] = {}
-        # Open readers of the videos whose frames were asked for last (a player's prefetch
-        # asks for them in order): (path, mtime, size) -> FrameReader, oldest first.
-        self._readers: dict[tuple[Path, int, int], FrameReader] = {}
         self._uploads_in_progress = 0
         self.decode_budget = DecodeBudget(settings.decode_memory_bytes,
                                           retry_after_s=settings.upload_retry_after_s)
@@ -179,35 +174,14 @@ class Library:
         if entry.sample:
             raise ConflictError(f"{video_id!r} is a sample; samples cannot be deleted")
         if self._store.delete_video(video_id):
-            with self._lock:
-                for key in [k for k in self._readers if k[0] == entry.path]:
-                    self._readers.pop(key).close()
             entry.path.unlink(missing_ok=True)
 
     def close(self) -> None:
-        """Stop the frame worker and release the open readers."""
+        """Stop the frame worker (it holds the open readers)."""
         self._frame_worker.close()
-        with self._lock:
-            while self._readers:
-                self._readers.pop(next(iter(self._readers))).close()
 
     def open(self, entry: VideoEntry) -> FrameSource:
         return open_frames(entry.path)
-
-    def _frame_reader(self, entry: VideoEntry) -> FrameSource | FrameReader:
-        """A kept FrameReader for a video file (cheap sequential frames); a folder's source."""
-        if not entry.path.is_file():
-            return self.open(entry)  # a folder of frames, or VideoError for a file gone
-        stat = entry.path.stat()
-        key = (entry.path, stat.st_mtime_ns, stat.st_size)
-        with self._lock:
-            reader = self._readers.pop(key, None)
-            if reader is None:
-                reader = FrameReader(entry.path)
-            self._readers[key] = reader  # now the newest
-            while len(self._readers) > _READERS_KEPT:
-                self._readers.pop(next(iter(self._readers))).close()
-        return reader
 
     def frame_jpeg(self, video_id: str, index: int, *, quality: int = 85) -> bytes:
         """Frame `index` (0-based) of a video as JPEG bytes."""
@@ -218,7 +192,7 @@ class Library:
             if entry.path.is_file():
                 return self._frame_worker.jpeg(entry.path, index, width=entry.width, height=entry.height,
                                                quality=quality)
-            frame = self._frame_reader(entry).read(index)
+            frame = self.open(entry).read(index)  # a folder of image files
         except VideoError as error:
             raise NotFoundError(f"frame {index} of {video_id!r} cannot be decoded: {error}") from None
         ok, encoded = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
