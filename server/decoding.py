@@ -99,11 +99,13 @@ class DecoderProcess:
     """Runs `probe` for one file in a child process; one instance per request."""
 
     def __init__(self, *, limits: MediaLimits, budget: DecodeBudget, timeout_s: float,
-                 fault_file: Path | None = None) -> None:
+                 fault_file: Path | None = None, address_space_bytes: int | None = None) -> None:
         self.limits = limits
         self.budget = budget
         self.timeout_s = timeout_s
         self.fault_file = fault_file
+        # RLIMIT_AS of the child; sized from the limits unless given (tests).
+        self.address_space_bytes = address_space_bytes or limits.address_space_bytes
 
     def probe(self, path: Path) -> ProbedVideo:
         """Check the container's claims, then decode every frame to count them.
@@ -114,7 +116,7 @@ class DecoderProcess:
         parent_end, child_end = _mp_context().Pipe()
         process = _mp_context().Process(
             target=_probe_child, name="psotrack-decode", daemon=True,
-            args=(child_end, str(path), self.limits.address_space_bytes, self.limits.max_frames,
+            args=(child_end, str(path), self.address_space_bytes, self.limits.max_frames,
                   str(self.fault_file) if self.fault_file else None))
         process.start()
         child_end.close()
@@ -156,7 +158,7 @@ class DecoderProcess:
             raise InvalidRequestError(value)
         if kind == "memory":
             raise NotAVideoError(f"not a decodable video: the decoder ran out of memory (its limit is "
-                                 f"{self.limits.address_space_bytes / 2**20:.0f} MiB of address space)")
+                                 f"{self.address_space_bytes / 2**20:.0f} MiB of address space)")
         return kind, value
 
 
@@ -192,13 +194,13 @@ def _probe_child(connection: Connection, path: str, address_space_bytes: int, ma
                 connection.send(("limit", f"video has more than {max_frames} frames, the most accepted"))
                 return
         if frames == 0:
-            connection.send(("error", "no frame could be decoded"))
+            connection.send(("error", f"no frame could be decoded{_within(address_space_bytes)}"))
             return
         connection.send(("frames", frames))
     except (EOFError, BrokenPipeError):  # the server gave up on this request
         return
-    except VideoError as error:
-        connection.send(("error", _without_path(str(error), path)))
+    except VideoError as error:  # FFmpeg reports an allocation it was refused as a failed read
+        connection.send(("error", _without_path(str(error), path) + _within(address_space_bytes)))
     except MemoryError:
         connection.send(("memory", None))
     except Exception as error:  # cv2.error for an allocation refused under RLIMIT_AS, among others
@@ -207,6 +209,10 @@ def _probe_child(connection: Connection, path: str, address_space_bytes: int, ma
             connection.send(("memory", None))
         else:
             connection.send(("error", f"the decoder failed: {_without_path(text, path)[:300]}"))
+
+
+def _within(address_space_bytes: int) -> str:
+    return f" within the decoder's {address_space_bytes / 2**20:.0f} MiB of address space"
 
 
 def _without_path(text: str, path: str) -> str:

@@ -131,6 +131,25 @@ def test_decode_budget_admits_by_bytes_and_releases() -> None:
         pass
 
 
+def test_a_decode_past_the_address_space_limit_ends_in_its_child(tmp_path: Path, bomb: bytes, clip: bytes) -> None:
+    # Limits that let the bomb's header through, and a child capped at 1 GiB: decoding its
+    # 576 MB frame (about 2 GB of address space) fails in the child, and only there.
+    from server.decoding import DecoderProcess
+    from server.errors import NotAVideoError
+
+    limits = MediaLimits(max_width=BOMB_W, max_height=BOMB_H, max_pixels=BOMB_W * BOMB_H, max_frames=10,
+                         max_duration_s=60.0)
+    budget = DecodeBudget(4 * 2**30, retry_after_s=1)
+    decoder = DecoderProcess(limits=limits, budget=budget, timeout_s=60, address_space_bytes=2**30)
+    (tmp_path / "bomb.avi").write_bytes(bomb)
+    (tmp_path / "clip.avi").write_bytes(clip)
+    with pytest.raises(NotAVideoError) as raised:
+        decoder.probe(tmp_path / "bomb.avi")
+    assert "not a decodable video" in str(raised.value) and "1024 MiB of address space" in str(raised.value)
+    assert budget.used_bytes == 0
+    assert decoder.probe(tmp_path / "clip.avi").frames == 10
+
+
 # A real server -------------------------------------------------------------------------
 
 
