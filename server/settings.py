@@ -50,7 +50,9 @@ class Settings:
     """Everything the server process is configured with.
 
     max_upload_bytes: an upload larger than this is refused with 413 while it streams.
-    max_video_width / max_video_height / max_video_frames: larger clips are refused (422).
+    max_video_width / max_video_height / max_video_pixels / max_video_frames /
+    max_video_duration_s: larger claims are refused (422) before a frame is decoded.
+    decode_memory_bytes: decoded bytes of the decodes running at once (503 beyond).
     default_sample: the sample tracked at start-up when `demo` is on.
     """
 

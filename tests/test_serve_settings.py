@@ -42,6 +42,23 @@ def test_settings_from_arguments_and_environment(tmp_path: Path) -> None:
     assert build_settings(parse("--token", "flag"), {"PSOTRACK_TOKEN": "env"}).token == "flag"
 
 
+def test_media_limit_flags_reach_the_settings(tmp_path: Path) -> None:
+    settings = build_settings(parse("--data-dir", str(tmp_path), "--max-video-size", "1920x1080",
+                                    "--max-video-pixels", "2000000", "--max-video-frames", "500",
+                                    "--max-video-duration-s", "60", "--decode-memory-mb", "64"),
+                              {"PSOTRACK_DECODE_FAULT_FILE": str(tmp_path / "abort")})
+    limits = settings.media_limits
+    assert (limits.max_width, limits.max_height, limits.max_pixels) == (1920, 1080, 2_000_000)
+    assert (limits.max_frames, limits.max_duration_s) == (500, 60.0)
+    assert settings.decode_memory_bytes == 64 * 2**20 and settings.decode_fault_file == tmp_path / "abort"
+    defaults = build_settings(parse("--data-dir", str(tmp_path)), {})
+    assert defaults.decode_fault_file is None and defaults.max_video_pixels == 4096 * 4096
+    with pytest.raises(ValueError, match="max-video-size"):
+        build_settings(parse("--max-video-size", "big"), {})
+    with pytest.raises(ValueError, match="decode_memory_bytes"):
+        Settings(decode_memory_bytes=0)
+
+
 def test_settings_refuse_nonsense() -> None:
     with pytest.raises(ValueError, match="workers"):
         Settings(workers=0)
