@@ -17,16 +17,15 @@ from pathlib import Path
 import cv2
 from starlette.requests import Request
 
-from core.frames import FrameReader, FrameSource, VideoError, open_frames
+from core.frames import FrameSource, VideoError, open_frames
 
-from .errors import BusyError, ConflictError, InvalidRequestError, NotAVideoError, NotFoundError
+from .decoding import DecodeBudget, DecoderProcess, FrameWorker
+from .errors import BusyError, ConflictError, InvalidRequestError, NotFoundError
 from .settings import Settings
 from .store import Store, VideoRecord, utc_now
 from .uploads import display_name, drain_body, receive_upload
 
 log = logging.getLogger(__name__)
-
-_READERS_KEPT = 4
 
 SAMPLE_PREFIX = "sample:"
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ogv",
@@ -64,10 +63,13 @@ class Library:
         self._store = store
         self._lock = threading.Lock()
         self._sample_cache: dict[Path, tuple[tuple[int, int], _Probe]] = {}
-        # Open readers of the videos whose frames were asked for last (a player's prefetch
-        # asks for them in order): (path, mtime, size) -> FrameReader, oldest first.
-        self._readers: dict[tuple[Path, int, int], FrameReader] = {}
         self._uploads_in_progress = 0
+        self.decode_budget = DecodeBudget(settings.decode_memory_bytes,
+                                          retry_after_s=settings.upload_retry_after_s)
+        # Frames of video files are decoded in this child process (started at first use).
+        self._frame_worker = FrameWorker(limits=settings.media_limits, budget=self.decode_budget,
+                                         timeout_s=settings.decode_timeout_s,
+                                         fault_file=settings.decode_fault_file)
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
     def remove_orphan_files(self) -> list[str]:
@@ -172,28 +174,14 @@ class Library:
         if entry.sample:
             raise ConflictError(f"{video_id!r} is a sample; samples cannot be deleted")
         if self._store.delete_video(video_id):
-            with self._lock:
-                for key in [k for k in self._readers if k[0] == entry.path]:
-                    self._readers.pop(key).close()
             entry.path.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        """Stop the frame worker (it holds the open readers)."""
+        self._frame_worker.close()
 
     def open(self, entry: VideoEntry) -> FrameSource:
         return open_frames(entry.path)
-
-    def _frame_reader(self, entry: VideoEntry) -> FrameSource | FrameReader:
-        """A kept FrameReader for a video file (cheap sequential frames); a folder's source."""
-        if not entry.path.is_file():
-            return self.open(entry)  # a folder of frames, or VideoError for a file gone
-        stat = entry.path.stat()
-        key = (entry.path, stat.st_mtime_ns, stat.st_size)
-        with self._lock:
-            reader = self._readers.pop(key, None)
-            if reader is None:
-                reader = FrameReader(entry.path)
-            self._readers[key] = reader  # now the newest
-            while len(self._readers) > _READERS_KEPT:
-                self._readers.pop(next(iter(self._readers))).close()
-        return reader
 
     def frame_jpeg(self, video_id: str, index: int, *, quality: int = 85) -> bytes:
         """Frame `index` (0-based) of a video as JPEG bytes."""
@@ -201,7 +189,10 @@ class Library:
         if not 0 <= index < entry.frames:
             raise NotFoundError(f"frame index must be in [0, {entry.frames - 1}], got {index}")
         try:
-            frame = self._frame_reader(entry).read(index)
+            if entry.path.is_file():
+                return self._frame_worker.jpeg(entry.path, index, width=entry.width, height=entry.height,
+                                               quality=quality)
+            frame = self.open(entry).read(index)  # a folder of image files
         except VideoError as error:
             raise NotFoundError(f"frame {index} of {video_id!r} cannot be decoded: {error}") from None
         ok, encoded = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
@@ -236,11 +227,9 @@ class Library:
 
     def _accept(self, video_id: str, part: Path, client_name: str, size_bytes: int) -> VideoEntry:
         settings = self._settings
-        try:
-            probe = _probe(part, max_frames=settings.max_video_frames,
-                           max_size=(settings.max_video_width, settings.max_video_height))
-        except VideoError as error:
-            raise NotAVideoError(f"not a decodable video: {_reason(error, part)}") from None
+        decoder = DecoderProcess(limits=settings.media_limits, budget=self.decode_budget,
+                                 timeout_s=settings.decode_timeout_s, fault_file=settings.decode_fault_file)
+        probe = decoder.probe(part)
         name = display_name(client_name)
         suffix = Path(name).suffix.lower()
         filename = video_id + (suffix if suffix in VIDEO_SUFFIXES else ".video")
@@ -258,19 +247,10 @@ class Library:
         return self._upload_entry(record)
 
 
-def _reason(error: VideoError, path: Path) -> str:
-    """The VideoError's message without the server's own file path."""
-    return str(error).replace(f"{path}: ", "").replace(str(path), "the upload")
-
-
-def _probe(path: Path, *, max_frames: int | None, max_size: tuple[int, int] | None = None) -> _Probe:
-    """Open `path` and decode every frame to count them; raises VideoError (or
-    InvalidRequestError past `max_frames`, or for a frame larger than `max_size` (w, h),
-    checked on the first frame before the rest is decoded)."""
+def _probe(path: Path, *, max_frames: int | None) -> _Probe:
+    """Open `path` (a sample: trusted) and decode every frame to count them; raises VideoError
+    (or InvalidRequestError past `max_frames`)."""
     source = open_frames(path)
-    if max_size is not None and (source.info.width > max_size[0] or source.info.height > max_size[1]):
-        raise InvalidRequestError(f"video is {source.info.width}x{source.info.height}; the largest "
-                                  f"accepted is {max_size[0]}x{max_size[1]}")
     frames = 0
     for _ in source:
         frames += 1
