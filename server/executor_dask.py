@@ -167,7 +167,7 @@ class DaskExecutor:
 
     def _check_versions(self) -> None:
         try:
-            self.client.get_versions(check=True, packages=["psotrack", "numpy", "opencv-python-headless"])
+            self.client.get_versions(check=True, packages=["psotrack", "numpy", "opencv-contrib-python-headless"])
         except ValueError as error:
             self.close()
             raise EngineError(f"the Dask workers run other versions than this server: {error}") from error
