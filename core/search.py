@@ -123,7 +123,7 @@ def model_settings(params: TrackerParams) -> ModelSettings:
     """The discriminative target model's settings."""
     return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
                          params.gradient_bins, params.gradient_cells, params.gradient_weight,
-                         params.template_px, params.template_weight)
+                         params.template_px, params.template_weight, params.object_likelihood)
 
 
 def discriminative_search(frame_bgr: np.ndarray, grey: np.ndarray, track: TrackLike, target_model: TargetModel,
@@ -187,3 +187,23 @@ def discriminative_fix(track: TrackLike, result: SearchResult, params: TrackerPa
         typical_after(track.typical_fitness, result.fitness, p.fitness_memory)
     return TrackFix(centre, size, velocity, centre.copy(), track.reference_size, 0, True, result.fitness,
                     typical, learn=not uncertain and p.learning_rate > 0)
+
+
+def partly_hidden_fix(track: TrackLike, result: SearchResult, outcome: SearchOutcome, params: TrackerParams, *,
+                      hidden_frames: int, since_confident: int, typical_share: float) -> TrackFix | None:
+    """With no candidate, the target taken as partly hidden (behind an occluder or a passer-by)
+    when its predicted box still shows at least `hidden_share` of its typical share of object
+    pixels: the box moves on its predicted motion and stays tracked, learning nothing. Only for
+    `max_hidden_frames` in a row, and only within `hidden_recent_frames` of a confident match
+    (a track already drifting on a look-alike is lost instead). None: not partly hidden."""
+    p = params
+    if result.window_cxcywh is not None or not track.tracked or p.hidden_share <= 0 or typical_share <= 0:
+        return None
+    if hidden_frames >= p.max_hidden_frames or (hidden_frames == 0 and since_confident > p.hidden_recent_frames):
+        return None
+    predicted = track.centre + track.velocity
+    share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
+    if share < p.hidden_share * typical_share:
+        return None
+    return TrackFix(predicted, track.size, track.velocity, predicted.copy(), track.reference_size, 0, True,
+                    result.fitness, track.typical_fitness)

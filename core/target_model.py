@@ -34,6 +34,7 @@ class ModelSettings:
     gradient_weight: float
     template_px: int
     template_weight: float
+    object_likelihood: float = 0.6
 
 
 @dataclass(frozen=True)
@@ -180,6 +181,8 @@ class RegionScorer:
         patch = frame_bgr[y1:y2, x1:x2]
         likelihood = model.colour_likelihood[colour_bin_image(patch, settings.rgb_bins)]
         self._colour = cv2.integral(likelihood.astype(np.float32), sdepth=cv2.CV_64F)
+        self._object_pixels = cv2.integral((likelihood > settings.object_likelihood).astype(np.uint8),
+                                           sdepth=cv2.CV_32S)
         grey_patch = grey[y1:y2, x1:x2]
         self._gradient = orientation_integrals(grey_patch, settings.gradient_bins) \
             if settings.gradient_weight > 0 else None
@@ -210,6 +213,16 @@ class RegionScorer:
         ring_area = outer_area - inner_area
         ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(len(inner)), where=ring_area > 0)
         return inner_mean - s.surround_weight * ring_mean
+
+    def object_share(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        """Share of each window's pixels whose colour likelihood is above `object_likelihood`:
+        how much of the target a window still shows (a plate or wall in front of it does not
+        count: its colours are unseen, likelihood 0.5)."""
+        local = self._local(windows_cxcywh)
+        h, w = self._object_pixels.shape[0] - 1, self._object_pixels.shape[1] - 1
+        area = _clipped_area(local, w, h)
+        return np.divide(window_sums(self._object_pixels, local).astype(np.float64), area,
+                         out=np.zeros(len(local)), where=area > 0)
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._gradient is None:

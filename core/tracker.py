@@ -38,7 +38,13 @@ from .lifecycle import (
 from .motion import MotionDetector
 from .params import TrackerParams
 from .people import detect_people, people_hog
-from .search import discriminative_fix, discriminative_search, model_settings, pick_discriminative
+from .search import (
+    discriminative_fix,
+    discriminative_search,
+    model_settings,
+    partly_hidden_fix,
+    pick_discriminative,
+)
 from .target_model import TargetModel, blend_models, build_model
 from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackLike, TrackOutput, TrackState
 
@@ -66,6 +72,9 @@ class _Track:
     target_model: TargetModel | None = None  # the discriminative fitness's model
     from_detector: bool = False  # born from an object detector: standing still is no reason to end
     detector_misses: int = 0  # detector runs in a row without a matching detection
+    hidden_frames: int = 0  # frames in a row taken as partly hidden (discriminative)
+    since_confident: int = 0  # frames since the last confident match (discriminative)
+    typical_share: float = 0.0  # typical share of object pixels in the box (discriminative)
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
@@ -219,9 +228,16 @@ class Tracker:
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng)
             result = pick_discriminative(outcome, track, p)
-            fix = discriminative_fix(track, result, p)
+            hidden = partly_hidden_fix(track, result, outcome, p, hidden_frames=track.hidden_frames,
+                                       since_confident=track.since_confident, typical_share=track.typical_share)
+            fix = hidden if hidden is not None else discriminative_fix(track, result, p)
+            track.hidden_frames = track.hidden_frames + 1 if hidden is not None else 0
+            track.since_confident = 0 if fix.learn else track.since_confident + 1
             self._store(track, fix)
             if fix.learn and track.target_model is not None:
+                share = float(outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0])
+                track.typical_share = share if track.typical_share <= 0 else \
+                    (1 - p.fitness_memory) * track.typical_share + p.fitness_memory * share
                 fresh = build_model(frame, track.box_xywh(), model_settings(p))
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:

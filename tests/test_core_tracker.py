@@ -48,10 +48,10 @@ def _locked_share(doc, truth) -> float:
 def test_default_preset_is_lost_while_hidden_and_reacquires_after_an_occlusion(occlusion) -> None:
     truth = _truth(occlusion)
     doc = track_frames(ArraySource(occlusion.frames), preset_params("default"), init_xywh=tuple(truth[0][0]))
-    # Measured 0.71 on this render: the discriminative model loses the target once about a
-    # quarter of it is hidden and finds it again once it is mostly out (the hue preset held
-    # a predicted box through the partial frames: 0.93). See README, Known limits.
-    assert _locked_share(doc, truth) >= 0.65
+    # Measured 0.84 on this render: while a quarter or more of the target's colours still show
+    # in its predicted box it is taken as partly hidden and moves on its prediction; wholly
+    # hidden it is lost, and found again once mostly out (the hue model held 0.93).
+    assert _locked_share(doc, truth) >= 0.8
     hidden = [f for f in doc["frames"] if truth[f["frame"]][1] == 0.0]
     assert hidden and all(f["tracks"][0]["state"] == "lost" for f in hidden)  # lost, not a wrong box
     after = [f for f in doc["frames"] if f["frame"] > hidden[-1]["frame"] + 15]
