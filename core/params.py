@@ -133,7 +133,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("max_lost_frames", int, "a track lost this long ends", 0, 10000),
     ParamSpec("lost_search_growth", float, "search widening per lost frame", 1, 3),
     ParamSpec("object_likelihood", float, "discriminative: a pixel whose colour likelihood is above this counts as object when measuring how much of a target a box shows", 0.5, 1),
-    ParamSpec("hidden_share", float, "discriminative: with no candidate, a predicted box that still shows this share of the track's typical object pixels is the target partly hidden: the box keeps its predicted motion and stays tracked (0 = never)", 0, 1),
+    ParamSpec("hidden_share", float, "discriminative, a boxed target: with no candidate, a predicted box that still shows this share of the track's typical object pixels is the target partly hidden: the box keeps its predicted motion and stays tracked (0 = never)", 0, 1),
     ParamSpec("max_hidden_frames", int, "discriminative: the most frames in a row a track is taken as partly hidden", 0, 10000),
     ParamSpec("hidden_recent_frames", int, "discriminative: a track is taken as partly hidden only within this many frames of its last confident match", 0, 10000),
     ParamSpec("lost_seeds", int, "discriminative: while lost, this many particles start at the grey template's best matches in the widened search (a re-detection)", 0, 500),

@@ -228,8 +228,11 @@ class Tracker:
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng)
             result = pick_discriminative(outcome, track, p)
+            # Only a boxed target coasts while partly hidden: detector-born tracks have their
+            # detections (coasting them measured TUD-Stadtmitte IDF1 0.611 -> 0.528).
             hidden = partly_hidden_fix(track, result, outcome, p, hidden_frames=track.hidden_frames,
-                                       since_confident=track.since_confident, typical_share=track.typical_share)
+                                       since_confident=track.since_confident, typical_share=track.typical_share) \
+                if self.single_target else None
             fix = hidden if hidden is not None else discriminative_fix(track, result, p)
             track.hidden_frames = track.hidden_frames + 1 if hidden is not None else 0
             track.since_confident = 0 if fix.learn else track.since_confident + 1
