@@ -66,9 +66,14 @@ export async function openResults(jobId, { focus = true, frame = null, track = n
   }
 }
 
-function videoForJob(job) {
-  return videoById(job.video_id) ||
-    { video_id: job.video_id, name: jobTitle(job), frames: job.frames_total, width: 640, height: 480, fps: 25 };
+/** The job's video: its entry in the video list, else what its results document says (the
+ *  list may not have arrived yet: a shared link opens the job first), else a placeholder. */
+function videoForJob(job, doc) {
+  const known = videoById(job.video_id);
+  if (known) return known;
+  const placeholder = { video_id: job.video_id, name: jobTitle(job), frames: job.frames_total, width: 640, height: 480, fps: 25 };
+  if (!doc || !doc.video || !doc.video.width) return placeholder;
+  return { ...placeholder, width: doc.video.width, height: doc.video.height, frames: doc.video.frames, fps: doc.video.fps };
 }
 
 const EXPORTS = [["download-mot", "mot", "mot.txt"], ["download-cvat", "cvat", "cvat.xml"],
@@ -76,7 +81,9 @@ const EXPORTS = [["download-mot", "mot", "mot.txt"], ["download-cvat", "cvat", "
 
 async function load() {
   const job = view.job;
-  view.video = videoForJob(job);
+  // Every reload keeps the dimensions the results gave (a placeholder here mapped a drawn box
+  // at 640x480 onto a 320x240 clip).
+  view.video = videoForJob(job, view.loadedFor === job.job_id ? view.doc : null);
   const base = `/api/jobs/${job.job_id}`;
   $("download-json").href = `${base}/results`;
   $("download-json").setAttribute("download", `psotrack-${shortId(job.job_id)}.json`);
@@ -98,9 +105,7 @@ async function load() {
     const doc = await api(`${base}/results`);
     if (view.jobId !== job.job_id) return;  // another job was opened meanwhile
     view.loadedFor = job.job_id;
-    if (doc.video && doc.video.width && !videoById(job.video_id)) {
-      view.video = { ...view.video, width: doc.video.width, height: doc.video.height, frames: doc.video.frames, fps: doc.video.fps };
-    }
+    view.video = videoForJob(job, doc);
     setDoc(doc);
     setDownloadsEnabled(true);
     if (!view.userMoved) view.frame = 0;  // watched it run: now browse it from the start
