@@ -126,13 +126,19 @@ def model_settings(params: TrackerParams) -> ModelSettings:
                          params.template_px, params.template_weight, params.object_likelihood)
 
 
+def predicted_centre(track: TrackLike, params: TrackerParams) -> np.ndarray:
+    """Where a track is expected in this frame: moved on its velocity while tracked, where it
+    was last seen while lost."""
+    return track.centre + track.velocity if (params.predict_motion and track.tracked) else track.centre
+
+
 def discriminative_search(frame_bgr: np.ndarray, grey: np.ndarray, track: TrackLike, target_model: TargetModel,
                           params: TrackerParams, rng: np.random.Generator, *, start_only: bool = False) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
     where it was last seen, ever wider, while lost. `start_only` scores the prediction alone."""
     p = params
     widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
-    predicted = track.centre + track.velocity if (p.predict_motion and track.tracked) else track.centre
+    predicted = predicted_centre(track, p)
     search = ScaleSearch(
         particles=1 if start_only else p.particles,
         iterations=0 if start_only else p.iterations,
@@ -201,7 +207,7 @@ def partly_hidden_fix(track: TrackLike, result: SearchResult, outcome: SearchOut
         return None
     if hidden_frames >= p.max_hidden_frames or (hidden_frames == 0 and since_confident > p.hidden_recent_frames):
         return None
-    predicted = track.centre + track.velocity
+    predicted = predicted_centre(track, p)
     share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
     if share < p.hidden_share * typical_share:
         return None

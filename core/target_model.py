@@ -138,10 +138,13 @@ def grey_template(grey: np.ndarray, box_cxcywh: np.ndarray, template_px: int) ->
     return cv2.resize(grey[y1:y2, x1:x2], (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
-def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings) -> TargetModel:
-    """The target model of the object in `box_xywh` of this frame."""
+def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings,
+                grey: np.ndarray | None = None) -> TargetModel:
+    """The target model of the object in `box_xywh` of this frame (`grey`: the frame in grey
+    levels, when the caller has it already)."""
     box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
-    grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+    if grey is None:
+        grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
     height, width = grey.shape
     x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
     integrals = orientation_integrals(grey[y1:y2, x1:x2], settings.gradient_bins)

@@ -23,6 +23,7 @@ from .hue_search import (
     hue_fix,
     hue_model,
     run_hue_search,
+    typical_after,
 )
 from .lifecycle import (
     MotionBirth,
@@ -239,9 +240,8 @@ class Tracker:
             self._store(track, fix)
             if fix.learn and track.target_model is not None:
                 share = float(outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0])
-                track.typical_share = share if track.typical_share <= 0 else \
-                    (1 - p.fitness_memory) * track.typical_share + p.fitness_memory * share
-                fresh = build_model(frame, track.box_xywh(), model_settings(p))
+                track.typical_share = typical_after(track.typical_share, share, p.fitness_memory)
+                fresh = build_model(frame, track.box_xywh(), model_settings(p), self._grey_frame(frame))
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
             result = run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
