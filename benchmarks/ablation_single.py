@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +24,8 @@ sys.path.insert(0, str(ROOT))
 
 from core.evaluation.datasets import find_sequences  # noqa: E402
 from core.evaluation.metrics import score_single  # noqa: E402
+from core.evaluation.runner import parse_tracker, run_single  # noqa: E402
 from core.evaluation.splits import sequence_split  # noqa: E402
-from core.params import make_params  # noqa: E402
-from core.tracker import Tracker  # noqa: E402
 
 # Row label -> parameter changes on `default`. Each is one departure taken back out.
 ROWS: dict[str, dict[str, object]] = {
@@ -48,18 +46,9 @@ ROWS: dict[str, dict[str, object]] = {
 }
 
 
-def run_once(frames: list[np.ndarray], start: int, box: tuple[float, ...], changes: dict[str, object],
-             seed: int) -> tuple[list, float]:
-    params = make_params({**changes, "seed": seed})
-    height, width = frames[0].shape[:2]
-    tracker = Tracker(params, frame_size=(width, height), init_xywh=box)  # type: ignore[arg-type]
-    out: list = [None] * len(frames)
-    begun = time.perf_counter()
-    for index in range(start, len(frames)):
-        update = tracker.update(frames[index])
-        tracked = [t for t in update.tracks if t.state == "tracked"]
-        out[index] = tracked[0].box_xywh if tracked else None
-    return out, 1000 * (time.perf_counter() - begun) / max(1, len(frames) - start)
+def spec_name(changes: dict[str, object], seed: int) -> str:
+    """The `psotrack eval` tracker name of `default` with these changes and this seed."""
+    return "+".join(["psotrack:default", *(f"{k}={v}" for k, v in changes.items()), f"seed={seed}"])
 
 
 def main() -> None:
@@ -95,9 +84,9 @@ def main() -> None:
         for _, frames, (start, box), gt, valid in clips:
             per_seed = []
             for seed in range(args.seeds):
-                out, ms = run_once(frames, start, box, changes, seed)
-                per_seed.append(score_single(out, gt, valid).success_auc)
-                times.append(ms)
+                run = run_single(parse_tracker(spec_name(changes, seed)), frames, start, box)
+                per_seed.append(score_single(run.single, gt, valid).success_auc)
+                times.append(run.ms_per_frame)
             aucs.append(float(np.mean(per_seed)))
         cells = " | ".join(f"{a:.3f}" for a in aucs)
         print(f"| {label} | {cells} | {np.mean(aucs):.3f} | {np.median(times):.1f} |", flush=True)
