@@ -53,15 +53,32 @@ def spec_name(changes: dict[str, object], seed: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=Path(os.environ.get("PSOTRACK_DATA", ROOT.parent / "shared" / "data")))
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=Path(os.environ.get("PSOTRACK_DATA", ROOT.parent / "shared" / "data")),
+    )
     parser.add_argument("--split", default="dev", help="dev, report, unsplit or all")
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--rows", default=None, help="extra rows as NAME=VALUE+NAME=VALUE,... (replaces the built-in rows)")
+    parser.add_argument(
+        "--rows",
+        default=None,
+        help="extra rows as NAME=VALUE+NAME=VALUE,... (replaces the built-in rows)",
+    )
     args = parser.parse_args()
     if not args.data.is_dir():
         sys.exit(f"no data folder at {args.data} (set PSOTRACK_DATA)")
-    rows = ROWS if args.rows is None else {"default": {}, **{
-        row: dict(item.split("=", 1) for item in row.split("+")) for row in args.rows.split(",")}}
+    rows = (
+        ROWS
+        if args.rows is None
+        else {
+            "default": {},
+            **{
+                row: dict(item.split("=", 1) for item in row.split("+"))
+                for row in args.rows.split(",")
+            },
+        }
+    )
     clips = []
     for seq in find_sequences(args.data):
         if seq.kind != "single" or (args.split != "all" and sequence_split(seq.path) != args.split):
@@ -70,7 +87,9 @@ def main() -> None:
         if first is None:
             continue
         frames = [f for f in seq.open_frames()][: seq.frame_count]
-        gt = np.array([fr.scored().boxes_xywh[0] if len(fr.scored()) else [np.nan] * 4 for fr in seq.truth])
+        gt = np.array(
+            [fr.scored().boxes_xywh[0] if len(fr.scored()) else [np.nan] * 4 for fr in seq.truth]
+        )
         valid = np.isfinite(gt).all(axis=1)
         clips.append((seq.name, frames, first, np.nan_to_num(gt), valid))
     if not clips:

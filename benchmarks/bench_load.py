@@ -50,7 +50,9 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def make_clip(path: Path, target_mb: float, *, width: int = 640, height: int = 480, fps: float = 25.0) -> int:
+def make_clip(
+    path: Path, target_mb: float, *, width: int = 640, height: int = 480, fps: float = 25.0
+) -> int:
     """An MJPG .avi of about `target_mb` MB: a moving box over per-frame noise. Returns frames."""
     rng = np.random.default_rng(0)
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), fps, (width, height))
@@ -85,9 +87,25 @@ class Server:
         env = {**os.environ, "PYTHONPATH": str(REPO)}
         env.pop("PSOTRACK_TOKEN", None)
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port), "--data-dir",
-             str(data_dir), "--no-viewer", "--no-demo", *extra],
-            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(data_dir),
+                "--no-viewer",
+                "--no-demo",
+                *extra,
+            ],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
@@ -131,7 +149,9 @@ def upload(base: str, clip: Path, attempts: int, deadline: float) -> UploadOutco
         for _ in range(attempts):
             try:
                 with open(clip, "rb") as handle:
-                    response = client.post("/api/videos", files={"file": (clip.name, handle, "video/x-msvideo")})
+                    response = client.post(
+                        "/api/videos", files={"file": (clip.name, handle, "video/x-msvideo")}
+                    )
             except httpx.HTTPError as error:
                 outcome.error = f"{type(error).__name__}: {error}"
                 break
@@ -163,10 +183,18 @@ def main() -> int:
     parser.add_argument("--uploads", type=int, default=20)
     parser.add_argument("--clip-mb", type=float, default=20.0)
     parser.add_argument("--jobs", type=int, default=4)
-    parser.add_argument("--attempts", type=int, default=10, help="tries per upload (429/503 are retried)")
-    parser.add_argument("--timeout-s", type=float, default=240.0, help="the whole run is cut off after this")
-    parser.add_argument("--local-jobs", choices=("thread", "process"), default="thread",
-                        help="passed to psotrack serve: jobs on the server's threads or in child processes")
+    parser.add_argument(
+        "--attempts", type=int, default=10, help="tries per upload (429/503 are retried)"
+    )
+    parser.add_argument(
+        "--timeout-s", type=float, default=240.0, help="the whole run is cut off after this"
+    )
+    parser.add_argument(
+        "--local-jobs",
+        choices=("thread", "process"),
+        default="thread",
+        help="passed to psotrack serve: jobs on the server's threads or in child processes",
+    )
     args = parser.parse_args()
     if not (1 <= args.uploads <= 100 and 0 < args.clip_mb <= 200 and 1 <= args.jobs <= 16):
         parser.error("bounded: --uploads 1..100, --clip-mb up to 200, --jobs 1..16")
@@ -178,9 +206,13 @@ def main() -> int:
         t0 = time.monotonic()
         clip_frames = make_clip(clip, args.clip_mb)
         clip_mb = clip.stat().st_size / 1e6
-        print(f"clip: {clip_mb:.1f} MB, {clip_frames} frames 640x480 MJPG ({time.monotonic() - t0:.1f} s to write)")
+        print(
+            f"clip: {clip_mb:.1f} MB, {clip_frames} frames 640x480 MJPG ({time.monotonic() - t0:.1f} s to write)"
+        )
 
-        server = Server(tmp_path / "data", "--workers", str(args.jobs), "--local-jobs", args.local_jobs)
+        server = Server(
+            tmp_path / "data", "--workers", str(args.jobs), "--local-jobs", args.local_jobs
+        )
         deadline = time.monotonic() + args.timeout_s
         stop = threading.Event()
         rss: list[float] = []
@@ -228,8 +260,12 @@ def main() -> int:
 
                 t_up = time.monotonic()
                 with ThreadPoolExecutor(max_workers=args.uploads) as pool:
-                    outcomes = list(pool.map(lambda _: upload(server.base, clip, args.attempts, deadline),
-                                             range(args.uploads)))
+                    outcomes = list(
+                        pool.map(
+                            lambda _: upload(server.base, clip, args.attempts, deadline),
+                            range(args.uploads),
+                        )
+                    )
                 upload_wall = time.monotonic() - t_up
 
                 job_states = {}
@@ -259,14 +295,21 @@ def main() -> int:
             rss_thread.join(5)
 
     accepted = [o for o in outcomes if o.video is not None]
-    refused_clean = sum(1 for o in outcomes for s, r in zip(o.statuses, o.retry_after, strict=True) if s in (429, 503) and r)
+    refused_clean = sum(
+        1
+        for o in outcomes
+        for s, r in zip(o.statuses, o.retry_after, strict=True)
+        if s in (429, 503) and r
+    )
     first_refused = sum(1 for o in outcomes if o.statuses and o.statuses[0] in (429, 503))
     bad = [o for o in outcomes if o.error is not None]
     unfinished = [o for o in outcomes if o.video is None and o.error is None]
     for outcome in bad:
         failures.append(f"upload: {outcome.error}")
     if unfinished:
-        failures.append(f"{len(unfinished)} upload(s) still refused when their attempts or time ran out")
+        failures.append(
+            f"{len(unfinished)} upload(s) still refused when their attempts or time ran out"
+        )
     non_terminal = {j: s for j, s in job_states.items() if s not in TERMINAL}
     if non_terminal or len(job_states) != args.jobs:
         failures.append(f"jobs not terminal: {non_terminal or 'missing'}")
@@ -285,21 +328,37 @@ def main() -> int:
     rows = [
         ("uploads sent at once", f"{args.uploads} x {clip_mb:.1f} MB"),
         ("uploads accepted (201)", f"{len(accepted)} / {args.uploads}"),
-        ("first attempts refused 429/503", f"{first_refused} (all with Retry-After: {refused_clean} refusals in all)"),
+        (
+            "first attempts refused 429/503",
+            f"{first_refused} (all with Retry-After: {refused_clean} refusals in all)",
+        ),
         ("attempts per upload (max)", str(max((len(o.statuses) for o in outcomes), default=0))),
         ("uploads with a transport error / other status", str(len(bad))),
-        ("upload time, accepted (median / max)",
-         f"{statistics.median(upload_s):.2f} s / {max(upload_s):.2f} s" if upload_s else "-"),
+        (
+            "upload time, accepted (median / max)",
+            f"{statistics.median(upload_s):.2f} s / {max(upload_s):.2f} s" if upload_s else "-",
+        ),
         ("all uploads done in", f"{upload_wall:.1f} s"),
         ("jobs (final states)", ", ".join(f"{s}" for s in job_states.values()) or "-"),
-        ("stored uploads decoding to their frames", f"{len(listed) - len(undecodable)} / {len(listed)}"),
+        (
+            "stored uploads decoding to their frames",
+            f"{len(listed) - len(undecodable)} / {len(listed)}",
+        ),
         ("status polls", f"{len(latencies_ms)} ({len(poll_errors)} failed)"),
-        ("status latency p50 / p99 / max",
-         f"{percentile(latencies_ms, 50):.1f} / {percentile(latencies_ms, 99):.1f} / "
-         f"{max(latencies_ms, default=float('nan')):.1f} ms"),
-        ("server RSS idle / peak", f"{idle_rss:.0f} / {max(rss, default=0):.0f} MiB"
-                                   + (" (the server process only; jobs ran in children)"
-                                      if args.local_jobs == "process" else "")),
+        (
+            "status latency p50 / p99 / max",
+            f"{percentile(latencies_ms, 50):.1f} / {percentile(latencies_ms, 99):.1f} / "
+            f"{max(latencies_ms, default=float('nan')):.1f} ms",
+        ),
+        (
+            "server RSS idle / peak",
+            f"{idle_rss:.0f} / {max(rss, default=0):.0f} MiB"
+            + (
+                " (the server process only; jobs ran in children)"
+                if args.local_jobs == "process"
+                else ""
+            ),
+        ),
     ]
     width = max(len(name) for name, _ in rows)
     print(f"\n| {'measure'.ljust(width)} | value |\n| {'-' * width} | --- |")

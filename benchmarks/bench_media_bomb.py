@@ -57,10 +57,27 @@ def main() -> int:
             sock.bind(("127.0.0.1", 0))
             viewer_port = sock.getsockname()[1]
         process = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
-             "--viewer-port", str(viewer_port), "--no-viewer", "--no-demo", "--data-dir", str(Path(tmp) / "data")],
-            cwd=args.repo, env={**os.environ, "PYTHONPATH": args.repo, "PSOTRACK_TOKEN": ""},
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--viewer-port",
+                str(viewer_port),
+                "--no-viewer",
+                "--no-demo",
+                "--data-dir",
+                str(Path(tmp) / "data"),
+            ],
+            cwd=args.repo,
+            env={**os.environ, "PYTHONPATH": args.repo, "PSOTRACK_TOKEN": ""},
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         base = f"http://127.0.0.1:{port}"
         try:
             for _ in range(300):
@@ -86,22 +103,36 @@ def main() -> int:
             sampler.start()
             started = time.monotonic()
             with ThreadPoolExecutor(args.uploads) as pool:
-                answers = list(pool.map(
-                    lambda i: httpx.post(base + "/api/videos", files={"file": (f"b{i}.avi", content)},
-                                         timeout=300), range(args.uploads)))
+                answers = list(
+                    pool.map(
+                        lambda i: httpx.post(
+                            base + "/api/videos",
+                            files={"file": (f"b{i}.avi", content)},
+                            timeout=300,
+                        ),
+                        range(args.uploads),
+                    )
+                )
             elapsed_s = time.monotonic() - started
             stop.set()
             sampler.join()
             healthy = httpx.get(base + "/api/health", timeout=5).status_code == 200
-            hwm_kb = next(int(line.split()[1]) for line in Path(f"/proc/{process.pid}/status").read_text().splitlines()
-                          if line.startswith("VmHWM:"))
-            print(f"bomb: {len(content) / 2**20:.1f} MiB, {args.frames} frames of 16000x12000; "
-                  f"{args.uploads} uploads at once in {elapsed_s:.1f} s")
+            hwm_kb = next(
+                int(line.split()[1])
+                for line in Path(f"/proc/{process.pid}/status").read_text().splitlines()
+                if line.startswith("VmHWM:")
+            )
+            print(
+                f"bomb: {len(content) / 2**20:.1f} MiB, {args.frames} frames of 16000x12000; "
+                f"{args.uploads} uploads at once in {elapsed_s:.1f} s"
+            )
             for answer in answers:
                 print(f"  {answer.status_code} {answer.json().get('detail', '')[:110]}")
             print(f"healthy after: {healthy}")
-            print(f"server VmHWM: {hwm_kb / 1024:.0f} MiB; server + children peak RSS (sampled): "
-                  f"{peak[0] / 2**20:.0f} MiB")
+            print(
+                f"server VmHWM: {hwm_kb / 1024:.0f} MiB; server + children peak RSS (sampled): "
+                f"{peak[0] / 2**20:.0f} MiB"
+            )
         finally:
             process.terminate()
             process.wait(timeout=20)

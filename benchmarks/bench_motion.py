@@ -40,8 +40,11 @@ MaskFn = Callable[[np.ndarray], np.ndarray]
 def make_variant(name: str) -> MaskFn:
     """A function frame -> 0/255 foreground mask for the variant `name`."""
     if name in ("knn", "mog2"):
-        subtractor = cv2.createBackgroundSubtractorKNN(detectShadows=True) if name == "knn" \
+        subtractor = (
+            cv2.createBackgroundSubtractorKNN(detectShadows=True)
+            if name == "knn"
             else cv2.createBackgroundSubtractorMOG2(detectShadows=True)
+        )
 
         def peer(frame: np.ndarray) -> np.ndarray:
             return np.where(subtractor.apply(frame) == 255, 255, 0).astype(np.uint8)
@@ -61,29 +64,45 @@ def make_variant(name: str) -> MaskFn:
 
 
 def score(name: str, folder: Path, step: int, max_frames: int | None) -> dict[str, float]:
-    s, ms = score_masks(make_variant(name), load_sequence(folder), frame_step=step, max_frames=max_frames)
-    return {"f": s.f_measure, "precision": s.precision, "recall": s.recall,
-            "shadow_fp": float(s.shadow_fp), "ms_per_frame": ms}
+    s, ms = score_masks(
+        make_variant(name), load_sequence(folder), frame_step=step, max_frames=max_frames
+    )
+    return {
+        "f": s.f_measure,
+        "precision": s.precision,
+        "recall": s.recall,
+        "shadow_fp": float(s.shadow_fp),
+        "ms_per_frame": ms,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sequences", nargs="*", default=[str(DATA / s) for s in SEQUENCES])
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma list")
-    parser.add_argument("--step", type=int, default=5, help="score every N-th frame of the temporal ROI")
-    parser.add_argument("--max-frames", type=int, default=None, help="score only the first N frames of the ROI")
+    parser.add_argument(
+        "--step", type=int, default=5, help="score every N-th frame of the temporal ROI"
+    )
+    parser.add_argument(
+        "--max-frames", type=int, default=None, help="score only the first N frames of the ROI"
+    )
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    print(f"step {args.step}" + (f", first {args.max_frames} ROI frames" if args.max_frames else ""))
+    print(
+        f"step {args.step}" + (f", first {args.max_frames} ROI frames" if args.max_frames else "")
+    )
     print("| variant | sequence | F | precision | recall | shadow FP px | ms/frame |")
     print("|---|---|---|---|---|---|---|")
     for folder in args.sequences:
         path = Path(folder)
         for name in variants:
             r = score(name, path, max(1, args.step), args.max_frames)
-            print(f"| {name} | {path.name} | {r['f']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} "
-                  f"| {int(r['shadow_fp'])} | {r['ms_per_frame']:.2f} |", flush=True)
+            print(
+                f"| {name} | {path.name} | {r['f']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} "
+                f"| {int(r['shadow_fp'])} | {r['ms_per_frame']:.2f} |",
+                flush=True,
+            )
     return 0
 
 

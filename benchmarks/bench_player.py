@@ -33,8 +33,15 @@ sys.path.insert(0, str(REPO))
 from core.synth import occlusion_scene, render_scene, write_video  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def free_port() -> int:
@@ -47,8 +54,23 @@ def start_server(data_dir: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
     process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir", str(data_dir),
-         "--no-viewer", "--no-demo"], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--data-dir",
+            str(data_dir),
+            "--no-viewer",
+            "--no-demo",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -62,9 +84,14 @@ def start_server(data_dir: Path) -> tuple[subprocess.Popen, str]:
 
 
 def finished_job(base: str, path: Path, init: list[float]) -> tuple[str, str]:
-    video = httpx.post(f"{base}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")},
-                       timeout=120).json()
-    job_id = httpx.post(f"{base}/api/jobs", json={"video_id": video["video_id"], "init": init}).json()["job_id"]
+    video = httpx.post(
+        f"{base}/api/videos",
+        files={"file": (path.name, path.read_bytes(), "video/mp4")},
+        timeout=120,
+    ).json()
+    job_id = httpx.post(
+        f"{base}/api/jobs", json={"video_id": video["video_id"], "init": init}
+    ).json()["job_id"]
     while httpx.get(f"{base}/api/jobs/{job_id}").json()["status"] in ("queued", "running"):
         time.sleep(0.1)
     return video["video_id"], job_id
@@ -95,7 +122,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=4.0, help="play time per run")
     parser.add_argument("--frames", type=int, default=300, help="frames of the generated clip")
-    parser.add_argument("--rates", default="25,50,100", help="clip frame rates to try (comma separated)")
+    parser.add_argument(
+        "--rates", default="25,50,100", help="clip frame rates to try (comma separated)"
+    )
     parser.add_argument("--repeats", type=int, default=1, help="plays per row; the best is shown")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
@@ -112,7 +141,9 @@ def main() -> None:
                 path = write_video(Path(tmp) / f"clip{rate:g}.mp4", scene.frames, rate)
                 video_id, job_id = finished_job(base, path, init)
                 serve_ms = jpeg_ms(base, video_id, args.frames)
-                seconds = min(args.seconds, (args.frames - 10) / rate)  # do not run off the clip's end
+                seconds = min(
+                    args.seconds, (args.frames - 10) / rate
+                )  # do not run off the clip's end
                 plays: dict[str, list[dict]] = {"cold": [], "warm": []}
                 for _ in range(args.repeats):  # a fresh browser context (empty cache) each time
                     context = browser.new_context(viewport={"width": 1280, "height": 900})
@@ -131,14 +162,20 @@ def main() -> None:
             process.wait(15)
 
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
-    print(f"Playback of a 640x480 job in headless Chromium (frames drawn by the page's player); "
-          f"{os.cpu_count()} CPUs, load average {load}, best of {args.repeats}")
+    print(
+        f"Playback of a 640x480 job in headless Chromium (frames drawn by the page's player); "
+        f"{os.cpu_count()} CPUs, load average {load}, best of {args.repeats}"
+    )
     print()
-    print("| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip | stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |")
+    print(
+        "| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip | stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |"
+    )
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for rate, label, s, serve_ms in rows:
-        print(f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} | {s['fps'] / rate:.2f} | "
-              f"{s['stalls']} | {s['worstGapMs']} | {s['drawMs']:.1f} | {serve_ms:.1f} |")
+        print(
+            f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} | {s['fps'] / rate:.2f} | "
+            f"{s['stalls']} | {s['worstGapMs']} | {s['drawMs']:.1f} | {serve_ms:.1f} |"
+        )
 
 
 if __name__ == "__main__":

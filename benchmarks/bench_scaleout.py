@@ -113,7 +113,9 @@ def main() -> int:
     parser.add_argument("--clips", type=int, default=8)
     parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--trap", action="store_true", help="also run Dask with the nanny's default malloc setting")
+    parser.add_argument(
+        "--trap", action="store_true", help="also run Dask with the nanny's default malloc setting"
+    )
     parser.add_argument("--no-dask", action="store_true")
     args = parser.parse_args()
 
@@ -131,9 +133,15 @@ def main() -> int:
         try:
             dask = {"dask 1": dask_executor(1), "dask 2": dask_executor(2)}
             if args.trap:
-                dask["trap 1"], dask["trap 2"] = dask_executor(1, trap=True), dask_executor(2, trap=True)
+                dask["trap 1"], dask["trap 2"] = (
+                    dask_executor(1, trap=True),
+                    dask_executor(2, trap=True),
+                )
         except ImportError:
-            print("dask not installed: Dask rows skipped (pip install 'dask[distributed]')", file=sys.stderr)
+            print(
+                "dask not installed: Dask rows skipped (pip install 'dask[distributed]')",
+                file=sys.stderr,
+            )
 
     # Every process imports the tracker now, so that all of them run the same code.
     for executor in dask.values():
@@ -157,7 +165,9 @@ def main() -> int:
                 if reference is None:
                     reference = docs
                 same[name] = same.get(name, True) and all(
-                    results_equal({**a, "video": {}}, {**b, "video": {}}) for a, b in zip(docs, reference, strict=True))
+                    results_equal({**a, "video": {}}, {**b, "video": {}})
+                    for a, b in zip(docs, reference, strict=True)
+                )
                 runs.setdefault(name, []).append(seconds)
                 ms.setdefault(name, []).extend(d["timing"]["ms_per_frame"] for d in docs)
                 print(f"round {round_number + 1} {name:<18} {seconds:6.2f} s", file=sys.stderr)
@@ -166,10 +176,14 @@ def main() -> int:
             executor.close()
 
     base_ms = statistics.median(ms["serial in-process"])
-    print(f"\n{args.clips} clips x {args.frames} frames (320x240, three movers), best of {args.rounds} "
-          f"round(s), {os.cpu_count()} CPUs; load average now {os.getloadavg()[0]:.1f}\n")
-    print("| engine | workers | batch wall s | speed-up 2 vs 1 worker | speed-up vs serial | "
-          "tracker ms/frame (median) | vs in-process | results = in-process |")
+    print(
+        f"\n{args.clips} clips x {args.frames} frames (320x240, three movers), best of {args.rounds} "
+        f"round(s), {os.cpu_count()} CPUs; load average now {os.getloadavg()[0]:.1f}\n"
+    )
+    print(
+        "| engine | workers | batch wall s | speed-up 2 vs 1 worker | speed-up vs serial | "
+        "tracker ms/frame (median) | vs in-process | results = in-process |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     serial_s = min(runs["serial in-process"])
     print(f"| serial in-process | - | {serial_s:.2f} | - | 1.00 | {base_ms:.2f} | 1.00 | - |")
@@ -177,14 +191,20 @@ def main() -> int:
         one, two = f"{family} 1", f"{family} 2"
         if one not in runs:
             continue
-        label = {"threads": "server threads (in-process)", "local": "local executor (process per job)",
-                 "dask": "Dask LocalCluster", "trap": "Dask, nanny default MALLOC_TRIM_THRESHOLD_"}[family]
+        label = {
+            "threads": "server threads (in-process)",
+            "local": "local executor (process per job)",
+            "dask": "Dask LocalCluster",
+            "trap": "Dask, nanny default MALLOC_TRIM_THRESHOLD_",
+        }[family]
         for name, workers in ((one, 1), (two, 2)):
             wall = min(runs[name])
             speed = f"{min(runs[one]) / wall:.2f}" if workers == 2 else "-"
             m = statistics.median(ms[name])
-            print(f"| {label} | {workers} | {wall:.2f} | {speed} | {serial_s / wall:.2f} | {m:.2f} | "
-                  f"{m / base_ms:.2f} | {'yes' if same[name] else 'NO'} |")
+            print(
+                f"| {label} | {workers} | {wall:.2f} | {speed} | {serial_s / wall:.2f} | {m:.2f} | "
+                f"{m / base_ms:.2f} | {'yes' if same[name] else 'NO'} |"
+            )
     return 0
 
 

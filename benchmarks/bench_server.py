@@ -44,9 +44,24 @@ class Server:
         env = {**os.environ, "PYTHONPATH": str(REPO)}
         env.pop("PSOTRACK_TOKEN", None)
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port), "--data-dir",
-             str(data_dir), "--no-viewer", "--no-demo", *extra],
-            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(data_dir),
+                "--no-viewer",
+                "--no-demo",
+                *extra,
+            ],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             try:
@@ -81,16 +96,24 @@ def wait_done(client: httpx.Client, job_id: str) -> dict:
 def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
     rows = []
     with httpx.Client(base_url=server.base, timeout=30) as client:
-        idle = client.post("/api/jobs", json={"sample": "three_movers", "pace_fps": 1}).json()["job_id"]
+        idle = client.post("/api/jobs", json={"sample": "three_movers", "pace_fps": 1}).json()[
+            "job_id"
+        ]
         counted, stop_at = 0, time.monotonic() + seconds
         while time.monotonic() < stop_at:
             client.get(f"/api/jobs/{idle}").raise_for_status()
             counted += 1
-        rows.append(("GET /api/jobs/{id}, idle server (1 job at 1 fps), 1 client",
-                     f"{counted / seconds:.0f} req/s"))
+        rows.append(
+            (
+                "GET /api/jobs/{id}, idle server (1 job at 1 fps), 1 client",
+                f"{counted / seconds:.0f} req/s",
+            )
+        )
         client.delete(f"/api/jobs/{idle}")
-        jobs = [client.post("/api/jobs", json={"sample": "three_movers", "loop": True}).json()["job_id"]
-                for _ in range(2)]
+        jobs = [
+            client.post("/api/jobs", json={"sample": "three_movers", "loop": True}).json()["job_id"]
+            for _ in range(2)
+        ]
         while any(client.get(f"/api/jobs/{j}").json()["status"] != "running" for j in jobs):
             time.sleep(0.05)
         for threads in (1, 4):
@@ -103,14 +126,18 @@ def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
                         own.get(f"/api/jobs/{jobs[slot % 2]}").raise_for_status()
                         counts[slot] += 1
 
-            workers = [threading.Thread(target=hammer, args=(i, counts, stop_at)) for i in range(threads)]
+            workers = [
+                threading.Thread(target=hammer, args=(i, counts, stop_at)) for i in range(threads)
+            ]
             started = time.monotonic()
             for w in workers:
                 w.start()
             for w in workers:
                 w.join()
             rate = sum(counts) / (time.monotonic() - started)
-            rows.append((f"GET /api/jobs/{{id}} while 2 jobs run, {threads} client(s)", f"{rate:.0f} req/s"))
+            rows.append(
+                (f"GET /api/jobs/{{id}} while 2 jobs run, {threads} client(s)", f"{rate:.0f} req/s")
+            )
         fps = [client.get(f"/api/jobs/{j}").json()["fps"] for j in jobs]
         rows.append(("  the two jobs' rate meanwhile", " / ".join(f"{f:.1f} fps" for f in fps)))
         for j in jobs:
@@ -121,12 +148,28 @@ def bench_polling(server: Server, seconds: float) -> list[tuple[str, str]]:
 def run_cli(work: Path) -> tuple[float, float]:
     """`psotrack track` on the sample: (process wall time, its own run time without start-up)."""
     started = time.monotonic()
-    cli = subprocess.run([sys.executable, "-m", "server.cli", "track", str(SAMPLE), "--quiet", "--json",
-                          str(work / "cli.json")], cwd=REPO, check=True, capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": str(REPO)})
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "track",
+            str(SAMPLE),
+            "--quiet",
+            "--json",
+            str(work / "cli.json"),
+        ],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
     wall_s = time.monotonic() - started
     # "video.mp4: 150 frames, 4 tracks, 34.5 frames per second (...)": decode + track.
-    found = re.search(r"(\d+) frames, \d+ tracks, ([\d.]+) frames per second", cli.stdout + cli.stderr)
+    found = re.search(
+        r"(\d+) frames, \d+ tracks, ([\d.]+) frames per second", cli.stdout + cli.stderr
+    )
     return wall_s, int(found.group(1)) / float(found.group(2)) if found else float("nan")
 
 
@@ -135,7 +178,9 @@ def run_server_job(server: Server) -> tuple[float, float, float]:
     with httpx.Client(base_url=server.base, timeout=60) as client:
         started = time.monotonic()
         with open(SAMPLE, "rb") as handle:
-            video = client.post("/api/videos", files={"file": ("video.mp4", handle, "video/mp4")}).json()
+            video = client.post(
+                "/api/videos", files={"file": ("video.mp4", handle, "video/mp4")}
+            ).json()
         uploaded_s = time.monotonic() - started
         job = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()
         wait_done(client, job["job_id"])
@@ -156,8 +201,10 @@ def bench_overhead(server: Server, work: Path, repeats: int) -> list[tuple[str, 
     return [
         (f"psotrack track three_movers: process wall time (best of {repeats})", f"{cli_s:.2f} s"),
         ("  its own run (frames / its reported fps), no start-up", f"{cli_run_s:.2f} s"),
-        (f"server: upload -> done (best of {repeats}; upload + decode check)",
-         f"{server_s:.2f} s ({uploaded_s:.2f} s)"),
+        (
+            f"server: upload -> done (best of {repeats}; upload + decode check)",
+            f"{server_s:.2f} s ({uploaded_s:.2f} s)",
+        ),
         ("  tracker alone inside that server job", f"{tracker_s:.2f} s"),
         ("ratio server upload->done / CLI process wall", f"{server_s / cli_s:.2f}"),
         ("ratio server upload->done / CLI run (the overhead)", f"{server_s / cli_run_s:.2f}"),
@@ -210,15 +257,21 @@ def bench_upload_rss(data_dir: Path, work: Path, upload_mb: float) -> list[tuple
                 sampler.start()
                 started = time.monotonic()
                 with open(path, "rb") as handle:
-                    response = client.post("/api/videos", files={"file": (path.name, handle, "video/mp4")})
+                    response = client.post(
+                        "/api/videos", files={"file": (path.name, handle, "video/mp4")}
+                    )
                 elapsed = time.monotonic() - started
                 done.set()
                 sampler.join()
                 assert response.status_code == expected, response.text
                 size_mb = path.stat().st_size / 2**20
-                rows.append((f"upload {size_mb:.0f} MB {label} -> {response.status_code}",
-                             f"RSS {base_rss / 1024:.0f} MB before, peak {peak[0] / 1024:.0f} MB "
-                             f"(+{(peak[0] - base_rss) / 1024:.0f} MB), {elapsed:.1f} s"))
+                rows.append(
+                    (
+                        f"upload {size_mb:.0f} MB {label} -> {response.status_code}",
+                        f"RSS {base_rss / 1024:.0f} MB before, peak {peak[0] / 1024:.0f} MB "
+                        f"(+{(peak[0] - base_rss) / 1024:.0f} MB), {elapsed:.1f} s",
+                    )
+                )
         finally:
             server.stop()
     return rows

@@ -78,29 +78,55 @@ def main() -> int:
         sample = ROOT / "samples" / name
         video = str(sample / "video.mp4")
         box = first_box(sample)
-        outs = {preset: Path(tempfile.mkdtemp()) / f"{preset}.json" for preset in ("paper", "default")}
+        outs = {
+            preset: Path(tempfile.mkdtemp()) / f"{preset}.json" for preset in ("paper", "default")
+        }
         times: dict[str, list[float]] = {"paper": [], "default": [], "camshift": []}
         for _ in range(args.repeats):  # alternate, so machine noise hits all three alike
             for preset, out in outs.items():
-                times[preset].append(timed([sys.executable, "-m", "server.cli", "track", video, "--quiet",
-                                            "--preset", preset, "--init", ",".join(map(str, box)),
-                                            "--json", str(out)]))
+                times[preset].append(
+                    timed(
+                        [
+                            sys.executable,
+                            "-m",
+                            "server.cli",
+                            "track",
+                            video,
+                            "--quiet",
+                            "--preset",
+                            preset,
+                            "--init",
+                            ",".join(map(str, box)),
+                            "--json",
+                            str(out),
+                        ]
+                    )
+                )
             times["camshift"].append(timed([sys.executable, "-c", CAMSHIFT, video, *map(str, box)]))
         docs = {preset: json.loads(out.read_text()) for preset, out in outs.items()}
-        floor = float(subprocess.run([sys.executable, "-c", FLOOR, video], check=True, capture_output=True,
-                                     text=True).stdout)
+        floor = float(
+            subprocess.run(
+                [sys.executable, "-c", FLOOR, video], check=True, capture_output=True, text=True
+            ).stdout
+        )
         median = {key: statistics.median(values) for key, values in times.items()}
         rows.append((name, docs["paper"]["frames_done"], median, docs, floor))
-    print(f"{args.repeats} alternate runs each, medians; CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
-    print("| clip | frames | decode + CamShift (s) | paper process (s) | ratio | default process (s) | ratio | "
-          "ms/frame paper | ms/frame default | floor ms/frame (decode+HSV) |")
+    print(
+        f"{args.repeats} alternate runs each, medians; CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.1f}"
+    )
+    print(
+        "| clip | frames | decode + CamShift (s) | paper process (s) | ratio | default process (s) | ratio | "
+        "ms/frame paper | ms/frame default | floor ms/frame (decode+HSV) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, frames, median, docs, floor in rows:
         peer = median["camshift"]
-        print(f"| {name} | {frames} | {peer:.2f} | {median['paper']:.2f} | {median['paper'] / peer:.2f} | "
-              f"{median['default']:.2f} | {median['default'] / peer:.2f} | "
-              f"{docs['paper']['timing']['ms_per_frame']:.2f} | {docs['default']['timing']['ms_per_frame']:.2f} | "
-              f"{floor:.2f} |")
+        print(
+            f"| {name} | {frames} | {peer:.2f} | {median['paper']:.2f} | {median['paper'] / peer:.2f} | "
+            f"{median['default']:.2f} | {median['default'] / peer:.2f} | "
+            f"{docs['paper']['timing']['ms_per_frame']:.2f} | {docs['default']['timing']['ms_per_frame']:.2f} | "
+            f"{floor:.2f} |"
+        )
     return 0
 
 

@@ -39,13 +39,22 @@ from server.viewer import Viewer  # noqa: E402
 from server.viewer.wsclient import ViserProtocolClient, decode_window  # noqa: E402
 
 SAMPLE = "three_movers"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 class Rig:
     def __init__(self, data_dir: Path, *, viewer: bool) -> None:
-        self.settings = Settings(data_dir=data_dir, demo=False, viewer=viewer, viewer_port=0, workers=2)
+        self.settings = Settings(
+            data_dir=data_dir, demo=False, viewer=viewer, viewer_port=0, workers=2
+        )
         self.settings.data_dir.mkdir(parents=True, exist_ok=True)
         self.store = Store(self.settings.db_path, self.settings.results_dir)
         self.library = Library(self.settings, self.store)
@@ -113,7 +122,9 @@ def latency(rig: Rig, pace: float, trials: int) -> tuple[list[float], list[float
                 break
             time.sleep(0.0005)
         to_tracked.append(hit[0] - t0)
-        while not (rig.viewer.last_pushed is not None and rig.viewer.last_pushed.params.shift_px == value):
+        while not (
+            rig.viewer.last_pushed is not None and rig.viewer.last_pushed.params.shift_px == value
+        ):
             time.sleep(0.0005)
         to_pushed.append(time.monotonic() - t0)
         time.sleep(0.2)
@@ -185,8 +196,10 @@ def soak(rig: Rig, seconds: float) -> str:
     elapsed = time.monotonic() - t0
     delivered = client.images_since(t0) / elapsed
     client.close()
-    return (f"{pushes / elapsed:.0f} pushes/s ({1000 * elapsed / pushes:.1f} ms each), {delivered:.0f}/s delivered; "
-            f"RSS {rss0:.0f} -> {rss_mb():.0f} MB; replay buffer {buf0} -> {len(buffer.message_from_id)} msgs")
+    return (
+        f"{pushes / elapsed:.0f} pushes/s ({1000 * elapsed / pushes:.1f} ms each), {delivered:.0f}/s delivered; "
+        f"RSS {rss0:.0f} -> {rss_mb():.0f} MB; replay buffer {buf0} -> {len(buffer.message_from_id)} msgs"
+    )
 
 
 def pct(values: list[float], q: float) -> float:
@@ -198,7 +211,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0)
     parser.add_argument("--trials", type=int, default=15)
-    parser.add_argument("--soak", type=float, default=20.0, help="seconds of the push soak (0 = skip)")
+    parser.add_argument(
+        "--soak", type=float, default=20.0, help="seconds of the push soak (0 = skip)"
+    )
     parser.add_argument("--browser", action="store_true")
     args = parser.parse_args()
     rows: list[tuple[str, str]] = []
@@ -209,7 +224,12 @@ def main() -> int:
             time.sleep(1.0)
             t0 = time.monotonic()
             time.sleep(args.seconds)
-            rows.append(("tracking alone, pace 0 (no viewer)", f"{tracked_fps(seen, t0, time.monotonic()):.1f} fps tracked"))
+            rows.append(
+                (
+                    "tracking alone, pace 0 (no viewer)",
+                    f"{tracked_fps(seen, t0, time.monotonic()):.1f} fps tracked",
+                )
+            )
             base.runner.cancel(job_id)
         finally:
             base.close()
@@ -218,24 +238,47 @@ def main() -> int:
             for pace in (0.0, 25.0):
                 for stream in (10.0, 15.0, 30.0):
                     delivered, tracked = delivery(rig, pace, stream, args.seconds)
-                    rows.append((f"pace {pace:g}, stream {stream:g} fps -> 1 protocol client",
-                                 f"{delivered:.1f} frames/s delivered, {tracked:.1f} fps tracked"))
+                    rows.append(
+                        (
+                            f"pace {pace:g}, stream {stream:g} fps -> 1 protocol client",
+                            f"{delivered:.1f} frames/s delivered, {tracked:.1f} fps tracked",
+                        )
+                    )
             for pace in (25.0, 0.0):
                 tracked_s, pushed_s = latency(rig, pace, args.trials)
-                rows.append((f"slider -> first frame tracked with it, pace {pace:g}",
-                             f"p50 {1000 * statistics.median(tracked_s):.0f} ms, p95 {1000 * pct(tracked_s, 0.95):.0f} ms"))
-                rows.append((f"slider -> that frame pushed to viser, pace {pace:g}, stream 15",
-                             f"p50 {1000 * statistics.median(pushed_s):.0f} ms, p95 {1000 * pct(pushed_s, 0.95):.0f} ms"))
+                rows.append(
+                    (
+                        f"slider -> first frame tracked with it, pace {pace:g}",
+                        f"p50 {1000 * statistics.median(tracked_s):.0f} ms, p95 {1000 * pct(tracked_s, 0.95):.0f} ms",
+                    )
+                )
+                rows.append(
+                    (
+                        f"slider -> that frame pushed to viser, pace {pace:g}, stream 15",
+                        f"p50 {1000 * statistics.median(pushed_s):.0f} ms, p95 {1000 * pct(pushed_s, 0.95):.0f} ms",
+                    )
+                )
             if args.soak > 0:
-                rows.append((f"soak: {args.soak:g} s of pushes, all overlays + 3-D + history on", soak(rig, args.soak)))
+                rows.append(
+                    (
+                        f"soak: {args.soak:g} s of pushes, all overlays + 3-D + history on",
+                        soak(rig, args.soak),
+                    )
+                )
             if args.browser:
                 for stream in (10.0, 15.0):
-                    rows.append((f"pace 25, stream {stream:g} fps -> headless Chromium",
-                                 f"{browser_delivery(rig, stream, args.seconds):.1f} frames/s received"))
+                    rows.append(
+                        (
+                            f"pace 25, stream {stream:g} fps -> headless Chromium",
+                            f"{browser_delivery(rig, stream, args.seconds):.1f} frames/s received",
+                        )
+                    )
         finally:
             rig.close()
     width = max(len(r[0]) for r in rows)
-    print(f"\nviewer benchmark: sample {SAMPLE} (640x480), {args.seconds:g} s windows, {args.trials} slider trials")
+    print(
+        f"\nviewer benchmark: sample {SAMPLE} (640x480), {args.seconds:g} s windows, {args.trials} slider trials"
+    )
     print(f"{'measurement'.ljust(width)} | result")
     print(f"{'-' * width}-|-{'-' * 44}")
     for name, value in rows:

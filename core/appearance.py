@@ -104,8 +104,12 @@ class IntegralHistogram:
         y2 = np.minimum(np.maximum(boxes_xyxy[:, 3] - oy, y1), self.height)
         stride = self.width + 1
         # One gather of the four corners of every window: [D, B, C, A] = (y2,x2) (y1,x2) (y2,x1) (y1,x1).
-        corners = np.concatenate([y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1])
-        d, b, c, a = np.take(self._flat, corners, axis=1).reshape(self.n_bins, 4, -1).transpose(1, 0, 2)
+        corners = np.concatenate(
+            [y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1]
+        )
+        d, b, c, a = (
+            np.take(self._flat, corners, axis=1).reshape(self.n_bins, 4, -1).transpose(1, 0, 2)
+        )
         return (d - b - c + a).T.astype(np.float64)
 
 
@@ -116,8 +120,14 @@ def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
     return np.rint(corners).astype(np.int64)
 
 
-def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, model: np.ndarray, *,
-                      surround_weight: float = 0.0, surround_pct: float = 50.0) -> np.ndarray:
+def window_similarity(
+    integral: IntegralHistogram,
+    windows_cxcywh: np.ndarray,
+    model: np.ndarray,
+    *,
+    surround_weight: float = 0.0,
+    surround_pct: float = 50.0,
+) -> np.ndarray:
     """Similarity of each window to the normalised `model` histogram: (N,).
 
     With `surround_weight` 0 this is the paper's BC (eq. 4). Otherwise it is
@@ -130,12 +140,16 @@ def window_similarity(integral: IntegralHistogram, windows_cxcywh: np.ndarray, m
     grow = 1.0 + 2.0 * surround_pct / 100.0
     both = np.concatenate([windows_cxcywh, windows_cxcywh * np.array([1.0, 1.0, grow, grow])])
     counts = integral.counts(windows_to_xyxy(both))
-    inner, outer = counts[: len(windows_cxcywh)], counts[len(windows_cxcywh):]
-    return _coefficient_of_counts(inner, root_model) - surround_weight * _coefficient_of_counts(outer - inner, root_model)
+    inner, outer = counts[: len(windows_cxcywh)], counts[len(windows_cxcywh) :]
+    return _coefficient_of_counts(inner, root_model) - surround_weight * _coefficient_of_counts(
+        outer - inner, root_model
+    )
 
 
 def _coefficient_of_counts(counts: np.ndarray, root_model: np.ndarray) -> np.ndarray:
     """BC (eq. 4) of raw counts (N, B) against a model given as its square root:
     sum_x sqrt(c_x / T * q_x) = (sqrt(c) . sqrt(q)) / sqrt(T), without normalising c."""
     total = counts.sum(axis=1)
-    return np.divide(np.sqrt(counts) @ root_model, np.sqrt(total), out=np.zeros(len(counts)), where=total > 0)
+    return np.divide(
+        np.sqrt(counts) @ root_model, np.sqrt(total), out=np.zeros(len(counts)), where=total > 0
+    )

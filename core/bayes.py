@@ -8,18 +8,25 @@ from typing import Literal
 import numpy as np
 
 
-def motion_distance(candidate_centres: np.ndarray, previous_centre: np.ndarray,
-                    target_motion: np.ndarray) -> np.ndarray:
+def motion_distance(
+    candidate_centres: np.ndarray, previous_centre: np.ndarray, target_motion: np.ndarray
+) -> np.ndarray:
     """D(V_i, V_g): Euclidean distance between each candidate's motion vector (its shift from
     the previous tracked position) and the target's motion vector. (m, 2) -> (m,)."""
     motion = candidate_centres - previous_centre
     return np.linalg.norm(motion - target_motion, axis=1)
 
 
-def select_candidate(candidate_centres: np.ndarray, candidate_fitness: np.ndarray,
-                     previous_centre: np.ndarray, target_motion: np.ndarray, *,
-                     method: Literal["nearest_motion", "posterior"], eps: float,
-                     motion_sigma_px: float) -> int:
+def select_candidate(
+    candidate_centres: np.ndarray,
+    candidate_fitness: np.ndarray,
+    previous_centre: np.ndarray,
+    target_motion: np.ndarray,
+    *,
+    method: Literal["nearest_motion", "posterior"],
+    eps: float,
+    motion_sigma_px: float,
+) -> int:
     """Index of the winning candidate, or -1 when there are none.
 
     'nearest_motion' is the paper's rule: p(V_i | V_g) = k / D(V_i, V_g) (eq. 9), so the

@@ -65,8 +65,9 @@ def _number(text: str, name: str, where: str) -> float:
     return value
 
 
-def parse_detections(text: str, *, min_confidence: float | None = None,
-                     source: str = "detections") -> DetectionTable:
+def parse_detections(
+    text: str, *, min_confidence: float | None = None, source: str = "detections"
+) -> DetectionTable:
     """Parse the text of a MOTChallenge detection file.
 
     min_confidence: drop boxes whose `conf` is below it (lines without `conf` are kept).
@@ -84,16 +85,24 @@ def parse_detections(text: str, *, min_confidence: float | None = None,
         where = f"{source}, line {number}"
         cells = [cell.strip() for cell in line.split(",")]
         if len(cells) not in _ACCEPTED_COUNTS:
-            raise ValueError(f"{where}: expected 6, 7 or 10 comma-separated values ({COLUMNS}), "
-                             f"got {len(cells)}: {line.strip()[:80]!r}")
-        values = [_number(cell, _NAMES[i] if i < len(_NAMES) else "world coordinate", where)
-                  for i, cell in enumerate(cells)]
+            raise ValueError(
+                f"{where}: expected 6, 7 or 10 comma-separated values ({COLUMNS}), "
+                f"got {len(cells)}: {line.strip()[:80]!r}"
+            )
+        values = [
+            _number(cell, _NAMES[i] if i < len(_NAMES) else "world coordinate", where)
+            for i, cell in enumerate(cells)
+        ]
         frame, _id, x, y, w, h = values[:6]
         if frame < 1 or not frame.is_integer():
-            raise ValueError(f"{where}: frame must be a whole number >= 1 (frames count from 1), "
-                             f"got {cells[0]!r}")
+            raise ValueError(
+                f"{where}: frame must be a whole number >= 1 (frames count from 1), "
+                f"got {cells[0]!r}"
+            )
         if w <= 0 or h <= 0:
-            raise ValueError(f"{where}: box width and height must be > 0 px, got w={cells[4]}, h={cells[5]}")
+            raise ValueError(
+                f"{where}: box width and height must be > 0 px, got w={cells[4]}, h={cells[5]}"
+            )
         score = values[6] if len(values) > 6 else math.inf
         if min_confidence is not None and score < min_confidence:
             continue
@@ -108,7 +117,9 @@ def parse_detections(text: str, *, min_confidence: float | None = None,
     )
 
 
-def read_detections(path: str | PathLike[str], *, min_confidence: float | None = None) -> DetectionTable:
+def read_detections(
+    path: str | PathLike[str], *, min_confidence: float | None = None
+) -> DetectionTable:
     """Read and parse a detection file; OSError if it cannot be read, ValueError (naming the
     file and line) if it is malformed or not text."""
     path = Path(path)

@@ -80,10 +80,14 @@ def to_cvat_xml(doc: Doc, *, label: str = DEFAULT_LABEL) -> str:
     ET.SubElement(root, "version").text = "1.1"
     task = ET.SubElement(ET.SubElement(root, "meta"), "task")
     frames = [int(f["frame"]) for f in doc["frames"]]
-    for key, value in (("name", str(video.get("name", "psotrack"))), ("size", str(total)),
-                       ("mode", "interpolation"), ("overlap", "0"),
-                       ("start_frame", str(min(frames, default=0))),
-                       ("stop_frame", str(max(frames, default=0)))):
+    for key, value in (
+        ("name", str(video.get("name", "psotrack"))),
+        ("size", str(total)),
+        ("mode", "interpolation"),
+        ("overlap", "0"),
+        ("start_frame", str(min(frames, default=0))),
+        ("stop_frame", str(max(frames, default=0))),
+    ):
         ET.SubElement(task, key).text = value
     label_node = ET.SubElement(ET.SubElement(task, "labels"), "label")
     ET.SubElement(label_node, "name").text = label
@@ -103,9 +107,19 @@ def to_cvat_xml(doc: Doc, *, label: str = DEFAULT_LABEL) -> str:
                 box = list(entry["box"])
             outside = entry is None or entry["state"] != "tracked"
             x, y, w, h = box
-            ET.SubElement(node, "box", frame=str(index), keyframe="1", outside="1" if outside else "0",
-                          occluded="0", xtl=f"{x:.2f}", ytl=f"{y:.2f}", xbr=f"{x + w:.2f}",
-                          ybr=f"{y + h:.2f}", z_order="0")
+            ET.SubElement(
+                node,
+                "box",
+                frame=str(index),
+                keyframe="1",
+                outside="1" if outside else "0",
+                occluded="0",
+                xtl=f"{x:.2f}",
+                ytl=f"{y:.2f}",
+                xbr=f"{x + w:.2f}",
+                ybr=f"{y + h:.2f}",
+                z_order="0",
+            )
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -123,28 +137,58 @@ def to_coco(doc: Doc, *, label: str = DEFAULT_LABEL) -> dict[str, Any]:
     annotations: list[dict[str, Any]] = []
     for frame in doc["frames"]:
         index = int(frame["frame"])
-        images.append({"id": index + 1, "file_name": frame_name(index) + ".jpg", "width": width,
-                       "height": height, "video_id": 1, "frame_id": index, "frame": index})
+        images.append(
+            {
+                "id": index + 1,
+                "file_name": frame_name(index) + ".jpg",
+                "width": width,
+                "height": height,
+                "video_id": 1,
+                "frame_id": index,
+                "frame": index,
+            }
+        )
         for track in frame["tracks"]:
             if track["state"] != "tracked":
                 continue
             x, y, w, h = (round(float(v), 2) for v in track["box"])
             track_id = int(track["id"])
-            annotations.append({
-                "id": len(annotations) + 1, "image_id": index + 1, "video_id": 1, "category_id": 1,
-                "instance_id": track_id, "track_id": track_id,
-                "bbox": [x, y, w, h], "area": round(w * h, 2), "iscrowd": 0, "segmentation": [],
-                "score": round(float(track["fitness"]), 4),
-                "attributes": {"track_id": track_id, "occluded": False, "keyframe": True},
-            })
+            annotations.append(
+                {
+                    "id": len(annotations) + 1,
+                    "image_id": index + 1,
+                    "video_id": 1,
+                    "category_id": 1,
+                    "instance_id": track_id,
+                    "track_id": track_id,
+                    "bbox": [x, y, w, h],
+                    "area": round(w * h, 2),
+                    "iscrowd": 0,
+                    "segmentation": [],
+                    "score": round(float(track["fitness"]), 4),
+                    "attributes": {"track_id": track_id, "occluded": False, "keyframe": True},
+                }
+            )
     track_ids = sorted({int(a["track_id"]) for a in annotations})
     return {
-        "info": {"description": f"psotrack results for {name}", "video_name": name,
-                 "video": dict(video), "fps": video.get("fps")},
+        "info": {
+            "description": f"psotrack results for {name}",
+            "video_name": name,
+            "video": dict(video),
+            "fps": video.get("fps"),
+        },
         "licenses": [],
         "categories": [{"id": 1, "name": label, "supercategory": ""}],
-        "videos": [{"id": 1, "name": name, "width": width, "height": height,
-                    "fps": video.get("fps"), "frames": _frame_count(doc)}],
+        "videos": [
+            {
+                "id": 1,
+                "name": name,
+                "width": width,
+                "height": height,
+                "fps": video.get("fps"),
+                "frames": _frame_count(doc),
+            }
+        ],
         "images": images,
         "annotations": annotations,
         "tracks": [{"id": tid, "category_id": 1, "video_id": 1} for tid in track_ids],
@@ -157,7 +201,9 @@ def yolo_rows(doc: Doc, frame: Mapping[str, Any], *, class_id: int = 0) -> list[
     video = doc.get("video", {})
     width, height = float(video.get("width") or 0), float(video.get("height") or 0)
     if width <= 0 or height <= 0:
-        raise ValueError(f"YOLO export needs the video's width and height > 0, got {width}x{height}")
+        raise ValueError(
+            f"YOLO export needs the video's width and height > 0, got {width}x{height}"
+        )
     rows = []
     for track in frame["tracks"]:
         if track["state"] != "tracked":
@@ -168,8 +214,12 @@ def yolo_rows(doc: Doc, frame: Mapping[str, Any], *, class_id: int = 0) -> list[
         if x2 - x1 <= 0 or y2 - y1 <= 0:
             continue  # entirely outside the image (a document from before min_visible_px)
         cx, cy = (x1 + x2) / 2 / width, (y1 + y2) / 2 / height
-        rows.append((f"{class_id} {cx:.6f} {cy:.6f} {(x2 - x1) / width:.6f} {(y2 - y1) / height:.6f}",
-                     int(track["id"])))
+        rows.append(
+            (
+                f"{class_id} {cx:.6f} {cy:.6f} {(x2 - x1) / width:.6f} {(y2 - y1) / height:.6f}",
+                int(track["id"]),
+            )
+        )
     return rows
 
 
@@ -180,23 +230,32 @@ def yolo_lines(doc: Doc, frame: Mapping[str, Any], *, class_id: int = 0) -> list
 
 def _data_yaml(doc: Doc, label: str, *, with_images: bool) -> str:
     video = doc.get("video", {})
-    images = ("images/: the frames as JPEG" if with_images else
-              "images/ left out (images=false): decode the clip into images/frame_NNNNNN.jpg, "
-              "frame 0 first, e.g. ffmpeg -i CLIP -start_number 0 -q:v 2 images/frame_%06d.jpg")
-    return (f"# psotrack results for {json.dumps(str(video.get('name', '')))} "
-            f"({video.get('width')}x{video.get('height')}, {video.get('fps')} fps)\n"
-            f"# labels/frame_NNNNNN.txt: class cx cy w h, normalised to the image size\n"
-            f"# ids/frame_NNNNNN.txt: the track id of each label line, line for line; "
-            f"mot.txt: the tracks as MOTChallenge text\n"
-            f"# {images}\n"
-            f"path:  # empty: the folder holding this file\n"
-            f"train: images\nval: images\n"
-            f"names:\n  0: {json.dumps(label)}\n")
+    images = (
+        "images/: the frames as JPEG"
+        if with_images
+        else "images/ left out (images=false): decode the clip into images/frame_NNNNNN.jpg, "
+        "frame 0 first, e.g. ffmpeg -i CLIP -start_number 0 -q:v 2 images/frame_%06d.jpg"
+    )
+    return (
+        f"# psotrack results for {json.dumps(str(video.get('name', '')))} "
+        f"({video.get('width')}x{video.get('height')}, {video.get('fps')} fps)\n"
+        f"# labels/frame_NNNNNN.txt: class cx cy w h, normalised to the image size\n"
+        f"# ids/frame_NNNNNN.txt: the track id of each label line, line for line; "
+        f"mot.txt: the tracks as MOTChallenge text\n"
+        f"# {images}\n"
+        f"path:  # empty: the folder holding this file\n"
+        f"train: images\nval: images\n"
+        f"names:\n  0: {json.dumps(label)}\n"
+    )
 
 
-def to_yolo_zip(doc: Doc, *, label: str = DEFAULT_LABEL,
-                images: Iterable[tuple[int, np.ndarray]] | None = None,
-                jpeg_quality: int = JPEG_QUALITY) -> bytes:
+def to_yolo_zip(
+    doc: Doc,
+    *,
+    label: str = DEFAULT_LABEL,
+    images: Iterable[tuple[int, np.ndarray]] | None = None,
+    jpeg_quality: int = JPEG_QUALITY,
+) -> bytes:
     """An Ultralytics detection dataset as a zip: `data.yaml` (`path`, `train`, `val`,
     `names`), `labels/frame_NNNNNN.txt` with 5-column lines (one file per frame in the
     document, empty when nothing is tracked there), `ids/frame_NNNNNN.txt` with the track
@@ -205,6 +264,7 @@ def to_yolo_zip(doc: Doc, *, label: str = DEFAULT_LABEL,
     Deterministic bytes."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+
         def write(name: str, data: str | bytes, compress: int = zipfile.ZIP_DEFLATED) -> None:
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
             info.compress_type = compress
@@ -225,7 +285,9 @@ def to_yolo_zip(doc: Doc, *, label: str = DEFAULT_LABEL,
                 ok, jpeg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
                 if not ok:
                     raise ValueError(f"frame {index} could not be encoded as JPEG")
-                write(f"images/{frame_name(index)}.jpg", jpeg.tobytes(), zipfile.ZIP_STORED)  # JPEG is compressed
+                write(
+                    f"images/{frame_name(index)}.jpg", jpeg.tobytes(), zipfile.ZIP_STORED
+                )  # JPEG is compressed
     return buffer.getvalue()
 
 
@@ -235,22 +297,28 @@ def track_spans(frames: Sequence[Mapping[str, Any]]) -> list[dict[str, int]]:
     for frame in frames:
         for track in frame["tracks"]:
             if track["state"] == "tracked":
-                span = spans.setdefault(int(track["id"]), [int(frame["frame"]), int(frame["frame"])])
+                span = spans.setdefault(
+                    int(track["id"]), [int(frame["frame"]), int(frame["frame"])]
+                )
                 span[0] = min(span[0], int(frame["frame"]))
                 span[1] = max(span[1], int(frame["frame"]))
     return [{"id": tid, "first_frame": a, "last_frame": b} for tid, (a, b) in sorted(spans.items())]
 
 
-def merge_correction(old: Doc, new: Doc, *, track_id: int, from_frame: int,
-                     new_track_id: int = 1) -> dict[str, Any]:
+def merge_correction(
+    old: Doc, new: Doc, *, track_id: int, from_frame: int, new_track_id: int = 1
+) -> dict[str, Any]:
     """`old` with track `track_id` replaced from frame `from_frame` on by track `new_track_id`
     of `new` (a re-run seeded with a corrected box): old frames before `from_frame` as they
     were, and from it on the other tracks of `old` with `new`'s box for `track_id`.
     Returns a new document; the inputs are not changed."""
     if from_frame < 0:
         raise ValueError(f"from_frame must be >= 0, got {from_frame}")
-    replacement = {int(f["frame"]): [dict(t, id=track_id) for t in f["tracks"] if int(t["id"]) == new_track_id]
-                   for f in new["frames"] if int(f["frame"]) >= from_frame}
+    replacement = {
+        int(f["frame"]): [dict(t, id=track_id) for t in f["tracks"] if int(t["id"]) == new_track_id]
+        for f in new["frames"]
+        if int(f["frame"]) >= from_frame
+    }
     frames: list[dict[str, Any]] = []
     for frame in old["frames"]:
         index = int(frame["frame"])
@@ -260,8 +328,13 @@ def merge_correction(old: Doc, new: Doc, *, track_id: int, from_frame: int,
         frames.append({"frame": index, "tracks": tracks})
     frames += [{"frame": index, "tracks": tracks} for index, tracks in sorted(replacement.items())]
     frames.sort(key=lambda f: f["frame"])
-    merged: dict[str, Any] = {key: value for key, value in old.items() if key not in ("frames", "tracks")}
+    merged: dict[str, Any] = {
+        key: value for key, value in old.items() if key not in ("frames", "tracks")
+    }
     merged["frames"] = frames
     merged["tracks"] = track_spans(frames)
-    merged["corrections"] = [*old.get("corrections", []), {"track_id": track_id, "from_frame": from_frame}]
+    merged["corrections"] = [
+        *old.get("corrections", []),
+        {"track_id": track_id, "from_frame": from_frame},
+    ]
     return merged

@@ -35,8 +35,13 @@ class VideoInfo:
     fps: float
 
     def to_dict(self) -> dict[str, object]:
-        return {"name": self.name, "frames": self.frames, "width": self.width,
-                "height": self.height, "fps": self.fps}
+        return {
+            "name": self.name,
+            "frames": self.frames,
+            "width": self.width,
+            "height": self.height,
+            "fps": self.fps,
+        }
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,9 @@ def probe_container(path: str | Path) -> ContainerInfo:
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     try:
         if not capture.isOpened():
-            raise VideoError(f"{path}: not a readable video (FFmpeg cannot open its container or codec)")
+            raise VideoError(
+                f"{path}: not a readable video (FFmpeg cannot open its container or codec)"
+            )
         width = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
         height = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
         frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
@@ -98,13 +105,16 @@ class FrameSource(Protocol):
 class ArraySource:
     """Frames held in memory, for tests and generated clips."""
 
-    def __init__(self, frames: Sequence[np.ndarray] | np.ndarray, *, fps: float = 25.0,
-                 name: str = "frames") -> None:
+    def __init__(
+        self, frames: Sequence[np.ndarray] | np.ndarray, *, fps: float = 25.0, name: str = "frames"
+    ) -> None:
         if len(frames) == 0:
             raise VideoError(f"{name}: no frames")
         first = np.asarray(frames[0])
         if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
-            raise VideoError(f"{name}: frames must be uint8 (H, W, 3), got {first.dtype} {first.shape}")
+            raise VideoError(
+                f"{name}: frames must be uint8 (H, W, 3), got {first.dtype} {first.shape}"
+            )
         self._frames = frames
         self.info = VideoInfo(name, len(frames), first.shape[1], first.shape[0], float(fps))
 
@@ -126,8 +136,13 @@ class ImageFolderSource:
         if not self._paths:
             raise VideoError(f"{folder}: no image files ({', '.join(IMAGE_SUFFIXES)})")
         first = self._load(self._paths[0])
-        self.info = VideoInfo(folder.name if folder.name not in ("img", "img1", "input") else folder.parent.name,
-                              len(self._paths), first.shape[1], first.shape[0], float(fps))
+        self.info = VideoInfo(
+            folder.name if folder.name not in ("img", "img1", "input") else folder.parent.name,
+            len(self._paths),
+            first.shape[1],
+            first.shape[0],
+            float(fps),
+        )
 
     @staticmethod
     def _load(path: Path) -> np.ndarray:

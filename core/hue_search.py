@@ -37,8 +37,13 @@ def similarity_of(fitness: np.ndarray) -> np.ndarray:
     return 1.0 - 1.0 / np.maximum(np.asarray(fitness, dtype=np.float64), 1e-9) ** 2
 
 
-def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinScheme,
-                    surround_bgr: np.ndarray | None = None, inner_xyxy: tuple[int, int, int, int] | None = None) -> np.ndarray:
+def reference_model(
+    patch_bgr: np.ndarray,
+    mask: np.ndarray | None,
+    scheme: BinScheme,
+    surround_bgr: np.ndarray | None = None,
+    inner_xyxy: tuple[int, int, int, int] | None = None,
+) -> np.ndarray:
     """Normalised histogram of a target's reference patch (only its masked pixels if given).
 
     With `surround_bgr` (a larger patch holding the target at `inner_xyxy`), colours that are
@@ -57,15 +62,21 @@ def reference_model(patch_bgr: np.ndarray, mask: np.ndarray | None, scheme: BinS
         ring = normalise(histogram(surround_bins, scheme.n_bins, ring_mask))
         if ring.max() > 0:
             floor = ring[ring > 0].min()
-            weights = np.minimum(1.0, np.divide(floor, ring, out=np.ones_like(ring), where=ring > 0))
+            weights = np.minimum(
+                1.0, np.divide(floor, ring, out=np.ones_like(ring), where=ring > 0)
+            )
             weighted = counts * weights
             if weighted.sum() > 0:
                 counts = weighted
     return normalise(counts)
 
 
-def hue_model(frame_bgr: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None,
-              params: TrackerParams) -> np.ndarray:
+def hue_model(
+    frame_bgr: np.ndarray,
+    box_xyxy: tuple[int, int, int, int],
+    mask: np.ndarray | None,
+    params: TrackerParams,
+) -> np.ndarray:
     """A track's reference histogram from the box `box_xyxy` of a frame (its `mask` pixels if
     given), background-weighted against the surround ring when the parameters say so."""
     height, width = frame_bgr.shape[:2]
@@ -78,8 +89,13 @@ def hue_model(frame_bgr: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: 
     margin_y = int(round((y2 - y1) * p.surround_pct / 100.0))
     sx1, sy1 = max(0, x1 - margin_x), max(0, y1 - margin_y)
     sx2, sy2 = min(width, x2 + margin_x), min(height, y2 + margin_y)
-    return reference_model(patch, mask, bin_scheme(p), frame_bgr[sy1:sy2, sx1:sx2],
-                           (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1))
+    return reference_model(
+        patch,
+        mask,
+        bin_scheme(p),
+        frame_bgr[sy1:sy2, sx1:sx2],
+        (x1 - sx1, y1 - sy1, x2 - sx1, y2 - sy1),
+    )
 
 
 def surround_weight_of(params: TrackerParams, fitness_kind: str) -> float:
@@ -106,12 +122,13 @@ class HueBounds:
     reference_wh: np.ndarray
 
 
-def hue_bounds(track: TrackLike, params: TrackerParams, frame_wh: tuple[int, int], *,
-               single_target: bool) -> HueBounds:
+def hue_bounds(
+    track: TrackLike, params: TrackerParams, frame_wh: tuple[int, int], *, single_target: bool
+) -> HueBounds:
     """The search range around where the track is expected, widened while it is lost."""
     p = params
     width, height = frame_wh
-    widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
+    widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
     shift_px = p.shift_px * widen
     scale = p.scale_pct / 100.0
     if p.predict_motion and (single_target or track.lost_frames <= p.max_lost_frames):
@@ -126,17 +143,32 @@ def hue_bounds(track: TrackLike, params: TrackerParams, frame_wh: tuple[int, int
     w_ref, h_ref = track.reference_size if p.size_memory > 0 else track.size
     reach_px = max(shift_px * p.search_factor, 1.0)
     size_reach = min(scale * p.search_factor, p.size_reach_max)
-    lower = np.array([max(predicted[0] - reach_px, 0.0), max(predicted[1] - reach_px, 0.0),
-                      max(p.min_window_px, w * (1 - size_reach)), max(p.min_window_px, h * (1 - size_reach))])
-    upper = np.array([min(predicted[0] + reach_px, width - 1.0), min(predicted[1] + reach_px, height - 1.0),
-                      max(min(max(w, w_ref) * (1 + size_reach), width), p.min_window_px),
-                      max(min(max(h, h_ref) * (1 + size_reach), height), p.min_window_px)])
+    lower = np.array(
+        [
+            max(predicted[0] - reach_px, 0.0),
+            max(predicted[1] - reach_px, 0.0),
+            max(p.min_window_px, w * (1 - size_reach)),
+            max(p.min_window_px, h * (1 - size_reach)),
+        ]
+    )
+    upper = np.array(
+        [
+            min(predicted[0] + reach_px, width - 1.0),
+            min(predicted[1] + reach_px, height - 1.0),
+            max(min(max(w, w_ref) * (1 + size_reach), width), p.min_window_px),
+            max(min(max(h, h_ref) * (1 + size_reach), height), p.min_window_px),
+        ]
+    )
     upper = np.maximum(upper, lower)
     predicted = np.clip(predicted, lower[:2], upper[:2])
-    return HueBounds(predicted, lower, upper, shift_px, scale, np.array([w, h]), np.array([w_ref, h_ref]))
+    return HueBounds(
+        predicted, lower, upper, shift_px, scale, np.array([w, h]), np.array([w_ref, h_ref])
+    )
 
 
-def hue_search_region(bounds: HueBounds, grow: float, frame_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+def hue_search_region(
+    bounds: HueBounds, grow: float, frame_wh: tuple[int, int]
+) -> tuple[int, int, int, int]:
     """Pixels (xyxy) any window inside the bounds, grown by `grow` for its surround, can touch."""
     lower, upper = bounds.lower, bounds.upper
     rx1 = int(max(0, np.floor(lower[0] - upper[2] * grow / 2 - 1)))
@@ -146,7 +178,9 @@ def hue_search_region(bounds: HueBounds, grow: float, frame_wh: tuple[int, int])
     return rx1, ry1, rx2, ry2
 
 
-def scatter(bounds: HueBounds, particles: int, *, size_memory: float, rng: np.random.Generator) -> np.ndarray:
+def scatter(
+    bounds: HueBounds, particles: int, *, size_memory: float, rng: np.random.Generator
+) -> np.ndarray:
     """(N, 4) starting windows (cx, cy, w, h): uniform offsets of up to shift_px and scale
     around the prediction; particle 0 is the prediction itself, particle 1 (with size
     memory) the prediction at the reference size."""
@@ -176,24 +210,43 @@ class HuePick:
     pick: int
 
 
-def select_hue_candidate(best_positions: np.ndarray, best_fitness: np.ndarray, track: TrackLike,
-                         params: TrackerParams) -> HuePick:
+def select_hue_candidate(
+    best_positions: np.ndarray, best_fitness: np.ndarray, track: TrackLike, params: TrackerParams
+) -> HuePick:
     """The Bayes filter's pick (eq. 9) among personal bests (N, 4) / (N,) that pass the
     absolute and the relative (to the track's typical similarity) thresholds."""
     p = params
-    candidates = np.flatnonzero((best_fitness >= p.fitness_threshold)
-                                & (similarity_of(best_fitness)
-                                   >= p.relative_threshold * similarity_of(np.array(track.typical_fitness))))
+    candidates = np.flatnonzero(
+        (best_fitness >= p.fitness_threshold)
+        & (
+            similarity_of(best_fitness)
+            >= p.relative_threshold * similarity_of(np.array(track.typical_fitness))
+        )
+    )
     frames_since = track.lost_frames + 1
     motion = (best_positions[candidates, :2] - track.last_centre) / frames_since
-    pick = select_candidate(motion, best_fitness[candidates], np.zeros(2), track.velocity,
-                            method=p.selection, eps=p.fitness_eps, motion_sigma_px=p.motion_sigma_px)
+    pick = select_candidate(
+        motion,
+        best_fitness[candidates],
+        np.zeros(2),
+        track.velocity,
+        method=p.selection,
+        eps=p.fitness_eps,
+        motion_sigma_px=p.motion_sigma_px,
+    )
     chosen = int(candidates[pick]) if pick >= 0 else -1
     return HuePick(candidates, chosen, motion, pick)
 
 
-def run_hue_search(frame_bgr: np.ndarray, track: TrackLike, params: TrackerParams, *, fitness_kind: str,
-                   single_target: bool, rng: np.random.Generator) -> SearchResult:
+def run_hue_search(
+    frame_bgr: np.ndarray,
+    track: TrackLike,
+    params: TrackerParams,
+    *,
+    fitness_kind: str,
+    single_target: bool,
+    rng: np.random.Generator,
+) -> SearchResult:
     """One frame's hue search for one track: bounds, scatter, PSO (eq. 1-2), pick (eq. 9)."""
     p = params
     height, width = frame_bgr.shape[:2]
@@ -202,38 +255,52 @@ def run_hue_search(frame_bgr: np.ndarray, track: TrackLike, params: TrackerParam
     grow = 1.0 + 2.0 * p.surround_pct / 100.0 if surround > 0 else 1.0
     rx1, ry1, rx2, ry2 = hue_search_region(bounds, grow, (width, height))
     scheme = bin_scheme(p)
-    integral = IntegralHistogram(bin_image(frame_bgr[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1))
+    integral = IntegralHistogram(
+        bin_image(frame_bgr[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1)
+    )
     model = track.model
 
     def fitness_fn(windows: np.ndarray) -> np.ndarray:
-        similarity = window_similarity(integral, windows, model, surround_weight=surround,
-                                       surround_pct=p.surround_pct)
+        similarity = window_similarity(
+            integral, windows, model, surround_weight=surround, surround_pct=p.surround_pct
+        )
         return fitness_from_similarity(similarity, p.fitness_eps)
 
     start = scatter(bounds, p.particles, size_memory=p.size_memory, rng=rng)
     settings = PsoSettings(
-        inertia=p.inertia, cognitive=p.cognitive, social=p.social,
-        v_max=np.maximum(p.velocity_clamp * (bounds.upper - bounds.lower), 1e-6), lower=bounds.lower,
-        upper=bounds.upper, topology=p.topology,
+        inertia=p.inertia,
+        cognitive=p.cognitive,
+        social=p.social,
+        v_max=np.maximum(p.velocity_clamp * (bounds.upper - bounds.lower), 1e-6),
+        lower=bounds.lower,
+        upper=bounds.upper,
+        topology=p.topology,
     )
     swarm, history, history_fitness = run_pso(start, fitness_fn, settings, p.iterations, rng)
     choice = select_hue_candidate(swarm.best_positions, swarm.best_fitness, track, p)
     chosen = choice.chosen
     trace = SwarmTrace(
         track_id=track.track_id,
-        positions_xywh=cxcywh_to_xywh(history), fitness=history_fitness,
-        best_xywh=cxcywh_to_xywh(swarm.best_positions), best_fitness=swarm.best_fitness.copy(),
-        candidates=choice.candidates, chosen=chosen,
+        positions_xywh=cxcywh_to_xywh(history),
+        fitness=history_fitness,
+        best_xywh=cxcywh_to_xywh(swarm.best_positions),
+        best_fitness=swarm.best_fitness.copy(),
+        candidates=choice.candidates,
+        chosen=chosen,
         search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
     )
     if chosen < 0:
         return SearchResult(trace, None, float(swarm.best_fitness.max()), np.zeros(2))
     window = swarm.best_positions[chosen].copy()
     counts = integral.counts(windows_to_xyxy(window[None]))[0] if p.model_update > 0 else None
-    return SearchResult(trace, window, float(swarm.best_fitness[chosen]), choice.motion[choice.pick], counts)
+    return SearchResult(
+        trace, window, float(swarm.best_fitness[chosen]), choice.motion[choice.pick], counts
+    )
 
 
-def hue_fitness_here(frame_bgr: np.ndarray, track: TrackLike, params: TrackerParams, *, fitness_kind: str) -> float:
+def hue_fitness_here(
+    frame_bgr: np.ndarray, track: TrackLike, params: TrackerParams, *, fitness_kind: str
+) -> float:
     """Fitness of a track's current window in this frame (its score on the frame it starts)."""
     p = params
     height, width = frame_bgr.shape[:2]
@@ -244,9 +311,12 @@ def hue_fitness_here(frame_bgr: np.ndarray, track: TrackLike, params: TrackerPar
     x1, y1 = max(0, int(x1) - 1), max(0, int(y1) - 1)
     x2, y2 = min(width, int(x2) + 1), min(height, int(y2) + 1)
     scheme = bin_scheme(p)
-    integral = IntegralHistogram(bin_image(frame_bgr[y1:y2, x1:x2], scheme), scheme.n_bins, (x1, y1))
-    similarity = window_similarity(integral, window, track.model, surround_weight=surround,
-                                   surround_pct=p.surround_pct)
+    integral = IntegralHistogram(
+        bin_image(frame_bgr[y1:y2, x1:x2], scheme), scheme.n_bins, (x1, y1)
+    )
+    similarity = window_similarity(
+        integral, window, track.model, surround_weight=surround, surround_pct=p.surround_pct
+    )
     return float(fitness_from_similarity(similarity, p.fitness_eps)[0])
 
 
@@ -255,7 +325,9 @@ def typical_after(typical_fitness: float, fitness: float, memory: float) -> floa
     return fitness if typical_fitness == 0 else (1 - memory) * typical_fitness + memory * fitness
 
 
-def hue_fix(track: TrackLike, result: SearchResult, params: TrackerParams, *, single_target: bool) -> TrackFix:
+def hue_fix(
+    track: TrackLike, result: SearchResult, params: TrackerParams, *, single_target: bool
+) -> TrackFix:
     """A track's state after its hue search: lost (coasting on its velocity while it may) when
     nothing passed; on the chosen window otherwise, keeping its size and predicted motion when
     the window holds under `occlusion_area` of the reference area (a partly hidden target).
@@ -263,10 +335,21 @@ def hue_fix(track: TrackLike, result: SearchResult, params: TrackerParams, *, si
     p = params
     if result.window_cxcywh is None:
         lost_frames = track.lost_frames + 1
-        keeps_moving = p.predict_motion and (single_target is False or lost_frames <= p.max_lost_frames)
+        keeps_moving = p.predict_motion and (
+            single_target is False or lost_frames <= p.max_lost_frames
+        )
         centre = track.centre + track.velocity if keeps_moving else track.centre
-        return TrackFix(centre, track.size, track.velocity, track.last_centre, track.reference_size,
-                        lost_frames, False, result.fitness, track.typical_fitness)
+        return TrackFix(
+            centre,
+            track.size,
+            track.velocity,
+            track.last_centre,
+            track.reference_size,
+            lost_frames,
+            False,
+            result.fitness,
+            track.typical_fitness,
+        )
     window = result.window_cxcywh
     area_share = float(np.prod(window[2:]) / max(np.prod(track.reference_size), 1e-9))
     velocity, reference_size = track.velocity, track.reference_size
@@ -280,8 +363,18 @@ def hue_fix(track: TrackLike, result: SearchResult, params: TrackerParams, *, si
         velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
         reference_size = (1 - p.size_memory) * track.reference_size + p.size_memory * size
     learn = result.model_counts is not None and bool(result.model_counts.sum() > 0)
-    return TrackFix(centre, size, velocity, centre.copy(), reference_size, 0, True, result.fitness,
-                    typical_after(track.typical_fitness, result.fitness, p.fitness_memory), learn)
+    return TrackFix(
+        centre,
+        size,
+        velocity,
+        centre.copy(),
+        reference_size,
+        0,
+        True,
+        result.fitness,
+        typical_after(track.typical_fitness, result.fitness, p.fitness_memory),
+        learn,
+    )
 
 
 def blend_hue_model(model: np.ndarray, counts: np.ndarray, rate: float) -> np.ndarray:

@@ -34,8 +34,9 @@ class Assignment:
     unmatched: np.ndarray
 
 
-def assign_detections(track_boxes_xywh: np.ndarray, detection_boxes_xywh: np.ndarray, *,
-                      min_iou: float) -> Assignment:
+def assign_detections(
+    track_boxes_xywh: np.ndarray, detection_boxes_xywh: np.ndarray, *, min_iou: float
+) -> Assignment:
     """One-to-one assignment of detections (K, 4) to tracks (T, 4) maximising total IoU
     (Hungarian method); a pair below `min_iou` is no match."""
     tracks = np.asarray(track_boxes_xywh, dtype=np.float64).reshape(-1, 4)
@@ -62,8 +63,9 @@ class PendingBirth:
     hits: int
 
 
-def confirm_births(pending: list[PendingBirth], detections_xywh: np.ndarray, *, min_iou: float,
-                   birth_hits: int) -> tuple[list[PendingBirth], np.ndarray]:
+def confirm_births(
+    pending: list[PendingBirth], detections_xywh: np.ndarray, *, min_iou: float, birth_hits: int
+) -> tuple[list[PendingBirth], np.ndarray]:
     """Carry pending births over one detector run.
 
     Each unmatched detection (K, 4) continues the pending birth it overlaps best (IoU >=
@@ -81,24 +83,38 @@ def confirm_births(pending: list[PendingBirth], detections_xywh: np.ndarray, *, 
     return still, dets[born]
 
 
-def detector_births(tracks: Sequence[TrackLike], pending: list[PendingBirth], boxes_xywh: np.ndarray,
-                    params: TrackerParams) -> tuple[list[PendingBirth], np.ndarray]:
+def detector_births(
+    tracks: Sequence[TrackLike],
+    pending: list[PendingBirth],
+    boxes_xywh: np.ndarray,
+    params: TrackerParams,
+) -> tuple[list[PendingBirth], np.ndarray]:
     """Detections (K, 4) that belong to no track (its window grown by `match_margin_pct`)
     carried over one detector run: the births still pending, and the boxes (B, 4) to start
     tracks from (people who stand still from the first frame are never in a motion mask)."""
     p = params
     grow = 1.0 + 2.0 * p.match_margin_pct / 100.0
-    track_boxes = np.array([cxcywh_to_xywh(np.concatenate([t.centre, t.size * grow])) for t in tracks])
-    free = assign_detections(track_boxes.reshape(-1, 4), boxes_xywh, min_iou=p.detection_match_iou).unmatched
-    return confirm_births(pending, boxes_xywh[free], min_iou=p.detection_match_iou, birth_hits=p.birth_frames)
+    track_boxes = np.array(
+        [cxcywh_to_xywh(np.concatenate([t.centre, t.size * grow])) for t in tracks]
+    )
+    free = assign_detections(
+        track_boxes.reshape(-1, 4), boxes_xywh, min_iou=p.detection_match_iou
+    ).unmatched
+    return confirm_births(
+        pending, boxes_xywh[free], min_iou=p.detection_match_iou, birth_hits=p.birth_frames
+    )
 
 
-def followed_box(track: TrackLike, box_xywh: np.ndarray, params: TrackerParams) -> tuple[np.ndarray, np.ndarray]:
+def followed_box(
+    track: TrackLike, box_xywh: np.ndarray, params: TrackerParams
+) -> tuple[np.ndarray, np.ndarray]:
     """A track matched by a detection moves part way (`detection_weight`) onto it, all the way
     when lost: its new centre and size (2,) each."""
     box = xywh_to_cxcywh(box_xywh)
     weight = params.detection_weight if track.tracked else 1.0
-    return (1 - weight) * track.centre + weight * box[:2], (1 - weight) * track.size + weight * box[2:]
+    return (1 - weight) * track.centre + weight * box[:2], (1 - weight) * track.size + weight * box[
+        2:
+    ]
 
 
 # -- births from motion detections ---------------------------------------------------------
@@ -128,8 +144,10 @@ class MotionBirths:
 
 
 def _contains(box_xywh: np.ndarray, point: np.ndarray) -> bool:
-    return bool(box_xywh[0] <= point[0] <= box_xywh[0] + box_xywh[2]
-                and box_xywh[1] <= point[1] <= box_xywh[1] + box_xywh[3])
+    return bool(
+        box_xywh[0] <= point[0] <= box_xywh[0] + box_xywh[2]
+        and box_xywh[1] <= point[1] <= box_xywh[1] + box_xywh[3]
+    )
 
 
 def changing(detections: Detections, box_xywh: np.ndarray, params: TrackerParams) -> bool:
@@ -143,12 +161,16 @@ def changing(detections: Detections, box_xywh: np.ndarray, params: TrackerParams
 def stands_out(frame_bgr: np.ndarray, box_xywh: np.ndarray, params: TrackerParams) -> bool:
     """Whether a box's colours differ enough from its surroundings' (`birth_max_similarity`)."""
     p = params
-    return p.birth_max_similarity >= 1.0 or surround_similarity(
-        frame_bgr, box_xywh, bin_scheme(p), surround_pct=p.surround_pct) <= p.birth_max_similarity
+    return (
+        p.birth_max_similarity >= 1.0
+        or surround_similarity(frame_bgr, box_xywh, bin_scheme(p), surround_pct=p.surround_pct)
+        <= p.birth_max_similarity
+    )
 
 
-def distinct_box(frame_bgr: np.ndarray, detections: Detections, box_xywh: np.ndarray,
-                 params: TrackerParams) -> tuple[np.ndarray, np.ndarray] | None:
+def distinct_box(
+    frame_bgr: np.ndarray, detections: Detections, box_xywh: np.ndarray, params: TrackerParams
+) -> tuple[np.ndarray, np.ndarray] | None:
     """A detection's box and moving-pixel mask, cut down to its distinctive colours (None when
     too few pixels are); raises RuntimeError without the detector's foreground mask."""
     p = params
@@ -157,12 +179,24 @@ def distinct_box(frame_bgr: np.ndarray, detections: Detections, box_xywh: np.nda
         raise RuntimeError("distinct parts need the motion detector's foreground mask")
     if p.distinct_share <= 0:
         return box_xywh, mask
-    return distinct_part(frame_bgr, box_xywh, mask, bin_scheme(p), surround_pct=p.surround_pct,
-                         rare_share=p.distinct_share, min_pixels=p.min_area_px // 2)
+    return distinct_part(
+        frame_bgr,
+        box_xywh,
+        mask,
+        bin_scheme(p),
+        surround_pct=p.surround_pct,
+        rare_share=p.distinct_share,
+        min_pixels=p.min_area_px // 2,
+    )
 
 
-def reacquired_track(frame_bgr: np.ndarray, detections: Detections, box_xywh: np.ndarray,
-                     tracks: Sequence[TrackLike], params: TrackerParams) -> int | None:
+def reacquired_track(
+    frame_bgr: np.ndarray,
+    detections: Detections,
+    box_xywh: np.ndarray,
+    tracks: Sequence[TrackLike],
+    params: TrackerParams,
+) -> int | None:
     """The index of the lost track whose model best matches a new, changing detection, if it
     matches at least `reacquire_similarity` (BC); None otherwise."""
     p = params
@@ -171,8 +205,8 @@ def reacquired_track(frame_bgr: np.ndarray, detections: Detections, box_xywh: np
         return None
     x, y, w, h = (int(v) for v in box_xywh)
     foreground = detections.foreground_mask
-    mask = None if foreground is None else foreground[y:y + h, x:x + w]
-    observed = reference_model(frame_bgr[y:y + h, x:x + w], mask, bin_scheme(p))
+    mask = None if foreground is None else foreground[y : y + h, x : x + w]
+    observed = reference_model(frame_bgr[y : y + h, x : x + w], mask, bin_scheme(p))
     similarity = np.array([float(bhattacharyya(observed, tracks[i].model)) for i in lost])
     best = int(np.argmax(similarity))
     if similarity[best] < p.reacquire_similarity:
@@ -180,13 +214,17 @@ def reacquired_track(frame_bgr: np.ndarray, detections: Detections, box_xywh: np
     return lost[best]
 
 
-def unmatched_boxes(boxes_xywh: np.ndarray, tracks: Sequence[TrackLike], params: TrackerParams) -> np.ndarray:
+def unmatched_boxes(
+    boxes_xywh: np.ndarray, tracks: Sequence[TrackLike], params: TrackerParams
+) -> np.ndarray:
     """Detections (K, 4) touching no track's window (grown by `match_margin_pct`), not centred
     in one and holding no track's centre."""
     boxes = boxes_xywh
     if len(boxes) and tracks:
         grow = 1.0 + 2.0 * params.match_margin_pct / 100.0
-        track_boxes = cxcywh_to_xywh(np.array([np.concatenate([t.centre, t.size * grow]) for t in tracks]))
+        track_boxes = cxcywh_to_xywh(
+            np.array([np.concatenate([t.centre, t.size * grow]) for t in tracks])
+        )
         overlap = iou_matrix_xywh(boxes, track_boxes)
         centres = xywh_to_cxcywh(boxes)[:, :2]
         inside = np.array([[_contains(tb, c) for tb in track_boxes] for c in centres])
@@ -196,8 +234,13 @@ def unmatched_boxes(boxes_xywh: np.ndarray, tracks: Sequence[TrackLike], params:
     return boxes
 
 
-def motion_births(frame_bgr: np.ndarray, detections: Detections, tracks: Sequence[TrackLike],
-                  pending: list[MotionBirth], params: TrackerParams) -> MotionBirths:
+def motion_births(
+    frame_bgr: np.ndarray,
+    detections: Detections,
+    tracks: Sequence[TrackLike],
+    pending: list[MotionBirth],
+    params: TrackerParams,
+) -> MotionBirths:
     """Unmatched detections that persist and move for `birth_frames` frames start tracks;
     a changing one that matches a lost track's model re-acquires that track instead."""
     p = params
@@ -219,14 +262,25 @@ def motion_births(frame_bgr: np.ndarray, detections: Detections, tracks: Sequenc
             ious = iou_matrix_xywh(box, np.array([b.box_xywh for b in pending]))[0]
             if ious.max() >= p.birth_link_iou:
                 previous = pending[int(np.argmax(ious))]
-        steady = previous is not None and bool(np.all(
-            np.abs(box[2:] / np.maximum(previous.box_xywh[2:], 1.0) - 1.0) <= p.birth_size_change))
-        birth = MotionBirth(box, previous.first_centre, previous.frames + 1) if previous is not None and steady \
+        steady = previous is not None and bool(
+            np.all(
+                np.abs(box[2:] / np.maximum(previous.box_xywh[2:], 1.0) - 1.0)
+                <= p.birth_size_change
+            )
+        )
+        birth = (
+            MotionBirth(box, previous.first_centre, previous.frames + 1)
+            if previous is not None and steady
             else MotionBirth(box, centre)
+        )
         moved = float(np.linalg.norm(centre - birth.first_centre))
         if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
             distinct = distinct_box(frame_bgr, detections, box, p)
-            if distinct is not None and changing(detections, distinct[0], p) and stands_out(frame_bgr, distinct[0], p):
+            if (
+                distinct is not None
+                and changing(detections, distinct[0], p)
+                and stands_out(frame_bgr, distinct[0], p)
+            ):
                 starts.append(distinct)
         else:
             carried.append(birth)
@@ -243,8 +297,13 @@ class Settlement:
     patch_mask: np.ndarray
 
 
-def settlement(frame_bgr: np.ndarray, detections: Detections, track: TrackLike, frame_index: int,
-               params: TrackerParams) -> Settlement | None:
+def settlement(
+    frame_bgr: np.ndarray,
+    detections: Detections,
+    track: TrackLike,
+    frame_index: int,
+    params: TrackerParams,
+) -> Settlement | None:
     """For `settle_frames` after its birth a tracked track adopts the largest detection around
     its centre whose distinct part is more than `settle_area_factor` times its area and stands
     out: a track born from a fragment of an object gets the whole object and its colours."""
@@ -262,7 +321,9 @@ def settlement(frame_bgr: np.ndarray, detections: Detections, track: TrackLike, 
     if distinct is None:
         return None
     box, mask = distinct
-    if box[2] * box[3] <= p.settle_area_factor * float(np.prod(track.size)) or not stands_out(frame_bgr, box, p):
+    if box[2] * box[3] <= p.settle_area_factor * float(np.prod(track.size)) or not stands_out(
+        frame_bgr, box, p
+    ):
         return None
     x1, y1 = int(box[0]), int(box[1])
     x2, y2 = int(box[0] + box[2]), int(box[1] + box[3])
@@ -282,24 +343,40 @@ def outside_frame(centre: np.ndarray, frame_wh: tuple[int, int], border_px: floa
     """Whether a centre (2,) is more than `border_px` outside a width x height frame."""
     cx, cy = centre
     width, height = frame_wh
-    return bool(cx < -border_px or cy < -border_px or cx > width + border_px or cy > height + border_px)
+    return bool(
+        cx < -border_px or cy < -border_px or cx > width + border_px or cy > height + border_px
+    )
 
 
-def tracks_to_end(tracks: Sequence[TrackLike], params: TrackerParams, frame_wh: tuple[int, int]) -> tuple[int, ...]:
+def tracks_to_end(
+    tracks: Sequence[TrackLike], params: TrackerParams, frame_wh: tuple[int, int]
+) -> tuple[int, ...]:
     """Ids (sorted) of the tracks that end this frame: lost too long, lost outside the frame,
     still too long (motion-born), missed by the detector too often (detector-born), or the
     younger of two tracked ones overlapping more than `duplicate_iou`."""
     p = params
     ended: set[int] = set()
     for track in tracks:
-        if track.lost_frames > p.max_lost_frames or (not track.tracked and outside_frame(track.centre, frame_wh, p.border_px)) \
-                or (p.max_still_frames and not track.from_detector and track.still_frames > p.max_still_frames) \
-                or (p.detector_max_misses and track.from_detector and track.detector_misses >= p.detector_max_misses):
+        if (
+            track.lost_frames > p.max_lost_frames
+            or (not track.tracked and outside_frame(track.centre, frame_wh, p.border_px))
+            or (
+                p.max_still_frames
+                and not track.from_detector
+                and track.still_frames > p.max_still_frames
+            )
+            or (
+                p.detector_max_misses
+                and track.from_detector
+                and track.detector_misses >= p.detector_max_misses
+            )
+        ):
             ended.add(track.track_id)
     tracked = [t for t in tracks if t.tracked and t.track_id not in ended]
     if len(tracked) > 1:
-        overlap = iou_matrix_xywh(np.array([t.box_xywh() for t in tracked]),
-                                  np.array([t.box_xywh() for t in tracked]))
+        overlap = iou_matrix_xywh(
+            np.array([t.box_xywh() for t in tracked]), np.array([t.box_xywh() for t in tracked])
+        )
         for i in range(len(tracked)):
             for j in range(i + 1, len(tracked)):
                 if overlap[i, j] > p.duplicate_iou:

@@ -47,8 +47,9 @@ def _channel_max(image: np.ndarray) -> np.ndarray:
     return cv2.max(cv2.max(b, g), r)
 
 
-def gradient_correlation(frame_grey: np.ndarray, background_grey: np.ndarray, *,
-                         window_px: int, flat_grad: float) -> np.ndarray:
+def gradient_correlation(
+    frame_grey: np.ndarray, background_grey: np.ndarray, *, window_px: int, flat_grad: float
+) -> np.ndarray:
     """Normalised correlation of the two images' gradient vectors over a window, per pixel.
 
     frame_grey, background_grey: (H, W) grey images. Returns (H, W) float32 in [-1, 1]:
@@ -70,9 +71,19 @@ def gradient_correlation(frame_grey: np.ndarray, background_grey: np.ndarray, *,
     return np.where(np.maximum(energy_f, energy_b) < floor, np.float32(1.0), ncc)
 
 
-def shadow_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray, candidates: np.ndarray, *,
-                alpha: float, beta: float, sat: int, hue: int, texture: float,
-                flat_grad: float, window_px: int) -> np.ndarray:
+def shadow_mask(
+    frame_bgr: np.ndarray,
+    background_bgr: np.ndarray,
+    candidates: np.ndarray,
+    *,
+    alpha: float,
+    beta: float,
+    sat: int,
+    hue: int,
+    texture: float,
+    flat_grad: float,
+    window_px: int,
+) -> np.ndarray:
     """Which candidate pixels are moving cast shadow, as a (H, W) bool array.
 
     frame_bgr, background_bgr: (H, W, 3) uint8; candidates: (H, W) foreground, nonzero = test.
@@ -138,9 +149,17 @@ class MotionDetector:
         self._ghost: np.ndarray | None = None  # pixels masked out as ghosts (bool)
 
     def set_params(self, params: TrackerParams) -> None:
-        if params.detector != self.params.detector or params.knn_history != self.params.knn_history \
-                or params.knn_dist2_threshold != self.params.knn_dist2_threshold:
-            self._background, self._colour_background, self._mog2, self._knn = None, None, None, None
+        if (
+            params.detector != self.params.detector
+            or params.knn_history != self.params.knn_history
+            or params.knn_dist2_threshold != self.params.knn_dist2_threshold
+        ):
+            self._background, self._colour_background, self._mog2, self._knn = (
+                None,
+                None,
+                None,
+                None,
+            )
             self._reset_ghosts()
         self.params = params
 
@@ -159,7 +178,9 @@ class MotionDetector:
 
     # -- background models --------------------------------------------------------------------
 
-    def _raw_mask_running_average(self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None) -> np.ndarray:
+    def _raw_mask_running_average(
+        self, frame_bgr: np.ndarray, hold_xywh: np.ndarray | None
+    ) -> np.ndarray:
         p = self.params
         # A coloured object can match the background's grey level; its largest channel
         # difference still shows it.
@@ -179,13 +200,16 @@ class MotionDetector:
             difference = _channel_max(difference)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
         # While the background is being built, average the first frames equally.
-        rate = max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1)) \
-            if self.frames_seen < p.bg_init_frames else p.bg_learning_rate
+        rate = (
+            max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1))
+            if self.frames_seen < p.bg_init_frames
+            else p.bg_learning_rate
+        )
         learn = None
         if hold_xywh is not None and len(hold_xywh) and self.frames_seen >= p.bg_init_frames:
             learn = np.full(grey.shape[:2], 255, np.uint8)
             for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
-                learn[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = 0
+                learn[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = 0
         cv2.accumulateWeighted(grey, self._background, rate, learn)
         if p.shadow_removal and not p.colour_difference:
             if self._colour_background is None or self._colour_background.shape != frame_bgr.shape:
@@ -207,8 +231,11 @@ class MotionDetector:
     def _new_knn(self) -> cv2.BackgroundSubtractorKNN:
         p = self.params
         # With our own shadow test on, OpenCV's (colour only, no texture) is off.
-        return cv2.createBackgroundSubtractorKNN(history=p.knn_history, dist2Threshold=p.knn_dist2_threshold,
-                                                 detectShadows=not p.shadow_removal)
+        return cv2.createBackgroundSubtractorKNN(
+            history=p.knn_history,
+            dist2Threshold=p.knn_dist2_threshold,
+            detectShadows=not p.shadow_removal,
+        )
 
     def _raw_mask_knn(self, frame_bgr: np.ndarray) -> np.ndarray:
         if self._knn is None:
@@ -230,7 +257,11 @@ class MotionDetector:
             for _ in range(p.bg_init_frames):
                 self._mog2.apply(background_bgr)
         else:
-            grey = background_bgr if p.colour_difference else cv2.cvtColor(background_bgr, cv2.COLOR_BGR2GRAY)
+            grey = (
+                background_bgr
+                if p.colour_difference
+                else cv2.cvtColor(background_bgr, cv2.COLOR_BGR2GRAY)
+            )
             if p.blur_px > 1:
                 grey = cv2.GaussianBlur(grey, (p.blur_px | 1,) * 2, 0)
             self._background = grey.astype(np.float32)
@@ -240,7 +271,9 @@ class MotionDetector:
 
     # -- per frame ----------------------------------------------------------------------------
 
-    def _suppress_ghosts(self, frame_bgr: np.ndarray, model_mask: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    def _suppress_ghosts(
+        self, frame_bgr: np.ndarray, model_mask: np.ndarray, mask: np.ndarray
+    ) -> np.ndarray:
         """Mask out blobs that stayed still for ghost_frames; keep them out while the frame
         there still looks as it did and the model has not learned it."""
         p = self.params
@@ -293,13 +326,26 @@ class MotionDetector:
         self.frames_seen += 1
         model_mask = raw
         if p.shadow_removal:
-            background = self._knn.getBackgroundImage() if self._knn is not None and p.detector == "knn" \
-                else self._mog2.getBackgroundImage() if self._mog2 is not None and p.detector == "mog2" \
+            background = (
+                self._knn.getBackgroundImage()
+                if self._knn is not None and p.detector == "knn"
+                else self._mog2.getBackgroundImage()
+                if self._mog2 is not None and p.detector == "mog2"
                 else self._running_average_background()
+            )
             if background is not None and background.shape == frame_bgr.shape:
-                shadow = shadow_mask(frame_bgr, background, raw, alpha=p.shadow_alpha, beta=p.shadow_beta,
-                                     sat=p.shadow_sat, hue=p.shadow_hue, texture=p.shadow_texture,
-                                     flat_grad=p.shadow_flat_grad, window_px=p.shadow_window_px)
+                shadow = shadow_mask(
+                    frame_bgr,
+                    background,
+                    raw,
+                    alpha=p.shadow_alpha,
+                    beta=p.shadow_beta,
+                    sat=p.shadow_sat,
+                    hue=p.shadow_hue,
+                    texture=p.shadow_texture,
+                    flat_grad=p.shadow_flat_grad,
+                    window_px=p.shadow_window_px,
+                )
                 raw = np.where(shadow, 0, raw).astype(np.uint8)
         mask = clean_mask(raw, open_px=p.open_px, close_px=p.close_px)
         if self.frames_seen <= p.bg_init_frames:
@@ -311,4 +357,6 @@ class MotionDetector:
 
     def _with_masks(self, detections: Detections) -> Detections:
         """The detections carrying this frame's masks (the attributes stay for older readers)."""
-        return dataclasses.replace(detections, foreground_mask=self.foreground_mask, changed_mask=self.changed_mask)
+        return dataclasses.replace(
+            detections, foreground_mask=self.foreground_mask, changed_mask=self.changed_mask
+        )

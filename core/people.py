@@ -52,22 +52,40 @@ def shrink_window_xywh(windows_xywh: np.ndarray) -> np.ndarray:
     """Person boxes inside (K, 4) HOG windows: x += 0.15w, y += 0.05h, w *= 0.7, h *= 0.9."""
     windows = np.asarray(windows_xywh, dtype=np.float64).reshape(-1, 4)
     x, y, w, h = windows.T
-    return np.stack([x + SHRINK_X_FRAC * w, y + SHRINK_Y_FRAC * h, SHRINK_W_FRAC * w, SHRINK_H_FRAC * h], axis=1)
+    return np.stack(
+        [x + SHRINK_X_FRAC * w, y + SHRINK_Y_FRAC * h, SHRINK_W_FRAC * w, SHRINK_H_FRAC * h], axis=1
+    )
 
 
-def keep_centre_xywh(windows_xywh: np.ndarray, *, width_share: float, height_share: float) -> np.ndarray:
+def keep_centre_xywh(
+    windows_xywh: np.ndarray, *, width_share: float, height_share: float
+) -> np.ndarray:
     """The centred part (K, 4) of (K, 4) windows keeping `width_share` of each window's width
     and `height_share` of its height (a tighter box than peopledetect.py's drawing)."""
     windows = np.asarray(windows_xywh, dtype=np.float64).reshape(-1, 4)
     x, y, w, h = windows.T
-    return np.stack([x + (1 - width_share) / 2 * w, y + (1 - height_share) / 2 * h,
-                     width_share * w, height_share * h], axis=1)
+    return np.stack(
+        [
+            x + (1 - width_share) / 2 * w,
+            y + (1 - height_share) / 2 * h,
+            width_share * w,
+            height_share * h,
+        ],
+        axis=1,
+    )
 
 
-def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px: tuple[int, int] = (8, 8),
-                  padding_px: tuple[int, int] = (8, 8), scale_step: float = 1.05, min_score: float = 0.0,
-                  hog: cv2.HOGDescriptor | None = None,
-                  box_share: tuple[float, float] | None = None) -> PeopleDetections:
+def detect_people(
+    frame_bgr: np.ndarray,
+    *,
+    upscale: float = 1.0,
+    win_stride_px: tuple[int, int] = (8, 8),
+    padding_px: tuple[int, int] = (8, 8),
+    scale_step: float = 1.05,
+    min_score: float = 0.0,
+    hog: cv2.HOGDescriptor | None = None,
+    box_share: tuple[float, float] | None = None,
+) -> PeopleDetections:
     """Person boxes in one BGR frame by HOG `detectMultiScale`, in the frame's own pixels.
 
     frame_bgr: (H, W, 3) uint8. upscale: the frame is resized by this factor before
@@ -79,7 +97,9 @@ def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px:
         shrinks as peopledetect.py draws (`shrink_window_xywh`).
     """
     if frame_bgr.ndim != 3 or frame_bgr.shape[2] != 3 or frame_bgr.dtype != np.uint8:
-        raise ValueError(f"frame_bgr must be uint8 (H, W, 3), got {frame_bgr.dtype} {frame_bgr.shape}")
+        raise ValueError(
+            f"frame_bgr must be uint8 (H, W, 3), got {frame_bgr.dtype} {frame_bgr.shape}"
+        )
     if not 0.1 <= upscale <= 8.0:
         raise ValueError(f"upscale must be in [0.1, 8], got {upscale}")
     if not scale_step > 1.0:
@@ -92,12 +112,16 @@ def detect_people(frame_bgr: np.ndarray, *, upscale: float = 1.0, win_stride_px:
     if image.shape[1] < HOG_WINDOW_PX[0] or image.shape[0] < HOG_WINDOW_PX[1]:
         return PeopleDetections.empty()  # smaller than one window: nothing can be found
     windows, weights = (hog or people_hog()).detectMultiScale(
-        image, winStride=win_stride_px, padding=padding_px, scale=scale_step)
+        image, winStride=win_stride_px, padding=padding_px, scale=scale_step
+    )
     if len(windows) == 0:
         return PeopleDetections.empty()
     scores = np.asarray(weights, dtype=np.float64).reshape(-1)
     keep = scores >= min_score
     kept = np.asarray(windows, dtype=np.float64)[keep]
-    boxes = (shrink_window_xywh(kept) if box_share is None
-             else keep_centre_xywh(kept, width_share=box_share[0], height_share=box_share[1])) / upscale
+    boxes = (
+        shrink_window_xywh(kept)
+        if box_share is None
+        else keep_centre_xywh(kept, width_share=box_share[0], height_share=box_share[1])
+    ) / upscale
     return PeopleDetections(boxes, scores[keep])

@@ -38,14 +38,21 @@ class PsoSettings:
     topology: Literal["global", "ring"] = "global"
 
 
-def neighbourhood_best(best_positions: np.ndarray, best_fitness: np.ndarray,
-                       topology: Literal["global", "ring"]) -> np.ndarray:
+def neighbourhood_best(
+    best_positions: np.ndarray, best_fitness: np.ndarray, topology: Literal["global", "ring"]
+) -> np.ndarray:
     """p_g for every particle: (N, D), or (1, D) for 'global' (the swarm's best, broadcast).
     'ring' takes the best of each particle and its two neighbours by index."""
     if topology == "global":
         return best_positions[np.argmax(best_fitness)][None, :]
-    neighbours = np.stack([np.roll(np.arange(len(best_fitness)), 1), np.arange(len(best_fitness)),
-                           np.roll(np.arange(len(best_fitness)), -1)], axis=1)
+    neighbours = np.stack(
+        [
+            np.roll(np.arange(len(best_fitness)), 1),
+            np.arange(len(best_fitness)),
+            np.roll(np.arange(len(best_fitness)), -1),
+        ],
+        axis=1,
+    )
     winner = neighbours[np.arange(len(best_fitness)), np.argmax(best_fitness[neighbours], axis=1)]
     return best_positions[winner]
 
@@ -53,18 +60,23 @@ def neighbourhood_best(best_positions: np.ndarray, best_fitness: np.ndarray,
 def init_swarm(positions: np.ndarray, fitness_fn: FitnessFn) -> tuple[Swarm, np.ndarray]:
     """A swarm at rest at `positions`; returns it and the fitness of those positions."""
     fitness = np.asarray(fitness_fn(positions), dtype=np.float64)
-    return Swarm(positions.copy(), np.zeros_like(positions), positions.copy(), fitness.copy()), fitness
+    return Swarm(
+        positions.copy(), np.zeros_like(positions), positions.copy(), fitness.copy()
+    ), fitness
 
 
-def pso_step(swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings,
-             rng: np.random.Generator) -> tuple[Swarm, np.ndarray]:
+def pso_step(
+    swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings, rng: np.random.Generator
+) -> tuple[Swarm, np.ndarray]:
     """One iteration; returns the new swarm and the fitness of its new positions."""
     x, p = swarm.positions, swarm.best_positions
     g = neighbourhood_best(p, swarm.best_fitness, settings.topology)
     phi1, phi2 = rng.random((2, *x.shape))
-    v = (settings.inertia * swarm.velocities
-         + settings.cognitive * phi1 * (p - x)
-         + settings.social * phi2 * (g - x))  # eq. 1
+    v = (
+        settings.inertia * swarm.velocities
+        + settings.cognitive * phi1 * (p - x)
+        + settings.social * phi2 * (g - x)
+    )  # eq. 1
     v = np.minimum(np.maximum(v, -settings.v_max), settings.v_max)
     x = x + v  # eq. 2
     # Absorbing walls: a particle that would leave the box stops on the wall in that dimension.
@@ -78,8 +90,13 @@ def pso_step(swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings,
     return Swarm(x, v, best_positions, best_fitness), fitness
 
 
-def run_pso(positions: np.ndarray, fitness_fn: FitnessFn, settings: PsoSettings, iterations: int,
-            rng: np.random.Generator) -> tuple[Swarm, np.ndarray, np.ndarray]:
+def run_pso(
+    positions: np.ndarray,
+    fitness_fn: FitnessFn,
+    settings: PsoSettings,
+    iterations: int,
+    rng: np.random.Generator,
+) -> tuple[Swarm, np.ndarray, np.ndarray]:
     """Run `iterations` steps from `positions` (N, D), clipped into the box first.
 
     Returns the final swarm, every iteration's positions (T+1, N, D) and fitness (T+1, N).

@@ -20,13 +20,21 @@ OnFrame = Callable[[FrameUpdate, np.ndarray], None]
 class ResultsBuilder:
     """Accumulates FrameUpdates into the results document."""
 
-    def __init__(self, video: dict[str, Any], params: TrackerParams,
-                 init_xywh: tuple[float, float, float, float] | None, *, start_frame: int = 0) -> None:
+    def __init__(
+        self,
+        video: dict[str, Any],
+        params: TrackerParams,
+        init_xywh: tuple[float, float, float, float] | None,
+        *,
+        start_frame: int = 0,
+    ) -> None:
         self.video = video
         self.params = params.to_dict()
         self.init_xywh = None if init_xywh is None else [float(v) for v in init_xywh]
         self.start_frame = start_frame
-        self.param_changes: list[dict[str, Any]] = [{"frame": start_frame, "params": dict(self.params)}]
+        self.param_changes: list[dict[str, Any]] = [
+            {"frame": start_frame, "params": dict(self.params)}
+        ]
         self.frames: list[dict[str, Any]] = []
         self._spans: dict[int, list[int]] = {}
         self.seconds = 0.0
@@ -54,10 +62,14 @@ class ResultsBuilder:
             "init": self.init_xywh,
             "param_changes": self.param_changes,
             "frames": self.frames,
-            "tracks": [{"id": tid, "first_frame": a, "last_frame": b}
-                       for tid, (a, b) in sorted(self._spans.items())],
-            "timing": {"frames_per_second": round(1000.0 / ms, 2) if ms > 0 else 0.0,
-                       "ms_per_frame": round(ms, 3)},
+            "tracks": [
+                {"id": tid, "first_frame": a, "last_frame": b}
+                for tid, (a, b) in sorted(self._spans.items())
+            ],
+            "timing": {
+                "frames_per_second": round(1000.0 / ms, 2) if ms > 0 else 0.0,
+                "ms_per_frame": round(ms, 3),
+            },
             "frames_done": done,
             "complete": complete,
         }
@@ -76,11 +88,17 @@ class TrackingError(RuntimeError):
         self.partial_results = partial_results
 
 
-def track_frames(source: FrameSource, params: TrackerParams, *,
-                 init_xywh: tuple[float, float, float, float] | None = None,
-                 feed: ParamFeed | None = None, on_frame: OnFrame | None = None,
-                 should_stop: Callable[[], bool] | None = None, start_frame: int = 0,
-                 detections: DetectionTable | None = None) -> dict[str, Any]:
+def track_frames(
+    source: FrameSource,
+    params: TrackerParams,
+    *,
+    init_xywh: tuple[float, float, float, float] | None = None,
+    feed: ParamFeed | None = None,
+    on_frame: OnFrame | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    start_frame: int = 0,
+    detections: DetectionTable | None = None,
+) -> dict[str, Any]:
     """Track every frame of `source` and return the results document.
 
     `detections`: an outside detector's boxes (a MOTChallenge det.txt); each frame's are
@@ -96,7 +114,9 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
     """
     info = source.info
     if start_frame < 0 or (info.frames and start_frame >= info.frames):
-        raise ValueError(f"start_frame must be in [0, {max(info.frames - 1, 0)}], got {start_frame}")
+        raise ValueError(
+            f"start_frame must be in [0, {max(info.frames - 1, 0)}], got {start_frame}"
+        )
     tracker = Tracker(params, frame_size=(info.width, info.height), init_xywh=init_xywh)
     tracker.frame_index = start_frame
     builder = ResultsBuilder(info.to_dict(), params, init_xywh, start_frame=start_frame)
@@ -124,8 +144,10 @@ def track_frames(source: FrameSource, params: TrackerParams, *,
         reason = str(error)
     except Exception as error:
         # Whatever broke, the frames tracked so far are not lost with it.
-        raise TrackingError(f"{type(error).__name__}: {error}",
-                            builder.document(complete=False, stopped_reason=str(error))) from error
+        raise TrackingError(
+            f"{type(error).__name__}: {error}",
+            builder.document(complete=False, stopped_reason=str(error)),
+        ) from error
     done = len(builder.frames)
     if reason is None and info.frames and start_frame + done < info.frames:
         reason = f"the video ended after {start_frame + done} of {info.frames} frames (truncated or corrupt)"
@@ -151,6 +173,8 @@ def results_to_mot(doc: dict[str, Any]) -> str:
             if track["state"] != "tracked":
                 continue
             x, y, w, h = track["box"]
-            lines.append(f"{frame['frame'] + 1},{track['id']},{x + 1:.2f},{y + 1:.2f},{w:.2f},{h:.2f},"
-                         f"{MOT_CONFIDENCE:g},-1,-1,-1")
+            lines.append(
+                f"{frame['frame'] + 1},{track['id']},{x + 1:.2f},{y + 1:.2f},{w:.2f},{h:.2f},"
+                f"{MOT_CONFIDENCE:g},-1,-1,-1"
+            )
     return "\n".join(lines) + ("\n" if lines else "")

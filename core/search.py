@@ -57,7 +57,10 @@ class SearchOutcome:
 def search_radius_px(size_wh: np.ndarray, search: ScaleSearch) -> float:
     """The reach of the search around the predicted centre: it follows the target's size, and
     while lost also the distance the target could have gone at its last speed."""
-    reach = search.search_radius * np.sqrt(size_wh[0] * size_wh[1]) * search.widen + search.lost_travel_px
+    reach = (
+        search.search_radius * np.sqrt(size_wh[0] * size_wh[1]) * search.widen
+        + search.lost_travel_px
+    )
     return max(float(reach), 2.0)
 
 
@@ -66,8 +69,14 @@ def windows_of(xys: np.ndarray, size_wh: np.ndarray) -> np.ndarray:
     return np.concatenate([xys[..., :2], xys[..., 2:3] * size_wh], axis=-1)
 
 
-def search_region(predicted: np.ndarray, size_wh: np.ndarray, radius_px: float, scale_step: float,
-                  surround_pct: float, frame_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+def search_region(
+    predicted: np.ndarray,
+    size_wh: np.ndarray,
+    radius_px: float,
+    scale_step: float,
+    surround_pct: float,
+    frame_wh: tuple[int, int],
+) -> tuple[int, int, int, int]:
     """Pixels any window of the search (with its surround ring) can touch, inside the frame."""
     grow = (1.0 + scale_step) * (1.0 + 2.0 * surround_pct / 100.0)
     half = size_wh * grow / 2 + radius_px + 1
@@ -78,18 +87,29 @@ def search_region(predicted: np.ndarray, size_wh: np.ndarray, radius_px: float, 
     return x1, y1, max(x2, x1 + 1), max(y2, y1 + 1)
 
 
-def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, size_wh: np.ndarray,
-               model: TargetModel, model_settings: ModelSettings, search: ScaleSearch,
-               rng: np.random.Generator) -> SearchOutcome:
+def run_search(
+    frame_bgr: np.ndarray,
+    grey: np.ndarray,
+    predicted: np.ndarray,
+    size_wh: np.ndarray,
+    model: TargetModel,
+    model_settings: ModelSettings,
+    search: ScaleSearch,
+    rng: np.random.Generator,
+) -> SearchOutcome:
     """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`."""
     height, width = grey.shape
     radius = search_radius_px(size_wh, search)
     step = search.scale_step_pct / 100.0
-    region = search_region(predicted, size_wh, radius, step, model_settings.surround_pct, (width, height))
+    region = search_region(
+        predicted, size_wh, radius, step, model_settings.surround_pct, (width, height)
+    )
     scorer = RegionScorer(frame_bgr, grey, region, model, model_settings, size_wh)
     centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
     lower = np.array([max(centre[0] - radius, 0.0), max(centre[1] - radius, 0.0), 1.0 - step])
-    upper = np.array([min(centre[0] + radius, width - 1.0), min(centre[1] + radius, height - 1.0), 1.0 + step])
+    upper = np.array(
+        [min(centre[0] + radius, width - 1.0), min(centre[1] + radius, height - 1.0), 1.0 + step]
+    )
     upper = np.maximum(upper, lower)
 
     def posterior(xys: np.ndarray) -> np.ndarray:
@@ -104,16 +124,29 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
         # Lost: some particles start where the template matches best (a re-detection).
         peaks = scorer.template_peaks(min(search.lost_seeds, n - 1))
         if len(peaks):
-            start[1:1 + len(peaks), :2] = np.clip(peaks, lower[:2], upper[:2])
-            start[1:1 + len(peaks), 2] = 1.0
+            start[1 : 1 + len(peaks), :2] = np.clip(peaks, lower[:2], upper[:2])
+            start[1 : 1 + len(peaks), 2] = 1.0
     inertia, cognitive, social = search.pso
-    settings = PsoSettings(inertia=inertia, cognitive=cognitive, social=social,
-                           v_max=np.maximum(search.velocity_clamp * (upper - lower), 1e-6),
-                           lower=lower, upper=upper, topology=search.topology)
+    settings = PsoSettings(
+        inertia=inertia,
+        cognitive=cognitive,
+        social=social,
+        v_max=np.maximum(search.velocity_clamp * (upper - lower), 1e-6),
+        lower=lower,
+        upper=upper,
+        topology=search.topology,
+    )
     swarm, history, history_fitness = run_pso(start, posterior, settings, search.iterations, rng)
     best_appearance = scorer.appearance(windows_of(swarm.best_positions, size_wh))
-    return SearchOutcome(history, history_fitness, swarm.best_positions, swarm.best_fitness,
-                         best_appearance, region, scorer)
+    return SearchOutcome(
+        history,
+        history_fitness,
+        swarm.best_positions,
+        swarm.best_fitness,
+        best_appearance,
+        region,
+        scorer,
+    )
 
 
 # -- from a track and the parameters to the search and back ------------------------------------
@@ -121,50 +154,86 @@ def run_search(frame_bgr: np.ndarray, grey: np.ndarray, predicted: np.ndarray, s
 
 def model_settings(params: TrackerParams) -> ModelSettings:
     """The discriminative target model's settings."""
-    return ModelSettings(params.rgb_bins, params.likelihood_surround, params.surround_pct, params.surround_weight,
-                         params.gradient_bins, params.gradient_cells, params.gradient_weight,
-                         params.template_px, params.template_weight, params.object_likelihood)
+    return ModelSettings(
+        params.rgb_bins,
+        params.likelihood_surround,
+        params.surround_pct,
+        params.surround_weight,
+        params.gradient_bins,
+        params.gradient_cells,
+        params.gradient_weight,
+        params.template_px,
+        params.template_weight,
+        params.object_likelihood,
+    )
 
 
 def predicted_centre(track: TrackLike, params: TrackerParams) -> np.ndarray:
     """Where a track is expected in this frame: moved on its velocity while tracked, where it
     was last seen while lost."""
-    return track.centre + track.velocity if (params.predict_motion and track.tracked) else track.centre
+    return (
+        track.centre + track.velocity if (params.predict_motion and track.tracked) else track.centre
+    )
 
 
-def discriminative_search(frame_bgr: np.ndarray, grey: np.ndarray, track: TrackLike, target_model: TargetModel,
-                          params: TrackerParams, rng: np.random.Generator, *, start_only: bool = False) -> SearchOutcome:
+def discriminative_search(
+    frame_bgr: np.ndarray,
+    grey: np.ndarray,
+    track: TrackLike,
+    target_model: TargetModel,
+    params: TrackerParams,
+    rng: np.random.Generator,
+    *,
+    start_only: bool = False,
+) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
     where it was last seen, ever wider, while lost. `start_only` scores the prediction alone."""
     p = params
-    widen = min(p.lost_search_growth ** track.lost_frames, p.lost_search_max)
+    widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
     predicted = predicted_centre(track, p)
     search = ScaleSearch(
         particles=1 if start_only else p.particles,
         iterations=0 if start_only else p.iterations,
-        pso=(p.inertia, p.cognitive, p.social), velocity_clamp=p.velocity_clamp, topology=p.topology,
-        search_radius=p.search_radius, scale_step_pct=p.scale_step_pct, motion_penalty=p.motion_penalty,
-        motion_penalty_max=p.motion_penalty_max, widen=widen,
-        lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames, lost_seeds=p.lost_seeds,
-        lost=not track.tracked)
-    return run_search(frame_bgr, grey, predicted, track.size, target_model, model_settings(p), search, rng)
+        pso=(p.inertia, p.cognitive, p.social),
+        velocity_clamp=p.velocity_clamp,
+        topology=p.topology,
+        search_radius=p.search_radius,
+        scale_step_pct=p.scale_step_pct,
+        motion_penalty=p.motion_penalty,
+        motion_penalty_max=p.motion_penalty_max,
+        widen=widen,
+        lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames,
+        lost_seeds=p.lost_seeds,
+        lost=not track.tracked,
+    )
+    return run_search(
+        frame_bgr, grey, predicted, track.size, target_model, model_settings(p), search, rng
+    )
 
 
-def pick_discriminative(outcome: SearchOutcome, track: TrackLike, params: TrackerParams) -> SearchResult:
+def pick_discriminative(
+    outcome: SearchOutcome, track: TrackLike, params: TrackerParams
+) -> SearchResult:
     """The best posterior among personal bests whose appearance is at least `relative_threshold`
     of the track's typical one (all of them before it has one); its scale change smoothed."""
     p = params
     size = track.size
     typical = track.typical_fitness
-    candidates = np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical) \
-        if typical > 0 else np.arange(len(outcome.best_appearance))
+    candidates = (
+        np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical)
+        if typical > 0
+        else np.arange(len(outcome.best_appearance))
+    )
     chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
     rx1, ry1, rx2, ry2 = outcome.region_xyxy
     trace = SwarmTrace(
         track_id=track.track_id,
-        positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)), fitness=outcome.fitness,
-        best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)), best_fitness=outcome.best_fitness.copy(),
-        candidates=candidates, chosen=chosen,
+        positions_xywh=cxcywh_to_xywh(windows_of(outcome.positions_xys, size)),
+        fitness=outcome.fitness,
+        best_xywh=cxcywh_to_xywh(windows_of(outcome.best_xys, size)),
+        best_fitness=outcome.best_fitness.copy(),
+        candidates=candidates,
+        chosen=chosen,
         search_xywh=(float(rx1), float(ry1), float(rx2 - rx1), float(ry2 - ry1)),
     )
     if chosen < 0:
@@ -183,33 +252,81 @@ def discriminative_fix(track: TrackLike, result: SearchResult, params: TrackerPa
     look-alike) updates neither the typical match nor the model (`learn`)."""
     p = params
     if result.window_cxcywh is None:
-        return TrackFix(track.centre, track.size, track.velocity, track.last_centre, track.reference_size,
-                        track.lost_frames + 1, False, result.fitness, track.typical_fitness)
+        return TrackFix(
+            track.centre,
+            track.size,
+            track.velocity,
+            track.last_centre,
+            track.reference_size,
+            track.lost_frames + 1,
+            False,
+            result.fitness,
+            track.typical_fitness,
+        )
     window = result.window_cxcywh
     centre, size = window[:2].copy(), window[2:].copy()
     velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
-    uncertain = track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness
-    typical = track.typical_fitness if uncertain else \
-        typical_after(track.typical_fitness, result.fitness, p.fitness_memory)
-    return TrackFix(centre, size, velocity, centre.copy(), track.reference_size, 0, True, result.fitness,
-                    typical, learn=not uncertain and p.learning_rate > 0)
+    uncertain = (
+        track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness
+    )
+    typical = (
+        track.typical_fitness
+        if uncertain
+        else typical_after(track.typical_fitness, result.fitness, p.fitness_memory)
+    )
+    return TrackFix(
+        centre,
+        size,
+        velocity,
+        centre.copy(),
+        track.reference_size,
+        0,
+        True,
+        result.fitness,
+        typical,
+        learn=not uncertain and p.learning_rate > 0,
+    )
 
 
-def partly_hidden_fix(track: TrackLike, result: SearchResult, outcome: SearchOutcome, params: TrackerParams, *,
-                      hidden_frames: int, since_confident: int, typical_share: float) -> TrackFix | None:
+def partly_hidden_fix(
+    track: TrackLike,
+    result: SearchResult,
+    outcome: SearchOutcome,
+    params: TrackerParams,
+    *,
+    hidden_frames: int,
+    since_confident: int,
+    typical_share: float,
+) -> TrackFix | None:
     """With no candidate, the target taken as partly hidden (behind an occluder or a passer-by)
     when its predicted box still shows at least `hidden_share` of its typical share of object
     pixels: the box moves on its predicted motion and stays tracked, learning nothing. Only for
     `max_hidden_frames` in a row, and only within `hidden_recent_frames` of a confident match
     (a track already drifting on a look-alike is lost instead). None: not partly hidden."""
     p = params
-    if result.window_cxcywh is not None or not track.tracked or p.hidden_share <= 0 or typical_share <= 0:
+    if (
+        result.window_cxcywh is not None
+        or not track.tracked
+        or p.hidden_share <= 0
+        or typical_share <= 0
+    ):
         return None
-    if hidden_frames >= p.max_hidden_frames or (hidden_frames == 0 and since_confident > p.hidden_recent_frames):
+    if hidden_frames >= p.max_hidden_frames or (
+        hidden_frames == 0 and since_confident > p.hidden_recent_frames
+    ):
         return None
     predicted = predicted_centre(track, p)
     share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
     if share < p.hidden_share * typical_share:
         return None
-    return TrackFix(predicted, track.size, track.velocity, predicted.copy(), track.reference_size, 0, True,
-                    result.fitness, track.typical_fitness)
+    return TrackFix(
+        predicted,
+        track.size,
+        track.velocity,
+        predicted.copy(),
+        track.reference_size,
+        0,
+        True,
+        result.fitness,
+        track.typical_fitness,
+    )

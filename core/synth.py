@@ -89,11 +89,15 @@ class Mover:
         if self.size_change_pct <= -100:
             raise ValueError(f"size_change_pct must be > -100, got {self.size_change_pct}")
         if self.wiggle_period_frames < 0:
-            raise ValueError(f"wiggle_period_frames must be >= 0 (0 = none), got {self.wiggle_period_frames}")
+            raise ValueError(
+                f"wiggle_period_frames must be >= 0 (0 = none), got {self.wiggle_period_frames}"
+            )
         if self.first_frame < 0:
             raise ValueError(f"first_frame must be >= 0, got {self.first_frame}")
         if self.last_frame is not None and self.last_frame < self.first_frame:
-            raise ValueError(f"last_frame must be >= first_frame ({self.first_frame}), got {self.last_frame}")
+            raise ValueError(
+                f"last_frame must be >= first_frame ({self.first_frame}), got {self.last_frame}"
+            )
         if self.pattern not in ("two_tone", "stripes"):
             raise ValueError(f"pattern must be 'two_tone' or 'stripes', got {self.pattern!r}")
         if self.stripe_px < 1:
@@ -107,7 +111,11 @@ class Mover:
         s = frame - self.first_frame
         life = max(last - self.first_frame, 1)
         scale = 1.0 + self.size_change_pct / 100.0 * s / life
-        wiggle = math.sin(2 * math.pi * s / self.wiggle_period_frames) if self.wiggle_period_frames else 0.0
+        wiggle = (
+            math.sin(2 * math.pi * s / self.wiggle_period_frames)
+            if self.wiggle_period_frames
+            else 0.0
+        )
         cx = self.start_xy[0] + self.velocity_px_per_frame[0] * s + self.wiggle_px[0] * wiggle
         cy = self.start_xy[1] + self.velocity_px_per_frame[1] * s + self.wiggle_px[1] * wiggle
         w = max(1, round(self.size_wh[0] * scale))
@@ -134,7 +142,9 @@ class Occluder:
 
     def __post_init__(self) -> None:
         if min(self.box_xywh[2:]) < 1:
-            raise ValueError(f"Occluder box_xywh width and height must be >= 1, got {self.box_xywh}")
+            raise ValueError(
+                f"Occluder box_xywh width and height must be >= 1, got {self.box_xywh}"
+            )
         _check_bgr("plate_bgr", self.plate_bgr)
         _check_bgr("text_bgr", self.text_bgr)
         if self.style not in ("text", "plain", "bricks"):
@@ -153,7 +163,9 @@ class Distractor:
 
     def __post_init__(self) -> None:
         if min(self.box_xywh[2:]) < 1:
-            raise ValueError(f"Distractor box_xywh width and height must be >= 1, got {self.box_xywh}")
+            raise ValueError(
+                f"Distractor box_xywh width and height must be >= 1, got {self.box_xywh}"
+            )
         _check_bgr("bgr", self.bgr)
 
 
@@ -185,8 +197,11 @@ class SceneSpec:
     light_ramp: float = 1.0
 
     def __post_init__(self) -> None:
-        for name, value, low in (("width", self.width, 16), ("height", self.height, 16),
-                                 ("frames", self.frames, 1)):
+        for name, value, low in (
+            ("width", self.width, 16),
+            ("height", self.height, 16),
+            ("frames", self.frames, 1),
+        ):
             if value < low:
                 raise ValueError(f"{name} must be >= {low}, got {value}")
         if not 0 < self.fps <= 1000:
@@ -198,7 +213,9 @@ class SceneSpec:
             raise ValueError(f"movers must have distinct mover_id values, got {ids}")
         _check_texture(self.bg_block_px, self.bg_luma_range, self.bg_palette)
         if not 0.1 <= self.light_ramp <= 4.0:
-            raise ValueError(f"light_ramp must be in [0.1, 4] (gain at the last frame), got {self.light_ramp}")
+            raise ValueError(
+                f"light_ramp must be in [0.1, 4] (gain at the last frame), got {self.light_ramp}"
+            )
 
     def light_gain(self, frame: int) -> float:
         """Brightness multiplier at `frame`: 1 at frame 0, light_ramp at the last frame."""
@@ -209,7 +226,9 @@ def _check_texture(block_px: int, luma_range: tuple[float, float], palette: str)
     if not 4 <= block_px <= 256:
         raise ValueError(f"bg_block_px must be in [4, 256], got {block_px}")
     if len(luma_range) != 2 or not 0 <= luma_range[0] <= luma_range[1] <= 3:
-        raise ValueError(f"bg_luma_range must be (low, high) with 0 <= low <= high <= 3, got {luma_range}")
+        raise ValueError(
+            f"bg_luma_range must be (low, high) with 0 <= low <= high <= 3, got {luma_range}"
+        )
     if palette not in ("natural", "grey"):
         raise ValueError(f"bg_palette must be 'natural' or 'grey', got {palette!r}")
 
@@ -240,9 +259,15 @@ class Scene:
 # Rendering
 
 
-def make_background(width: int, height: int, *, seed: int, block_px: int = _BG_BLOCK_PX,
-                    luma_range: tuple[float, float] = _BG_LUMA_RANGE,
-                    palette: BackgroundPalette = "natural") -> np.ndarray:
+def make_background(
+    width: int,
+    height: int,
+    *,
+    seed: int,
+    block_px: int = _BG_BLOCK_PX,
+    luma_range: tuple[float, float] = _BG_LUMA_RANGE,
+    palette: BackgroundPalette = "natural",
+) -> np.ndarray:
     """Smooth random texture of greys, greens and browns (or greys only), (H, W, 3) uint8 BGR.
 
     block_px: the coarse texture cell; luma_range: (low, high) brightness multipliers.
@@ -309,20 +334,35 @@ def _bricks(plate: np.ndarray, brick_px: int, mortar_bgr: BGR) -> np.ndarray:
         plate[y, :] = mortar_bgr
         offset = (row % 2) * brick_px
         for x in range(offset % brick_w, w, brick_w):
-            plate[y:y + brick_px, x] = mortar_bgr
+            plate[y : y + brick_px, x] = mortar_bgr
     return plate
 
 
 def _static_layer(spec: SceneSpec) -> np.ndarray:
-    frame = make_background(spec.width, spec.height, seed=spec.background_seed, block_px=spec.bg_block_px,
-                            luma_range=spec.bg_luma_range, palette=spec.bg_palette)
+    frame = make_background(
+        spec.width,
+        spec.height,
+        seed=spec.background_seed,
+        block_px=spec.bg_block_px,
+        luma_range=spec.bg_luma_range,
+        palette=spec.bg_palette,
+    )
     for d in spec.distractors:
         x, y, w, h = d.box_xywh
         if d.shape == "rect":
             cv2.rectangle(frame, (x, y), (x + w - 1, y + h - 1), d.bgr, thickness=-1)
         else:
-            cv2.ellipse(frame, (x + w // 2, y + h // 2), (w // 2, h // 2), 0, 0, 360, d.bgr,
-                        thickness=-1, lineType=cv2.LINE_AA)
+            cv2.ellipse(
+                frame,
+                (x + w // 2, y + h // 2),
+                (w // 2, h // 2),
+                0,
+                0,
+                360,
+                d.bgr,
+                thickness=-1,
+                lineType=cv2.LINE_AA,
+            )
     return frame
 
 
@@ -331,8 +371,10 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
     rng = np.random.default_rng(seed)
     width, height = spec.width, spec.height
     static = _static_layer(spec)
-    occluders = [(_clip_box(o.box_xywh, width, height), o.box_xywh, _occluder_patch(o))
-                 for o in spec.occluders]
+    occluders = [
+        (_clip_box(o.box_xywh, width, height), o.box_xywh, _occluder_patch(o))
+        for o in spec.occluders
+    ]
     frames = np.empty((spec.frames, height, width, 3), np.uint8)
     # owner[y, x] = index of the mover whose pixel is on top there, -1 for background/occluder.
     owner = np.empty((height, width), np.int16)
@@ -351,17 +393,33 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             _fill(frame, owner, (x, y, w, h), mover.body_bgr, k, width, height)
             if mover.pattern == "stripes":
                 for sy in range(y + mover.stripe_px, y + h, 2 * mover.stripe_px):
-                    _fill(frame, owner, (x, sy, w, min(mover.stripe_px, y + h - sy)), mover.patch_bgr, k,
-                          width, height)
+                    _fill(
+                        frame,
+                        owner,
+                        (x, sy, w, min(mover.stripe_px, y + h - sy)),
+                        mover.patch_bgr,
+                        k,
+                        width,
+                        height,
+                    )
             else:
                 # Inner patch: the middle half in each direction, at least 1 px.
                 pw, ph = max(1, w // 2), max(1, h // 2)
-                _fill(frame, owner, (x + (w - pw) // 2, y + (h - ph) // 2, pw, ph), mover.patch_bgr, k,
-                      width, height)
+                _fill(
+                    frame,
+                    owner,
+                    (x + (w - pw) // 2, y + (h - ph) // 2, pw, ph),
+                    mover.patch_bgr,
+                    k,
+                    width,
+                    height,
+                )
         for (cx, cy, cw, ch), (ox, oy, _, _), patch in occluders:
             if cw and ch:
-                frame[cy:cy + ch, cx:cx + cw] = patch[cy - oy:cy - oy + ch, cx - ox:cx - ox + cw]
-                owner[cy:cy + ch, cx:cx + cw] = -1
+                frame[cy : cy + ch, cx : cx + cw] = patch[
+                    cy - oy : cy - oy + ch, cx - ox : cx - ox + cw
+                ]
+                owner[cy : cy + ch, cx : cx + cw] = -1
         if alive:
             counts = np.bincount(owner[owner >= 0].ravel(), minlength=len(spec.movers))
             for k, box in alive:
@@ -390,12 +448,19 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
     return Scene(spec, frames, gt)
 
 
-def _fill(frame: np.ndarray, owner: np.ndarray, box: tuple[int, int, int, int], bgr: BGR,
-          index: int, width: int, height: int) -> None:
+def _fill(
+    frame: np.ndarray,
+    owner: np.ndarray,
+    box: tuple[int, int, int, int],
+    bgr: BGR,
+    index: int,
+    width: int,
+    height: int,
+) -> None:
     x, y, w, h = _clip_box(box, width, height)
     if w and h:
-        frame[y:y + h, x:x + w] = bgr
-        owner[y:y + h, x:x + w] = index
+        frame[y : y + h, x : x + w] = bgr
+        owner[y : y + h, x : x + w] = index
 
 
 # ---------------------------------------------------------------------------------------
@@ -409,34 +474,64 @@ _CYAN, _PINK = (210, 200, 30), (120, 50, 235)
 _DISTRACT_YELLOW, _DISTRACT_ORANGE = (35, 205, 235), (30, 120, 230)
 
 
-def _layout(width: int, height: int, frames: int, start: tuple[float, float],
-            end: tuple[float, float], first: int = 0
-            ) -> tuple[tuple[float, float], tuple[float, float]]:
+def _layout(
+    width: int,
+    height: int,
+    frames: int,
+    start: tuple[float, float],
+    end: tuple[float, float],
+    first: int = 0,
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the frame)."""
     span = max(frames - 1 - first, 1)
-    return ((start[0] * width, start[1] * height),
-            ((end[0] - start[0]) * width / span, (end[1] - start[1]) * height / span))
+    return (
+        (start[0] * width, start[1] * height),
+        ((end[0] - start[0]) * width / span, (end[1] - start[1]) * height / span),
+    )
 
 
 def _text_block(width: int, height: int) -> Occluder:
     # Wide enough (>= 2x the target's width) that the target is wholly hidden for a while.
     w, h = round(0.24 * width), round(0.34 * height)
-    return Occluder((round(0.5 * width - w / 2), round(0.5 * height - h / 2), w, h),
-                    text_lines=("PETS", "2007", "TEXT"))
+    return Occluder(
+        (round(0.5 * width - w / 2), round(0.5 * height - h / 2), w, h),
+        text_lines=("PETS", "2007", "TEXT"),
+    )
 
 
 def occlusion_scene(width: int = 640, height: int = 480, frames: int = 150) -> SceneSpec:
     """One car-like target crossing left to right, wholly behind a text block mid-clip."""
     s = width / 640
-    target = Mover(1, _RED, _CYAN, (64 * s, 40 * s),
-                   *_layout(width, height, frames, (0.1, 0.5), (0.9, 0.5)),
-                   wiggle_px=(0.0, 6 * s), wiggle_period_frames=frames / 2)
-    distractors = (Distractor((round(0.08 * width), round(0.12 * height), round(40 * s), round(28 * s)),
-                              _DISTRACT_YELLOW),
-                   Distractor((round(0.78 * width), round(0.78 * height), round(46 * s), round(46 * s)),
-                              _DISTRACT_ORANGE, "ellipse"))
-    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
-                     distractors, background_seed=7)
+    target = Mover(
+        1,
+        _RED,
+        _CYAN,
+        (64 * s, 40 * s),
+        *_layout(width, height, frames, (0.1, 0.5), (0.9, 0.5)),
+        wiggle_px=(0.0, 6 * s),
+        wiggle_period_frames=frames / 2,
+    )
+    distractors = (
+        Distractor(
+            (round(0.08 * width), round(0.12 * height), round(40 * s), round(28 * s)),
+            _DISTRACT_YELLOW,
+        ),
+        Distractor(
+            (round(0.78 * width), round(0.78 * height), round(46 * s), round(46 * s)),
+            _DISTRACT_ORANGE,
+            "ellipse",
+        ),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (_text_block(width, height),),
+        distractors,
+        background_seed=7,
+    )
 
 
 def three_movers_scene(width: int = 640, height: int = 480, frames: int = 150) -> SceneSpec:
@@ -445,31 +540,64 @@ def three_movers_scene(width: int = 640, height: int = 480, frames: int = 150) -
     late = round(0.13 * frames)
     movers = (
         # Crosses the frame horizontally through the text block.
-        Mover(1, _RED, _CYAN, (60 * s, 40 * s),
-              *_layout(width, height, frames, (0.07, 0.5), (0.95, 0.5))),
+        Mover(
+            1,
+            _RED,
+            _CYAN,
+            (60 * s, 40 * s),
+            *_layout(width, height, frames, (0.07, 0.5), (0.95, 0.5)),
+        ),
         # Walks down the left side, coming closer (growing).
-        Mover(2, _BLUE, _PINK, (40 * s, 70 * s),
-              *_layout(width, height, frames, (0.22, 0.13), (0.31, 0.8)),
-              size_change_pct=30.0),
+        Mover(
+            2,
+            _BLUE,
+            _PINK,
+            (40 * s, 70 * s),
+            *_layout(width, height, frames, (0.22, 0.13), (0.31, 0.8)),
+            size_change_pct=30.0,
+        ),
         # Enters from the right edge later, drifting left along the bottom, wiggling and shrinking.
-        Mover(3, _MAGENTA, _CYAN, (54 * s, 54 * s),
-              *_layout(width, height, frames, (1.04, 0.84), (0.47, 0.76), first=late),
-              wiggle_px=(0.0, 10 * s), wiggle_period_frames=frames / 3,
-              size_change_pct=-20.0, first_frame=late),
+        Mover(
+            3,
+            _MAGENTA,
+            _CYAN,
+            (54 * s, 54 * s),
+            *_layout(width, height, frames, (1.04, 0.84), (0.47, 0.76), first=late),
+            wiggle_px=(0.0, 10 * s),
+            wiggle_period_frames=frames / 3,
+            size_change_pct=-20.0,
+            first_frame=late,
+        ),
     )
-    distractors = (Distractor((round(0.72 * width), round(0.1 * height), round(44 * s), round(30 * s)),
-                              _DISTRACT_YELLOW),
-                   Distractor((round(0.05 * width), round(0.86 * height), round(40 * s), round(40 * s)),
-                              _DISTRACT_ORANGE, "ellipse"))
-    return SceneSpec(width, height, frames, 25.0, movers, (_text_block(width, height),),
-                     distractors, background_seed=11)
+    distractors = (
+        Distractor(
+            (round(0.72 * width), round(0.1 * height), round(44 * s), round(30 * s)),
+            _DISTRACT_YELLOW,
+        ),
+        Distractor(
+            (round(0.05 * width), round(0.86 * height), round(40 * s), round(40 * s)),
+            _DISTRACT_ORANGE,
+            "ellipse",
+        ),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (_text_block(width, height),),
+        distractors,
+        background_seed=11,
+    )
 
 
 def tiny_scene(width: int = 160, height: int = 120, frames: int = 30) -> SceneSpec:
     """One small mover at constant velocity over a textured background, for unit tests."""
     s = width / 160
-    mover = Mover(1, _RED, _CYAN, (24 * s, 16 * s),
-                  *_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6)))
+    mover = Mover(
+        1, _RED, _CYAN, (24 * s, 16 * s), *_layout(width, height, frames, (0.2, 0.4), (0.75, 0.6))
+    )
     return SceneSpec(width, height, frames, 25.0, (mover,), background_seed=3)
 
 
@@ -508,74 +636,168 @@ class GeneratedSetting:
     frames: int = 150
     hidden_to: float = 0.0
 
-    def spec(self, seed: int, *, width: int | None = None, height: int | None = None,
-             frames: int | None = None) -> SceneSpec:
+    def spec(
+        self,
+        seed: int,
+        *,
+        width: int | None = None,
+        height: int | None = None,
+        frames: int | None = None,
+    ) -> SceneSpec:
         """The scene for `seed` (path jitter, background); sizes default to the setting's."""
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
         rng = np.random.default_rng([zlib.crc32(self.name.encode()), seed])
-        return self.design(rng, self.width if width is None else width,
-                           self.height if height is None else height,
-                           self.frames if frames is None else frames)
+        return self.design(
+            rng,
+            self.width if width is None else width,
+            self.height if height is None else height,
+            self.frames if frames is None else frames,
+        )
 
 
 def _corner_distractors(width: int, height: int) -> tuple[Distractor, ...]:
     s = width / 640
-    return (Distractor((round(0.06 * width), round(0.08 * height), round(40 * s), round(28 * s)),
-                       _DISTRACT_YELLOW),
-            Distractor((round(0.84 * width), round(0.84 * height), round(44 * s), round(44 * s)),
-                       _DISTRACT_ORANGE, "ellipse"))
+    return (
+        Distractor(
+            (round(0.06 * width), round(0.08 * height), round(40 * s), round(28 * s)),
+            _DISTRACT_YELLOW,
+        ),
+        Distractor(
+            (round(0.84 * width), round(0.84 * height), round(44 * s), round(44 * s)),
+            _DISTRACT_ORANGE,
+            "ellipse",
+        ),
+    )
 
 
 def _bg_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**31 - 1))
 
 
-def _crossing_path(rng: np.random.Generator, width: int, height: int, frames: int, y: float,
-                   x0: float = 0.08, x1: float = 0.92) -> tuple[tuple[float, float], tuple[float, float]]:
+def _crossing_path(
+    rng: np.random.Generator,
+    width: int,
+    height: int,
+    frames: int,
+    y: float,
+    x0: float = 0.08,
+    x1: float = 0.92,
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Left-to-right path at height fraction y, start, end and y jittered by the rng."""
     dy = rng.uniform(-0.03, 0.03)
-    return _layout(width, height, frames, (x0 + rng.uniform(-0.02, 0.02), y + dy),
-                   (x1 + rng.uniform(-0.02, 0.02), y + dy + rng.uniform(-0.02, 0.02)))
+    return _layout(
+        width,
+        height,
+        frames,
+        (x0 + rng.uniform(-0.02, 0.02), y + dy),
+        (x1 + rng.uniform(-0.02, 0.02), y + dy + rng.uniform(-0.02, 0.02)),
+    )
 
 
 def _text_plate_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
     s = width / 640
-    target = Mover(1, _RED, _CYAN, (64 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5),
-                   wiggle_px=(0.0, 6 * s), wiggle_period_frames=frames / 2)
-    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
-                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+    target = Mover(
+        1,
+        _RED,
+        _CYAN,
+        (64 * s, 40 * s),
+        *_crossing_path(rng, width, height, frames, 0.5),
+        wiggle_px=(0.0, 6 * s),
+        wiggle_period_frames=frames / 2,
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (_text_block(width, height),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
 def _fast_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
     # Crosses 0.9 of the frame in `frames` (60 by default: about 10 px/frame at 640 wide).
     s = width / 640
-    target = Mover(1, _BLUE, _PINK, (48 * s, 36 * s),
-                   *_crossing_path(rng, width, height, frames, 0.5, 0.07, 0.95))
-    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
-                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+    target = Mover(
+        1,
+        _BLUE,
+        _PINK,
+        (48 * s, 36 * s),
+        *_crossing_path(rng, width, height, frames, 0.5, 0.07, 0.95),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (_text_block(width, height),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _growing_bar_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _growing_bar_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     # Comes closer: 40x26 -> 2.2x; mid-clip it is about 64 wide, behind a 0.15-wide bar.
     s = width / 640
-    target = Mover(1, _MAGENTA, _CYAN, (40 * s, 26 * s), *_crossing_path(rng, width, height, frames, 0.45),
-                   size_change_pct=120.0)
+    target = Mover(
+        1,
+        _MAGENTA,
+        _CYAN,
+        (40 * s, 26 * s),
+        *_crossing_path(rng, width, height, frames, 0.45),
+        size_change_pct=120.0,
+    )
     w = round(0.15 * width)
-    bar = Occluder((round(0.5 * width - w / 2), round(0.1 * height), w, round(0.8 * height)),
-                   plate_bgr=(150, 140, 120), style="plain")
-    return SceneSpec(width, height, frames, 25.0, (target,), (bar,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng))
+    bar = Occluder(
+        (round(0.5 * width - w / 2), round(0.1 * height), w, round(0.8 * height)),
+        plate_bgr=(150, 140, 120),
+        style="plain",
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (bar,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _bricks_fine_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _bricks_fine_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     s = width / 640
-    target = Mover(1, _RED, _CYAN, (56 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5))
+    target = Mover(
+        1, _RED, _CYAN, (56 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5)
+    )
     w, h = round(0.22 * width), round(0.3 * height)
-    plate = Occluder((round(0.5 * width - w / 2), round(0.5 * height - h / 2), w, h), plate_bgr=_WALL_BGR,
-                     text_bgr=_MORTAR_BGR, style="bricks", brick_px=max(3, round(12 * s)))
-    return SceneSpec(width, height, frames, 25.0, (target,), (plate,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng), bg_block_px=6, bg_luma_range=(0.45, 1.6))
+    plate = Occluder(
+        (round(0.5 * width - w / 2), round(0.5 * height - h / 2), w, h),
+        plate_bgr=_WALL_BGR,
+        text_bgr=_MORTAR_BGR,
+        style="bricks",
+        brick_px=max(3, round(12 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (plate,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_block_px=6,
+        bg_luma_range=(0.45, 1.6),
+    )
 
 
 def _pole_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
@@ -583,22 +805,58 @@ def _pole_design(rng: np.random.Generator, width: int, height: int, frames: int)
     # never the whole target.
     s = width / 640
     size = (60 * s, 44 * s)
-    target = Mover(1, _RED, _CYAN, size, *_crossing_path(rng, width, height, frames, 0.55),
-                   wiggle_px=(0.0, 4 * s), wiggle_period_frames=frames / 3)
+    target = Mover(
+        1,
+        _RED,
+        _CYAN,
+        size,
+        *_crossing_path(rng, width, height, frames, 0.55),
+        wiggle_px=(0.0, 4 * s),
+        wiggle_period_frames=frames / 3,
+    )
     w = max(1, round(0.6 * size[0]))
-    pole = Occluder((round(0.5 * width - w / 2), -1, w, round(0.9 * height)), plate_bgr=_POLE_BGR, style="plain")
-    return SceneSpec(width, height, frames, 25.0, (target,), (pole,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng), bg_block_px=32, bg_luma_range=(0.8, 1.2))
+    pole = Occluder(
+        (round(0.5 * width - w / 2), -1, w, round(0.9 * height)), plate_bgr=_POLE_BGR, style="plain"
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (pole,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_block_px=32,
+        bg_luma_range=(0.8, 1.2),
+    )
 
 
-def _dark_pedestrian_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _dark_pedestrian_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     # Upright, dark and grey on a grey background, bobbing as it walks, behind the text plate.
     s = width / 640
-    target = Mover(1, _DARK_BODY, _DARK_PATCH, (26 * s, 64 * s),
-                   *_crossing_path(rng, width, height, frames, 0.5, 0.12, 0.88),
-                   wiggle_px=(0.0, 3 * s), wiggle_period_frames=12.0)
-    return SceneSpec(width, height, frames, 25.0, (target,), (_text_block(width, height),),
-                     _corner_distractors(width, height), background_seed=_bg_seed(rng), bg_palette="grey")
+    target = Mover(
+        1,
+        _DARK_BODY,
+        _DARK_PATCH,
+        (26 * s, 64 * s),
+        *_crossing_path(rng, width, height, frames, 0.5, 0.12, 0.88),
+        wiggle_px=(0.0, 3 * s),
+        wiggle_period_frames=12.0,
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (_text_block(width, height),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_palette="grey",
+    )
 
 
 def _light_ramp_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
@@ -606,113 +864,329 @@ def _light_ramp_design(rng: np.random.Generator, width: int, height: int, frames
     return replace(_text_plate_design(rng, width, height, frames), light_ramp=0.55)
 
 
-def _small_large_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _small_large_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     # A 24x16 target (at 960 wide) behind a plate 4x its width.
     s = width / 960
-    target = Mover(1, _RED, _CYAN, (24 * s, 16 * s), *_crossing_path(rng, width, height, frames, 0.6),
-                   wiggle_px=(0.0, 4 * s), wiggle_period_frames=frames / 2)
+    target = Mover(
+        1,
+        _RED,
+        _CYAN,
+        (24 * s, 16 * s),
+        *_crossing_path(rng, width, height, frames, 0.6),
+        wiggle_px=(0.0, 4 * s),
+        wiggle_period_frames=frames / 2,
+    )
     w, h = round(0.1 * width), round(0.16 * height)
-    plate = Occluder((round(0.5 * width - w / 2), round(0.6 * height - h / 2), w, h), text_lines=("BUS", "STOP"))
-    return SceneSpec(width, height, frames, 25.0, (target,), (plate,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng))
+    plate = Occluder(
+        (round(0.5 * width - w / 2), round(0.6 * height - h / 2), w, h), text_lines=("BUS", "STOP")
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (plate,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _striped_low_wall_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _striped_low_wall_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     # A striped body walks behind a low brick wall that runs off the bottom edge: mid-clip
     # only its top (under half) shows.
     s = width / 640
-    target = Mover(1, _YELLOW_STRIPE, _GREEN, (44 * s, 60 * s), *_layout(
-        width, height, frames, (0.08 + rng.uniform(-0.02, 0.02), 0.47), (0.92 + rng.uniform(-0.02, 0.02), 0.47)),
-        pattern="stripes", stripe_px=max(1, round(6 * s)))
-    wall = Occluder((round(0.35 * width), round(0.46 * height), round(0.3 * width), round(0.6 * height)),
-                    plate_bgr=_WALL_BGR, text_bgr=_MORTAR_BGR, style="bricks", brick_px=max(3, round(10 * s)))
-    return SceneSpec(width, height, frames, 25.0, (target,), (wall,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng))
+    target = Mover(
+        1,
+        _YELLOW_STRIPE,
+        _GREEN,
+        (44 * s, 60 * s),
+        *_layout(
+            width,
+            height,
+            frames,
+            (0.08 + rng.uniform(-0.02, 0.02), 0.47),
+            (0.92 + rng.uniform(-0.02, 0.02), 0.47),
+        ),
+        pattern="stripes",
+        stripe_px=max(1, round(6 * s)),
+    )
+    wall = Occluder(
+        (round(0.35 * width), round(0.46 * height), round(0.3 * width), round(0.6 * height)),
+        plate_bgr=_WALL_BGR,
+        text_bgr=_MORTAR_BGR,
+        style="bricks",
+        brick_px=max(3, round(10 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (wall,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _four_movers_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _four_movers_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     s = width / 640
     late = round(0.2 * frames)
     movers = (
-        Mover(1, _RED, _CYAN, (60 * s, 40 * s), *_crossing_path(rng, width, height, frames, 0.5, 0.08, 0.94)),
-        Mover(2, _BLUE, _PINK, (36 * s, 60 * s), *_layout(width, height, frames, (0.2, 0.12), (0.28, 0.8)),
-              size_change_pct=40.0),
-        Mover(3, _YELLOW_STRIPE, _MAGENTA, (50 * s, 36 * s),
-              *_layout(width, height, frames, (0.95, 0.2), (0.45, 0.24), first=late),
-              pattern="stripes", stripe_px=max(1, round(6 * s)), first_frame=late, size_change_pct=-30.0),
-        Mover(4, _MAGENTA, _GREEN, (44 * s, 44 * s), *_layout(width, height, frames, (0.7, 0.85), (0.9, 0.7)),
-              wiggle_px=(8 * s, 0.0), wiggle_period_frames=frames / 4),
+        Mover(
+            1,
+            _RED,
+            _CYAN,
+            (60 * s, 40 * s),
+            *_crossing_path(rng, width, height, frames, 0.5, 0.08, 0.94),
+        ),
+        Mover(
+            2,
+            _BLUE,
+            _PINK,
+            (36 * s, 60 * s),
+            *_layout(width, height, frames, (0.2, 0.12), (0.28, 0.8)),
+            size_change_pct=40.0,
+        ),
+        Mover(
+            3,
+            _YELLOW_STRIPE,
+            _MAGENTA,
+            (50 * s, 36 * s),
+            *_layout(width, height, frames, (0.95, 0.2), (0.45, 0.24), first=late),
+            pattern="stripes",
+            stripe_px=max(1, round(6 * s)),
+            first_frame=late,
+            size_change_pct=-30.0,
+        ),
+        Mover(
+            4,
+            _MAGENTA,
+            _GREEN,
+            (44 * s, 44 * s),
+            *_layout(width, height, frames, (0.7, 0.85), (0.9, 0.7)),
+            wiggle_px=(8 * s, 0.0),
+            wiggle_period_frames=frames / 4,
+        ),
     )
-    return SceneSpec(width, height, frames, 25.0, movers, (_text_block(width, height),),
-                     _corner_distractors(width, height), background_seed=_bg_seed(rng))
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (_text_block(width, height),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _crossing_lookalikes_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _crossing_lookalikes_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     # Two red-bodied movers cross mid-clip; the second passes in front of the first.
     s = width / 640
     dy = rng.uniform(-0.03, 0.03)
     movers = (
-        Mover(1, _RED, _CYAN, (56 * s, 40 * s), *_layout(width, height, frames, (0.08, 0.42 + dy), (0.92, 0.52 + dy))),
-        Mover(2, _DARK_RED, _PINK, (56 * s, 40 * s),
-              *_layout(width, height, frames, (0.92, 0.56 + dy), (0.08, 0.46 + dy))),
+        Mover(
+            1,
+            _RED,
+            _CYAN,
+            (56 * s, 40 * s),
+            *_layout(width, height, frames, (0.08, 0.42 + dy), (0.92, 0.52 + dy)),
+        ),
+        Mover(
+            2,
+            _DARK_RED,
+            _PINK,
+            (56 * s, 40 * s),
+            *_layout(width, height, frames, (0.92, 0.56 + dy), (0.08, 0.46 + dy)),
+        ),
     )
-    return SceneSpec(width, height, frames, 25.0, movers, (), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng))
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+    )
 
 
-def _five_movers_dusk_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+def _five_movers_dusk_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
     s = width / 640
     late = round(0.25 * frames)
     movers = (
-        Mover(1, _RED, _CYAN, (56 * s, 38 * s), *_crossing_path(rng, width, height, frames, 0.35, 0.08, 0.94)),
-        Mover(2, _DARK_BODY, _DARK_PATCH, (24 * s, 60 * s), *_layout(width, height, frames, (0.85, 0.6), (0.15, 0.62)),
-              wiggle_px=(0.0, 3 * s), wiggle_period_frames=12.0),
-        Mover(3, _BLUE, _PINK, (40 * s, 40 * s), *_layout(width, height, frames, (0.12, 0.85), (0.4, 0.7)),
-              size_change_pct=-35.0),
-        Mover(4, _YELLOW_STRIPE, _GREEN, (38 * s, 52 * s),
-              *_layout(width, height, frames, (0.6, 1.05), (0.75, 0.4), first=late),
-              pattern="stripes", stripe_px=max(1, round(5 * s)), first_frame=late),
-        Mover(5, _MAGENTA, _CYAN, (30 * s, 20 * s), *_layout(width, height, frames, (0.3, 0.12), (0.8, 0.14))),
+        Mover(
+            1,
+            _RED,
+            _CYAN,
+            (56 * s, 38 * s),
+            *_crossing_path(rng, width, height, frames, 0.35, 0.08, 0.94),
+        ),
+        Mover(
+            2,
+            _DARK_BODY,
+            _DARK_PATCH,
+            (24 * s, 60 * s),
+            *_layout(width, height, frames, (0.85, 0.6), (0.15, 0.62)),
+            wiggle_px=(0.0, 3 * s),
+            wiggle_period_frames=12.0,
+        ),
+        Mover(
+            3,
+            _BLUE,
+            _PINK,
+            (40 * s, 40 * s),
+            *_layout(width, height, frames, (0.12, 0.85), (0.4, 0.7)),
+            size_change_pct=-35.0,
+        ),
+        Mover(
+            4,
+            _YELLOW_STRIPE,
+            _GREEN,
+            (38 * s, 52 * s),
+            *_layout(width, height, frames, (0.6, 1.05), (0.75, 0.4), first=late),
+            pattern="stripes",
+            stripe_px=max(1, round(5 * s)),
+            first_frame=late,
+        ),
+        Mover(
+            5,
+            _MAGENTA,
+            _CYAN,
+            (30 * s, 20 * s),
+            *_layout(width, height, frames, (0.3, 0.12), (0.8, 0.14)),
+        ),
     )
     w = round(0.035 * width)
-    pole = Occluder((round(0.5 * width - w / 2), -1, w, round(0.95 * height)), plate_bgr=_POLE_BGR, style="plain")
-    return SceneSpec(width, height, frames, 25.0, movers, (pole,), _corner_distractors(width, height),
-                     background_seed=_bg_seed(rng), bg_block_px=28, bg_luma_range=(0.75, 1.25), light_ramp=0.6)
+    pole = Occluder(
+        (round(0.5 * width - w / 2), -1, w, round(0.95 * height)),
+        plate_bgr=_POLE_BGR,
+        style="plain",
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (pole,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_block_px=28,
+        bg_luma_range=(0.75, 1.25),
+        light_ramp=0.6,
+    )
 
 
-GENERATED_SETTINGS: dict[str, GeneratedSetting] = {g.name: g for g in (
-    GeneratedSetting("text_plate", "tuning", "occlusion",
-                     "the original occlusion design, path and background jittered per seed", _text_plate_design),
-    GeneratedSetting("fast_mover", "tuning", "occlusion",
-                     "speed: about 10 px/frame at 640 wide (3x), smaller target", _fast_design, frames=60),
-    GeneratedSetting("growing_bar", "tuning", "occlusion",
-                     "size: grows 2.2x while crossing; occluder: a plain vertical bar", _growing_bar_design),
-    GeneratedSetting("bricks_fine_texture", "tuning", "occlusion",
-                     "texture: fine high-contrast background; occluder: a brick plate", _bricks_fine_design),
-    GeneratedSetting("four_movers", "tuning", "multi",
-                     "count 4: two-tone, striped, growing, shrinking (late) movers; text plate",
-                     _four_movers_design),
-    GeneratedSetting("pole", "held_out", "occlusion",
-                     "occluder: a pole 0.6 of the target wide (partial, splits it); coarse low-contrast "
-                     "background", _pole_design, hidden_to=0.45),
-    GeneratedSetting("dark_pedestrian", "held_out", "occlusion",
-                     "appearance: upright dark low-saturation body on a grey background, bobbing",
-                     _dark_pedestrian_design),
-    GeneratedSetting("light_ramp", "held_out", "occlusion",
-                     "light: brightness falls linearly to 0.55 over the clip", _light_ramp_design),
-    GeneratedSetting("small_in_large", "held_out", "occlusion",
-                     "size: a 24x16 target in a 960x540 frame, smaller text plate", _small_large_design,
-                     width=960, height=540, frames=120),
-    GeneratedSetting("striped_low_wall", "held_out", "occlusion",
-                     "appearance: striped body; occluder: a low brick wall off the bottom edge (partial)",
-                     _striped_low_wall_design, hidden_to=0.45),
-    GeneratedSetting("crossing_lookalikes", "held_out", "multi",
-                     "count 2: look-alike red movers crossing, one in front of the other",
-                     _crossing_lookalikes_design),
-    GeneratedSetting("five_movers_dusk", "held_out", "multi",
-                     "count 5 (one dark, one striped, one late), a pole, coarse texture, light falls to 0.6",
-                     _five_movers_dusk_design),
-)}
+GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
+    g.name: g
+    for g in (
+        GeneratedSetting(
+            "text_plate",
+            "tuning",
+            "occlusion",
+            "the original occlusion design, path and background jittered per seed",
+            _text_plate_design,
+        ),
+        GeneratedSetting(
+            "fast_mover",
+            "tuning",
+            "occlusion",
+            "speed: about 10 px/frame at 640 wide (3x), smaller target",
+            _fast_design,
+            frames=60,
+        ),
+        GeneratedSetting(
+            "growing_bar",
+            "tuning",
+            "occlusion",
+            "size: grows 2.2x while crossing; occluder: a plain vertical bar",
+            _growing_bar_design,
+        ),
+        GeneratedSetting(
+            "bricks_fine_texture",
+            "tuning",
+            "occlusion",
+            "texture: fine high-contrast background; occluder: a brick plate",
+            _bricks_fine_design,
+        ),
+        GeneratedSetting(
+            "four_movers",
+            "tuning",
+            "multi",
+            "count 4: two-tone, striped, growing, shrinking (late) movers; text plate",
+            _four_movers_design,
+        ),
+        GeneratedSetting(
+            "pole",
+            "held_out",
+            "occlusion",
+            "occluder: a pole 0.6 of the target wide (partial, splits it); coarse low-contrast "
+            "background",
+            _pole_design,
+            hidden_to=0.45,
+        ),
+        GeneratedSetting(
+            "dark_pedestrian",
+            "held_out",
+            "occlusion",
+            "appearance: upright dark low-saturation body on a grey background, bobbing",
+            _dark_pedestrian_design,
+        ),
+        GeneratedSetting(
+            "light_ramp",
+            "held_out",
+            "occlusion",
+            "light: brightness falls linearly to 0.55 over the clip",
+            _light_ramp_design,
+        ),
+        GeneratedSetting(
+            "small_in_large",
+            "held_out",
+            "occlusion",
+            "size: a 24x16 target in a 960x540 frame, smaller text plate",
+            _small_large_design,
+            width=960,
+            height=540,
+            frames=120,
+        ),
+        GeneratedSetting(
+            "striped_low_wall",
+            "held_out",
+            "occlusion",
+            "appearance: striped body; occluder: a low brick wall off the bottom edge (partial)",
+            _striped_low_wall_design,
+            hidden_to=0.45,
+        ),
+        GeneratedSetting(
+            "crossing_lookalikes",
+            "held_out",
+            "multi",
+            "count 2: look-alike red movers crossing, one in front of the other",
+            _crossing_lookalikes_design,
+        ),
+        GeneratedSetting(
+            "five_movers_dusk",
+            "held_out",
+            "multi",
+            "count 5 (one dark, one striped, one late), a pole, coarse texture, light falls to 0.6",
+            _five_movers_dusk_design,
+        ),
+    )
+}
 """Name -> setting; `settings_in(split)` selects a split."""
 
 
@@ -737,7 +1211,9 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
 
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[3] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
-        raise ValueError(f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} {frames.shape}")
+        raise ValueError(
+            f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} {frames.shape}"
+        )
     if not 0 < fps <= 1000:
         raise ValueError(f"fps must be in (0, 1000], got {fps}")
     path = Path(path)
@@ -761,7 +1237,9 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
         if decoded == len(frames):
             return target
         target.unlink(missing_ok=True)
-    raise RuntimeError(f"{path}: neither mp4v nor MJPG wrote a video that decodes back to {len(frames)} frames")
+    raise RuntimeError(
+        f"{path}: neither mp4v nor MJPG wrote a video that decodes back to {len(frames)} frames"
+    )
 
 
 def mot_gt_rows(scene: Scene) -> list[str]:
@@ -769,7 +1247,9 @@ def mot_gt_rows(scene: Scene) -> list[str]:
     lines = []
     for t, mover_id, x, y, w, h, vis in scene.gt:
         conf = 1 if vis >= MOT_MIN_VISIBILITY else 0
-        lines.append(f"{int(t) + 1},{int(mover_id)},{int(x)},{int(y)},{int(w)},{int(h)},{conf},1,{vis:.5f}")
+        lines.append(
+            f"{int(t) + 1},{int(mover_id)},{int(x)},{int(y)},{int(w)},{int(h)},{conf},1,{vis:.5f}"
+        )
     return lines
 
 
@@ -781,8 +1261,9 @@ def write_mot_gt(path: str | Path, scene: Scene) -> Path:
     return path
 
 
-def write_seqinfo(path: str | Path, name: str, spec: SceneSpec, *, im_dir: str = "img1",
-                  im_ext: str = ".jpg") -> Path:
+def write_seqinfo(
+    path: str | Path, name: str, spec: SceneSpec, *, im_dir: str = "img1", im_ext: str = ".jpg"
+) -> Path:
     """Write a MOTChallenge seqinfo.ini for `spec` under the sequence name `name`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

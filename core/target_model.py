@@ -53,7 +53,9 @@ def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
     return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
 
 
-def _box_xyxy(box_cxcywh: np.ndarray, grow: float, width: int, height: int) -> tuple[int, int, int, int]:
+def _box_xyxy(
+    box_cxcywh: np.ndarray, grow: float, width: int, height: int
+) -> tuple[int, int, int, int]:
     cx, cy, w, h = box_cxcywh
     x1 = int(np.clip(round(cx - w * grow / 2), 0, width - 1))
     y1 = int(np.clip(round(cy - h * grow / 2), 0, height - 1))
@@ -62,15 +64,17 @@ def _box_xyxy(box_cxcywh: np.ndarray, grow: float, width: int, height: int) -> t
     return x1, y1, x2, y2
 
 
-def colour_likelihood(frame_bgr: np.ndarray, box_cxcywh: np.ndarray, settings: ModelSettings) -> np.ndarray:
+def colour_likelihood(
+    frame_bgr: np.ndarray, box_cxcywh: np.ndarray, settings: ModelSettings
+) -> np.ndarray:
     """P(object | joint colour bin) of the target in `box_cxcywh` against its surround."""
     height, width = frame_bgr.shape[:2]
-    n_bins = settings.rgb_bins ** 3
+    n_bins = settings.rgb_bins**3
     sx1, sy1, sx2, sy2 = _box_xyxy(box_cxcywh, settings.likelihood_surround, width, height)
     ox1, oy1, ox2, oy2 = _box_xyxy(box_cxcywh, 1.0, width, height)
     bins = colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
     surround = np.bincount(bins.ravel(), minlength=n_bins).astype(np.float32)
-    inner = bins[oy1 - sy1:oy2 - sy1, ox1 - sx1:ox2 - sx1]
+    inner = bins[oy1 - sy1 : oy2 - sy1, ox1 - sx1 : ox2 - sx1]
     obj = np.bincount(inner.ravel(), minlength=n_bins).astype(np.float32)
     return (obj + 1.0) / (surround + 2.0)
 
@@ -97,12 +101,17 @@ def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     y1 = np.minimum(np.maximum(boxes_xyxy[:, 1], 0), h)
     x2 = np.minimum(np.maximum(boxes_xyxy[:, 2], x1), w)
     y2 = np.minimum(np.maximum(boxes_xyxy[:, 3], y1), h)
-    return integral[..., y2, x2] - integral[..., y1, x2] - integral[..., y2, x1] + integral[..., y1, x1]
+    return (
+        integral[..., y2, x2]
+        - integral[..., y1, x2]
+        - integral[..., y2, x1]
+        + integral[..., y1, x1]
+    )
 
 
 def cell_boxes(windows_xyxy: np.ndarray, cells: int) -> np.ndarray:
     """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major."""
-    x1, y1, x2, y2 = (windows_xyxy[:, i:i + 1].astype(np.float64) for i in range(4))
+    x1, y1, x2, y2 = (windows_xyxy[:, i : i + 1].astype(np.float64) for i in range(4))
     edges = np.linspace(0.0, 1.0, cells + 1)
     xs = np.rint(x1 + (x2 - x1) * edges).astype(np.int64)  # (N, cells+1)
     ys = np.rint(y1 + (y2 - y1) * edges).astype(np.int64)
@@ -138,8 +147,12 @@ def grey_template(grey: np.ndarray, box_cxcywh: np.ndarray, template_px: int) ->
     return cv2.resize(grey[y1:y2, x1:x2], (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
-def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings,
-                grey: np.ndarray | None = None) -> TargetModel:
+def build_model(
+    frame_bgr: np.ndarray,
+    box_xywh: np.ndarray,
+    settings: ModelSettings,
+    grey: np.ndarray | None = None,
+) -> TargetModel:
     """The target model of the object in `box_xywh` of this frame (`grey`: the frame in grey
     levels, when the caller has it already)."""
     box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
@@ -148,9 +161,14 @@ def build_model(frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSett
     height, width = grey.shape
     x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
     integrals = orientation_integrals(grey[y1:y2, x1:x2], settings.gradient_bins)
-    gradient = gradient_descriptors(integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells)[0]
-    return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient,
-                       grey_template(grey, box, settings.template_px))
+    gradient = gradient_descriptors(
+        integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells
+    )[0]
+    return TargetModel(
+        colour_likelihood(frame_bgr, box, settings),
+        gradient,
+        grey_template(grey, box, settings.template_px),
+    )
 
 
 def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
@@ -159,11 +177,17 @@ def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel
         return old
     gradient = (1 - rate) * old.gradient + rate * new.gradient
     norm = float(np.linalg.norm(gradient))
-    fresh = new.template if new.template.shape == old.template.shape else \
-        cv2.resize(new.template, old.template.shape[::-1], interpolation=cv2.INTER_AREA)
+    fresh = (
+        new.template
+        if new.template.shape == old.template.shape
+        else cv2.resize(new.template, old.template.shape[::-1], interpolation=cv2.INTER_AREA)
+    )
     template = (1 - rate) * old.template + rate * fresh
-    return TargetModel((1 - rate) * old.colour_likelihood + rate * new.colour_likelihood,
-                       gradient / norm if norm > 0 else old.gradient, template.astype(np.float32))
+    return TargetModel(
+        (1 - rate) * old.colour_likelihood + rate * new.colour_likelihood,
+        gradient / norm if norm > 0 else old.gradient,
+        template.astype(np.float32),
+    )
 
 
 class RegionScorer:
@@ -175,8 +199,15 @@ class RegionScorer:
     + template_weight * NCC of the grey template (at the region's template scale).
     """
 
-    def __init__(self, frame_bgr: np.ndarray, grey: np.ndarray, region_xyxy: tuple[int, int, int, int],
-                 model: TargetModel, settings: ModelSettings, window_wh: np.ndarray) -> None:
+    def __init__(
+        self,
+        frame_bgr: np.ndarray,
+        grey: np.ndarray,
+        region_xyxy: tuple[int, int, int, int],
+        model: TargetModel,
+        settings: ModelSettings,
+        window_wh: np.ndarray,
+    ) -> None:
         x1, y1, x2, y2 = region_xyxy
         self.origin = np.array([x1, y1, x1, y1])
         self.settings = settings
@@ -184,23 +215,34 @@ class RegionScorer:
         patch = frame_bgr[y1:y2, x1:x2]
         likelihood = model.colour_likelihood[colour_bin_image(patch, settings.rgb_bins)]
         self._colour = cv2.integral(likelihood.astype(np.float32), sdepth=cv2.CV_64F)
-        self._object_pixels = cv2.integral((likelihood > settings.object_likelihood).astype(np.uint8),
-                                           sdepth=cv2.CV_32S)
+        self._object_pixels = cv2.integral(
+            (likelihood > settings.object_likelihood).astype(np.uint8), sdepth=cv2.CV_32S
+        )
         grey_patch = grey[y1:y2, x1:x2]
-        self._gradient = orientation_integrals(grey_patch, settings.gradient_bins) \
-            if settings.gradient_weight > 0 else None
+        self._gradient = (
+            orientation_integrals(grey_patch, settings.gradient_bins)
+            if settings.gradient_weight > 0
+            else None
+        )
         self._ncc: np.ndarray | None = None
         if settings.template_weight > 0:
             th, tw = model.template.shape
             self._scale = tw / max(float(window_wh[0]), 1e-6)
-            small_w, small_h = int(round(grey_patch.shape[1] * self._scale)), int(round(grey_patch.shape[0] * self._scale))
+            small_w, small_h = (
+                int(round(grey_patch.shape[1] * self._scale)),
+                int(round(grey_patch.shape[0] * self._scale)),
+            )
             if small_w >= tw and small_h >= th:
-                small = cv2.resize(grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA).astype(np.float32)
+                small = cv2.resize(
+                    grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA
+                ).astype(np.float32)
                 self._ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
 
     def _local(self, windows_cxcywh: np.ndarray, grow: float = 1.0) -> np.ndarray:
         half = windows_cxcywh[:, 2:] * (grow / 2)
-        corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1)
+        corners = np.concatenate(
+            [windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1
+        )
         return np.rint(corners).astype(np.int64) - self.origin
 
     def colour(self, windows_cxcywh: np.ndarray) -> np.ndarray:
@@ -212,7 +254,9 @@ class RegionScorer:
         outer_area = _clipped_area(outer, w, h)
         inner_sum = window_sums(self._colour, inner)
         ring_sum = window_sums(self._colour, outer) - inner_sum
-        inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(len(inner)), where=inner_area > 0)
+        inner_mean = np.divide(
+            inner_sum, inner_area, out=np.zeros(len(inner)), where=inner_area > 0
+        )
         ring_area = outer_area - inner_area
         ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(len(inner)), where=ring_area > 0)
         return inner_mean - s.surround_weight * ring_mean
@@ -224,13 +268,19 @@ class RegionScorer:
         local = self._local(windows_cxcywh)
         h, w = self._object_pixels.shape[0] - 1, self._object_pixels.shape[1] - 1
         area = _clipped_area(local, w, h)
-        return np.divide(window_sums(self._object_pixels, local).astype(np.float64), area,
-                         out=np.zeros(len(local)), where=area > 0)
+        return np.divide(
+            window_sums(self._object_pixels, local).astype(np.float64),
+            area,
+            out=np.zeros(len(local)),
+            where=area > 0,
+        )
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._gradient is None:
             return np.zeros(len(windows_cxcywh))
-        desc = gradient_descriptors(self._gradient, self._local(windows_cxcywh), self.settings.gradient_cells)
+        desc = gradient_descriptors(
+            self._gradient, self._local(windows_cxcywh), self.settings.gradient_cells
+        )
         return desc @ self.model.gradient
 
     def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
@@ -238,8 +288,12 @@ class RegionScorer:
             return np.zeros(len(windows_cxcywh))
         th, tw = self.model.template.shape
         local = windows_cxcywh[:, :2] - self.origin[:2]
-        col = np.clip(np.rint(local[:, 0] * self._scale - tw / 2), 0, self._ncc.shape[1] - 1).astype(np.int64)
-        row = np.clip(np.rint(local[:, 1] * self._scale - th / 2), 0, self._ncc.shape[0] - 1).astype(np.int64)
+        col = np.clip(
+            np.rint(local[:, 0] * self._scale - tw / 2), 0, self._ncc.shape[1] - 1
+        ).astype(np.int64)
+        row = np.clip(
+            np.rint(local[:, 1] * self._scale - th / 2), 0, self._ncc.shape[0] - 1
+        ).astype(np.int64)
         return self._ncc[row, col].astype(np.float64)
 
     def template_peaks(self, count: int) -> np.ndarray:
@@ -254,8 +308,15 @@ class RegionScorer:
             row, col = np.unravel_index(int(np.argmax(ncc)), ncc.shape)
             if not np.isfinite(ncc[row, col]) or ncc[row, col] <= -1:
                 break
-            peaks.append(((col + tw / 2) / self._scale + self.origin[0], (row + th / 2) / self._scale + self.origin[1]))
-            ncc[max(0, row - th // 2):row + th // 2 + 1, max(0, col - tw // 2):col + tw // 2 + 1] = -np.inf
+            peaks.append(
+                (
+                    (col + tw / 2) / self._scale + self.origin[0],
+                    (row + th / 2) / self._scale + self.origin[1],
+                )
+            )
+            ncc[
+                max(0, row - th // 2) : row + th // 2 + 1, max(0, col - tw // 2) : col + tw // 2 + 1
+            ] = -np.inf
         return np.array(peaks).reshape(-1, 2)
 
     def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:

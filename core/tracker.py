@@ -89,8 +89,12 @@ def track_output(track: TrackLike, frame_wh: tuple[int, int], params: TrackerPar
     box = clip_xywh(track.box_xywh(), *frame_wh)
     visible = bool(box[2] >= params.min_visible_px and box[3] >= params.min_visible_px)
     state: TrackState = "tracked" if track.tracked and visible else "lost"
-    return TrackOutput(track.track_id, (float(box[0]), float(box[1]), float(box[2]), float(box[3])),
-                       float(min(track.fitness, 1.0 / params.fitness_eps)), state)
+    return TrackOutput(
+        track.track_id,
+        (float(box[0]), float(box[1]), float(box[2]), float(box[3])),
+        float(min(track.fitness, 1.0 / params.fitness_eps)),
+        state,
+    )
 
 
 class Tracker:
@@ -100,15 +104,22 @@ class Tracker:
     next frame on (the random generator is seeded once, at construction).
     """
 
-    def __init__(self, params: TrackerParams, *, frame_size: tuple[int, int],
-                 init_xywh: tuple[float, float, float, float] | None = None) -> None:
+    def __init__(
+        self,
+        params: TrackerParams,
+        *,
+        frame_size: tuple[int, int],
+        init_xywh: tuple[float, float, float, float] | None = None,
+    ) -> None:
         self.params = params
         self.width, self.height = frame_size
         self.rng = np.random.default_rng(params.seed)
         self.single_target = init_xywh is not None
         self._init_xywh = None if init_xywh is None else np.asarray(init_xywh, dtype=np.float64)
         if self._init_xywh is not None and (self._init_xywh[2] < 1 or self._init_xywh[3] < 1):
-            raise ValueError(f"init box must have width and height >= 1 px, got {list(init_xywh or ())}")
+            raise ValueError(
+                f"init box must have width and height >= 1 px, got {list(init_xywh or ())}"
+            )
         self.detector = None if self.single_target else MotionDetector(params)
         self.tracks: list[_Track] = []
         self._births: list[MotionBirth] = []
@@ -129,10 +140,12 @@ class Tracker:
         return self.params.motion_fitness
 
     def set_params(self, params: TrackerParams) -> None:
-        rebuild_models = (bin_scheme(params) != bin_scheme(self.params)
-                          or params.model_mask != self.params.model_mask
-                          or params.background_weighting != self.params.background_weighting
-                          or params.surround_pct != self.params.surround_pct)
+        rebuild_models = (
+            bin_scheme(params) != bin_scheme(self.params)
+            or params.model_mask != self.params.model_mask
+            or params.background_weighting != self.params.background_weighting
+            or params.surround_pct != self.params.surround_pct
+        )
         rebuild_target_models = model_settings(params) != model_settings(self.params)
         self.params = params
         if self.detector is not None:
@@ -142,18 +155,31 @@ class Tracker:
                 mask = track.reference_mask if params.model_mask else None
                 track.model = self._model_for(track.reference_bgr, track.reference_box, mask)
         for track in self.tracks:
-            if self._fitness_kind(track) == "discriminative" and (track.target_model is None or rebuild_target_models):
+            if self._fitness_kind(track) == "discriminative" and (
+                track.target_model is None or rebuild_target_models
+            ):
                 x1, y1, x2, y2 = track.reference_box
-                track.target_model = build_model(track.reference_bgr, np.array([x1, y1, x2 - x1, y2 - y1], float),
-                                                 model_settings(params))
+                track.target_model = build_model(
+                    track.reference_bgr,
+                    np.array([x1, y1, x2 - x1, y2 - y1], float),
+                    model_settings(params),
+                )
 
     # -- lifecycle ---------------------------------------------------------------------------
 
-    def _model_for(self, frame: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None) -> np.ndarray:
+    def _model_for(
+        self, frame: np.ndarray, box_xyxy: tuple[int, int, int, int], mask: np.ndarray | None
+    ) -> np.ndarray:
         return hue_model(frame, box_xyxy, mask, self.params)
 
-    def _start_track(self, frame: np.ndarray, box_xywh: np.ndarray, mask: np.ndarray | None, *,
-                     from_detector: bool = False) -> None:
+    def _start_track(
+        self,
+        frame: np.ndarray,
+        box_xywh: np.ndarray,
+        mask: np.ndarray | None,
+        *,
+        from_detector: bool = False,
+    ) -> None:
         x, y, w, h = box_xywh
         x1, y1 = int(max(0, np.floor(x))), int(max(0, np.floor(y)))
         x2, y2 = int(min(self.width, np.ceil(x + w))), int(min(self.height, np.ceil(y + h)))
@@ -162,16 +188,28 @@ class Tracker:
         patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
         use_mask = patch_mask if self.params.model_mask else None
         centre = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
-        self.tracks.append(_Track(
-            track_id=self._next_id, centre=centre[:2].copy(), size=centre[2:].copy(),
-            velocity=np.zeros(2), model=self._model_for(frame, (x1, y1, x2, y2), use_mask),
-            reference_bgr=frame, reference_box=(x1, y1, x2, y2), reference_mask=patch_mask,
-            first_frame=self.frame_index, last_centre=centre[:2].copy(),
-            reference_size=centre[2:].copy(), fitness=0.0,
-            target_model=build_model(frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params))
-            if self._fitness_kind(from_detector=from_detector) == "discriminative" else None,
-            from_detector=from_detector,
-        ))
+        self.tracks.append(
+            _Track(
+                track_id=self._next_id,
+                centre=centre[:2].copy(),
+                size=centre[2:].copy(),
+                velocity=np.zeros(2),
+                model=self._model_for(frame, (x1, y1, x2, y2), use_mask),
+                reference_bgr=frame,
+                reference_box=(x1, y1, x2, y2),
+                reference_mask=patch_mask,
+                first_frame=self.frame_index,
+                last_centre=centre[:2].copy(),
+                reference_size=centre[2:].copy(),
+                fitness=0.0,
+                target_model=build_model(
+                    frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params)
+                )
+                if self._fitness_kind(from_detector=from_detector) == "discriminative"
+                else None,
+                from_detector=from_detector,
+            )
+        )
         self._next_id += 1
 
     def _motion_births(self, frame: np.ndarray, detections: Detections) -> None:
@@ -195,8 +233,14 @@ class Tracker:
             centre = xywh_to_cxcywh(found.box_xywh)
             track.centre, track.size = centre[:2].copy(), centre[2:].copy()
             track.reference_size, track.last_centre = centre[2:].copy(), centre[:2].copy()
-            track.reference_bgr, track.reference_box, track.reference_mask = frame, found.box_xyxy, found.patch_mask
-            track.model = self._model_for(frame, found.box_xyxy, found.patch_mask if p.model_mask else None)
+            track.reference_bgr, track.reference_box, track.reference_mask = (
+                frame,
+                found.box_xyxy,
+                found.patch_mask,
+            )
+            track.model = self._model_for(
+                frame, found.box_xyxy, found.patch_mask if p.model_mask else None
+            )
 
     def _count_still(self, detections: Detections) -> None:
         mask = detections.foreground_mask
@@ -210,8 +254,9 @@ class Tracker:
         p = self.params
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
-            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng,
-                                            start_only=True)
+            outcome = discriminative_search(
+                frame, self._grey_frame(frame), track, target_model, p, self.rng, start_only=True
+            )
             return float(outcome.best_appearance[0])
         return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
 
@@ -227,25 +272,47 @@ class Tracker:
         p = self.params
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
-            outcome = discriminative_search(frame, self._grey_frame(frame), track, target_model, p, self.rng)
+            outcome = discriminative_search(
+                frame, self._grey_frame(frame), track, target_model, p, self.rng
+            )
             result = pick_discriminative(outcome, track, p)
             # Only a boxed target coasts while partly hidden: detector-born tracks have their
             # detections (coasting them measured TUD-Stadtmitte IDF1 0.611 -> 0.528).
-            hidden = partly_hidden_fix(track, result, outcome, p, hidden_frames=track.hidden_frames,
-                                       since_confident=track.since_confident, typical_share=track.typical_share) \
-                if self.single_target else None
+            hidden = (
+                partly_hidden_fix(
+                    track,
+                    result,
+                    outcome,
+                    p,
+                    hidden_frames=track.hidden_frames,
+                    since_confident=track.since_confident,
+                    typical_share=track.typical_share,
+                )
+                if self.single_target
+                else None
+            )
             fix = hidden if hidden is not None else discriminative_fix(track, result, p)
             track.hidden_frames = track.hidden_frames + 1 if hidden is not None else 0
             track.since_confident = 0 if fix.learn else track.since_confident + 1
             self._store(track, fix)
             if fix.learn and track.target_model is not None:
-                share = float(outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0])
+                share = float(
+                    outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0]
+                )
                 track.typical_share = typical_after(track.typical_share, share, p.fitness_memory)
-                fresh = build_model(frame, track.box_xywh(), model_settings(p), self._grey_frame(frame))
+                fresh = build_model(
+                    frame, track.box_xywh(), model_settings(p), self._grey_frame(frame)
+                )
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
-            result = run_hue_search(frame, track, p, fitness_kind=self._fitness_kind(track),
-                                    single_target=self.single_target, rng=self.rng)
+            result = run_hue_search(
+                frame,
+                track,
+                p,
+                fitness_kind=self._fitness_kind(track),
+                single_target=self.single_target,
+                rng=self.rng,
+            )
             fix = hue_fix(track, result, p, single_target=self.single_target)
             self._store(track, fix)
             if fix.learn and result.model_counts is not None:
@@ -269,14 +336,19 @@ class Tracker:
         """
         self.external_detections = detections
         if frame_bgr.shape[:2] != (self.height, self.width):
-            raise ValueError(f"frame must be {self.width}x{self.height}, got "
-                             f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}")
+            raise ValueError(
+                f"frame must be {self.width}x{self.height}, got "
+                f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}"
+            )
         p = self.params
         self._grey = None
         detections = Detections.empty()
         if self.detector is not None:
-            hold = np.array([t.box_xywh() for t in self.tracks if t.tracked]).reshape(-1, 4) \
-                if p.bg_hold_tracks else None
+            hold = (
+                np.array([t.box_xywh() for t in self.tracks if t.tracked]).reshape(-1, 4)
+                if p.bg_hold_tracks
+                else None
+            )
             detections = self.detector.apply(frame_bgr, hold)
         swarms: list[SwarmTrace] = []
         if self._init_xywh is not None:
@@ -317,8 +389,13 @@ class Tracker:
             return None
         if self._hog is None:
             self._hog = people_hog()
-        return detect_people(frame, upscale=p.detector_upscale, min_score=p.detector_min_score,
-                             hog=self._hog, box_share=(p.detector_box_width, p.detector_box_height)).boxes_xywh
+        return detect_people(
+            frame,
+            upscale=p.detector_upscale,
+            min_score=p.detector_min_score,
+            hog=self._hog,
+            box_share=(p.detector_box_width, p.detector_box_height),
+        ).boxes_xywh
 
     def _follow_detections(self, boxes_xywh: np.ndarray) -> None:
         """Tracks matched by a detection move part way onto it (the detector's box fixes the
@@ -328,8 +405,9 @@ class Tracker:
             track.detector_misses += 1
         if not self.tracks or not len(boxes_xywh):
             return
-        link = assign_detections(np.array([t.box_xywh() for t in self.tracks]), boxes_xywh,
-                                 min_iou=p.detection_match_iou)
+        link = assign_detections(
+            np.array([t.box_xywh() for t in self.tracks]), boxes_xywh, min_iou=p.detection_match_iou
+        )
         for ti, di in link.pairs:
             track = self.tracks[int(ti)]
             track.centre, track.size = followed_box(track, boxes_xywh[int(di)], p)
@@ -346,7 +424,11 @@ class Tracker:
         self._pending, born = detector_births(self.tracks, self._pending, boxes_xywh, self.params)
         for box in born:
             self._start_track(frame, box, None, from_detector=True)
-            if self.tracks and self.tracks[-1].from_detector and self.tracks[-1].first_frame == self.frame_index:
+            if (
+                self.tracks
+                and self.tracks[-1].from_detector
+                and self.tracks[-1].first_frame == self.frame_index
+            ):
                 # Its typical match is its score where it was born: starting from 0, the first
                 # search's pick, whatever it is, would set a bar that nothing fails.
                 track = self.tracks[-1]

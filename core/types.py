@@ -45,8 +45,12 @@ class TrackOutput:
     state: TrackState
 
     def to_dict(self) -> dict[str, object]:
-        return {"id": self.track_id, "box": [round(v, 2) for v in self.box_xywh],
-                "fitness": round(self.fitness, 4), "state": self.state}
+        return {
+            "id": self.track_id,
+            "box": [round(v, 2) for v in self.box_xywh],
+            "fitness": round(self.fitness, 4),
+            "state": self.state,
+        }
 
 
 @dataclass(frozen=True)

@@ -88,8 +88,11 @@ def create_app(settings: Settings) -> FastAPI:
         runner = JobRunner(settings, store, library)
         leftovers += runner.remove_orphan_detections()
         if leftovers:
-            log.warning("removed %d file(s) left by an interrupted write or upload: %s",
-                        len(leftovers), ", ".join(sorted(leftovers)))
+            log.warning(
+                "removed %d file(s) left by an interrupted write or upload: %s",
+                len(leftovers),
+                ", ".join(sorted(leftovers)),
+            )
         runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner
@@ -139,7 +142,8 @@ def _add_offline_docs(app: FastAPI) -> None:
     @app.get("/docs", include_in_schema=False)
     def docs() -> HTMLResponse:
         return get_swagger_ui_html(
-            openapi_url=app.openapi_url or "/openapi.json", title=f"{app.title} API",
+            openapi_url=app.openapi_url or "/openapi.json",
+            title=f"{app.title} API",
             swagger_js_url="/docs-assets/swagger-ui-bundle.js",
             swagger_css_url="/docs-assets/swagger-ui.css",
             swagger_favicon_url="/docs-assets/favicon-32x32.png",
@@ -163,7 +167,8 @@ def _document_errors_as_sent(app: FastAPI) -> None:
             for operation in path_item.values():
                 if "requestBody" in operation:  # Starlette's answer to a body it cannot decode
                     operation.setdefault("responses", {}).setdefault(
-                        "400", {"description": "the request body cannot be parsed"})
+                        "400", {"description": "the request body cannot be parsed"}
+                    )
                 for code, response in operation.get("responses", {}).items():
                     if code[:1] in ("4", "5"):
                         response["content"] = dict(error_content)
@@ -176,9 +181,14 @@ def _document_errors_as_sent(app: FastAPI) -> None:
 
 def _allowed_methods(request: Request) -> str:
     """Every method some route serves at this path (Starlette names only the first route's)."""
-    allowed = [method for method in ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
-               if any(route.matches({**request.scope, "method": method})[0] == Match.FULL
-                      for route in request.app.router.routes)]
+    allowed = [
+        method
+        for method in ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
+        if any(
+            route.matches({**request.scope, "method": method})[0] == Match.FULL
+            for route in request.app.router.routes
+        )
+    ]
     return ", ".join(allowed)
 
 
@@ -202,8 +212,11 @@ def _add_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServerError)
     async def server_error(_: Request, error: ServerError) -> JSONResponse:
         retry_after = getattr(error, "retry_after_s", None)
-        return detail(error.status_code, str(error),
-                      {"Retry-After": str(retry_after)} if retry_after is not None else None)
+        return detail(
+            error.status_code,
+            str(error),
+            {"Retry-After": str(retry_after)} if retry_after is not None else None,
+        )
 
     @app.exception_handler(ParamError)
     async def param_error(_: Request, error: ParamError) -> JSONResponse:

@@ -58,7 +58,9 @@ def find_clips(source: str) -> list[Clip]:
     named by its path relative to the folder (or glob root) with '/' turned into '__'."""
     root = Path(source)
     if root.is_dir():
-        files = sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
+        files = sorted(
+            p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES
+        )
     else:
         files = sorted(Path(p) for p in glob.glob(source, recursive=True) if Path(p).is_file())
         root = Path(os.path.commonpath([str(p.parent) for p in files])) if files else root
@@ -81,9 +83,16 @@ def already_done(path: Path) -> dict[str, Any] | None:
     return doc if isinstance(doc, dict) and doc.get("complete") is True else None
 
 
-def run_clips(executor: Executor, clips: list[Clip], out_dir: Path, params: dict[str, Any], *,
-              init_xywh: tuple[float, float, float, float] | None = None, progress: bool = True,
-              stop: threading.Event | None = None) -> list[Outcome]:
+def run_clips(
+    executor: Executor,
+    clips: list[Clip],
+    out_dir: Path,
+    params: dict[str, Any],
+    *,
+    init_xywh: tuple[float, float, float, float] | None = None,
+    progress: bool = True,
+    stop: threading.Event | None = None,
+) -> list[Outcome]:
     """Track `clips` on `executor` (started), `capacity()` at a time; results to `out_dir`."""
     from tqdm import tqdm
 
@@ -96,11 +105,21 @@ def run_clips(executor: Executor, clips: list[Clip], out_dir: Path, params: dict
         if doc is None:
             todo.append(clip)
         else:
-            outcomes[clip] = Outcome(clip, "skipped", doc.get("frames_done", len(doc.get("frames", ()))),
-                                     len(doc.get("tracks", ())),
-                                     float(doc.get("timing", {}).get("frames_per_second", 0.0)))
-    bar = tqdm(total=len(clips), initial=len(clips) - len(todo), unit="clip", disable=not progress,
-               file=sys.stderr, desc="batch")
+            outcomes[clip] = Outcome(
+                clip,
+                "skipped",
+                doc.get("frames_done", len(doc.get("frames", ()))),
+                len(doc.get("tracks", ())),
+                float(doc.get("timing", {}).get("frames_per_second", 0.0)),
+            )
+    bar = tqdm(
+        total=len(clips),
+        initial=len(clips) - len(todo),
+        unit="clip",
+        disable=not progress,
+        file=sys.stderr,
+        desc="batch",
+    )
 
     def one(clip: Clip, number: int) -> Outcome:
         if stop.is_set():
@@ -115,8 +134,14 @@ def run_clips(executor: Executor, clips: list[Clip], out_dir: Path, params: dict
         write_json_atomic(out_dir / clip.out_name, doc)
         frames = int(doc.get("frames_done", len(doc["frames"])))
         status = "done" if doc.get("complete") else ("cancelled" if stop.is_set() else "failed")
-        return Outcome(clip, status, frames, len(doc["tracks"]), float(doc["timing"]["frames_per_second"]),
-                       "" if status == "done" else str(doc.get("stopped_reason", "")))
+        return Outcome(
+            clip,
+            status,
+            frames,
+            len(doc["tracks"]),
+            float(doc["timing"]["frames_per_second"]),
+            "" if status == "done" else str(doc.get("stopped_reason", "")),
+        )
 
     slots = max(1, min(executor.capacity(), len(todo) or 1))
     pool = ThreadPoolExecutor(slots, thread_name_prefix="psotrack-batch")
@@ -131,7 +156,9 @@ def run_clips(executor: Executor, clips: list[Clip], out_dir: Path, params: dict
         for job_number, clip in enumerate(todo):
             executor.cancel(f"batch-{job_number}-{os.getpid()}-{clip.name}")
         for future, clip in futures.items():
-            outcomes.setdefault(clip, future.result() if not future.cancelled() else Outcome(clip, "cancelled"))
+            outcomes.setdefault(
+                clip, future.result() if not future.cancelled() else Outcome(clip, "cancelled")
+            )
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         bar.close()
@@ -140,13 +167,37 @@ def run_clips(executor: Executor, clips: list[Clip], out_dir: Path, params: dict
 
 def summary_table(outcomes: list[Outcome]) -> str:
     """Plain-text table: clip, frames, tracks, fps (the tracker's), status."""
-    rows = [(o.clip.name, str(o.frames), str(o.tracks), f"{o.fps:.1f}",
-             o.status + (f": {o.error}" if o.error else "")) for o in outcomes]
+    rows = [
+        (
+            o.clip.name,
+            str(o.frames),
+            str(o.tracks),
+            f"{o.fps:.1f}",
+            o.status + (f": {o.error}" if o.error else ""),
+        )
+        for o in outcomes
+    ]
     header = ("clip", "frames", "tracks", "fps", "status")
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(4)]
-    lines = ["  ".join([header[0].ljust(widths[0]), *(h.rjust(w) for h, w in zip(header[1:4], widths[1:4], strict=True)), header[4]])]
+    lines = [
+        "  ".join(
+            [
+                header[0].ljust(widths[0]),
+                *(h.rjust(w) for h, w in zip(header[1:4], widths[1:4], strict=True)),
+                header[4],
+            ]
+        )
+    ]
     for row in rows:
-        lines.append("  ".join([row[0].ljust(widths[0]), *(c.rjust(w) for c, w in zip(row[1:4], widths[1:4], strict=True)), row[4]]))
+        lines.append(
+            "  ".join(
+                [
+                    row[0].ljust(widths[0]),
+                    *(c.rjust(w) for c, w in zip(row[1:4], widths[1:4], strict=True)),
+                    row[4],
+                ]
+            )
+        )
     return "\n".join(lines)
 
 
@@ -171,21 +222,31 @@ def run_batch(args: argparse.Namespace) -> int:
     clips = find_clips(args.source)
     if not clips:
         return _fail(f"no video files in {args.source!r} (looked for {', '.join(VIDEO_SUFFIXES)})")
-    executor = make_executor(engine, workers=args.workers, max_attempts=args.max_attempts,
-                             shared_dir=args.shared_dir,
-                             inline_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)))
+    executor = make_executor(
+        engine,
+        workers=args.workers,
+        max_attempts=args.max_attempts,
+        shared_dir=args.shared_dir,
+        inline_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)),
+    )
     try:
         executor.start()
     except Exception as error:  # EngineError, or Dask's own while connecting
         return _fail(str(error))
     started = time.perf_counter()
     try:
-        outcomes = run_clips(executor, clips, Path(args.out), params, init_xywh=init,
-                             progress=not args.quiet)
+        outcomes = run_clips(
+            executor, clips, Path(args.out), params, init_xywh=init, progress=not args.quiet
+        )
     finally:
         executor.close()
     print(summary_table(outcomes))
-    counts = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed", "cancelled")}
-    print(f"{len(outcomes)} clips in {time.perf_counter() - started:.1f} s on the {engine} engine: "
-          + ", ".join(f"{n} {s}" for s, n in counts.items() if n) + f"; results in {args.out}")
+    counts = {
+        s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed", "cancelled")
+    }
+    print(
+        f"{len(outcomes)} clips in {time.perf_counter() - started:.1f} s on the {engine} engine: "
+        + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+        + f"; results in {args.out}"
+    )
     return 0 if counts["failed"] == 0 and counts["cancelled"] == 0 else 1

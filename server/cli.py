@@ -15,23 +15,45 @@ EXIT_USAGE = 2
 
 def _add_param_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="default", help="parameter preset: default or paper")
-    parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="NAME=VALUE",
-                        help="override one parameter (repeatable); see `psotrack params`")
+    parser.add_argument(
+        "--set",
+        dest="assignments",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter (repeatable); see `psotrack params`",
+    )
 
 
 def _add_engine_options(parser: argparse.ArgumentParser, *, workers_help: str) -> None:
-    parser.add_argument("--engine", default="local", metavar="local|dask|tcp://HOST:PORT",
-                        help="where jobs run: this machine (default), a Dask LocalCluster on 127.0.0.1 "
-                             "(dask), or the Dask scheduler at an address (needs psotrack[dask])")
+    parser.add_argument(
+        "--engine",
+        default="local",
+        metavar="local|dask|tcp://HOST:PORT",
+        help="where jobs run: this machine (default), a Dask LocalCluster on 127.0.0.1 "
+        "(dask), or the Dask scheduler at an address (needs psotrack[dask])",
+    )
     parser.add_argument("--workers", type=int, default=2, help=workers_help)
-    parser.add_argument("--max-attempts", type=int, default=3,
-                        help="attempts a job gets when its worker dies (1 = fail at the first loss); "
-                             "a remote scheduler uses its own distributed.scheduler.allowed-failures")
-    parser.add_argument("--shared-dir", default=None, metavar="DIR",
-                        help="a folder every Dask worker reads at the same path; clips under it are "
-                             "sent by path, others (up to --inline-max-mb) with the job")
-    parser.add_argument("--inline-max-mb", type=float, default=64.0,
-                        help="largest clip sent to remote workers with the job")
+    parser.add_argument(
+        "--max-attempts",
+        type=int,
+        default=3,
+        help="attempts a job gets when its worker dies (1 = fail at the first loss); "
+        "a remote scheduler uses its own distributed.scheduler.allowed-failures",
+    )
+    parser.add_argument(
+        "--shared-dir",
+        default=None,
+        metavar="DIR",
+        help="a folder every Dask worker reads at the same path; clips under it are "
+        "sent by path, others (up to --inline-max-mb) with the job",
+    )
+    parser.add_argument(
+        "--inline-max-mb",
+        type=float,
+        default=64.0,
+        help="largest clip sent to remote workers with the job",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,14 +61,23 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     track = sub.add_parser("track", help="track a video file or a folder of frames offline")
-    track.add_argument("video", help="video file, or a folder of image files (e.g. an OTB img/ folder)")
-    track.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame (single target)")
-    track.add_argument("--json", dest="json_out", metavar="OUT.json", help="write the results document")
+    track.add_argument(
+        "video", help="video file, or a folder of image files (e.g. an OTB img/ folder)"
+    )
+    track.add_argument(
+        "--init", metavar="X,Y,W,H", help="track this window from the first frame (single target)"
+    )
+    track.add_argument(
+        "--json", dest="json_out", metavar="OUT.json", help="write the results document"
+    )
     track.add_argument("--mot", dest="mot_out", metavar="OUT.txt", help="write MOTChallenge text")
-    track.add_argument("--detections", metavar="DET.txt",
-                       help="boxes from an outside detector, MOTChallenge det.txt "
-                            "(frame,-1,x,y,w,h,score,...; frames from 1): births from them as the "
-                            "births parameter says; not with --init")
+    track.add_argument(
+        "--detections",
+        metavar="DET.txt",
+        help="boxes from an outside detector, MOTChallenge det.txt "
+        "(frame,-1,x,y,w,h,score,...; frames from 1): births from them as the "
+        "births parameter says; not with --init",
+    )
     track.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_param_options(track)
 
@@ -58,35 +89,77 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--viewer-port", type=int, default=8080)
     serve.add_argument("--data-dir", default=None, help="uploads, results and the job store")
-    _add_engine_options(serve, workers_help="jobs tracked at the same time (LocalCluster workers with --engine dask)")
-    serve.add_argument("--local-jobs", choices=("thread", "process"), default="thread",
-                       help="with --engine local: jobs on the server's threads, or each job that is not "
-                            "paced or looping in its own process")
+    _add_engine_options(
+        serve,
+        workers_help="jobs tracked at the same time (LocalCluster workers with --engine dask)",
+    )
+    serve.add_argument(
+        "--local-jobs",
+        choices=("thread", "process"),
+        default="thread",
+        help="with --engine local: jobs on the server's threads, or each job that is not "
+        "paced or looping in its own process",
+    )
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
-    serve.add_argument("--max-detections-mb", type=float, default=32.0,
-                       help="largest detections file (det.txt) a job can be created with")
-    serve.add_argument("--max-video-pixels", type=int, default=4096 * 4096,
-                       help="most pixels (width x height) of an uploaded video's frame")
-    serve.add_argument("--max-video-size", default="4096x4096", metavar="WxH",
-                       help="largest frame width and height of an uploaded video")
-    serve.add_argument("--max-video-frames", type=int, default=100_000,
-                       help="most frames of an uploaded video")
-    serve.add_argument("--max-video-duration-s", type=float, default=6 * 3600.0,
-                       help="longest uploaded video (frames / fps)")
-    serve.add_argument("--decode-memory-mb", type=float, default=512.0,
-                       help="decoded bytes (width x height x 3 x frames in flight) of the decodes "
-                            "running at once; more are answered 503 with Retry-After")
-    serve.add_argument("--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)")
-    serve.add_argument("--no-demo", action="store_true", help="do not start a job on the default sample")
+    serve.add_argument(
+        "--max-detections-mb",
+        type=float,
+        default=32.0,
+        help="largest detections file (det.txt) a job can be created with",
+    )
+    serve.add_argument(
+        "--max-video-pixels",
+        type=int,
+        default=4096 * 4096,
+        help="most pixels (width x height) of an uploaded video's frame",
+    )
+    serve.add_argument(
+        "--max-video-size",
+        default="4096x4096",
+        metavar="WxH",
+        help="largest frame width and height of an uploaded video",
+    )
+    serve.add_argument(
+        "--max-video-frames", type=int, default=100_000, help="most frames of an uploaded video"
+    )
+    serve.add_argument(
+        "--max-video-duration-s",
+        type=float,
+        default=6 * 3600.0,
+        help="longest uploaded video (frames / fps)",
+    )
+    serve.add_argument(
+        "--decode-memory-mb",
+        type=float,
+        default=512.0,
+        help="decoded bytes (width x height x 3 x frames in flight) of the decodes "
+        "running at once; more are answered 503 with Retry-After",
+    )
+    serve.add_argument(
+        "--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)"
+    )
+    serve.add_argument(
+        "--no-demo", action="store_true", help="do not start a job on the default sample"
+    )
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
 
     batch = sub.add_parser("batch", help="track many clips, one job each, resumable")
-    batch.add_argument("source", metavar="DIR_OR_GLOB",
-                       help="a folder (its video files, recursively) or a glob such as 'clips/*.mp4'")
-    batch.add_argument("--out", default="psotrack-batch", help="folder for one results JSON per clip")
-    batch.add_argument("--init", metavar="X,Y,W,H", help="track this window from the first frame of every clip")
+    batch.add_argument(
+        "source",
+        metavar="DIR_OR_GLOB",
+        help="a folder (its video files, recursively) or a glob such as 'clips/*.mp4'",
+    )
+    batch.add_argument(
+        "--out", default="psotrack-batch", help="folder for one results JSON per clip"
+    )
+    batch.add_argument(
+        "--init", metavar="X,Y,W,H", help="track this window from the first frame of every clip"
+    )
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_engine_options(batch, workers_help="clips tracked at the same time (LocalCluster workers with --engine dask)")
+    _add_engine_options(
+        batch,
+        workers_help="clips tracked at the same time (LocalCluster workers with --engine dask)",
+    )
     _add_param_options(batch)
 
     from core.evaluation.cli import add_arguments as add_eval_arguments

@@ -61,7 +61,9 @@ class DecodeBudget:
                 raise BusyError(
                     f"decoding this video needs {cost_bytes / 2**20:.0f} MiB of the decode memory budget; "
                     f"{used / 2**20:.0f} of {self.capacity_bytes / 2**20:.0f} MiB are in use; retry in "
-                    f"{self.retry_after_s} s", retry_after_s=self.retry_after_s)
+                    f"{self.retry_after_s} s",
+                    retry_after_s=self.retry_after_s,
+                )
             self._used += cost_bytes
         try:
             yield
@@ -98,8 +100,15 @@ def _mp_context() -> Any:
 class DecoderProcess:
     """Runs `probe` for one file in a child process; one instance per request."""
 
-    def __init__(self, *, limits: MediaLimits, budget: DecodeBudget, timeout_s: float,
-                 fault_file: Path | None = None, address_space_bytes: int | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        limits: MediaLimits,
+        budget: DecodeBudget,
+        timeout_s: float,
+        fault_file: Path | None = None,
+        address_space_bytes: int | None = None,
+    ) -> None:
         self.limits = limits
         self.budget = budget
         self.timeout_s = timeout_s
@@ -115,9 +124,17 @@ class DecoderProcess:
         """
         parent_end, child_end = _mp_context().Pipe()
         process = _mp_context().Process(
-            target=_probe_child, name="psotrack-decode", daemon=True,
-            args=(child_end, str(path), self.address_space_bytes, self.limits.max_frames,
-                  str(self.fault_file) if self.fault_file else None))
+            target=_probe_child,
+            name="psotrack-decode",
+            daemon=True,
+            args=(
+                child_end,
+                str(path),
+                self.address_space_bytes,
+                self.limits.max_frames,
+                str(self.fault_file) if self.fault_file else None,
+            ),
+        )
         process.start()
         child_end.close()
         try:
@@ -132,8 +149,10 @@ class DecoderProcess:
             if kind != "frames":
                 raise AssertionError(f"unexpected message {kind!r} from the decoder")
             if info.frames == 0 and value == 1:  # image2's claims: no count, one frame
-                raise NotAVideoError(f"not a decodable video: the upload is a single image "
-                                     f"({info.codec or 'unknown codec'}, {info.width}x{info.height})")
+                raise NotAVideoError(
+                    f"not a decodable video: the upload is a single image "
+                    f"({info.codec or 'unknown codec'}, {info.width}x{info.height})"
+                )
             return ProbedVideo(int(value), info.width, info.height, info.fps, info.codec)
         finally:
             parent_end.close()
@@ -145,20 +164,25 @@ class DecoderProcess:
     def _receive(self, connection: Connection, process: Any) -> tuple[str, Any]:
         if not connection.poll(self.timeout_s):
             process.kill()
-            raise NotAVideoError(f"not a decodable video: the decoder did not finish within "
-                                 f"{self.timeout_s:g} s")
+            raise NotAVideoError(
+                f"not a decodable video: the decoder did not finish within {self.timeout_s:g} s"
+            )
         try:
             kind, value = connection.recv()
         except (EOFError, OSError):
             process.join(timeout=5.0)
-            raise NotAVideoError(f"not a decodable video: the decoder {_death(process.exitcode)}") from None
+            raise NotAVideoError(
+                f"not a decodable video: the decoder {_death(process.exitcode)}"
+            ) from None
         if kind == "error":
             raise NotAVideoError(f"not a decodable video: {value}")
         if kind == "limit":
             raise InvalidRequestError(value)
         if kind == "memory":
-            raise NotAVideoError(f"not a decodable video: the decoder ran out of memory (its limit is "
-                                 f"{self.address_space_bytes / 2**20:.0f} MiB of address space)")
+            raise NotAVideoError(
+                f"not a decodable video: the decoder ran out of memory (its limit is "
+                f"{self.address_space_bytes / 2**20:.0f} MiB of address space)"
+            )
         return kind, value
 
 
@@ -172,8 +196,13 @@ def _death(exitcode: int | None) -> str:
     return f"stopped without an answer (exit code {exitcode})"
 
 
-def _probe_child(connection: Connection, path: str, address_space_bytes: int, max_frames: int,
-                 fault_file: str | None) -> None:
+def _probe_child(
+    connection: Connection,
+    path: str,
+    address_space_bytes: int,
+    max_frames: int,
+    fault_file: str | None,
+) -> None:
     """The child's side: cap the address space, send the header, decode when told to."""
     resource.setrlimit(resource.RLIMIT_AS, (address_space_bytes, address_space_bytes))
     if fault_file is not None and os.path.exists(fault_file):
@@ -191,7 +220,9 @@ def _probe_child(connection: Connection, path: str, address_space_bytes: int, ma
         for _ in open_frames(path):
             frames += 1
             if frames > max_frames:
-                connection.send(("limit", f"video has more than {max_frames} frames, the most accepted"))
+                connection.send(
+                    ("limit", f"video has more than {max_frames} frames, the most accepted")
+                )
                 return
         if frames == 0:
             connection.send(("error", f"no frame could be decoded{_within(address_space_bytes)}"))
@@ -238,8 +269,14 @@ class FrameWorker:
     RLIMIT_AS. Requests are served one at a time; a child that dies fails the request it was
     serving (502) and is started again for the next one. Thread-safe."""
 
-    def __init__(self, *, limits: MediaLimits, budget: DecodeBudget, timeout_s: float,
-                 fault_file: Path | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        limits: MediaLimits,
+        budget: DecodeBudget,
+        timeout_s: float,
+        fault_file: Path | None = None,
+    ) -> None:
         self.limits = limits
         self.budget = budget
         self.timeout_s = timeout_s
@@ -262,20 +299,26 @@ class FrameWorker:
                 connection.send(("frame", str(path), index, quality))
                 if not connection.poll(self.timeout_s):
                     process.kill()
-                    raise DecoderCrashedError(f"the frame decoder did not answer within {self.timeout_s:g} s")
+                    raise DecoderCrashedError(
+                        f"the frame decoder did not answer within {self.timeout_s:g} s"
+                    )
                 kind, value = connection.recv()
             except (EOFError, OSError):
                 process.join(timeout=5.0)
-                raise DecoderCrashedError(f"the frame decoder {_death(process.exitcode)} on frame {index}; "
-                                          "it is restarted for the next request") from None
+                raise DecoderCrashedError(
+                    f"the frame decoder {_death(process.exitcode)} on frame {index}; "
+                    "it is restarted for the next request"
+                ) from None
             except DecoderCrashedError:
                 self._forget()
                 raise
             if kind == "error":
                 raise VideoError(value)
             if kind == "memory":
-                raise DecoderCrashedError(f"the frame decoder ran out of memory on frame {index} (its limit "
-                                          f"is {self.address_space_bytes / 2**20:.0f} MiB of address space)")
+                raise DecoderCrashedError(
+                    f"the frame decoder ran out of memory on frame {index} (its limit "
+                    f"is {self.address_space_bytes / 2**20:.0f} MiB of address space)"
+                )
             return bytes(value)
 
     def _started(self) -> tuple[Connection, Any]:
@@ -284,8 +327,15 @@ class FrameWorker:
         if self._process is None or self._connection is None:
             parent_end, child_end = _mp_context().Pipe()
             process = _mp_context().Process(
-                target=_frame_child, name="psotrack-frames", daemon=True,
-                args=(child_end, self.address_space_bytes, str(self.fault_file) if self.fault_file else None))
+                target=_frame_child,
+                name="psotrack-frames",
+                daemon=True,
+                args=(
+                    child_end,
+                    self.address_space_bytes,
+                    str(self.fault_file) if self.fault_file else None,
+                ),
+            )
             process.start()
             child_end.close()
             self._process, self._connection = process, parent_end
@@ -346,4 +396,6 @@ def _frame_child(connection: Connection, address_space_bytes: int, fault_file: s
             readers.clear()
             text = str(error)
             kind = "memory" if "memory" in text.lower() or "alloc" in text.lower() else "error"
-            connection.send((kind, None if kind == "memory" else f"the decoder failed: {text[:300]}"))
+            connection.send(
+                (kind, None if kind == "memory" else f"the decoder failed: {text[:300]}")
+            )

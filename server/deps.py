@@ -40,9 +40,14 @@ def require_token(request: Request, settings: SettingsDep) -> None:
     if not settings.token:
         return
     scheme, _, given = request.headers.get("authorization", "").partition(" ")
-    if scheme.lower() != "bearer" or not hmac.compare_digest(given.strip().encode(), settings.token.encode()):
-        raise HTTPException(status_code=401, headers={"WWW-Authenticate": "Bearer"},
-                            detail="missing or wrong token: send 'Authorization: Bearer <token>'")
+    if scheme.lower() != "bearer" or not hmac.compare_digest(
+        given.strip().encode(), settings.token.encode()
+    ):
+        raise HTTPException(
+            status_code=401,
+            headers={"WWW-Authenticate": "Bearer"},
+            detail="missing or wrong token: send 'Authorization: Bearer <token>'",
+        )
 
 
 def viewer_relay_only(settings: Settings) -> bool:

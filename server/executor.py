@@ -41,8 +41,22 @@ from core.types import FrameUpdate
 EventCallback = Callable[[dict[str, Any]], None]
 
 # Files a batch or the library treats as videos (lower-case suffixes).
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ogv",
-                  ".flv", ".mjpeg", ".mjpg", ".y4m")
+VIDEO_SUFFIXES = (
+    ".mp4",
+    ".avi",
+    ".mov",
+    ".mkv",
+    ".webm",
+    ".m4v",
+    ".mpg",
+    ".mpeg",
+    ".wmv",
+    ".ogv",
+    ".flv",
+    ".mjpeg",
+    ".mjpg",
+    ".y4m",
+)
 
 
 class JobFailed(Exception):
@@ -131,8 +145,13 @@ class Executor(Protocol):
 
     def video_ref(self, path: str | os.PathLike[str], name: str) -> VideoRef: ...
 
-    def run(self, spec: JobSpec, on_event: EventCallback, *,
-            cancelled: Callable[[], bool] = lambda: False) -> dict[str, Any]: ...
+    def run(
+        self,
+        spec: JobSpec,
+        on_event: EventCallback,
+        *,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> dict[str, Any]: ...
 
     def cancel(self, job_id: str) -> None: ...
 
@@ -156,7 +175,8 @@ def _local_path(video: VideoRef) -> Iterator[str]:
             raise VideoUnreachable(
                 f"worker {socket.gethostname()} (pid {os.getpid()}) cannot read {video.name} at "
                 f"{path} ({reason}): every worker must see the shared storage at the same path "
-                "as the server (--shared-dir)")
+                "as the server (--shared-dir)"
+            )
         yield path
         return
     fd, tmp = tempfile.mkstemp(prefix="psotrack-", suffix=video.suffix)
@@ -183,8 +203,9 @@ class _ControlledFeed(ParamFeed):
 class _WorkerRun:
     """Cancel polling, change replay and throttled progress for one attempt of one job."""
 
-    def __init__(self, spec: JobSpec, control: WorkerControl, params: TrackerParams,
-                 frames_total: int) -> None:
+    def __init__(
+        self, spec: JobSpec, control: WorkerControl, params: TrackerParams, frames_total: int
+    ) -> None:
         self.spec, self.control = spec, control
         self.params = params
         self.frames_total = frames_total
@@ -240,28 +261,50 @@ class _WorkerRun:
         now = time.monotonic()
         self.last_emit = now
         elapsed = now - self.started
-        self.control.emit({
-            "type": "progress", "job_id": self.spec.job_id, "frames_done": self.frames_done,
-            "frames_total": self.frames_total, "fps": self.frames_done / elapsed if elapsed > 0 else 0.0,
-            "frames": self.buffer, "param_changes": self.changes,
-        })
+        self.control.emit(
+            {
+                "type": "progress",
+                "job_id": self.spec.job_id,
+                "frames_done": self.frames_done,
+                "frames_total": self.frames_total,
+                "fps": self.frames_done / elapsed if elapsed > 0 else 0.0,
+                "frames": self.buffer,
+                "param_changes": self.changes,
+            }
+        )
         self.buffer, self.changes = [], []
 
 
 def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
     """Run one job on this worker and return its results document (`complete: false` when
     cancelled). Raises VideoError (VideoUnreachable) for a clip it cannot open."""
-    detections = None if spec.detections_text is None else \
-        parse_detections(spec.detections_text, source=spec.detections_name or "detections")
+    detections = (
+        None
+        if spec.detections_text is None
+        else parse_detections(spec.detections_text, source=spec.detections_name or "detections")
+    )
     with _local_path(spec.video) as path:
         source = open_frames(path)
         params = make_params(spec.params)
         run = _WorkerRun(spec, control, params, source.info.frames)
-        control.emit({"type": "started", "job_id": spec.job_id, "pid": os.getpid(),
-                      "host": socket.gethostname(), "frames_total": source.info.frames})
-        doc = track_frames(source, params, init_xywh=spec.init_xywh,
-                           feed=_ControlledFeed(params, run.take), on_frame=run.on_frame,
-                           should_stop=run.should_stop, detections=detections)
+        control.emit(
+            {
+                "type": "started",
+                "job_id": spec.job_id,
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "frames_total": source.info.frames,
+            }
+        )
+        doc = track_frames(
+            source,
+            params,
+            init_xywh=spec.init_xywh,
+            feed=_ControlledFeed(params, run.take),
+            on_frame=run.on_frame,
+            should_stop=run.should_stop,
+            detections=detections,
+        )
         run.flush()
     doc["video"]["name"] = spec.video.name  # the clip's name, not a temp file's or worker path
     return doc
@@ -284,8 +327,14 @@ class EventMirror(ResultsBuilder):
                     span[1] = frame["frame"]
 
 
-def make_executor(engine: str, *, workers: int, max_attempts: int, shared_dir: str | None = None,
-                  inline_max_bytes: int = 64 * 1024 * 1024) -> Executor:
+def make_executor(
+    engine: str,
+    *,
+    workers: int,
+    max_attempts: int,
+    shared_dir: str | None = None,
+    inline_max_bytes: int = 64 * 1024 * 1024,
+) -> Executor:
     """The executor for `engine`: 'local', 'dask' (a LocalCluster on 127.0.0.1) or a
     scheduler address ('tcp://HOST:PORT', 'tls://HOST:PORT')."""
     if engine == "local":
@@ -294,11 +343,17 @@ def make_executor(engine: str, *, workers: int, max_attempts: int, shared_dir: s
         return LocalExecutor(workers=workers, max_attempts=max_attempts)
     from .executor_dask import DaskExecutor
 
-    return DaskExecutor(None if engine == "dask" else engine, workers=workers,
-                        max_attempts=max_attempts, shared_dir=shared_dir,
-                        inline_max_bytes=inline_max_bytes)
+    return DaskExecutor(
+        None if engine == "dask" else engine,
+        workers=workers,
+        max_attempts=max_attempts,
+        shared_dir=shared_dir,
+        inline_max_bytes=inline_max_bytes,
+    )
 
 
 def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
     """Two results documents are the same run: equal but for their timing."""
-    return {k: v for k, v in a.items() if k != "timing"} == {k: v for k, v in b.items() if k != "timing"}
+    return {k: v for k, v in a.items() if k != "timing"} == {
+        k: v for k, v in b.items() if k != "timing"
+    }

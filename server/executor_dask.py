@@ -81,7 +81,9 @@ class _DaskControl:
 
     def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
         if self._forgotten():
-            log.warning("job %s: the scheduler released this task (server gone?); stopping", self._job_id)
+            log.warning(
+                "job %s: the scheduler released this task (server gone?); stopping", self._job_id
+            )
             return True, []
         try:
             state = self._ctl.get(timeout=_CTL_TIMEOUT_S)
@@ -122,10 +124,17 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, *, workers: int = 2, max_attempts: int = 3,
-                 shared_dir: str | os.PathLike[str] | None = None,
-                 inline_max_bytes: int = 64 * 1024 * 1024, connect_timeout_s: float = 10.0,
-                 config: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        workers: int = 2,
+        max_attempts: int = 3,
+        shared_dir: str | os.PathLike[str] | None = None,
+        inline_max_bytes: int = 64 * 1024 * 1024,
+        connect_timeout_s: float = 10.0,
+        config: Mapping[str, Any] | None = None,
+    ) -> None:
         self.address = address
         self.workers = workers
         self.max_attempts = max_attempts
@@ -146,31 +155,46 @@ class DaskExecutor:
             import dask
             from distributed import Client, LocalCluster
         except ImportError as error:
-            raise EngineError("the Dask engine needs the dask extra: pip install 'psotrack[dask]'") from error
+            raise EngineError(
+                "the Dask engine needs the dask extra: pip install 'psotrack[dask]'"
+            ) from error
         dask.config.set({**worker_config(self.max_attempts), **self.config})
         try:
             if self.address is None:
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None,
-                                            # no dashboard; its bare HTTP server on a free port
-                                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+                self.cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    # no dashboard; its bare HTTP server on a free port
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                )
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(self.address, timeout=self.connect_timeout_s)
         except (OSError, TimeoutError) as error:
             self.close()
-            raise EngineError(f"cannot reach the Dask scheduler at {self.address}: {error}") from error
+            raise EngineError(
+                f"cannot reach the Dask scheduler at {self.address}: {error}"
+            ) from error
         if self.address is not None:
             self._check_versions()
         self.client.subscribe_topic(TOPIC, self._on_topic)
-        log.info("dask engine %s: %d worker thread(s)", self.client.scheduler.address, self.capacity())
+        log.info(
+            "dask engine %s: %d worker thread(s)", self.client.scheduler.address, self.capacity()
+        )
 
     def _check_versions(self) -> None:
         try:
-            self.client.get_versions(check=True, packages=["psotrack", "numpy", "opencv-contrib-python-headless"])
+            self.client.get_versions(
+                check=True, packages=["psotrack", "numpy", "opencv-contrib-python-headless"]
+            )
         except ValueError as error:
             self.close()
-            raise EngineError(f"the Dask workers run other versions than this server: {error}") from error
+            raise EngineError(
+                f"the Dask workers run other versions than this server: {error}"
+            ) from error
 
     def capacity(self) -> int:
         if self.client is None:
@@ -199,19 +223,31 @@ class DaskExecutor:
         """The clip as workers reach it: its path when they share this machine's files (a
         LocalCluster, or a file under `shared_dir`), else its bytes up to `inline_max_bytes`."""
         resolved = Path(path).resolve()
-        if self.address is None or (self.shared_dir is not None and resolved.is_relative_to(self.shared_dir)):
+        if self.address is None or (
+            self.shared_dir is not None and resolved.is_relative_to(self.shared_dir)
+        ):
             return VideoRef(name=name, path=str(resolved))
         size = resolved.stat().st_size
         if size <= self.inline_max_bytes:
             return VideoRef(name=name, data=resolved.read_bytes(), suffix=resolved.suffix or ".mp4")
-        where = f"not under the shared storage {self.shared_dir}" if self.shared_dir else \
-            "no shared storage is configured (--shared-dir)"
-        raise JobFailed(f"{name} is {size / 2**20:.1f} MiB, above the {self.inline_max_bytes / 2**20:.1f} MiB "
-                        f"sent with a job, and {where}: put the clips (or --data-dir) on storage every "
-                        "worker mounts at the same path and name it with --shared-dir")
+        where = (
+            f"not under the shared storage {self.shared_dir}"
+            if self.shared_dir
+            else "no shared storage is configured (--shared-dir)"
+        )
+        raise JobFailed(
+            f"{name} is {size / 2**20:.1f} MiB, above the {self.inline_max_bytes / 2**20:.1f} MiB "
+            f"sent with a job, and {where}: put the clips (or --data-dir) on storage every "
+            "worker mounts at the same path and name it with --shared-dir"
+        )
 
-    def run(self, spec: JobSpec, on_event: EventCallback, *,
-            cancelled: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+    def run(
+        self,
+        spec: JobSpec,
+        on_event: EventCallback,
+        *,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> dict[str, Any]:
         from distributed import KilledWorker, Variable
 
         client = self.client
@@ -223,16 +259,24 @@ class DaskExecutor:
             self._handlers[spec.job_id] = on_event
         if cancelled():
             ctl["cancel"] = True
-        ctl_var, applied_var = Variable(_CTL + spec.job_id, client=client), Variable(_APPLIED + spec.job_id, client=client)
+        ctl_var, applied_var = (
+            Variable(_CTL + spec.job_id, client=client),
+            Variable(_APPLIED + spec.job_id, client=client),
+        )
         try:
             applied_var.set([])
             self._publish(spec.job_id)
-            future = client.submit(run_dask_task, spec, key=f"psotrack-job-{spec.job_id}", pure=False)
+            future = client.submit(
+                run_dask_task, spec, key=f"psotrack-job-{spec.job_id}", pure=False
+            )
             try:
                 return future.result()  # type: ignore[no-any-return]
             except KilledWorker as error:
-                raise JobFailed(f"worker lost: every worker that ran this job died "
-                                f"({self.max_attempts} attempt(s) allowed): {error}", worker_lost=True) from None
+                raise JobFailed(
+                    f"worker lost: every worker that ran this job died "
+                    f"({self.max_attempts} attempt(s) allowed): {error}",
+                    worker_lost=True,
+                ) from None
             except JobFailed:
                 raise
             except Exception as error:
@@ -254,7 +298,11 @@ class DaskExecutor:
 
         with self._lock:
             state = self._ctl.get(job_id)
-            value = None if state is None else {"cancel": state["cancel"], "retunes": list(state["retunes"])}
+            value = (
+                None
+                if state is None
+                else {"cancel": state["cancel"], "retunes": list(state["retunes"])}
+            )
         if value is not None and self.client is not None:
             Variable(_CTL + job_id, client=self.client).set(value)
 

@@ -105,9 +105,13 @@ class LocalExecutor:
 
     name = "local"
 
-    def __init__(self, *, workers: int = 2, max_attempts: int = 1, cancel_grace_s: float = 2.0) -> None:
+    def __init__(
+        self, *, workers: int = 2, max_attempts: int = 1, cancel_grace_s: float = 2.0
+    ) -> None:
         if workers < 1 or max_attempts < 1:
-            raise ValueError(f"workers and max_attempts must be >= 1, got {workers}, {max_attempts}")
+            raise ValueError(
+                f"workers and max_attempts must be >= 1, got {workers}, {max_attempts}"
+            )
         self.workers = workers
         self.max_attempts = max_attempts
         self.cancel_grace_s = cancel_grace_s
@@ -117,7 +121,9 @@ class LocalExecutor:
 
     def start(self) -> None:
         methods = multiprocessing.get_all_start_methods()
-        self._ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        self._ctx = multiprocessing.get_context(
+            "forkserver" if "forkserver" in methods else "spawn"
+        )
         if "forkserver" in methods:
             # The environment module before numpy is imported (see its docstring).
             self._ctx.set_forkserver_preload(["server.executor_child_env", "server.executor"])
@@ -128,8 +134,13 @@ class LocalExecutor:
     def video_ref(self, path: str | os.PathLike[str], name: str) -> VideoRef:
         return VideoRef(name=name, path=os.fspath(path))
 
-    def run(self, spec: JobSpec, on_event: EventCallback, *,
-            cancelled: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+    def run(
+        self,
+        spec: JobSpec,
+        on_event: EventCallback,
+        *,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> dict[str, Any]:
         if self._ctx is None:
             self.start()
         state = _JobState()
@@ -145,7 +156,9 @@ class LocalExecutor:
                     return state.result
                 if state.cancel:
                     raise JobFailed("cancelled; " + lost)
-                log.warning("job %s attempt %d/%d: %s", spec.job_id, attempt, self.max_attempts, lost)
+                log.warning(
+                    "job %s attempt %d/%d: %s", spec.job_id, attempt, self.max_attempts, lost
+                )
             raise JobFailed(f"{lost} on all {self.max_attempts} attempt(s)", worker_lost=True)
         finally:
             with self._lock:
@@ -154,8 +167,12 @@ class LocalExecutor:
     def _attempt(self, spec: JobSpec, state: _JobState, on_event: EventCallback) -> str | None:
         """One child process; None when it returned a document (in state.result), else why it died."""
         parent, child = self._ctx.Pipe(duplex=True)
-        process = self._ctx.Process(target=_child_main, args=(spec, child, dict(state.applied)),
-                                    name=f"psotrack-job-{spec.job_id[:8]}", daemon=True)
+        process = self._ctx.Process(
+            target=_child_main,
+            args=(spec, child, dict(state.applied)),
+            name=f"psotrack-job-{spec.job_id[:8]}",
+            daemon=True,
+        )
         process.start()
         child.close()
         with state.lock:
@@ -165,10 +182,16 @@ class LocalExecutor:
             while True:
                 if state.cancel and state.cancelled_at is None:
                     state.cancelled_at = time.monotonic()
-                if (state.cancelled_at is not None and process.is_alive()
-                        and time.monotonic() - state.cancelled_at > self.cancel_grace_s):
-                    log.warning("job %s did not stop within %.1f s of its cancel: killed",
-                                spec.job_id, self.cancel_grace_s)
+                if (
+                    state.cancelled_at is not None
+                    and process.is_alive()
+                    and time.monotonic() - state.cancelled_at > self.cancel_grace_s
+                ):
+                    log.warning(
+                        "job %s did not stop within %.1f s of its cancel: killed",
+                        spec.job_id,
+                        self.cancel_grace_s,
+                    )
                     process.kill()
                 try:
                     ready = parent.poll(_POLL_S)

@@ -114,7 +114,8 @@ def check_detections(table: DetectionTable, entry: VideoEntry, name: str) -> Non
     if entry.frames and table.frame_count > entry.frames:
         raise InvalidRequestError(
             f"detections {name} has boxes on frame {table.frame_count} (frames count from 1) but "
-            f"{entry.name} has {entry.frames} frames: is it the file of another sequence?")
+            f"{entry.name} has {entry.frames} frames: is it the file of another sequence?"
+        )
 
 
 @dataclass(eq=False)
@@ -172,8 +173,14 @@ class JobRunner:
     """Runs tracking jobs on `settings.workers` threads. Start with `start()`, end with
     `shutdown()` (the app's lifespan does both)."""
 
-    def __init__(self, settings: Settings, store: Store, library: Library, *,
-                 executor: Executor | None = None) -> None:
+    def __init__(
+        self,
+        settings: Settings,
+        store: Store,
+        library: Library,
+        *,
+        executor: Executor | None = None,
+    ) -> None:
         self._settings = settings
         # Jobs that need this process (paced, looping, replays: the viewer's) always run on
         # the runner's threads; with an executor, the others run there (see `_on_executor`).
@@ -194,16 +201,25 @@ class JobRunner:
         """Start the executor (if the settings name one) and the worker threads; `interrupted`
         jobs of a previous server are told to stop wherever they still run."""
         settings = self._settings
-        if self._executor is None and (settings.engine != "local" or settings.local_jobs == "process"):
-            self._executor = make_executor(settings.engine, workers=settings.workers,
-                                           max_attempts=settings.max_attempts,
-                                           shared_dir=None if settings.shared_dir is None else str(settings.shared_dir),
-                                           inline_max_bytes=settings.inline_video_max_bytes)
+        if self._executor is None and (
+            settings.engine != "local" or settings.local_jobs == "process"
+        ):
+            self._executor = make_executor(
+                settings.engine,
+                workers=settings.workers,
+                max_attempts=settings.max_attempts,
+                shared_dir=None if settings.shared_dir is None else str(settings.shared_dir),
+                inline_max_bytes=settings.inline_video_max_bytes,
+            )
         if self._executor is not None:
             self._executor.start()
             if interrupted:
                 self._executor.cancel_orphans(interrupted)
-        slots = settings.workers if self._executor is None else max(settings.workers, self._executor.capacity())
+        slots = (
+            settings.workers
+            if self._executor is None
+            else max(settings.workers, self._executor.capacity())
+        )
         for number in range(slots):
             thread = threading.Thread(target=self._work, name=f"psotrack-job-{number}", daemon=True)
             thread.start()
@@ -215,8 +231,13 @@ class JobRunner:
             self._closing = True
             live = list(self._live.values())
         for job in live:
-            if self._store.update_job(job.job_id, only_if_status=("queued",), status="failed",
-                                      error=reason, finished_at=utc_now()):
+            if self._store.update_job(
+                job.job_id,
+                only_if_status=("queued",),
+                status="failed",
+                error=reason,
+                finished_at=utc_now(),
+            ):
                 self._forget(job)
                 self._notify(job.job_id)
             job.request_stop(reason)
@@ -233,11 +254,20 @@ class JobRunner:
 
     # Jobs -----------------------------------------------------------------------------
 
-    def submit(self, entry: VideoEntry, params: TrackerParams, *, preset: str = "default",
-               init_xywh: tuple[float, float, float, float] | None = None, pace_fps: float = 0.0,
-               loop: bool = False, start_frame: int = 0, pause_after: int | None = None,
-               schedule: Mapping[int, Mapping[str, Any]] | None = None,
-               detections: DetectionsFile | None = None) -> JobSnapshot:
+    def submit(
+        self,
+        entry: VideoEntry,
+        params: TrackerParams,
+        *,
+        preset: str = "default",
+        init_xywh: tuple[float, float, float, float] | None = None,
+        pace_fps: float = 0.0,
+        loop: bool = False,
+        start_frame: int = 0,
+        pause_after: int | None = None,
+        schedule: Mapping[int, Mapping[str, Any]] | None = None,
+        detections: DetectionsFile | None = None,
+    ) -> JobSnapshot:
         """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame.
 
         `start_frame`: skip to that frame and track from it (`init_xywh` is the box there).
@@ -248,17 +278,27 @@ class JobRunner:
         if init_xywh is not None:
             check_init(init_xywh, entry)
         if init_xywh is not None and detections is not None:
-            raise InvalidRequestError("detections give births to multi-target tracking; with init one "
-                                      "window is tracked and nothing is born: give one or the other")
+            raise InvalidRequestError(
+                "detections give births to multi-target tracking; with init one "
+                "window is tracked and nothing is born: give one or the other"
+            )
         if detections is not None and params.births == "motion":
-            raise InvalidRequestError("a detections file starts tracks only with params.births 'detector' "
-                                      "or 'both'; this job has births 'motion'")
+            raise InvalidRequestError(
+                "a detections file starts tracks only with params.births 'detector' "
+                "or 'both'; this job has births 'motion'"
+            )
         if not 0 <= start_frame < max(entry.frames, 1):
-            raise InvalidRequestError(f"start_frame must be in [0, {entry.frames - 1}], got {start_frame}")
+            raise InvalidRequestError(
+                f"start_frame must be in [0, {entry.frames - 1}], got {start_frame}"
+            )
         if pause_after is not None and not start_frame <= pause_after < max(entry.frames, 1):
-            raise InvalidRequestError(f"pause_after must be in [{start_frame}, {entry.frames - 1}], got {pause_after}")
+            raise InvalidRequestError(
+                f"pause_after must be in [{start_frame}, {entry.frames - 1}], got {pause_after}"
+            )
         if pace_fps < 0:
-            raise InvalidRequestError(f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}")
+            raise InvalidRequestError(
+                f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}"
+            )
         job_id = uuid.uuid4().hex
         stored: Path | None = None
         if detections is not None:
@@ -269,19 +309,43 @@ class JobRunner:
             else:
                 os.replace(detections.path, stored)
         record = JobRecord(
-            job_id=job_id, video_id=entry.video_id, video_name=entry.name,
-            sample=entry.name if entry.sample else None, status="queued", preset=preset,
-            params=params.to_dict(), init=None if init_xywh is None else [float(v) for v in init_xywh],
-            pace_fps=float(pace_fps), loop=loop, frames_done=0, frames_total=entry.frames, fps=0.0,
-            passes=0, error=None, created_at=utc_now(), started_at=None, finished_at=None,
-            results_file=None, results_complete=None,
+            job_id=job_id,
+            video_id=entry.video_id,
+            video_name=entry.name,
+            sample=entry.name if entry.sample else None,
+            status="queued",
+            preset=preset,
+            params=params.to_dict(),
+            init=None if init_xywh is None else [float(v) for v in init_xywh],
+            pace_fps=float(pace_fps),
+            loop=loop,
+            frames_done=0,
+            frames_total=entry.frames,
+            fps=0.0,
+            passes=0,
+            error=None,
+            created_at=utc_now(),
+            started_at=None,
+            finished_at=None,
+            results_file=None,
+            results_complete=None,
             detections_file=None if stored is None else stored.name,
             detections_name=None if detections is None else detections.name,
         )
-        job = _LiveJob(job_id, entry, params, init_xywh, loop, float(pace_fps), ParamFeed(params),
-                       start_frame=start_frame, pause_after=pause_after,
-                       schedule={int(k): dict(v) for k, v in (schedule or {}).items()},
-                       detections_path=stored, detections_name=record.detections_name)
+        job = _LiveJob(
+            job_id,
+            entry,
+            params,
+            init_xywh,
+            loop,
+            float(pace_fps),
+            ParamFeed(params),
+            start_frame=start_frame,
+            pause_after=pause_after,
+            schedule={int(k): dict(v) for k, v in (schedule or {}).items()},
+            detections_path=stored,
+            detections_name=record.detections_name,
+        )
         try:
             with self._lock:
                 if self._closing:
@@ -304,8 +368,11 @@ class JobRunner:
             raise NotFoundError(f"no job with id {job_id!r}")
         if record.detections_file is None:
             return None
-        return DetectionsFile(self._settings.detections_dir / Path(record.detections_file).name,
-                              record.detections_name or record.detections_file, copy=True)
+        return DetectionsFile(
+            self._settings.detections_dir / Path(record.detections_file).name,
+            record.detections_name or record.detections_file,
+            copy=True,
+        )
 
     def remove_orphan_detections(self) -> list[str]:
         """Delete files in the detections folder that no stored job owns (left by a process
@@ -345,8 +412,9 @@ class JobRunner:
     def cancel(self, job_id: str) -> JobSnapshot:
         """Cancel a queued or running job; waits (up to settings.cancel_wait_s) for it to stop."""
         job = self._live_job(job_id, "cancel")
-        if self._store.update_job(job_id, only_if_status=("queued",), status="cancelled",
-                                  finished_at=utc_now()):
+        if self._store.update_job(
+            job_id, only_if_status=("queued",), status="cancelled", finished_at=utc_now()
+        ):
             job.request_stop(_CANCELLED)
             self._forget(job)
             self._notify(job_id)
@@ -365,15 +433,21 @@ class JobRunner:
         if record.status not in FINAL_STATUSES and not (record.loop and record.results_file):
             with self._lock:
                 job = self._live.get(job_id)
-            doc = self._partial_document(job) if job is not None and record.status == "running" else None
+            doc = (
+                self._partial_document(job)
+                if job is not None and record.status == "running"
+                else None
+            )
             if doc is None:
                 raise ConflictError(f"job {job_id} is {record.status} and has no results yet")
             doc["in_progress"] = True
             return doc
         doc = self._store.load_results(job_id)
         if doc is None:
-            raise ConflictError(f"job {job_id} ended {record.status} without results"
-                                + (f": {record.error}" if record.error else ""))
+            raise ConflictError(
+                f"job {job_id} ended {record.status} without results"
+                + (f": {record.error}" if record.error else "")
+            )
         # Results stored by earlier versions named an upload by its stored file (`<id>.mp4`).
         doc.setdefault("video", {})["name"] = record.video_name
         return doc
@@ -398,7 +472,9 @@ class JobRunner:
             job.paused = True
             job.step_credits = 0
             if not _on_job_thread(job):  # called from a frame callback: it cannot wait for itself
-                job.cond.wait_for(lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s)
+                job.cond.wait_for(
+                    lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s
+                )
         return self.get(job_id)
 
     def resume(self, job_id: str) -> JobSnapshot:
@@ -419,8 +495,14 @@ class JobRunner:
             job.step_credits += 1
             job.cond.notify_all()
             if not _on_job_thread(job):
-                job.cond.wait_for(lambda: (job.frames_seen >= target and job.parked) or job.should_stop()
-                                  or job.finished.is_set(), wait_s)
+                job.cond.wait_for(
+                    lambda: (
+                        (job.frames_seen >= target and job.parked)
+                        or job.should_stop()
+                        or job.finished.is_set()
+                    ),
+                    wait_s,
+                )
         return self.get(job_id)
 
     def set_pace(self, job_id: str, pace_fps: float) -> JobSnapshot:
@@ -481,8 +563,10 @@ class JobRunner:
             status = "queued" if not job.started else "ending"
             raise ConflictError(f"cannot {action} job {job_id}: it is {status}, not running")
         if job.executor is not None:
-            raise ConflictError(f"cannot {action} job {job_id}: it runs on the {job.executor.name} "
-                                "executor; pause, step and pace apply to paced or looping jobs")
+            raise ConflictError(
+                f"cannot {action} job {job_id}: it runs on the {job.executor.name} "
+                "executor; pause, step and pace apply to paced or looping jobs"
+            )
         return job
 
     def _forget(self, job: _LiveJob) -> None:
@@ -497,20 +581,31 @@ class JobRunner:
             job = self._live.get(record.job_id)
         live = job is not None and record.status == "running"
         return JobSnapshot(
-            job_id=record.job_id, status=record.status, video_id=record.video_id,
-            video_name=record.video_name, sample=record.sample, preset=record.preset,
+            job_id=record.job_id,
+            status=record.status,
+            video_id=record.video_id,
+            video_name=record.video_name,
+            sample=record.sample,
+            preset=record.preset,
             params=job.feed.current.to_dict() if job is not None else record.params,
-            init=record.init, pace_fps=job.pace_fps if job is not None else record.pace_fps,
-            loop=record.loop, paused=bool(live and job is not None and job.paused),
+            init=record.init,
+            pace_fps=job.pace_fps if job is not None else record.pace_fps,
+            loop=record.loop,
+            paused=bool(live and job is not None and job.paused),
             frames_done=job.frames_done if live and job is not None else record.frames_done,
             frames_total=record.frames_total,
             fps=round(job.fps, 2) if live and job is not None else record.fps,
             passes=job.passes if live and job is not None else record.passes,
-            error=record.error, created_at=record.created_at, started_at=record.started_at,
-            finished_at=record.finished_at, has_results=record.results_file is not None,
-            results_complete=record.results_complete, detections_name=record.detections_name,
-            runs_on=self._executor.name if self._executor is not None and job is not None
-            and self._on_executor(job) else "server",
+            error=record.error,
+            created_at=record.created_at,
+            started_at=record.started_at,
+            finished_at=record.finished_at,
+            has_results=record.results_file is not None,
+            results_complete=record.results_complete,
+            detections_name=record.detections_name,
+            runs_on=self._executor.name
+            if self._executor is not None and job is not None and self._on_executor(job)
+            else "server",
         )
 
     def _notify(self, job_id: str) -> None:
@@ -544,8 +639,12 @@ class JobRunner:
                     self._run(job)
             except Exception:  # the runner's own bug; the job still must not stay 'running'
                 log.exception("job %s crashed the runner", job_id)
-                self._store.update_job(job_id, status="failed", error="internal error in the job runner",
-                                       finished_at=utc_now())
+                self._store.update_job(
+                    job_id,
+                    status="failed",
+                    error="internal error in the job runner",
+                    finished_at=utc_now(),
+                )
             finally:
                 self._forget(job)
                 self._notify(job_id)
@@ -553,8 +652,9 @@ class JobRunner:
     def _run(self, job: _LiveJob) -> None:
         from core.results import ResultsBuilder, track_frames
 
-        if not self._store.update_job(job.job_id, only_if_status=("queued",), status="running",
-                                      started_at=utc_now()):
+        if not self._store.update_job(
+            job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
+        ):
             return
         job.started = True
         job.thread_id = threading.get_ident()
@@ -569,14 +669,25 @@ class JobRunner:
             while True:
                 params = job.feed.current
                 with job.cond:
-                    job.mirror = ResultsBuilder({**source.info.to_dict(), "name": job.entry.name}, params,
-                                                job.init_xywh, start_frame=job.start_frame)
+                    job.mirror = ResultsBuilder(
+                        {**source.info.to_dict(), "name": job.entry.name},
+                        params,
+                        job.init_xywh,
+                        start_frame=job.start_frame,
+                    )
                     job.mirror_params = params
                 job.frames_done = 0
                 job.last_release = job.last_frame_at = time.monotonic()
-                doc = track_frames(source, params, init_xywh=job.init_xywh, feed=job.feed,
-                                   start_frame=job.start_frame, detections=detections,
-                                   on_frame=self._frame_hook(job), should_stop=job.should_stop)
+                doc = track_frames(
+                    source,
+                    params,
+                    init_xywh=job.init_xywh,
+                    feed=job.feed,
+                    start_frame=job.start_frame,
+                    detections=detections,
+                    on_frame=self._frame_hook(job),
+                    should_stop=job.should_stop,
+                )
                 # The clip as the client named it (an upload's file name), not the stored file's.
                 doc["video"]["name"] = job.entry.name
                 if job.should_stop():
@@ -616,31 +727,53 @@ class JobRunner:
             self._store.save_results(job.job_id, doc)  # partial: the core says complete: false
         frames_done = job.frames_done
         self._store.update_job(
-            job.job_id, status=status, error=error, finished_at=utc_now(), frames_done=frames_done,
-            fps=round(self._final_fps(doc, job), 2), passes=job.passes,
+            job.job_id,
+            status=status,
+            error=error,
+            finished_at=utc_now(),
+            frames_done=frames_done,
+            fps=round(self._final_fps(doc, job), 2),
+            passes=job.passes,
             params=job.feed.current.to_dict(),
         )
-        log.info("job %s %s after %d frames%s", job.job_id, status, frames_done,
-                 f": {error}" if error else "")
+        log.info(
+            "job %s %s after %d frames%s",
+            job.job_id,
+            status,
+            frames_done,
+            f": {error}" if error else "",
+        )
 
     def _on_executor(self, job: _LiveJob) -> bool:
-        return (self._executor is not None and not job.loop and job.pace_fps == 0
-                and job.start_frame == 0 and job.pause_after is None and not job.schedule)
+        return (
+            self._executor is not None
+            and not job.loop
+            and job.pace_fps == 0
+            and job.start_frame == 0
+            and job.pause_after is None
+            and not job.schedule
+        )
 
     def _run_on_executor(self, job: _LiveJob) -> None:
         """Run `job` on the executor: its events update progress and the results so far."""
         executor = self._executor
         assert executor is not None
-        if not self._store.update_job(job.job_id, only_if_status=("queued",), status="running",
-                                      started_at=utc_now()):
+        if not self._store.update_job(
+            job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
+        ):
             return
         job.started = True
         self._notify(job.job_id)
         params = job.feed.current
         doc: dict[str, Any] | None = None
         error: str | None = None
-        info = {"name": job.entry.name, "frames": job.entry.frames, "width": job.entry.width,
-                "height": job.entry.height, "fps": job.entry.fps}
+        info = {
+            "name": job.entry.name,
+            "frames": job.entry.frames,
+            "width": job.entry.width,
+            "height": job.entry.height,
+            "fps": job.entry.fps,
+        }
         flush_s = self._settings.progress_flush_s
 
         def on_event(event: dict[str, Any]) -> None:
@@ -649,8 +782,13 @@ class JobRunner:
                     job.attempts += 1
                     job.mirror = EventMirror(info, params, job.init_xywh)
                     job.frames_done = 0
-                log.info("job %s attempt %d started on %s (pid %s)", job.job_id, job.attempts,
-                         event.get("worker") or event.get("host"), event.get("pid"))
+                log.info(
+                    "job %s attempt %d started on %s (pid %s)",
+                    job.job_id,
+                    job.attempts,
+                    event.get("worker") or event.get("host"),
+                    event.get("pid"),
+                )
             elif event.get("type") == "progress" and job.mirror is not None:
                 with job.cond:
                     job.mirror.add_event(event)
@@ -659,18 +797,27 @@ class JobRunner:
                 now = time.monotonic()
                 if now - job.last_flush >= flush_s:
                     job.last_flush = now
-                    self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2))
+                    self._store.update_job(
+                        job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2)
+                    )
 
         try:
             detections_text = None
             if job.detections_path is not None:
                 detections_text = _read_text(job.detections_path, job.detections_name)
-            spec = JobSpec(job.job_id, executor.video_ref(job.entry.path, job.entry.name),
-                           params.to_dict(), job.init_xywh, detections_text=detections_text,
-                           detections_name=job.detections_name)
+            spec = JobSpec(
+                job.job_id,
+                executor.video_ref(job.entry.path, job.entry.name),
+                params.to_dict(),
+                job.init_xywh,
+                detections_text=detections_text,
+                detections_name=job.detections_name,
+            )
             with job.cond:
                 job.executor = executor
-            log.info("job %s started on %s (%s executor)", job.job_id, job.entry.name, executor.name)
+            log.info(
+                "job %s started on %s (%s executor)", job.job_id, job.entry.name, executor.name
+            )
             doc = executor.run(spec, on_event, cancelled=job.should_stop)
             if not doc.get("complete", True) and job.stop_reason is None:
                 error = str(doc.get("stopped_reason") or "the video ended early")
@@ -692,12 +839,23 @@ class JobRunner:
             self._store.save_results(job.job_id, doc)
             job.frames_done = int(doc.get("frames_done", job.frames_done))
         self._store.update_job(
-            job.job_id, status=status, error=error, finished_at=utc_now(), frames_done=job.frames_done,
+            job.job_id,
+            status=status,
+            error=error,
+            finished_at=utc_now(),
+            frames_done=job.frames_done,
             fps=round(float((doc or {}).get("timing", {}).get("frames_per_second", job.fps)), 2),
-            passes=job.passes, params=job.feed.current.to_dict(),
+            passes=job.passes,
+            params=job.feed.current.to_dict(),
         )
-        log.info("job %s %s after %d frames on %d attempt(s)%s", job.job_id, status, job.frames_done,
-                 job.attempts, f": {error}" if error else "")
+        log.info(
+            "job %s %s after %d frames on %d attempt(s)%s",
+            job.job_id,
+            status,
+            job.frames_done,
+            job.attempts,
+            f": {error}" if error else "",
+        )
 
     @staticmethod
     def _read_detections(job: _LiveJob) -> DetectionTable | None:
@@ -738,7 +896,9 @@ class JobRunner:
             job.last_frame_at, job.parked_s = now, 0.0
             if elapsed > 0:
                 rate = 1.0 / elapsed
-                job.fps = rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
+                job.fps = (
+                    rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
+                )
             with job.cond:
                 job.frames_done = update.index + 1
                 job.frames_seen += 1
@@ -752,8 +912,12 @@ class JobRunner:
                     log.exception("frame subscriber of job %s failed", job.job_id)
             if now - job.last_flush >= flush_s:
                 job.last_flush = now
-                self._store.update_job(job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2),
-                                       passes=job.passes)
+                self._store.update_job(
+                    job.job_id,
+                    frames_done=job.frames_done,
+                    fps=round(job.fps, 2),
+                    passes=job.passes,
+                )
             scheduled = job.schedule.get(update.index + 1)
             if scheduled:  # taken by the tracker before the next frame: applies from it
                 job.feed.post(scheduled)
@@ -778,7 +942,9 @@ class JobRunner:
                 job.parked = True
                 job.cond.notify_all()
                 parked_at = time.monotonic()
-                job.cond.wait_for(lambda: not job.paused or job.step_credits > 0 or job.should_stop())
+                job.cond.wait_for(
+                    lambda: not job.paused or job.step_credits > 0 or job.should_stop()
+                )
                 job.parked = False
                 job.parked_s += time.monotonic() - parked_at
                 if job.paused and job.step_credits > 0:
@@ -791,8 +957,9 @@ def _read_text(path: Path, name: str | None) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except OSError as error:
-        raise OSError(f"cannot read the job's detections {name or path.name}: "
-                      f"{error.strerror or error}") from None
+        raise OSError(
+            f"cannot read the job's detections {name or path.name}: {error.strerror or error}"
+        ) from None
 
 
 def _on_job_thread(job: _LiveJob) -> bool:
@@ -803,7 +970,10 @@ def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) 
     """The first window must have a positive size and lie inside the frame."""
     x, y, w, h = init_xywh
     if w < 1 or h < 1:
-        raise InvalidRequestError(f"init [x, y, w, h] must have w and h >= 1 px, got {list(init_xywh)}")
+        raise InvalidRequestError(
+            f"init [x, y, w, h] must have w and h >= 1 px, got {list(init_xywh)}"
+        )
     if x < 0 or y < 0 or x + w > entry.width or y + h > entry.height:
         raise InvalidRequestError(
-            f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got {list(init_xywh)}")
+            f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got {list(init_xywh)}"
+        )

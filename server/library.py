@@ -28,8 +28,22 @@ from .uploads import display_name, drain_body, receive_upload
 log = logging.getLogger(__name__)
 
 SAMPLE_PREFIX = "sample:"
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".ogv",
-                  ".flv", ".mjpeg", ".mjpg", ".y4m")
+VIDEO_SUFFIXES = (
+    ".mp4",
+    ".avi",
+    ".mov",
+    ".mkv",
+    ".webm",
+    ".m4v",
+    ".mpg",
+    ".mpeg",
+    ".wmv",
+    ".ogv",
+    ".flv",
+    ".mjpeg",
+    ".mjpg",
+    ".y4m",
+)
 
 
 @dataclass(frozen=True)
@@ -64,12 +78,16 @@ class Library:
         self._lock = threading.Lock()
         self._sample_cache: dict[Path, tuple[tuple[int, int], _Probe]] = {}
         self._uploads_in_progress = 0
-        self.decode_budget = DecodeBudget(settings.decode_memory_bytes,
-                                          retry_after_s=settings.upload_retry_after_s)
+        self.decode_budget = DecodeBudget(
+            settings.decode_memory_bytes, retry_after_s=settings.upload_retry_after_s
+        )
         # Frames of video files are decoded in this child process (started at first use).
-        self._frame_worker = FrameWorker(limits=settings.media_limits, budget=self.decode_budget,
-                                         timeout_s=settings.decode_timeout_s,
-                                         fault_file=settings.decode_fault_file)
+        self._frame_worker = FrameWorker(
+            limits=settings.media_limits,
+            budget=self.decode_budget,
+            timeout_s=settings.decode_timeout_s,
+            fault_file=settings.decode_fault_file,
+        )
         settings.videos_dir.mkdir(parents=True, exist_ok=True)
 
     def remove_orphan_files(self) -> list[str]:
@@ -92,7 +110,9 @@ class Library:
         found: dict[str, Path] = {}
         if not root.is_dir():
             return found
-        for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        for folder in sorted(
+            p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")
+        ):
             preferred = [folder / f"video{suffix}" for suffix in VIDEO_SUFFIXES]
             others = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES)
             video = next((p for p in preferred + others if p.is_file()), None)
@@ -139,9 +159,16 @@ class Library:
     @staticmethod
     def _sample_entry(name: str, path: Path, probe: _Probe) -> VideoEntry:
         return VideoEntry(
-            video_id=SAMPLE_PREFIX + name, name=name, frames=probe.frames, width=probe.width,
-            height=probe.height, fps=probe.fps, sample=True, path=path,
-            size_bytes=path.stat().st_size, has_ground_truth=(path.parent / "gt" / "gt.txt").is_file(),
+            video_id=SAMPLE_PREFIX + name,
+            name=name,
+            frames=probe.frames,
+            width=probe.width,
+            height=probe.height,
+            fps=probe.fps,
+            sample=True,
+            path=path,
+            size_bytes=path.stat().st_size,
+            has_ground_truth=(path.parent / "gt" / "gt.txt").is_file(),
         )
 
     # Lookup ---------------------------------------------------------------------------
@@ -149,7 +176,7 @@ class Library:
     def get(self, video_id: str) -> VideoEntry:
         if video_id.startswith(SAMPLE_PREFIX):
             try:
-                return self.sample(video_id[len(SAMPLE_PREFIX):])
+                return self.sample(video_id[len(SAMPLE_PREFIX) :])
             except NotFoundError:
                 raise NotFoundError(f"no video with id {video_id!r}") from None
         record = self._store.get_video(video_id)
@@ -162,10 +189,16 @@ class Library:
 
     def _upload_entry(self, record: VideoRecord) -> VideoEntry:
         return VideoEntry(
-            video_id=record.video_id, name=record.name, frames=record.frames, width=record.width,
-            height=record.height, fps=record.fps, sample=False,
+            video_id=record.video_id,
+            name=record.name,
+            frames=record.frames,
+            width=record.width,
+            height=record.height,
+            fps=record.fps,
+            sample=False,
             path=self._settings.videos_dir / Path(record.filename).name,
-            size_bytes=record.size_bytes, created_at=record.created_at,
+            size_bytes=record.size_bytes,
+            created_at=record.created_at,
         )
 
     def delete(self, video_id: str) -> None:
@@ -190,11 +223,14 @@ class Library:
             raise NotFoundError(f"frame index must be in [0, {entry.frames - 1}], got {index}")
         try:
             if entry.path.is_file():
-                return self._frame_worker.jpeg(entry.path, index, width=entry.width, height=entry.height,
-                                               quality=quality)
+                return self._frame_worker.jpeg(
+                    entry.path, index, width=entry.width, height=entry.height, quality=quality
+                )
             frame = self.open(entry).read(index)  # a folder of image files
         except VideoError as error:
-            raise NotFoundError(f"frame {index} of {video_id!r} cannot be decoded: {error}") from None
+            raise NotFoundError(
+                f"frame {index} of {video_id!r} cannot be decoded: {error}"
+            ) from None
         ok, encoded = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
         if not ok:
             raise NotFoundError(f"frame {index} of {video_id!r} cannot be encoded as JPEG")
@@ -209,17 +245,20 @@ class Library:
         settings = self._settings
         if self._uploads_in_progress >= settings.max_concurrent_uploads:
             await drain_body(request, max_bytes=settings.max_upload_bytes)
-            raise BusyError(f"{self._uploads_in_progress} uploads are in progress, the most taken at "
-                            f"once; retry in {settings.upload_retry_after_s} s",
-                            retry_after_s=settings.upload_retry_after_s)
+            raise BusyError(
+                f"{self._uploads_in_progress} uploads are in progress, the most taken at "
+                f"once; retry in {settings.upload_retry_after_s} s",
+                retry_after_s=settings.upload_retry_after_s,
+            )
         # Counted on the event loop's thread only, so no lock.
         self._uploads_in_progress += 1
         video_id = uuid.uuid4().hex
         part = settings.videos_dir / f"{video_id}.part"
         try:
             received = await receive_upload(request, part, max_bytes=settings.max_upload_bytes)
-            return await run_in_threadpool(self._accept, video_id, received.path, received.client_name,
-                                           received.size_bytes)
+            return await run_in_threadpool(
+                self._accept, video_id, received.path, received.client_name, received.size_bytes
+            )
         finally:
             self._uploads_in_progress -= 1
             with contextlib.suppress(FileNotFoundError):
@@ -227,23 +266,42 @@ class Library:
 
     def _accept(self, video_id: str, part: Path, client_name: str, size_bytes: int) -> VideoEntry:
         settings = self._settings
-        decoder = DecoderProcess(limits=settings.media_limits, budget=self.decode_budget,
-                                 timeout_s=settings.decode_timeout_s, fault_file=settings.decode_fault_file)
+        decoder = DecoderProcess(
+            limits=settings.media_limits,
+            budget=self.decode_budget,
+            timeout_s=settings.decode_timeout_s,
+            fault_file=settings.decode_fault_file,
+        )
         probe = decoder.probe(part)
         name = display_name(client_name)
         suffix = Path(name).suffix.lower()
         filename = video_id + (suffix if suffix in VIDEO_SUFFIXES else ".video")
         final = settings.videos_dir / filename
         part.replace(final)
-        record = VideoRecord(video_id, name, filename, probe.frames, probe.width, probe.height,
-                             probe.fps, size_bytes, utc_now())
+        record = VideoRecord(
+            video_id,
+            name,
+            filename,
+            probe.frames,
+            probe.width,
+            probe.height,
+            probe.fps,
+            size_bytes,
+            utc_now(),
+        )
         try:
             self._store.add_video(record)
         except BaseException:
             final.unlink(missing_ok=True)
             raise
-        log.info("upload %s accepted: %s, %d frames %dx%d", video_id, name, probe.frames,
-                 probe.width, probe.height)
+        log.info(
+            "upload %s accepted: %s, %d frames %dx%d",
+            video_id,
+            name,
+            probe.frames,
+            probe.width,
+            probe.height,
+        )
         return self._upload_entry(record)
 
 

@@ -33,21 +33,31 @@ class MediaLimits:
     def check(self, info: ContainerInfo) -> None:
         """Raise InvalidRequestError (422) naming the first limit `info` exceeds."""
         if info.width > self.max_width or info.height > self.max_height:
-            raise InvalidRequestError(f"video is {info.width}x{info.height}; the largest accepted is "
-                                      f"{self.max_width}x{self.max_height}")
+            raise InvalidRequestError(
+                f"video is {info.width}x{info.height}; the largest accepted is "
+                f"{self.max_width}x{self.max_height}"
+            )
         if info.pixels > self.max_pixels:
-            raise InvalidRequestError(f"video frames have {info.pixels} pixels ({info.width}x{info.height}); "
-                                      f"the most accepted is {self.max_pixels}")
+            raise InvalidRequestError(
+                f"video frames have {info.pixels} pixels ({info.width}x{info.height}); "
+                f"the most accepted is {self.max_pixels}"
+            )
         if info.frames > self.max_frames:
-            raise InvalidRequestError(f"video has {info.frames} frames by its container's count; more "
-                                      f"than {self.max_frames} frames are not accepted")
+            raise InvalidRequestError(
+                f"video has {info.frames} frames by its container's count; more "
+                f"than {self.max_frames} frames are not accepted"
+            )
         if not 0 < info.fps <= self.max_fps:
-            raise InvalidRequestError(f"video frame rate must be in (0, {self.max_fps:g}] fps, the "
-                                      f"container states {info.fps:g}")
+            raise InvalidRequestError(
+                f"video frame rate must be in (0, {self.max_fps:g}] fps, the "
+                f"container states {info.fps:g}"
+            )
         duration_s = info.frames / info.fps
         if duration_s > self.max_duration_s:
-            raise InvalidRequestError(f"video lasts {duration_s:.0f} s ({info.frames} frames at "
-                                      f"{info.fps:g} fps); the longest accepted is {self.max_duration_s:.0f} s")
+            raise InvalidRequestError(
+                f"video lasts {duration_s:.0f} s ({info.frames} frames at "
+                f"{info.fps:g} fps); the longest accepted is {self.max_duration_s:.0f} s"
+            )
 
     @property
     def address_space_bytes(self) -> int:

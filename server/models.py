@@ -48,8 +48,12 @@ class ParamsCatalog(BaseModel):
         preset_values = {name: preset.to_dict() for name, preset in PRESETS.items()}
         params = [
             ParamInfo(
-                name=spec.name, type=spec.kind.__name__, description=spec.description,  # type: ignore[arg-type]
-                unit=spec.unit, minimum=spec.minimum, maximum=spec.maximum,
+                name=spec.name,
+                type=spec.kind.__name__,
+                description=spec.description,  # type: ignore[arg-type]
+                unit=spec.unit,
+                minimum=spec.minimum,
+                maximum=spec.maximum,
                 choices=list(spec.choices) if spec.choices is not None else None,
                 range=spec.range_text(),
                 presets={name: values[spec.name] for name, values in preset_values.items()},
@@ -73,8 +77,15 @@ class SamplePublic(BaseModel):
 
     @classmethod
     def of(cls, entry: VideoEntry) -> SamplePublic:
-        return cls(name=entry.name, video_id=entry.video_id, frames=entry.frames, width=entry.width,
-                   height=entry.height, fps=entry.fps, has_ground_truth=entry.has_ground_truth)
+        return cls(
+            name=entry.name,
+            video_id=entry.video_id,
+            frames=entry.frames,
+            width=entry.width,
+            height=entry.height,
+            fps=entry.fps,
+            has_ground_truth=entry.has_ground_truth,
+        )
 
 
 class VideoPublic(BaseModel):
@@ -90,9 +101,17 @@ class VideoPublic(BaseModel):
 
     @classmethod
     def of(cls, entry: VideoEntry) -> VideoPublic:
-        return cls(video_id=entry.video_id, name=entry.name, frames=entry.frames, width=entry.width,
-                   height=entry.height, fps=entry.fps, sample=entry.sample,
-                   size_bytes=entry.size_bytes, created_at=entry.created_at)
+        return cls(
+            video_id=entry.video_id,
+            name=entry.name,
+            frames=entry.frames,
+            width=entry.width,
+            height=entry.height,
+            fps=entry.fps,
+            sample=entry.sample,
+            size_bytes=entry.size_bytes,
+            created_at=entry.created_at,
+        )
 
 
 # Jobs ---------------------------------------------------------------------------------
@@ -103,20 +122,35 @@ class JobCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    video_id: str | None = Field(default=None, description="an uploaded video's id, or 'sample:<name>'")
+    video_id: str | None = Field(
+        default=None, description="an uploaded video's id, or 'sample:<name>'"
+    )
     sample: str | None = Field(default=None, description="a sample's name, see GET /api/samples")
-    params: dict[str, Any] = Field(default_factory=dict, description="parameter overrides, see GET /api/params")
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="parameter overrides, see GET /api/params"
+    )
     preset: str = Field(default="default", description="the preset that `params` override")
-    init: list[float] | None = Field(default=None, min_length=4, max_length=4,
-                                     description="[x, y, w, h]: track this window from frame 0 "
-                                                 "(single target); without it moving objects are "
-                                                 "detected and all tracked")
-    pace_fps: float = Field(default=0.0, ge=0, le=1000,
-                            description="hold the job to this many frames per second (0 = as fast as possible)")
+    init: list[float] | None = Field(
+        default=None,
+        min_length=4,
+        max_length=4,
+        description="[x, y, w, h]: track this window from frame 0 "
+        "(single target); without it moving objects are "
+        "detected and all tracked",
+    )
+    pace_fps: float = Field(
+        default=0.0,
+        ge=0,
+        le=1000,
+        description="hold the job to this many frames per second (0 = as fast as possible)",
+    )
     loop: bool = Field(default=False, description="rerun the clip until the job is cancelled")
-    start_frame: int = Field(default=0, ge=0,
-                             description="skip to this frame (0-based) and track from it; `init` is then "
-                                         "the box on that frame. Results keep the video's frame numbers")
+    start_frame: int = Field(
+        default=0,
+        ge=0,
+        description="skip to this frame (0-based) and track from it; `init` is then "
+        "the box on that frame. Results keep the video's frame numbers",
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> JobCreate:
@@ -154,19 +188,38 @@ class JobPublic(BaseModel):
     @classmethod
     def of(cls, job: JobSnapshot) -> JobPublic:
         return cls(
-            job_id=job.job_id, status=job.status, progress=round(job.progress, 4),  # type: ignore[arg-type]
-            frames_done=job.frames_done, frames_total=job.frames_total, fps=job.fps, error=job.error,
-            created_at=job.created_at, started_at=job.started_at, finished_at=job.finished_at,
-            video_id=job.video_id, video_name=job.video_name, sample=job.sample, preset=job.preset,
-            params=job.params, init=job.init, pace_fps=job.pace_fps, loop=job.loop, paused=job.paused,
-            passes=job.passes, has_results=job.has_results, results_complete=job.results_complete,
-            has_detections=job.has_detections, detections_name=job.detections_name,
+            job_id=job.job_id,
+            status=job.status,
+            progress=round(job.progress, 4),  # type: ignore[arg-type]
+            frames_done=job.frames_done,
+            frames_total=job.frames_total,
+            fps=job.fps,
+            error=job.error,
+            created_at=job.created_at,
+            started_at=job.started_at,
+            finished_at=job.finished_at,
+            video_id=job.video_id,
+            video_name=job.video_name,
+            sample=job.sample,
+            preset=job.preset,
+            params=job.params,
+            init=job.init,
+            pace_fps=job.pace_fps,
+            loop=job.loop,
+            paused=job.paused,
+            passes=job.passes,
+            has_results=job.has_results,
+            results_complete=job.results_complete,
+            has_detections=job.has_detections,
+            detections_name=job.detections_name,
         )
 
 
 class ParamsUpdated(BaseModel):
     job_id: str
-    params: dict[str, Any] = Field(description="the full parameter set the job uses from its next frame")
+    params: dict[str, Any] = Field(
+        description="the full parameter set the job uses from its next frame"
+    )
     applies_from: Literal["next frame"] = "next frame"
 
 
@@ -181,8 +234,9 @@ class PacePatch(BaseModel):
 
 class TrackBox(BaseModel):
     id: int
-    box: list[float] = Field(min_length=4, max_length=4,
-                             description="[x, y, w, h] in pixels, (x, y) the top-left corner")
+    box: list[float] = Field(
+        min_length=4, max_length=4, description="[x, y, w, h] in pixels, (x, y) the top-left corner"
+    )
     fitness: float
     state: Literal["tracked", "lost"] = Field(description="only 'tracked' boxes count as output")
 
@@ -229,10 +283,14 @@ class ResultsDocument(BaseModel):
     tracks: list[TrackSpan]
     timing: Timing
     frames_done: int | None = None
-    complete: bool = Field(True, description="false when the run stopped early (cancelled, failed, stopped)")
+    complete: bool = Field(
+        True, description="false when the run stopped early (cancelled, failed, stopped)"
+    )
     stopped_reason: str | None = None
     passes: int | None = Field(None, description="completed passes, for looping jobs")
-    in_progress: bool | None = Field(None, description="true for the results so far of a running job")
+    in_progress: bool | None = Field(
+        None, description="true for the results so far of a running job"
+    )
 
 
 class ViewerPublic(BaseModel):

@@ -43,7 +43,8 @@ def _fail(message: str) -> int:
 def _bind(host: str, port: int) -> socket.socket:
     """A listening socket on host:port (raises OSError, e.g. EADDRINUSE)."""
     family, kind, proto, _, address = socket.getaddrinfo(
-        host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
+        host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+    )[0]
     sock = socket.socket(family, kind, proto)
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -62,7 +63,9 @@ def _port_problem(host: str, port: int, what: str, flag: str, error: OSError) ->
     if error.errno == errno.EADDRINUSE:
         return f"{what} port {port} on {host} is already in use; stop the other server or choose another with {flag}"
     if error.errno == errno.EACCES:
-        return f"{what} port {port} on {host} needs privileges; choose a port above 1023 with {flag}"
+        return (
+            f"{what} port {port} on {host} needs privileges; choose a port above 1023 with {flag}"
+        )
     return f"cannot listen on {host}:{port} for the {what}: {error.strerror or error}"
 
 
@@ -72,28 +75,45 @@ def _engine_unreachable(address: str, timeout_s: float = 5.0) -> str | None:
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
     except OSError as error:
-        return (f"cannot reach the Dask scheduler at {address}: {error.strerror or error}; "
-                "start one with `dask scheduler --host 127.0.0.1` or choose --engine local")
+        return (
+            f"cannot reach the Dask scheduler at {address}: {error.strerror or error}; "
+            "start one with `dask scheduler --host 127.0.0.1` or choose --engine local"
+        )
     return None
 
 
-def build_settings(args: argparse.Namespace, environ: dict[str, str] | os._Environ[str]) -> Settings:
+def build_settings(
+    args: argparse.Namespace, environ: dict[str, str] | os._Environ[str]
+) -> Settings:
     token = args.token or environ.get(TOKEN_ENV) or None
-    data_dir = Path(args.data_dir).expanduser() if args.data_dir else default_data_dir(dict(environ))
+    data_dir = (
+        Path(args.data_dir).expanduser() if args.data_dir else default_data_dir(dict(environ))
+    )
     width, sep, height = args.max_video_size.lower().partition("x")
     if not sep or not width.isdigit() or not height.isdigit():
         raise ValueError(f"--max-video-size must be WIDTHxHEIGHT, got {args.max_video_size!r}")
     fault_file = environ.get(DECODE_FAULT_ENV) or None
     return Settings(
-        host=args.host, port=args.port, viewer_port=args.viewer_port, data_dir=data_dir,
-        workers=args.workers, max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
+        host=args.host,
+        port=args.port,
+        viewer_port=args.viewer_port,
+        data_dir=data_dir,
+        workers=args.workers,
+        max_upload_bytes=max(1, int(args.max_upload_mb * 1024 * 1024)),
         max_detections_bytes=max(1, int(args.max_detections_mb * 1024 * 1024)),
-        token=token, demo=not args.no_demo, viewer=not args.no_viewer,
-        engine=args.engine, local_jobs=args.local_jobs, max_attempts=args.max_attempts,
+        token=token,
+        demo=not args.no_demo,
+        viewer=not args.no_viewer,
+        engine=args.engine,
+        local_jobs=args.local_jobs,
+        max_attempts=args.max_attempts,
         shared_dir=Path(args.shared_dir).expanduser() if args.shared_dir else None,
         inline_video_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)),
-        max_video_width=int(width), max_video_height=int(height), max_video_pixels=args.max_video_pixels,
-        max_video_frames=args.max_video_frames, max_video_duration_s=args.max_video_duration_s,
+        max_video_width=int(width),
+        max_video_height=int(height),
+        max_video_pixels=args.max_video_pixels,
+        max_video_frames=args.max_video_frames,
+        max_video_duration_s=args.max_video_duration_s,
         decode_memory_bytes=max(1, int(args.decode_memory_mb * 1024 * 1024)),
         decode_fault_file=Path(fault_file) if fault_file else None,
     )
@@ -108,10 +128,17 @@ def uvicorn_config(app: Any, settings: Settings, *, port: int) -> uvicorn.Config
     from .http_protocol import head_timeout_protocol
 
     return uvicorn.Config(
-        app, host=settings.host, port=port, lifespan="on", log_config=None, access_log=False,
-        ws_max_size=64 * 1024 * 1024, timeout_graceful_shutdown=5,
+        app,
+        host=settings.host,
+        port=port,
+        lifespan="on",
+        log_config=None,
+        access_log=False,
+        ws_max_size=64 * 1024 * 1024,
+        timeout_graceful_shutdown=5,
         http=head_timeout_protocol(settings.request_head_timeout_s),
-        limit_concurrency=settings.max_connections, timeout_keep_alive=settings.keep_alive_s,
+        limit_concurrency=settings.max_connections,
+        timeout_keep_alive=settings.keep_alive_s,
         h11_max_incomplete_event_size=settings.max_request_head_bytes,
     )
 
@@ -122,13 +149,17 @@ def run_serve(args: argparse.Namespace) -> int:
     except ValueError as error:
         return _fail(str(error))
     if not is_loopback(settings.host) and not settings.token:
-        return _fail(f"listening on {settings.host} (not loopback) needs an access token: "
-                     f"pass --token TOKEN or set {TOKEN_ENV}; clients then send "
-                     "'Authorization: Bearer TOKEN'")
+        return _fail(
+            f"listening on {settings.host} (not loopback) needs an access token: "
+            f"pass --token TOKEN or set {TOKEN_ENV}; clients then send "
+            "'Authorization: Bearer TOKEN'"
+        )
     try:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        return _fail(f"cannot create the data folder {settings.data_dir}: {error.strerror or error}")
+        return _fail(
+            f"cannot create the data folder {settings.data_dir}: {error.strerror or error}"
+        )
 
     if settings.engine not in ("local", "dask"):
         problem = _engine_unreachable(settings.engine)
@@ -144,9 +175,13 @@ def run_serve(args: argparse.Namespace) -> int:
             _bind(settings.host, settings.viewer_port).close()
         except OSError as error:
             sock.close()
-            return _fail(_port_problem(settings.host, settings.viewer_port, "viewer", "--viewer-port", error))
+            return _fail(
+                _port_problem(settings.host, settings.viewer_port, "viewer", "--viewer-port", error)
+            )
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
     import uvicorn
 
     from .app import create_app
@@ -160,8 +195,15 @@ def run_serve(args: argparse.Namespace) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
-    log.info("psotrack %s: web UI http://%s:%d/  API docs http://%s:%d/docs  data %s",
-             app.version, shown, config.port, shown, config.port, settings.data_dir)
+    log.info(
+        "psotrack %s: web UI http://%s:%d/  API docs http://%s:%d/docs  data %s",
+        app.version,
+        shown,
+        config.port,
+        shown,
+        config.port,
+        settings.data_dir,
+    )
     try:
         # uvicorn handles SIGINT/SIGTERM itself (graceful shutdown, then the lifespan stops the
         # jobs and the viewer) and re-raises the signal afterwards; that lands here.

@@ -41,7 +41,9 @@ def check_engine(engine: str) -> str:
     scheme, sep, rest = engine.partition("://")
     host, _, port = rest.rpartition(":")
     if not sep or scheme not in ("tcp", "tls") or not host or not port.isdigit():
-        raise ValueError(f"engine must be 'local', 'dask' or tcp://HOST:PORT (or tls://), got {engine!r}")
+        raise ValueError(
+            f"engine must be 'local', 'dask' or tcp://HOST:PORT (or tls://), got {engine!r}"
+        )
     return engine
 
 
@@ -129,25 +131,43 @@ class Settings:
             raise ValueError(f"max_attempts must be at least 1, got {self.max_attempts}")
         if self.workers < 1:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
-        for name in ("max_upload_bytes", "max_detections_bytes", "max_video_width", "max_video_height",
-                     "max_video_pixels", "max_video_frames", "max_video_duration_s", "decode_memory_bytes",
-                     "decode_timeout_s"):
+        for name in (
+            "max_upload_bytes",
+            "max_detections_bytes",
+            "max_video_width",
+            "max_video_height",
+            "max_video_pixels",
+            "max_video_frames",
+            "max_video_duration_s",
+            "decode_memory_bytes",
+            "decode_timeout_s",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("port", "viewer_port"):
             value = getattr(self, name)
             if not 0 <= value <= 65535:
                 raise ValueError(f"{name} must be in [0, 65535], got {value}")
-        for name in ("max_concurrent_uploads", "upload_retry_after_s", "max_connections", "keep_alive_s",
-                     "max_request_head_bytes", "request_head_timeout_s"):
+        for name in (
+            "max_concurrent_uploads",
+            "upload_retry_after_s",
+            "max_connections",
+            "keep_alive_s",
+            "max_request_head_bytes",
+            "request_head_timeout_s",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
     @property
     def media_limits(self) -> MediaLimits:
-        return MediaLimits(max_width=self.max_video_width, max_height=self.max_video_height,
-                           max_pixels=self.max_video_pixels, max_frames=self.max_video_frames,
-                           max_duration_s=self.max_video_duration_s)
+        return MediaLimits(
+            max_width=self.max_video_width,
+            max_height=self.max_video_height,
+            max_pixels=self.max_video_pixels,
+            max_frames=self.max_video_frames,
+            max_duration_s=self.max_video_duration_s,
+        )
 
     @property
     def videos_dir(self) -> Path:

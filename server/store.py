@@ -184,8 +184,17 @@ class Store:
         with self._transaction() as conn:
             conn.execute(
                 "INSERT INTO videos VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (record.video_id, record.name, record.filename, record.frames, record.width,
-                 record.height, record.fps, record.size_bytes, record.created_at),
+                (
+                    record.video_id,
+                    record.name,
+                    record.filename,
+                    record.frames,
+                    record.width,
+                    record.height,
+                    record.fps,
+                    record.size_bytes,
+                    record.created_at,
+                ),
             )
 
     def get_video(self, video_id: str) -> VideoRecord | None:
@@ -218,12 +227,15 @@ class Store:
         if status is None:
             rows = self._query("SELECT * FROM jobs ORDER BY created_at DESC, rowid DESC")
         else:
-            rows = self._query("SELECT * FROM jobs WHERE status = ? ORDER BY created_at DESC, rowid DESC",
-                               (status,))
+            rows = self._query(
+                "SELECT * FROM jobs WHERE status = ? ORDER BY created_at DESC, rowid DESC",
+                (status,),
+            )
         return [_row_to_job(row) for row in rows]
 
-    def update_job(self, job_id: str, *, only_if_status: tuple[str, ...] | None = None,
-                   **changes: Any) -> bool:
+    def update_job(
+        self, job_id: str, *, only_if_status: tuple[str, ...] | None = None, **changes: Any
+    ) -> bool:
         """Apply `changes` to one job in one transaction; False if it is missing or in
         another status than `only_if_status`."""
         row = _job_changes_to_row(changes)
@@ -238,8 +250,12 @@ class Store:
     def recover_interrupted(self) -> list[str]:
         """Mark jobs left `queued`/`running` by a stopped server as failed; their ids."""
         with self._transaction() as conn:
-            ids = [row["job_id"] for row in conn.execute(
-                "SELECT job_id FROM jobs WHERE status IN ('queued', 'running')").fetchall()]
+            ids = [
+                row["job_id"]
+                for row in conn.execute(
+                    "SELECT job_id FROM jobs WHERE status IN ('queued', 'running')"
+                ).fetchall()
+            ]
             conn.execute(
                 "UPDATE jobs SET status = 'failed', error = ?, finished_at = ? "
                 "WHERE status IN ('queued', 'running')",
@@ -266,7 +282,9 @@ class Store:
         """Write a job's results document atomically and record it."""
         path = self.results_path(job_id)
         write_json_atomic(path, doc)
-        self.update_job(job_id, results_file=path.name, results_complete=bool(doc.get("complete", True)))
+        self.update_job(
+            job_id, results_file=path.name, results_complete=bool(doc.get("complete", True))
+        )
 
     def load_results(self, job_id: str) -> dict[str, Any] | None:
         job = self.get_job(job_id)

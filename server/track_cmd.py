@@ -61,14 +61,18 @@ def run_track(args: argparse.Namespace) -> int:
     except ValueError as error:
         return _fail(str(error))
     if init is not None and args.detections:
-        return _fail("--detections gives births to multi-target tracking; with --init one window "
-                     "is tracked and nothing is born: give one or the other")
+        return _fail(
+            "--detections gives births to multi-target tracking; with --init one window "
+            "is tracked and nothing is born: give one or the other"
+        )
     detections: DetectionTable | None = None
     if args.detections:
         try:
             detections = read_detections(args.detections)
         except OSError as error:
-            return _fail(f"--detections {args.detections}: cannot read it ({error.strerror or error})")
+            return _fail(
+                f"--detections {args.detections}: cannot read it ({error.strerror or error})"
+            )
         except ValueError as error:
             return _fail(f"--detections: {error}")
     try:
@@ -76,20 +80,34 @@ def run_track(args: argparse.Namespace) -> int:
     except VideoError as error:
         return _fail(str(error))
     info = source.info
-    if init is not None and (init[0] + init[2] <= 0 or init[1] + init[3] <= 0
-                             or init[0] >= info.width or init[1] >= info.height):
+    if init is not None and (
+        init[0] + init[2] <= 0
+        or init[1] + init[3] <= 0
+        or init[0] >= info.width
+        or init[1] >= info.height
+    ):
         return _fail(f"--init box {list(init)} lies outside the {info.width}x{info.height} frame")
     if detections is not None and info.frames and detections.frame_count > info.frames:
-        return _fail(f"--detections {args.detections} has boxes on frame {detections.frame_count} "
-                     f"but {info.name} has {info.frames} frames: is it the file of another sequence?")
+        return _fail(
+            f"--detections {args.detections} has boxes on frame {detections.frame_count} "
+            f"but {info.name} has {info.frames} frames: is it the file of another sequence?"
+        )
     if detections is not None and params.births == "motion":
-        return _fail(f"--detections {args.detections}: detections start tracks only with "
-                     "--set births=detector (or both); this run has births=motion")
+        return _fail(
+            f"--detections {args.detections}: detections start tracks only with "
+            "--set births=detector (or both); this run has births=motion"
+        )
 
     from tqdm import tqdm
 
-    bar = tqdm(total=info.frames or None, unit="frame", disable=args.quiet, file=sys.stderr,
-               desc=info.name, leave=False)
+    bar = tqdm(
+        total=info.frames or None,
+        unit="frame",
+        disable=args.quiet,
+        file=sys.stderr,
+        desc=info.name,
+        leave=False,
+    )
 
     def on_frame(update: FrameUpdate, _frame: Any) -> None:
         bar.update(1)
@@ -110,8 +128,10 @@ def run_track(args: argparse.Namespace) -> int:
     fps = frames / seconds if seconds > 0 else 0.0
     note = "" if doc["complete"] else f" (incomplete: {doc.get('stopped_reason')})"
     boxes = f", {len(detections)} boxes from {args.detections}" if detections is not None else ""
-    print(f"{info.name}: {frames} frames, {len(doc['tracks'])} tracks, {fps:.1f} frames per second "
-          f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}")
+    print(
+        f"{info.name}: {frames} frames, {len(doc['tracks'])} tracks, {fps:.1f} frames per second "
+        f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}"
+    )
     return 0
 
 

@@ -102,7 +102,8 @@ class _PartCollector:
             self.other_bytes += end - start
             if self.other_bytes > _MAX_OTHER_FIELD_BYTES:
                 raise InvalidRequestError(
-                    f"form fields other than '{self.field}' are limited to {_MAX_OTHER_FIELD_BYTES} bytes")
+                    f"form fields other than '{self.field}' are limited to {_MAX_OTHER_FIELD_BYTES} bytes"
+                )
             if self._other is not None:
                 self._other += data[start:end]
             return
@@ -156,7 +157,9 @@ class ReceivedForm:
     fields: dict[str, str]
 
 
-async def receive_form(request: Request, part_path: Path, *, max_bytes: int, field: str) -> ReceivedForm:
+async def receive_form(
+    request: Request, part_path: Path, *, max_bytes: int, field: str
+) -> ReceivedForm:
     """Stream the multipart field `field` of `request` into `part_path`; the other fields
     (64 KiB in all) are returned as text. Errors as `receive_upload`; without a `field` part,
     `part_path` is deleted and `file` is None."""
@@ -165,7 +168,8 @@ async def receive_form(request: Request, part_path: Path, *, max_bytes: int, fie
     if content_type != b"multipart/form-data" or not boundary:
         raise InvalidRequestError(
             f"expected a multipart/form-data body with a '{field}' field, "
-            f"got content type {content_type.decode('latin-1') or 'none'!r}")
+            f"got content type {content_type.decode('latin-1') or 'none'!r}"
+        )
     announced = request.headers.get("content-length")
     if announced and announced.isdigit() and int(announced) > max_bytes + _FRAMING_ALLOWANCE:
         raise UploadTooLargeError(_too_large(max_bytes))

@@ -25,8 +25,15 @@ REPO = Path(__file__).resolve().parents[1]
 SHOTS = REPO / "artifacts" / "screenshots"  # screenshots of the browser tests (gitignored)
 CHROMIUM = Path("/usr/bin/chromium")  # Debian's; Playwright cannot download browsers here
 # Without the background-networking flags Chromium tries to reach Google's hosts at start.
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 TERMINAL_STATUSES = ("done", "failed", "cancelled")
 
 
@@ -37,23 +44,50 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
-def serve(data_dir: Path, port: int, *extra: str, viewer_port: bool = True, env: dict[str, str] | None = None,
-          stdout: int | IO[Any] | None = subprocess.PIPE,
-          stderr: int | IO[Any] | None = subprocess.PIPE) -> subprocess.Popen:
+def serve(
+    data_dir: Path,
+    port: int,
+    *extra: str,
+    viewer_port: bool = True,
+    env: dict[str, str] | None = None,
+    stdout: int | IO[Any] | None = subprocess.PIPE,
+    stderr: int | IO[Any] | None = subprocess.PIPE,
+) -> subprocess.Popen:
     """Start `psotrack serve --port port [--viewer-port <free>] --data-dir data_dir --no-viewer *extra`.
 
     The process runs from the repository with PSOTRACK_TOKEN empty unless `env` sets it (`env` is added
     to os.environ). `viewer_port` passes a free --viewer-port; stdout and stderr go where given (text)."""
     viewer = ["--viewer-port", str(free_port())] if viewer_port else []
     return subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), *viewer, "--data-dir", str(data_dir),
-         "--no-viewer", *extra],
-        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": "", **(env or {})},
-        stdout=stdout, stderr=stderr, text=True)
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "serve",
+            "--port",
+            str(port),
+            *viewer,
+            "--data-dir",
+            str(data_dir),
+            "--no-viewer",
+            *extra,
+        ],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": "", **(env or {})},
+        stdout=stdout,
+        stderr=stderr,
+        text=True,
+    )
 
 
-def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0, *, interval_s: float = 0.1,
-               log: Path | None = None) -> None:
+def wait_ready(
+    process: subprocess.Popen,
+    base: str,
+    timeout_s: float = 30.0,
+    *,
+    interval_s: float = 0.1,
+    log: Path | None = None,
+) -> None:
     """Poll base/api/health until it answers 200; fail if the process exits first (showing its stderr,
     or the `log` file its output goes to) or after timeout_s."""
     deadline = time.monotonic() + timeout_s
@@ -70,7 +104,9 @@ def wait_ready(process: subprocess.Popen, base: str, timeout_s: float = 30.0, *,
     raise AssertionError(f"psotrack serve did not answer /api/health within {timeout_s} s")
 
 
-def stop(process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = True) -> tuple[int, str | None]:
+def stop(
+    process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = True
+) -> tuple[int, str | None]:
     """SIGINT the server and wait for it: (exit code, its stderr if piped). A server still running after
     timeout_s is killed, and then with `check` that is an AssertionError."""
     process.send_signal(signal.SIGINT)
@@ -85,9 +121,14 @@ def stop(process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = Tr
 
 
 @contextlib.contextmanager
-def serving(data_dir: Path, *extra: str, ready_s: float = 30.0, stop_s: float = 15.0,
-            env: dict[str, str] | None = None, on_start: Callable[[subprocess.Popen], None] | None = None,
-            ) -> Iterator[str]:
+def serving(
+    data_dir: Path,
+    *extra: str,
+    ready_s: float = 30.0,
+    stop_s: float = 15.0,
+    env: dict[str, str] | None = None,
+    on_start: Callable[[subprocess.Popen], None] | None = None,
+) -> Iterator[str]:
     """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base address,
     and stops it (SIGINT, killed after stop_s) afterwards. `env` is added to its environment;
     `on_start` is called with the process once it answers."""
@@ -106,8 +147,13 @@ def serving(data_dir: Path, *extra: str, ready_s: float = 30.0, stop_s: float = 
         log.close()
 
 
-def wait_until(predicate: Callable[[], Any], what: str = "condition", timeout_s: float = 10.0, *,
-               interval_s: float = 0.02) -> Any:
+def wait_until(
+    predicate: Callable[[], Any],
+    what: str = "condition",
+    timeout_s: float = 10.0,
+    *,
+    interval_s: float = 0.02,
+) -> Any:
     """The first truthy value of predicate(), polled every interval_s; fail after timeout_s."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -118,8 +164,14 @@ def wait_until(predicate: Callable[[], Any], what: str = "condition", timeout_s:
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def wait_job(client: Any, job_id: str, timeout_s: float = 30.0, *, statuses: tuple[str, ...] = TERMINAL_STATUSES,
-             interval_s: float = 0.05) -> dict:
+def wait_job(
+    client: Any,
+    job_id: str,
+    timeout_s: float = 30.0,
+    *,
+    statuses: tuple[str, ...] = TERMINAL_STATUSES,
+    interval_s: float = 0.05,
+) -> dict:
     """Poll GET /api/jobs/{job_id} on `client` (httpx.Client or TestClient) until its status is one of
     `statuses`; returns the job. Fails after timeout_s."""
     deadline = time.monotonic() + timeout_s
@@ -132,12 +184,20 @@ def wait_job(client: Any, job_id: str, timeout_s: float = 30.0, *, statuses: tup
     raise AssertionError(f"job {job_id} still {job.get('status')} after {timeout_s} s: {job}")
 
 
-def make_settings(tmp_path: Path, samples_dir: Path, *, workers: int = 2, **changes: Any) -> Settings:
+def make_settings(
+    tmp_path: Path, samples_dir: Path, *, workers: int = 2, **changes: Any
+) -> Settings:
     """In-process server settings in tmp_path (data/, no static UI) on samples_dir's "mover" sample,
     without demo job or viewer; `changes` override any of them."""
-    base: dict[str, Any] = dict(data_dir=tmp_path / "data", samples_dir=samples_dir,
-                                static_dir=tmp_path / "no_static", demo=False, viewer=False, workers=workers,
-                                default_sample="mover")
+    base: dict[str, Any] = dict(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "no_static",
+        demo=False,
+        viewer=False,
+        workers=workers,
+        default_sample="mover",
+    )
     base.update(changes)
     return Settings(**base)
 

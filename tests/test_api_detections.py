@@ -26,28 +26,37 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """A generated clip and a det.txt with its mover's true boxes (frames from 1)."""
     scene = render_scene(tiny_scene(frames=FRAMES), seed=3)
     path = write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
-    det = "".join(f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1\n"
-                  for t, _mover, x, y, w, h, _vis in scene.gt)
+    det = "".join(
+        f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1\n"
+        for t, _mover, x, y, w, h, _vis in scene.gt
+    )
     return path, det
 
 
-def _create(client: httpx.Client, job: dict[str, Any], det: str | bytes,
-            name: str = "det.txt") -> httpx.Response:
+def _create(
+    client: httpx.Client, job: dict[str, Any], det: str | bytes, name: str = "det.txt"
+) -> httpx.Response:
     """POST /api/jobs as multipart: the job's JSON as field `job`, the file as `detections`."""
-    return client.post("/api/jobs", data={"job": json.dumps(job)},
-                       files={"detections": (name, det, "text/plain")})
+    return client.post(
+        "/api/jobs", data={"job": json.dumps(job)}, files={"detections": (name, det, "text/plain")}
+    )
 
 
 @pytest.mark.parametrize("local_jobs", ["thread", "process"])
 def test_a_job_with_a_detections_file_stores_it_reports_it_and_finishes(
-        tmp_path: Path, clip: tuple[Path, str], local_jobs: str) -> None:
+    tmp_path: Path, clip: tuple[Path, str], local_jobs: str
+) -> None:
     video, det = clip
     data = tmp_path / "data"
     data.mkdir()
-    with serving(data, "--no-demo", "--workers", "1", "--local-jobs", local_jobs) as base, \
-            httpx.Client(base_url=base, timeout=30) as client:
+    with (
+        serving(data, "--no-demo", "--workers", "1", "--local-jobs", local_jobs) as base,
+        httpx.Client(base_url=base, timeout=30) as client,
+    ):
         with open(video, "rb") as handle:
-            uploaded = client.post("/api/videos", files={"file": ("mover.mp4", handle, "video/mp4")})
+            uploaded = client.post(
+                "/api/videos", files={"file": ("mover.mp4", handle, "video/mp4")}
+            )
         assert uploaded.status_code == 201, uploaded.text
         video_id = uploaded.json()["video_id"]
 
@@ -74,21 +83,34 @@ def test_a_job_with_a_detections_file_stores_it_reports_it_and_finishes(
 
 
 def test_bad_detections_files_are_refused_and_nothing_is_half_created(
-        tmp_path: Path, clip: tuple[Path, str]) -> None:
+    tmp_path: Path, clip: tuple[Path, str]
+) -> None:
     video, det = clip
     data = tmp_path / "data"
     data.mkdir()
-    with serving(data, "--no-demo", "--workers", "1", "--max-detections-mb", "0.01") as base, \
-            httpx.Client(base_url=base, timeout=30) as client:
+    with (
+        serving(data, "--no-demo", "--workers", "1", "--max-detections-mb", "0.01") as base,
+        httpx.Client(base_url=base, timeout=30) as client,
+    ):
         with open(video, "rb") as handle:
-            video_id = client.post("/api/videos", files={"file": ("mover.mp4", handle)}).json()["video_id"]
+            video_id = client.post("/api/videos", files={"file": ("mover.mp4", handle)}).json()[
+                "video_id"
+            ]
         job = {"video_id": video_id, "params": SMALL_PARAMS}
 
-        assert_error(_create(client, job, "1,-1,1,2,3,4,0.9\n\n2,-1,1,2,3\n", "bad.txt"), 422,
-                     "bad.txt, line 3", "expected 6, 7 or 10")
+        assert_error(
+            _create(client, job, "1,-1,1,2,3,4,0.9\n\n2,-1,1,2,3\n", "bad.txt"),
+            422,
+            "bad.txt, line 3",
+            "expected 6, 7 or 10",
+        )
         assert_error(_create(client, job, "1,-1,1,2,3,-4,0.9\n"), 422, "line 1", "width and height")
-        assert_error(_create(client, job, f"{FRAMES + 1},-1,1,2,3,4,0.9\n"), 422,
-                     f"frame {FRAMES + 1}", f"{FRAMES} frames")
+        assert_error(
+            _create(client, job, f"{FRAMES + 1},-1,1,2,3,4,0.9\n"),
+            422,
+            f"frame {FRAMES + 1}",
+            f"{FRAMES} frames",
+        )
         assert_error(_create(client, job, b"\xff\xfe\x00binary"), 422, "not a UTF-8 text file")
         assert_error(_create(client, {**job, "init": [10, 10, 20, 20]}, det), 422, "init")
         motion = {**job, "params": {**SMALL_PARAMS, "births": "motion"}}
@@ -96,9 +118,14 @@ def test_bad_detections_files_are_refused_and_nothing_is_half_created(
         assert_error(_create(client, {**job, "particles": 3}, det), 422, "particles")
         assert_error(_create(client, {"video_id": "nope"}, det), 404, "nope")
         assert_error(_create(client, job, "1,-1,1,2,3,4,0.9\n" * 1000), 413, "too large")
-        assert_error(client.post("/api/jobs", files={"detections": ("det.txt", det)}), 422, "'job' field")
-        assert_error(client.post("/api/jobs", data={"job": "{oops"}, files={"detections": ("d.txt", det)}),
-                     422, "job")
+        assert_error(
+            client.post("/api/jobs", files={"detections": ("det.txt", det)}), 422, "'job' field"
+        )
+        assert_error(
+            client.post("/api/jobs", data={"job": "{oops"}, files={"detections": ("d.txt", det)}),
+            422,
+            "job",
+        )
 
         assert client.get("/api/jobs").json() == []
         assert not [p.name for p in (data / "detections").iterdir()]  # no part file left behind
@@ -125,7 +152,8 @@ def _recording_tracker(monkeypatch: pytest.MonkeyPatch) -> dict[int, Any]:
 
 
 def test_the_job_thread_passes_each_frames_boxes_to_the_tracker(
-        tmp_path: Path, clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     from fastapi.testclient import TestClient
     from support import make_settings
 
@@ -137,8 +165,11 @@ def test_the_job_thread_passes_each_frames_boxes_to_the_tracker(
     (samples / "mover" / "video.mp4").write_bytes(video.read_bytes())
     seen = _recording_tracker(monkeypatch)
     with TestClient(create_app(make_settings(tmp_path, samples))) as client:
-        response = client.post("/api/jobs", data={"job": json.dumps({"sample": "mover", "params": SMALL_PARAMS})},
-                               files={"detections": ("det.txt", "2,-1,1,2,3,4,0.9\n2,-1,5,6,7,8\n")})
+        response = client.post(
+            "/api/jobs",
+            data={"job": json.dumps({"sample": "mover", "params": SMALL_PARAMS})},
+            files={"detections": ("det.txt", "2,-1,1,2,3,4,0.9\n2,-1,5,6,7,8\n")},
+        )
         assert response.status_code == 201, response.text
         assert wait_job(client, response.json()["job_id"])["status"] == "done"
     assert len(seen) == FRAMES
@@ -147,7 +178,8 @@ def test_the_job_thread_passes_each_frames_boxes_to_the_tracker(
 
 
 def test_the_executor_worker_parses_the_spec_detections_and_passes_them(
-        clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch) -> None:
+    clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     from server.executor import JobSpec, VideoRef, execute
 
     class Control:
@@ -165,11 +197,18 @@ def test_the_executor_worker_parses_the_spec_detections_and_passes_them(
     seen = _recording_tracker(monkeypatch)
     from core import make_params
 
-    spec = JobSpec("j1", VideoRef("mover.mp4", path=str(video)), make_params(SMALL_PARAMS).to_dict(),
-                   detections_text="3,-1,1,2,3,4,0.9\n", detections_name="det.txt")
+    spec = JobSpec(
+        "j1",
+        VideoRef("mover.mp4", path=str(video)),
+        make_params(SMALL_PARAMS).to_dict(),
+        detections_text="3,-1,1,2,3,4,0.9\n",
+        detections_name="det.txt",
+    )
     doc = execute(spec, Control())
     assert doc["complete"] and seen[2] == [[1, 2, 3, 4]] and seen[0] == []
 
-    bad = JobSpec("j2", spec.video, spec.params, detections_text="3,-1,1\n", detections_name="det.txt")
+    bad = JobSpec(
+        "j2", spec.video, spec.params, detections_text="3,-1,1\n", detections_name="det.txt"
+    )
     with pytest.raises(ValueError, match="det.txt, line 1"):
         execute(bad, Control())

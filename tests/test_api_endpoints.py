@@ -42,8 +42,15 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory, clip) -> Path:
 
 
 def make_settings(data_dir: Path, samples_dir: Path, **changes) -> Settings:
-    base = dict(data_dir=data_dir, samples_dir=samples_dir, static_dir=data_dir / "no_static",
-                demo=False, viewer=False, workers=2, default_sample="mover")
+    base = dict(
+        data_dir=data_dir,
+        samples_dir=samples_dir,
+        static_dir=data_dir / "no_static",
+        demo=False,
+        viewer=False,
+        workers=2,
+        default_sample="mover",
+    )
     base.update(changes)
     return Settings(**base)
 
@@ -72,7 +79,12 @@ def test_health_and_docs(client: TestClient) -> None:
     assert body["status"] == "ok" and isinstance(body["version"], str)
     assert client.get("/docs").status_code == 200
     paths = client.get("/openapi.json").json()["paths"]
-    for path in ("/api/videos", "/api/jobs", "/api/jobs/{job_id}/params", "/api/jobs/{job_id}/results.mot"):
+    for path in (
+        "/api/videos",
+        "/api/jobs",
+        "/api/jobs/{job_id}/params",
+        "/api/jobs/{job_id}/results.mot",
+    ):
         assert path in paths
 
 
@@ -80,8 +92,17 @@ def test_params_catalogue_lists_spec_parameters_with_ranges_and_presets(client: 
     body = client.get("/api/params").json()
     assert {"default", "paper"} <= set(body["presets"])
     by_name = {p["name"]: p for p in body["params"]}
-    for name in ("particles", "iterations", "shift_px", "scale_pct", "inertia", "cognitive",
-                 "social", "fitness_threshold", "seed"):
+    for name in (
+        "particles",
+        "iterations",
+        "shift_px",
+        "scale_pct",
+        "inertia",
+        "cognitive",
+        "social",
+        "fitness_threshold",
+        "seed",
+    ):
         assert name in by_name, name
         assert by_name[name]["range"] and by_name[name]["description"]
     particles = by_name["particles"]
@@ -179,8 +200,9 @@ def test_looping_job_serves_its_last_complete_pass(client: TestClient) -> None:
     assert client.get(f"/api/jobs/{job_id}/results").json()["complete"] is True
 
 
-def test_text_file_named_mp4_is_refused_with_415(client: TestClient, tmp_path: Path,
-                                                  settings: Settings) -> None:
+def test_text_file_named_mp4_is_refused_with_415(
+    client: TestClient, tmp_path: Path, settings: Settings
+) -> None:
     fake = tmp_path / "clip.mp4"
     fake.write_text("this is not a video\n" * 100)
     assert_error(upload(client, fake), 415, "not a decodable video")
@@ -193,7 +215,9 @@ def test_upload_without_file_field_is_422(client: TestClient) -> None:
     assert_error(client.post("/api/videos", json={"file": "x"}), 422, "multipart")
 
 
-def test_upload_over_the_limit_is_413_and_leaves_nothing(tmp_path: Path, samples_dir: Path, clip) -> None:
+def test_upload_over_the_limit_is_413_and_leaves_nothing(
+    tmp_path: Path, samples_dir: Path, clip
+) -> None:
     settings = make_settings(tmp_path / "data", samples_dir, max_upload_bytes=20_000)
     assert clip[0].stat().st_size > 20_000
     with TestClient(create_app(settings)) as client:
@@ -202,14 +226,19 @@ def test_upload_over_the_limit_is_413_and_leaves_nothing(tmp_path: Path, samples
         boundary = "psotrackboundary"
 
         def body() -> Iterator[bytes]:
-            yield (f"--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; "
-                   f"filename=\"big.mp4\"\r\nContent-Type: video/mp4\r\n\r\n").encode()
+            yield (
+                f'--{boundary}\r\nContent-Disposition: form-data; name="file"; '
+                f'filename="big.mp4"\r\nContent-Type: video/mp4\r\n\r\n'
+            ).encode()
             for _ in range(40):
                 yield b"\0" * 1000
             yield f"\r\n--{boundary}--\r\n".encode()
 
-        response = client.post("/api/videos", content=body(),
-                               headers={"content-type": f"multipart/form-data; boundary={boundary}"})
+        response = client.post(
+            "/api/videos",
+            content=body(),
+            headers={"content-type": f"multipart/form-data; boundary={boundary}"},
+        )
         assert_error(response, 413, "20000 bytes")
         assert list(settings.videos_dir.iterdir()) == []
         # Under the limit the same way is accepted as far as the decoder.
@@ -260,7 +289,9 @@ def test_job_on_upload_tracks_the_known_boxes(client: TestClient, clip) -> None:
 
 def test_job_on_sample_by_name_and_by_id(client: TestClient) -> None:
     a = client.post("/api/jobs", json={"sample": "mover", "preset": "paper"}).json()
-    b = client.post("/api/jobs", json={"video_id": "sample:mover", "params": {"particles": 10}}).json()
+    b = client.post(
+        "/api/jobs", json={"video_id": "sample:mover", "params": {"particles": 10}}
+    ).json()
     assert a["sample"] == "mover" and a["params"]["particles"] == 20  # the paper's swarm
     assert b["params"]["particles"] == 10
     assert wait_job(client, a["job_id"])["status"] == "done"
@@ -271,26 +302,56 @@ def test_job_request_errors(client: TestClient) -> None:
     assert_error(client.post("/api/jobs", json={"video_id": "0123abc"}), 404, "0123abc")
     assert_error(client.post("/api/jobs", json={"sample": "nope"}), 404, "nope")
     assert_error(client.post("/api/jobs", json={}), 422, "exactly one")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "video_id": "sample:mover"}), 422)
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "params": {"particles": 0}}),
-                 422, "particles", "[1, 500]")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "params": {"inertia": "fast"}}),
-                 422, "inertia")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "params": {"swarm": 3}}), 422, "swarm")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "preset": "best"}), 422, "preset")
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "video_id": "sample:mover"}), 422
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "params": {"particles": 0}}),
+        422,
+        "particles",
+        "[1, 500]",
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "params": {"inertia": "fast"}}),
+        422,
+        "inertia",
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "params": {"swarm": 3}}), 422, "swarm"
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "preset": "best"}), 422, "preset"
+    )
     assert_error(client.post("/api/jobs", json={"sample": "mover", "init": [1, 2, 3]}), 422, "init")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "init": [300, 200, 50, 50]}),
-                 422, "inside", f"{W}x{H}")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "pace_fps": -1}), 422, "pace_fps")
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "init": [300, 200, 50, 50]}),
+        422,
+        "inside",
+        f"{W}x{H}",
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "pace_fps": -1}), 422, "pace_fps"
+    )
     assert_error(client.post("/api/jobs", json={"sample": "mover", "colour": "red"}), 422, "colour")
-    assert_error(client.post("/api/jobs", content=b"{not json", headers={"content-type": "application/json"}),
-                 422)
+    assert_error(
+        client.post(
+            "/api/jobs", content=b"{not json", headers={"content-type": "application/json"}
+        ),
+        422,
+    )
     assert client.get("/api/jobs").json() == []  # nothing was half-created
 
 
 def test_unknown_job_ids_are_404(client: TestClient) -> None:
-    for method, suffix in (("get", ""), ("delete", ""), ("get", "/results"), ("get", "/results.mot"),
-                           ("post", "/pause"), ("post", "/resume"), ("post", "/step")):
+    for method, suffix in (
+        ("get", ""),
+        ("delete", ""),
+        ("get", "/results"),
+        ("get", "/results.mot"),
+        ("post", "/pause"),
+        ("post", "/resume"),
+        ("post", "/step"),
+    ):
         assert_error(getattr(client, method)(f"/api/jobs/nope{suffix}"), 404, "nope")
     assert_error(client.patch("/api/jobs/nope/params", json={"particles": 5}), 404, "nope")
 
@@ -308,7 +369,10 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
         # A queued job: no results yet, not pausable, but it can be retuned and cancelled.
         assert_error(client.get(f"/api/jobs/{queued['job_id']}/results"), 409, "queued")
         assert_error(client.post(f"/api/jobs/{queued['job_id']}/pause"), 409, "queued")
-        assert client.patch(f"/api/jobs/{queued['job_id']}/params", json={"seed": 3}).status_code == 200
+        assert (
+            client.patch(f"/api/jobs/{queued['job_id']}/params", json={"seed": 3}).status_code
+            == 200
+        )
         cancelled = client.delete(f"/api/jobs/{queued['job_id']}")
         assert cancelled.status_code == 200 and cancelled.json()["status"] == "cancelled"
         assert_error(client.get(f"/api/jobs/{queued['job_id']}/results"), 409, "without results")
@@ -320,23 +384,33 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
         assert 0 < held < FRAMES
         time.sleep(0.3)
         assert client.get(f"/api/jobs/{job_id}").json()["frames_done"] == held
-        so_far = client.get(f"/api/jobs/{job_id}/results").json()  # a running job: its results so far
+        so_far = client.get(
+            f"/api/jobs/{job_id}/results"
+        ).json()  # a running job: its results so far
         assert so_far["complete"] is False and so_far["in_progress"] is True
         assert [f["frame"] for f in so_far["frames"]] == list(range(held))
 
         retuned = client.patch(f"/api/jobs/{job_id}/params", json={"particles": 31, "inertia": 0.5})
         assert retuned.status_code == 200, retuned.text
         assert retuned.json()["params"]["particles"] == 31
-        assert_error(client.patch(f"/api/jobs/{job_id}/params", json={"particles": 31, "social": 9}),
-                     422, "social", "[0, 4]")
+        assert_error(
+            client.patch(f"/api/jobs/{job_id}/params", json={"particles": 31, "social": 9}),
+            422,
+            "social",
+            "[0, 4]",
+        )
         assert_error(client.patch(f"/api/jobs/{job_id}/params", json={}), 422)
-        assert client.get(f"/api/jobs/{job_id}").json()["params"]["social"] != 9  # nothing half-applied
+        assert (
+            client.get(f"/api/jobs/{job_id}").json()["params"]["social"] != 9
+        )  # nothing half-applied
 
         stepped = client.post(f"/api/jobs/{job_id}/step").json()
         assert stepped["frames_done"] == held + 1 and stepped["paused"] is True
         so_far = client.get(f"/api/jobs/{job_id}/results").json()
         assert len(so_far["frames"]) == held + 1
-        assert {"frame": held, "params": {"particles": 31, "inertia": 0.5}} in so_far["param_changes"]
+        assert {"frame": held, "params": {"particles": 31, "inertia": 0.5}} in so_far[
+            "param_changes"
+        ]
         assert client.post(f"/api/jobs/{job_id}/step").json()["frames_done"] == held + 2
         resumed = client.post(f"/api/jobs/{job_id}/resume").json()
         assert resumed["paused"] is False
@@ -360,8 +434,10 @@ def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path)
 
 def test_at_most_workers_jobs_run_at_once(client: TestClient, settings: Settings) -> None:
     assert settings.workers == 2
-    ids = [client.post("/api/jobs", json={"sample": "mover", "pace_fps": 10}).json()["job_id"]
-           for _ in range(3)]
+    ids = [
+        client.post("/api/jobs", json={"sample": "mover", "pace_fps": 10}).json()["job_id"]
+        for _ in range(3)
+    ]
     wait_job(client, ids[1], statuses=("running",))
     statuses = [client.get(f"/api/jobs/{i}").json()["status"] for i in ids]
     assert statuses == ["running", "running", "queued"]
@@ -371,7 +447,9 @@ def test_at_most_workers_jobs_run_at_once(client: TestClient, settings: Settings
         client.delete(f"/api/jobs/{job_id}")
 
 
-def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, settings: Settings) -> None:
+def test_failing_job_ends_failed_and_others_finish(
+    client: TestClient, clip, settings: Settings
+) -> None:
     video = upload(client, clip[0]).json()
     (settings.videos_dir / f"{video['video_id']}.mp4").write_bytes(b"gone bad")
     bad = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()
@@ -385,7 +463,9 @@ def test_failing_job_ends_failed_and_others_finish(client: TestClient, clip, set
 
 @pytest.fixture
 def one_worker(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    with TestClient(create_app(make_settings(tmp_path / "data1", samples_dir, workers=1))) as client:
+    with TestClient(
+        create_app(make_settings(tmp_path / "data1", samples_dir, workers=1))
+    ) as client:
         yield client
 
 
@@ -409,7 +489,9 @@ def test_runner_interface_for_the_viewer(one_worker: TestClient) -> None:
     unsubscribe = runner.subscribe(job_id, lambda update, frame: seen.append(update.index))
     runner.subscribe(job_id, boom)
     assert [j.job_id for j in runner.active_jobs()] == [blocker, job_id]
-    assert runner.post_params(job_id, {"particles": 12}).particles == 12  # queued: applies from frame 0
+    assert (
+        runner.post_params(job_id, {"particles": 12}).particles == 12
+    )  # queued: applies from frame 0
     assert client.get(f"/api/jobs/{job_id}").json()["params"]["particles"] == 12
     client.delete(f"/api/jobs/{blocker}")
     done = wait_job(client, job_id)
@@ -449,11 +531,15 @@ def test_token_protects_the_api_but_not_the_page(tmp_path: Path, samples_dir: Pa
     with TestClient(create_app(settings)) as client:
         assert_error(client.get("/api/health"), 401, "Bearer")
         assert_error(client.get("/api/jobs", headers={"Authorization": "Bearer wrong"}), 401)
-        assert client.get("/api/health", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        assert (
+            client.get("/api/health", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        )
         assert client.get("/").status_code == 200
 
 
-def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(tmp_path: Path, samples_dir: Path) -> None:
+def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(
+    tmp_path: Path, samples_dir: Path
+) -> None:
     settings = make_settings(tmp_path / "data", samples_dir)
     with TestClient(create_app(settings)) as client:
         job_id = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
@@ -461,11 +547,30 @@ def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(tmp_path: Path, sa
         before = client.get(f"/api/jobs/{job_id}/results").json()
     # A job a crashed server left running.
     store = Store(settings.db_path, settings.results_dir)
-    store.add_job(JobRecord(
-        job_id="stale", video_id="sample:mover", video_name="mover", sample="mover", status="running",
-        preset="default", params={}, init=None, pace_fps=0, loop=False, frames_done=3,
-        frames_total=FRAMES, fps=0, passes=0, error=None, created_at="2026-01-01T00:00:00.000Z",
-        started_at=None, finished_at=None, results_file=None, results_complete=None))
+    store.add_job(
+        JobRecord(
+            job_id="stale",
+            video_id="sample:mover",
+            video_name="mover",
+            sample="mover",
+            status="running",
+            preset="default",
+            params={},
+            init=None,
+            pace_fps=0,
+            loop=False,
+            frames_done=3,
+            frames_total=FRAMES,
+            fps=0,
+            passes=0,
+            error=None,
+            created_at="2026-01-01T00:00:00.000Z",
+            started_at=None,
+            finished_at=None,
+            results_file=None,
+            results_complete=None,
+        )
+    )
     store.close()
     with TestClient(create_app(settings)) as client:
         jobs = {j["job_id"]: j for j in client.get("/api/jobs").json()}

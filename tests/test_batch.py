@@ -26,11 +26,22 @@ def clips(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("engine", ["local", "dask"])
 def test_batch_writes_one_result_per_clip_and_skips_them_next_time(
-        engine: str, clips: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    engine: str, clips: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     if engine == "dask":
         pytest.importorskip("distributed")
     out = tmp_path / "out"
-    args = ["batch", str(clips), "--out", str(out), "--engine", engine, "--set", "seed=3", "--quiet"]
+    args = [
+        "batch",
+        str(clips),
+        "--out",
+        str(out),
+        "--engine",
+        engine,
+        "--set",
+        "seed=3",
+        "--quiet",
+    ]
     assert main(args) == 0
     table = capsys.readouterr().out
     assert table.splitlines()[0].split() == ["clip", "frames", "tracks", "fps", "status"]
@@ -43,7 +54,9 @@ def test_batch_writes_one_result_per_clip_and_skips_them_next_time(
         assert f"clip{seed} " in table and "done" in table
     stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
 
-    (out / "clip1.json").write_text(json.dumps({"complete": False}))  # an interrupted clip is redone
+    (out / "clip1.json").write_text(
+        json.dumps({"complete": False})
+    )  # an interrupted clip is redone
     del stamps["clip1.json"]
     assert main(args) == 0
     again = capsys.readouterr().out
@@ -52,8 +65,9 @@ def test_batch_writes_one_result_per_clip_and_skips_them_next_time(
     assert json.loads((out / "clip1.json").read_text())["complete"] is True
 
 
-def test_batch_takes_a_glob_and_reports_a_failing_clip(clips: Path, tmp_path: Path,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_batch_takes_a_glob_and_reports_a_failing_clip(
+    clips: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     broken = tmp_path / "in"
     broken.mkdir()
     (broken / "bad.mp4").write_bytes(b"\x00" * 4096)

@@ -18,7 +18,9 @@ FRAMES = 12
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "server.cli", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "server.cli", *args], capture_output=True, text=True
+    )
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +29,10 @@ def clip(tmp_path_factory) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("clip")
     scene = render_scene(tiny_scene(frames=FRAMES), seed=0)
     video = write_video(folder / "clip.mp4", scene.frames, 25.0)
-    lines = [f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1"
-             for t, _mover, x, y, w, h, _vis in scene.gt]
+    lines = [
+        f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1"
+        for t, _mover, x, y, w, h, _vis in scene.gt
+    ]
     det = folder / "det.txt"
     det.write_text("\n".join(lines) + "\n")
     return video, det
@@ -37,8 +41,21 @@ def clip(tmp_path_factory) -> tuple[Path, Path]:
 def test_track_with_a_detections_file_runs_and_says_how_many_boxes(clip, tmp_path) -> None:
     video, det = clip
     out = tmp_path / "r.json"
-    result = _cli("track", str(video), "--detections", str(det), "--json", str(out), "--quiet",
-                  "--set", "particles=10", "--set", "iterations=3", "--set", "births=detector")
+    result = _cli(
+        "track",
+        str(video),
+        "--detections",
+        str(det),
+        "--json",
+        str(out),
+        "--quiet",
+        "--set",
+        "particles=10",
+        "--set",
+        "iterations=3",
+        "--set",
+        "births=detector",
+    )
     assert result.returncode == 0, result.stderr
     boxes = len(det.read_text().splitlines())
     assert f"{FRAMES} frames" in result.stdout and f"{boxes} boxes from {det}" in result.stdout
@@ -46,9 +63,13 @@ def test_track_with_a_detections_file_runs_and_says_how_many_boxes(clip, tmp_pat
     assert doc["complete"] and doc["frames_done"] == FRAMES
     # The file's boxes are the mover's true boxes: a track is born from them after birth_frames
     # (3) detector runs and follows the mover from then on.
-    truth = {int(line.split(",")[0]) - 1: [float(v) for v in line.split(",")[2:6]]
-             for line in det.read_text().splitlines()}
-    tracked = {f["frame"]: [t for t in f["tracks"] if t["state"] == "tracked"] for f in doc["frames"]}
+    truth = {
+        int(line.split(",")[0]) - 1: [float(v) for v in line.split(",")[2:6]]
+        for line in det.read_text().splitlines()
+    }
+    tracked = {
+        f["frame"]: [t for t in f["tracks"] if t["state"] == "tracked"] for f in doc["frames"]
+    }
     assert all(not tracked[i] for i in range(2))
     for index in range(3, FRAMES):
         assert len(tracked[index]) == 1, index
@@ -62,13 +83,27 @@ def test_detections_without_detector_births_are_refused(clip) -> None:
     assert "births=detector" in result.stderr and str(det) in result.stderr
 
 
-@pytest.mark.parametrize(("content", "message"), [
-    ("1,-1,10,10,5,5,0.9\n2,-1,10,10,5\n", "bad.txt, line 2: expected 6, 7 or 10 comma-separated values"),
-    ("1,-1,10,10,5,5,0.9\n\n\n3,-1,10,10,-5,5,0.9\n", "bad.txt, line 4: box width and height must be > 0"),
-    ("0,-1,10,10,5,5,0.9\n", "bad.txt, line 1: frame must be a whole number >= 1"),
-    (f"{FRAMES + 5},-1,10,10,5,5,0.9\n", f"has boxes on frame {FRAMES + 5} but clip.mp4 has {FRAMES} frames"),
-])
-def test_a_bad_detections_file_exits_2_naming_the_file_and_line(clip, tmp_path, content, message) -> None:
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (
+            "1,-1,10,10,5,5,0.9\n2,-1,10,10,5\n",
+            "bad.txt, line 2: expected 6, 7 or 10 comma-separated values",
+        ),
+        (
+            "1,-1,10,10,5,5,0.9\n\n\n3,-1,10,10,-5,5,0.9\n",
+            "bad.txt, line 4: box width and height must be > 0",
+        ),
+        ("0,-1,10,10,5,5,0.9\n", "bad.txt, line 1: frame must be a whole number >= 1"),
+        (
+            f"{FRAMES + 5},-1,10,10,5,5,0.9\n",
+            f"has boxes on frame {FRAMES + 5} but clip.mp4 has {FRAMES} frames",
+        ),
+    ],
+)
+def test_a_bad_detections_file_exits_2_naming_the_file_and_line(
+    clip, tmp_path, content, message
+) -> None:
     video, _ = clip
     bad = tmp_path / "bad.txt"
     bad.write_text(content)

@@ -37,7 +37,7 @@ def test_integral_histogram_matches_calchist_on_every_window(hue_bins: int) -> N
         boxes.append((x1 + origin[0], y1 + origin[1], x2 + origin[0], y2 + origin[1]))
     counts = integral.counts(np.array(boxes))
     for (x1, y1, x2, y2), row in zip(boxes, counts, strict=True):
-        window = hue[y1 - origin[1]:y2 - origin[1], x1 - origin[0]:x2 - origin[0]]
+        window = hue[y1 - origin[1] : y2 - origin[1], x1 - origin[0] : x2 - origin[0]]
         expected = cv2.calcHist([window], [0], None, [hue_bins], [0, 256]).ravel()
         np.testing.assert_array_equal(row, expected)
 
@@ -55,9 +55,9 @@ def test_windows_outside_the_region_are_clipped_to_it() -> None:
 
 def test_unreliable_hue_goes_to_grey_and_dark_bins_or_is_excluded() -> None:
     image = np.zeros((1, 3, 3), np.uint8)
-    image[0, 0] = (0, 0, 255)      # saturated red: a hue bin
+    image[0, 0] = (0, 0, 255)  # saturated red: a hue bin
     image[0, 1] = (128, 128, 128)  # grey: no saturation
-    image[0, 2] = (5, 5, 10)       # dark
+    image[0, 2] = (5, 5, 10)  # dark
     # Two brightness bins: V 0..127 -> 16, 128..255 -> 17 (grey V=128, dark V=10).
     with_bins = bin_image(image, BinScheme(16, sat_min=40, val_min=40, grey_bins=2))
     assert with_bins.tolist() == [[0, 17, 16]]
@@ -96,8 +96,12 @@ def test_window_similarity_is_bc_of_the_window_minus_weighted_bc_of_its_ring() -
     window = np.array([[30.0, 20.0, 20.0, 20.0]])  # x 20..40, y 10..30
     inner = normalise(np.bincount(bins[10:30, 20:40].ravel(), minlength=8).astype(float))
     outer = bins[5:35, 15:45]  # surround_pct 25: 5 px (25 % of 20) on every side
-    ring = np.bincount(outer.ravel(), minlength=8) - np.bincount(bins[10:30, 20:40].ravel(), minlength=8)
-    expected = bhattacharyya(inner, model) - 0.5 * bhattacharyya(normalise(ring.astype(float)), model)
+    ring = np.bincount(outer.ravel(), minlength=8) - np.bincount(
+        bins[10:30, 20:40].ravel(), minlength=8
+    )
+    expected = bhattacharyya(inner, model) - 0.5 * bhattacharyya(
+        normalise(ring.astype(float)), model
+    )
     got = window_similarity(integral, window, model, surround_weight=0.5, surround_pct=25)
     assert got[0] == pytest.approx(expected)
     assert window_similarity(integral, window, model)[0] == pytest.approx(1.0)

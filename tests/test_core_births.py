@@ -19,8 +19,15 @@ def test_distinct_part_cuts_the_ghost_off_a_detection() -> None:
     frame[40:70, 90:120] = (0, 0, 220)  # a red object at x 90..119, y 40..69
     foreground = np.zeros(frame.shape[:2], np.uint8)
     foreground[40:70, 50:120] = 255  # the detection also holds the ghost it left at x 50..89
-    part = distinct_part(frame, np.array([50.0, 40, 70, 30]), foreground, SCHEME,
-                         surround_pct=50, rare_share=0.1, min_pixels=20)
+    part = distinct_part(
+        frame,
+        np.array([50.0, 40, 70, 30]),
+        foreground,
+        SCHEME,
+        surround_pct=50,
+        rare_share=0.1,
+        min_pixels=20,
+    )
     assert part is not None
     box, mask = part
     assert box.tolist() == [90, 40, 30, 30]
@@ -31,8 +38,18 @@ def test_distinct_part_refuses_a_detection_of_background_only() -> None:
     frame = _textured()
     foreground = np.zeros(frame.shape[:2], np.uint8)
     foreground[40:70, 50:90] = 255
-    assert distinct_part(frame, np.array([50.0, 40, 40, 30]), foreground, SCHEME,
-                         surround_pct=50, rare_share=0.1, min_pixels=20) is None
+    assert (
+        distinct_part(
+            frame,
+            np.array([50.0, 40, 40, 30]),
+            foreground,
+            SCHEME,
+            surround_pct=50,
+            rare_share=0.1,
+            min_pixels=20,
+        )
+        is None
+    )
 
 
 def test_background_looks_like_its_surroundings_and_an_object_does_not() -> None:

@@ -61,21 +61,26 @@ def test_an_empty_file_is_an_empty_table() -> None:
     assert len(table.for_frame(0)) == 0
 
 
-@pytest.mark.parametrize(("text", "line", "says"), [
-    ("1,-1,1,2,3,4,1\n1,-1,1,2,3\n", 2, "expected 6, 7 or 10"),
-    ("1,-1,1,2,3,4,1,1,1\n", 1, "got 9"),
-    ("1,-1,1,2,3,4,1\n\n0,-1,1,2,3,4,1\n", 3, "frame must be a whole number >= 1"),
-    ("1.5,-1,1,2,3,4,1\n", 1, "frame must be a whole number"),
-    ("1,-1,x,2,3,4,1\n", 1, "x must be a number, got 'x'"),
-    ("1,-1,1,2,-3,4,1\n", 1, "width and height must be > 0"),
-    ("1,-1,1,2,3,0,1\n", 1, "width and height must be > 0"),
-    ("1,-1,1,2,inf,4,1\n", 1, "w must be finite"),
-    ("1,-1,1,2,3,nan,1\n", 1, "h must be finite"),
-    ("1,-1,1,2,3,4,nan\n", 1, "conf must be finite"),
-    ("1,-1,1,2,3,4,1,-1,-1,oops\n", 1, "world coordinate must be a number"),
-    ("1;-1;1;2;3;4;1\n", 1, "got 1"),
-])
-def test_malformed_lines_are_refused_naming_the_line_and_the_fault(text: str, line: int, says: str) -> None:
+@pytest.mark.parametrize(
+    ("text", "line", "says"),
+    [
+        ("1,-1,1,2,3,4,1\n1,-1,1,2,3\n", 2, "expected 6, 7 or 10"),
+        ("1,-1,1,2,3,4,1,1,1\n", 1, "got 9"),
+        ("1,-1,1,2,3,4,1\n\n0,-1,1,2,3,4,1\n", 3, "frame must be a whole number >= 1"),
+        ("1.5,-1,1,2,3,4,1\n", 1, "frame must be a whole number"),
+        ("1,-1,x,2,3,4,1\n", 1, "x must be a number, got 'x'"),
+        ("1,-1,1,2,-3,4,1\n", 1, "width and height must be > 0"),
+        ("1,-1,1,2,3,0,1\n", 1, "width and height must be > 0"),
+        ("1,-1,1,2,inf,4,1\n", 1, "w must be finite"),
+        ("1,-1,1,2,3,nan,1\n", 1, "h must be finite"),
+        ("1,-1,1,2,3,4,nan\n", 1, "conf must be finite"),
+        ("1,-1,1,2,3,4,1,-1,-1,oops\n", 1, "world coordinate must be a number"),
+        ("1;-1;1;2;3;4;1\n", 1, "got 1"),
+    ],
+)
+def test_malformed_lines_are_refused_naming_the_line_and_the_fault(
+    text: str, line: int, says: str
+) -> None:
     with pytest.raises(ValueError, match=f"^det.txt, line {line}: ") as caught:
         parse_detections(text, source="det.txt")
     assert says in str(caught.value)
@@ -100,7 +105,6 @@ def test_read_detections_names_the_file(tmp_path) -> None:
 def test_for_frame_refuses_a_negative_index() -> None:
     with pytest.raises(ValueError, match="0-based"):
         parse_detections("1,-1,1,2,3,4\n").for_frame(-1)
-
 
 
 def test_track_frames_hands_each_frames_boxes_to_the_tracker(monkeypatch) -> None:

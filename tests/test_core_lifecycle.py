@@ -27,7 +27,10 @@ def _detections(boxes: np.ndarray) -> Detections:
 
 
 def _tracker(**changes: object) -> Tracker:
-    return Tracker(make_params({"births": "detector", "particles": 8, "iterations": 3, **changes}), frame_size=SIZE)
+    return Tracker(
+        make_params({"births": "detector", "particles": 8, "iterations": 3, **changes}),
+        frame_size=SIZE,
+    )
 
 
 def test_assign_detections_pairs_by_overlap_and_leaves_the_rest() -> None:
@@ -53,7 +56,9 @@ def test_a_track_is_born_after_exactly_birth_frames_detector_runs() -> None:
     tracker = _tracker(birth_frames=3)
     counts = [len(tracker.update(_person(), detections=_detections(BOX)).tracks) for _ in range(4)]
     assert counts == [0, 0, 1, 1]
-    assert tracker.tracks[0].from_detector and tracker.tracks[0].target_model is not None  # discriminative
+    assert (
+        tracker.tracks[0].from_detector and tracker.tracks[0].target_model is not None
+    )  # discriminative
 
 
 def test_a_detector_born_track_ends_after_max_lost_frames_plus_one_without_it() -> None:
@@ -71,7 +76,10 @@ def test_a_detector_born_track_ends_after_max_lost_frames_plus_one_without_it() 
 def test_a_detector_born_track_ends_after_detector_max_misses_runs_without_a_match() -> None:
     tracker = _tracker(birth_frames=1, detector_max_misses=3, max_lost_frames=100)
     tracker.update(_person(), detections=_detections(BOX))
-    alive = [len(tracker.update(_person(), detections=_detections(np.zeros((0, 4)))).tracks) for _ in range(4)]
+    alive = [
+        len(tracker.update(_person(), detections=_detections(np.zeros((0, 4)))).tracks)
+        for _ in range(4)
+    ]
     assert alive == [1, 1, 0, 0]
     # a matching detection resets the count
     tracker = _tracker(birth_frames=1, detector_max_misses=3, max_lost_frames=100)

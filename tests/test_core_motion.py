@@ -12,7 +12,9 @@ from core.params import PRESETS, ParamError, make_params
 H, W = 120, 160
 
 
-def textured(rng: np.random.Generator, shape: tuple[int, int], *, mean: float, spread: float) -> np.ndarray:
+def textured(
+    rng: np.random.Generator, shape: tuple[int, int], *, mean: float, spread: float
+) -> np.ndarray:
     """A smooth random texture of one low-saturation grey-green, (H, W, 3) uint8."""
     noise = cv2.GaussianBlur(rng.normal(0.0, 1.0, shape).astype(np.float32), (0, 0), 1.5)
     noise /= noise.std() + 1e-6
@@ -22,8 +24,15 @@ def textured(rng: np.random.Generator, shape: tuple[int, int], *, mean: float, s
 
 def shadow_args(**changes: float) -> dict[str, float]:
     p = make_params(changes)
-    return dict(alpha=p.shadow_alpha, beta=p.shadow_beta, sat=p.shadow_sat, hue=p.shadow_hue,
-                texture=p.shadow_texture, flat_grad=p.shadow_flat_grad, window_px=p.shadow_window_px)
+    return dict(
+        alpha=p.shadow_alpha,
+        beta=p.shadow_beta,
+        sat=p.shadow_sat,
+        hue=p.shadow_hue,
+        texture=p.shadow_texture,
+        flat_grad=p.shadow_flat_grad,
+        window_px=p.shadow_window_px,
+    )
 
 
 @pytest.fixture
@@ -74,7 +83,9 @@ def test_gradient_correlation_is_one_under_a_scaling_and_where_both_are_flat():
     assert abs(np.median(gradient_correlation(other, grey, window_px=7, flat_grad=0.0))) < 0.3
 
 
-def square_clip(rng: np.random.Generator, frames: int, box_at, colour=(250, 200, 250)) -> tuple[list[np.ndarray], list]:
+def square_clip(
+    rng: np.random.Generator, frames: int, box_at, colour=(250, 200, 250)
+) -> tuple[list[np.ndarray], list]:
     """Noisy textured background with a square of `colour` (BGR) at box_at(t) = (x, y, side) or None."""
     background = textured(rng, (H, W), mean=120, spread=20).astype(np.float32)
     out, boxes = [], []
@@ -83,13 +94,15 @@ def square_clip(rng: np.random.Generator, frames: int, box_at, colour=(250, 200,
         box = box_at(t)
         if box is not None:
             x, y, side = box
-            frame[y:y + side, x:x + side] = colour
+            frame[y : y + side, x : x + side] = colour
         out.append(np.clip(frame, 0, 255).astype(np.uint8))
         boxes.append(box)
     return out, boxes
 
 
-@pytest.mark.parametrize("changes", [{}, {"shadow_removal": True}, {"detector": "knn", "shadow_removal": True}])
+@pytest.mark.parametrize(
+    "changes", [{}, {"shadow_removal": True}, {"detector": "knn", "shadow_removal": True}]
+)
 def test_detector_finds_a_moving_square_within_a_few_px(changes):
     rng = np.random.default_rng(3)
     frames, boxes = square_clip(rng, 40, lambda t: (10 + 3 * t, 50, 20) if t >= 10 else None)
@@ -114,14 +127,18 @@ def test_the_papers_running_average_finds_the_square_with_a_trail():
             assert len(found) == 1, f"frame {t}: {found.boxes_xywh}"
             bx, by, bw, bh = found.boxes_xywh[0]
             x, y, side = boxes[t]
-            assert abs(by - y) <= 3 and abs(bh - side) <= 3 and abs(bx + bw - (x + side)) <= 3, f"frame {t}"
+            assert abs(by - y) <= 3 and abs(bh - side) <= 3 and abs(bx + bw - (x + side)) <= 3, (
+                f"frame {t}"
+            )
 
 
 def test_median_bootstrap_drops_an_object_that_moves_from_frame_1():
     rng = np.random.default_rng(4)
     # Present from frame 0 at x = 10, moving 3 px/frame: over 30 frames no pixel holds it half the time.
     frames, _ = square_clip(rng, 80, lambda t: (10 + 3 * t, 50, 16) if 10 + 3 * t < W else None)
-    params = make_params({"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 0})
+    params = make_params(
+        {"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 0}
+    )
     detector = MotionDetector(params)
     for t, frame in enumerate(frames):
         found = detector.apply(frame)
@@ -134,7 +151,9 @@ def test_an_object_that_leaves_leaves_no_lasting_ghost():
     rng = np.random.default_rng(5)
     # Still from frame 0 until frame 40 (so it is in any first-frames background), then gone.
     frames, _ = square_clip(rng, 90, lambda t: (60, 40, 24) if t < 40 else None)
-    params = make_params({"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 10})
+    params = make_params(
+        {"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 10}
+    )
     detector = MotionDetector(params)
     ghost_frames = []
     for t, frame in enumerate(frames):
@@ -156,8 +175,10 @@ def test_ghost_masking_lets_an_object_through_that_crosses_the_ghost():
     frames, _ = square_clip(rng, 100, box_at)
     for t in range(70, 100):  # a different object: the first is still in KNN's model there
         x, y, side = box_at(t)
-        frames[t][y:y + side, x:x + side] = (30, 160, 40)
-    params = make_params({"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 10})
+        frames[t][y : y + side, x : x + side] = (30, 160, 40)
+    params = make_params(
+        {"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 10}
+    )
     detector = MotionDetector(params)
     for t, frame in enumerate(frames):
         found = detector.apply(frame)
@@ -171,5 +192,9 @@ def test_new_parameters_are_validated_and_the_paper_preset_keeps_its_detector():
     with pytest.raises(ParamError, match="bg_init"):
         make_params({"bg_init": "mode"})
     paper = PRESETS["paper"]
-    assert (paper.detector, paper.bg_init, paper.shadow_removal, paper.ghost_frames) == \
-        ("running_average", "average", False, 0)
+    assert (paper.detector, paper.bg_init, paper.shadow_removal, paper.ghost_frames) == (
+        "running_average",
+        "average",
+        False,
+        0,
+    )

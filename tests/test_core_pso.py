@@ -8,9 +8,15 @@ from core.pso import PsoSettings, neighbourhood_best, run_pso
 
 
 def _settings(dim: int, topology: str = "global", bound: float = 5.0) -> PsoSettings:
-    return PsoSettings(inertia=0.7298, cognitive=1.49618, social=1.49618,
-                       v_max=np.full(dim, bound), lower=np.full(dim, -bound), upper=np.full(dim, bound),
-                       topology=topology)  # type: ignore[arg-type]
+    return PsoSettings(
+        inertia=0.7298,
+        cognitive=1.49618,
+        social=1.49618,
+        v_max=np.full(dim, bound),
+        lower=np.full(dim, -bound),
+        upper=np.full(dim, bound),
+        topology=topology,
+    )  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("topology", ["global", "ring"])
@@ -37,7 +43,9 @@ def test_pso_finds_the_global_maximum_of_a_multimodal_function() -> None:
 
     rng = np.random.default_rng(7)
     swarm, _, _ = run_pso(rng.uniform(-5, 5, (40, 2)), fitness, _settings(2), 150, rng)
-    np.testing.assert_allclose(swarm.best_positions[np.argmax(swarm.best_fitness)], [0, 0], atol=0.05)
+    np.testing.assert_allclose(
+        swarm.best_positions[np.argmax(swarm.best_fitness)], [0, 0], atol=0.05
+    )
 
 
 def test_absorbing_bounds_keep_particles_inside() -> None:
@@ -45,7 +53,9 @@ def test_absorbing_bounds_keep_particles_inside() -> None:
         return x.sum(axis=1)
 
     rng = np.random.default_rng(0)
-    swarm, history, _ = run_pso(rng.uniform(-1, 1, (10, 2)), fitness, _settings(2, bound=1.0), 30, rng)
+    swarm, history, _ = run_pso(
+        rng.uniform(-1, 1, (10, 2)), fitness, _settings(2, bound=1.0), 30, rng
+    )
     assert history.min() >= -1.0 and history.max() <= 1.0
     np.testing.assert_allclose(swarm.best_positions[np.argmax(swarm.best_fitness)], [1, 1])
 
@@ -54,8 +64,16 @@ def test_same_seed_same_swarm() -> None:
     def fitness(x: np.ndarray) -> np.ndarray:
         return -(x**2).sum(axis=1)
 
-    runs = [run_pso(np.random.default_rng(1).uniform(-5, 5, (8, 3)), fitness, _settings(3), 10,
-                    np.random.default_rng(42))[1] for _ in range(2)]
+    runs = [
+        run_pso(
+            np.random.default_rng(1).uniform(-5, 5, (8, 3)),
+            fitness,
+            _settings(3),
+            10,
+            np.random.default_rng(42),
+        )[1]
+        for _ in range(2)
+    ]
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
@@ -64,7 +82,12 @@ def test_ring_neighbourhood_takes_the_best_of_each_particle_and_its_two_neighbou
     fitness = np.array([5.0, 1.0, 2.0, 0.0, 3.0])
     g = neighbourhood_best(positions, fitness, "ring")[:, 0]
     assert g.tolist() == [0, 0, 2, 4, 0]
-    assert np.broadcast_to(neighbourhood_best(positions, fitness, "global"), positions.shape)[:, 0].tolist() == [0] * 5
+    assert (
+        np.broadcast_to(neighbourhood_best(positions, fitness, "global"), positions.shape)[
+            :, 0
+        ].tolist()
+        == [0] * 5
+    )
 
 
 def test_bayes_picks_the_candidate_nearest_in_motion() -> None:
@@ -72,10 +95,40 @@ def test_bayes_picks_the_candidate_nearest_in_motion() -> None:
     target_motion = np.array([5.0, 0.0])
     centres = np.array([[105.0, 100.0], [90.0, 100.0], [120.0, 100.0]])
     fitness = np.array([2.0, 9.0, 9.0])  # the paper's rule ignores fitness once past the threshold
-    assert select_candidate(centres, fitness, previous, target_motion, method="nearest_motion",
-                            eps=1e-6, motion_sigma_px=10) == 0
+    assert (
+        select_candidate(
+            centres,
+            fitness,
+            previous,
+            target_motion,
+            method="nearest_motion",
+            eps=1e-6,
+            motion_sigma_px=10,
+        )
+        == 0
+    )
     # 'posterior' weighs fitness too: a much fitter candidate 10 px off wins over a weak exact one.
-    assert select_candidate(centres[:2] * [1, 1] + [[0, 0], [25, 0]], np.array([1.1, 9.0]), previous,
-                            target_motion, method="posterior", eps=1e-6, motion_sigma_px=10) == 1
-    assert select_candidate(np.zeros((0, 2)), np.zeros(0), previous, target_motion,
-                            method="nearest_motion", eps=1e-6, motion_sigma_px=10) == -1
+    assert (
+        select_candidate(
+            centres[:2] * [1, 1] + [[0, 0], [25, 0]],
+            np.array([1.1, 9.0]),
+            previous,
+            target_motion,
+            method="posterior",
+            eps=1e-6,
+            motion_sigma_px=10,
+        )
+        == 1
+    )
+    assert (
+        select_candidate(
+            np.zeros((0, 2)),
+            np.zeros(0),
+            previous,
+            target_motion,
+            method="nearest_motion",
+            eps=1e-6,
+            motion_sigma_px=10,
+        )
+        == -1
+    )

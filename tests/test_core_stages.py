@@ -50,7 +50,9 @@ class FakeTrack:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
 
 
-def _track(track_id: int, cx: float, cy: float, w: float = 20, h: float = 20, **kw: object) -> FakeTrack:
+def _track(
+    track_id: int, cx: float, cy: float, w: float = 20, h: float = 20, **kw: object
+) -> FakeTrack:
     return FakeTrack(track_id, np.array([cx, cy], float), np.array([w, h], float), **kw)  # type: ignore[arg-type]
 
 
@@ -78,14 +80,19 @@ def test_the_motion_detector_hands_its_masks_on_in_its_detections() -> None:
 
 
 def test_tracks_end_when_lost_too_long_lost_outside_still_or_duplicated() -> None:
-    p = make_params({"max_lost_frames": 5, "max_still_frames": 10, "border_px": 0, "duplicate_iou": 0.5})
+    p = make_params(
+        {"max_lost_frames": 5, "max_still_frames": 10, "border_px": 0, "duplicate_iou": 0.5}
+    )
     tracks = [
         _track(1, 50, 50, lost_frames=6, tracked=False),  # lost too long
         _track(2, -5, 50, lost_frames=1, tracked=False),  # lost outside the frame
         _track(3, -5, 80, lost_frames=0, tracked=True),  # outside, but tracked: stays
         _track(4, 120, 20, still_frames=11),  # still too long
-        _track(5, 120, 100, still_frames=11, from_detector=True),  # detector-born: stillness is no reason
-        _track(6, 80, 90), _track(7, 81, 90),  # duplicates: the younger (7) ends
+        _track(
+            5, 120, 100, still_frames=11, from_detector=True
+        ),  # detector-born: stillness is no reason
+        _track(6, 80, 90),
+        _track(7, 81, 90),  # duplicates: the younger (7) ends
     ]
     assert tracks_to_end(tracks, p, SIZE) == (1, 2, 4, 7)
     assert [t.track_id for t in tracks] == [1, 2, 3, 4, 5, 6, 7]  # read, not written
@@ -106,18 +113,39 @@ def test_still_frames_count_up_without_motion_and_reset_with_it() -> None:
 
 def test_a_birth_starts_after_birth_frames_linked_frames_that_move() -> None:
     frame, mask = _scene()
-    p = make_params({"birth_frames": 2, "birth_motion_px": 3.0, "birth_link_iou": 0.3, "distinct_share": 0.0,
-                     "birth_change_share": 0.0, "birth_max_similarity": 1.0, "reacquire_similarity": 1.01})
-    first = motion_births(frame, Detections(np.array([[56.0, 40, 30, 20]]), np.zeros(1), mask, None), [], [], p)
+    p = make_params(
+        {
+            "birth_frames": 2,
+            "birth_motion_px": 3.0,
+            "birth_link_iou": 0.3,
+            "distinct_share": 0.0,
+            "birth_change_share": 0.0,
+            "birth_max_similarity": 1.0,
+            "reacquire_similarity": 1.01,
+        }
+    )
+    first = motion_births(
+        frame, Detections(np.array([[56.0, 40, 30, 20]]), np.zeros(1), mask, None), [], [], p
+    )
     assert first.starts == [] and len(first.pending) == 1 and first.pending[0].frames == 1
-    second = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None), [],
-                           first.pending, p)
+    second = motion_births(
+        frame,
+        Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None),
+        [],
+        first.pending,
+        p,
+    )
     assert len(second.starts) == 1 and second.pending == [] and second.reacquired == []
     np.testing.assert_array_equal(second.starts[0][0], [60.0, 40, 30, 20])
     # Below birth_link_iou the detection is a new birth, not the old one's second frame.
     strict = p.replace({"birth_link_iou": 0.9})
-    again = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None), [],
-                          first.pending, strict)
+    again = motion_births(
+        frame,
+        Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None),
+        [],
+        first.pending,
+        strict,
+    )
     assert again.starts == [] and again.pending[0].frames == 1
 
 
@@ -125,18 +153,34 @@ def test_a_detection_on_a_track_is_no_birth() -> None:
     frame, mask = _scene()
     p = make_params({"birth_frames": 1, "birth_motion_px": 0.0})
     pending = [MotionBirth(np.array([60.0, 40, 30, 20]), np.array([70.0, 50]))]
-    step = motion_births(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None),
-                         [_track(1, 75, 50)], pending, p)
+    step = motion_births(
+        frame,
+        Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1), mask, None),
+        [_track(1, 75, 50)],
+        pending,
+        p,
+    )
     assert step.starts == [] and step.pending == [] and step.reacquired == []
 
 
 def test_a_young_track_settles_on_a_detection_more_than_settle_area_factor_its_size() -> None:
     frame, mask = _scene()
     detections = Detections(np.array([[60.0, 40, 30, 20]]), np.array([600.0]), mask, None)
-    p = make_params({"distinct_share": 0.0, "birth_max_similarity": 1.0, "settle_frames": 10, "settle_area_factor": 1.3})
+    p = make_params(
+        {
+            "distinct_share": 0.0,
+            "birth_max_similarity": 1.0,
+            "settle_frames": 10,
+            "settle_area_factor": 1.3,
+        }
+    )
     small = _track(1, 70, 50, 15, 15)  # 225 px against the detection's 600
     found = settlement(frame, detections, small, 3, p)
-    assert found is not None and found.box_xyxy == (60, 40, 90, 60) and found.patch_mask.shape == (20, 30)
+    assert (
+        found is not None
+        and found.box_xyxy == (60, 40, 90, 60)
+        and found.patch_mask.shape == (20, 30)
+    )
     assert settlement(frame, detections, _track(1, 70, 50, 25, 20), 3, p) is None  # 500 * 1.3 > 600
     assert settlement(frame, detections, small, 10, p) is None  # too old
     assert settlement(frame, detections, small, 3, p.replace({"settle_area_factor": 3.0})) is None
@@ -145,17 +189,33 @@ def test_a_young_track_settles_on_a_detection_more_than_settle_area_factor_its_s
 def test_distinct_parts_need_the_foreground_mask() -> None:
     frame, _ = _scene()
     with pytest.raises(RuntimeError, match="foreground mask"):
-        distinct_box(frame, Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1)), np.array([60.0, 40, 30, 20]),
-                     make_params())
+        distinct_box(
+            frame,
+            Detections(np.array([[60.0, 40, 30, 20]]), np.zeros(1)),
+            np.array([60.0, 40, 30, 20]),
+            make_params(),
+        )
 
 
 def test_hue_bounds_clamp_the_size_reach_and_stay_in_the_frame() -> None:
     track = _track(1, 5, 60, 40, 40)
     track.reference_size = np.array([40.0, 40.0])
-    p = make_params({"scale_pct": 60.0, "search_factor": 2.0, "size_reach_max": 0.5, "min_window_px": 2.0,
-                     "predict_motion": False, "shift_px": 10.0})
+    p = make_params(
+        {
+            "scale_pct": 60.0,
+            "search_factor": 2.0,
+            "size_reach_max": 0.5,
+            "min_window_px": 2.0,
+            "predict_motion": False,
+            "shift_px": 10.0,
+        }
+    )
     bounds = hue_bounds(track, p, SIZE, single_target=True)
-    np.testing.assert_allclose(bounds.lower, [0.0, 40.0, 20.0, 20.0])  # 40 * (1 - 0.5); x clipped at 0
+    np.testing.assert_allclose(
+        bounds.lower, [0.0, 40.0, 20.0, 20.0]
+    )  # 40 * (1 - 0.5); x clipped at 0
     np.testing.assert_allclose(bounds.upper, [25.0, 80.0, 60.0, 60.0])
     start = scatter(bounds, 8, size_memory=0.0, rng=np.random.default_rng(0))
-    np.testing.assert_array_equal(start[0], [5.0, 60.0, 40.0, 40.0])  # the prediction is always tried
+    np.testing.assert_array_equal(
+        start[0], [5.0, 60.0, 40.0, 40.0]
+    )  # the prediction is always tried

@@ -20,9 +20,17 @@ from core.target_model import (
 )
 from core.tracker import Tracker, model_settings
 
-SETTINGS = ModelSettings(rgb_bins=4, likelihood_surround=2.0, surround_pct=50.0, surround_weight=0.5,
-                         gradient_bins=9, gradient_cells=2, gradient_weight=1.0, template_px=16,
-                         template_weight=0.5)
+SETTINGS = ModelSettings(
+    rgb_bins=4,
+    likelihood_surround=2.0,
+    surround_pct=50.0,
+    surround_weight=0.5,
+    gradient_bins=9,
+    gradient_cells=2,
+    gradient_weight=1.0,
+    template_px=16,
+    template_weight=0.5,
+)
 
 
 def _scene(seed: int = 0, target_xy: tuple[int, int] = (60, 40)) -> np.ndarray:
@@ -30,8 +38,8 @@ def _scene(seed: int = 0, target_xy: tuple[int, int] = (60, 40)) -> np.ndarray:
     rng = np.random.default_rng(seed)
     frame = rng.integers(90, 140, size=(120, 160, 3), dtype=np.uint8)
     x, y = target_xy
-    frame[y:y + 30, x:x + 20] = (30, 30, 200)
-    frame[y + 5:y + 30:10, x:x + 20] = (200, 60, 30)
+    frame[y : y + 30, x : x + 20] = (30, 30, 200)
+    frame[y + 5 : y + 30 : 10, x : x + 20] = (200, 60, 30)
     return frame
 
 
@@ -46,13 +54,18 @@ def test_colour_likelihood_is_object_over_surround_counts() -> None:
     box = np.array([70.0, 55.0, 20.0, 30.0])  # cx, cy, w, h of the target at (60, 40)
     likelihood = colour_likelihood(frame, box, SETTINGS)
     # Counted pixel by pixel over the object box and the 2x surround (which holds it).
-    bins = [(int(b) * 4 // 256 * 4 + int(g) * 4 // 256) * 4 + int(r) * 4 // 256 for b, g, r in frame.reshape(-1, 3)]
+    bins = [
+        (int(b) * 4 // 256 * 4 + int(g) * 4 // 256) * 4 + int(r) * 4 // 256
+        for b, g, r in frame.reshape(-1, 3)
+    ]
     bins_img = np.array(bins).reshape(frame.shape[:2])
     obj = np.bincount(bins_img[40:70, 60:80].ravel(), minlength=64)
     surround = np.bincount(bins_img[25:85, 50:90].ravel(), minlength=64)
     np.testing.assert_allclose(likelihood, (obj + 1) / (surround + 2), rtol=1e-6)
     red = (0 * 4 + 0) * 4 + 3  # (B 30, G 30, R 200)
-    assert likelihood[red] > 0.9 and likelihood[(2 * 4 + 2) * 4 + 2] < 0.1  # target vs background grey
+    assert (
+        likelihood[red] > 0.9 and likelihood[(2 * 4 + 2) * 4 + 2] < 0.1
+    )  # target vs background grey
 
 
 def test_orientation_integrals_match_a_direct_sum() -> None:
@@ -67,7 +80,12 @@ def test_orientation_integrals_match_a_direct_sum() -> None:
     y1, y2, x1, x2 = 3, 17, 5, 29
     for b in range(9):
         direct = magnitude[y1:y2, x1:x2][index[y1:y2, x1:x2] == b].sum()
-        window = integrals[b, y2, x2] - integrals[b, y1, x2] - integrals[b, y2, x1] + integrals[b, y1, x1]
+        window = (
+            integrals[b, y2, x2]
+            - integrals[b, y1, x2]
+            - integrals[b, y2, x1]
+            + integrals[b, y1, x1]
+        )
         assert window == pytest.approx(direct, rel=2e-3, abs=1.0)
 
 
@@ -99,7 +117,9 @@ def test_appearance_peaks_on_the_target() -> None:
     grey = cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY)
     scorer = RegionScorer(moved, grey, (0, 0, 160, 120), model, SETTINGS, np.array([20.0, 30.0]))
     xs, ys = np.meshgrid(np.arange(40, 121, 1.0), np.arange(30, 91, 1.0))
-    windows = np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, 20.0), np.full(xs.size, 30.0)])
+    windows = np.column_stack(
+        [xs.ravel(), ys.ravel(), np.full(xs.size, 20.0), np.full(xs.size, 30.0)]
+    )
     best = windows[np.argmax(scorer.appearance(windows))]
     assert abs(best[0] - 85) <= 1 and abs(best[1] - 65) <= 1  # the target's centre
 
@@ -108,11 +128,28 @@ def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
     frame = _scene()
     model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
     moved = _scene(seed=3, target_xy=(68, 46))
-    search = ScaleSearch(particles=24, iterations=12, pso=(0.7298, 1.49618, 1.49618), velocity_clamp=0.5,
-                         topology="global", search_radius=1.0, scale_step_pct=3.0, motion_penalty=0.0,
-                         motion_penalty_max=0.0, widen=1.0)
-    outcome = run_search(moved, cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY), np.array([70.0, 55.0]),
-                         np.array([20.0, 30.0]), model, SETTINGS, search, np.random.default_rng(0))
+    search = ScaleSearch(
+        particles=24,
+        iterations=12,
+        pso=(0.7298, 1.49618, 1.49618),
+        velocity_clamp=0.5,
+        topology="global",
+        search_radius=1.0,
+        scale_step_pct=3.0,
+        motion_penalty=0.0,
+        motion_penalty_max=0.0,
+        widen=1.0,
+    )
+    outcome = run_search(
+        moved,
+        cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY),
+        np.array([70.0, 55.0]),
+        np.array([20.0, 30.0]),
+        model,
+        SETTINGS,
+        search,
+        np.random.default_rng(0),
+    )
     best = outcome.best_xys[np.argmax(outcome.best_fitness)]
     assert abs(best[0] - 78) <= 1.5 and abs(best[1] - 61) <= 1.5
     assert 0.97 <= best[2] <= 1.03  # the scale moves at most scale_step_pct per frame

@@ -47,22 +47,30 @@ def _locked_share(doc, truth) -> float:
 
 def test_default_preset_is_lost_while_hidden_and_reacquires_after_an_occlusion(occlusion) -> None:
     truth = _truth(occlusion)
-    doc = track_frames(ArraySource(occlusion.frames), preset_params("default"), init_xywh=tuple(truth[0][0]))
+    doc = track_frames(
+        ArraySource(occlusion.frames), preset_params("default"), init_xywh=tuple(truth[0][0])
+    )
     # Measured 0.84 on this render: while a quarter or more of the target's colours still show
     # in its predicted box it is taken as partly hidden and moves on its prediction; wholly
     # hidden it is lost, and found again once mostly out (the hue model held 0.93).
     assert _locked_share(doc, truth) >= 0.8
     hidden = [f for f in doc["frames"] if truth[f["frame"]][1] == 0.0]
-    assert hidden and all(f["tracks"][0]["state"] == "lost" for f in hidden)  # lost, not a wrong box
+    assert hidden and all(
+        f["tracks"][0]["state"] == "lost" for f in hidden
+    )  # lost, not a wrong box
     after = [f for f in doc["frames"] if f["frame"] > hidden[-1]["frame"] + 15]
     boxes = [(f["tracks"][0], truth[f["frame"]][0]) for f in after]
-    assert boxes and all(t["state"] == "tracked" and iou_xywh(np.array(t["box"]), b) >= 0.5 for t, b in boxes)
+    assert boxes and all(
+        t["state"] == "tracked" and iou_xywh(np.array(t["box"]), b) >= 0.5 for t, b in boxes
+    )
 
 
 def test_paper_preset_collapses_the_window_as_measured(occlusion) -> None:
     # The paper's fitness alone favours sub-windows; this pins the documented failure.
     truth = _truth(occlusion)
-    doc = track_frames(ArraySource(occlusion.frames), preset_params("paper"), init_xywh=tuple(truth[0][0]))
+    doc = track_frames(
+        ArraySource(occlusion.frames), preset_params("paper"), init_xywh=tuple(truth[0][0])
+    )
     w0, h0 = truth[0][0][2:]
     w, h = doc["frames"][20]["tracks"][0]["box"][2:]
     assert w * h < 0.7 * w0 * h0
@@ -98,9 +106,14 @@ def test_multi_target_finds_the_movers_with_unique_ids() -> None:
     truth, predictions = [], []
     for index, frame in enumerate(doc["frames"]):
         rows = scene.gt_at(index)
-        truth.append(FrameTruth(rows[:, 1].astype(np.int64), rows[:, 2:6], rows[:, 6] < MOT_MIN_VISIBILITY))
-        predictions.append(FramePrediction.from_pairs(
-            [(t["id"], t["box"]) for t in frame["tracks"] if t["state"] == "tracked"]))
+        truth.append(
+            FrameTruth(rows[:, 1].astype(np.int64), rows[:, 2:6], rows[:, 6] < MOT_MIN_VISIBILITY)
+        )
+        predictions.append(
+            FramePrediction.from_pairs(
+                [(t["id"], t["box"]) for t in frame["tracks"] if t["state"] == "tracked"]
+            )
+        )
     scores = score_multi(predictions, truth)
     assert scores.idf1 >= 0.8
     assert scores.id_switches <= 1
@@ -117,8 +130,13 @@ def test_param_feed_applies_from_the_next_frame_and_is_recorded() -> None:
         if update.index == 4:
             feed.post({"particles": 7, "shift_px": 30})
 
-    doc = track_frames(ArraySource(scene.frames), preset_params("default"), init_xywh=init, feed=feed,
-                       on_frame=on_frame)
+    doc = track_frames(
+        ArraySource(scene.frames),
+        preset_params("default"),
+        init_xywh=init,
+        feed=feed,
+        on_frame=on_frame,
+    )
     assert seen[:5] == [24] * 5 and seen[5:] == [7] * (len(seen) - 5)
     assert doc["param_changes"][1] == {"frame": 5, "params": {"particles": 7, "shift_px": 30.0}}
     # The swarm of frame 5 has 7 particles.
@@ -129,7 +147,9 @@ def test_param_feed_applies_from_the_next_frame_and_is_recorded() -> None:
 
 def test_param_feed_is_safe_across_threads() -> None:
     feed = ParamFeed(preset_params("default"))
-    threads = [threading.Thread(target=lambda v=v: feed.post({"particles": v})) for v in range(1, 30)]
+    threads = [
+        threading.Thread(target=lambda v=v: feed.post({"particles": v})) for v in range(1, 30)
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -142,8 +162,12 @@ def test_swarm_trace_widens_with_its_reach(preset: str, reach: str) -> None:
     scene = render_scene(tiny_scene(), seed=0)
     init = tuple(scene.track(1)[0][2:6])
     spreads = []
-    for shift in ((3.0, 25.0) if reach == "shift_px" else (0.1, 1.0)):
-        tracker = Tracker(make_params({reach: shift, "particles": 24}, preset=preset), frame_size=(160, 120), init_xywh=init)
+    for shift in (3.0, 25.0) if reach == "shift_px" else (0.1, 1.0):
+        tracker = Tracker(
+            make_params({reach: shift, "particles": 24}, preset=preset),
+            frame_size=(160, 120),
+            init_xywh=init,
+        )
         tracker.update(scene.frames[0])
         trace = tracker.update(scene.frames[1]).swarms[0]
         assert trace.positions_xywh.shape == (tracker.params.iterations + 1, 24, 4)
@@ -161,12 +185,16 @@ def test_parameters_are_validated_with_their_range() -> None:
     with pytest.raises(ParamError, match="preset must be one of"):
         preset_params("fast")
     assert make_params({"particles": "40"}).particles == 40
-    assert preset_params("paper").particles == 20 and preset_params("paper").fitness == "bhattacharyya"
+    assert (
+        preset_params("paper").particles == 20 and preset_params("paper").fitness == "bhattacharyya"
+    )
 
 
 def test_core_imports_no_web_code() -> None:
     code = "import sys, core, core.evaluation; bad = [m for m in ('fastapi', 'pydantic', 'viser', 'uvicorn', 'server') if m in sys.modules]; print(bad)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.strip() == "[]"
 
 
@@ -194,15 +222,27 @@ def test_frame_sources(tmp_path) -> None:
 
 
 def _cli(*args: str):
-    return subprocess.run([sys.executable, "-m", "server.cli", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "server.cli", *args], capture_output=True, text=True
+    )
 
 
 def test_track_cli_end_to_end(tmp_path) -> None:
     scene = render_scene(tiny_scene(frames=20), seed=0)
     video = write_video(tmp_path / "clip.mp4", scene.frames, 25.0)
     x, y, w, h = scene.track(1)[0][2:6]
-    result = _cli("track", str(video), "--init", f"{x},{y},{w},{h}", "--json", str(tmp_path / "r.json"),
-                  "--mot", str(tmp_path / "r.txt"), "--set", "particles=16")
+    result = _cli(
+        "track",
+        str(video),
+        "--init",
+        f"{x},{y},{w},{h}",
+        "--json",
+        str(tmp_path / "r.json"),
+        "--mot",
+        str(tmp_path / "r.txt"),
+        "--set",
+        "particles=16",
+    )
     assert result.returncode == 0, result.stderr
     assert "20 frames, 1 tracks" in result.stdout
     doc = json.loads((tmp_path / "r.json").read_text())
@@ -212,16 +252,21 @@ def test_track_cli_end_to_end(tmp_path) -> None:
     assert len((tmp_path / "r.txt").read_text().splitlines()) >= 18
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["track", "/nonexistent.mp4"], "no such file"),
-    (["track", "{bad}"], "not a readable video"),
-    (["track", "{video}", "--set", "particles=0"], "particles must be int in [1, 500]"),
-    (["track", "{video}", "--set", "nope=1"], "unknown parameter 'nope'"),
-    (["track", "{video}", "--init", "1,2,3"], "--init must be X,Y,W,H"),
-    (["track", "{video}", "--preset", "fast"], "preset must be one of"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["track", "/nonexistent.mp4"], "no such file"),
+        (["track", "{bad}"], "not a readable video"),
+        (["track", "{video}", "--set", "particles=0"], "particles must be int in [1, 500]"),
+        (["track", "{video}", "--set", "nope=1"], "unknown parameter 'nope'"),
+        (["track", "{video}", "--init", "1,2,3"], "--init must be X,Y,W,H"),
+        (["track", "{video}", "--preset", "fast"], "preset must be one of"),
+    ],
+)
 def test_track_cli_refuses_bad_input_with_exit_2(tmp_path, args, message) -> None:
-    video = write_video(tmp_path / "clip.mp4", render_scene(tiny_scene(frames=3), seed=0).frames, 25.0)
+    video = write_video(
+        tmp_path / "clip.mp4", render_scene(tiny_scene(frames=3), seed=0).frames, 25.0
+    )
     (tmp_path / "bad.mp4").write_bytes(b"\x00" * 100)
     args = [a.format(video=video, bad=tmp_path / "bad.mp4") for a in args]
     result = _cli(*args)
@@ -249,8 +294,11 @@ def test_an_error_mid_clip_keeps_the_frames_tracked_so_far() -> None:
 
 def test_a_prediction_far_off_the_frame_still_searches_inside_it() -> None:
     scene = render_scene(tiny_scene(frames=6), seed=0)
-    tracker = Tracker(make_params({"predict_motion": True}, preset="paper"), frame_size=(160, 120),
-                      init_xywh=tuple(scene.track(1)[0][2:6]))
+    tracker = Tracker(
+        make_params({"predict_motion": True}, preset="paper"),
+        frame_size=(160, 120),
+        init_xywh=tuple(scene.track(1)[0][2:6]),
+    )
     tracker.update(scene.frames[0])
     tracker.tracks[0].velocity = np.array([5000.0, -5000.0])  # as after a wild jump
     update = tracker.update(scene.frames[1])
@@ -267,7 +315,7 @@ def _leaving_clip(width: int = 160, height: int = 120, frames: int = 30) -> np.n
     clip = np.repeat(background[None], frames, axis=0)
     for index in range(frames):
         x = 100 + 3 * index
-        clip[index, 50:74, min(x, width):min(x + 20, width)] = (30, 40, 220)
+        clip[index, 50:74, min(x, width) : min(x + 20, width)] = (30, 40, 220)
     return clip
 
 
@@ -286,14 +334,21 @@ def test_a_box_clipped_below_min_visible_px_is_reported_lost() -> None:
     p = preset_params("default")
     assert p.min_visible_px == 2.0
     inside = track_output(_StubTrack([630.0, 100.0, 20.0, 26.6]), (640, 480), p)
-    assert inside.state == "tracked" and inside.box_xywh == pytest.approx((630.0, 100.0, 10.0, 26.6))
+    assert inside.state == "tracked" and inside.box_xywh == pytest.approx(
+        (630.0, 100.0, 10.0, 26.6)
+    )
     # The box: slid off the right edge, clipped to [640, 103.6, 0, 26.6].
     gone = track_output(_StubTrack([645.0, 103.6, 20.0, 26.6]), (640, 480), p)
     assert gone.state == "lost" and gone.box_xywh == pytest.approx((640.0, 103.6, 0.0, 26.6))
     sliver = track_output(_StubTrack([638.5, 100.0, 20.0, 26.6]), (640, 480), p)
     assert sliver.state == "lost" and sliver.box_xywh[2] == pytest.approx(1.5)
-    assert track_output(_StubTrack([10.0, -25.0, 20.0, 26.0]), (640, 480), p).state == "lost"  # 1 px high
-    assert track_output(_StubTrack([10.0, 10.0, 20.0, 26.0], tracked=False), (640, 480), p).state == "lost"
+    assert (
+        track_output(_StubTrack([10.0, -25.0, 20.0, 26.0]), (640, 480), p).state == "lost"
+    )  # 1 px high
+    assert (
+        track_output(_StubTrack([10.0, 10.0, 20.0, 26.0], tracked=False), (640, 480), p).state
+        == "lost"
+    )
     # 0 turns the check off (the earlier behaviour).
     off = make_params({"min_visible_px": 0})
     assert track_output(_StubTrack([645.0, 103.6, 20.0, 26.6]), (640, 480), off).state == "tracked"
@@ -306,13 +361,24 @@ def test_a_target_leaving_the_frame_is_lost_once_too_little_of_it_is_inside() ->
     # The paper's preset follows the block to the edge: its last tracked windows there are
     # 5.7 and 4.0 px wide (measured), tracked with min_visible_px 0, lost with 6.
     base = preset_params("paper")
-    before = track_frames(ArraySource(clip), base.replace({"min_visible_px": 0}), init_xywh=(100, 50, 20, 24))
-    after = track_frames(ArraySource(clip), base.replace({"min_visible_px": 6}), init_xywh=(100, 50, 20, 24))
-    thin = [f["frame"] for f in before["frames"] for t in f["tracks"] if t["state"] == "tracked" and t["box"][2] < 6]
+    before = track_frames(
+        ArraySource(clip), base.replace({"min_visible_px": 0}), init_xywh=(100, 50, 20, 24)
+    )
+    after = track_frames(
+        ArraySource(clip), base.replace({"min_visible_px": 6}), init_xywh=(100, 50, 20, 24)
+    )
+    thin = [
+        f["frame"]
+        for f in before["frames"]
+        for t in f["tracks"]
+        if t["state"] == "tracked" and t["box"][2] < 6
+    ]
     assert thin, "the clip no longer drives the window to the edge"
     for old, new in zip(before["frames"], after["frames"], strict=True):
         for a, b in zip(old["tracks"], new["tracks"], strict=True):
-            assert a["box"] == b["box"] and a["fitness"] == b["fitness"]  # tracking itself is unchanged
+            assert (
+                a["box"] == b["box"] and a["fitness"] == b["fitness"]
+            )  # tracking itself is unchanged
             want = "lost" if old["frame"] in thin else a["state"]
             assert b["state"] == want
     assert after["tracks"] == [{"id": 1, "first_frame": 0, "last_frame": min(thin) - 1}]

@@ -21,10 +21,14 @@ from core.evaluation.datasets import (
 )
 
 # The shared real data: $PSOTRACK_DATA, else ../shared/data beside the project root.
-DATA = Path(os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
+DATA = Path(
+    os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
+)
 
 
-def _images(folder: Path, count: int, *, pattern: str = "{:04d}.jpg", size: tuple[int, int] = (32, 24)) -> None:
+def _images(
+    folder: Path, count: int, *, pattern: str = "{:04d}.jpg", size: tuple[int, int] = (32, 24)
+) -> None:
     folder.mkdir(parents=True)
     for i in range(count):
         frame = np.full((size[1], size[0], 3), 10 * i, np.uint8)
@@ -32,7 +36,9 @@ def _images(folder: Path, count: int, *, pattern: str = "{:04d}.jpg", size: tupl
 
 
 def test_otb_rows_any_separator_one_based_and_invalid_rows() -> None:
-    boxes, valid = parse_otb_rows("205,151,17,50\n10\t20\t30\t40\n1 2 3 4\n0,0,0,0\nNaN,NaN,NaN,NaN\n")
+    boxes, valid = parse_otb_rows(
+        "205,151,17,50\n10\t20\t30\t40\n1 2 3 4\n0,0,0,0\nNaN,NaN,NaN,NaN\n"
+    )
     np.testing.assert_allclose(boxes[:3], [[204, 150, 17, 50], [9, 19, 30, 40], [0, 1, 3, 4]])
     assert valid.tolist() == [True, True, True, False, False]
     with pytest.raises(ValueError, match="line 1 must have 4 numbers"):
@@ -62,8 +68,9 @@ def test_otb_with_several_targets_takes_a_named_file(tmp_path: Path) -> None:
 
 
 def test_mot_rows_frames_from_zero_and_conf_zero_ignored() -> None:
-    truth = parse_mot_rows("1,1,10,20,30,40,1,1,1.0\n1,2,50,60,5,5,0,1,0.1\n3,1,11,20,30,40,1,1,1.0\n",
-                           frame_count=4)
+    truth = parse_mot_rows(
+        "1,1,10,20,30,40,1,1,1.0\n1,2,50,60,5,5,0,1,0.1\n3,1,11,20,30,40,1,1,1.0\n", frame_count=4
+    )
     assert len(truth) == 4
     assert truth[0].ids.tolist() == [1, 2] and truth[0].ignore.tolist() == [False, True]
     assert len(truth[1]) == 0 and len(truth[3]) == 0
@@ -77,9 +84,17 @@ def test_mot_folder_with_img1_and_seqinfo(tmp_path: Path) -> None:
     _images(seq / "img1", 4, pattern="{:06d}.jpg")
     (seq / "gt").mkdir()
     (seq / "gt" / "gt.txt").write_text("1,1,1,2,3,4,1,-1,-1,-1\n2,1,2,2,3,4,1,-1,-1,-1\n")
-    (seq / "seqinfo.ini").write_text("[Sequence]\nname=Toy-MOT\nimDir=img1\nframeRate=30\nseqLength=4\n")
+    (seq / "seqinfo.ini").write_text(
+        "[Sequence]\nname=Toy-MOT\nimDir=img1\nframeRate=30\nseqLength=4\n"
+    )
     clip = load_sequence(seq)
-    assert (clip.name, clip.kind, clip.layout, clip.frame_count, clip.fps) == ("Toy-MOT", "multi", "mot", 4, 30.0)
+    assert (clip.name, clip.kind, clip.layout, clip.frame_count, clip.fps) == (
+        "Toy-MOT",
+        "multi",
+        "mot",
+        4,
+        30.0,
+    )
     assert clip.frames_path == seq / "img1"
     assert clip.track_ids() == [1]
     assert len(list(clip.open_frames())) == 4
@@ -88,7 +103,9 @@ def test_mot_folder_with_img1_and_seqinfo(tmp_path: Path) -> None:
 def test_mot_folder_with_a_video_and_no_seqinfo(tmp_path: Path) -> None:
     seq = tmp_path / "sample"
     seq.mkdir()
-    writer = cv2.VideoWriter(str(seq / "video.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (32, 24))
+    writer = cv2.VideoWriter(
+        str(seq / "video.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (32, 24)
+    )
     for i in range(5):
         writer.write(np.full((24, 32, 3), 40 * i, np.uint8))
     writer.release()
@@ -113,12 +130,23 @@ VOT_DIAMOND = "10.0,2.0,18.0,10.0,10.0,18.0,2.0,10.0"
 
 
 def test_vot_rows_polygons_boxes_and_missing_frames() -> None:
-    boxes, valid = parse_vot_rows(f"{VOT_DIAMOND}\n3,4,5,6\n0\nnan,nan,nan,nan\n\n1,1,1,1,1,1,1,1\n\n")
+    boxes, valid = parse_vot_rows(
+        f"{VOT_DIAMOND}\n3,4,5,6\n0\nnan,nan,nan,nan\n\n1,1,1,1,1,1,1,1\n\n"
+    )
     assert len(boxes) == 6  # the interior empty line is a frame, the trailing one is not
     np.testing.assert_allclose(boxes[:2], [[2, 2, 16, 16], [3, 4, 5, 6]])  # 0-based as written
-    assert valid.tolist() == [True, True, False, False, False, False]  # code 0, NaN, empty, zero size
-    np.testing.assert_allclose(polygon_bbox_xywh(np.array([[492, 463, 539, 463, 539, 417, 492, 417.0]])),
-                               [[492, 417, 47, 46]])
+    assert valid.tolist() == [
+        True,
+        True,
+        False,
+        False,
+        False,
+        False,
+    ]  # code 0, NaN, empty, zero size
+    np.testing.assert_allclose(
+        polygon_bbox_xywh(np.array([[492, 463, 539, 463, 539, 417, 492, 417.0]])),
+        [[492, 417, 47, 46]],
+    )
     with pytest.raises(ValueError, match="line 1 must have 8 numbers"):
         parse_vot_rows("1,2,3,4,5,6\n")
 
@@ -169,7 +197,12 @@ def test_unknown_layout_names_path_and_layouts(tmp_path: Path) -> None:
     with pytest.raises(ValueError) as info:
         load_sequence(tmp_path / "clip")
     text = str(info.value)
-    assert str(tmp_path / "clip") in text and "OTB" in text and "MOTChallenge" in text and "CDnet" in text
+    assert (
+        str(tmp_path / "clip") in text
+        and "OTB" in text
+        and "MOTChallenge" in text
+        and "CDnet" in text
+    )
     with pytest.raises(ValueError, match="no such file"):
         load_sequence(tmp_path / "missing")
 
@@ -184,24 +217,39 @@ def test_find_sequences_in_a_parent_folder_skips_unannotated(tmp_path: Path) -> 
     _images(tmp_path / "vot" / "imgs", 2, pattern="{:08d}.jpg")
     (tmp_path / "vot" / "groundtruth.txt").write_text(f"{VOT_DIAMOND}\n{VOT_DIAMOND}\n")
     assert sorted((s.name, s.layout) for s in find_sequences(tmp_path)) == [
-        ("cd", "cdnet"), ("otb", "otb"), ("vot", "vot")]
+        ("cd", "cdnet"),
+        ("otb", "otb"),
+        ("vot", "vot"),
+    ]
     with pytest.raises(ValueError, match="holds no annotated sequence"):
         find_sequences(tmp_path / "videos")
 
 
-@pytest.mark.skipif(not (DATA / "otb_crossing").is_dir(), reason=f"{DATA / 'otb_crossing'} is not present")
+@pytest.mark.skipif(
+    not (DATA / "otb_crossing").is_dir(), reason=f"{DATA / 'otb_crossing'} is not present"
+)
 def test_real_otb_crossing_reader() -> None:
     clip = load_sequence(DATA / "otb_crossing")
     assert clip.frame_count == 120 and len(clip.truth) == 120
-    assert clip.first_box() == (0, (204.0, 150.0, 17.0, 50.0))  # "205,151,17,50" after the 1-based shift
+    assert clip.first_box() == (
+        0,
+        (204.0, 150.0, 17.0, 50.0),
+    )  # "205,151,17,50" after the 1-based shift
     assert all(not f.ignore.any() for f in clip.truth)
 
 
-@pytest.mark.skipif(not (DATA / "vot2015_ball1").is_dir(),
-                    reason=f"{DATA / 'vot2015_ball1'} is not present (set PSOTRACK_DATA to the shared data)")
+@pytest.mark.skipif(
+    not (DATA / "vot2015_ball1").is_dir(),
+    reason=f"{DATA / 'vot2015_ball1'} is not present (set PSOTRACK_DATA to the shared data)",
+)
 def test_real_vot_ball1_reader() -> None:
     clip = load_sequence(DATA / "vot2015_ball1")
-    assert (clip.layout, clip.kind, clip.frame_count, len(clip.truth)) == ("vot", "single", 105, 105)
+    assert (clip.layout, clip.kind, clip.frame_count, len(clip.truth)) == (
+        "vot",
+        "single",
+        105,
+        105,
+    )
     assert clip.frames_path == DATA / "vot2015_ball1" / "imgs" and clip.notes == ()
     # Line 1 is "492,463,539,463,539,417,492,417": x 492..539, y 417..463.
     assert clip.first_box() == (0, (492.0, 417.0, 47.0, 46.0))

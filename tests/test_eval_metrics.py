@@ -29,8 +29,11 @@ def truth(rows: list[tuple[int, list[float], bool]]) -> FrameTruth:
     """One frame's truth from (id, box, ignore) rows."""
     if not rows:
         return FrameTruth.empty()
-    return FrameTruth(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], float),
-                      np.array([r[2] for r in rows]))
+    return FrameTruth(
+        np.array([r[0] for r in rows]),
+        np.array([r[1] for r in rows], float),
+        np.array([r[2] for r in rows]),
+    )
 
 
 def pred(rows: list[tuple[int, list[float]]]) -> FramePrediction:
@@ -43,7 +46,9 @@ def test_iou_of_known_boxes() -> None:
     assert iou_xywh(np.array(GT), np.array([20.0, 0, 10, 10])) == 0.0  # disjoint
     assert iou_xywh(np.array(GT), np.array([2.0, 2, 5, 5])) == pytest.approx(25 / 100)  # contained
     assert iou_xywh(np.array(GT), np.array([0.0, 0, 0, 0])) == 0.0  # empty box, no NaN
-    m = iou_matrix_xywh(np.array([GT, [5.0, 0, 10, 10]]), np.array([GT, [20.0, 0, 10, 10], [5.0, 0, 10, 10]]))
+    m = iou_matrix_xywh(
+        np.array([GT, [5.0, 0, 10, 10]]), np.array([GT, [20.0, 0, 10, 10], [5.0, 0, 10, 10]])
+    )
     assert m.shape == (2, 3)
     np.testing.assert_allclose(m, [[1, 0, 1 / 3], [1 / 3, 0, 1]])
     assert centre_error_px(np.array(GT), np.array([3.0, 4, 10, 10])) == pytest.approx(5.0)
@@ -106,12 +111,18 @@ def test_identity_switch_counts_once() -> None:
 def test_misses_false_positives_and_ignored_boxes() -> None:
     b2 = [30.0, 0, 10, 10]
     hidden = [60.0, 0, 10, 10]
-    frames = [truth([(1, GT, False), (2, b2, False)]),
-              truth([(1, GT, False), (2, b2, False), (3, hidden, True)]),
-              truth([(1, GT, False), (2, b2, False)])]
-    preds = [pred([(1, GT), (2, b2)]),
-             pred([(1, GT), (2, b2), (5, [100.0, 100, 10, 10]), (6, [60.0, 1, 10, 10])]),  # FP; box on ignored gt
-             pred([(1, GT)])]  # object 2 missed
+    frames = [
+        truth([(1, GT, False), (2, b2, False)]),
+        truth([(1, GT, False), (2, b2, False), (3, hidden, True)]),
+        truth([(1, GT, False), (2, b2, False)]),
+    ]
+    preds = [
+        pred([(1, GT), (2, b2)]),
+        pred(
+            [(1, GT), (2, b2), (5, [100.0, 100, 10, 10]), (6, [60.0, 1, 10, 10])]
+        ),  # FP; box on ignored gt
+        pred([(1, GT)]),
+    ]  # object 2 missed
     s = score_multi(preds, frames)
     assert s.gt_boxes == 6  # the ignored box is not a gt box
     assert s.misses == 1 and s.false_positives == 1 and s.id_switches == 0
@@ -124,8 +135,11 @@ def test_mota_agrees_with_a_motmetrics_run_built_by_hand() -> None:
     import motmetrics as mm
 
     frames = [truth([(1, GT, False), (2, [30.0, 0, 10, 10], False)])] * 3
-    preds = [pred([(1, GT), (2, [31.0, 0, 10, 10])]), pred([(2, GT), (1, [30.0, 0, 10, 10])]),
-             pred([(2, GT)])]
+    preds = [
+        pred([(1, GT), (2, [31.0, 0, 10, 10])]),
+        pred([(2, GT), (1, [30.0, 0, 10, 10])]),
+        pred([(2, GT)]),
+    ]
     ours = score_multi(preds, frames)
     acc = mm.MOTAccumulator(auto_id=True)
     iou_shift = 90 / 110
@@ -148,12 +162,8 @@ def test_hota_localisation_threshold() -> None:
 
 
 def test_cdnet_counts_exclude_unknown_outside_roi_and_count_shadow_as_negative() -> None:
-    gt = np.array([[255, 255, 255, 0, 0],
-                   [255, 50, 50, 0, 0],
-                   [170, 170, 85, 85, 0]], np.uint8)
-    result = np.array([[255, 255, 0, 255, 0],
-                       [0, 255, 0, 0, 0],
-                       [255, 0, 255, 0, 255]], np.uint8)
+    gt = np.array([[255, 255, 255, 0, 0], [255, 50, 50, 0, 0], [170, 170, 85, 85, 0]], np.uint8)
+    result = np.array([[255, 255, 0, 255, 0], [0, 255, 0, 0, 0], [255, 0, 255, 0, 255]], np.uint8)
     roi = np.full(gt.shape, 255, np.uint8)
     roi[0, 4] = 0  # a background pixel outside the spatial ROI
     c = mask_counts(result, gt, roi)

@@ -13,14 +13,18 @@ from core.evaluation.runner import parse_tracker, run_multi
 from core.params import preset_params
 from core.people import PeopleDetections, detect_people, people_hog, shrink_window_xywh
 
-DATA = Path(os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
+DATA = Path(
+    os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
+)
 TUD = DATA / "mot15_tud_stadtmitte"
 
 
 def test_shrink_is_the_peopledetect_sample_box() -> None:
     # A 64x128 window at (10, 20): x + 0.15*64, y + 0.05*128, 0.7*64 x 0.9*128.
-    np.testing.assert_allclose(shrink_window_xywh(np.array([[10, 20, 64, 128], [0, 0, 100, 200]])),
-                               [[19.6, 26.4, 44.8, 115.2], [15, 10, 70, 180]])
+    np.testing.assert_allclose(
+        shrink_window_xywh(np.array([[10, 20, 64, 128], [0, 0, 100, 200]])),
+        [[19.6, 26.4, 44.8, 115.2], [15, 10, 70, 180]],
+    )
     assert shrink_window_xywh(np.zeros((0, 4))).shape == (0, 4)
 
 
@@ -63,7 +67,9 @@ def test_linker_peers_run_on_frames() -> None:
         make_linker_peer("sift-linker", preset_params("default"))
 
 
-@pytest.mark.skipif(not TUD.is_dir(), reason=f"{TUD} is not present (set PSOTRACK_DATA to the shared data)")
+@pytest.mark.skipif(
+    not TUD.is_dir(), reason=f"{TUD} is not present (set PSOTRACK_DATA to the shared data)"
+)
 def test_hog_finds_the_people_of_tud_stadtmitte_frame_1() -> None:
     from core.evaluation.datasets import load_sequence
     from core.evaluation.metrics import iou_matrix_xywh

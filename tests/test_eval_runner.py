@@ -33,7 +33,13 @@ def test_tracker_names() -> None:
     assert spec.params.fitness == preset_params("paper").fitness
     assert parse_tracker("psotrack").params == preset_params("default")
     assert [s.family for s in parse_trackers("camshift,iou-linker,hog-linker,knn,mog2,gt")] == [
-        "peer", "linker", "linker", "motion", "motion", "gt"]
+        "peer",
+        "linker",
+        "linker",
+        "motion",
+        "motion",
+        "gt",
+    ]
     with pytest.raises(ValueError, match="unknown tracker 'foo'"):
         parse_tracker("foo")
     with pytest.raises(ParamError, match="particles"):
@@ -44,12 +50,20 @@ def test_tracker_names() -> None:
 
 def test_ablation_switches_each_differing_field_alone() -> None:
     paper, default = preset_params("paper"), preset_params("default")
-    differing = {f.name for f in dataclasses.fields(paper) if getattr(paper, f.name) != getattr(default, f.name)}
+    differing = {
+        f.name
+        for f in dataclasses.fields(paper)
+        if getattr(paper, f.name) != getattr(default, f.name)
+    }
     configs = ablation_configs()
     assert configs[0] == ("paper", paper) and configs[-1] == ("default", default)
     switched = set()
     for label, params in configs[1:-1]:
-        changed = [f.name for f in dataclasses.fields(paper) if getattr(params, f.name) != getattr(paper, f.name)]
+        changed = [
+            f.name
+            for f in dataclasses.fields(paper)
+            if getattr(params, f.name) != getattr(paper, f.name)
+        ]
         assert len(changed) == 1 and label.startswith(f"paper+{changed[0]}=")
         assert getattr(params, changed[0]) == getattr(default, changed[0])
         switched.add(changed[0])
@@ -64,20 +78,24 @@ def test_iou_linker_births_keeps_ids_and_ends_tracks() -> None:
     assert linker.update(np.array([a, b])) == []  # not yet born
     out = linker.update(np.array([b + shift, a + shift]))  # order of detections does not matter
     assert sorted(out) == [(1, (1.0, 0.0, 10.0, 10.0)), (2, (51.0, 0.0, 10.0, 10.0))]
-    assert linker.update(np.array([a + 2 * shift])) == [(1, (2.0, 0.0, 10.0, 10.0))]  # 2 missed once
+    assert linker.update(np.array([a + 2 * shift])) == [
+        (1, (2.0, 0.0, 10.0, 10.0))
+    ]  # 2 missed once
     assert linker.update(np.zeros((0, 4))) == []
     # Track 2 missed twice (> max_missed_frames): a detection there now starts track 3.
     linker.update(np.array([b]))
     assert [i for i, _ in linker.update(np.array([b]))] == [3]
 
 
-def _moving_square(frames: int = 20, size: tuple[int, int] = (96, 72)) -> tuple[list[np.ndarray], np.ndarray]:
+def _moving_square(
+    frames: int = 20, size: tuple[int, int] = (96, 72)
+) -> tuple[list[np.ndarray], np.ndarray]:
     """A saturated red 16x12 square moving 2 px/frame right over mid grey; its exact boxes."""
     out, boxes = [], []
     for t in range(frames):
         frame = np.full((size[1], size[0], 3), 128, np.uint8)
         x, y = 10 + 2 * t, 30
-        frame[y:y + 12, x:x + 16] = (0, 0, 230)
+        frame[y : y + 12, x : x + 16] = (0, 0, 230)
         out.append(frame)
         boxes.append([x, y, 16, 12])
     return out, np.array(boxes, float)
@@ -115,15 +133,22 @@ def _write_tiny_mot(folder: Path) -> Path:
 def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     clip_dir = _write_tiny_mot(tmp_path / "tiny")
     out = tmp_path / "out"
-    options = EvalOptions(sweep_particles=(10,), sweep_iterations=(5, 10), seeds=(0,),
-                          ablation_fields=("fitness",))
-    report = evaluate([clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options)
+    options = EvalOptions(
+        sweep_particles=(10,), sweep_iterations=(5, 10), seeds=(0,), ablation_fields=("fitness",)
+    )
+    report = evaluate(
+        [clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options
+    )
     seq = report["sequences"][0]
     assert seq["name"] == "tiny" and seq["frames_used"] == 30
     assert seq["split"] == "unsplit"  # a generated clip: no README names it
     assert report["splits"]["counts"] == {"unsplit": 1}
     auc = {r["tracker"]: r["mean"] for r in report["splits"]["means"]["single"]["success_auc"]}
-    assert auc["gt"] == pytest.approx(20 / 21) and set(auc) == {"gt", "psotrack:default", "camshift"}
+    assert auc["gt"] == pytest.approx(20 / 21) and set(auc) == {
+        "gt",
+        "psotrack:default",
+        "camshift",
+    }
     # One identity, so the clip is scored as single target as well as multi target.
     assert seq["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)  # OTB's maximum
     assert seq["single"]["gt"]["precision_20px"] == 1.0
@@ -137,9 +162,14 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     gt = np.array([f.boxes_xywh[0] for f in clip.truth])
     direct = run_single(parse_tracker("psotrack:default"), frames, 0, tuple(gt[0]))  # type: ignore[arg-type]
     assert seq["single"]["psotrack:default"]["success_auc"] == pytest.approx(
-        score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc)
+        score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc
+    )
     assert [(r["particles"], r["iterations"]) for r in report["sweep"]] == [(10, 5), (10, 10)]
-    assert [r["config"] for r in report["ablation"]["rows"]] == ["paper", "paper+fitness=discriminative", "default"]
+    assert [r["config"] for r in report["ablation"]["rows"]] == [
+        "paper",
+        "paper+fitness=discriminative",
+        "default",
+    ]
     assert set(report["ablation"]["rows"][1]["multi"]) == {"tiny"}
     for name in ("report.md", "report.json", "otb_tiny.png", "speed_accuracy_tiny.png"):
         assert (out / name).is_file(), name
@@ -148,7 +178,9 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     text = (out / "report.md").read_text()
     assert "## Splits: dev vs report" in text and "| tracker | unsplit AUC (1 seq) |" in text
     assert saved["splits"]["sequences"] == {"tiny": "unsplit"}
-    assert "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
+    assert (
+        "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
+    )
 
 
 def test_psotrack_locks_on_the_tiny_scene() -> None:
@@ -169,8 +201,8 @@ def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
         frame = np.full((48, 64, 3), 40, np.uint8)
         labels = np.zeros((48, 64), np.uint8)
         x = 5 + 2 * t
-        frame[20:30, x:x + 10] = 220
-        labels[20:30, x:x + 10] = 255
+        frame[20:30, x : x + 10] = 220
+        labels[20:30, x : x + 10] = 255
         cv2.imwrite(str(seq / "input" / f"in{t + 1:06d}.png"), frame)
         cv2.imwrite(str(seq / "groundtruth" / f"gt{t + 1:06d}.png"), labels)
     (seq / "temporalROI.txt").write_text("10 20\n")
@@ -199,7 +231,9 @@ def test_motion_peers_count_their_shadow_label_as_background(name: str) -> None:
     for _ in range(30):
         peer.apply(background)  # KNN calls everything foreground in its first frame
     frame = background.copy()
-    frame[10:30, 5:25] = (0.7 * background[10:30, 5:25]).astype(np.uint8)  # a shadow: same colour, darker
+    frame[10:30, 5:25] = (0.7 * background[10:30, 5:25]).astype(
+        np.uint8
+    )  # a shadow: same colour, darker
     frame[10:30, 35:55] = (20, 230, 20)  # an object
     mask = peer.apply(frame)
     assert set(np.unique(mask).tolist()) == {0, 255}
@@ -215,7 +249,12 @@ def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     clip_dir = _write_tiny_mot(tmp_path / "tiny")
     assert main_eval([str(clip_dir), "--trackers", "nope", "--out", str(tmp_path / "o")]) == 2
     assert "unknown tracker 'nope'" in capsys.readouterr().err
-    assert main_eval([str(clip_dir), "--trackers", "gt,camshift", "--out", str(tmp_path / "o"), "--quick"]) == 0
+    assert (
+        main_eval(
+            [str(clip_dir), "--trackers", "gt,camshift", "--out", str(tmp_path / "o"), "--quick"]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "psotrack eval: unsplit mean AUC (1 seq): gt 0.952" in err
     assert "psotrack eval: unsplit mean MOTA/IDF1 (1 seq): gt 1.000/1.000" in err

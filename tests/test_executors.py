@@ -68,10 +68,14 @@ class Events:
             self.items.append({**event, "at": time.monotonic()})
             self.cond.notify_all()
 
-    def wait(self, pred: Callable[[dict[str, Any]], bool], timeout_s: float = 30.0) -> dict[str, Any]:
+    def wait(
+        self, pred: Callable[[dict[str, Any]], bool], timeout_s: float = 30.0
+    ) -> dict[str, Any]:
         with self.cond:
             found: list[dict[str, Any]] = []
-            ok = self.cond.wait_for(lambda: found.extend(e for e in self.items if pred(e)) or found, timeout_s)
+            ok = self.cond.wait_for(
+                lambda: found.extend(e for e in self.items if pred(e)) or found, timeout_s
+            )
             assert ok, f"no such event within {timeout_s} s; got {[e['type'] for e in self.items]}"
             return found[0]
 
@@ -103,8 +107,9 @@ class Background:
 
 
 def spec_for(executor: Any, clip: Path, job_id: str, **params: Any) -> JobSpec:
-    return JobSpec(job_id, executor.video_ref(clip, clip.name), {**PARAMS, **params},
-                   progress_interval_s=0.2)
+    return JobSpec(
+        job_id, executor.video_ref(clip, clip.name), {**PARAMS, **params}, progress_interval_s=0.2
+    )
 
 
 def replay_in_process(clip: Path, changes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -129,8 +134,9 @@ def without_name(doc: dict[str, Any]) -> dict[str, Any]:
     return {**doc, "video": {k: v for k, v in doc["video"].items() if k != "name"}}
 
 
-def test_results_equal_the_in_process_run_and_progress_arrives(executor: Any, clip: Path,
-                                                               reference: dict[str, Any]) -> None:
+def test_results_equal_the_in_process_run_and_progress_arrives(
+    executor: Any, clip: Path, reference: dict[str, Any]
+) -> None:
     events = Events()
     doc = executor.run(spec_for(executor, clip, f"eq-{executor.name}"), events)
     assert doc["complete"] is True and doc["video"]["name"] == clip.name
@@ -145,12 +151,17 @@ def test_two_jobs_run_in_parallel(executor: Any, clip: Path) -> None:
     """Both jobs make progress while the other runs (the speed-up is measured by
     benchmarks/bench_scaleout.py: a shared 2-core CI box gives no stable ratio)."""
     events = [Events(), Events()]
-    jobs = [Background(executor, spec_for(executor, clip, f"par{i}-{executor.name}"), events[i]) for i in range(2)]
+    jobs = [
+        Background(executor, spec_for(executor, clip, f"par{i}-{executor.name}"), events[i])
+        for i in range(2)
+    ]
     for job in jobs:
         job.join()
     assert all(job.doc is not None and job.doc["complete"] for job in jobs)
     first_progress = [e.of("progress")[0]["at"] for e in events]
-    assert max(first_progress) < min(job.ended_at for job in jobs), "one job ran only after the other"
+    assert max(first_progress) < min(job.ended_at for job in jobs), (
+        "one job ran only after the other"
+    )
     pids = {e.of("started")[0]["pid"] for e in events}
     assert len(pids) == 2, "both jobs ran in the same process"
 
@@ -163,7 +174,11 @@ def test_cancel_stops_a_running_job_within_a_second(executor: Any, clip: Path) -
     executor.cancel(f"cancel-{executor.name}")
     job.join()
     assert job.ended_at - asked < 1.0
-    assert job.doc is not None and job.doc["complete"] is False and job.doc["stopped_reason"] == "stopped"
+    assert (
+        job.doc is not None
+        and job.doc["complete"] is False
+        and job.doc["stopped_reason"] == "stopped"
+    )
     assert 0 < job.doc["frames_done"] < 240
     # The slot is free again: the next job starts at once.
     asked = time.monotonic()
@@ -195,7 +210,9 @@ def test_a_killed_worker_is_retried_with_identical_results(executor: Any, clip: 
     job_id = f"kill-{executor.name}"
     job = Background(executor, spec_for(executor, clip, job_id), events)
     beside_events = Events()
-    beside = Background(executor, spec_for(executor, clip, f"beside-{executor.name}"), beside_events)
+    beside = Background(
+        executor, spec_for(executor, clip, f"beside-{executor.name}"), beside_events
+    )
     started = events.wait(lambda e: e["type"] == "started")
     events.wait(lambda e: e["type"] == "progress" and e["frames_done"] > 0)
     executor.retune(job_id, make_params({**PARAMS, "particles": 16}).to_dict())
@@ -207,12 +224,16 @@ def test_a_killed_worker_is_retried_with_identical_results(executor: Any, clip: 
     assert job.error is None, job.error
     assert job.doc is not None and job.doc["complete"] is True
     assert len(events.of("started")) >= 2  # attempt 2 (Dask may also rerun the job beside it)
-    assert results_equal(without_name(job.doc), without_name(replay_in_process(clip, job.doc["param_changes"])))
+    assert results_equal(
+        without_name(job.doc), without_name(replay_in_process(clip, job.doc["param_changes"]))
+    )
     assert len(job.doc["param_changes"]) == 2
     if beside_pid != started["pid"]:
         assert beside.doc is not None and beside.doc["complete"] is True
     _wait_for_workers(executor)
-    assert executor.run(spec_for(executor, clip, f"after-kill-{executor.name}"), Events())["complete"]
+    assert executor.run(spec_for(executor, clip, f"after-kill-{executor.name}"), Events())[
+        "complete"
+    ]
 
 
 def _wait_for_workers(executor: Any) -> None:
@@ -235,23 +256,30 @@ def test_out_of_attempts_a_killed_job_fails_with_the_reason(kind: str, clip: Pat
         assert isinstance(job.error, JobFailed) and job.error.worker_lost, job.error
         assert "died" in str(job.error) and job.ended_at - killed < 10
         _wait_for_workers(ex)
-        assert ex.run(spec_for(ex, clip, f"lost-after-{kind}"), Events())["complete"]  # still usable
+        assert ex.run(spec_for(ex, clip, f"lost-after-{kind}"), Events())[
+            "complete"
+        ]  # still usable
     finally:
         ex.close()
 
 
 def test_an_unreadable_clip_fails_with_a_clear_reason_and_disturbs_no_other_job(
-        executor: Any, clip: Path, tmp_path: Path) -> None:
+    executor: Any, clip: Path, tmp_path: Path
+) -> None:
     other_events = Events()
     other = Background(executor, spec_for(executor, clip, f"other-{executor.name}"), other_events)
-    missing = JobSpec(f"missing-{executor.name}", VideoRef("gone.mp4", path=str(tmp_path / "gone.mp4")), PARAMS)
+    missing = JobSpec(
+        f"missing-{executor.name}", VideoRef("gone.mp4", path=str(tmp_path / "gone.mp4")), PARAMS
+    )
     with pytest.raises(JobFailed, match="cannot read gone.mp4 .*shared storage"):
         executor.run(missing, Events())
     garbage = tmp_path / "garbage.mp4"
     garbage.write_bytes(b"not a video" * 100)
     with pytest.raises(JobFailed):
-        executor.run(JobSpec(f"garbage-{executor.name}", VideoRef("garbage.mp4", path=str(garbage)), PARAMS),
-                     Events())
+        executor.run(
+            JobSpec(f"garbage-{executor.name}", VideoRef("garbage.mp4", path=str(garbage)), PARAMS),
+            Events(),
+        )
     other.join()
     assert other.error is None and other.doc is not None and other.doc["complete"] is True
 
@@ -288,13 +316,16 @@ def test_a_job_whose_server_went_away_stops_on_the_worker(executor: Any, clip: P
     job.join()
     time.sleep(1.5)
     mine = [(t, m) for t, m in executor.client.get_events(TOPIC) if m.get("job_id") == "gone-dask"]
-    assert mine and mine[-1][0] - gone < 1.0, f"progress {mine[-1][0] - gone:.2f} s after the server left"
+    assert mine and mine[-1][0] - gone < 1.0, (
+        f"progress {mine[-1][0] - gone:.2f} s after the server left"
+    )
     assert mine[-1][1]["frames_done"] < 240
     server.close()
 
 
-def test_dask_workers_run_without_the_malloc_trim_trap(executor: Any, clip: Path,
-                                                       reference: dict[str, Any]) -> None:
+def test_dask_workers_run_without_the_malloc_trim_trap(
+    executor: Any, clip: Path, reference: dict[str, Any]
+) -> None:
     """The nanny's MALLOC_TRIM_THRESHOLD_=65536 made this per-frame numpy work 2x slower."""
     if executor.name != "dask":
         pytest.skip("Dask only")
@@ -302,9 +333,15 @@ def test_dask_workers_run_without_the_malloc_trim_trap(executor: Any, clip: Path
     assert set(env.values()) == {None}, env
     in_process, on_worker = [], []
     for i in range(2):  # interleaved, best of two: the CI box is shared
-        in_process.append(track_frames(open_frames(clip), make_params(PARAMS))["timing"]["ms_per_frame"])
-        on_worker.append(executor.run(spec_for(executor, clip, f"speed{i}"), Events())["timing"]["ms_per_frame"])
-    assert min(on_worker) <= 1.3 * min(in_process), f"{on_worker} ms/frame on a worker, {in_process} in-process"
+        in_process.append(
+            track_frames(open_frames(clip), make_params(PARAMS))["timing"]["ms_per_frame"]
+        )
+        on_worker.append(
+            executor.run(spec_for(executor, clip, f"speed{i}"), Events())["timing"]["ms_per_frame"]
+        )
+    assert min(on_worker) <= 1.3 * min(in_process), (
+        f"{on_worker} ms/frame on a worker, {in_process} in-process"
+    )
 
 
 def test_the_local_cluster_listens_on_loopback_only(executor: Any) -> None:
@@ -312,18 +349,25 @@ def test_the_local_cluster_listens_on_loopback_only(executor: Any) -> None:
         pytest.skip("Dask only")
     psutil = pytest.importorskip("psutil")
     me = psutil.Process()
-    listening = {(c.laddr.ip, c.laddr.port) for p in [me, *me.children(recursive=True)]
-                 for c in p.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN}
+    listening = {
+        (c.laddr.ip, c.laddr.port)
+        for p in [me, *me.children(recursive=True)]
+        for c in p.net_connections(kind="inet")
+        if c.status == psutil.CONN_LISTEN
+    }
     assert listening and {ip for ip, _ in listening} == {"127.0.0.1"}, listening
 
 
-def test_remote_dask_sends_small_clips_with_the_job_and_refuses_large_ones(executor: Any, clip: Path,
-                                                                           reference: dict[str, Any]) -> None:
+def test_remote_dask_sends_small_clips_with_the_job_and_refuses_large_ones(
+    executor: Any, clip: Path, reference: dict[str, Any]
+) -> None:
     if executor.name != "dask":
         pytest.skip("Dask only")
     from server.executor_dask import DaskExecutor
 
-    remote = DaskExecutor(executor.cluster.scheduler_address, max_attempts=3, inline_max_bytes=clip.stat().st_size)
+    remote = DaskExecutor(
+        executor.cluster.scheduler_address, max_attempts=3, inline_max_bytes=clip.stat().st_size
+    )
     remote.start()
     try:
         ref = remote.video_ref(clip, clip.name)
@@ -333,7 +377,9 @@ def test_remote_dask_sends_small_clips_with_the_job_and_refuses_large_ones(execu
         small = DaskExecutor(executor.cluster.scheduler_address, inline_max_bytes=1024)
         with pytest.raises(JobFailed, match="--shared-dir"):
             small.video_ref(clip, clip.name)
-        shared = DaskExecutor(executor.cluster.scheduler_address, shared_dir=clip.parent, inline_max_bytes=1024)
+        shared = DaskExecutor(
+            executor.cluster.scheduler_address, shared_dir=clip.parent, inline_max_bytes=1024
+        )
         assert shared.video_ref(clip, clip.name).path == str(clip.resolve())
     finally:
         remote.close()

@@ -31,14 +31,23 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module", params=["process", "dask"])
-def client(request: pytest.FixtureRequest, samples_dir: Path,
-           tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+def client(
+    request: pytest.FixtureRequest, samples_dir: Path, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[TestClient]:
     engine = {"engine": "dask"} if request.param == "dask" else {"local_jobs": "process"}
     if request.param == "dask":
         pytest.importorskip("distributed")
     data = tmp_path_factory.mktemp("data")
-    settings = Settings(data_dir=data, samples_dir=samples_dir, static_dir=data / "none", demo=False,
-                        viewer=False, workers=2, default_sample="movers", **engine)
+    settings = Settings(
+        data_dir=data,
+        samples_dir=samples_dir,
+        static_dir=data / "none",
+        demo=False,
+        viewer=False,
+        workers=2,
+        default_sample="movers",
+        **engine,
+    )
     with TestClient(create_app(settings)) as test_client:
         yield test_client
 
@@ -58,9 +67,14 @@ def ended(job: dict[str, Any]) -> bool:
 
 
 def test_a_job_on_the_executor_reports_progress_takes_a_retune_and_matches_in_process(
-        client: TestClient, samples_dir: Path) -> None:
-    job_id = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()["job_id"]
-    running = wait_job(client, job_id, lambda j: j["status"] == "running" and 0 < j["frames_done"] < 240)
+    client: TestClient, samples_dir: Path
+) -> None:
+    job_id = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()[
+        "job_id"
+    ]
+    running = wait_job(
+        client, job_id, lambda j: j["status"] == "running" and 0 < j["frames_done"] < 240
+    )
     runner = client.app.state.runner
     assert runner.get(job_id).runs_on == ("dask" if runner._settings.engine == "dask" else "local")
     assert 0 < running["progress"] < 1
@@ -74,12 +88,20 @@ def test_a_job_on_the_executor_reports_progress_takes_a_retune_and_matches_in_pr
     doc = client.get(f"/api/jobs/{job_id}/results").json()
     assert doc["complete"] is True and doc["video"]["name"] == "movers"
     changes = doc["param_changes"]
-    assert len(changes) == 2 and changes[1]["params"] == {"particles": 14} and 0 < changes[1]["frame"] < 240
+    assert (
+        len(changes) == 2
+        and changes[1]["params"] == {"particles": 14}
+        and 0 < changes[1]["frame"] < 240
+    )
 
-    plain = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()["job_id"]
+    plain = client.post("/api/jobs", json={"sample": "movers", "params": {"seed": 4}}).json()[
+        "job_id"
+    ]
     wait_job(client, plain, ended)
     mine = client.get(f"/api/jobs/{plain}/results").json()
-    reference = track_frames(open_frames(samples_dir / "movers" / "video.mp4"), make_params({"seed": 4}))
+    reference = track_frames(
+        open_frames(samples_dir / "movers" / "video.mp4"), make_params({"seed": 4})
+    )
     reference["video"]["name"] = "movers"
     assert results_equal(mine, reference)
 
@@ -108,18 +130,46 @@ def test_a_paced_job_still_runs_in_the_server(client: TestClient) -> None:
     assert seen
 
 
-def test_jobs_left_running_by_a_stopped_server_end_failed(tmp_path: Path, samples_dir: Path) -> None:
+def test_jobs_left_running_by_a_stopped_server_end_failed(
+    tmp_path: Path, samples_dir: Path
+) -> None:
     pytest.importorskip("distributed")
     data = tmp_path / "data"
     store = Store(data / "psotrack.sqlite3", data / "results")
-    store.add_job(JobRecord(
-        job_id="left-running", video_id="sample:movers", video_name="movers", sample="movers",
-        status="running", preset="default", params={}, init=None, pace_fps=0, loop=False,
-        frames_done=30, frames_total=240, fps=10.0, passes=0, error=None, created_at=utc_now(),
-        started_at=utc_now(), finished_at=None, results_file=None, results_complete=None))
+    store.add_job(
+        JobRecord(
+            job_id="left-running",
+            video_id="sample:movers",
+            video_name="movers",
+            sample="movers",
+            status="running",
+            preset="default",
+            params={},
+            init=None,
+            pace_fps=0,
+            loop=False,
+            frames_done=30,
+            frames_total=240,
+            fps=10.0,
+            passes=0,
+            error=None,
+            created_at=utc_now(),
+            started_at=utc_now(),
+            finished_at=None,
+            results_file=None,
+            results_complete=None,
+        )
+    )
     store.close()
-    settings = Settings(data_dir=data, samples_dir=samples_dir, static_dir=data / "none", demo=False,
-                        viewer=False, workers=1, engine="dask")
+    settings = Settings(
+        data_dir=data,
+        samples_dir=samples_dir,
+        static_dir=data / "none",
+        demo=False,
+        viewer=False,
+        workers=1,
+        engine="dask",
+    )
     with TestClient(create_app(settings)) as client:
         job = client.get("/api/jobs/left-running").json()
         assert job["status"] == "failed" and job["error"] == INTERRUPTED_ERROR

@@ -42,19 +42,37 @@ def _doc() -> dict:
         tracks = []
         if index != 5:
             state = "lost" if index in (3, 4) else "tracked"
-            tracks.append({"id": 1, "box": [10.0 + 3.3 * index, 20.25, 30.5, 40.0], "fitness": 2.0 + index / 10,
-                           "state": state})
+            tracks.append(
+                {
+                    "id": 1,
+                    "box": [10.0 + 3.3 * index, 20.25, 30.5, 40.0],
+                    "fitness": 2.0 + index / 10,
+                    "state": state,
+                }
+            )
         if 2 <= index <= 4:
-            tracks.append({"id": 2, "box": [150.0, 60.0, 80.0, 50.0], "fitness": 1.5, "state": "tracked"})
+            tracks.append(
+                {"id": 2, "box": [150.0, 60.0, 80.0, 50.0], "fitness": 1.5, "state": "tracked"}
+            )
         frames.append({"frame": index, "tracks": tracks})
-    return {"video": {"name": "clip.mp4", "frames": 10, "width": W, "height": H, "fps": 25.0},
-            "params": {"fitness_threshold": 1.0}, "param_changes": [{"frame": 0, "params": {}}],
-            "frames": frames, "tracks": track_spans(frames), "timing": {"frames_per_second": 1, "ms_per_frame": 1}}
+    return {
+        "video": {"name": "clip.mp4", "frames": 10, "width": W, "height": H, "fps": 25.0},
+        "params": {"fitness_threshold": 1.0},
+        "param_changes": [{"frame": 0, "params": {}}],
+        "frames": frames,
+        "tracks": track_spans(frames),
+        "timing": {"frames_per_second": 1, "ms_per_frame": 1},
+    }
 
 
 def _tracked(doc: dict) -> dict[tuple[int, int], dict]:
     """(frame, id) -> track entry for every tracked box."""
-    return {(f["frame"], t["id"]): t for f in doc["frames"] for t in f["tracks"] if t["state"] == "tracked"}
+    return {
+        (f["frame"], t["id"]): t
+        for f in doc["frames"]
+        for t in f["tracks"]
+        if t["state"] == "tracked"
+    }
 
 
 # MOT --------------------------------------------------------------------------------------
@@ -69,7 +87,9 @@ def test_mot_lines_are_the_tracked_boxes_with_frames_and_corners_from_one() -> N
     assert set(read) == set(expected)
     for key, track in expected.items():
         x, y, w, h = track["box"]
-        assert read[key][0] == pytest.approx([x + 1, y + 1, w, h], abs=0.005)  # MOT's pixel (1, 1) is our (0, 0)
+        assert read[key][0] == pytest.approx(
+            [x + 1, y + 1, w, h], abs=0.005
+        )  # MOT's pixel (1, 1) is our (0, 0)
         assert read[key][1] == 1.0  # every row, each track's first included
 
 
@@ -83,7 +103,9 @@ def test_mot_opens_with_motmetrics(tmp_path: Path) -> None:
     for (frame, track_id), track in expected.items():
         row = table.loc[(frame + 1, track_id)]
         # motmetrics takes MOT's x, y as 1-based and subtracts 1: the document's box comes back.
-        assert [row["X"], row["Y"], row["Width"], row["Height"]] == pytest.approx(track["box"], abs=0.005)
+        assert [row["X"], row["Y"], row["Width"], row["Height"]] == pytest.approx(
+            track["box"], abs=0.005
+        )
     assert table["Confidence"].between(0, 1).all() and (table["Confidence"] == 1).all()
 
 
@@ -100,7 +122,10 @@ def _read_cvat(text: str) -> dict[int, dict[int, tuple[list[float], bool]]]:
         for box in track.findall("box"):
             xtl, ytl, xbr, ybr = (float(box.get(k)) for k in ("xtl", "ytl", "xbr", "ybr"))
             assert box.get("keyframe") == "1" and box.get("occluded") == "0"
-            boxes[int(box.get("frame"))] = ([xtl, ytl, xbr - xtl, ybr - ytl], box.get("outside") == "1")
+            boxes[int(box.get("frame"))] = (
+                [xtl, ytl, xbr - xtl, ybr - ytl],
+                box.get("outside") == "1",
+            )
         tracks[int(track.get("id"))] = boxes
     return tracks
 
@@ -141,20 +166,42 @@ def test_cvat_xml_has_the_cvat_1_1_layout_and_the_clip_name() -> None:
     assert all(child.tag == "track" for child in list(root)[2:])
     task = root.find("meta/task")
     assert task is not None
-    for tag in ("name", "size", "mode", "overlap", "start_frame", "stop_frame", "labels", "original_size"):
+    for tag in (
+        "name",
+        "size",
+        "mode",
+        "overlap",
+        "start_frame",
+        "stop_frame",
+        "labels",
+        "original_size",
+    ):
         assert task.find(tag) is not None, tag
     assert task.findtext("name") == "clip.mp4" and task.findtext("mode") == "interpolation"
     assert (task.findtext("start_frame"), task.findtext("stop_frame")) == ("0", "7")
     label = task.find("labels/label")
-    assert label is not None and label.findtext("name") == "object" and label.findtext("type") == "rectangle"
+    assert (
+        label is not None
+        and label.findtext("name") == "object"
+        and label.findtext("type") == "rectangle"
+    )
     size = int(task.findtext("size") or 0)
     for track in root.findall("track"):
         assert set(track.attrib) == {"id", "label", "source"}
         frames = [int(box.get("frame") or -1) for box in track.findall("box")]
         assert frames == sorted(frames) and all(0 <= f < size for f in frames)
         for box in track.findall("box"):
-            assert set(box.attrib) == {"frame", "keyframe", "outside", "occluded", "xtl", "ytl", "xbr", "ybr",
-                                       "z_order"}
+            assert set(box.attrib) == {
+                "frame",
+                "keyframe",
+                "outside",
+                "occluded",
+                "xtl",
+                "ytl",
+                "xbr",
+                "ybr",
+                "z_order",
+            }
             assert box.get("outside") in ("0", "1") and box.get("keyframe") in ("0", "1")
             xtl, ytl, xbr, ybr = (float(box.get(k) or "nan") for k in ("xtl", "ytl", "xbr", "ybr"))
             assert xbr > xtl and ybr > ytl  # no degenerate box
@@ -167,11 +214,15 @@ def test_coco_round_trip_with_video_and_instance_fields() -> None:
     doc = _doc()
     coco = json.loads(json.dumps(to_coco(doc)))  # as a client receives it
     assert [c["name"] for c in coco["categories"]] == ["object"]
-    assert coco["videos"] == [{"id": 1, "name": "clip.mp4", "width": W, "height": H, "fps": 25.0, "frames": 10}]
+    assert coco["videos"] == [
+        {"id": 1, "name": "clip.mp4", "width": W, "height": H, "fps": 25.0, "frames": 10}
+    ]
     assert "clip.mp4" in coco["info"]["description"] and coco["info"]["video_name"] == "clip.mp4"
     images = {image["id"]: image for image in coco["images"]}
     assert sorted(image["frame_id"] for image in images.values()) == list(range(8))
-    assert all(image["frame"] == image["frame_id"] and image["video_id"] == 1 for image in images.values())
+    assert all(
+        image["frame"] == image["frame_id"] and image["video_id"] == 1 for image in images.values()
+    )
     assert all(image["width"] == W and image["height"] == H for image in images.values())
     read = {}
     for ann in coco["annotations"]:
@@ -180,7 +231,10 @@ def test_coco_round_trip_with_video_and_instance_fields() -> None:
         assert ann["area"] == pytest.approx(ann["bbox"][2] * ann["bbox"][3], abs=0.05)
         read[(images[ann["image_id"]]["frame_id"], ann["instance_id"])] = ann
     assert len({ann["id"] for ann in coco["annotations"]}) == len(coco["annotations"])
-    assert coco["tracks"] == [{"id": 1, "category_id": 1, "video_id": 1}, {"id": 2, "category_id": 1, "video_id": 1}]
+    assert coco["tracks"] == [
+        {"id": 1, "category_id": 1, "video_id": 1},
+        {"id": 2, "category_id": 1, "video_id": 1},
+    ]
     expected = _tracked(doc)
     assert set(read) == set(expected)  # lost boxes are not annotations
     for key, track in expected.items():
@@ -217,7 +271,7 @@ def test_coco_self_check_on_a_tracker_run_whose_target_leaves_the_frame(tmp_path
     background = np.random.default_rng(0).integers(60, 200, (120, 160, 3), dtype=np.uint8)
     clip = np.repeat(background[None], 30, axis=0)
     for index in range(30):
-        clip[index, 50:74, min(100 + 3 * index, 160):min(120 + 3 * index, 160)] = (30, 40, 220)
+        clip[index, 50:74, min(100 + 3 * index, 160) : min(120 + 3 * index, 160)] = (30, 40, 220)
     doc = track_frames(ArraySource(clip), preset_params("paper"), init_xywh=(100, 50, 20, 24))
     tracked = [t for f in doc["frames"] for t in f["tracks"] if t["state"] == "tracked"]
     assert tracked and all(min(t["box"][2:]) >= 2 for t in tracked)
@@ -250,13 +304,15 @@ def _check_ultralytics_dataset(root: Path, *, images: bool) -> dict[tuple[int, i
         assert found and len(found) == len(labels)
         for image_path in found:
             # Ultralytics' img2label_paths: /images/ -> /labels/, the suffix -> .txt.
-            label_path = Path(str(image_path).replace(f"{os.sep}images{os.sep}", f"{os.sep}labels{os.sep}")).with_suffix(".txt")
+            label_path = Path(
+                str(image_path).replace(f"{os.sep}images{os.sep}", f"{os.sep}labels{os.sep}")
+            ).with_suffix(".txt")
             assert label_path.is_file(), label_path
             image = cv2.imread(str(image_path))
             assert image is not None and image.shape[0] > 9 and image.shape[1] > 9
             assert image.shape[:2] == (H, W)
     for label_path in labels:
-        frame = int(label_path.stem[len("frame_"):])
+        frame = int(label_path.stem[len("frame_") :])
         rows = [line.split() for line in label_path.read_text().splitlines()]
         ids = (root / "ids" / label_path.name).read_text().split()
         assert len(ids) == len(rows)
@@ -282,9 +338,12 @@ def test_yolo_zip_is_an_ultralytics_dataset(tmp_path: Path, with_images: bool) -
     assert data == to_yolo_zip(doc, images=images)  # deterministic
     with zipfile.ZipFile(io.BytesIO(data)) as archive:
         names = archive.namelist()
-        assert sorted(n for n in names if n.startswith("labels/")) == [f"labels/frame_{i:06d}.txt" for i in range(8)]
-        assert sorted(n for n in names if n.startswith("images/")) == \
-            ([f"images/frame_{i:06d}.jpg" for i in range(8)] if with_images else [])  # the document's frames
+        assert sorted(n for n in names if n.startswith("labels/")) == [
+            f"labels/frame_{i:06d}.txt" for i in range(8)
+        ]
+        assert sorted(n for n in names if n.startswith("images/")) == (
+            [f"images/frame_{i:06d}.jpg" for i in range(8)] if with_images else []
+        )  # the document's frames
         assert archive.read("labels/frame_000005.txt") == b""  # nothing tracked there
         assert archive.read("mot.txt").decode() == to_mot(doc)
         assert '"clip.mp4"' in archive.read("data.yaml").decode()
@@ -307,8 +366,13 @@ def test_yolo_zip_is_an_ultralytics_dataset(tmp_path: Path, with_images: bool) -
 
 def test_merge_correction_takes_the_new_track_from_the_frame_on() -> None:
     old = _doc()
-    new_frames = [{"frame": i, "tracks": [{"id": 1, "box": [1.0, 2.0, 3.0, 4.0], "fitness": 9.0, "state": "tracked"}]}
-                  for i in range(3, 10)]
+    new_frames = [
+        {
+            "frame": i,
+            "tracks": [{"id": 1, "box": [1.0, 2.0, 3.0, 4.0], "fitness": 9.0, "state": "tracked"}],
+        }
+        for i in range(3, 10)
+    ]
     new = {**old, "frames": new_frames}
     merged = merge_correction(old, new, track_id=1, from_frame=3)
     assert old["frames"][3]["tracks"][0]["state"] == "lost"  # the input is unchanged
@@ -339,15 +403,24 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def client(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
-                        demo=False, viewer=False, workers=1, default_sample="mover")
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=False,
+        workers=1,
+        default_sample="mover",
+    )
     with TestClient(create_app(settings)) as test_client:
         yield test_client
     shutil.rmtree(tmp_path / "data", ignore_errors=True)
 
 
 def _done_job(client: TestClient) -> str:
-    job_id = client.post("/api/jobs", json={"sample": "mover", "init": [40, 40, 24, 16]}).json()["job_id"]
+    job_id = client.post("/api/jobs", json={"sample": "mover", "init": [40, 40, 24, 16]}).json()[
+        "job_id"
+    ]
     deadline = time.monotonic() + 30
     while client.get(f"/api/jobs/{job_id}").json()["status"] != "done":
         assert time.monotonic() < deadline, "the job did not finish"
@@ -363,7 +436,10 @@ def test_export_endpoint_every_format(client: TestClient) -> None:
 
     mot = client.get(f"/api/jobs/{job_id}/export", params={"format": "mot"})
     assert mot.status_code == 200 and mot.headers["content-type"].startswith("text/plain")
-    assert mot.headers["content-disposition"] == f'attachment; filename="psotrack-{job_id[:8]}.mot.txt"'
+    assert (
+        mot.headers["content-disposition"]
+        == f'attachment; filename="psotrack-{job_id[:8]}.mot.txt"'
+    )
     assert len(mot.text.splitlines()) == len(expected)
 
     cvat = client.get(f"/api/jobs/{job_id}/export?format=cvat")
@@ -397,7 +473,9 @@ def test_export_endpoint_errors(client: TestClient) -> None:
     missing = client.get("/api/jobs/nope/export?format=coco")
     assert missing.status_code == 404 and "nope" in missing.json()["detail"]
     # A job still queued behind a slow one (one worker, held to 1 frame per second).
-    slow = client.post("/api/jobs", json={"sample": "mover", "init": [40, 40, 24, 16], "pace_fps": 1})
+    slow = client.post(
+        "/api/jobs", json={"sample": "mover", "init": [40, 40, 24, 16], "pace_fps": 1}
+    )
     queued = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
     conflict = client.get(f"/api/jobs/{queued}/export?format=mot")
     assert conflict.status_code == 409 and "no results yet" in conflict.json()["detail"]
@@ -421,14 +499,18 @@ def _wait(client: TestClient, job_id: str, until) -> dict:
 
 def test_start_frame_tracks_the_box_from_that_frame(client: TestClient) -> None:
     box = [52.0, 49.0, 24.0, 16.0]
-    job_id = client.post("/api/jobs", json={"sample": "mover", "init": box, "start_frame": 7}).json()["job_id"]
+    job_id = client.post(
+        "/api/jobs", json={"sample": "mover", "init": box, "start_frame": 7}
+    ).json()["job_id"]
     _wait(client, job_id, lambda j: j["status"] == "done")
     doc = client.get(f"/api/jobs/{job_id}/results").json()
     assert doc["start_frame"] == 7 and doc["complete"] is True
     assert [f["frame"] for f in doc["frames"]] == list(range(7, 12))
     assert doc["frames"][0]["tracks"][0]["box"] == box
     assert doc["tracks"][0]["first_frame"] == 7 and doc["param_changes"][0]["frame"] == 7
-    assert client.get(f"/api/jobs/{job_id}/export?format=mot").text.startswith("8,1,53.00,50.00")  # x, y from 1
+    assert client.get(f"/api/jobs/{job_id}/export?format=mot").text.startswith(
+        "8,1,53.00,50.00"
+    )  # x, y from 1
     bad = client.post("/api/jobs", json={"sample": "mover", "init": box, "start_frame": 12})
     assert bad.status_code == 422 and "start_frame" in bad.json()["detail"]
 
@@ -439,8 +521,13 @@ def test_replay_is_exact_and_pauses_at_the_frame(client: TestClient) -> None:
     from core.params import make_params
 
     # The original: tracked from frame 2 with a parameter change applying from frame 6.
-    original = runner.submit(library.sample("mover"), make_params({"seed": 3}), init_xywh=(44, 46, 24, 16),
-                             start_frame=2, schedule={6: {"particles": 7}}).job_id
+    original = runner.submit(
+        library.sample("mover"),
+        make_params({"seed": 3}),
+        init_xywh=(44, 46, 24, 16),
+        start_frame=2,
+        schedule={6: {"particles": 7}},
+    ).job_id
     _wait(client, original, lambda j: j["status"] == "done")
     doc = client.get(f"/api/jobs/{original}/results").json()
     assert [c["frame"] for c in doc["param_changes"]] == [2, 6]
@@ -475,10 +562,16 @@ def test_export_of_a_posted_document(client: TestClient) -> None:
     assert client.post("/api/exports?format=mot&name=../x", json=doc).status_code == 422
 
 
-def test_every_export_names_the_uploaded_file(client: TestClient, samples_dir: Path, tmp_path: Path) -> None:
+def test_every_export_names_the_uploaded_file(
+    client: TestClient, samples_dir: Path, tmp_path: Path
+) -> None:
     with open(samples_dir / "mover" / "video.mp4", "rb") as handle:
-        video = client.post("/api/videos", files={"file": ("TUD-Stadtmitte.mp4", handle, "video/mp4")}).json()
-    job_id = client.post("/api/jobs", json={"video_id": video["video_id"], "init": [40, 40, 24, 16]}).json()["job_id"]
+        video = client.post(
+            "/api/videos", files={"file": ("TUD-Stadtmitte.mp4", handle, "video/mp4")}
+        ).json()
+    job_id = client.post(
+        "/api/jobs", json={"video_id": video["video_id"], "init": [40, 40, 24, 16]}
+    ).json()["job_id"]
     _wait(client, job_id, lambda j: j["status"] == "done")
     name = "TUD-Stadtmitte.mp4"
     assert client.get(f"/api/jobs/{job_id}/results").json()["video"]["name"] == name

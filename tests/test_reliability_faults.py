@@ -48,26 +48,41 @@ def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: P
     try:
         wait_ready(process, base, interval_s=0.05)
         with httpx.Client(base_url=base, timeout=20) as client:
-            video = client.post("/api/videos", files={"file": ("mover.mp4", clip.read_bytes())}).json()
-            done_id = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()["job_id"]
+            video = client.post(
+                "/api/videos", files={"file": ("mover.mp4", clip.read_bytes())}
+            ).json()
+            done_id = client.post("/api/jobs", json={"video_id": video["video_id"]}).json()[
+                "job_id"
+            ]
             assert wait_job(client, done_id, 20.0, interval_s=0.02)["status"] == "done"
             results = client.get(f"/api/jobs/{done_id}/results").json()
             mot = client.get(f"/api/jobs/{done_id}/results.mot").text
             # A job that is running when the server dies: 5 fps over 40 frames is 8 s.
-            slow_id = client.post("/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}).json()["job_id"]
-            wait_until(lambda: client.get(f"/api/jobs/{slow_id}").json()["frames_done"] >= 2, "the slow job",
-                       20.0)
+            slow_id = client.post(
+                "/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}
+            ).json()["job_id"]
+            wait_until(
+                lambda: client.get(f"/api/jobs/{slow_id}").json()["frames_done"] >= 2,
+                "the slow job",
+                20.0,
+            )
 
         # An upload that is half-way through its body when the server dies (chunked, no length).
         upload_sock = socket.create_connection(("127.0.0.1", port), timeout=10)
         upload_sock.sendall(
             f"POST /api/videos HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nTransfer-Encoding: chunked\r\n"
-            "Content-Type: multipart/form-data; boundary=killb\r\n\r\n".encode())
-        head = b"--killb\r\nContent-Disposition: form-data; name=\"file\"; filename=\"half.mp4\"\r\n\r\n"
+            "Content-Type: multipart/form-data; boundary=killb\r\n\r\n".encode()
+        )
+        head = (
+            b'--killb\r\nContent-Disposition: form-data; name="file"; filename="half.mp4"\r\n\r\n'
+        )
         half = head + clip.read_bytes()[: clip.stat().st_size // 2]
         upload_sock.sendall(b"%x\r\n%s\r\n" % (len(half), half))
-        part = wait_until(lambda: [p for p in videos_dir.glob("*.part") if p.stat().st_size > 0],
-                          "the partial upload on disk", 20.0)
+        part = wait_until(
+            lambda: [p for p in videos_dir.glob("*.part") if p.stat().st_size > 0],
+            "the partial upload on disk",
+            20.0,
+        )
         process.send_signal(signal.SIGKILL)
         process.wait(10)
     finally:
@@ -142,17 +157,30 @@ def crash_client(tmp_path: Path, clip: Path) -> Iterator[TestClient]:
     samples = tmp_path / "samples"
     (samples / "mover").mkdir(parents=True)
     shutil.copy(clip, samples / "mover" / "video.mp4")
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples, static_dir=tmp_path / "none",
-                        demo=False, viewer=False, workers=2, default_sample="mover")
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=False,
+        workers=2,
+        default_sample="mover",
+    )
     with TestClient(create_app(settings)) as client:
         yield client
 
 
-def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(crash_client: TestClient, clip: Path) -> None:
+def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(
+    crash_client: TestClient, clip: Path
+) -> None:
     client = crash_client
     library = client.app.state.library
-    raising = client.post("/api/videos", files={"file": ("a.mp4", clip.read_bytes())}).json()["video_id"]
-    garbage = client.post("/api/videos", files={"file": ("b.mp4", clip.read_bytes())}).json()["video_id"]
+    raising = client.post("/api/videos", files={"file": ("a.mp4", clip.read_bytes())}).json()[
+        "video_id"
+    ]
+    garbage = client.post("/api/videos", files={"file": ("b.mp4", clip.read_bytes())}).json()[
+        "video_id"
+    ]
     real_open = library.open
     modes = {raising: "raise", garbage: "garbage"}
 
@@ -162,7 +190,10 @@ def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(crash_client: Test
 
     library.open = open_with_faults
     good = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 100}).json()["job_id"]
-    bad = [client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)]
+    bad = [
+        client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)
+    ]
+
     def ended(job_id: str) -> dict:
         return wait_job(client, job_id, 20.0, interval_s=0.02)
 
@@ -191,11 +222,21 @@ def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestCl
 
     unwatch = runner.watch(broken)
     try:
-        job_id = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 200}).json()["job_id"]
-        with contextlib.suppress(Exception):  # it may have ended already; then the watcher is the test
+        job_id = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 200}).json()[
+            "job_id"
+        ]
+        with contextlib.suppress(
+            Exception
+        ):  # it may have ended already; then the watcher is the test
             runner.subscribe(job_id, broken)
-        job = wait_until(lambda: (j := client.get(f"/api/jobs/{job_id}").json())["status"]
-                         in ("done", "failed") and j, "the observed job", 20.0)
+        job = wait_until(
+            lambda: (
+                (j := client.get(f"/api/jobs/{job_id}").json())["status"] in ("done", "failed")
+                and j
+            ),
+            "the observed job",
+            20.0,
+        )
         assert job["status"] == "done", job
     finally:
         unwatch()

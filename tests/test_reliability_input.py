@@ -52,18 +52,32 @@ def client(settings: Settings) -> Iterator[TestClient]:
 
 def data_files(settings: Settings) -> list[str]:
     """Every file in the data folder except SQLite's own, relative to it."""
-    return sorted(str(p.relative_to(settings.data_dir)) for p in settings.data_dir.rglob("*")
-                  if p.is_file() and p.name not in DB_FILES)
+    return sorted(
+        str(p.relative_to(settings.data_dir))
+        for p in settings.data_dir.rglob("*")
+        if p.is_file() and p.name not in DB_FILES
+    )
 
 
 def post_file(client: TestClient, content: bytes, filename: str = "clip.mp4"):
     return client.post("/api/videos", files={"file": (filename, content, "video/mp4")})
 
 
-def raw_multipart(filename: bytes, content: bytes, boundary: bytes = b"relbound") -> tuple[bytes, dict]:
+def raw_multipart(
+    filename: bytes, content: bytes, boundary: bytes = b"relbound"
+) -> tuple[bytes, dict]:
     """A multipart body with the file name's bytes exactly as given (httpx would escape them)."""
-    body = (b"--" + boundary + b"\r\nContent-Disposition: form-data; name=\"file\"; filename=\"" + filename
-            + b"\"\r\nContent-Type: video/mp4\r\n\r\n" + content + b"\r\n--" + boundary + b"--\r\n")
+    body = (
+        b"--"
+        + boundary
+        + b'\r\nContent-Disposition: form-data; name="file"; filename="'
+        + filename
+        + b'"\r\nContent-Type: video/mp4\r\n\r\n'
+        + content
+        + b"\r\n--"
+        + boundary
+        + b"--\r\n"
+    )
     return body, {"content-type": "multipart/form-data; boundary=" + boundary.decode()}
 
 
@@ -74,12 +88,17 @@ def uploads_listed(client: TestClient) -> list[dict]:
 # Uploads ------------------------------------------------------------------------------
 
 
-def test_undecodable_uploads_are_refused_and_leave_nothing(client: TestClient, settings: Settings,
-                                                           clip: Path) -> None:
+def test_undecodable_uploads_are_refused_and_leave_nothing(
+    client: TestClient, settings: Settings, clip: Path
+) -> None:
     whole = clip.read_bytes()
     cases = [
         (b"this is not a video\n" * 200, 415, "not a decodable video"),
-        (whole[: len(whole) // 2], 415, "not a decodable video"),  # truncated: the mp4 index is lost
+        (
+            whole[: len(whole) // 2],
+            415,
+            "not a decodable video",
+        ),  # truncated: the mp4 index is lost
         (b"", 422, "empty"),
     ]
     for content, status, words in cases:
@@ -88,13 +107,17 @@ def test_undecodable_uploads_are_refused_and_leave_nothing(client: TestClient, s
     assert uploads_listed(client) == []
 
 
-@pytest.mark.parametrize(("limit", "words"), [
-    ({"max_video_width": W - 1}, [f"{W}x{H}", f"{W - 1}x4096"]),
-    ({"max_video_height": H - 1}, [f"{W}x{H}", f"4096x{H - 1}"]),
-    ({"max_video_frames": 10}, ["more than 10 frames"]),
-])
-def test_videos_over_the_configured_limits_are_refused(tmp_path: Path, samples_dir: Path, clip: Path,
-                                                      limit: dict, words: list[str], monkeypatch) -> None:
+@pytest.mark.parametrize(
+    ("limit", "words"),
+    [
+        ({"max_video_width": W - 1}, [f"{W}x{H}", f"{W - 1}x4096"]),
+        ({"max_video_height": H - 1}, [f"{W}x{H}", f"4096x{H - 1}"]),
+        ({"max_video_frames": 10}, ["more than 10 frames"]),
+    ],
+)
+def test_videos_over_the_configured_limits_are_refused(
+    tmp_path: Path, samples_dir: Path, clip: Path, limit: dict, words: list[str], monkeypatch
+) -> None:
     from core import frames as frames_mod
 
     decoded = []
@@ -119,8 +142,9 @@ def test_videos_over_the_configured_limits_are_refused(tmp_path: Path, samples_d
         assert uploads_listed(client) == []
 
 
-def _asgi_upload(app, chunks: list[bytes], headers: list[tuple[bytes, bytes]],
-                 on_receive) -> tuple[int, dict, bytes, int]:
+def _asgi_upload(
+    app, chunks: list[bytes], headers: list[tuple[bytes, bytes]], on_receive
+) -> tuple[int, dict, bytes, int]:
     """POST /api/videos straight through the ASGI interface (with the lifespan running),
     feeding the body one chunk per `receive()` and calling `on_receive()` before each.
     Returns the status, headers, body and how many chunks the app pulled."""
@@ -132,17 +156,32 @@ def _asgi_upload(app, chunks: list[bytes], headers: list[tuple[bytes, bytes]],
         on_receive()
         if pulled < len(chunks):
             pulled += 1
-            return {"type": "http.request", "body": chunks[pulled - 1], "more_body": pulled < len(chunks)}
+            return {
+                "type": "http.request",
+                "body": chunks[pulled - 1],
+                "more_body": pulled < len(chunks),
+            }
         await asyncio.sleep(3600)  # the app does not ask again once it has answered
         return {"type": "http.disconnect"}
 
     async def send(message: dict) -> None:
         sent.append(message)
 
-    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
-             "scheme": "http", "path": "/api/videos", "raw_path": b"/api/videos", "query_string": b"",
-             "root_path": "", "headers": headers, "client": ("127.0.0.1", 5555),
-             "server": ("127.0.0.1", 8000), "state": {}}
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/api/videos",
+        "raw_path": b"/api/videos",
+        "query_string": b"",
+        "root_path": "",
+        "headers": headers,
+        "client": ("127.0.0.1", 5555),
+        "server": ("127.0.0.1", 8000),
+        "state": {},
+    }
 
     async def main() -> None:
         async with app.router.lifespan_context(app) as state:
@@ -162,9 +201,13 @@ def test_oversize_upload_is_refused_while_streaming(tmp_path: Path, samples_dir:
     limit, chunk = 200_000, 16_384
     settings = make_settings(tmp_path, samples_dir, max_upload_bytes=limit)
     boundary = b"relbound"
-    head = (b"--" + boundary + b"\r\nContent-Disposition: form-data; name=\"file\"; filename=\"big.mp4\""
-            b"\r\nContent-Type: video/mp4\r\n\r\n")
-    chunks = [head] + [b"\x01" * chunk] * 200 + [b"\r\n--" + boundary + b"--\r\n"]  # ~3.3 MB offered
+    head = (
+        b"--" + boundary + b'\r\nContent-Disposition: form-data; name="file"; filename="big.mp4"'
+        b"\r\nContent-Type: video/mp4\r\n\r\n"
+    )
+    chunks = (
+        [head] + [b"\x01" * chunk] * 200 + [b"\r\n--" + boundary + b"--\r\n"]
+    )  # ~3.3 MB offered
     largest = 0
 
     def watch() -> None:
@@ -173,8 +216,11 @@ def test_oversize_upload_is_refused_while_streaming(tmp_path: Path, samples_dir:
             largest = max(largest, path.stat().st_size)
 
     status, _, body, pulled = _asgi_upload(
-        create_app(settings), chunks,
-        [(b"content-type", b"multipart/form-data; boundary=" + boundary), (b"host", b"127.0.0.1")], watch)
+        create_app(settings),
+        chunks,
+        [(b"content-type", b"multipart/form-data; boundary=" + boundary), (b"host", b"127.0.0.1")],
+        watch,
+    )
     assert status == 413, body
     assert b"upload too large" in body and str(limit).encode() in body
     assert 0 < largest <= limit + chunk, largest
@@ -182,27 +228,36 @@ def test_oversize_upload_is_refused_while_streaming(tmp_path: Path, samples_dir:
     assert data_files(settings) == []
 
 
-def test_announced_oversize_upload_is_refused_before_reading(tmp_path: Path, samples_dir: Path) -> None:
+def test_announced_oversize_upload_is_refused_before_reading(
+    tmp_path: Path, samples_dir: Path
+) -> None:
     settings = make_settings(tmp_path, samples_dir, max_upload_bytes=100_000)
     status, _, body, pulled = _asgi_upload(
-        create_app(settings), [b"x" * 1000] * 5,
-        [(b"content-type", b"multipart/form-data; boundary=b"), (b"content-length", b"50000000")], lambda: None)
+        create_app(settings),
+        [b"x" * 1000] * 5,
+        [(b"content-type", b"multipart/form-data; boundary=b"), (b"content-length", b"50000000")],
+        lambda: None,
+    )
     assert status == 413 and b"upload too large" in body
     assert pulled == 0
     assert data_files(settings) == []
 
 
-@pytest.mark.parametrize("filename", [
-    b"../../../../../../tmp/psotrack-evil.mp4",
-    b"..\\..\\..\\windows\\evil.mp4",
-    b"/etc/passwd",
-    b"a\x00b/../../c.mp4",
-    b"x" * 1000 + b".mp4",
-    b"..",
-    b"\xff\xfe\x01\x02.mp4",
-])
-def test_hostile_client_names_are_labels_only(client: TestClient, settings: Settings, clip: Path,
-                                              tmp_path: Path, filename: bytes) -> None:
+@pytest.mark.parametrize(
+    "filename",
+    [
+        b"../../../../../../tmp/psotrack-evil.mp4",
+        b"..\\..\\..\\windows\\evil.mp4",
+        b"/etc/passwd",
+        b"a\x00b/../../c.mp4",
+        b"x" * 1000 + b".mp4",
+        b"..",
+        b"\xff\xfe\x01\x02.mp4",
+    ],
+)
+def test_hostile_client_names_are_labels_only(
+    client: TestClient, settings: Settings, clip: Path, tmp_path: Path, filename: bytes
+) -> None:
     """The client's name is never a path: the file lands as data/videos/<video_id><ext> and the
     name kept is a short label without folders or control characters."""
     before = sorted(p for p in tmp_path.rglob("*") if p.is_file())
@@ -214,7 +269,9 @@ def test_hostile_client_names_are_labels_only(client: TestClient, settings: Sett
     assert "/" not in name and "\\" not in name and "\x00" not in name and ".." not in name
     assert 0 < len(name) <= 200
     assert all(ord(c) >= 32 for c in name)
-    assert data_files(settings) == [f"videos/{video['video_id']}" + (".mp4" if name.endswith(".mp4") else ".video")]
+    assert data_files(settings) == [
+        f"videos/{video['video_id']}" + (".mp4" if name.endswith(".mp4") else ".video")
+    ]
     after = sorted(p for p in tmp_path.rglob("*") if p.is_file())
     assert [p for p in after if p not in before and settings.data_dir not in p.parents] == []
     assert not Path("/tmp/psotrack-evil.mp4").exists()
@@ -223,15 +280,28 @@ def test_hostile_client_names_are_labels_only(client: TestClient, settings: Sett
 
 def test_hostile_name_on_a_non_video_leaves_nothing(client: TestClient, settings: Settings) -> None:
     body, headers = raw_multipart(b"../../x\x00.mp4", b"not a video at all" * 50)
-    assert_error(client.post("/api/videos", content=body, headers=headers), 415, "not a decodable video")
+    assert_error(
+        client.post("/api/videos", content=body, headers=headers), 415, "not a decodable video"
+    )
     assert data_files(settings) == []
 
 
 def test_malformed_multipart_bodies_are_422(client: TestClient, settings: Settings) -> None:
-    assert_error(client.post("/api/videos", content=b"garbage", headers={"content-type": "multipart/form-data"}),
-                 422, "multipart")
-    assert_error(client.post("/api/videos", content=b"--nope\r\nbroken",
-                             headers={"content-type": "multipart/form-data; boundary=b"}), 422)
+    assert_error(
+        client.post(
+            "/api/videos", content=b"garbage", headers={"content-type": "multipart/form-data"}
+        ),
+        422,
+        "multipart",
+    )
+    assert_error(
+        client.post(
+            "/api/videos",
+            content=b"--nope\r\nbroken",
+            headers={"content-type": "multipart/form-data; boundary=b"},
+        ),
+        422,
+    )
     assert data_files(settings) == []
 
 
@@ -240,11 +310,17 @@ def test_malformed_multipart_bodies_are_422(client: TestClient, settings: Settin
 
 def test_unknown_ids_are_404_naming_the_id(client: TestClient) -> None:
     ghost = "f" * 32
-    for method, path in (("get", f"/api/jobs/{ghost}"), ("delete", f"/api/jobs/{ghost}"),
-                         ("get", f"/api/jobs/{ghost}/results"), ("get", f"/api/jobs/{ghost}/results.mot"),
-                         ("post", f"/api/jobs/{ghost}/pause"), ("post", f"/api/jobs/{ghost}/step"),
-                         ("get", f"/api/videos/{ghost}"), ("delete", f"/api/videos/{ghost}"),
-                         ("get", f"/api/videos/{ghost}/frames/0")):
+    for method, path in (
+        ("get", f"/api/jobs/{ghost}"),
+        ("delete", f"/api/jobs/{ghost}"),
+        ("get", f"/api/jobs/{ghost}/results"),
+        ("get", f"/api/jobs/{ghost}/results.mot"),
+        ("post", f"/api/jobs/{ghost}/pause"),
+        ("post", f"/api/jobs/{ghost}/step"),
+        ("get", f"/api/videos/{ghost}"),
+        ("delete", f"/api/videos/{ghost}"),
+        ("get", f"/api/videos/{ghost}/frames/0"),
+    ):
         assert_error(getattr(client, method)(path), 404, ghost)
     assert_error(client.patch(f"/api/jobs/{ghost}/params", json={"particles": 5}), 404, ghost)
     assert_error(client.put(f"/api/jobs/{ghost}/pace", json={"pace_fps": 5}), 404, ghost)
@@ -252,12 +328,22 @@ def test_unknown_ids_are_404_naming_the_id(client: TestClient) -> None:
 
 
 def test_bad_job_parameters_name_the_parameter(client: TestClient) -> None:
-    for params, words in (({"particles": -3}, ["particles"]), ({"iterations": 10**9}, ["iterations"]),
-                          ({"inertia": None}, ["inertia"]), ({"seed": "abc"}, ["seed"]),
-                          ({"nonsense": 1}, ["nonsense"])):
-        assert_error(client.post("/api/jobs", json={"sample": "mover", "params": params}), 422, *words)
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "init": [0, 0, -5, 10]}), 422, "init")
-    assert_error(client.post("/api/jobs", json={"sample": "mover", "init": ["a", 0, 5, 10]}), 422, "init")
+    for params, words in (
+        ({"particles": -3}, ["particles"]),
+        ({"iterations": 10**9}, ["iterations"]),
+        ({"inertia": None}, ["inertia"]),
+        ({"seed": "abc"}, ["seed"]),
+        ({"nonsense": 1}, ["nonsense"]),
+    ):
+        assert_error(
+            client.post("/api/jobs", json={"sample": "mover", "params": params}), 422, *words
+        )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "init": [0, 0, -5, 10]}), 422, "init"
+    )
+    assert_error(
+        client.post("/api/jobs", json={"sample": "mover", "init": ["a", 0, 5, 10]}), 422, "init"
+    )
     assert client.get("/api/jobs").json() == []
 
 
@@ -266,7 +352,9 @@ def test_finished_jobs_refuse_cancel_and_retune(client: TestClient) -> None:
     assert wait_job(client, job_id)["status"] == "done"
     before = client.get(f"/api/jobs/{job_id}/results").json()
     assert_error(client.delete(f"/api/jobs/{job_id}"), 409, job_id, "done")
-    assert_error(client.patch(f"/api/jobs/{job_id}/params", json={"particles": 30}), 409, "retune", "done")
+    assert_error(
+        client.patch(f"/api/jobs/{job_id}/params", json={"particles": 30}), 409, "retune", "done"
+    )
     assert_error(client.post(f"/api/jobs/{job_id}/pause"), 409, "done")
     assert_error(client.put(f"/api/jobs/{job_id}/pace", json={"pace_fps": 3}), 409, "done")
     job = client.get(f"/api/jobs/{job_id}").json()
@@ -280,12 +368,13 @@ def _corrupt_second_half(path: Path) -> None:
     mdat, moov = data.find(b"mdat"), data.find(b"moov")
     assert 0 < mdat < moov, "expected mp4v output with the index at the end"
     start = mdat + (moov - mdat) // 2
-    data[start:moov - 8] = bytes(moov - 8 - start)
+    data[start : moov - 8] = bytes(moov - 8 - start)
     path.write_bytes(bytes(data))
 
 
 def test_video_corrupt_half_way_fails_the_job_and_keeps_the_frames_so_far(
-        client: TestClient, settings: Settings, clip: Path, tmp_path: Path) -> None:
+    client: TestClient, settings: Settings, clip: Path, tmp_path: Path
+) -> None:
     broken = tmp_path / "broken.mp4"
     shutil.copy(clip, broken)
     _corrupt_second_half(broken)

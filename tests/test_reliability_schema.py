@@ -49,9 +49,17 @@ class _Live:
 
         self._tmp = tempfile.TemporaryDirectory(prefix="psotrack-schema-")
         self.root = Path(self._tmp.name)
-        self.app = create_app(Settings(
-            data_dir=self.root / "data", samples_dir=self.root / "samples", static_dir=self.root / "none",
-            demo=False, viewer=False, workers=2, default_sample="mover"))
+        self.app = create_app(
+            Settings(
+                data_dir=self.root / "data",
+                samples_dir=self.root / "samples",
+                static_dir=self.root / "none",
+                demo=False,
+                viewer=False,
+                workers=2,
+                default_sample="mover",
+            )
+        )
         self.client: TestClient | None = None
         self.video_id = ""
         self.job_ids: list[str] = []
@@ -63,13 +71,19 @@ class _Live:
         shutil.copy(clip, self.root / "samples" / "mover" / "video.mp4")
         self.client = client = TestClient(self.app)
         client.__enter__()
-        self.video_id = client.post("/api/videos", files={"file": ("clip.mp4", clip.read_bytes())}).json()["video_id"]
+        self.video_id = client.post(
+            "/api/videos", files={"file": ("clip.mp4", clip.read_bytes())}
+        ).json()["video_id"]
         done = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
         deadline = time.monotonic() + 20
-        while client.get(f"/api/jobs/{done}").json()["status"] != "done" and time.monotonic() < deadline:
+        while (
+            client.get(f"/api/jobs/{done}").json()["status"] != "done"
+            and time.monotonic() < deadline
+        ):
             time.sleep(0.05)
-        running = client.post("/api/jobs", json={"video_id": self.video_id, "loop": True,
-                                                 "pace_fps": 30}).json()["job_id"]
+        running = client.post(
+            "/api/jobs", json={"video_id": self.video_id, "loop": True, "pace_fps": 30}
+        ).json()["job_id"]
         self.job_ids = [done, running]
 
     def close(self) -> None:
@@ -116,8 +130,12 @@ def _point_at_real_objects(case) -> None:
 
 
 @schema.parametrize()
-@settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None, suppress_health_check=list(HealthCheck),
-          database=None)
+@settings(
+    max_examples=EXAMPLES_PER_OPERATION,
+    deadline=None,
+    suppress_health_check=list(HealthCheck),
+    database=None,
+)
 def test_every_operation_matches_its_schema_and_never_5xx(case) -> None:
     _point_at_real_objects(case)
     excluded = [positive_data_acceptance]
@@ -140,7 +158,11 @@ def test_the_fuzzing_left_the_server_healthy() -> None:
     assert created.status_code == 201, created.text
     job_id = created.json()["job_id"]
     deadline = time.monotonic() + 30
-    while (job := client.get(f"/api/jobs/{job_id}").json())["status"] not in ("done", "failed", "cancelled"):
+    while (job := client.get(f"/api/jobs/{job_id}").json())["status"] not in (
+        "done",
+        "failed",
+        "cancelled",
+    ):
         assert time.monotonic() < deadline, job
         time.sleep(0.05)
     assert job["status"] == "done", job

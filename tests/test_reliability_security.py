@@ -56,9 +56,13 @@ def test_defaults_are_loopback_and_no_token() -> None:
 
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "::", "192.0.2.10", "example.org"])
-def test_any_non_loopback_host_needs_a_token(tmp_path: Path, capsys, monkeypatch, host: str) -> None:
+def test_any_non_loopback_host_needs_a_token(
+    tmp_path: Path, capsys, monkeypatch, host: str
+) -> None:
     monkeypatch.delenv("PSOTRACK_TOKEN", raising=False)
-    args = build_parser().parse_args(["serve", "--host", host, "--data-dir", str(tmp_path), "--no-viewer"])
+    args = build_parser().parse_args(
+        ["serve", "--host", host, "--data-dir", str(tmp_path), "--no-viewer"]
+    )
     assert run_serve(args) == 2
     err = capsys.readouterr().err
     assert "needs an access token" in err and host in err
@@ -67,22 +71,39 @@ def test_any_non_loopback_host_needs_a_token(tmp_path: Path, capsys, monkeypatch
 
 def test_no_cors_headers_by_default(client: TestClient) -> None:
     origin = {"Origin": "http://evil.example"}
-    preflight = client.options("/api/jobs", headers={**origin, "Access-Control-Request-Method": "POST"})
+    preflight = client.options(
+        "/api/jobs", headers={**origin, "Access-Control-Request-Method": "POST"}
+    )
     assert preflight.status_code == 405
-    for response in (preflight, client.get("/api/jobs", headers=origin),
-                     client.post("/api/jobs", json={"sample": "nope"}, headers=origin)):
-        assert not [h for h in response.headers if h.lower().startswith("access-control-")], response.headers
+    for response in (
+        preflight,
+        client.get("/api/jobs", headers=origin),
+        client.post("/api/jobs", json={"sample": "nope"}, headers=origin),
+    ):
+        assert not [h for h in response.headers if h.lower().startswith("access-control-")], (
+            response.headers
+        )
 
 
 def test_the_token_guards_every_api_operation(tmp_path: Path, samples_dir: Path) -> None:
-    with TestClient(create_app(make_settings(tmp_path, samples_dir, workers=1, token="t0k"))) as client:
+    with TestClient(
+        create_app(make_settings(tmp_path, samples_dir, workers=1, token="t0k"))
+    ) as client:
         paths = client.get("/openapi.json").json()["paths"]
-        operations = [(method, path) for path, item in paths.items() if path.startswith("/api/")
-                      for method in item]
+        operations = [
+            (method, path)
+            for path, item in paths.items()
+            if path.startswith("/api/")
+            for method in item
+        ]
         assert len(operations) >= 15
         for method, path in operations:
-            url = path.replace("{job_id}", "x").replace("{video_id}", "x").replace("{index}", "0") \
-                      .replace("{name}", "x")
+            url = (
+                path.replace("{job_id}", "x")
+                .replace("{video_id}", "x")
+                .replace("{index}", "0")
+                .replace("{name}", "x")
+            )
             for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": "Basic t0k"}):
                 response = client.request(method.upper(), url, headers=headers)
                 assert "token" in detail(response, 401), (method, path)
@@ -108,12 +129,15 @@ def _listening_addresses(port: int) -> set[str]:
 
 
 def test_viewer_with_a_token_listens_on_loopback_and_is_reached_through_the_relay(
-        tmp_path: Path, samples_dir: Path) -> None:
+    tmp_path: Path, samples_dir: Path
+) -> None:
     """viser cannot check a token itself; with one set and a public host it must not be
     reachable from other machines, only through /viser/ which checks the token."""
     if not Path("/proc/net/tcp").exists():
         pytest.skip("needs /proc/net/tcp")
-    settings = make_settings(tmp_path, samples_dir, workers=1, host="0.0.0.0", token="s3cret", viewer=True, viewer_port=0)
+    settings = make_settings(
+        tmp_path, samples_dir, workers=1, host="0.0.0.0", token="s3cret", viewer=True, viewer_port=0
+    )
     with TestClient(create_app(settings)) as client:
         viewer = client.app.state.viewer
         assert viewer is not None
@@ -127,10 +151,21 @@ def test_viewer_with_a_token_listens_on_loopback_and_is_reached_through_the_rela
 
 def test_samples_are_resolved_by_name_only(client: TestClient, samples_dir: Path) -> None:
     assert [s["name"] for s in client.get("/api/samples").json()] == ["mover"]
-    hostile = ["../mover", "mover/../mover", "..", ".", "/etc/passwd", str(samples_dir / "mover"),
-               "mover/video.mp4", "..%2F..%2Fetc", "mover\x00"]
+    hostile = [
+        "../mover",
+        "mover/../mover",
+        "..",
+        ".",
+        "/etc/passwd",
+        str(samples_dir / "mover"),
+        "mover/video.mp4",
+        "..%2F..%2Fetc",
+        "mover\x00",
+    ]
     for name in hostile:
-        assert "no sample named" in detail(client.post("/api/jobs", json={"sample": name}), 404), name
+        assert "no sample named" in detail(client.post("/api/jobs", json={"sample": name}), 404), (
+            name
+        )
         assert detail(client.post("/api/jobs", json={"video_id": f"sample:{name}"}), 404)
     assert client.get("/api/samples/..%2Fmover").status_code == 404
     assert client.get("/api/samples/%2E%2E").status_code == 404
@@ -160,12 +195,15 @@ def test_viser_share_tunnel_is_neutralised(tmp_path: Path, samples_dir: Path, mo
                 outbound.append(address)
                 raise OSError("outbound connection refused by the test")
             return real(sock, address)
+
         return connect
 
     monkeypatch.setattr(viser._tunnel.ViserTunnel, "__init__", no_tunnel)
     monkeypatch.setattr(socket.socket, "connect", checked(real_connect))
     monkeypatch.setattr(socket.socket, "connect_ex", checked(real_connect_ex))
-    settings = make_settings(tmp_path, samples_dir, workers=1, viewer=True, viewer_port=0, demo=True)
+    settings = make_settings(
+        tmp_path, samples_dir, workers=1, viewer=True, viewer_port=0, demo=True
+    )
     with TestClient(create_app(settings)) as client:
         viewer = client.app.state.viewer
         assert viewer.server.request_share_url() is None
@@ -183,20 +221,45 @@ def test_viser_share_tunnel_is_neutralised(tmp_path: Path, samples_dir: Path, mo
 # Limits -------------------------------------------------------------------------------
 
 
-def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(tmp_path: Path, samples_dir: Path) -> None:
-    settings = make_settings(tmp_path, samples_dir, workers=1, max_concurrent_uploads=1, upload_retry_after_s=7)
+def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(
+    tmp_path: Path, samples_dir: Path
+) -> None:
+    settings = make_settings(
+        tmp_path, samples_dir, workers=1, max_concurrent_uploads=1, upload_retry_after_s=7
+    )
     app = create_app(settings)
     clip = (samples_dir / "mover" / "video.mp4").read_bytes()
     boundary = b"limitb"
-    body = (b"--" + boundary + b"\r\nContent-Disposition: form-data; name=\"file\"; filename=\"c.mp4\"\r\n\r\n"
-            + clip + b"\r\n--" + boundary + b"--\r\n")
-    headers = [(b"content-type", b"multipart/form-data; boundary=" + boundary), (b"host", b"127.0.0.1")]
+    body = (
+        b"--"
+        + boundary
+        + b'\r\nContent-Disposition: form-data; name="file"; filename="c.mp4"\r\n\r\n'
+        + clip
+        + b"\r\n--"
+        + boundary
+        + b"--\r\n"
+    )
+    headers = [
+        (b"content-type", b"multipart/form-data; boundary=" + boundary),
+        (b"host", b"127.0.0.1"),
+    ]
 
     def scope() -> dict:
-        return {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
-                "scheme": "http", "path": "/api/videos", "raw_path": b"/api/videos", "query_string": b"",
-                "root_path": "", "headers": headers, "client": ("127.0.0.1", 1), "server": ("127.0.0.1", 80),
-                "state": {}}
+        return {
+            "type": "http",
+            "asgi": {"version": "3.0"},
+            "http_version": "1.1",
+            "method": "POST",
+            "scheme": "http",
+            "path": "/api/videos",
+            "raw_path": b"/api/videos",
+            "query_string": b"",
+            "root_path": "",
+            "headers": headers,
+            "client": ("127.0.0.1", 1),
+            "server": ("127.0.0.1", 80),
+            "state": {},
+        }
 
     async def call(receive) -> tuple[int, dict, bytes]:
         sent: list[dict] = []
@@ -206,8 +269,11 @@ def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(tmp_path:
 
         await app(scope(), receive, send)
         start = next(m for m in sent if m["type"] == "http.response.start")
-        return (start["status"], {k.decode(): v.decode() for k, v in start["headers"]},
-                b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body"))
+        return (
+            start["status"],
+            {k.decode(): v.decode() for k, v in start["headers"]},
+            b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body"),
+        )
 
     async def main() -> tuple:
         async with app.router.lifespan_context(app):
@@ -220,17 +286,25 @@ def test_uploads_beyond_the_concurrency_limit_get_503_with_retry_after(tmp_path:
                 sent_first += 1
                 if sent_first == 1:
                     first_started.set()
-                    return {"type": "http.request", "body": body[: len(body) // 2], "more_body": True}
+                    return {
+                        "type": "http.request",
+                        "body": body[: len(body) // 2],
+                        "more_body": True,
+                    }
                 await release.wait()
-                return {"type": "http.request", "body": body[len(body) // 2:], "more_body": False}
+                return {"type": "http.request", "body": body[len(body) // 2 :], "more_body": False}
 
-            chunks = [body[i:i + 4096] for i in range(0, len(body), 4096)]
+            chunks = [body[i : i + 4096] for i in range(0, len(body), 4096)]
             pulled = 0
 
             async def quick_receive() -> dict:
                 nonlocal pulled
                 pulled += 1
-                return {"type": "http.request", "body": chunks[pulled - 1], "more_body": pulled < len(chunks)}
+                return {
+                    "type": "http.request",
+                    "body": chunks[pulled - 1],
+                    "more_body": pulled < len(chunks),
+                }
 
             first = asyncio.create_task(call(slow_receive))
             await first_started.wait()
@@ -253,9 +327,16 @@ def live_uvicorn(tmp_path: Path, samples_dir: Path, request) -> Iterator[tuple[i
     """uvicorn with serve_cmd's configuration, in a thread, on 127.0.0.1."""
     import uvicorn
 
-    settings = make_settings(tmp_path, samples_dir, workers=1, max_connections=4, keep_alive_s=1,
-                             max_request_head_bytes=8192, request_head_timeout_s=1.0,
-                             **getattr(request, "param", {}))
+    settings = make_settings(
+        tmp_path,
+        samples_dir,
+        workers=1,
+        max_connections=4,
+        keep_alive_s=1,
+        max_request_head_bytes=8192,
+        request_head_timeout_s=1.0,
+        **getattr(request, "param", {}),
+    )
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
@@ -286,8 +367,14 @@ def _read_response(conn: socket.socket) -> bytes:
             return data
         data += chunk
     head, _, body = data.partition(b"\r\n\r\n")
-    length = next((int(line.split(b":", 1)[1]) for line in head.split(b"\r\n")
-                   if line.lower().startswith(b"content-length:")), 0)
+    length = next(
+        (
+            int(line.split(b":", 1)[1])
+            for line in head.split(b"\r\n")
+            if line.lower().startswith(b"content-length:")
+        ),
+        0,
+    )
     while len(body) < length:
         chunk = conn.recv(65536)
         if not chunk:
@@ -302,7 +389,9 @@ def _request(port: int, head: bytes, timeout_s: float = 5.0) -> bytes:
         return conn.recv(65536)
 
 
-def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple[int, Settings]) -> None:
+def test_uvicorn_limits_connections_keep_alive_and_head_size(
+    live_uvicorn: tuple[int, Settings],
+) -> None:
     port, settings = live_uvicorn
     ok = b"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
     assert _request(port, ok).startswith(b"HTTP/1.1 200")
@@ -323,9 +412,11 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
 
     # A connection that never completes a request head is closed after request_head_timeout_s
     # (uvicorn alone waits forever), on a fresh connection and after a response alike.
-    with socket.create_connection(("127.0.0.1", port), timeout=5) as silent, \
-            socket.create_connection(("127.0.0.1", port), timeout=5) as partial, \
-            socket.create_connection(("127.0.0.1", port), timeout=5) as second:
+    with (
+        socket.create_connection(("127.0.0.1", port), timeout=5) as silent,
+        socket.create_connection(("127.0.0.1", port), timeout=5) as partial,
+        socket.create_connection(("127.0.0.1", port), timeout=5) as second,
+    ):
         partial.sendall(b"GET /api/health HTTP/1.1\r\nHo")
         second.sendall(ok)
         assert _read_response(second).startswith(b"HTTP/1.1 200")
@@ -337,8 +428,10 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
     # A request whose body takes longer than the head deadline is not cut off.
     with socket.create_connection(("127.0.0.1", port), timeout=10) as slow:
         body = b'{"sample": "nope"}'
-        slow.sendall(b"POST /api/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
-                     b"Content-Length: %d\r\n\r\n" % len(body) + body[:5])
+        slow.sendall(
+            b"POST /api/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+            b"Content-Length: %d\r\n\r\n" % len(body) + body[:5]
+        )
         time.sleep(settings.request_head_timeout_s + 0.5)
         slow.sendall(body[5:])
         assert slow.recv(65536).startswith(b"HTTP/1.1 404")
@@ -358,15 +451,22 @@ def test_uvicorn_limits_connections_keep_alive_and_head_size(live_uvicorn: tuple
     assert _request(port, ok).startswith(b"HTTP/1.1 200")
 
 
-@pytest.mark.parametrize("live_uvicorn", [{"viewer": True, "viewer_port": 0, "demo": True}], indirect=True)
+@pytest.mark.parametrize(
+    "live_uvicorn", [{"viewer": True, "viewer_port": 0, "demo": True}], indirect=True
+)
 def test_the_head_deadline_leaves_websockets_alone(live_uvicorn: tuple[int, Settings]) -> None:
     """The viewer's relay websocket outlives request_head_timeout_s."""
     import viser
     from websockets.sync.client import connect
 
     port, settings = live_uvicorn
-    with connect(f"ws://127.0.0.1:{port}/viser", subprotocols=[f"viser-v{viser.__version__}"],
-                 max_size=None, compression=None, open_timeout=10) as ws:
+    with connect(
+        f"ws://127.0.0.1:{port}/viser",
+        subprotocols=[f"viser-v{viser.__version__}"],
+        max_size=None,
+        compression=None,
+        open_timeout=10,
+    ) as ws:
         ws.recv(timeout=10)
         time.sleep(settings.request_head_timeout_s + 1.0)
         pong = ws.ping()  # still open: the relay and viser answer a ping

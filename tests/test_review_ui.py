@@ -32,10 +32,15 @@ CORRECT_AT = 15
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium"),
+    pytest.mark.skipif(
+        not CHROMIUM.is_file(),
+        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
+    ),
 ]
 
-sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="the playwright package is not installed"
+)
 expect = sync_api.expect
 
 
@@ -61,13 +66,22 @@ def _wait_done(base: str, job_id: str) -> dict:
 def job(server: str, gt: np.ndarray, tmp_path_factory: pytest.TempPathFactory) -> dict:
     """A finished single-target job on the uploaded clip: {job_id, video_id, doc}."""
     spec = tiny_scene(W, H, FRAMES)
-    path = write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", render_scene(spec, seed=5).frames, spec.fps)
-    video = httpx.post(f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}).json()
+    path = write_video(
+        tmp_path_factory.mktemp("clip") / "mover.mp4", render_scene(spec, seed=5).frames, spec.fps
+    )
+    video = httpx.post(
+        f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}
+    ).json()
     init = [float(v) for v in gt[gt[:, 0] == 0][0][2:6]]
-    job_id = httpx.post(f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init}).json()["job_id"]
+    job_id = httpx.post(
+        f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init}
+    ).json()["job_id"]
     _wait_done(server, job_id)
-    return {"job_id": job_id, "video_id": video["video_id"],
-            "doc": httpx.get(f"{server}/api/jobs/{job_id}/results").json()}
+    return {
+        "job_id": job_id,
+        "video_id": video["video_id"],
+        "doc": httpx.get(f"{server}/api/jobs/{job_id}/results").json(),
+    }
 
 
 @pytest.fixture
@@ -75,7 +89,9 @@ def open_page(browser, server: str):
     contexts, errors = [], []
 
     def opener(hash_: str = ""):
-        context = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+        context = browser.new_context(
+            viewport={"width": 1280, "height": 900}, accept_downloads=True
+        )
         contexts.append(context)
         page = context.new_page()
         page.on("pageerror", lambda error: errors.append(str(error)))
@@ -126,8 +142,15 @@ def _open(open_page, job: dict, hash_: str = ""):
 
 def test_keyboard_player(open_page, job: dict) -> None:
     page = _open(open_page, job)
-    for key, frame in (("ArrowRight", 1), ("Shift+ArrowRight", 11), ("ArrowLeft", 10), ("f", 11), ("d", 10),
-                       ("Shift+ArrowLeft", 0), ("ArrowLeft", 0)):
+    for key, frame in (
+        ("ArrowRight", 1),
+        ("Shift+ArrowRight", 11),
+        ("ArrowLeft", 10),
+        ("f", 11),
+        ("d", 10),
+        ("Shift+ArrowLeft", 0),
+        ("ArrowLeft", 0),
+    ):
         page.keyboard.press(key)
         _at(page, frame)
     # Home / End: the selected track's first and last frame (Down selects the first track).
@@ -161,7 +184,9 @@ def test_keyboard_player(open_page, job: dict) -> None:
     expect(page.locator("[data-stat=last]")).to_have_text(str(FRAMES - 1))
     lost = sum(1 for f in doc["frames"] for t in f["tracks"] if t["state"] == "lost")
     expect(page.locator("[data-stat=lost]")).to_have_text(str(lost))
-    fitness = [t["fitness"] for f in doc["frames"][1:] for t in f["tracks"] if t["state"] == "tracked"]
+    fitness = [
+        t["fitness"] for f in doc["frames"][1:] for t in f["tracks"] if t["state"] == "tracked"
+    ]
     expect(page.locator("[data-stat=min]")).to_have_text(f"{min(fitness):.3f}")
     _shot(page, "review-1-player.png")
 
@@ -170,10 +195,16 @@ def test_fitness_filter_hides_weak_boxes(open_page, job: dict) -> None:
     page = _open(open_page, job, f"#job={job['job_id']}&frame=12&track=1")
     fitness = next(t["fitness"] for t in job["doc"]["frames"][12]["tracks"])
     assert "track 1 tracked" in page.get_attribute("#frame-canvas", "aria-label")
-    page.eval_on_selector("#fitness-filter", f"s => {{ s.value = {fitness + 0.01}; s.dispatchEvent(new Event('input')); }}")
+    page.eval_on_selector(
+        "#fitness-filter",
+        f"s => {{ s.value = {fitness + 0.01}; s.dispatchEvent(new Event('input')); }}",
+    )
     page.wait_for_selector("#frame-canvas[data-hidden='1']")
     assert "track 1" not in page.get_attribute("#frame-canvas", "aria-label")
-    page.eval_on_selector("#fitness-filter", f"s => {{ s.value = {fitness - 0.01}; s.dispatchEvent(new Event('input')); }}")
+    page.eval_on_selector(
+        "#fitness-filter",
+        f"s => {{ s.value = {fitness - 0.01}; s.dispatchEvent(new Event('input')); }}",
+    )
     page.wait_for_selector("#frame-canvas[data-hidden='0']")
 
 
@@ -201,10 +232,13 @@ def test_address_reopens_the_same_view_and_timeline_seeks(open_page, job: dict) 
         const m = await import('/static/js/urlstate.js');
         return [m.parseHash('#job=ab12&frame=7&track=3'), m.parseHash('#job=<x>&frame=-1&track=two'),
                 m.formatHash({job: 'ab12', frame: 0, track: null})]; }""")
-    assert parsed == [{"job": "ab12", "frame": 7, "track": 3}, {"job": None, "frame": None, "track": None},
-                      "#job=ab12&frame=0"]
+    assert parsed == [
+        {"job": "ab12", "frame": 7, "track": 3},
+        {"job": None, "frame": None, "track": None},
+        "#job=ab12&frame=0",
+    ]
 
-    again = open_page(url[url.index("#"):])
+    again = open_page(url[url.index("#") :])
     _at(again, 37)
     expect(again.locator("#track-legend li.selected")).to_have_attribute("data-track-id", "1")
     expect(again.locator("#track-panel-title")).to_contain_text("Track 1")
@@ -213,7 +247,12 @@ def test_address_reopens_the_same_view_and_timeline_seeks(open_page, job: dict) 
 def test_exports_download_and_parse(open_page, job: dict) -> None:
     page = _open(open_page, job)
     doc = job["doc"]
-    tracked = {(f["frame"], t["id"]): t["box"] for f in doc["frames"] for t in f["tracks"] if t["state"] == "tracked"}
+    tracked = {
+        (f["frame"], t["id"]): t["box"]
+        for f in doc["frames"]
+        for t in f["tracks"]
+        if t["state"] == "tracked"
+    }
     files = {}
     for link in ("mot", "cvat", "coco", "yolo"):
         with page.expect_download() as info:
@@ -225,26 +264,44 @@ def test_exports_download_and_parse(open_page, job: dict) -> None:
     assert {(int(r[0]) - 1, int(r[1])) for r in rows} == set(tracked)
     name, cvat = files["cvat"]
     assert name.endswith(".cvat.xml")
-    boxes = {(int(b.get("frame")), int(t.get("id"))): b for t in ET.fromstring(cvat).iter("track") for b in t.iter("box")}
+    boxes = {
+        (int(b.get("frame")), int(t.get("id"))): b
+        for t in ET.fromstring(cvat).iter("track")
+        for b in t.iter("box")
+    }
     for key, (x, y, w, h) in tracked.items():
         b = boxes[key]
         assert b.get("outside") == "0"
-        assert [float(b.get(k)) for k in ("xtl", "ytl", "xbr", "ybr")] == pytest.approx([x, y, x + w, y + h], abs=0.011)
+        assert [float(b.get(k)) for k in ("xtl", "ytl", "xbr", "ybr")] == pytest.approx(
+            [x, y, x + w, y + h], abs=0.011
+        )
     name, coco = files["coco"]
     assert name.endswith(".coco.json")
     assert len(json.loads(coco)["annotations"]) == len(tracked)
     name, yolo = files["yolo"]
     assert name.endswith(".yolo.zip")
     with zipfile.ZipFile(io.BytesIO(yolo)) as archive:
-        lines = [line for n in archive.namelist() if n.startswith("labels/") for line in archive.read(n).decode().splitlines()]
-        ids = [line for n in archive.namelist() if n.startswith("ids/") for line in archive.read(n).decode().splitlines()]
+        lines = [
+            line
+            for n in archive.namelist()
+            if n.startswith("labels/")
+            for line in archive.read(n).decode().splitlines()
+        ]
+        ids = [
+            line
+            for n in archive.namelist()
+            if n.startswith("ids/")
+            for line in archive.read(n).decode().splitlines()
+        ]
         jpegs = [n for n in archive.namelist() if n.startswith("images/")]
     # Ultralytics' 5 columns, the track ids beside them, and the frames.
     assert len(lines) == len(tracked) and all(len(line.split()) == 5 for line in lines)
     assert len(ids) == len(lines) and len(jpegs) == len(doc["frames"])
 
 
-def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict, gt: np.ndarray) -> None:
+def test_correction_retracks_from_a_drawn_box(
+    open_page, server: str, job: dict, gt: np.ndarray
+) -> None:
     page = _open(open_page, job, f"#job={job['job_id']}&frame={CORRECT_AT}")
     page.select_option("#correct-track", label="a new track (id 2)")
     page.click("#correct-draw")
@@ -291,10 +348,14 @@ def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict,
         page.click("#download-corrected")
     merged = json.loads(Path(info.value.path()).read_text())
     assert merged == merge_correction(job["doc"], fresh, track_id=2, from_frame=CORRECT_AT)
-    with page.expect_download() as info:  # the merged results as CVAT XML, through POST /api/exports
+    with (
+        page.expect_download() as info
+    ):  # the merged results as CVAT XML, through POST /api/exports
         page.click("#download-corrected-cvat")
     assert info.value.suggested_filename.endswith("-corrected.cvat.xml")
-    tracks = {t.get("id"): t for t in ET.fromstring(Path(info.value.path()).read_text()).iter("track")}
+    tracks = {
+        t.get("id"): t for t in ET.fromstring(Path(info.value.path()).read_text()).iter("track")
+    }
     assert sorted(tracks) == ["1", "2"] and tracks["2"].find("box").get("frame") == str(CORRECT_AT)
     _shot(page, "review-4-correction-kept.png")
 
@@ -306,9 +367,12 @@ def test_correction_retracks_from_a_drawn_box(open_page, server: str, job: dict,
     expect(again.locator("#correct-legend")).to_contain_text("Kept")
 
     # The page's merge for an existing track is the core's too.
-    js = page.evaluate("""async ([old, fresh, n]) => {
+    js = page.evaluate(
+        """async ([old, fresh, n]) => {
         const m = await import('/static/js/correct.js');
-        return m.mergeCorrection(old, fresh, {trackId: 1, fromFrame: n}); }""", [job["doc"], fresh, CORRECT_AT])
+        return m.mergeCorrection(old, fresh, {trackId: 1, fromFrame: n}); }""",
+        [job["doc"], fresh, CORRECT_AT],
+    )
     assert js == merge_correction(job["doc"], fresh, track_id=1, from_frame=CORRECT_AT)
 
 
@@ -325,21 +389,28 @@ def _runs(doc: dict) -> dict[int, list[tuple[str, int, int]]]:
     return {k: [tuple(r) for r in v] for k, v in runs.items()}
 
 
-def test_timeline_draws_lost_stretches_and_parameter_changes(open_page, server: str,
-                                                             tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_timeline_draws_lost_stretches_and_parameter_changes(
+    open_page, server: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
     from core.synth import occlusion_scene
 
     spec = occlusion_scene(W, H, 60)  # the target passes wholly behind a text block
     scene = render_scene(spec, seed=3)
     path = write_video(tmp_path_factory.mktemp("occ") / "occlusion.mp4", scene.frames, spec.fps)
-    video = httpx.post(f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}).json()
+    video = httpx.post(
+        f"{server}/api/videos", files={"file": (path.name, path.read_bytes(), "video/mp4")}
+    ).json()
     init = [float(v) for v in scene.gt[scene.gt[:, 0] == 0][0][2:6]]
-    job_id = httpx.post(f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init, "pace_fps": 60}).json()["job_id"]
+    job_id = httpx.post(
+        f"{server}/api/jobs", json={"video_id": video["video_id"], "init": init, "pace_fps": 60}
+    ).json()["job_id"]
     deadline = time.monotonic() + 20
     while httpx.get(f"{server}/api/jobs/{job_id}").json()["frames_done"] < 12:
         assert time.monotonic() < deadline
         time.sleep(0.02)
-    assert httpx.patch(f"{server}/api/jobs/{job_id}/params", json={"particles": 30}).status_code == 200
+    assert (
+        httpx.patch(f"{server}/api/jobs/{job_id}/params", json={"particles": 30}).status_code == 200
+    )
     _wait_done(server, job_id)
     doc = httpx.get(f"{server}/api/jobs/{job_id}/results").json()
     changed = [c["frame"] for c in doc["param_changes"][1:]]
@@ -348,7 +419,10 @@ def test_timeline_draws_lost_stretches_and_parameter_changes(open_page, server: 
     page = open_page(f"#job={job_id}&frame=30&track=1")
     page.wait_for_selector("#frame-canvas[data-frame='30']")
     label = page.get_attribute("#timeline", "aria-label")
-    words = "; ".join(f"track {tid}: " + ", ".join(f"{s} {a}–{b}" for s, a, b in runs) for tid, runs in _runs(doc).items())
+    words = "; ".join(
+        f"track {tid}: " + ", ".join(f"{s} {a}–{b}" for s, a, b in runs)
+        for tid, runs in _runs(doc).items()
+    )
     assert words in label and f"parameters changed at frame {', '.join(map(str, changed))}" in label
     # The parameter change's tick (yellow) sits above its frame's cell.
     data = page.eval_on_selector("#timeline", "c => ({...c.dataset})")

@@ -33,13 +33,17 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
             assert [j["sample"] for j in jobs] == ["three_movers"]  # the start-up demo
 
             with open(clip, "rb") as handle:
-                response = client.post("/api/videos", files={"file": ("mover.mp4", handle, "video/mp4")})
+                response = client.post(
+                    "/api/videos", files={"file": ("mover.mp4", handle, "video/mp4")}
+                )
             assert response.status_code == 201, response.text
             video = response.json()
             assert (video["frames"], video["width"], video["height"]) == (FRAMES, W, H)
 
-            response = client.post("/api/jobs", json={"video_id": video["video_id"],
-                                                       "init": [float(v) for v in gt[0, 1:]]})
+            response = client.post(
+                "/api/jobs",
+                json={"video_id": video["video_id"], "init": [float(v) for v in gt[0, 1:]]},
+            )
             assert response.status_code == 201, response.text
             job_id = response.json()["job_id"]
             assert wait_job(client, job_id, 60.0, interval_s=0.1)["status"] == "done"
@@ -54,17 +58,33 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
             assert len(doc["frames"]) == FRAMES and hits >= 0.75 * FRAMES, hits
 
             # A job still running when the server stops: 5 fps over 40 frames takes 8 s.
-            slow = client.post("/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}).json()
+            slow = client.post(
+                "/api/jobs", json={"video_id": video["video_id"], "pace_fps": 5}
+            ).json()
             while client.get(f"/api/jobs/{slow['job_id']}").json()["frames_done"] < 2:
                 time.sleep(0.05)
             listed = client.get("/api/jobs").json()
 
         # A second server on the same port is refused, not moved elsewhere.
         clash = subprocess.run(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir",
-             str(tmp_path / "other"), "--no-viewer", "--no-demo"],
-            cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True,
-            timeout=30)
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "serve",
+                "--port",
+                str(port),
+                "--data-dir",
+                str(tmp_path / "other"),
+                "--no-viewer",
+                "--no-demo",
+            ],
+            cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert clash.returncode == 2 and "already in use" in clash.stderr
     finally:
         if process.poll() is None:
@@ -100,17 +120,35 @@ def test_serve_track_stop_restart(tmp_path: Path) -> None:
 
 def test_non_loopback_host_needs_a_token(tmp_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "server.cli", "serve", "--host", "0.0.0.0", "--port", str(free_port()),
-         "--data-dir", str(tmp_path), "--no-viewer", "--no-demo"],
-        cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""},
-        capture_output=True, text=True, timeout=30)
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "serve",
+            "--host",
+            "0.0.0.0",
+            "--port",
+            str(free_port()),
+            "--data-dir",
+            str(tmp_path),
+            "--no-viewer",
+            "--no-demo",
+        ],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""},
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert result.returncode == 2
     assert "token" in result.stderr and "PSOTRACK_TOKEN" in result.stderr
 
 
 def test_token_from_the_environment_guards_the_api(tmp_path: Path) -> None:
     port = free_port()
-    process = serve(tmp_path, port, "--no-demo", viewer_port=False, env={"PSOTRACK_TOKEN": "tok-123"})
+    process = serve(
+        tmp_path, port, "--no-demo", viewer_port=False, env={"PSOTRACK_TOKEN": "tok-123"}
+    )
     base = f"http://127.0.0.1:{port}"
     response = None
     try:

@@ -12,11 +12,27 @@ from server.store import INTERRUPTED_ERROR, JobRecord, Store, write_json_atomic
 
 def job(job_id: str, status: str, created_at: str) -> JobRecord:
     return JobRecord(
-        job_id=job_id, video_id="sample:x", video_name="x", sample="x", status=status,
-        preset="default", params={"particles": 20}, init=[1.0, 2.0, 3.0, 4.0], pace_fps=0.0,
-        loop=False, frames_done=0, frames_total=10, fps=0.0, passes=0, error=None,
-        created_at=created_at, started_at=None, finished_at=None, results_file=None,
-        results_complete=None)
+        job_id=job_id,
+        video_id="sample:x",
+        video_name="x",
+        sample="x",
+        status=status,
+        preset="default",
+        params={"particles": 20},
+        init=[1.0, 2.0, 3.0, 4.0],
+        pace_fps=0.0,
+        loop=False,
+        frames_done=0,
+        frames_total=10,
+        fps=0.0,
+        passes=0,
+        error=None,
+        created_at=created_at,
+        started_at=None,
+        finished_at=None,
+        results_file=None,
+        results_complete=None,
+    )
 
 
 def test_atomic_write_replaces_and_leaves_no_temp_files(tmp_path: Path) -> None:
@@ -59,19 +75,32 @@ def test_a_database_from_before_detections_gains_their_columns(tmp_path: Path) -
 
     from server import store as store_module
 
-    old_schema = store_module._SCHEMA.replace(",\n    detections_file  TEXT,\n    detections_name  TEXT", "")
+    old_schema = store_module._SCHEMA.replace(
+        ",\n    detections_file  TEXT,\n    detections_name  TEXT", ""
+    )
     assert "detections" not in old_schema
     conn = sqlite3.connect(tmp_path / "db.sqlite3")
     conn.executescript(old_schema)
-    row = {k: v for k, v in store_module._job_to_row(job("old", "done", "2026-01-01T00:00:00.000Z")).items()
-           if not k.startswith("detections")}
-    conn.execute(f"INSERT INTO jobs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})", tuple(row.values()))
+    row = {
+        k: v
+        for k, v in store_module._job_to_row(job("old", "done", "2026-01-01T00:00:00.000Z")).items()
+        if not k.startswith("detections")
+    }
+    conn.execute(
+        f"INSERT INTO jobs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})",
+        tuple(row.values()),
+    )
     conn.commit()
     conn.close()
 
     store = Store(tmp_path / "db.sqlite3", tmp_path / "results")
     assert store.get_job("old") is not None and store.get_job("old").detections_file is None
-    store.add_job(dataclasses.replace(job("new", "queued", "2026-01-02T00:00:00.000Z"),
-                                      detections_file="new.det.txt", detections_name="det.txt"))
+    store.add_job(
+        dataclasses.replace(
+            job("new", "queued", "2026-01-02T00:00:00.000Z"),
+            detections_file="new.det.txt",
+            detections_name="det.txt",
+        )
+    )
     assert store.get_job("new").detections_name == "det.txt"
     store.close()

@@ -45,7 +45,7 @@ def colour_mask(frame: np.ndarray, *colours: tuple[int, int, int]) -> np.ndarray
 def box_mask(shape: tuple[int, ...], box: np.ndarray | tuple[float, ...]) -> np.ndarray:
     x, y, w, h = (int(v) for v in box)
     mask = np.zeros(shape[:2], bool)
-    mask[y:y + h, x:x + w] = True
+    mask[y : y + h, x : x + w] = True
     return mask
 
 
@@ -185,15 +185,21 @@ def test_noise_is_fresh_per_frame_and_seeded() -> None:
 def test_distractors_are_drawn_under_movers() -> None:
     spot = Distractor((20, 20, 30, 30), (200, 190, 30))
     mover = Mover(1, RED, YELLOW, (10, 10), (35, 35))
-    frame = render_scene(SceneSpec(80, 60, 1, movers=(mover,), distractors=(spot,), noise_sigma=0),
-                         seed=0).frames[0]
+    frame = render_scene(
+        SceneSpec(80, 60, 1, movers=(mover,), distractors=(spot,), noise_sigma=0), seed=0
+    ).frames[0]
     assert colour_mask(frame, spot.bgr).sum() == 30 * 30 - 100
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [
-    ({"width": 4}, "width"), ({"frames": 0}, "frames"), ({"fps": 0.0}, "fps"),
-    ({"noise_sigma": -1.0}, "noise_sigma"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"width": 4}, "width"),
+        ({"frames": 0}, "frames"),
+        ({"fps": 0.0}, "fps"),
+        ({"noise_sigma": -1.0}, "noise_sigma"),
+    ],
+)
 def test_scene_spec_errors_name_the_parameter(kwargs: dict[str, float], name: str) -> None:
     base = {"width": 64, "height": 48, "frames": 5}
     with pytest.raises(ValueError, match=name):
@@ -233,8 +239,9 @@ def test_write_mot_gt_parses_back_to_the_same_boxes(tmp_path: Path) -> None:
     mover = Mover(1, RED, YELLOW, (20, 10), (20, 35), (2.0, 0.0))
     other = Mover(2, BLUE, PINK, (12, 12), (90, 10), (0.0, 1.0), first_frame=3)
     plate = Occluder((40, 20, 30, 40))
-    scene = render_scene(SceneSpec(120, 80, 40, movers=(mover, other), occluders=(plate,),
-                                   noise_sigma=0.0), seed=0)
+    scene = render_scene(
+        SceneSpec(120, 80, 40, movers=(mover, other), occluders=(plate,), noise_sigma=0.0), seed=0
+    )
     path = write_mot_gt(tmp_path / "gt" / "gt.txt", scene)
     rows = np.loadtxt(path, delimiter=",", ndmin=2)
     assert rows.shape == (len(scene.gt), 9)
@@ -266,7 +273,10 @@ def test_committed_samples_match_the_generator() -> None:
         assert (folder / "gt" / "gt.txt").read_text().splitlines() == mot_gt_rows(scene)
         capture = cv2.VideoCapture(str(folder / "video.mp4"))
         assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 150
-        assert (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))) == (640, 480)
+        assert (
+            int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
+            int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+        ) == (640, 480)
         capture.release()
     assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 2 * 1024 * 1024
 
@@ -312,14 +322,18 @@ def test_every_setting_renders_with_boxes_inside_the_frame(name: str) -> None:
     x, y, w, h = scene.gt[:, 2:6].T
     assert (x >= 0).all() and (y >= 0).all() and (w >= 1).all() and (h >= 1).all()
     assert (x + w <= spec.width).all() and (y + h <= spec.height).all()
-    assert len(np.unique(scene.gt[:, 1])) == (1 if setting.kind == "occlusion" else len(spec.movers))
+    assert len(np.unique(scene.gt[:, 1])) == (
+        1 if setting.kind == "occlusion" else len(spec.movers)
+    )
     # Seeds give different renders of the same design.
     other = setting.spec(1, **SMALL, frames=40)
     assert other.background_seed != spec.background_seed
     assert setting.spec(0, **SMALL, frames=40) == spec
 
 
-@pytest.mark.parametrize("name", sorted(g.name for g in settings_in("all") if g.kind == "occlusion"))
+@pytest.mark.parametrize(
+    "name", sorted(g.name for g in settings_in("all") if g.kind == "occlusion")
+)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_occlusion_settings_hide_the_target_then_show_it_again(name: str, seed: int) -> None:
     setting = GENERATED_SETTINGS[name]
@@ -357,7 +371,9 @@ def test_light_ramp_scales_mean_brightness_by_the_promised_factor() -> None:
     # Linear in between, and the ground truth does not depend on the light.
     assert frames[15].mean() / frames[0].mean() == pytest.approx(spec.light_gain(15), rel=0.03)
     flat = dataclasses.replace(spec, light_ramp=1.0)
-    np.testing.assert_array_equal(render_scene(noiseless(flat), seed=0).gt, render_scene(noiseless(spec), seed=0).gt)
+    np.testing.assert_array_equal(
+        render_scene(noiseless(flat), seed=0).gt, render_scene(noiseless(spec), seed=0).gt
+    )
 
 
 def test_growing_setting_grows_and_the_fast_one_is_fast() -> None:
@@ -370,17 +386,29 @@ def test_growing_setting_grows_and_the_fast_one_is_fast() -> None:
 def test_striped_mover_and_occluder_styles_draw_what_they_say() -> None:
     stripes = Mover(1, RED, YELLOW, (20, 16), (40, 30), pattern="stripes", stripe_px=4)
     bar = Occluder((70, 0, 10, 80), plate_bgr=(90, 90, 90), style="plain")
-    wall = Occluder((90, 40, 30, 60), plate_bgr=(90, 110, 150), text_bgr=(200, 200, 200), style="bricks",
-                    brick_px=6)
+    wall = Occluder(
+        (90, 40, 30, 60),
+        plate_bgr=(90, 110, 150),
+        text_bgr=(200, 200, 200),
+        style="bricks",
+        brick_px=6,
+    )
     spec = SceneSpec(120, 80, 1, movers=(stripes,), occluders=(bar, wall), noise_sigma=0.0)
     frame = render_scene(spec, seed=0).frames[0]
     # Rows 22-25 body, 26-29 patch, 30-33 body, 34-37 patch.
-    assert colour_mask(frame[22:26, 30:50], RED).all() and colour_mask(frame[26:30, 30:50], YELLOW).all()
+    assert (
+        colour_mask(frame[22:26, 30:50], RED).all()
+        and colour_mask(frame[26:30, 30:50], YELLOW).all()
+    )
     assert colour_mask(frame[34:38, 30:50], YELLOW).all()
     assert colour_mask(frame[:, 70:80], (90, 90, 90)).all()  # a plain bar, no text
     wall_px = frame[40:80, 90:120]
-    assert colour_mask(wall_px, (200, 200, 200)).any() and colour_mask(wall_px, (90, 110, 150)).any()
-    assert colour_mask(frame[40:41, 90:120], (200, 200, 200)).all()  # a mortar line tops each brick row
+    assert (
+        colour_mask(wall_px, (200, 200, 200)).any() and colour_mask(wall_px, (90, 110, 150)).any()
+    )
+    assert colour_mask(
+        frame[40:41, 90:120], (200, 200, 200)
+    ).all()  # a mortar line tops each brick row
 
 
 def test_background_texture_fields() -> None:
@@ -392,19 +420,48 @@ def test_background_texture_fields() -> None:
     assert np.abs(grey[..., 0] - grey[..., 2]).max() <= 1  # no hue
 
 
-@pytest.mark.parametrize(("cls", "kwargs", "name"), [
-    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_block_px": 2}, "bg_block_px"),
-    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_luma_range": (1.2, 0.8)}, "bg_luma_range"),
-    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_palette": "pink"}, "bg_palette"),
-    (SceneSpec, {"width": 64, "height": 64, "frames": 2, "light_ramp": 0.0}, "light_ramp"),
-    (Mover, {"mover_id": 1, "body_bgr": RED, "patch_bgr": YELLOW, "size_wh": (4, 4), "start_xy": (0, 0),
-             "pattern": "dots"}, "pattern"),
-    (Mover, {"mover_id": 1, "body_bgr": RED, "patch_bgr": YELLOW, "size_wh": (4, 4), "start_xy": (0, 0),
-             "stripe_px": 0}, "stripe_px"),
-    (Occluder, {"box_xywh": (0, 0, 4, 4), "style": "glass"}, "style"),
-    (Occluder, {"box_xywh": (0, 0, 4, 4), "brick_px": 1}, "brick_px"),
-])
-def test_new_fields_are_validated_with_the_parameter_name(cls: type, kwargs: dict, name: str) -> None:
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "name"),
+    [
+        (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_block_px": 2}, "bg_block_px"),
+        (
+            SceneSpec,
+            {"width": 64, "height": 64, "frames": 2, "bg_luma_range": (1.2, 0.8)},
+            "bg_luma_range",
+        ),
+        (SceneSpec, {"width": 64, "height": 64, "frames": 2, "bg_palette": "pink"}, "bg_palette"),
+        (SceneSpec, {"width": 64, "height": 64, "frames": 2, "light_ramp": 0.0}, "light_ramp"),
+        (
+            Mover,
+            {
+                "mover_id": 1,
+                "body_bgr": RED,
+                "patch_bgr": YELLOW,
+                "size_wh": (4, 4),
+                "start_xy": (0, 0),
+                "pattern": "dots",
+            },
+            "pattern",
+        ),
+        (
+            Mover,
+            {
+                "mover_id": 1,
+                "body_bgr": RED,
+                "patch_bgr": YELLOW,
+                "size_wh": (4, 4),
+                "start_xy": (0, 0),
+                "stripe_px": 0,
+            },
+            "stripe_px",
+        ),
+        (Occluder, {"box_xywh": (0, 0, 4, 4), "style": "glass"}, "style"),
+        (Occluder, {"box_xywh": (0, 0, 4, 4), "brick_px": 1}, "brick_px"),
+    ],
+)
+def test_new_fields_are_validated_with_the_parameter_name(
+    cls: type, kwargs: dict, name: str
+) -> None:
     with pytest.raises(ValueError, match=name):
         cls(**kwargs)
 

@@ -47,9 +47,19 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory, scene: Any) -> Path:
 
 
 @pytest.fixture
-def stack(tmp_path: Path, samples_dir: Path) -> Iterator[tuple[Settings, Store, Library, JobRunner]]:
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
-                        demo=False, viewer=True, viewer_port=0, workers=2, default_sample="mover")
+def stack(
+    tmp_path: Path, samples_dir: Path
+) -> Iterator[tuple[Settings, Store, Library, JobRunner]]:
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=True,
+        viewer_port=0,
+        workers=2,
+        default_sample="mover",
+    )
     settings.data_dir.mkdir(parents=True)
     store = Store(settings.db_path, settings.results_dir)
     library = Library(settings, store)
@@ -84,9 +94,12 @@ def segments_px(points: np.ndarray) -> np.ndarray:
 
 def test_pixel_to_world_mapping_matches_the_image_plane() -> None:
     corners = geo.px_to_world(np.array([[0, 0], [640, 480], [320, 240]]), (640, 480), 100.0, -0.01)
-    np.testing.assert_allclose(corners, [[-3.2, -2.4, -0.01], [3.2, 2.4, -0.01], [0, 0, -0.01]], atol=1e-6)
-    np.testing.assert_allclose(geo.world_to_px(corners, (640, 480), 100.0), [[0, 0], [640, 480], [320, 240]],
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        corners, [[-3.2, -2.4, -0.01], [3.2, 2.4, -0.01], [0, 0, -0.01]], atol=1e-6
+    )
+    np.testing.assert_allclose(
+        geo.world_to_px(corners, (640, 480), 100.0), [[0, 0], [640, 480], [320, 240]], atol=1e-4
+    )
 
 
 def test_box_edges_dashes_and_fixed_capacity() -> None:
@@ -97,7 +110,11 @@ def test_box_edges_dashes_and_fixed_capacity() -> None:
     assert dashes.shape == (20, 2, 2)
     lengths = np.linalg.norm(dashes[:, 1] - dashes[:, 0], axis=-1)
     np.testing.assert_allclose(lengths[:5], 10.0)  # top edge: 5 dashes of a tenth of 100 px
-    assert geo.capacity_for(0, 16) == 16 and geo.capacity_for(17, 16) == 32 and geo.capacity_for(96, 8) == 128
+    assert (
+        geo.capacity_for(0, 16) == 16
+        and geo.capacity_for(17, 16) == 32
+        and geo.capacity_for(96, 8) == 128
+    )
     padded = geo.pad_segments(geo.boxes_segments(np.array([[0, 0, 5, 5]]), (10, 10), 1.0, 0.0), 16)
     assert padded.shape == (16, 2, 3) and len(geo.live_segments(padded)) == 4
     with pytest.raises(ValueError, match="capacity"):
@@ -125,29 +142,44 @@ def test_chosen_window_lies_on_the_ground_truth_box(viewer: Viewer, scene: Any) 
     box_px = segments_px(slot.box.handle.points)
     assert box_px.shape == (4, 2, 2)
     gt = scene.gt_at(FRAMES - 1)[0, 2:6]
-    gt_corners = np.array([[gt[0], gt[1]], [gt[0] + gt[2], gt[1]], [gt[0] + gt[2], gt[1] + gt[3]],
-                           [gt[0], gt[1] + gt[3]]])
+    gt_corners = np.array(
+        [
+            [gt[0], gt[1]],
+            [gt[0] + gt[2], gt[1]],
+            [gt[0] + gt[2], gt[1] + gt[3]],
+            [gt[0], gt[1] + gt[3]],
+        ]
+    )
     drawn = box_px[:, 0, :]  # each edge starts at one corner, in order
     assert np.abs(drawn - gt_corners).max() < 3.0, (drawn, gt_corners)
-    np.testing.assert_allclose(slot.box.handle.colors.reshape(-1, 3)[0], scene_mod.track_colour(track.track_id))
+    np.testing.assert_allclose(
+        slot.box.handle.colors.reshape(-1, 3)[0], scene_mod.track_colour(track.track_id)
+    )
     # Every particle's window after the last iteration: 4 segments each.
     (swarm,) = last.swarms
     n = swarm.positions_xywh.shape[1]
     assert viewer.scene.particles.live == 4 * n
     assert len(geo.live_segments(viewer.scene.particles.handle.points)) == 4 * n
-    np.testing.assert_allclose(segments_px(viewer.scene.particles.handle.points)[::4, 0],
-                               swarm.positions_xywh[-1][:, :2], atol=1e-3)
+    np.testing.assert_allclose(
+        segments_px(viewer.scene.particles.handle.points)[::4, 0],
+        swarm.positions_xywh[-1][:, :2],
+        atol=1e-3,
+    )
     assert viewer.scene.candidates.live == 4 * len(swarm.candidates)
     assert slot.label.text.startswith(f"#{track.track_id} ") and slot.label.visible
     assert len(geo.live_segments(slot.trail.handle.points)) == scene_mod.TRAIL_LEN - 1
     assert viewer.scene.image.image.shape == (H, W, 3)
 
 
-def test_lost_track_is_grey_and_dashed_and_ended_tracks_free_their_slot(viewer: Viewer, scene: Any) -> None:
+def test_lost_track_is_grey_and_dashed_and_ended_tracks_free_their_slot(
+    viewer: Viewer, scene: Any
+) -> None:
     updates = tracked_updates(scene)
     update, frame = updates[5]
     viewer.push(update, frame)
-    lost = dataclasses.replace(update, tracks=tuple(dataclasses.replace(t, state="lost") for t in update.tracks))
+    lost = dataclasses.replace(
+        update, tracks=tuple(dataclasses.replace(t, state="lost") for t in update.tracks)
+    )
     viewer.push(lost, frame)
     slot = next(s for s in viewer.scene.slots if s.track_id is not None)
     assert len(geo.live_segments(slot.box.handle.points)) == 4 * scene_mod.DASHES_PER_EDGE
@@ -188,7 +220,9 @@ def test_swarm_3d_points_and_paths(viewer: Viewer, scene: Any) -> None:
     assert viewer.scene.paths3d.live == (t_plus_1 - 1) * n
     points = viewer.scene.points3d.points[:n]
     width = update.tracks[0].box_xywh[2]
-    lift = scene_mod.SWARM_Z_BASE + scene_mod.SWARM_Z_GAIN * (swarm.positions_xywh[-1][:, 2] / width - 1)
+    lift = scene_mod.SWARM_Z_BASE + scene_mod.SWARM_Z_GAIN * (
+        swarm.positions_xywh[-1][:, 2] / width - 1
+    )
     np.testing.assert_allclose(points[:, 2], -np.maximum(lift, 0.05), rtol=1e-5)
     assert np.all(viewer.scene.points3d.points[n:, 2] == geo.PARKED_Z)
     viewer.set_swarm3d_visible(False)
@@ -198,15 +232,23 @@ def test_swarm_3d_points_and_paths(viewer: Viewer, scene: Any) -> None:
 # Controls drive the runner -----------------------------------------------------------------
 
 
-def start_job(stack: tuple, viewer: Viewer, *, pace_fps: float = 20.0, sample: str = "mover",
-              loop: bool = False) -> tuple[str, list]:
+def start_job(
+    stack: tuple,
+    viewer: Viewer,
+    *,
+    pace_fps: float = 20.0,
+    sample: str = "mover",
+    loop: bool = False,
+) -> tuple[str, list]:
     _, _, library, runner = stack
     job = runner.submit(library.sample(sample), make_params({}), pace_fps=pace_fps, loop=loop)
     seen: list = []
     wait_until(lambda: runner.get(job.job_id).status == "running", what="job running")
     runner.subscribe(job.job_id, lambda update, frame: seen.append(update))
-    wait_until(lambda: viewer.current_job == job.job_id and viewer.last_pushed is not None,
-               what="the viewer to show the job")
+    wait_until(
+        lambda: viewer.current_job == job.job_id and viewer.last_pushed is not None,
+        what="the viewer to show the job",
+    )
     wait_until(lambda: seen, what="a frame seen by the test's own subscriber")
     return job.job_id, seen
 
@@ -221,13 +263,17 @@ def test_slider_retunes_the_job_from_the_next_frame(stack: tuple, viewer: Viewer
     wait_until(lambda: seen[-1].params.shift_px == 42.0, what="a frame tracked with the new value")
     wait_until(lambda: viewer.last_pushed.params.shift_px == 42.0, what="the viewer to show it")
     runner.cancel(job_id)
-    change = next(c for c in runner.results(job_id)["param_changes"] if c["params"].get("shift_px") == 42.0)
+    change = next(
+        c for c in runner.results(job_id)["param_changes"] if c["params"].get("shift_px") == 42.0
+    )
     assert change["frame"] > moved_at
     assert all(u.params.shift_px == 15.0 for u in seen if u.index < change["frame"])
     assert all(u.params.shift_px == 42.0 for u in seen if u.index >= change["frame"])
 
 
-def test_controls_over_the_protocol_retune_pause_step_and_resume(stack: tuple, viewer: Viewer) -> None:
+def test_controls_over_the_protocol_retune_pause_step_and_resume(
+    stack: tuple, viewer: Viewer
+) -> None:
     runner = stack[3]
     job_id, seen = start_job(stack, viewer, pace_fps=15.0, loop=True)
     client = ViserProtocolClient(f"ws://127.0.0.1:{viewer.port}/")
@@ -235,12 +281,19 @@ def test_controls_over_the_protocol_retune_pause_step_and_resume(stack: tuple, v
         assert client.replay_done.wait(10)
         client.set_value("iterations", 5)
         wait_until(lambda: runner.get(job_id).params["iterations"] == 5, what="iterations posted")
-        wait_until(lambda: seen[-1].swarms and seen[-1].swarms[0].positions_xywh.shape[0] == 6,
-                   what="a frame searched with 5 iterations")
+        wait_until(
+            lambda: seen[-1].swarms and seen[-1].swarms[0].positions_xywh.shape[0] == 6,
+            what="a frame searched with 5 iterations",
+        )
         client.set_value("Preset", "paper")  # a button group sends the clicked option
         paper = PRESETS["paper"]
-        wait_until(lambda: runner.get(job_id).params["particles"] == paper.particles
-                   and runner.get(job_id).params["fitness"] == paper.fitness, what="the paper preset")
+        wait_until(
+            lambda: (
+                runner.get(job_id).params["particles"] == paper.particles
+                and runner.get(job_id).params["fitness"] == paper.fitness
+            ),
+            what="the paper preset",
+        )
         client.click("Pause")
         wait_until(lambda: runner.get(job_id).paused, what="paused")
         held = len(seen)
@@ -325,8 +378,10 @@ def test_clip_and_job_choice(stack: tuple, viewer: Viewer) -> None:
         assert client.replay_done.wait(10)
         wait_until(lambda: "other (sample)" in viewer.controls._clip_ids, what="clip list")
         client.set_value("Clip", "other (sample)")
-        new = wait_until(lambda: viewer.current_job if viewer.current_job != job_id else None,
-                         what="the viewer to follow the new job")
+        new = wait_until(
+            lambda: viewer.current_job if viewer.current_job != job_id else None,
+            what="the viewer to follow the new job",
+        )
         snapshot = runner.get(new)
         assert snapshot.video_name == "other" and snapshot.status in ("queued", "running")
         wait_until(lambda: len(viewer.controls._job_ids) == 2, what="both jobs listed")
@@ -356,7 +411,9 @@ def test_port_clash_raises_a_clear_error(stack: tuple) -> None:
         blocker.bind(("127.0.0.1", 0))
         blocker.listen(1)
         port = blocker.getsockname()[1]
-        with pytest.raises(ViewerPortInUse, match=rf"viewer port {port} .*already in use.*--viewer-port"):
+        with pytest.raises(
+            ViewerPortInUse, match=rf"viewer port {port} .*already in use.*--viewer-port"
+        ):
             Viewer(runner, library, port=port).start()
         with pytest.raises(ViewerPortInUse):
             check_port_free("127.0.0.1", port)
@@ -379,8 +436,12 @@ def test_stop_frees_the_port_and_ends_the_producer(stack: tuple) -> None:
 def test_share_is_disabled_and_nothing_leaves_loopback(viewer: Viewer) -> None:
     assert viewer.server.request_share_url() is None
     themes: list[dict] = []
-    client = ViserProtocolClient(f"ws://127.0.0.1:{viewer.port}/",
-                                 on_message=lambda m: themes.append(m) if m.get("type") == "ThemeConfigurationMessage" else None)
+    client = ViserProtocolClient(
+        f"ws://127.0.0.1:{viewer.port}/",
+        on_message=lambda m: (
+            themes.append(m) if m.get("type") == "ThemeConfigurationMessage" else None
+        ),
+    )
     try:
         assert client.replay_done.wait(10)
         wait_until(lambda: themes, what="the theme")
@@ -390,14 +451,23 @@ def test_share_is_disabled_and_nothing_leaves_loopback(viewer: Viewer) -> None:
         client.close()
 
 
-def test_app_lifespan_runs_the_viewer_on_the_demo_and_reports_its_port(tmp_path: Path, samples_dir: Path) -> None:
+def test_app_lifespan_runs_the_viewer_on_the_demo_and_reports_its_port(
+    tmp_path: Path, samples_dir: Path
+) -> None:
     from fastapi.testclient import TestClient
 
     from server.app import create_app
 
     port = free_port()
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
-                        demo=True, viewer=True, viewer_port=port, default_sample="mover")
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=True,
+        viewer=True,
+        viewer_port=port,
+        default_sample="mover",
+    )
     with TestClient(create_app(settings)) as client:
         info = client.get("/api/viewer").json()
         assert info["enabled"] is True and info["port"] == port
@@ -406,7 +476,9 @@ def test_app_lifespan_runs_the_viewer_on_the_demo_and_reports_its_port(tmp_path:
     check_port_free("127.0.0.1", port)
 
 
-def test_single_port_relay_serves_the_client_and_relays_the_websocket(tmp_path: Path, samples_dir: Path) -> None:
+def test_single_port_relay_serves_the_client_and_relays_the_websocket(
+    tmp_path: Path, samples_dir: Path
+) -> None:
     import msgspec
     import viser
     from fastapi.testclient import TestClient
@@ -414,8 +486,15 @@ def test_single_port_relay_serves_the_client_and_relays_the_websocket(tmp_path: 
     from server.app import create_app
     from server.viewer.wsclient import decode_window
 
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
-                        demo=True, viewer=True, viewer_port=0, default_sample="mover")
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=True,
+        viewer=True,
+        viewer_port=0,
+        default_sample="mover",
+    )
     with TestClient(create_app(settings)) as client:
         page = client.get("/viser/")
         assert page.status_code == 200 and "<html" in page.text.lower()
@@ -423,10 +502,22 @@ def test_single_port_relay_serves_the_client_and_relays_the_websocket(tmp_path: 
         runner = client.app.state.runner
         job_id = wait_until(lambda: view.current_job, what="the demo followed")
         with client.websocket_connect("/viser", subprotocols=[f"viser-v{viser.__version__}"]) as ws:
-            ws.send_bytes(msgspec.msgpack.encode({
-                "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (0.0, 0.0, -6.0),
-                "fov": 0.7, "near": 0.01, "far": 100.0, "image_height": 480, "image_width": 640,
-                "look_at": (0.0, 0.0, 0.0), "up_direction": (0.0, -1.0, 0.0)}))
+            ws.send_bytes(
+                msgspec.msgpack.encode(
+                    {
+                        "type": "ViewerCameraMessage",
+                        "wxyz": (1.0, 0.0, 0.0, 0.0),
+                        "position": (0.0, 0.0, -6.0),
+                        "fov": 0.7,
+                        "near": 0.01,
+                        "far": 100.0,
+                        "image_height": 480,
+                        "image_width": 640,
+                        "look_at": (0.0, 0.0, 0.0),
+                        "up_direction": (0.0, -1.0, 0.0),
+                    }
+                )
+            )
             uuids: dict[str, str] = {}
             images = 0
             while images < 2 or "shift_px" not in uuids:
@@ -436,9 +527,18 @@ def test_single_port_relay_serves_the_client_and_relays_the_websocket(tmp_path: 
                         uuids[props["label"]] = message["uuid"]
                     if message.get("name") == "/video/frame":
                         images += 1
-            ws.send_bytes(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": uuids["shift_px"],
-                                                  "updates": {"value": 33.0}}))
-            wait_until(lambda: runner.get(job_id).params["shift_px"] == 33.0, what="the relayed slider")
+            ws.send_bytes(
+                msgspec.msgpack.encode(
+                    {
+                        "type": "GuiUpdateMessage",
+                        "uuid": uuids["shift_px"],
+                        "updates": {"value": 33.0},
+                    }
+                )
+            )
+            wait_until(
+                lambda: runner.get(job_id).params["shift_px"] == 33.0, what="the relayed slider"
+            )
 
 
 def test_relay_needs_the_token_when_one_is_set(tmp_path: Path, samples_dir: Path) -> None:
@@ -447,11 +547,20 @@ def test_relay_needs_the_token_when_one_is_set(tmp_path: Path, samples_dir: Path
 
     from server.app import create_app
 
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples_dir, static_dir=tmp_path / "none",
-                        demo=False, viewer=True, viewer_port=0, token="s3cret")
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=True,
+        viewer_port=0,
+        token="s3cret",
+    )
     with TestClient(create_app(settings)) as client:
         assert client.get("/viser/").status_code == 401
         with pytest.raises(WebSocketDisconnect), client.websocket_connect("/viser") as ws:
             ws.receive_bytes()
         page = client.get("/viser/?token=s3cret")
-        assert page.status_code == 200 and "psotrack_viewer_token" in page.headers.get("set-cookie", "")
+        assert page.status_code == 200 and "psotrack_viewer_token" in page.headers.get(
+            "set-cookie", ""
+        )

@@ -36,7 +36,9 @@ except ImportError:
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not CHROMIUM.exists(), reason=f"{CHROMIUM} is missing"),
-    pytest.mark.skipif(not HAVE_PLAYWRIGHT, reason="playwright is not installed (pip install -e .[test])"),
+    pytest.mark.skipif(
+        not HAVE_PLAYWRIGHT, reason="playwright is not installed (pip install -e .[test])"
+    ),
 ]
 
 
@@ -60,8 +62,14 @@ def paused(tmp_path: Path, scene: Any) -> Iterator[tuple[Viewer, JobRunner, str,
     samples = tmp_path / "samples"
     (samples / "mover").mkdir(parents=True)
     write_video(samples / "mover" / "video.mp4", scene.frames, FPS)
-    settings = Settings(data_dir=tmp_path / "data", samples_dir=samples, static_dir=tmp_path / "none",
-                        demo=False, viewer=True, viewer_port=0)
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=True,
+        viewer_port=0,
+    )
     settings.data_dir.mkdir(parents=True)
     store = Store(settings.db_path, settings.results_dir)
     library = Library(settings, store)
@@ -69,7 +77,9 @@ def paused(tmp_path: Path, scene: Any) -> Iterator[tuple[Viewer, JobRunner, str,
     runner.start()
     viewer = Viewer(runner, library, port=0).start()
     x, y, w, h = scene.gt_at(0)[0, 2:6]
-    job = runner.submit(library.sample("mover"), make_params({}), init_xywh=(x, y, w, h), pace_fps=10.0)
+    job = runner.submit(
+        library.sample("mover"), make_params({}), init_xywh=(x, y, w, h), pace_fps=10.0
+    )
     seen: list = []
     wait_until(lambda: runner.get(job.job_id).status == "running" or None, what="job running")
     runner.subscribe(job.job_id, lambda update, frame: seen.append(update))
@@ -99,9 +109,17 @@ def edge_coverage(mask: np.ndarray, rect: tuple[float, float, float, float], tol
     t = int(np.ceil(tol))
     h, w = mask.shape
     shares = []
-    for horizontal, fixed, lo, hi in ((True, y0, x0, x1), (True, y1, x0, x1), (False, x0, y0, y1), (False, x1, y0, y1)):
-        band = mask[max(fixed - t, 0):min(fixed + t + 1, h), lo + t:hi - t] if horizontal else \
-            mask[lo + t:hi - t, max(fixed - t, 0):min(fixed + t + 1, w)].T
+    for horizontal, fixed, lo, hi in (
+        (True, y0, x0, x1),
+        (True, y1, x0, x1),
+        (False, x0, y0, y1),
+        (False, x1, y0, y1),
+    ):
+        band = (
+            mask[max(fixed - t, 0) : min(fixed + t + 1, h), lo + t : hi - t]
+            if horizontal
+            else mask[lo + t : hi - t, max(fixed - t, 0) : min(fixed + t + 1, w)].T
+        )
         shares.append(float(band.any(axis=0).mean()) if band.size else 0.0)
     return min(shares)
 
@@ -117,7 +135,9 @@ def image_rect(shot: np.ndarray, background: np.ndarray) -> tuple[float, float, 
     return float(left), float(top), (bottom - top) / H
 
 
-def test_viewer_renders_the_chosen_box_and_its_slider_retunes_the_job(paused: tuple, scene: Any) -> None:
+def test_viewer_renders_the_chosen_box_and_its_slider_retunes_the_job(
+    paused: tuple, scene: Any
+) -> None:
     from playwright.sync_api import sync_playwright
 
     viewer, runner, job_id, seen = paused
@@ -137,16 +157,24 @@ def test_viewer_renders_the_chosen_box_and_its_slider_retunes_the_job(paused: tu
                 import cv2
 
                 png = page.screenshot()
-                return cv2.cvtColor(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR),
-                                    cv2.COLOR_BGR2RGB)
+                return cv2.cvtColor(
+                    cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
+                )
 
             def rendered() -> np.ndarray | None:
-                page.evaluate("document.querySelectorAll('.mantine-Notification-closeButton')"
-                              ".forEach(b => b.click())")
+                page.evaluate(
+                    "document.querySelectorAll('.mantine-Notification-closeButton')"
+                    ".forEach(b => b.click())"
+                )
                 shot = screenshot()
                 # The texture decodes asynchronously: wait for the box and the frame behind it.
-                frame_shown = np.abs(shot[shot.shape[0] // 2, shot.shape[1] // 3].astype(int)
-                                     - shot[shot.shape[0] // 2, 2]).max() > 12
+                frame_shown = (
+                    np.abs(
+                        shot[shot.shape[0] // 2, shot.shape[1] // 3].astype(int)
+                        - shot[shot.shape[0] // 2, 2]
+                    ).max()
+                    > 12
+                )
                 return shot if frame_shown and green_mask(shot).sum() > 200 else None
 
             wait_until(rendered, 30.0, "the frame with the chosen box rendered")
@@ -161,22 +189,47 @@ def test_viewer_renders_the_chosen_box_and_its_slider_retunes_the_job(paused: tu
 
             def to_screen(box: Any) -> tuple[float, float, float, float]:
                 x, y, w, h = box
-                return left + x * scale, top + y * scale, left + (x + w) * scale, top + (y + h) * scale
+                return (
+                    left + x * scale,
+                    top + y * scale,
+                    left + (x + w) * scale,
+                    top + (y + h) * scale,
+                )
 
             drawn = edge_coverage(mask, to_screen(track.box_xywh), 1.0 * scale + 4)
             assert drawn > 0.8, drawn
-            on_truth = edge_coverage(mask, to_screen(scene.gt_at(held.index)[0, 2:6]), 4.0 * scale + 4)
+            on_truth = edge_coverage(
+                mask, to_screen(scene.gt_at(held.index)[0, 2:6]), 4.0 * scale + 4
+            )
             assert on_truth > 0.8, on_truth
             gx, gy, gw, gh = scene.gt_at(held.index)[0, 2:6]
-            elsewhere = edge_coverage(mask, to_screen((gx + 2 * gw, gy + 2 * gh, gw, gh)), 4.0 * scale + 4)
+            elsewhere = edge_coverage(
+                mask, to_screen((gx + 2 * gw, gy + 2 * gh, gw, gh)), 4.0 * scale + 4
+            )
             assert elsewhere < 0.3, elsewhere  # the check can fail
             assert mask.sum() < 0.02 * mask.size  # an outline, not a fill
 
             # The controls are in the page.
             text = page.evaluate("document.body.innerText").replace("\u200b", "")
-            for label in ("particles", "iterations", "shift_px", "scale_pct", "inertia", "cognitive",
-                          "social", "fitness_threshold", "Play", "Pause", "Step one frame", "Restart",
-                          "Stream fps", "Clip", "Running job", "Preset", "3-D swarm"):
+            for label in (
+                "particles",
+                "iterations",
+                "shift_px",
+                "scale_pct",
+                "inertia",
+                "cognitive",
+                "social",
+                "fitness_threshold",
+                "Play",
+                "Pause",
+                "Step one frame",
+                "Restart",
+                "Stream fps",
+                "Clip",
+                "Running job",
+                "Preset",
+                "3-D swarm",
+            ):
                 assert label in text, label
 
             # Moving the shift_px slider with the keyboard (step 0.5) retunes the job.
@@ -185,11 +238,19 @@ def test_viewer_renders_the_chosen_box_and_its_slider_retunes_the_job(paused: tu
             thumb.focus()
             for _ in range(10):
                 page.keyboard.press("ArrowRight")
-            wait_until(lambda: runner.get(job_id).params["shift_px"] == 20.0 or None, 10.0, "shift_px posted")
+            wait_until(
+                lambda: runner.get(job_id).params["shift_px"] == 20.0 or None,
+                10.0,
+                "shift_px posted",
+            )
             runner.step(job_id)
             assert seen[-1].index == held.index + 1 and seen[-1].params.shift_px == 20.0
         finally:
             browser.close()
-    outside = [u for u in requests
-               if urlparse(u).scheme not in ("data", "blob") and urlparse(u).hostname not in ("127.0.0.1", "localhost")]
+    outside = [
+        u
+        for u in requests
+        if urlparse(u).scheme not in ("data", "blob")
+        and urlparse(u).hostname not in ("127.0.0.1", "localhost")
+    ]
     assert outside == []

@@ -31,10 +31,15 @@ CHECK_FRAME = 21
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium"),
+    pytest.mark.skipif(
+        not CHROMIUM.is_file(),
+        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
+    ),
 ]
 
-sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="the playwright package is not installed"
+)
 
 
 # Fixtures ------------------------------------------------------------------------------
@@ -51,7 +56,9 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    with serving(tmp_path_factory.mktemp("data"), "--no-demo", "--max-upload-mb", str(MAX_UPLOAD_MB)) as base:
+    with serving(
+        tmp_path_factory.mktemp("data"), "--no-demo", "--max-upload-mb", str(MAX_UPLOAD_MB)
+    ) as base:
         yield base
 
 
@@ -81,17 +88,27 @@ def _canvas_pixels(page, selector: str) -> np.ndarray:
     return cv2.cvtColor(cv2.imdecode(raw, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
-def _edge_coverage(mask: np.ndarray, box: tuple[float, float, float, float], band: int) -> list[float]:
+def _edge_coverage(
+    mask: np.ndarray, box: tuple[float, float, float, float], band: int
+) -> list[float]:
     """For each edge of box (left, right, top, bottom): the share of its length where a mask
     pixel lies within `band` pixels across the edge."""
     x, y, w, h = box
     hh, ww = mask.shape
     x0, y0, x1, y1 = round(x), round(y), round(x + w), round(y + h)
     shares = []
-    for vertical, at, start, stop in ((True, x0, y0, y1), (True, x1, y0, y1), (False, y0, x0, x1), (False, y1, x0, x1)):
+    for vertical, at, start, stop in (
+        (True, x0, y0, y1),
+        (True, x1, y0, y1),
+        (False, y0, x0, x1),
+        (False, y1, x0, x1),
+    ):
         lo, hi = max(0, at - band), min((ww if vertical else hh) - 1, at + band)
         along = range(max(0, start), min(hh if vertical else ww, stop))
-        hits = [bool(mask[i, lo:hi + 1].any()) if vertical else bool(mask[lo:hi + 1, i].any()) for i in along]
+        hits = [
+            bool(mask[i, lo : hi + 1].any()) if vertical else bool(mask[lo : hi + 1, i].any())
+            for i in along
+        ]
         shares.append(sum(hits) / max(1, len(hits)))
     return shares
 
@@ -109,7 +126,9 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     row = page.locator("#video-rows tr", has_text=path.name)
     sync_api.expect(row).to_contain_text(f"{FRAMES}")
     sync_api.expect(row).to_contain_text(f"{W}×{H}")
-    assert path.name in page.locator("#job-video option:checked").inner_text()  # selected for tracking
+    assert (
+        path.name in page.locator("#job-video option:checked").inner_text()
+    )  # selected for tracking
     _shot(page, "1-upload-and-videos.png")
 
     # 2a. The initial box, drawn with the mouse on frame 0 (then typed exactly).
@@ -147,7 +166,9 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     sync_api.expect(running).to_have_count(1)
     page.wait_for_function(
         "() => { const li = document.querySelector('#job-list li[data-status=running]');"
-        " return li && li.querySelector('progress').value > 0; }", timeout=20_000)
+        " return li && li.querySelector('progress').value > 0; }",
+        timeout=20_000,
+    )
     sync_api.expect(running.locator(".job-numbers")).to_contain_text("fps")
     _shot(page, "2-job-progress.png")
     running.get_by_role("button", name="Cancel").click()
@@ -156,20 +177,26 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     # 2d. The real job: the preset's values back, the same box.
     page.click("#param-reset")
     assert page.input_value("#param-particles") == page.evaluate(
-        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name === 'particles').presets.default))")
+        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name === 'particles').presets.default))"
+    )
     page.click("#job-start")
     page.wait_for_selector("#job-list li[data-status=done]", timeout=30_000)
     sync_api.expect(page.locator("#results-note")).to_contain_text("Done")
     sync_api.expect(page.locator("#frame-label")).to_have_text(f"frame 0 / {FRAMES - 1}")
 
     # 4. Go to a chosen frame: slider, then Right twice, Prev once.
-    page.eval_on_selector("#frame-slider", f"s => {{ s.value = {CHECK_FRAME - 1}; s.dispatchEvent(new Event('input')); }}")
+    page.eval_on_selector(
+        "#frame-slider",
+        f"s => {{ s.value = {CHECK_FRAME - 1}; s.dispatchEvent(new Event('input')); }}",
+    )
     page.click("#results-title")  # focus outside the inputs, so the arrow keys step frames
     page.keyboard.press("ArrowRight")
     page.keyboard.press("ArrowRight")
     page.click("#frame-prev")
     page.wait_for_selector(f"#frame-canvas[data-frame='{CHECK_FRAME}']")
-    sync_api.expect(page.locator("#frame-label")).to_have_text(f"frame {CHECK_FRAME} / {FRAMES - 1}")
+    sync_api.expect(page.locator("#frame-label")).to_have_text(
+        f"frame {CHECK_FRAME} / {FRAMES - 1}"
+    )
     assert "track 1 tracked" in page.get_attribute("#frame-canvas", "aria-label")
     page.locator("#results").scroll_into_view_if_needed()
     _shot(page, "3-results.png")
@@ -184,9 +211,11 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
 
     # The pixel test: the track's colour (from the legend) lies on the drawn box's edges,
     # on the ground-truth box's edges (within the tracker's error), and nowhere far away.
-    colour = page.eval_on_selector(f"#track-legend li[data-track-id='{tracked['id']}'] .swatch",
-                                   "s => getComputedStyle(s).backgroundColor")
-    rgb = np.array([int(c) for c in colour[colour.index("(") + 1:-1].split(",")[:3]])
+    colour = page.eval_on_selector(
+        f"#track-legend li[data-track-id='{tracked['id']}'] .swatch",
+        "s => getComputedStyle(s).backgroundColor",
+    )
+    rgb = np.array([int(c) for c in colour[colour.index("(") + 1 : -1].split(",")[:3]])
     pixels = _canvas_pixels(page, "#frame-canvas").astype(int)
     mask = np.abs(pixels - rgb).max(axis=2) <= 40
     scale = float(page.get_attribute("#frame-canvas", "data-scale"))
@@ -194,13 +223,19 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     drawn_box = [v * scale for v in tracked["box"]]
     _, _, gx, gy, gw, gh, _ = gt[gt[:, 0] == CHECK_FRAME][0]
     gt_box = [gx * scale, gy * scale, gw * scale, gh * scale]
-    assert min(_edge_coverage(mask, drawn_box, band=2)) > 0.9, _edge_coverage(mask, drawn_box, band=2)
+    assert min(_edge_coverage(mask, drawn_box, band=2)) > 0.9, _edge_coverage(
+        mask, drawn_box, band=2
+    )
     tolerance = round(5 * scale)  # the tracker's box is within a few pixels of the truth
-    assert min(_edge_coverage(mask, gt_box, band=tolerance)) > 0.8, _edge_coverage(mask, gt_box, band=tolerance)
+    assert min(_edge_coverage(mask, gt_box, band=tolerance)) > 0.8, _edge_coverage(
+        mask, gt_box, band=tolerance
+    )
     margin = round(12 * scale) + 20  # room for the id label above the box
     far = mask.copy()
-    far[max(0, round(gt_box[1]) - margin):round(gt_box[1] + gt_box[3]) + margin,
-        max(0, round(gt_box[0]) - margin):round(gt_box[0] + gt_box[2]) + margin] = False
+    far[
+        max(0, round(gt_box[1]) - margin) : round(gt_box[1] + gt_box[3]) + margin,
+        max(0, round(gt_box[0]) - margin) : round(gt_box[0] + gt_box[2]) + margin,
+    ] = False
     assert far.sum() == 0, f"{far.sum()} pixels of the box colour far from the object"
     # Away from the box, the canvas shows the frame itself (not blank).
     assert pixels[: pixels.shape[0] // 4, : pixels.shape[1] // 4].std() > 3
@@ -225,7 +260,9 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     sync_api.expect(page.locator("#upload-message")).to_contain_text("Removed")
 
 
-def test_every_control_is_labelled_and_dropping_a_file_uploads_it(page, clip: tuple[Path, np.ndarray]) -> None:
+def test_every_control_is_labelled_and_dropping_a_file_uploads_it(
+    page, clip: tuple[Path, np.ndarray]
+) -> None:
     page.wait_for_selector("#param-particles", state="attached")  # the parameter form is built
     unlabelled = page.evaluate("""() => Array.from(document.querySelectorAll('input, select, textarea, button'))
         .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label')
@@ -236,16 +273,21 @@ def test_every_control_is_labelled_and_dropping_a_file_uploads_it(page, clip: tu
     # Drop the clip on the page (a synthetic drop event carrying the file).
     path, _ = clip
     data = base64.b64encode(path.read_bytes()).decode()
-    transfer = page.evaluate_handle("""([name, b64]) => {
+    transfer = page.evaluate_handle(
+        """([name, b64]) => {
         const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
         const transfer = new DataTransfer();
         transfer.items.add(new File([bytes], name, {type: 'video/mp4'}));
-        return transfer; }""", [f"dropped-{path.name}", data])
+        return transfer; }""",
+        [f"dropped-{path.name}", data],
+    )
     page.dispatch_event("#drop-zone", "dragenter", {"dataTransfer": transfer})
     sync_api.expect(page.locator("#drop-zone")).to_have_class(re.compile("dragging"))
     page.dispatch_event("#drop-zone", "drop", {"dataTransfer": transfer})
     sync_api.expect(page.locator("#upload-message.ok")).to_contain_text(f"dropped-{path.name}")
-    sync_api.expect(page.locator("#video-rows tr", has_text=f"dropped-{path.name}")).to_have_count(1)
+    sync_api.expect(page.locator("#video-rows tr", has_text=f"dropped-{path.name}")).to_have_count(
+        1
+    )
     sync_api.expect(page.locator("#drop-zone")).not_to_have_class(re.compile("dragging"))
 
 
@@ -253,7 +295,9 @@ def test_refused_uploads_show_the_servers_reason(page, server: str) -> None:
     junk = b"this is a text file, not a video\n" * 20
     expected = httpx.post(server + "/api/videos", files={"file": ("bad.mp4", junk, "video/mp4")})
     assert expected.status_code in (415, 422)
-    page.set_input_files("#file-input", {"name": "bad.mp4", "mimeType": "video/mp4", "buffer": junk})
+    page.set_input_files(
+        "#file-input", {"name": "bad.mp4", "mimeType": "video/mp4", "buffer": junk}
+    )
     message = page.locator("#upload-message.error")
     sync_api.expect(message).to_contain_text(expected.json()["detail"])
     sync_api.expect(message).to_contain_text("bad.mp4")
@@ -264,5 +308,7 @@ def test_refused_uploads_show_the_servers_reason(page, server: str) -> None:
     too_large = httpx.post(server + "/api/videos", files={"file": ("big.mp4", big, "video/mp4")})
     assert too_large.status_code == 413
     page.set_input_files("#file-input", {"name": "big.mp4", "mimeType": "video/mp4", "buffer": big})
-    sync_api.expect(page.locator("#upload-message.error")).to_contain_text(too_large.json()["detail"])
+    sync_api.expect(page.locator("#upload-message.error")).to_contain_text(
+        too_large.json()["detail"]
+    )
     sync_api.expect(page.locator("#upload-message.error")).to_contain_text("big.mp4")

@@ -34,9 +34,11 @@ SequenceKind = Literal["single", "multi", "motion"]
 Layout = Literal["otb", "vot", "mot", "cdnet"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg")
-LAYOUTS_TEXT = ("OTB (img/ + groundtruth_rect.txt), VOT (groundtruth.txt + imgs/, color/ or frames beside it), "
-                "MOTChallenge (gt/gt.txt + img1/ or a video file), "
-                "CDnet (input/ + groundtruth/ + temporalROI.txt)")
+LAYOUTS_TEXT = (
+    "OTB (img/ + groundtruth_rect.txt), VOT (groundtruth.txt + imgs/, color/ or frames beside it), "
+    "MOTChallenge (gt/gt.txt + img1/ or a video file), "
+    "CDnet (input/ + groundtruth/ + temporalROI.txt)"
+)
 
 # CDnet ground-truth labels (changedetection.net).
 CDNET_STATIC = 0
@@ -154,19 +156,33 @@ def _load_otb(folder: Path, gt_file: Path) -> Sequence:
     boxes, valid = parse_otb_rows(gt_file.read_text(), source=str(gt_file))
     notes: list[str] = []
     if len(boxes) != len(paths):
-        notes.append(f"{len(boxes)} gt rows for {len(paths)} frames; frames without a row are not scored")
+        notes.append(
+            f"{len(boxes)} gt rows for {len(paths)} frames; frames without a row are not scored"
+        )
     count = len(paths)
     truth = []
     for index in range(count):
         if index < len(boxes) and valid[index]:
-            truth.append(FrameTruth(np.array([1]), boxes[index:index + 1], np.array([False])))
+            truth.append(FrameTruth(np.array([1]), boxes[index : index + 1], np.array([False])))
         elif index < len(boxes):
-            truth.append(FrameTruth(np.array([1]), boxes[index:index + 1], np.array([True])))
+            truth.append(FrameTruth(np.array([1]), boxes[index : index + 1], np.array([True])))
         else:
             truth.append(FrameTruth.empty())
-    name = folder.name if gt_file.name == "groundtruth_rect.txt" else f"{folder.name}.{gt_file.name.split('.')[1]}"
-    return Sequence(name=name, kind="single", layout="otb", path=folder, frames_path=img,
-                    frame_count=count, truth=tuple(truth), notes=tuple(notes))
+    name = (
+        folder.name
+        if gt_file.name == "groundtruth_rect.txt"
+        else f"{folder.name}.{gt_file.name.split('.')[1]}"
+    )
+    return Sequence(
+        name=name,
+        kind="single",
+        layout="otb",
+        path=folder,
+        frames_path=img,
+        frame_count=count,
+        truth=tuple(truth),
+        notes=tuple(notes),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -201,12 +217,16 @@ def parse_vot_rows(text: str, *, source: str = VOT_GT_FILE) -> tuple[np.ndarray,
         if len(parts) <= 1:
             continue
         if len(parts) not in (4, 8):
-            raise ValueError(f"{source}: line {index + 1} must have 8 numbers x1,y1,...,x4,y4 or 4 numbers "
-                             f"x,y,w,h, got {len(parts)}: {line.strip()!r}")
+            raise ValueError(
+                f"{source}: line {index + 1} must have 8 numbers x1,y1,...,x4,y4 or 4 numbers "
+                f"x,y,w,h, got {len(parts)}: {line.strip()!r}"
+            )
         try:
             values = np.array([float(p) for p in parts])
         except ValueError:
-            raise ValueError(f"{source}: line {index + 1} is not numeric: {line.strip()!r}") from None
+            raise ValueError(
+                f"{source}: line {index + 1} is not numeric: {line.strip()!r}"
+            ) from None
         box = polygon_bbox_xywh(values[None, :])[0] if len(values) == 8 else values
         if np.isfinite(box).all() and box[2] > 0 and box[3] > 0:
             boxes[index], valid[index] = box, True
@@ -216,7 +236,9 @@ def parse_vot_rows(text: str, *, source: str = VOT_GT_FILE) -> tuple[np.ndarray,
 def _vot_frames_path(folder: Path) -> Path | None:
     """Where a VOT sequence's frames are: `imgs/`, `color/`, or the folder itself."""
     for name in VOT_FRAME_FOLDERS:
-        if (folder / name).is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in (folder / name).iterdir()):
+        if (folder / name).is_dir() and any(
+            p.suffix.lower() in IMAGE_SUFFIXES for p in (folder / name).iterdir()
+        ):
             return folder / name
     if any(p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES for p in folder.iterdir()):
         return folder
@@ -226,29 +248,44 @@ def _vot_frames_path(folder: Path) -> Path | None:
 def _load_vot(folder: Path) -> Sequence:
     frames_path = _vot_frames_path(folder)
     if frames_path is None:
-        raise ValueError(f"{folder}: has {VOT_GT_FILE} but no frames in {'/, '.join(VOT_FRAME_FOLDERS)}/ or beside it")
+        raise ValueError(
+            f"{folder}: has {VOT_GT_FILE} but no frames in {'/, '.join(VOT_FRAME_FOLDERS)}/ or beside it"
+        )
     paths = sorted(p for p in frames_path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     gt_file = folder / VOT_GT_FILE
     boxes, valid = parse_vot_rows(gt_file.read_text(), source=str(gt_file))
     notes: list[str] = []
     if len(boxes) != len(paths):
-        notes.append(f"{len(boxes)} gt lines for {len(paths)} frames; frames without a line are not scored")
+        notes.append(
+            f"{len(boxes)} gt lines for {len(paths)} frames; frames without a line are not scored"
+        )
     truth = []
     for index in range(len(paths)):
         if index < len(boxes):
-            truth.append(FrameTruth(np.array([1]), boxes[index:index + 1], np.array([not valid[index]])))
+            truth.append(
+                FrameTruth(np.array([1]), boxes[index : index + 1], np.array([not valid[index]]))
+            )
         else:
             truth.append(FrameTruth.empty())
-    return Sequence(name=folder.name, kind="single", layout="vot", path=folder, frames_path=frames_path,
-                    frame_count=len(paths), truth=tuple(truth), notes=tuple(notes))
+    return Sequence(
+        name=folder.name,
+        kind="single",
+        layout="vot",
+        path=folder,
+        frames_path=frames_path,
+        frame_count=len(paths),
+        truth=tuple(truth),
+        notes=tuple(notes),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # MOTChallenge
 
 
-def parse_mot_rows(text: str, *, frame_count: int | None = None,
-                   source: str = "gt.txt") -> tuple[FrameTruth, ...]:
+def parse_mot_rows(
+    text: str, *, frame_count: int | None = None, source: str = "gt.txt"
+) -> tuple[FrameTruth, ...]:
     """MOTChallenge `frame,id,x,y,w,h,conf,...` rows as per-frame truth, frames from 0.
 
     Rows with conf 0 are kept but flagged `ignore` (MOT16+ uses them for mostly hidden
@@ -264,7 +301,9 @@ def parse_mot_rows(text: str, *, frame_count: int | None = None,
             continue
         parts = [p for p in _SEPARATORS.split(line) if p]
         if len(parts) < 6:
-            raise ValueError(f"{source}: line {number} needs at least frame,id,x,y,w,h, got {line!r}")
+            raise ValueError(
+                f"{source}: line {number} needs at least frame,id,x,y,w,h, got {line!r}"
+            )
         try:
             frame = int(float(parts[0]))
             track_id = int(float(parts[1]))
@@ -279,17 +318,25 @@ def parse_mot_rows(text: str, *, frame_count: int | None = None,
         last = max(last, frame)
     count = frame_count if frame_count else last
     if last > count:
-        log.warning("%s: gt rows up to frame %d, beyond the %d frames of the clip; those are dropped",
-                    source, last, count)
+        log.warning(
+            "%s: gt rows up to frame %d, beyond the %d frames of the clip; those are dropped",
+            source,
+            last,
+            count,
+        )
     truth = []
     for index in range(count):
         rows = per_frame.get(index, [])
         if not rows:
             truth.append(FrameTruth.empty())
             continue
-        truth.append(FrameTruth(np.array([r[0] for r in rows], np.int64),
-                                np.array([r[1:5] for r in rows], np.float64),
-                                np.array([r[5] for r in rows], bool)))
+        truth.append(
+            FrameTruth(
+                np.array([r[0] for r in rows], np.int64),
+                np.array([r[1:5] for r in rows], np.float64),
+                np.array([r[5] for r in rows], bool),
+            )
+        )
     return tuple(truth)
 
 
@@ -310,7 +357,9 @@ def _mot_frames_path(folder: Path, info: dict[str, str]) -> Path | None:
         return folder / named
     if (folder / "img1").is_dir():
         return folder / "img1"
-    videos = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
+    videos = sorted(
+        p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES
+    )
     if videos:
         preferred = [p for p in videos if p.stem == "video"]
         return (preferred or videos)[0]
@@ -321,16 +370,26 @@ def _load_mot(folder: Path) -> Sequence:
     info = _read_seqinfo(folder)
     frames_path = _mot_frames_path(folder, info)
     if frames_path is None:
-        raise ValueError(f"{folder}: has gt/gt.txt but neither img1/ nor a video file "
-                         f"({', '.join(VIDEO_SUFFIXES)}) to read frames from")
+        raise ValueError(
+            f"{folder}: has gt/gt.txt but neither img1/ nor a video file "
+            f"({', '.join(VIDEO_SUFFIXES)}) to read frames from"
+        )
     fps = float(info.get("framerate", 25.0) or 25.0)
     seq_length = int(info["seqlength"]) if info.get("seqlength") else None
     if seq_length is None and frames_path.is_dir():
         seq_length = sum(1 for p in frames_path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     gt_file = folder / "gt" / "gt.txt"
     truth = parse_mot_rows(gt_file.read_text(), frame_count=seq_length, source=str(gt_file))
-    return Sequence(name=info.get("name", folder.name), kind="multi", layout="mot", path=folder,
-                    frames_path=frames_path, frame_count=len(truth), fps=fps, truth=truth)
+    return Sequence(
+        name=info.get("name", folder.name),
+        kind="multi",
+        layout="mot",
+        path=folder,
+        frames_path=frames_path,
+        frame_count=len(truth),
+        fps=fps,
+        truth=truth,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,7 +402,9 @@ def parse_temporal_roi(text: str, *, source: str = "temporalROI.txt") -> tuple[i
     try:
         first, last = int(parts[0]), int(parts[1])
     except (IndexError, ValueError):
-        raise ValueError(f"{source}: expected two frame numbers 'first last', got {text.strip()!r}") from None
+        raise ValueError(
+            f"{source}: expected two frame numbers 'first last', got {text.strip()!r}"
+        ) from None
     if not 1 <= first <= last:
         raise ValueError(f"{source}: expected 1 <= first <= last, got {first} {last}")
     return first - 1, last - 1
@@ -351,20 +412,31 @@ def parse_temporal_roi(text: str, *, source: str = "temporalROI.txt") -> tuple[i
 
 def _load_cdnet(folder: Path) -> Sequence:
     inputs = sorted(p for p in (folder / "input").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-    masks = sorted(p for p in (folder / "groundtruth").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    masks = sorted(
+        p for p in (folder / "groundtruth").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES
+    )
     if not inputs:
         raise ValueError(f"{folder / 'input'}: no image files")
     if len(masks) != len(inputs):
-        raise ValueError(f"{folder}: {len(inputs)} input frames but {len(masks)} ground-truth masks")
+        raise ValueError(
+            f"{folder}: {len(inputs)} input frames but {len(masks)} ground-truth masks"
+        )
     roi_file = folder / "temporalROI.txt"
     first, last = parse_temporal_roi(roi_file.read_text(), source=str(roi_file))
     if last >= len(inputs):
         raise ValueError(f"{roi_file}: last frame {last + 1} is beyond the {len(inputs)} frames")
     roi_path = folder / "ROI.bmp"
-    return Sequence(name=folder.name, kind="motion", layout="cdnet", path=folder,
-                    frames_path=folder / "input", frame_count=len(inputs),
-                    mask_paths=tuple(masks), temporal_roi=(first, last),
-                    roi_path=roi_path if roi_path.is_file() else None)
+    return Sequence(
+        name=folder.name,
+        kind="motion",
+        layout="cdnet",
+        path=folder,
+        frames_path=folder / "input",
+        frame_count=len(inputs),
+        mask_paths=tuple(masks),
+        temporal_roi=(first, last),
+        roi_path=roi_path if roi_path.is_file() else None,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -373,7 +445,11 @@ def _load_cdnet(folder: Path) -> Sequence:
 
 def detect_layout(path: Path) -> Layout | None:
     """Which layout the folder (or OTB gt file) `path` has, or None."""
-    if path.is_file() and path.name.startswith("groundtruth_rect") and (path.parent / "img").is_dir():
+    if (
+        path.is_file()
+        and path.name.startswith("groundtruth_rect")
+        and (path.parent / "img").is_dir()
+    ):
         return "otb"
     if not path.is_dir():
         return None
@@ -381,7 +457,11 @@ def detect_layout(path: Path) -> Layout | None:
         return "otb"
     if (path / "gt" / "gt.txt").is_file():
         return "mot"
-    if (path / "input").is_dir() and (path / "groundtruth").is_dir() and (path / "temporalROI.txt").is_file():
+    if (
+        (path / "input").is_dir()
+        and (path / "groundtruth").is_dir()
+        and (path / "temporalROI.txt").is_file()
+    ):
         return "cdnet"
     if (path / VOT_GT_FILE).is_file() and _vot_frames_path(path) is not None:
         return "vot"
@@ -400,8 +480,12 @@ def load_sequence(path: str | Path) -> Sequence:
         main = path / "groundtruth_rect.txt"
         if not main.is_file():
             numbered = sorted(path.glob("groundtruth_rect.*.txt"))
-            log.info("%s: %d targets; using %s (pass the file to pick another)",
-                     path, len(numbered), numbered[0].name)
+            log.info(
+                "%s: %d targets; using %s (pass the file to pick another)",
+                path,
+                len(numbered),
+                numbered[0].name,
+            )
             main = numbered[0]
         return _load_otb(path, main)
     if layout == "mot":
@@ -455,8 +539,20 @@ def read_mask(path: Path) -> np.ndarray:
 
 
 __all__ = [
-    "CDNET_MOTION", "CDNET_OUTSIDE_ROI", "CDNET_SHADOW", "CDNET_STATIC", "CDNET_UNKNOWN",
-    "FrameTruth", "Sequence", "detect_layout", "find_sequences", "load_sequence",
-    "parse_mot_rows", "parse_otb_rows", "parse_temporal_roi", "parse_vot_rows", "polygon_bbox_xywh",
+    "CDNET_MOTION",
+    "CDNET_OUTSIDE_ROI",
+    "CDNET_SHADOW",
+    "CDNET_STATIC",
+    "CDNET_UNKNOWN",
+    "FrameTruth",
+    "Sequence",
+    "detect_layout",
+    "find_sequences",
+    "load_sequence",
+    "parse_mot_rows",
+    "parse_otb_rows",
+    "parse_temporal_roi",
+    "parse_vot_rows",
+    "polygon_bbox_xywh",
     "read_mask",
 ]

@@ -80,8 +80,9 @@ class SingleTargetScores:
         return asdict(self)
 
 
-def per_frame_overlap(pred: Seq[Box | None], gt_xywh: np.ndarray,
-                      gt_valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def per_frame_overlap(
+    pred: Seq[Box | None], gt_xywh: np.ndarray, gt_valid: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """IoU and centre error (px) of the scored frames; a missing prediction gives 0 and inf.
 
     pred: one box or None per frame; gt_xywh: (N, 4); gt_valid: (N,) bool.
@@ -89,8 +90,10 @@ def per_frame_overlap(pred: Seq[Box | None], gt_xywh: np.ndarray,
     gt_xywh = np.asarray(gt_xywh, dtype=np.float64).reshape(-1, 4)
     gt_valid = np.asarray(gt_valid, dtype=bool)
     if len(pred) != len(gt_xywh) or len(gt_valid) != len(gt_xywh):
-        raise ValueError(f"need one prediction per gt frame: {len(pred)} predictions, "
-                         f"{len(gt_xywh)} gt boxes, {len(gt_valid)} valid flags")
+        raise ValueError(
+            f"need one prediction per gt frame: {len(pred)} predictions, "
+            f"{len(gt_xywh)} gt boxes, {len(gt_valid)} valid flags"
+        )
     has = np.array([p is not None for p in pred], dtype=bool)
     pred_xywh = np.zeros_like(gt_xywh)
     if has.any():
@@ -116,7 +119,9 @@ def precision_curve(err_px: np.ndarray) -> np.ndarray:
     return (err_px[None, :] <= PRECISION_THRESHOLDS_PX[:, None]).mean(axis=1)
 
 
-def score_single(pred: Seq[Box | None], gt_xywh: np.ndarray, gt_valid: np.ndarray) -> SingleTargetScores:
+def score_single(
+    pred: Seq[Box | None], gt_xywh: np.ndarray, gt_valid: np.ndarray
+) -> SingleTargetScores:
     """OTB one-pass scores of per-frame predictions against per-frame gt."""
     iou, err = per_frame_overlap(pred, gt_xywh, gt_valid)
     success = success_curve(iou)
@@ -135,12 +140,18 @@ def score_single(pred: Seq[Box | None], gt_xywh: np.ndarray, gt_valid: np.ndarra
     )
 
 
-def single_truth_arrays(truth: Seq[FrameTruth], track_id: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def single_truth_arrays(
+    truth: Seq[FrameTruth], track_id: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, 4) boxes and (N,) valid flags of one target (the first identity if None)."""
     boxes = np.zeros((len(truth), 4))
     valid = np.zeros(len(truth), dtype=bool)
     for index, frame in enumerate(truth):
-        rows = np.flatnonzero(frame.ids == track_id) if track_id is not None else np.arange(min(len(frame), 1))
+        rows = (
+            np.flatnonzero(frame.ids == track_id)
+            if track_id is not None
+            else np.arange(min(len(frame), 1))
+        )
         if len(rows):
             boxes[index] = frame.boxes_xywh[rows[0]]
             valid[index] = not bool(frame.ignore[rows[0]])
@@ -162,8 +173,10 @@ class FramePrediction:
     def from_pairs(pairs: Seq[tuple[int, Box]]) -> FramePrediction:
         if not pairs:
             return FramePrediction(np.zeros(0, np.int64), np.zeros((0, 4)))
-        return FramePrediction(np.array([p[0] for p in pairs], np.int64),
-                               np.array([p[1] for p in pairs], np.float64).reshape(-1, 4))
+        return FramePrediction(
+            np.array([p[0] for p in pairs], np.int64),
+            np.array([p[1] for p in pairs], np.float64).reshape(-1, 4),
+        )
 
 
 @dataclass(frozen=True)
@@ -195,7 +208,9 @@ class MultiTargetScores:
         return asdict(self)
 
 
-def drop_ignored_predictions(pred: FramePrediction, truth: FrameTruth) -> tuple[FramePrediction, int]:
+def drop_ignored_predictions(
+    pred: FramePrediction, truth: FrameTruth
+) -> tuple[FramePrediction, int]:
     """Remove tracker boxes that an ignored gt box claims.
 
     As TrackEval's MOTChallenge preprocessing: one Hungarian matching of the tracker boxes to
@@ -221,9 +236,13 @@ def mot_distance_matrix(gt_xywh: np.ndarray, pred_xywh: np.ndarray) -> np.ndarra
     return dist
 
 
-def _prepare(preds: Seq[FramePrediction], truth: Seq[FrameTruth]) -> tuple[list[FrameTruth], list[FramePrediction], int]:
+def _prepare(
+    preds: Seq[FramePrediction], truth: Seq[FrameTruth]
+) -> tuple[list[FrameTruth], list[FramePrediction], int]:
     if len(preds) != len(truth):
-        raise ValueError(f"need one prediction per gt frame: {len(preds)} predictions, {len(truth)} gt frames")
+        raise ValueError(
+            f"need one prediction per gt frame: {len(preds)} predictions, {len(truth)} gt frames"
+        )
     gts: list[FrameTruth] = []
     kept: list[FramePrediction] = []
     dropped = 0
@@ -297,11 +316,26 @@ def score_multi(preds: Seq[FramePrediction], truth: Seq[FrameTruth]) -> MultiTar
     gts, kept, dropped = _prepare(preds, truth)
     acc = mm.MOTAccumulator(auto_id=True)
     for frame, pred in zip(gts, kept, strict=True):
-        acc.update([int(i) for i in frame.ids], [int(i) for i in pred.ids],
-                   mot_distance_matrix(frame.boxes_xywh, pred.boxes_xywh))
-    names = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
-             "num_objects", "num_unique_objects", "mostly_tracked", "partially_tracked",
-             "mostly_lost", "precision", "recall"]
+        acc.update(
+            [int(i) for i in frame.ids],
+            [int(i) for i in pred.ids],
+            mot_distance_matrix(frame.boxes_xywh, pred.boxes_xywh),
+        )
+    names = [
+        "mota",
+        "motp",
+        "idf1",
+        "num_switches",
+        "num_false_positives",
+        "num_misses",
+        "num_objects",
+        "num_unique_objects",
+        "mostly_tracked",
+        "partially_tracked",
+        "mostly_lost",
+        "precision",
+        "recall",
+    ]
     summary = mm.metrics.create().compute(acc, metrics=names, name="run")
     row = {name: summary[name].iloc[0] for name in names}
 
@@ -314,7 +348,9 @@ def score_multi(preds: Seq[FramePrediction], truth: Seq[FrameTruth]) -> MultiTar
         mota=number("mota"),
         motp_iou=1.0 - float(row["motp"]) if np.isfinite(float(row["motp"])) else 0.0,
         idf1=number("idf1"),
-        hota=h, deta=det_a, assa=ass_a,
+        hota=h,
+        deta=det_a,
+        assa=ass_a,
         id_switches=int(number("num_switches")),
         false_positives=int(number("num_false_positives")),
         misses=int(number("num_misses")),
@@ -344,8 +380,13 @@ class MaskCounts:
     shadow_fp: int = 0
 
     def __add__(self, other: MaskCounts) -> MaskCounts:
-        return MaskCounts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn,
-                          self.tn + other.tn, self.shadow_fp + other.shadow_fp)
+        return MaskCounts(
+            self.tp + other.tp,
+            self.fp + other.fp,
+            self.fn + other.fn,
+            self.tn + other.tn,
+            self.shadow_fp + other.shadow_fp,
+        )
 
 
 @dataclass(frozen=True)
@@ -366,18 +407,24 @@ class MotionScores:
         return asdict(self)
 
 
-def mask_counts(pred_mask: np.ndarray, gt_labels: np.ndarray, roi_mask: np.ndarray | None = None) -> MaskCounts:
+def mask_counts(
+    pred_mask: np.ndarray, gt_labels: np.ndarray, roi_mask: np.ndarray | None = None
+) -> MaskCounts:
     """CDnet confusion counts of one frame.
 
     pred_mask: (H, W) result, foreground where > 127; gt_labels: (H, W) CDnet labels;
     roi_mask: (H, W) spatial ROI, evaluated where nonzero (None = everywhere).
     """
     if pred_mask.shape[:2] != gt_labels.shape[:2]:
-        raise ValueError(f"mask shapes differ: result {pred_mask.shape[:2]}, gt {gt_labels.shape[:2]}")
+        raise ValueError(
+            f"mask shapes differ: result {pred_mask.shape[:2]}, gt {gt_labels.shape[:2]}"
+        )
     evaluated = (gt_labels != CDNET_OUTSIDE_ROI) & (gt_labels != CDNET_UNKNOWN)
     if roi_mask is not None:
         if roi_mask.shape[:2] != gt_labels.shape[:2]:
-            raise ValueError(f"ROI shape {roi_mask.shape[:2]} differs from gt {gt_labels.shape[:2]}")
+            raise ValueError(
+                f"ROI shape {roi_mask.shape[:2]} differs from gt {gt_labels.shape[:2]}"
+            )
         evaluated &= roi_mask > 0
     fg = pred_mask > 127
     positive = gt_labels == CDNET_MOTION
@@ -399,6 +446,16 @@ def motion_scores(counts: MaskCounts, frames_scored: int) -> MotionScores:
     recall = tp / (tp + fn) if tp + fn else 0.0
     f = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
     total = tp + fp + fn + tn
-    return MotionScores(frames_scored, tp, fp, fn, tn, counts.shadow_fp, precision, recall, f,
-                        tn / (tn + fp) if tn + fp else 0.0,
-                        100.0 * (fn + fp) / total if total else 0.0)
+    return MotionScores(
+        frames_scored,
+        tp,
+        fp,
+        fn,
+        tn,
+        counts.shadow_fp,
+        precision,
+        recall,
+        f,
+        tn / (tn + fp) if tn + fp else 0.0,
+        100.0 * (fn + fp) / total if total else 0.0,
+    )

@@ -83,7 +83,11 @@ class HueBackProjectionTracker:
         self.name = kind
         self._hist: np.ndarray | None = None
         self._window: tuple[int, int, int, int] = (0, 0, 1, 1)
-        self._criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, MEANSHIFT_MAX_ITER, MEANSHIFT_EPS_PX)
+        self._criteria = (
+            cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT,
+            MEANSHIFT_MAX_ITER,
+            MEANSHIFT_EPS_PX,
+        )
 
     @staticmethod
     def _hsv_mask(frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -96,7 +100,9 @@ class HueBackProjectionTracker:
         self._window = _clip_window(box_xywh, width, height)
         x, y, w, h = self._window
         hsv, mask = self._hsv_mask(frame_bgr)
-        hist = cv2.calcHist([hsv[y:y + h, x:x + w]], [0], mask[y:y + h, x:x + w], [HUE_BINS], [0, 180])
+        hist = cv2.calcHist(
+            [hsv[y : y + h, x : x + w]], [0], mask[y : y + h, x : x + w], [HUE_BINS], [0, 180]
+        )
         self._hist = cv2.normalize(hist, None, 0, 255, cv2.NORM_MINMAX)
 
     def update(self, frame_bgr: np.ndarray) -> Box | None:
@@ -147,9 +153,18 @@ def _opencv_factory(name: str) -> Callable[[], object] | None:
     legacy = getattr(cv2, "legacy", None)
     candidates = {
         "mil": [getattr(cv2, "TrackerMIL_create", None)],
-        "kcf": [getattr(cv2, "TrackerKCF_create", None), getattr(legacy, "TrackerKCF_create", None)],
-        "csrt": [getattr(cv2, "TrackerCSRT_create", None), getattr(legacy, "TrackerCSRT_create", None)],
-        "mosse": [getattr(legacy, "TrackerMOSSE_create", None), getattr(cv2, "TrackerMOSSE_create", None)],
+        "kcf": [
+            getattr(cv2, "TrackerKCF_create", None),
+            getattr(legacy, "TrackerKCF_create", None),
+        ],
+        "csrt": [
+            getattr(cv2, "TrackerCSRT_create", None),
+            getattr(legacy, "TrackerCSRT_create", None),
+        ],
+        "mosse": [
+            getattr(legacy, "TrackerMOSSE_create", None),
+            getattr(cv2, "TrackerMOSSE_create", None),
+        ],
     }[name]
     return next((c for c in candidates if c is not None), None)
 
@@ -158,8 +173,13 @@ def peer_availability() -> dict[str, str | None]:
     """Each single-target peer's name -> None if usable here, else why not."""
     out: dict[str, str | None] = {"camshift": None, "meanshift": None}
     for name in ("mil", *CONTRIB_PEERS):
-        out[name] = None if _opencv_factory(name) is not None else (
-            f"{name}: not in this OpenCV build ({cv2.__version__}); it needs opencv-contrib-python-headless")
+        out[name] = (
+            None
+            if _opencv_factory(name) is not None
+            else (
+                f"{name}: not in this OpenCV build ({cv2.__version__}); it needs opencv-contrib-python-headless"
+            )
+        )
     return out
 
 
@@ -243,7 +263,9 @@ class DetectionLinker:
     detect: frame (H, W, 3) BGR uint8 -> (K, 4) xywh boxes.
     """
 
-    def __init__(self, name: str, detect: Callable[[np.ndarray], np.ndarray], linker: IouLinker) -> None:
+    def __init__(
+        self, name: str, detect: Callable[[np.ndarray], np.ndarray], linker: IouLinker
+    ) -> None:
         self.name = name
         self._detect = detect
         self._linker = linker
@@ -265,8 +287,15 @@ def make_linker_peer(name: str, params: TrackerParams) -> DetectionLinker:
         return DetectionLinker(name, lambda frame: motion.apply(frame).boxes_xywh, linker)
     if name == "hog-linker":
         hog = people_hog()
-        return DetectionLinker(name, lambda frame: detect_people(
-            frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog).boxes_xywh, linker)
+        return DetectionLinker(
+            name,
+            lambda frame: (
+                detect_people(
+                    frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog
+                ).boxes_xywh
+            ),
+            linker,
+        )
     raise ValueError(f"unknown linker peer {name!r}; known: {', '.join(LINKER_PEERS)}")
 
 
@@ -280,7 +309,9 @@ class BackgroundSubtractorPeer:
 
     def __init__(self, name: str) -> None:
         if name == "knn":
-            self._subtractor: cv2.BackgroundSubtractor = cv2.createBackgroundSubtractorKNN(detectShadows=True)
+            self._subtractor: cv2.BackgroundSubtractor = cv2.createBackgroundSubtractorKNN(
+                detectShadows=True
+            )
         elif name == "mog2":
             self._subtractor = cv2.createBackgroundSubtractorMOG2(detectShadows=True)
         else:

@@ -54,8 +54,20 @@ log = logging.getLogger(__name__)
 
 Family = Literal["psotrack", "peer", "linker", "motion", "gt"]
 
-DEFAULT_TRACKERS = ("psotrack:default", "psotrack:paper", "camshift", "meanshift", "mil",
-                    "kcf", "csrt", "mosse", "iou-linker", "hog-linker", "knn", "mog2")
+DEFAULT_TRACKERS = (
+    "psotrack:default",
+    "psotrack:paper",
+    "camshift",
+    "meanshift",
+    "mil",
+    "kcf",
+    "csrt",
+    "mosse",
+    "iou-linker",
+    "hog-linker",
+    "knn",
+    "mog2",
+)
 SWEEP_PARTICLES = (10, 20, 40)
 SWEEP_ITERATIONS = (5, 10, 15)
 MAX_FRAMES_IN_MEMORY = 3000
@@ -94,8 +106,10 @@ def parse_tracker(name: str) -> TrackerSpec:
         return TrackerSpec(text, "motion")
     if text == "gt":
         return TrackerSpec(text, "gt")
-    raise ValueError(f"unknown tracker {name!r}; use psotrack:<preset>[+name=value...], "
-                     f"{', '.join(SINGLE_PEERS)}, {', '.join((*LINKER_PEERS, *MOTION_PEERS))} or gt")
+    raise ValueError(
+        f"unknown tracker {name!r}; use psotrack:<preset>[+name=value...], "
+        f"{', '.join(SINGLE_PEERS)}, {', '.join((*LINKER_PEERS, *MOTION_PEERS))} or gt"
+    )
 
 
 def parse_trackers(names: Iterable[str] | str | None) -> list[TrackerSpec]:
@@ -124,8 +138,11 @@ class RunResult:
 
 
 def _tracked_pairs(frame_doc: dict[str, Any]) -> list[tuple[int, Box]]:
-    return [(int(t["id"]), tuple(float(v) for v in t["box"]))  # type: ignore[misc]
-            for t in frame_doc["tracks"] if t["state"] == "tracked"]
+    return [
+        (int(t["id"]), tuple(float(v) for v in t["box"]))  # type: ignore[misc]
+        for t in frame_doc["tracks"]
+        if t["state"] == "tracked"
+    ]
 
 
 def _track_frames() -> Callable[..., dict[str, Any]]:
@@ -134,8 +151,13 @@ def _track_frames() -> Callable[..., dict[str, Any]]:
     return track_frames
 
 
-def run_single(spec: TrackerSpec, frames: Sequence[np.ndarray], start: int, box: Box,
-               truth_boxes: np.ndarray | None = None) -> RunResult:
+def run_single(
+    spec: TrackerSpec,
+    frames: Sequence[np.ndarray],
+    start: int,
+    box: Box,
+    truth_boxes: np.ndarray | None = None,
+) -> RunResult:
     """Run `spec` from frame `start` (initialised on `box`); one box or None per frame of `frames`."""
     out: list[Box | None] = [None] * len(frames)
     begun = time.perf_counter()
@@ -167,8 +189,11 @@ def run_single(spec: TrackerSpec, frames: Sequence[np.ndarray], start: int, box:
     return RunResult(ms, single=out)
 
 
-def run_multi(spec: TrackerSpec, frames: Sequence[np.ndarray],
-              truth_pairs: Sequence[list[tuple[int, Box]]] | None = None) -> RunResult:
+def run_multi(
+    spec: TrackerSpec,
+    frames: Sequence[np.ndarray],
+    truth_pairs: Sequence[list[tuple[int, Box]]] | None = None,
+) -> RunResult:
     """Run a multi-target tracker (psotrack without init, a linker peer, or gt) over `frames`."""
     begun = time.perf_counter()
     if spec.family == "psotrack":
@@ -210,8 +235,13 @@ def _motion_masks(spec: TrackerSpec) -> Callable[[np.ndarray], np.ndarray]:
     return apply
 
 
-def score_masks(detect: Callable[[np.ndarray], np.ndarray], clip: Clip, *, frame_step: int = 1,
-                max_frames: int | None = None) -> tuple[MotionScores, float]:
+def score_masks(
+    detect: Callable[[np.ndarray], np.ndarray],
+    clip: Clip,
+    *,
+    frame_step: int = 1,
+    max_frames: int | None = None,
+) -> tuple[MotionScores, float]:
     """Score a mask function on a CDnet clip: every frame is fed to it (a background model
     needs them), every `frame_step`-th frame of the temporal ROI is scored. Returns the
     scores and the function's ms per frame."""
@@ -238,10 +268,13 @@ def score_masks(detect: Callable[[np.ndarray], np.ndarray], clip: Clip, *, frame
     return motion_scores(counts, scored), 1000.0 * seconds / max(1, seen)
 
 
-def run_motion(spec: TrackerSpec, clip: Clip, *, frame_step: int = 1,
-               max_frames: int | None = None) -> tuple[dict[str, Any], float]:
+def run_motion(
+    spec: TrackerSpec, clip: Clip, *, frame_step: int = 1, max_frames: int | None = None
+) -> tuple[dict[str, Any], float]:
     """Score `spec`'s motion detector on a CDnet clip (see `score_masks`)."""
-    scores, ms = score_masks(_motion_masks(spec), clip, frame_step=frame_step, max_frames=max_frames)
+    scores, ms = score_masks(
+        _motion_masks(spec), clip, frame_step=frame_step, max_frames=max_frames
+    )
     return scores.to_dict(), ms
 
 
@@ -265,8 +298,12 @@ def truth_pairs(clip: Clip, count: int) -> list[list[tuple[int, Box]]]:
     out: list[list[tuple[int, Box]]] = []
     for frame in clip.truth[:count]:
         s = frame.scored()
-        out.append([(int(i), (float(b[0]), float(b[1]), float(b[2]), float(b[3])))
-                    for i, b in zip(s.ids, s.boxes_xywh, strict=True)])
+        out.append(
+            [
+                (int(i), (float(b[0]), float(b[1]), float(b[2]), float(b[3])))
+                for i, b in zip(s.ids, s.boxes_xywh, strict=True)
+            ]
+        )
     return out
 
 
@@ -323,12 +360,20 @@ class EvalOptions:
     # Seeds of the single-target runs in the sweep and the ablation: scores are averaged
     # over them, ms/frame is the fastest of them.
     seeds: tuple[int, ...] = (0, 1, 2)
-    ablation_fields: tuple[str, ...] | None = None  # None: every field where paper and default differ
+    ablation_fields: tuple[str, ...] | None = (
+        None  # None: every field where paper and default differ
+    )
     notes: tuple[str, ...] = ()
 
 
-def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, out_dir: str | Path, *,
-             progress: bool = True, options: EvalOptions | None = None) -> dict[str, Any]:
+def evaluate(
+    paths: Sequence[str | Path],
+    trackers: Iterable[str] | str | None,
+    out_dir: str | Path,
+    *,
+    progress: bool = True,
+    options: EvalOptions | None = None,
+) -> dict[str, Any]:
     """Run and score every tracker on every sequence under `paths`; write the report to `out_dir`.
 
     Writes report.md, report.json and PNG plots; returns the report as a dict.
@@ -355,10 +400,14 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     if options.max_frames:
         notes.append(f"every clip was cut to its first {options.max_frames} frames")
     if options.motion_frame_step > 1:
-        notes.append(f"CDnet: every {options.motion_frame_step}-th frame of the temporal ROI was scored "
-                     "(the detector still saw every frame)")
+        notes.append(
+            f"CDnet: every {options.motion_frame_step}-th frame of the temporal ROI was scored "
+            "(the detector still saw every frame)"
+        )
     if options.motion_max_frames:
-        notes.append(f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI were scored")
+        notes.append(
+            f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI were scored"
+        )
 
     jobs = 0
     for clip in clips:
@@ -384,11 +433,19 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     single_clips: list[tuple[Clip, list[np.ndarray], int, Box, np.ndarray, np.ndarray]] = []
     multi_clips: list[tuple[Clip, list[np.ndarray]]] = []
     for clip in clips:
-        entry: dict[str, Any] = {"name": clip.name, "kind": clip.kind, "layout": clip.layout,
-                                 "split": sequence_split(clip.path),
-                                 "path": str(clip.path), "frames": clip.frame_count,
-                                 "notes": list(clip.notes), "single": {}, "multi": {}, "motion": {},
-                                 "skipped": {}}
+        entry: dict[str, Any] = {
+            "name": clip.name,
+            "kind": clip.kind,
+            "layout": clip.layout,
+            "split": sequence_split(clip.path),
+            "path": str(clip.path),
+            "frames": clip.frame_count,
+            "notes": list(clip.notes),
+            "single": {},
+            "multi": {},
+            "motion": {},
+            "skipped": {},
+        }
         report["sequences"].append(entry)
         if clip.kind == "motion":
             entry["temporal_roi"] = list(clip.temporal_roi or ())
@@ -398,8 +455,12 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                     continue
                 bar.set_postfix_str(f"{clip.name} {spec.name}")
                 try:
-                    motion, ms = run_motion(spec, clip, frame_step=options.motion_frame_step,
-                                            max_frames=options.motion_max_frames)
+                    motion, ms = run_motion(
+                        spec,
+                        clip,
+                        frame_step=options.motion_frame_step,
+                        max_frames=options.motion_max_frames,
+                    )
                     entry["motion"][spec.name] = {**motion, "ms_per_frame": ms}
                 except Exception as error:  # a broken run must not lose the others' numbers
                     log.exception("%s on %s failed", spec.name, clip.name)
@@ -430,7 +491,10 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                     try:
                         run = run_single(spec, frames, start, box, gt_boxes)
                         scores = score_single(run.single, gt_boxes, gt_valid)
-                        entry["single"][spec.name] = {**scores.to_dict(), "ms_per_frame": run.ms_per_frame}
+                        entry["single"][spec.name] = {
+                            **scores.to_dict(),
+                            "ms_per_frame": run.ms_per_frame,
+                        }
                     except PeerUnavailable as error:
                         entry["skipped"][spec.name] = str(error)
                     except Exception as error:
@@ -447,7 +511,10 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
                 try:
                     run = run_multi(spec, frames, pairs)
                     scores_m = score_multi(run.multi, truth)
-                    entry["multi"][spec.name] = {**scores_m.to_dict(), "ms_per_frame": run.ms_per_frame}
+                    entry["multi"][spec.name] = {
+                        **scores_m.to_dict(),
+                        "ms_per_frame": run.ms_per_frame,
+                    }
                 except Exception as error:
                     log.exception("%s on %s failed", spec.name, clip.name)
                     entry["skipped"][spec.name] = f"failed: {_error_text(error)}"
@@ -457,27 +524,46 @@ def evaluate(paths: Sequence[str | Path], trackers: Iterable[str] | str | None, 
     if options.sweep and single_clips:
         report["sweep"] = _sweep(single_clips, options, progress)
     if options.ablation and (single_clips or multi_clips):
-        report["ablation"] = _ablation(single_clips, multi_clips if options.ablation_multi else [], progress,
-                                       options.ablation_fields, options.seeds)
+        report["ablation"] = _ablation(
+            single_clips,
+            multi_clips if options.ablation_multi else [],
+            progress,
+            options.ablation_fields,
+            options.seeds,
+        )
     report["splits"] = split_summary(report["sequences"])
     write_report(report, out_dir)
     return report
 
 
-def _seeded_single(params: TrackerParams, seeds: Sequence[int], label: str, frames: Sequence[np.ndarray],
-                   start: int, box: Box, gt_boxes: np.ndarray, gt_valid: np.ndarray) -> dict[str, Any]:
+def _seeded_single(
+    params: TrackerParams,
+    seeds: Sequence[int],
+    label: str,
+    frames: Sequence[np.ndarray],
+    start: int,
+    box: Box,
+    gt_boxes: np.ndarray,
+    gt_valid: np.ndarray,
+) -> dict[str, Any]:
     """Scores of one setting averaged over `seeds` (one swarm draw says little on a short clip);
     ms/frame is the fastest run, the least disturbed by other load on the machine."""
     scores, times = [], []
     for seed in seeds:
-        run = run_single(TrackerSpec(label, "psotrack", params.replace({"seed": seed})), frames, start, box)
+        run = run_single(
+            TrackerSpec(label, "psotrack", params.replace({"seed": seed})), frames, start, box
+        )
         scores.append(score_single(run.single, gt_boxes, gt_valid))
         times.append(run.ms_per_frame)
     auc = [s.success_auc for s in scores]
-    return {"success_auc": float(np.mean(auc)), "success_auc_sd": float(np.std(auc)),
-            "precision_20px": float(np.mean([s.precision_20px for s in scores])),
-            "lock_rate": float(np.mean([s.lock_rate for s in scores])),
-            "ms_per_frame": float(min(times)), "seeds": list(seeds)}
+    return {
+        "success_auc": float(np.mean(auc)),
+        "success_auc_sd": float(np.std(auc)),
+        "precision_20px": float(np.mean([s.precision_20px for s in scores])),
+        "lock_rate": float(np.mean([s.lock_rate for s in scores])),
+        "ms_per_frame": float(min(times)),
+        "seeds": list(seeds),
+    }
 
 
 def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dict[str, Any]]:
@@ -487,25 +573,45 @@ def _sweep(single_clips: list, options: EvalOptions, progress: bool) -> list[dic
     base = preset_params("default")
     grid = [(n, t) for n in options.sweep_particles for t in options.sweep_iterations]
     rows = []
-    with tqdm(total=len(grid) * len(single_clips), disable=not progress, unit="run", desc="sweep") as bar:
+    with tqdm(
+        total=len(grid) * len(single_clips), disable=not progress, unit="run", desc="sweep"
+    ) as bar:
         for clip, frames, start, box, gt_boxes, gt_valid in single_clips:
             for particles, iterations in grid:
                 params = base.replace({"particles": particles, "iterations": iterations})
                 label = f"psotrack:default+particles={particles}+iterations={iterations}"
-                row: dict[str, Any] = {"sequence": clip.name, "particles": particles, "iterations": iterations}
+                row: dict[str, Any] = {
+                    "sequence": clip.name,
+                    "particles": particles,
+                    "iterations": iterations,
+                }
                 try:
-                    row.update(_seeded_single(params, options.seeds, label, frames, start, box, gt_boxes, gt_valid))
+                    row.update(
+                        _seeded_single(
+                            params, options.seeds, label, frames, start, box, gt_boxes, gt_valid
+                        )
+                    )
                 except Exception as error:  # one broken setting must not lose the others
                     log.exception("%s on %s failed", label, clip.name)
-                    row.update(success_auc=float("nan"), precision_20px=float("nan"), lock_rate=float("nan"),
-                               ms_per_frame=float("nan"), error=_error_text(error))
+                    row.update(
+                        success_auc=float("nan"),
+                        precision_20px=float("nan"),
+                        lock_rate=float("nan"),
+                        ms_per_frame=float("nan"),
+                        error=_error_text(error),
+                    )
                 rows.append(row)
                 bar.update()
     return rows
 
 
-def _ablation(single_clips: list, multi_clips: list, progress: bool,
-              fields: Iterable[str] | None = None, seeds: Sequence[int] = (0,)) -> dict[str, Any]:
+def _ablation(
+    single_clips: list,
+    multi_clips: list,
+    progress: bool,
+    fields: Iterable[str] | None = None,
+    seeds: Sequence[int] = (0,),
+) -> dict[str, Any]:
     """Each single departure from the paper, scored on every single- and multi-target clip."""
     from tqdm import tqdm
 
@@ -520,25 +626,40 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool,
             nan = float("nan")
             for clip, frames, start, box, gt_boxes, gt_valid in single_clips:
                 try:
-                    result = _seeded_single(params, seeds, label, frames, start, box, gt_boxes, gt_valid)
+                    result = _seeded_single(
+                        params, seeds, label, frames, start, box, gt_boxes, gt_valid
+                    )
                     row["single"][clip.name] = result
                     ms.append(result["ms_per_frame"])
                 except Exception as error:  # one broken setting must not lose the others
                     log.exception("ablation %s on %s failed", label, clip.name)
-                    row["single"][clip.name] = {"success_auc": nan, "precision_20px": nan, "ms_per_frame": nan,
-                                                "error": _error_text(error)}
+                    row["single"][clip.name] = {
+                        "success_auc": nan,
+                        "precision_20px": nan,
+                        "ms_per_frame": nan,
+                        "error": _error_text(error),
+                    }
                 bar.update()
             for clip, frames in multi_clips:
                 try:
                     run = run_multi(spec, frames)
-                    m = score_multi(run.multi, list(clip.truth[:len(frames)]))
-                    row["multi"][clip.name] = {"mota": m.mota, "idf1": m.idf1, "hota": m.hota,
-                                               "ms_per_frame": run.ms_per_frame}
+                    m = score_multi(run.multi, list(clip.truth[: len(frames)]))
+                    row["multi"][clip.name] = {
+                        "mota": m.mota,
+                        "idf1": m.idf1,
+                        "hota": m.hota,
+                        "ms_per_frame": run.ms_per_frame,
+                    }
                     ms.append(run.ms_per_frame)
                 except Exception as error:
                     log.exception("ablation %s on %s failed", label, clip.name)
-                    row["multi"][clip.name] = {"mota": nan, "idf1": nan, "hota": nan, "ms_per_frame": nan,
-                                               "error": _error_text(error)}
+                    row["multi"][clip.name] = {
+                        "mota": nan,
+                        "idf1": nan,
+                        "hota": nan,
+                        "ms_per_frame": nan,
+                        "error": _error_text(error),
+                    }
                 bar.update()
             row["mean_success_auc"] = _mean(v["success_auc"] for v in row["single"].values())
             row["mean_mota"] = _mean(v["mota"] for v in row["multi"].values())
@@ -547,8 +668,12 @@ def _ablation(single_clips: list, multi_clips: list, progress: bool,
             row["single_ms_per_frame"] = _mean(v["ms_per_frame"] for v in row["single"].values())
             row["multi_ms_per_frame"] = _mean(v["ms_per_frame"] for v in row["multi"].values())
             rows.append(row)
-    return {"seeds": list(seeds), "single_sequences": [c[0].name for c in single_clips],
-            "multi_sequences": [c[0].name for c in multi_clips], "rows": rows}
+    return {
+        "seeds": list(seeds),
+        "single_sequences": [c[0].name for c in single_clips],
+        "multi_sequences": [c[0].name for c in multi_clips],
+        "rows": rows,
+    }
 
 
 def _environment() -> dict[str, Any]:
@@ -556,6 +681,11 @@ def _environment() -> dict[str, Any]:
 
     import cv2
 
-    return {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,
-            "opencv_threads": cv2.getNumThreads(), "machine": platform.machine(),
-            "contrib_trackers": hasattr(cv2, "TrackerKCF_create") or hasattr(cv2, "legacy")}
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "opencv_threads": cv2.getNumThreads(),
+        "machine": platform.machine(),
+        "contrib_trackers": hasattr(cv2, "TrackerKCF_create") or hasattr(cv2, "legacy"),
+    }

@@ -134,8 +134,13 @@ def _finite(value: Any) -> float | None:
     return number if np.isfinite(number) else None
 
 
-def split_means(entries: Iterable[Mapping[str, Any]], section: str, metric: str, *,
-                reference: str = REFERENCE_TRACKER) -> list[SplitMean]:
+def split_means(
+    entries: Iterable[Mapping[str, Any]],
+    section: str,
+    metric: str,
+    *,
+    reference: str = REFERENCE_TRACKER,
+) -> list[SplitMean]:
     """Per split and tracker, the mean of `entries[i][section][tracker][metric]`.
 
     entries: report sequence entries, each with `split` and a `section` dict of scores.
@@ -154,13 +159,25 @@ def split_means(entries: Iterable[Mapping[str, Any]], section: str, metric: str,
         for tracker, values in by_tracker.items():
             shared = sorted(set(values) & set(ref))
             ref_mean = float(np.mean([ref[s] for s in shared])) if shared else 0.0
-            ratio = (float(np.mean([values[s] for s in shared])) / ref_mean) if ref_mean > 0 else None
-            out.append(SplitMean(split, tracker, metric, float(np.mean(list(values.values()))),
-                                 len(values), ratio))
+            ratio = (
+                (float(np.mean([values[s] for s in shared])) / ref_mean) if ref_mean > 0 else None
+            )
+            out.append(
+                SplitMean(
+                    split,
+                    tracker,
+                    metric,
+                    float(np.mean(list(values.values()))),
+                    len(values),
+                    ratio,
+                )
+            )
     return out
 
 
-def split_summary(entries: list[Mapping[str, Any]], *, reference: str = REFERENCE_TRACKER) -> dict[str, Any]:
+def split_summary(
+    entries: list[Mapping[str, Any]], *, reference: str = REFERENCE_TRACKER
+) -> dict[str, Any]:
     """The `splits` part of report.json.
 
     {"reference": "csrt", "order": [...], "sequences": {name: split},
@@ -175,5 +192,10 @@ def split_summary(entries: list[Mapping[str, Any]], *, reference: str = REFERENC
             rows = split_means(entries, section, metric, reference=reference)
             if rows:
                 means.setdefault(section, {})[metric] = [r.to_dict() for r in rows]
-    return {"reference": reference, "order": list(counts), "sequences": sequences, "counts": counts,
-            "means": means}
+    return {
+        "reference": reference,
+        "order": list(counts),
+        "sequences": sequences,
+        "counts": counts,
+        "means": means,
+    }

@@ -34,16 +34,29 @@ _MEDIA = {
 }
 
 
-_IMAGES = Query(description="yolo only: put the frames in the zip as images/frame_NNNNNN.jpg (false: labels "
-                            "only, for big clips; data.yaml says how to add them)")
+_IMAGES = Query(
+    description="yolo only: put the frames in the zip as images/frame_NNNNNN.jpg (false: labels "
+    "only, for big clips; data.yaml says how to add them)"
+)
 
 
-@router.get("/jobs/{job_id}/export", response_class=Response,
-            responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}},
-                       404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
-def export_results(job_id: str, runner: RunnerDep, library: LibraryDep,
-                   format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
-                   images: Annotated[bool, _IMAGES] = True) -> Response:
+@router.get(
+    "/jobs/{job_id}/export",
+    response_class=Response,
+    responses={
+        200: {"content": {media: {} for media, _ in _MEDIA.values()}},
+        404: {"model": ErrorBody},
+        409: {"model": ErrorBody},
+        422: {"model": ErrorBody},
+    },
+)
+def export_results(
+    job_id: str,
+    runner: RunnerDep,
+    library: LibraryDep,
+    format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
+    images: Annotated[bool, _IMAGES] = True,
+) -> Response:
     """The results document as a download: `mot` (MOTChallenge text, x, y from 1, conf 1),
     `cvat` (CVAT for video 1.1 XML), `coco` (COCO JSON with CocoVID/TAO video fields, score =
     fitness) or `yolo` (an Ultralytics dataset zip: 5-column labels, track ids in `ids/` and
@@ -57,43 +70,70 @@ def export_results(job_id: str, runner: RunnerDep, library: LibraryDep,
         try:
             entry = library.get(runner.get(job_id).video_id)
         except NotFoundError as error:
-            raise ConflictError(f"the job's video is gone ({error}); export with images=false "
-                                "for the labels alone") from None
+            raise ConflictError(
+                f"the job's video is gone ({error}); export with images=false for the labels alone"
+            ) from None
         frames = _video_frames(library, entry, doc)
     return _export(doc, format, f"psotrack-{job_id[:8]}", frames)
 
 
-@router.post("/exports", response_class=Response,
-             responses={200: {"content": {media: {} for media, _ in _MEDIA.values()}},
-                        404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
-def export_document(doc: ResultsDocument, library: LibraryDep,
-                    format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
-                    name: Annotated[str, Query(pattern=r"^[\w.-]{1,80}$", description="file name stem")] = "psotrack",
-                    video_id: Annotated[str | None, Query(description="yolo only: the video the document tracks, "
-                                                                      "whose frames go in the zip as JPEG")] = None,
-                    ) -> Response:
+@router.post(
+    "/exports",
+    response_class=Response,
+    responses={
+        200: {"content": {media: {} for media, _ in _MEDIA.values()}},
+        404: {"model": ErrorBody},
+        409: {"model": ErrorBody},
+        422: {"model": ErrorBody},
+    },
+)
+def export_document(
+    doc: ResultsDocument,
+    library: LibraryDep,
+    format: Annotated[str, Query(description="mot | cvat | coco | yolo")] = "mot",
+    name: Annotated[
+        str, Query(pattern=r"^[\w.-]{1,80}$", description="file name stem")
+    ] = "psotrack",
+    video_id: Annotated[
+        str | None,
+        Query(
+            description="yolo only: the video the document tracks, "
+            "whose frames go in the zip as JPEG"
+        ),
+    ] = None,
+) -> Response:
     """A results document sent in the body (e.g. one merged with a correction by the web UI)
     in one of the export formats; a `yolo` zip holds the frames only when `video_id` names
     the video. 422 for a malformed document or an unknown format, 404 unknown video."""
     _check_format(format)
     body = doc.model_dump()
-    frames = _video_frames(library, library.get(video_id), body) if format == "yolo" and video_id else None
+    frames = (
+        _video_frames(library, library.get(video_id), body)
+        if format == "yolo" and video_id
+        else None
+    )
     return _export(body, format, name, frames)
 
 
 def _check_format(format: str) -> None:
     if format not in EXPORT_FORMATS:
-        raise InvalidRequestError(f"unknown export format {format!r}; formats: {', '.join(EXPORT_FORMATS)}")
+        raise InvalidRequestError(
+            f"unknown export format {format!r}; formats: {', '.join(EXPORT_FORMATS)}"
+        )
 
 
-def _video_frames(library: Library, entry: VideoEntry, doc: dict[str, Any]) -> Iterator[tuple[int, np.ndarray]]:
+def _video_frames(
+    library: Library, entry: VideoEntry, doc: dict[str, Any]
+) -> Iterator[tuple[int, np.ndarray]]:
     """The video's frames up to the document's last, (0-based index, BGR), decoded in order
     by the core's frame reader; 409 when the file cannot be opened."""
     try:
         source = library.open(entry)
     except VideoError as error:
-        raise ConflictError(f"the video of these results cannot be read ({error}); "
-                            "export with images=false for the labels alone") from None
+        raise ConflictError(
+            f"the video of these results cannot be read ({error}); "
+            "export with images=false for the labels alone"
+        ) from None
     last = max((int(f["frame"]) for f in doc["frames"]), default=-1)
 
     def frames() -> Iterator[tuple[int, np.ndarray]]:
@@ -103,13 +143,19 @@ def _video_frames(library: Library, entry: VideoEntry, doc: dict[str, Any]) -> I
                     break
                 yield index, frame
         except VideoError as error:  # a clip that stops decoding: the frames before it are kept
-            log.warning("export of %s: frames after the last decoded one left out: %s", entry.name, error)
+            log.warning(
+                "export of %s: frames after the last decoded one left out: %s", entry.name, error
+            )
 
     return frames()
 
 
-def _export(doc: dict[str, Any], format: str, stem: str,
-            frames: Iterable[tuple[int, np.ndarray]] | None = None) -> Response:
+def _export(
+    doc: dict[str, Any],
+    format: str,
+    stem: str,
+    frames: Iterable[tuple[int, np.ndarray]] | None = None,
+) -> Response:
     if format == "mot":
         body: bytes = to_mot(doc).encode()
     elif format == "cvat":
@@ -119,7 +165,11 @@ def _export(doc: dict[str, Any], format: str, stem: str,
     else:
         body = to_yolo_zip(doc, images=frames)
     media, suffix = _MEDIA[format]
-    return Response(body, media_type=media, headers={"Content-Disposition": f'attachment; filename="{stem}.{suffix}"'})
+    return Response(
+        body,
+        media_type=media,
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{suffix}"'},
+    )
 
 
 class ReplayCreate(BaseModel):
@@ -133,10 +183,14 @@ class ReplayPublic(BaseModel):
     viewer: bool = Field(description="whether the live viewer was asked to show the replay")
 
 
-@router.post("/jobs/{job_id}/replay", status_code=201,
-             responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}})
-def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep,
-               library: LibraryDep) -> ReplayPublic:
+@router.post(
+    "/jobs/{job_id}/replay",
+    status_code=201,
+    responses={404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}},
+)
+def replay_job(
+    job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep, library: LibraryDep
+) -> ReplayPublic:
     """Rerun a job exactly (its video, seed, initial box, start frame, detections file, and
     every parameter change at the frame it applied from) as fast as possible up to `frame`, and pause there;
     the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
@@ -147,15 +201,25 @@ def replay_job(job_id: str, body: ReplayCreate, request: Request, runner: Runner
     if not frames:
         raise ConflictError(f"job {job_id} has no tracked frames to replay")
     if not frames[0] <= body.frame <= frames[-1]:
-        raise InvalidRequestError(f"frame must be in [{frames[0]}, {frames[-1]}] (the job's results), got {body.frame}")
+        raise InvalidRequestError(
+            f"frame must be in [{frames[0]}, {frames[-1]}] (the job's results), got {body.frame}"
+        )
     changes = doc["param_changes"]
     schedule = {int(c["frame"]): c["params"] for c in changes[1:]}
     init = doc.get("init")
-    replay = runner.submit(library.get(original.video_id), make_params(changes[0]["params"]),
-                           preset=original.preset, init_xywh=tuple(init) if init else None,
-                           start_frame=int(doc.get("start_frame", 0)), pause_after=body.frame,
-                           schedule=schedule, detections=runner.detections_of(job_id))
+    replay = runner.submit(
+        library.get(original.video_id),
+        make_params(changes[0]["params"]),
+        preset=original.preset,
+        init_xywh=tuple(init) if init else None,
+        start_frame=int(doc.get("start_frame", 0)),
+        pause_after=body.frame,
+        schedule=schedule,
+        detections=runner.detections_of(job_id),
+    )
     viewer = getattr(request.app.state, "viewer", None)
     if viewer is not None:
         viewer.follow(replay.job_id)
-    return ReplayPublic(job=JobPublic.of(replay), replay_of=job_id, frame=body.frame, viewer=viewer is not None)
+    return ReplayPublic(
+        job=JobPublic.of(replay), replay_of=job_id, frame=body.frame, viewer=viewer is not None
+    )

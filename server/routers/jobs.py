@@ -38,25 +38,36 @@ _CREATE_BODY = {
         "required": True,
         "content": {
             "application/json": {"schema": JobCreate.model_json_schema()},
-            "multipart/form-data": {"schema": {
-                "type": "object", "required": [JOB_FIELD],
-                "properties": {
-                    JOB_FIELD: {"type": "string", "description": "the job as a JSON object, the same "
-                                "as the application/json body"},
-                    DETECTIONS_FIELD: {"type": "string", "format": "binary", "description":
-                                       "an outside detector's boxes, a MOTChallenge det.txt "
-                                       "(frame,id,x,y,w,h[,conf[,x,y,z]] per line, frames from 1)"},
-                },
-            }},
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": [JOB_FIELD],
+                    "properties": {
+                        JOB_FIELD: {
+                            "type": "string",
+                            "description": "the job as a JSON object, the same "
+                            "as the application/json body",
+                        },
+                        DETECTIONS_FIELD: {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "an outside detector's boxes, a MOTChallenge det.txt "
+                            "(frame,id,x,y,w,h[,conf[,x,y,z]] per line, frames from 1)",
+                        },
+                    },
+                }
+            },
         },
     }
 }
 
 
-@router.post("", status_code=201, openapi_extra=_CREATE_BODY,
-             responses={**_ALL, 413: {"model": ErrorBody}})
-async def create_job(request: Request, library: LibraryDep, runner: RunnerDep,
-                     settings: SettingsDep) -> JobPublic:
+@router.post(
+    "", status_code=201, openapi_extra=_CREATE_BODY, responses={**_ALL, 413: {"model": ErrorBody}}
+)
+async def create_job(
+    request: Request, library: LibraryDep, runner: RunnerDep, settings: SettingsDep
+) -> JobPublic:
     """Queue a job on an uploaded video or a sample: a JSON body, or multipart/form-data with
     that JSON as field `job` and a MOTChallenge det.txt as field `detections` (boxes from an
     outside detector, for births; stored with the job). 404 for an unknown video or sample,
@@ -65,23 +76,33 @@ async def create_job(request: Request, library: LibraryDep, runner: RunnerDep,
     detections file over the limit."""
     content_type, _ = parse_options_header(request.headers.get("content-type", ""))
     if content_type != b"multipart/form-data":
-        if content_type and content_type != b"application/json" and not content_type.endswith(b"+json"):
+        if (
+            content_type
+            and content_type != b"application/json"
+            and not content_type.endswith(b"+json")
+        ):
             raise InvalidRequestError(
                 "expected a JSON body (application/json), or multipart/form-data with the job's JSON "
-                f"as field '{JOB_FIELD}', got content type {content_type.decode('latin-1')!r}")
+                f"as field '{JOB_FIELD}', got content type {content_type.decode('latin-1')!r}"
+            )
         body = _job_body(await request.body())
         return await run_in_threadpool(_submit, body, library, runner, None)
     part = settings.detections_dir / f".{uuid.uuid4().hex}.part"
     try:
-        form = await receive_form(request, part, max_bytes=settings.max_detections_bytes,
-                                  field=DETECTIONS_FIELD)
+        form = await receive_form(
+            request, part, max_bytes=settings.max_detections_bytes, field=DETECTIONS_FIELD
+        )
         if JOB_FIELD not in form.fields:
-            raise InvalidRequestError(f"the multipart body has no '{JOB_FIELD}' field (the job as a "
-                                      "JSON object, e.g. {\"sample\": \"three_movers\"})")
+            raise InvalidRequestError(
+                f"the multipart body has no '{JOB_FIELD}' field (the job as a "
+                'JSON object, e.g. {"sample": "three_movers"})'
+            )
         body = _job_body(form.fields[JOB_FIELD].encode("utf-8"), prefix=JOB_FIELD)
         detections = None
         if form.file is not None:
-            name = display_name(form.file.client_name) if form.file.client_name else DETECTIONS_FIELD
+            name = (
+                display_name(form.file.client_name) if form.file.client_name else DETECTIONS_FIELD
+            )
             detections = DetectionsFile(part, name)
         return await run_in_threadpool(_submit, body, library, runner, detections)
     finally:
@@ -95,33 +116,54 @@ def _job_body(raw: bytes, *, prefix: str = "body") -> JobCreate:
         return JobCreate.model_validate_json(raw)
     except ValidationError as error:
         raise RequestValidationError(
-            [{**item, "loc": (prefix, *item["loc"])} for item in error.errors(include_url=False)]) from None
+            [{**item, "loc": (prefix, *item["loc"])} for item in error.errors(include_url=False)]
+        ) from None
 
 
-def _submit(body: JobCreate, library: Library, runner: JobRunner,
-            detections: DetectionsFile | None) -> JobPublic:
-    entry = library.get(body.video_id) if body.video_id is not None else library.sample(body.sample or "")
+def _submit(
+    body: JobCreate, library: Library, runner: JobRunner, detections: DetectionsFile | None
+) -> JobPublic:
+    entry = (
+        library.get(body.video_id)
+        if body.video_id is not None
+        else library.sample(body.sample or "")
+    )
     params = make_params(body.params, preset=body.preset)
     init = tuple(body.init) if body.init is not None else None
     if detections is not None and init is None:
         try:
             text = detections.path.read_bytes().decode("utf-8")
         except UnicodeDecodeError as error:
-            raise InvalidRequestError(f"detections {detections.name}: not a UTF-8 text file "
-                                      f"(byte {error.start}); expected a MOTChallenge det.txt") from None
+            raise InvalidRequestError(
+                f"detections {detections.name}: not a UTF-8 text file "
+                f"(byte {error.start}); expected a MOTChallenge det.txt"
+            ) from None
         try:
             table = parse_detections(text, source=detections.name)
         except ValueError as error:
             raise InvalidRequestError(f"detections {error}") from None
         check_detections(table, entry, detections.name)
-    return JobPublic.of(runner.submit(entry, params, preset=body.preset, init_xywh=init,  # type: ignore[arg-type]
-                                      pace_fps=body.pace_fps, loop=body.loop, start_frame=body.start_frame,
-                                      detections=detections))
+    return JobPublic.of(
+        runner.submit(
+            entry,
+            params,
+            preset=body.preset,
+            init_xywh=init,  # type: ignore[arg-type]
+            pace_fps=body.pace_fps,
+            loop=body.loop,
+            start_frame=body.start_frame,
+            detections=detections,
+        )
+    )
 
 
 @router.get("")
-def list_jobs(runner: RunnerDep, status: Annotated[
-        Literal["queued", "running", "done", "failed", "cancelled"] | None, Query()] = None) -> list[JobPublic]:
+def list_jobs(
+    runner: RunnerDep,
+    status: Annotated[
+        Literal["queued", "running", "done", "failed", "cancelled"] | None, Query()
+    ] = None,
+) -> list[JobPublic]:
     """Every job, newest first; `?status=` filters."""
     return [JobPublic.of(job) for job in runner.list_jobs(status)]
 
@@ -139,15 +181,17 @@ def cancel_job(job_id: str, runner: RunnerDep) -> JobPublic:
 
 
 @router.patch("/{job_id}/params", responses=_ALL)
-def retune_job(job_id: str, runner: RunnerDep,
-               changes: Annotated[dict[str, Any], Body(examples=[{"particles": 40, "inertia": 0.6}])]
-               ) -> ParamsUpdated:
+def retune_job(
+    job_id: str,
+    runner: RunnerDep,
+    changes: Annotated[dict[str, Any], Body(examples=[{"particles": 40, "inertia": 0.6}])],
+) -> ParamsUpdated:
     """Retune a queued or running job from its next frame on: a JSON object of parameter
     changes (or `{"params": {...}}`). All or nothing: one bad value refuses the lot (422)."""
     if set(changes) == {"params"} and isinstance(changes["params"], dict):
         changes = changes["params"]
     if not changes:
-        raise InvalidRequestError("no parameter changes given; send e.g. {\"particles\": 40}")
+        raise InvalidRequestError('no parameter changes given; send e.g. {"particles": 40}')
     params = runner.post_params(job_id, changes)
     return ParamsUpdated(job_id=job_id, params=params.to_dict())
 
@@ -187,5 +231,7 @@ def job_results(job_id: str, runner: RunnerDep) -> JSONResponse:
 @router.get("/{job_id}/results.mot", response_class=PlainTextResponse, responses=_404_409)
 def job_results_mot(job_id: str, runner: RunnerDep) -> PlainTextResponse:
     """MOTChallenge text: `frame,id,x,y,w,h,conf,-1,-1,-1` per tracked box, frames from 1."""
-    return PlainTextResponse(results_to_mot(runner.results(job_id)),
-                             headers={"Content-Disposition": f'inline; filename="{job_id}.mot.txt"'})
+    return PlainTextResponse(
+        results_to_mot(runner.results(job_id)),
+        headers={"Content-Disposition": f'inline; filename="{job_id}.mot.txt"'},
+    )

@@ -46,12 +46,18 @@ def viser_page(request: Request, token: str | None = None) -> Response:
     settings = request.app.state.settings
     viewer = getattr(request.app.state, "viewer", None)
     if viewer is None:
-        raise HTTPException(404, "the live viewer is not running (the server was started with --no-viewer)")
+        raise HTTPException(
+            404, "the live viewer is not running (the server was started with --no-viewer)"
+        )
     if not _token_ok(settings, token or request.cookies.get(TOKEN_COOKIE)):
         raise HTTPException(401, "missing or wrong token: open /viser/?token=<token>")
-    response = FileResponse(_client_index(), media_type="text/html", headers={"Cache-Control": "no-cache"})
+    response = FileResponse(
+        _client_index(), media_type="text/html", headers={"Cache-Control": "no-cache"}
+    )
     if settings.token:
-        response.set_cookie(TOKEN_COOKIE, settings.token, httponly=True, samesite="strict", path="/viser")
+        response.set_cookie(
+            TOKEN_COOKIE, settings.token, httponly=True, samesite="strict", path="/viser"
+        )
     return response
 
 
@@ -67,8 +73,13 @@ async def viser_relay(websocket: WebSocket) -> None:
         return
     offered = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
     try:
-        upstream = await connect(viewer.local_ws_url, subprotocols=offered or None,
-                                 max_size=_MAX_FRAME, compression=None, open_timeout=10)
+        upstream = await connect(
+            viewer.local_ws_url,
+            subprotocols=offered or None,
+            max_size=_MAX_FRAME,
+            compression=None,
+            open_timeout=10,
+        )
     except (TimeoutError, OSError, ConnectionClosed):
         await websocket.close(code=1011)
         return

@@ -26,9 +26,17 @@ log = logging.getLogger(__name__)
 # shift_px / scale_pct / fitness_threshold steer the hue search (the paper's, and tracks born
 # from motion); search_radius / scale_step_pct / motion_penalty steer the discriminative one.
 PARAM_CONTROLS: dict[str, float] = {
-    "particles": 1, "iterations": 1, "shift_px": 0.5, "scale_pct": 1, "inertia": 0.01,
-    "cognitive": 0.01, "social": 0.01, "fitness_threshold": 0.05,
-    "search_radius": 0.05, "scale_step_pct": 0.5, "motion_penalty": 0.1,
+    "particles": 1,
+    "iterations": 1,
+    "shift_px": 0.5,
+    "scale_pct": 1,
+    "inertia": 0.01,
+    "cognitive": 0.01,
+    "social": 0.01,
+    "fitness_threshold": 0.05,
+    "search_radius": 0.05,
+    "scale_step_pct": 0.5,
+    "motion_penalty": 0.1,
 }
 # Wide ranges are number fields; a slider over [0, 1000] cannot be aimed.
 NUMBER_FIELDS = frozenset({"fitness_threshold"})
@@ -71,21 +79,35 @@ class Controls:
         self._plot_best: list[float] = []
         self._plot_chosen: list[float] = []
 
-        gui.configure_theme(show_share_button=False, control_width="medium", dark_mode=True,
-                            titlebar_content=None)
+        gui.configure_theme(
+            show_share_button=False, control_width="medium", dark_mode=True, titlebar_content=None
+        )
         gui.main_panel.dock_right()  # beside the frame, not over it
         with gui.add_folder("Job"):
             self.job = gui.add_dropdown("Running job", (NO_JOB,), hint="the job the viewer shows")
-            self.clip = gui.add_dropdown("Clip", ("(choose a clip)",),
-                                         hint="choosing a clip starts a new job on it")
+            self.clip = gui.add_dropdown(
+                "Clip", ("(choose a clip)",), hint="choosing a clip starts a new job on it"
+            )
             self.play_button = gui.add_button("Play", icon="player-play")
             self.pause_button = gui.add_button("Pause", icon="player-pause")
             self.step_button = gui.add_button("Step one frame", icon="player-track-next")
             self.restart_button = gui.add_button("Restart", icon="refresh")
-            self.stream_fps = gui.add_slider("Stream fps", 1.0, STREAM_FPS_MAX, 1.0, STREAM_FPS_DEFAULT,
-                                             hint="frames sent to the browser per second (newest wins)")
-            self.pace_fps = gui.add_slider("Tracking pace fps", 0.0, 60.0, 1.0, 25.0,
-                                           hint="frames the job tracks per second (0 = as fast as it can)")
+            self.stream_fps = gui.add_slider(
+                "Stream fps",
+                1.0,
+                STREAM_FPS_MAX,
+                1.0,
+                STREAM_FPS_DEFAULT,
+                hint="frames sent to the browser per second (newest wins)",
+            )
+            self.pace_fps = gui.add_slider(
+                "Tracking pace fps",
+                0.0,
+                60.0,
+                1.0,
+                25.0,
+                hint="frames the job tracks per second (0 = as fast as it can)",
+            )
         with gui.add_folder("Readout"):
             self.readout = gui.add_markdown("waiting for a frame")
             # A fixed x axis (the last PLOT_FRAMES shown frames, newest at 0): viser 1.1.1's
@@ -95,31 +117,49 @@ class Controls:
             zeros = np.zeros(PLOT_FRAMES)
             self.plot = gui.add_uplot(
                 (self._plot_axis, zeros, zeros),
-                (uplot.Series(label="frames shown ago"),
-                 uplot.Series(label="best fitness", stroke="#ffc800", width=2),
-                 uplot.Series(label="chosen", stroke="#00ff46", width=1.5)),
-                title="fitness", scales={"x": uplot.Scale(time=False, range=(-(PLOT_FRAMES - 1), 0))},
-                aspect=2.0)
+                (
+                    uplot.Series(label="frames shown ago"),
+                    uplot.Series(label="best fitness", stroke="#ffc800", width=2),
+                    uplot.Series(label="chosen", stroke="#00ff46", width=1.5),
+                ),
+                title="fitness",
+                scales={"x": uplot.Scale(time=False, range=(-(PLOT_FRAMES - 1), 0))},
+                aspect=2.0,
+            )
         with gui.add_folder("Swarm"):
-            self.preset = gui.add_button_group("Preset", tuple(PRESETS),
-                                               hint="apply every value of a preset")
+            self.preset = gui.add_button_group(
+                "Preset", tuple(PRESETS), hint="apply every value of a preset"
+            )
             self.params: dict[str, Any] = {}
             defaults = PRESETS["default"]
             for name, step in PARAM_CONTROLS.items():
                 spec = PARAM_SPECS[name]
                 value = getattr(defaults, name)
                 if name in NUMBER_FIELDS:
-                    handle = gui.add_number(name, value, min=spec.minimum, max=spec.maximum, step=step,
-                                            hint=spec.description)
+                    handle = gui.add_number(
+                        name,
+                        value,
+                        min=spec.minimum,
+                        max=spec.maximum,
+                        step=step,
+                        hint=spec.description,
+                    )
                 else:
-                    handle = gui.add_slider(name, spec.minimum, spec.maximum, step, value,
-                                            hint=spec.description)
+                    handle = gui.add_slider(
+                        name, spec.minimum, spec.maximum, step, value, hint=spec.description
+                    )
                 self.params[name] = handle
         with gui.add_folder("Display"):
-            self.history = gui.add_checkbox("Earlier iterations", False,
-                                            hint="faint windows of the PSO iterations before the last")
-            self.swarm3d = gui.add_checkbox("3-D swarm", False,
-                                            hint="particles in (x, y, scale) above the image with their paths")
+            self.history = gui.add_checkbox(
+                "Earlier iterations",
+                False,
+                hint="faint windows of the PSO iterations before the last",
+            )
+            self.swarm3d = gui.add_checkbox(
+                "3-D swarm",
+                False,
+                hint="particles in (x, y, scale) above the image with their paths",
+            )
             self.camera = gui.add_button_group("Camera", ("Flat", "3-D"))
         self._wire()
 
@@ -144,8 +184,9 @@ class Controls:
             except Exception as error:  # shown to whoever moved the control
                 log.info("viewer control %s: %s", getattr(handle, "label", "?"), error)
                 if event.client is not None:
-                    event.client.add_notification("Not applied", str(error), color="red",
-                                                  auto_close_seconds=6.0)
+                    event.client.add_notification(
+                        "Not applied", str(error), color="red", auto_close_seconds=6.0
+                    )
 
         (handle.on_click if click else handle.on_update)(callback)
 
@@ -166,6 +207,7 @@ class Controls:
         self._on(self.restart_button, lambda ev: a.restart(), click=True)
         self._on(self.stream_fps, lambda ev: a.set_stream_fps(float(ev.target.value)))
         self._on(self.pace_fps, lambda ev: a.set_pace_fps(float(ev.target.value)))
+
         def choose_job(ev: Any) -> None:
             job_id = self._job_ids.get(ev.target.value)
             if job_id is not None:
@@ -237,7 +279,11 @@ class Controls:
         self._plot_x.append(float(frame))
         self._plot_best.append(best)
         self._plot_chosen.append(chosen)
-        del self._plot_x[:-PLOT_FRAMES], self._plot_best[:-PLOT_FRAMES], self._plot_chosen[:-PLOT_FRAMES]
+        del (
+            self._plot_x[:-PLOT_FRAMES],
+            self._plot_best[:-PLOT_FRAMES],
+            self._plot_chosen[:-PLOT_FRAMES],
+        )
 
     def flush_plot(self) -> None:
         if not self._plot_x:
@@ -245,7 +291,7 @@ class Controls:
 
         def padded(values: list[float]) -> np.ndarray:  # the oldest value repeated on the left
             out = np.full(PLOT_FRAMES, values[0], dtype=np.float64)
-            out[PLOT_FRAMES - len(values):] = values
+            out[PLOT_FRAMES - len(values) :] = values
             return out
 
         self.plot.data = (self._plot_axis, padded(self._plot_best), padded(self._plot_chosen))

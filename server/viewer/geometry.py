@@ -17,7 +17,9 @@ import numpy as np
 PARKED_Z = 0.5
 
 
-def px_to_world(points_px: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float) -> np.ndarray:
+def px_to_world(
+    points_px: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float
+) -> np.ndarray:
     """(..., 2) pixel (u, v) -> (..., 3) float32 world points at depth `z`."""
     w, h = frame_wh
     pts = np.asarray(points_px, dtype=np.float64)
@@ -40,8 +42,15 @@ def box_edges_px(boxes_xywh: np.ndarray) -> np.ndarray:
     b = np.asarray(boxes_xywh, dtype=np.float64).reshape(-1, 4)
     x0, y0 = b[:, 0], b[:, 1]
     x1, y1 = x0 + b[:, 2], y0 + b[:, 3]
-    corners = np.stack([np.stack([x0, y0], -1), np.stack([x1, y0], -1),
-                        np.stack([x1, y1], -1), np.stack([x0, y1], -1)], axis=1)  # (K, 4, 2)
+    corners = np.stack(
+        [
+            np.stack([x0, y0], -1),
+            np.stack([x1, y0], -1),
+            np.stack([x1, y1], -1),
+            np.stack([x0, y1], -1),
+        ],
+        axis=1,
+    )  # (K, 4, 2)
     starts = corners
     ends = np.roll(corners, -1, axis=1)
     return np.stack([starts, ends], axis=2).reshape(-1, 2, 2)
@@ -86,12 +95,16 @@ def live_segments(points: np.ndarray) -> np.ndarray:
     return pts[length > 0]
 
 
-def boxes_segments(boxes_xywh: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float) -> np.ndarray:
+def boxes_segments(
+    boxes_xywh: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float
+) -> np.ndarray:
     """(K, 4) boxes -> (4K, 2, 3) world segments at depth z."""
     return px_to_world(box_edges_px(boxes_xywh), frame_wh, ppu, z)
 
 
-def polyline_segments(points_px: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float) -> np.ndarray:
+def polyline_segments(
+    points_px: np.ndarray, frame_wh: tuple[int, int], ppu: float, z: float
+) -> np.ndarray:
     """(L, 2) pixel points -> (L-1, 2, 3) world segments joining consecutive points."""
     pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
     if len(pts) < 2:
@@ -100,8 +113,15 @@ def polyline_segments(points_px: np.ndarray, frame_wh: tuple[int, int], ppu: flo
     return px_to_world(pairs, frame_wh, ppu, z)
 
 
-def swarm_points_3d(positions_xywh: np.ndarray, ref_width_px: float, frame_wh: tuple[int, int],
-                    ppu: float, z_base: float, z_gain: float, z_min: float = 0.05) -> np.ndarray:
+def swarm_points_3d(
+    positions_xywh: np.ndarray,
+    ref_width_px: float,
+    frame_wh: tuple[int, int],
+    ppu: float,
+    z_base: float,
+    z_gain: float,
+    z_min: float = 0.05,
+) -> np.ndarray:
     """Particles as points in (x, y, scale) above the image plane.
 
     positions_xywh: (T+1, N, 4) windows per PSO iteration.
@@ -138,9 +158,13 @@ def fitness_colours(fitness: np.ndarray, low: float, high: float) -> np.ndarray:
     return np.stack([r, g, b], axis=-1).astype(np.uint8)
 
 
-def flat_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: float = 4.0 / 3.0,
-                margin: float = 1.06
-                ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+def flat_camera(
+    frame_wh: tuple[int, int],
+    ppu: float,
+    fov_rad: float,
+    aspect: float = 4.0 / 3.0,
+    margin: float = 1.06,
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at, up) of a camera on -z that shows the whole frame on a canvas of
     `aspect` (width / height); `fov_rad` is the vertical field of view."""
     w, h = frame_wh
@@ -149,8 +173,9 @@ def flat_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: f
     return (0.0, 0.0, -d), (0.0, 0.0, 0.0), (0.0, -1.0, 0.0)
 
 
-def oblique_camera(frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: float = 4.0 / 3.0
-                   ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+def oblique_camera(
+    frame_wh: tuple[int, int], ppu: float, fov_rad: float, aspect: float = 4.0 / 3.0
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at, up) of a camera looking at the frame from below-left and in front,
     so the swarm's height above the plane (its scale) is visible."""
     (_, _, z), _, up = flat_camera(frame_wh, ppu, fov_rad, aspect)

@@ -44,12 +44,25 @@ HISTORY_MAX_BOXES = 2048
 SWARM_Z_BASE = 0.6  # world units above the plane of a particle window as wide as its track's
 SWARM_Z_GAIN = 2.0  # and the extra lift per unit of relative width (scale 1.2 -> 0.4 higher)
 
-Z_HISTORY, Z_SEARCH, Z_PARTICLES, Z_CANDIDATES, Z_TRAIL, Z_BOX = -0.004, -0.006, -0.008, -0.012, -0.016, -0.02
+Z_HISTORY, Z_SEARCH, Z_PARTICLES, Z_CANDIDATES, Z_TRAIL, Z_BOX = (
+    -0.004,
+    -0.006,
+    -0.008,
+    -0.012,
+    -0.016,
+    -0.02,
+)
 
 RGB = tuple[int, int, int]
 TRACK_PALETTE: tuple[RGB, ...] = (
-    (0, 255, 70), (255, 200, 0), (255, 90, 0), (0, 140, 255),
-    (255, 0, 200), (160, 255, 0), (255, 255, 255), (140, 80, 255),
+    (0, 255, 70),
+    (255, 200, 0),
+    (255, 90, 0),
+    (0, 140, 255),
+    (255, 0, 200),
+    (160, 255, 0),
+    (255, 255, 255),
+    (140, 80, 255),
 )
 LOST_RGB: RGB = (210, 210, 210)
 PARTICLE_RGB: RGB = (235, 235, 235)
@@ -80,15 +93,23 @@ class _Slot:
 class _SegmentsNode:
     """One line-segments node of growing fixed capacity and a single colour."""
 
-    def __init__(self, scene: Any, name: str, colour: RGB, thickness_px: float, minimum: int) -> None:
+    def __init__(
+        self, scene: Any, name: str, colour: RGB, thickness_px: float, minimum: int
+    ) -> None:
         self._scene, self.name, self._colour, self._thickness = scene, name, colour, thickness_px
         self.capacity = geo.capacity_for(0, minimum)
         self.live = 0
         self.handle = self._add(geo.pad_segments(np.zeros((0, 2, 3)), self.capacity), True)
 
     def _add(self, points: np.ndarray, visible: bool) -> Any:
-        return self._scene.add_line_segments(self.name, points, self._colour, thickness=self._thickness,
-                                             thickness_units="screen", visible=visible)
+        return self._scene.add_line_segments(
+            self.name,
+            points,
+            self._colour,
+            thickness=self._thickness,
+            thickness_units="screen",
+            visible=visible,
+        )
 
     def set(self, segments: np.ndarray) -> None:
         segments = np.asarray(segments, dtype=np.float32).reshape(-1, 2, 3)
@@ -123,19 +144,35 @@ class SceneView:
         self.image = self._add_image(np.zeros((frame_wh[1], frame_wh[0], 3), np.uint8))
         self.history = _SegmentsNode(self._scene, "/overlay/history", HISTORY_RGB, HISTORY_PX, 1024)
         self.history.visible = False
-        self.search = _SegmentsNode(self._scene, "/overlay/search", SEARCH_RGB, 1.0, 4 * MAX_TRACK_SLOTS)
-        self.particles = _SegmentsNode(self._scene, "/overlay/particles", PARTICLE_RGB, PARTICLE_PX, 512)
-        self.candidates = _SegmentsNode(self._scene, "/overlay/candidates", CANDIDATE_RGB, CANDIDATE_PX, 512)
+        self.search = _SegmentsNode(
+            self._scene, "/overlay/search", SEARCH_RGB, 1.0, 4 * MAX_TRACK_SLOTS
+        )
+        self.particles = _SegmentsNode(
+            self._scene, "/overlay/particles", PARTICLE_RGB, PARTICLE_PX, 512
+        )
+        self.candidates = _SegmentsNode(
+            self._scene, "/overlay/candidates", CANDIDATE_RGB, CANDIDATE_PX, 512
+        )
         self.slots: list[_Slot] = []
         for k in range(MAX_TRACK_SLOTS):
-            box = _SegmentsNode(self._scene, f"/tracks/{k}/box", TRACK_PALETTE[k], BOX_PX, 4 * DASHES_PER_EDGE)
-            trail = _SegmentsNode(self._scene, f"/tracks/{k}/trail", TRACK_PALETTE[k], TRAIL_PX, TRAIL_LEN)
-            label = self._scene.add_label(f"/tracks/{k}/label", "", position=(0.0, 0.0, Z_BOX),
-                                          anchor="bottom-left", visible=False)
+            box = _SegmentsNode(
+                self._scene, f"/tracks/{k}/box", TRACK_PALETTE[k], BOX_PX, 4 * DASHES_PER_EDGE
+            )
+            trail = _SegmentsNode(
+                self._scene, f"/tracks/{k}/trail", TRACK_PALETTE[k], TRAIL_PX, TRAIL_LEN
+            )
+            label = self._scene.add_label(
+                f"/tracks/{k}/label",
+                "",
+                position=(0.0, 0.0, Z_BOX),
+                anchor="bottom-left",
+                visible=False,
+            )
             self.slots.append(_Slot(box, trail, label))
         self._point_capacity = geo.capacity_for(0, 256)
-        self.points3d = self._add_points(self._parked_points(self._point_capacity),
-                                         np.zeros((self._point_capacity, 3), np.uint8))
+        self.points3d = self._add_points(
+            self._parked_points(self._point_capacity), np.zeros((self._point_capacity, 3), np.uint8)
+        )
         self.paths3d = _SegmentsNode(self._scene, "/swarm3d/paths", PATH_RGB, 1.0, 4096)
         self.points3d.visible = self.paths3d.visible = False
 
@@ -143,13 +180,27 @@ class SceneView:
 
     def _add_image(self, rgb: np.ndarray) -> Any:
         w, h = self.frame_wh
-        return self._scene.add_image("/video/frame", rgb, w / PPU, h / PPU, format="jpeg",
-                                     jpeg_quality=JPEG_QUALITY, cast_shadow=False, receive_shadow=False)
+        return self._scene.add_image(
+            "/video/frame",
+            rgb,
+            w / PPU,
+            h / PPU,
+            format="jpeg",
+            jpeg_quality=JPEG_QUALITY,
+            cast_shadow=False,
+            receive_shadow=False,
+        )
 
     def _add_points(self, points: np.ndarray, colours: np.ndarray) -> Any:
-        return self._scene.add_point_cloud("/swarm3d/points", points, colours, point_size=0.035,
-                                           point_shape="circle", precision="float32",
-                                           visible=self.show_swarm3d)
+        return self._scene.add_point_cloud(
+            "/swarm3d/points",
+            points,
+            colours,
+            point_size=0.035,
+            point_shape="circle",
+            precision="float32",
+            visible=self.show_swarm3d,
+        )
 
     @staticmethod
     def _parked_points(n: int) -> np.ndarray:
@@ -190,8 +241,11 @@ class SceneView:
         cands = [s.best_xywh[s.candidates] for s in swarms if len(s.candidates)]
         self.particles.set(geo.boxes_segments(_cat(last), wh, PPU, Z_PARTICLES))
         self.candidates.set(geo.boxes_segments(_cat(cands), wh, PPU, Z_CANDIDATES))
-        self.search.set(geo.boxes_segments(np.array([s.search_xywh for s in swarms]).reshape(-1, 4),
-                                           wh, PPU, Z_SEARCH))
+        self.search.set(
+            geo.boxes_segments(
+                np.array([s.search_xywh for s in swarms]).reshape(-1, 4), wh, PPU, Z_SEARCH
+            )
+        )
         if self.show_history:
             earlier = _cat([s.positions_xywh[:-1].reshape(-1, 4) for s in swarms])
             if len(earlier) > HISTORY_MAX_BOXES:
@@ -222,7 +276,9 @@ class SceneView:
                 seg = geo.boxes_segments(box, wh, PPU, Z_BOX)
             if track.state != slot.state:
                 slot.state = track.state
-                slot.box.handle.colors = np.array(LOST_RGB if lost else track_colour(track.track_id), np.uint8)
+                slot.box.handle.colors = np.array(
+                    LOST_RGB if lost else track_colour(track.track_id), np.uint8
+                )
                 slot.box.handle.thickness = LOST_BOX_PX if lost else BOX_PX
             slot.box.set(seg)
             slot.box.visible = True
@@ -230,7 +286,9 @@ class SceneView:
             slot.centres.append((x + bw / 2.0, y + bh / 2.0))
             slot.trail.set(geo.polyline_segments(np.array(slot.centres), wh, PPU, Z_TRAIL))
             slot.trail.visible = True
-            slot.label.text = f"#{track.track_id} lost" if lost else f"#{track.track_id} {track.fitness:.2f}"
+            slot.label.text = (
+                f"#{track.track_id} lost" if lost else f"#{track.track_id} {track.fitness:.2f}"
+            )
             slot.label.position = tuple(geo.px_to_world(np.array([x, y]), wh, PPU, Z_BOX).tolist())
             slot.label.visible = True
 
@@ -255,12 +313,17 @@ class SceneView:
         pts = _cat(points, 3)
         fit = np.concatenate(fitness) if fitness else np.zeros(0)
         finite = fit[np.isfinite(fit)]
-        colours = geo.fitness_colours(fit, float(finite.min()) if len(finite) else 0.0,
-                                      float(finite.max()) if len(finite) else 1.0)
+        colours = geo.fitness_colours(
+            fit,
+            float(finite.min()) if len(finite) else 0.0,
+            float(finite.max()) if len(finite) else 1.0,
+        )
         if len(pts) > self._point_capacity:
             self._point_capacity = geo.capacity_for(len(pts), self._point_capacity)
-            self.points3d = self._add_points(self._parked_points(self._point_capacity),
-                                             np.zeros((self._point_capacity, 3), np.uint8))
+            self.points3d = self._add_points(
+                self._parked_points(self._point_capacity),
+                np.zeros((self._point_capacity, 3), np.uint8),
+            )
         padded = self._parked_points(self._point_capacity)
         padded[: len(pts)] = pts
         padded_colours = np.zeros((self._point_capacity, 3), np.uint8)

@@ -59,7 +59,8 @@ def check_port_free(host: str, port: int) -> None:
         return
     try:
         family, kind, proto, _, address = socket.getaddrinfo(
-            host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
+            host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )[0]
         with socket.socket(family, kind, proto) as sock:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind(address)
@@ -68,9 +69,11 @@ def check_port_free(host: str, port: int) -> None:
         if error.errno == errno.EADDRINUSE:
             raise ViewerPortInUse(
                 f"viewer port {port} on {host} is already in use; stop the other server or "
-                "choose another with --viewer-port") from None
-        raise ViewerStartError(f"the viewer cannot listen on {host}:{port}: "
-                               f"{error.strerror or error}") from None
+                "choose another with --viewer-port"
+            ) from None
+        raise ViewerStartError(
+            f"the viewer cannot listen on {host}:{port}: {error.strerror or error}"
+        ) from None
 
 
 class Viewer:
@@ -79,8 +82,15 @@ class Viewer:
     runner: a `server.jobs.JobRunner`; library: the `server.library.Library` (clip choice).
     """
 
-    def __init__(self, runner: Any, library: Any, *, host: str = "127.0.0.1", port: int = 8080,
-                 stream_fps: float = STREAM_FPS_DEFAULT) -> None:
+    def __init__(
+        self,
+        runner: Any,
+        library: Any,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        stream_fps: float = STREAM_FPS_DEFAULT,
+    ) -> None:
         self._runner = runner
         self._library = library
         self._host, self._requested_port = host, port
@@ -137,8 +147,10 @@ class Viewer:
         server = viser.ViserServer(host=self._host, port=self._requested_port, verbose=False)
         if self._requested_port and server.get_port() != self._requested_port:  # lost a race
             server.stop()
-            raise ViewerPortInUse(f"viewer port {self._requested_port} on {self._host} was taken "
-                                  "while the viewer started; choose another with --viewer-port")
+            raise ViewerPortInUse(
+                f"viewer port {self._requested_port} on {self._host} was taken "
+                "while the viewer started; choose another with --viewer-port"
+            )
         # No outbound traffic: the share tunnel is the only one, and its button is hidden.
         server.request_share_url = _no_share  # type: ignore[method-assign]
         self.server = server
@@ -147,7 +159,9 @@ class Viewer:
             self.controls = Controls(server, self)
             server.on_client_connect(self._on_client)  # fit each new tab's canvas
             self._unwatch = self._runner.watch(self._on_status)
-            self._thread = threading.Thread(target=self._produce, name="psotrack-viewer", daemon=True)
+            self._thread = threading.Thread(
+                target=self._produce, name="psotrack-viewer", daemon=True
+            )
             self._thread.start()
         except BaseException:
             self.stop()
@@ -187,7 +201,11 @@ class Viewer:
 
     def _on_client(self, client: Any) -> None:
         server = self.server
-        if self.scene is not None and server is not None and client.client_id in server.get_clients():
+        if (
+            self.scene is not None
+            and server is not None
+            and client.client_id in server.get_clients()
+        ):
             self.scene.move_camera(client, "flat")  # (a tab closed right away is skipped)
 
     def _on_status(self, snapshot: Any) -> None:
@@ -205,8 +223,10 @@ class Viewer:
         while not self._stop.is_set():
             seen = pushed_seq
             with self._cond:
-                self._cond.wait_for(lambda: self._stop.is_set() or self._seq != seen or self._dirty,  # noqa: B023
-                                    timeout=HOUSEKEEPING_S)
+                self._cond.wait_for(
+                    lambda: self._stop.is_set() or self._seq != seen or self._dirty,  # noqa: B023
+                    timeout=HOUSEKEEPING_S,
+                )
             if self._stop.is_set():
                 return
             now = time.monotonic()
@@ -246,10 +266,19 @@ class Viewer:
         self.scene.show(update, rgb)
         searched = {s.track_id for s in update.swarms}
         if searched:  # frames without a PSO search (e.g. the first, given window) are not plotted
-            best = max(float(np.max(s.best_fitness)) for s in update.swarms if len(s.best_fitness)) \
-                if any(len(s.best_fitness) for s in update.swarms) else 0.0
-            chosen = max((t.fitness for t in update.tracks if t.state == "tracked" and t.track_id in searched),
-                         default=0.0)
+            best = (
+                max(float(np.max(s.best_fitness)) for s in update.swarms if len(s.best_fitness))
+                if any(len(s.best_fitness) for s in update.swarms)
+                else 0.0
+            )
+            chosen = max(
+                (
+                    t.fitness
+                    for t in update.tracks
+                    if t.state == "tracked" and t.track_id in searched
+                ),
+                default=0.0,
+            )
             self.controls.add_plot_point(update.index, best, chosen)
         self.pushed += 1
         if self.pushed % PLOT_EVERY == 1:
@@ -260,8 +289,13 @@ class Viewer:
 
     def _readout(self, update: FrameUpdate) -> str:
         total = f" / {self._frames_total}" if self._frames_total else ""
-        lines = [f"**frame** {update.index}{total} · **tracker** {self._tracker_fps:.1f} fps · "
-                 f"**stream** ≤{self._stream_fps:.0f} fps", "", self._status_line, ""]
+        lines = [
+            f"**frame** {update.index}{total} · **tracker** {self._tracker_fps:.1f} fps · "
+            f"**stream** ≤{self._stream_fps:.0f} fps",
+            "",
+            self._status_line,
+            "",
+        ]
         if update.tracks:
             lines += ["| track | state | fitness |", "|---|---|---|"]
             lines += [f"| #{t.track_id} | {t.state} | {t.fitness:.3f} |" for t in update.tracks]
@@ -276,11 +310,15 @@ class Viewer:
         if self._current not in ids and active:
             # Only jobs on the server's threads send frames; prefer the newest of those.
             watchable = [s.job_id for s in active if s.runs_on == "server"] or ids
-            preferred = self._started_job if self._started_job is not None and self._started_job in ids \
+            preferred = (
+                self._started_job
+                if self._started_job is not None and self._started_job in ids
                 else watchable[-1]
+            )
             self.follow(preferred)
-        self.controls.set_jobs([(s.job_id, f"{s.video_name} · {s.job_id[:8]}") for s in active],
-                               self._current)
+        self.controls.set_jobs(
+            [(s.job_id, f"{s.video_name} · {s.job_id[:8]}") for s in active], self._current
+        )
         snapshot = None
         if self._current is not None:
             try:
@@ -292,17 +330,25 @@ class Viewer:
             state = "paused" if snapshot.paused else snapshot.status
             self._frames_total = int(snapshot.frames_total)
             self._status_line = f"**job** {snapshot.video_name} ({snapshot.job_id[:8]}) {state}"
-            if time.monotonic() - self._last_post >= MIRROR_HOLD_S:  # only handles that differ are set
+            if (
+                time.monotonic() - self._last_post >= MIRROR_HOLD_S
+            ):  # only handles that differ are set
                 self.controls.mirror_params(snapshot.params)
                 self.controls.mirror_pace(snapshot.pace_fps)
             if self.last_pushed is not None:  # e.g. paused: no push will refresh the status
                 self.controls.show_readout(self._readout(self.last_pushed))
         if refresh_clips or snapshot is not None:
             if refresh_clips:
-                self._clips = [(e.video_id, f"{e.name} (sample)" if e.sample else f"{e.name} · {e.video_id[:6]}")
-                               for e in self._library.all_videos()]
-            self.controls.set_clips(self._clips,
-                                    snapshot.video_id if snapshot is not None else None)
+                self._clips = [
+                    (
+                        e.video_id,
+                        f"{e.name} (sample)" if e.sample else f"{e.name} · {e.video_id[:6]}",
+                    )
+                    for e in self._library.all_videos()
+                ]
+            self.controls.set_clips(
+                self._clips, snapshot.video_id if snapshot is not None else None
+            )
 
     # Following a job ------------------------------------------------------------------
 
@@ -367,10 +413,15 @@ class Viewer:
         old = self._runner.get(self._job())
         entry = self._library.get(old.video_id)
         self._cancel_quietly(old.job_id)
-        new = self._runner.submit(entry, make_params(old.params), preset=old.preset,
-                                  init_xywh=tuple(old.init) if old.init else None,
-                                  pace_fps=old.pace_fps, loop=old.loop,
-                                  detections=self._runner.detections_of(old.job_id))
+        new = self._runner.submit(
+            entry,
+            make_params(old.params),
+            preset=old.preset,
+            init_xywh=tuple(old.init) if old.init else None,
+            pace_fps=old.pace_fps,
+            loop=old.loop,
+            detections=self._runner.detections_of(old.job_id),
+        )
         self._started_job = new.job_id
         self.follow(new.job_id)
 

@@ -22,8 +22,9 @@ def decode_window(raw: bytes) -> list[dict[str, Any]]:
     """The messages of one server->client websocket message (array buffers left out)."""
     inner_size = int.from_bytes(raw[0:8], "little")
     compressed_size = int.from_bytes(raw[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(raw[16:16 + compressed_size],
-                                                    max_output_size=inner_size)
+    inner = zstandard.ZstdDecompressor().decompress(
+        raw[16 : 16 + compressed_size], max_output_size=inner_size
+    )
     payload = msgspec.msgpack.decode(inner)
     return list(payload["messages"])
 
@@ -35,13 +36,23 @@ class ViserProtocolClient:
     gui_uuids: GUI label -> uuid, from the GUI creation messages.
     """
 
-    def __init__(self, url: str, *, image_node: str = "/video/frame",
-                 on_message: Callable[[dict[str, Any]], None] | None = None) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        image_node: str = "/video/frame",
+        on_message: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         import viser
         from websockets.sync.client import connect
 
-        self._ws = connect(url, subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
-                           max_size=None, compression=None, open_timeout=10)
+        self._ws = connect(
+            url,
+            subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+            max_size=None,
+            compression=None,
+            open_timeout=10,
+        )
         self._image_node = image_node
         self._on_message = on_message
         self._lock = threading.Lock()
@@ -52,11 +63,23 @@ class ViserProtocolClient:
         self.closed = threading.Event()
         self.message_count = 0
         self.notifications: list[dict[str, Any]] = []  # props of each notification shown
-        self._send({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
-                    "position": (0.0, 0.0, -6.0), "fov": 0.7, "near": 0.01, "far": 100.0,
-                    "image_height": 480, "image_width": 640, "look_at": (0.0, 0.0, 0.0),
-                    "up_direction": (0.0, -1.0, 0.0)})
-        self._thread = threading.Thread(target=self._receive, name="viser-protocol-client", daemon=True)
+        self._send(
+            {
+                "type": "ViewerCameraMessage",
+                "wxyz": (1.0, 0.0, 0.0, 0.0),
+                "position": (0.0, 0.0, -6.0),
+                "fov": 0.7,
+                "near": 0.01,
+                "far": 100.0,
+                "image_height": 480,
+                "image_width": 640,
+                "look_at": (0.0, 0.0, 0.0),
+                "up_direction": (0.0, -1.0, 0.0),
+            }
+        )
+        self._thread = threading.Thread(
+            target=self._receive, name="viser-protocol-client", daemon=True
+        )
         self._thread.start()
 
     def _send(self, message: dict[str, Any]) -> None:
@@ -88,7 +111,11 @@ class ViserProtocolClient:
                     self.image_times.append(now)
             elif kind == "ImageMessage" and message.get("name") == self._image_node:
                 self.image_times.append(now)
-            elif kind.startswith("Gui") and isinstance(message.get("props"), dict) and "uuid" in message:
+            elif (
+                kind.startswith("Gui")
+                and isinstance(message.get("props"), dict)
+                and "uuid" in message
+            ):
                 label = message["props"].get("label")
                 if label:
                     self.gui_uuids[label] = message["uuid"]
@@ -96,7 +123,9 @@ class ViserProtocolClient:
                         self.gui_values[label] = message["props"]["value"]
             elif kind == "GuiUpdateMessage":
                 updates = message.get("updates", {})
-                label = next((k for k, v in self.gui_uuids.items() if v == message.get("uuid")), None)
+                label = next(
+                    (k for k, v in self.gui_uuids.items() if v == message.get("uuid")), None
+                )
                 if label is not None and "value" in updates:
                     self.gui_values[label] = updates["value"]
         if self._on_message is not None:
@@ -113,8 +142,13 @@ class ViserProtocolClient:
 
     def set_value(self, label: str, value: Any) -> None:
         """As if the user moved the control labelled `label` to `value`."""
-        self._send({"type": "GuiUpdateMessage", "uuid": self.wait_for_gui(label),
-                    "updates": {"value": value}})
+        self._send(
+            {
+                "type": "GuiUpdateMessage",
+                "uuid": self.wait_for_gui(label),
+                "updates": {"value": value},
+            }
+        )
 
     def click(self, label: str) -> None:
         self.set_value(label, True)
