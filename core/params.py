@@ -117,7 +117,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "min_visible_px",
         float,
-        "a box whose part inside the frame is narrower or lower than this is reported lost, not tracked (a target leaving the frame; 0 = off)",
+        (
+            "a box whose part inside the frame is narrower or lower than this is reported lost, "
+            "not tracked (a target leaving the frame; 0 = off)"
+        ),
         0,
         200,
         unit="px",
@@ -125,7 +128,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "size_reach_max",
         float,
-        "largest share by which a window may shrink or grow in one frame's hue search (scale_pct * search_factor is clamped to it)",
+        (
+            "largest share by which a window may shrink or grow in one frame's hue search "
+            "(scale_pct * search_factor is clamped to it)"
+        ),
         0,
         0.99,
     ),
@@ -150,7 +156,11 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "fitness",
         str,
-        "fitness of a window: hue histograms (the paper's, optionally centre-surround), or the discriminative model (joint-colour object/surround likelihood, gradient cells, grey template) searched over (cx, cy, scale) with the aspect ratio held",
+        (
+            "fitness of a window: hue histograms (the paper's, optionally centre-surround), or "
+            "the discriminative model (joint-colour object/surround likelihood, gradient cells, "
+            "grey template) searched over (cx, cy, scale) with the aspect ratio held"
+        ),
         choices=("bhattacharyya", "centre_surround", "discriminative"),
     ),
     ParamSpec(
@@ -171,7 +181,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "motion_fitness",
         str,
-        "fitness of tracks born from motion detections (multi-target mode); `fitness` is that of a target given by its box",
+        (
+            "fitness of tracks born from motion detections (multi-target mode); `fitness` is that"
+            " of a target given by its box"
+        ),
         choices=("bhattacharyya", "centre_surround", "discriminative"),
     ),
     ParamSpec(
@@ -184,7 +197,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "likelihood_surround",
         float,
-        "discriminative: side of the surround the colour likelihood is learned against, as a multiple of the target's side",
+        (
+            "discriminative: side of the surround the colour likelihood is learned against, as a "
+            "multiple of the target's side"
+        ),
         1.2,
         6,
     ),
@@ -210,7 +226,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "search_radius",
         float,
-        "discriminative: reach of the search around the predicted centre, as a multiple of the target's size sqrt(w*h)",
+        (
+            "discriminative: reach of the search around the predicted centre, as a multiple of "
+            "the target's size sqrt(w*h)"
+        ),
         0.05,
         10,
     ),
@@ -227,14 +246,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "motion_penalty",
         float,
-        "discriminative: weight of the motion prior d^2/r^2 (d from the predicted centre, r the search radius) in the swarm's posterior",
+        (
+            "discriminative: weight of the motion prior d^2/r^2 (d from the predicted centre, r "
+            "the search radius) in the swarm's posterior"
+        ),
         0,
         20,
     ),
     ParamSpec(
         "motion_penalty_max",
         float,
-        "discriminative: the most a window loses for its motion (a truncated prior: a target that truly turned still wins on appearance)",
+        (
+            "discriminative: the most a window loses for its motion (a truncated prior: a target "
+            "that truly turned still wins on appearance)"
+        ),
         0,
         20,
     ),
@@ -249,7 +274,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "relative_threshold",
         float,
-        "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical one are not passed either",
+        (
+            "candidates whose similarity (1 - 1/F^2) is below this share of the track's typical "
+            "one are not passed either"
+        ),
         0,
         1,
     ),
@@ -257,7 +285,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "occlusion_area",
         float,
-        "a chosen window smaller than this share of the reference area is taken as a partly hidden target: the box keeps its size and predicted motion (0 = off)",
+        (
+            "a chosen window smaller than this share of the reference area is taken as a partly "
+            "hidden target: the box keeps its size and predicted motion (0 = off)"
+        ),
         0,
         1,
     ),
@@ -284,7 +315,11 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "update_threshold",
         float,
-        "discriminative: a frame whose match is below this share of the track's typical one updates neither the model nor the typical match (a partly hidden target, or a look-alike)",
+        (
+            "discriminative: a frame whose match is below this share of the track's typical one "
+            "updates neither the model nor the typical match (a partly hidden target, or a "
+            "look-alike)"
+        ),
         0,
         1.5,
     ),
@@ -314,14 +349,21 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "object_likelihood",
         float,
-        "discriminative: a pixel whose colour likelihood is above this counts as object when measuring how much of a target a box shows",
+        (
+            "discriminative: a pixel whose colour likelihood is above this counts as object when "
+            "measuring how much of a target a box shows"
+        ),
         0.5,
         1,
     ),
     ParamSpec(
         "hidden_share",
         float,
-        "discriminative, a boxed target: with no candidate, a predicted box that still shows this share of the track's typical object pixels is the target partly hidden: the box keeps its predicted motion and stays tracked (0 = never)",
+        (
+            "discriminative, a boxed target: with no candidate, a predicted box that still shows "
+            "this share of the track's typical object pixels is the target partly hidden: the box"
+            " keeps its predicted motion and stays tracked (0 = never)"
+        ),
         0,
         1,
     ),
@@ -335,14 +377,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "hidden_recent_frames",
         int,
-        "discriminative: a track is taken as partly hidden only within this many frames of its last confident match",
+        (
+            "discriminative: a track is taken as partly hidden only within this many frames of "
+            "its last confident match"
+        ),
         0,
         10000,
     ),
     ParamSpec(
         "lost_seeds",
         int,
-        "discriminative: while lost, this many particles start at the grey template's best matches in the widened search (a re-detection)",
+        (
+            "discriminative: while lost, this many particles start at the grey template's best "
+            "matches in the widened search (a re-detection)"
+        ),
         0,
         500,
     ),
@@ -353,7 +401,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "detector",
         str,
-        "background model: the paper's running average, OpenCV's MOG2, or OpenCV's KNN (Zivkovic 2006; its shadow label counts as background)",
+        (
+            "background model: the paper's running average, OpenCV's MOG2, or OpenCV's KNN "
+            "(Zivkovic 2006; its shadow label counts as background)"
+        ),
         choices=("running_average", "mog2", "knn"),
     ),
     ParamSpec(
@@ -384,13 +435,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "bg_init",
         str,
-        "how those frames build it: their running mean (the paper), or their per-pixel median, so an object present from frame 1 that moves during them is not baked in",
+        (
+            "how those frames build it: their running mean (the paper), or their per-pixel "
+            "median, so an object present from frame 1 that moves during them is not baked in"
+        ),
         choices=("average", "median"),
     ),
     ParamSpec(
         "ghost_frames",
         int,
-        "a foreground blob that shows no frame-to-frame change this long is background uncovered (a ghost) or a stopped object, and is masked out until the model learns it (0 = never)",
+        (
+            "a foreground blob that shows no frame-to-frame change this long is background "
+            "uncovered (a ghost) or a stopped object, and is masked out until the model learns it"
+            " (0 = never)"
+        ),
         0,
         100000,
         unit="frames",
@@ -398,14 +456,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "ghost_change_share",
         float,
-        "share of a blob's pixels that must have changed over the last two frames for it to count as moving, not still",
+        (
+            "share of a blob's pixels that must have changed over the last two frames for it to "
+            "count as moving, not still"
+        ),
         0,
         1,
     ),
     ParamSpec(
         "shadow_removal",
         bool,
-        "remove moving cast shadows: Cucchiara's HSV test (PAMI 2003) paired with a gradient-texture test, so a dark textured object is kept",
+        (
+            "remove moving cast shadows: Cucchiara's HSV test (PAMI 2003) paired with a "
+            "gradient-texture test, so a dark textured object is kept"
+        ),
     ),
     ParamSpec("shadow_alpha", float, "shadow: lowest V/V_bg (how dark a shadow may be)", 0, 1),
     ParamSpec("shadow_beta", float, "shadow: highest V/V_bg (how faint a shadow may be)", 0, 1),
@@ -423,14 +487,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "shadow_texture",
         float,
-        "shadow: smallest normalised correlation of frame and background gradients in the window (a shadow keeps the background's texture)",
+        (
+            "shadow: smallest normalised correlation of frame and background gradients in the "
+            "window (a shadow keeps the background's texture)"
+        ),
         -1,
         1,
     ),
     ParamSpec(
         "shadow_flat_grad",
         float,
-        "shadow: RMS gradient below which frame and background windows are both flat, so texture cannot contradict the shadow",
+        (
+            "shadow: RMS gradient below which frame and background windows are both flat, so "
+            "texture cannot contradict the shadow"
+        ),
         0,
         1000,
         unit="levels/px",
@@ -463,7 +533,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "births",
         str,
-        "what starts tracks in multi-target mode: moving blobs, an object detector (OpenCV's HOG people detector, or the boxes of a detections file), or both",
+        (
+            "what starts tracks in multi-target mode: moving blobs, an object detector (OpenCV's "
+            "HOG people detector, or the boxes of a detections file), or both"
+        ),
         choices=("motion", "detector", "both"),
     ),
     ParamSpec(
@@ -472,7 +545,10 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "detector_upscale",
         float,
-        "births from the HOG people detector: frame scale before detection (its window finds people about 100 px tall and taller)",
+        (
+            "births from the HOG people detector: frame scale before detection (its window finds "
+            "people about 100 px tall and taller)"
+        ),
         0.5,
         4,
     ),
@@ -486,21 +562,30 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "detector_box_width",
         float,
-        "births from the HOG people detector: share of the detector window's width kept as the person's box, centred (its window pads the person)",
+        (
+            "births from the HOG people detector: share of the detector window's width kept as "
+            "the person's box, centred (its window pads the person)"
+        ),
         0.1,
         1,
     ),
     ParamSpec(
         "detector_box_height",
         float,
-        "births from the HOG people detector: share of the detector window's height kept as the person's box, centred",
+        (
+            "births from the HOG people detector: share of the detector window's height kept as "
+            "the person's box, centred"
+        ),
         0.1,
         1,
     ),
     ParamSpec(
         "detector_max_misses",
         int,
-        "a track born from detections ends after this many detector runs in a row without a matching detection (0 = never)",
+        (
+            "a track born from detections ends after this many detector runs in a row without a "
+            "matching detection (0 = never)"
+        ),
         0,
         1000,
     ),
@@ -521,14 +606,20 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "birth_link_iou",
         float,
-        "a motion detection overlapping a not yet confirmed birth of the previous frame this much (IoU) continues it",
+        (
+            "a motion detection overlapping a not yet confirmed birth of the previous frame this "
+            "much (IoU) continues it"
+        ),
         0.01,
         1,
     ),
     ParamSpec(
         "birth_frames",
         int,
-        "frames a detection must persist before it starts a track (detector runs, for detector births)",
+        (
+            "frames a detection must persist before it starts a track (detector runs, for "
+            "detector births)"
+        ),
         1,
         100,
     ),
@@ -543,28 +634,40 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "birth_size_change",
         float,
-        "largest size change of a new detection between frames while it is confirmed (fragments of a half-detected object flicker)",
+        (
+            "largest size change of a new detection between frames while it is confirmed "
+            "(fragments of a half-detected object flicker)"
+        ),
         0,
         10,
     ),
     ParamSpec(
         "birth_change_share",
         float,
-        "share of a new detection's pixels that must have changed over the last two frames (the uncovered background does not change)",
+        (
+            "share of a new detection's pixels that must have changed over the last two frames "
+            "(the uncovered background does not change)"
+        ),
         0,
         1,
     ),
     ParamSpec(
         "birth_max_similarity",
         float,
-        "a detection whose colours match its surroundings this well (BC) is background uncovered, not an object (1 = no check)",
+        (
+            "a detection whose colours match its surroundings this well (BC) is background "
+            "uncovered, not an object (1 = no check)"
+        ),
         0,
         1,
     ),
     ParamSpec(
         "reacquire_similarity",
         float,
-        "a new detection this similar (BC) to a lost track's model re-acquires that track instead of starting one (above 1 = never)",
+        (
+            "a new detection this similar (BC) to a lost track's model re-acquires that track "
+            "instead of starting one (above 1 = never)"
+        ),
         0,
         1.01,
     ),
@@ -579,28 +682,40 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "distinct_share",
         float,
-        "a new track keeps only moving pixels whose colour bin is rarer than this around the detection, so uncovered background (ghosts) is cut off (0 = keep all)",
+        (
+            "a new track keeps only moving pixels whose colour bin is rarer than this around the "
+            "detection, so uncovered background (ghosts) is cut off (0 = keep all)"
+        ),
         0,
         1,
     ),
     ParamSpec(
         "settle_frames",
         int,
-        "for this many frames after its birth a track adopts a larger detection around it (a fuller view of the object) with a new model",
+        (
+            "for this many frames after its birth a track adopts a larger detection around it (a "
+            "fuller view of the object) with a new model"
+        ),
         0,
         1000,
     ),
     ParamSpec(
         "settle_area_factor",
         float,
-        "a detection around a young track is adopted only when its distinct part is more than this many times the track's area",
+        (
+            "a detection around a young track is adopted only when its distinct part is more than"
+            " this many times the track's area"
+        ),
         1,
         10,
     ),
     ParamSpec(
         "max_still_frames",
         int,
-        "a detected track whose window shows no motion this long ends: it is background (0 = never)",
+        (
+            "a detected track whose window shows no motion this long ends: it is background (0 = "
+            "never)"
+        ),
         0,
         100000,
     ),

@@ -150,7 +150,10 @@ def track_frames(
         ) from error
     done = len(builder.frames)
     if reason is None and info.frames and start_frame + done < info.frames:
-        reason = f"the video ended after {start_frame + done} of {info.frames} frames (truncated or corrupt)"
+        reason = (
+            f"the video ended after {start_frame + done} of {info.frames} frames (truncated or "
+            f"corrupt)"
+        )
     if done == 0 and reason is None:
         raise VideoError(f"{info.name}: no frame could be decoded")
     return builder.document(complete=reason is None, stopped_reason=reason)

@@ -61,7 +61,10 @@ def _bind(host: str, port: int) -> socket.socket:
 
 def _port_problem(host: str, port: int, what: str, flag: str, error: OSError) -> str:
     if error.errno == errno.EADDRINUSE:
-        return f"{what} port {port} on {host} is already in use; stop the other server or choose another with {flag}"
+        return (
+            f"{what} port {port} on {host} is already in use; stop the other server or choose "
+            f"another with {flag}"
+        )
     if error.errno == errno.EACCES:
         return (
             f"{what} port {port} on {host} needs privileges; choose a port above 1023 with {flag}"

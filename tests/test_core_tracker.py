@@ -191,7 +191,10 @@ def test_parameters_are_validated_with_their_range() -> None:
 
 
 def test_core_imports_no_web_code() -> None:
-    code = "import sys, core, core.evaluation; bad = [m for m in ('fastapi', 'pydantic', 'viser', 'uvicorn', 'server') if m in sys.modules]; print(bad)"
+    code = (
+        "import sys, core, core.evaluation; bad = [m for m in ('fastapi', 'pydantic', 'viser', "
+        "'uvicorn', 'server') if m in sys.modules]; print(bad)"
+    )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout

@@ -177,7 +177,8 @@ def peer_availability() -> dict[str, str | None]:
             None
             if _opencv_factory(name) is not None
             else (
-                f"{name}: not in this OpenCV build ({cv2.__version__}); it needs opencv-contrib-python-headless"
+                f"{name}: not in this OpenCV build ({cv2.__version__}); it needs "
+                f"opencv-contrib-python-headless"
             )
         )
     return out

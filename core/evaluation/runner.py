@@ -406,7 +406,10 @@ def evaluate(
         )
     if options.motion_max_frames:
         notes.append(
-            f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI were scored"
+            (
+                f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI "
+                f"were scored"
+            )
         )
 
     jobs = 0
