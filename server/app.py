@@ -67,7 +67,7 @@ def _start_viewer(settings: Settings, runner: JobRunner, library: Library) -> An
     """The viser viewer (server/viewer, built separately): `start_viewer(settings, runner,
     library)` returns a handle with `stop()` and `port`. A missing viewer is not fatal."""
     try:
-        from .viewer import start_viewer  # type: ignore[attr-defined]
+        from .viewer import start_viewer
     except ImportError as error:
         log.warning("viewer not available: %s", error)
         return None

@@ -270,7 +270,7 @@ class DaskExecutor:
                 run_dask_task, spec, key=f"psotrack-job-{spec.job_id}", pure=False
             )
             try:
-                return future.result()  # type: ignore[no-any-return]
+                return future.result()
             except KilledWorker as error:
                 raise JobFailed(
                     f"worker lost: every worker that ran this job died "

@@ -49,8 +49,8 @@ class ParamsCatalog(BaseModel):
         params = [
             ParamInfo(
                 name=spec.name,
-                type=spec.kind.__name__,
-                description=spec.description,  # type: ignore[arg-type]
+                type=spec.kind.__name__,  # type: ignore[arg-type]
+                description=spec.description,
                 unit=spec.unit,
                 minimum=spec.minimum,
                 maximum=spec.maximum,
@@ -189,8 +189,8 @@ class JobPublic(BaseModel):
     def of(cls, job: JobSnapshot) -> JobPublic:
         return cls(
             job_id=job.job_id,
-            status=job.status,
-            progress=round(job.progress, 4),  # type: ignore[arg-type]
+            status=job.status,  # type: ignore[arg-type]
+            progress=round(job.progress, 4),
             frames_done=job.frames_done,
             frames_total=job.frames_total,
             fps=job.fps,
