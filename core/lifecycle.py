@@ -339,6 +339,24 @@ def still_frames_after(foreground_mask: np.ndarray, track: TrackLike, params: Tr
     return 0 if moving else track.still_frames + 1
 
 
+def unchanged_frames_after(
+    changed_mask: np.ndarray, track: TrackLike, frame_index: int, params: TrackerParams
+) -> int:
+    """A young motion-born track's count of frames in a row whose window shows no
+    frame-to-frame change (`birth_change_share`); 0 for detector-born tracks and once the
+    track is older than `ghost_check_frames`. A moving object changes at its edges every few
+    frames, however slow; background uncovered by an object that was there from the first
+    frame (a ghost of the background model) never does."""
+    if (
+        track.from_detector
+        or not track.tracked  # a lost track's window shows whatever hides the target
+        or frame_index - track.first_frame > params.ghost_check_frames
+    ):
+        return 0
+    unchanged = share_set(changed_mask, track.box_xywh()) < params.birth_change_share
+    return track.unchanged_frames + 1 if unchanged else 0
+
+
 def outside_frame(centre: np.ndarray, frame_wh: tuple[int, int], border_px: float) -> bool:
     """Whether a centre (2,) is more than `border_px` outside a width x height frame."""
     cx, cy = centre
@@ -352,7 +370,7 @@ def tracks_to_end(
     tracks: Sequence[TrackLike], params: TrackerParams, frame_wh: tuple[int, int]
 ) -> tuple[int, ...]:
     """Ids (sorted) of the tracks that end this frame: lost too long, lost outside the frame,
-    still too long (motion-born), missed by the detector too often (detector-born), or the
+    still too long or a ghost (motion-born), missed by the detector too often (detector-born), or the
     younger of two tracked ones overlapping more than `duplicate_iou`."""
     p = params
     ended: set[int] = set()
@@ -365,6 +383,7 @@ def tracks_to_end(
                 and not track.from_detector
                 and track.still_frames > p.max_still_frames
             )
+            or (p.ghost_track_frames and track.unchanged_frames >= p.ghost_track_frames)
             or (
                 p.detector_max_misses
                 and track.from_detector

@@ -1212,10 +1212,8 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[3] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
         raise ValueError(
-            (
-                f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} "
-                f"{frames.shape}"
-            )
+            f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} "
+            f"{frames.shape}"
         )
     if not 0 < fps <= 1000:
         raise ValueError(f"fps must be in (0, 1000], got {fps}")

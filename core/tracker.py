@@ -35,6 +35,7 @@ from .lifecycle import (
     settlement,
     still_frames_after,
     tracks_to_end,
+    unchanged_frames_after,
 )
 from .motion import MotionDetector
 from .params import TrackerParams
@@ -69,6 +70,7 @@ class _Track:
     fitness: float = 0.0
     typical_fitness: float = 0.0
     still_frames: int = 0
+    unchanged_frames: int = 0  # young, motion-born: frames in a row without change
     tracked: bool = True
     target_model: TargetModel | None = None  # the discriminative fitness's model
     from_detector: bool = False  # born from an object detector: standing still is no reason to end
@@ -243,11 +245,14 @@ class Tracker:
             )
 
     def _count_still(self, detections: Detections) -> None:
-        mask = detections.foreground_mask
-        if mask is None or self.params.max_still_frames == 0:
-            return
+        mask, changed = detections.foreground_mask, detections.changed_mask
         for track in self.tracks:
-            track.still_frames = still_frames_after(mask, track, self.params)
+            if mask is not None and self.params.max_still_frames:
+                track.still_frames = still_frames_after(mask, track, self.params)
+            if changed is not None and self.params.ghost_track_frames:
+                track.unchanged_frames = unchanged_frames_after(
+                    changed, track, self.frame_index, self.params
+                )
 
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""

@@ -106,6 +106,7 @@ class TrackLike(Protocol):
     fitness: float
     typical_fitness: float
     still_frames: int
+    unchanged_frames: int
     tracked: bool
     from_detector: bool
     detector_misses: int

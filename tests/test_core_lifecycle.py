@@ -1,8 +1,15 @@
 """Track lifecycle from injected detections (births='detector'): exact counts, as norfair's tests."""
 
+from types import SimpleNamespace
+
 import numpy as np
 
-from core.lifecycle import assign_detections, confirm_births
+from core.lifecycle import (
+    assign_detections,
+    confirm_births,
+    tracks_to_end,
+    unchanged_frames_after,
+)
 from core.params import make_params
 from core.tracker import Tracker
 from core.types import Detections
@@ -94,3 +101,53 @@ def test_motion_births_are_unchanged_by_the_detector_parameters() -> None:
     tracker = Tracker(params, frame_size=SIZE)
     tracker.update(_person())
     assert tracker._object_detections(_person()) is None
+
+
+def _motion_track(first_frame: int = 0, **fields: object) -> SimpleNamespace:
+    box = np.array([40.0, 30, 20, 20])
+    base = dict(
+        track_id=1,
+        centre=box[:2] + box[2:] / 2,
+        size=box[2:].copy(),
+        first_frame=first_frame,
+        lost_frames=0,
+        still_frames=0,
+        unchanged_frames=0,
+        tracked=True,
+        from_detector=False,
+        detector_misses=0,
+        box_xywh=lambda: box,
+    )
+    return SimpleNamespace(**{**base, **fields})
+
+
+def test_a_young_motion_track_on_unchanging_background_ends_after_exactly_ghost_track_frames():
+    params = make_params({"ghost_track_frames": 4, "ghost_check_frames": 30})
+    still = np.zeros((SIZE[1], SIZE[0]), np.uint8)  # nothing changed between the last frames
+    track = _motion_track()
+    ended_at = None
+    for frame in range(1, 10):
+        track.unchanged_frames = unchanged_frames_after(still, track, frame, params)
+        if tracks_to_end([track], params, SIZE):
+            ended_at = frame
+            break
+    assert ended_at == 4
+
+
+def test_a_slow_mover_changing_every_other_frame_or_an_older_or_detected_track_is_no_ghost():
+    params = make_params({"ghost_track_frames": 4, "ghost_check_frames": 30})
+    still = np.zeros((SIZE[1], SIZE[0]), np.uint8)
+    edge = still.copy()
+    edge[30:50, 58:60] = 255  # its leading edge: 10 % of the 20x20 window
+    slow = _motion_track()
+    for frame in range(1, 30):
+        slow.unchanged_frames = unchanged_frames_after(
+            edge if frame % 2 else still, slow, frame, params
+        )
+        assert not tracks_to_end([slow], params, SIZE)
+    for track, frame in (
+        (_motion_track(first_frame=0), 31),  # older than ghost_check_frames: may have stopped
+        (_motion_track(from_detector=True), 5),  # people who stand still are the detector's
+        (_motion_track(tracked=False), 5),  # a lost track's window shows what hides it
+    ):
+        assert unchanged_frames_after(still, track, frame, params) == 0

@@ -406,10 +406,8 @@ def evaluate(
         )
     if options.motion_max_frames:
         notes.append(
-            (
-                f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI "
-                f"were scored"
-            )
+            f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI "
+            f"were scored"
         )
 
     jobs = 0
