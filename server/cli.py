@@ -79,6 +79,25 @@ def build_parser() -> argparse.ArgumentParser:
         "births parameter says; not with --init",
     )
     track.add_argument("--quiet", action="store_true", help="no progress bar")
+    video = track.add_argument_group("annotated video (--video)")
+    video.add_argument(
+        "--video",
+        dest="video_out",
+        metavar="OUT.mp4",
+        help="write the clip with the results drawn on it: H.264 MP4 at the clip's frame rate",
+    )
+    video.add_argument(
+        "--trails",
+        type=int,
+        default=40,
+        metavar="FRAMES",
+        help="frames of each track's path to draw (0: no trails; default 40)",
+    )
+    video.add_argument("--no-ids", action="store_true", help="no id labels on the boxes")
+    video.add_argument("--no-lost", action="store_true", help="do not draw lost tracks (dashed)")
+    video.add_argument(
+        "--swarm", action="store_true", help="draw every particle's window, faint (the PSO search)"
+    )
     _add_param_options(track)
 
     params = sub.add_parser("params", help="list every parameter with its range and preset values")

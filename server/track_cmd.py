@@ -19,6 +19,7 @@ from core import (
     FrameUpdate,
     ParamError,
     VideoError,
+    VideoInfo,
     make_params,
     open_frames,
     parse_assignment,
@@ -27,6 +28,7 @@ from core import (
     results_to_mot,
     track_frames,
 )
+from core.annotate import AnnotateOptions
 
 EXIT_USAGE = 2
 
@@ -98,6 +100,11 @@ def run_track(args: argparse.Namespace) -> int:
             "--set births=detector (or both); this run has births=motion"
         )
 
+    try:
+        video_options = _video_options(args)
+    except ValueError as error:
+        return _fail(str(error))
+
     from tqdm import tqdm
 
     bar = tqdm(
@@ -109,21 +116,34 @@ def run_track(args: argparse.Namespace) -> int:
         leave=False,
     )
 
-    def on_frame(update: FrameUpdate, _frame: Any) -> None:
+    annotated: AnnotatedVideoOut | None = None
+    if video_options is not None:
+        try:
+            annotated = AnnotatedVideoOut(args.video_out, video_options, info)
+        except (OSError, ValueError) as error:
+            return _fail(f"--video {args.video_out}: cannot write it ({error})")
+
+    def on_frame(update: FrameUpdate, frame: Any) -> None:
+        if annotated is not None:
+            annotated.add(update, frame)
         bar.update(1)
 
     started = time.perf_counter()
     try:
         doc = track_frames(source, params, init_xywh=init, on_frame=on_frame, detections=detections)
     except VideoError as error:
-        bar.close()
         return _fail(str(error))
-    bar.close()
+    finally:
+        bar.close()
+        if annotated is not None:
+            annotated.close()
     seconds = time.perf_counter() - started
     if args.json_out:
         Path(args.json_out).write_text(json.dumps(doc))
     if args.mot_out:
         Path(args.mot_out).write_text(results_to_mot(doc))
+    if annotated is not None:
+        print(f"{args.video_out}: {annotated.frames} frames at {info.fps:g} fps (H.264 MP4)")
     frames = doc["frames_done"]
     fps = frames / seconds if seconds > 0 else 0.0
     note = "" if doc["complete"] else f" (incomplete: {doc.get('stopped_reason')})"
@@ -133,6 +153,44 @@ def run_track(args: argparse.Namespace) -> int:
         f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}"
     )
     return 0
+
+
+def _video_options(args: argparse.Namespace) -> AnnotateOptions | None:
+    """The --video drawing options, or None without --video; ValueError for a bad one."""
+    if not args.video_out:
+        return None
+    if Path(args.video_out).suffix.lower() != ".mp4":
+        raise ValueError(
+            f"--video writes an MP4 file: give a name ending in .mp4, not {args.video_out!r}"
+        )
+    try:
+        return AnnotateOptions(
+            trail_frames=args.trails, ids=not args.no_ids, lost=not args.no_lost, swarm=args.swarm
+        )
+    except ValueError as error:
+        raise ValueError(f"--trails: {error}") from None
+
+
+class AnnotatedVideoOut:
+    """Draws each tracked frame as it comes (with its live swarm traces) and encodes it."""
+
+    def __init__(self, path: str, options: AnnotateOptions, info: VideoInfo) -> None:
+        from core.annotate import Annotator
+        from core.video_out import H264Writer
+
+        self._annotator = Annotator(options, (info.width, info.height))
+        self._writer = H264Writer(path, info.width, info.height, info.fps)
+
+    @property
+    def frames(self) -> int:
+        return self._writer.frames
+
+    def add(self, update: FrameUpdate, frame: Any) -> None:
+        tracks = [t.to_dict() for t in update.tracks]
+        self._writer.write(self._annotator.draw(frame, update.index, tracks, update.swarms))
+
+    def close(self) -> None:
+        self._writer.close()
 
 
 def run_params(args: argparse.Namespace) -> int:
