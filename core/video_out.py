@@ -63,7 +63,9 @@ class H264Writer:
             raise ValueError(f"frame size must be positive, got {width}x{height}")
         self.width, self.height = width, height
         self.frames = 0
-        self._container = av.open(str(path), "w", format="mp4", options={"movflags": "+faststart"})
+        self._container: Any = av.open(
+            str(path), "w", format="mp4", options={"movflags": "+faststart"}
+        )
         try:
             stream = self._container.add_stream("libx264", rate=frame_rate(fps))
             stream.width, stream.height = width + width % 2, height + height % 2
