@@ -102,27 +102,28 @@ def draw_box(
     *,
     dashed: bool = False,
 ) -> None:
-    """Outline a box in place: a `width_px` line centred on the box's edge pixels; dashed
-    with dashes of 3 line widths and gaps of 2."""
+    """Outline a box in place: a `width_px` line centred on the box's edge pixels; dashed:
+    dashes of 3 line widths and gaps of 2."""
     x0, y0, x1, y1 = _corners(box_xywh)
     if not dashed:
         cv2.rectangle(image, (x0, y0), (x1, y1), colour, width_px, cv2.LINE_8)
         return
+    # Dashes as filled rectangles across the edge (a thick cv2.line has round caps that
+    # would close the gaps).
+    lo, hi = -(width_px // 2), width_px - 1 - width_px // 2
     dash, gap = 3 * width_px, 2 * width_px
-    for (ax, ay), (bx, by) in (
-        ((x0, y0), (x1, y0)),
-        ((x1, y0), (x1, y1)),
-        ((x1, y1), (x0, y1)),
-        ((x0, y1), (x0, y0)),
+    for horizontal, at, start, stop in (
+        (True, y0, x0 + lo, x1 + hi),
+        (True, y1, x0 + lo, x1 + hi),
+        (False, x0, y0 + lo, y1 + hi),
+        (False, x1, y0 + lo, y1 + hi),
     ):
-        length = max(abs(bx - ax), abs(by - ay))
-        if length == 0:
-            continue
-        for start in range(0, length, dash + gap):
-            end = min(length, start + dash)
-            p = (ax + (bx - ax) * start // length, ay + (by - ay) * start // length)
-            q = (ax + (bx - ax) * end // length, ay + (by - ay) * end // length)
-            cv2.line(image, p, q, colour, width_px, cv2.LINE_8)
+        for a in range(start, stop + 1, dash + gap):
+            b = min(stop, a + dash - 1)
+            corner_a, corner_b = (
+                ((a, at + lo), (b, at + hi)) if horizontal else ((at + lo, a), (at + hi, b))
+            )
+            cv2.rectangle(image, corner_a, corner_b, colour, cv2.FILLED)
 
 
 def draw_label(

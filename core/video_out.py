@@ -33,7 +33,7 @@ OnProgress = Callable[[int, int], None]
 
 
 def frame_rate(fps: float) -> Fraction:
-    """The clip's rate as the rational MP4 needs (29.97 -> 30000/1001)."""
+    """The clip's rate as the rational MP4 needs (29.97002997 -> 30000/1001, 25.0 -> 25)."""
     if not fps > 0:
         raise ValueError(f"fps must be > 0, got {fps}")
     return Fraction(fps).limit_denominator(1001)
