@@ -63,6 +63,7 @@ class H264Writer:
             raise ValueError(f"frame size must be positive, got {width}x{height}")
         self.width, self.height = width, height
         self.frames = 0
+        Path(path).open("wb").close()  # FFmpeg opens the file only at the first frame: fail now
         self._container: Any = av.open(
             str(path), "w", format="mp4", options={"movflags": "+faststart"}
         )

@@ -28,7 +28,7 @@ from core import (
     results_to_mot,
     track_frames,
 )
-from core.annotate import AnnotateOptions
+from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
 
 EXIT_USAGE = 2
 
@@ -123,20 +123,37 @@ def run_track(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as error:
             return _fail(f"--video {args.video_out}: cannot write it ({error})")
 
+    video_failed: list[str] = []  # why the annotated video could not be written
+
     def on_frame(update: FrameUpdate, frame: Any) -> None:
-        if annotated is not None:
-            annotated.add(update, frame)
+        if annotated is not None and not video_failed:
+            try:
+                annotated.add(update, frame)
+            except Exception as error:  # the encoder or the disk: stop, and say so below
+                video_failed.append(str(error) or type(error).__name__)
         bar.update(1)
 
     started = time.perf_counter()
     try:
-        doc = track_frames(source, params, init_xywh=init, on_frame=on_frame, detections=detections)
+        doc = track_frames(
+            source,
+            params,
+            init_xywh=init,
+            on_frame=on_frame,
+            detections=detections,
+            should_stop=lambda: bool(video_failed),
+        )
     except VideoError as error:
         return _fail(str(error))
     finally:
         bar.close()
         if annotated is not None:
-            annotated.close()
+            try:
+                annotated.close()
+            except Exception as error:
+                video_failed.append(str(error) or type(error).__name__)
+    if video_failed:
+        return _fail(f"--video {args.video_out}: cannot write it ({video_failed[0]})")
     seconds = time.perf_counter() - started
     if args.json_out:
         Path(args.json_out).write_text(json.dumps(doc))
@@ -163,12 +180,11 @@ def _video_options(args: argparse.Namespace) -> AnnotateOptions | None:
         raise ValueError(
             f"--video writes an MP4 file: give a name ending in .mp4, not {args.video_out!r}"
         )
-    try:
-        return AnnotateOptions(
-            trail_frames=args.trails, ids=not args.no_ids, lost=not args.no_lost, swarm=args.swarm
-        )
-    except ValueError as error:
-        raise ValueError(f"--trails: {error}") from None
+    if not 0 <= args.trails <= MAX_TRAIL_FRAMES:
+        raise ValueError(f"--trails must be in [0, {MAX_TRAIL_FRAMES}] frames, got {args.trails}")
+    return AnnotateOptions(
+        trail_frames=args.trails, ids=not args.no_ids, lost=not args.no_lost, swarm=args.swarm
+    )
 
 
 class AnnotatedVideoOut:

@@ -303,7 +303,17 @@ def test_writer_keeps_a_fractional_rate_and_pads_odd_sizes(tmp_path: Path) -> No
         writer.write(np.zeros((10, 10, 3), np.uint8))
 
 
-def test_cli_refuses_a_video_name_that_is_not_mp4(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--video", "{tmp}/o.avi"], "ending in .mp4"),
+        (["--video", "{tmp}/missing/o.mp4"], "cannot write it"),
+        (["--video", "{tmp}/o.mp4", "--trails", "-3"], "--trails must be in [0, 1000]"),
+    ],
+)
+def test_cli_refuses_bad_video_options_with_exit_2(
+    tmp_path: Path, extra: list[str], message: str
+) -> None:
     result = subprocess.run(
         [
             sys.executable,
@@ -311,15 +321,16 @@ def test_cli_refuses_a_video_name_that_is_not_mp4(tmp_path: Path) -> None:
             "server.cli",
             "track",
             str(CLIP),
-            "--video",
-            str(tmp_path / "o.avi"),
+            *[a.format(tmp=tmp_path) for a in extra],
+            "--quiet",
         ],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=60,
     )
-    assert result.returncode == 2 and "ending in .mp4" in result.stderr
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
     assert not (tmp_path / "o.avi").exists()
 
 
