@@ -3,6 +3,7 @@
 Each row takes one departure of `default` back out (or changes one design choice) and
 reports the mean success AUC over seeds on every sequence, so each parameter's effect is
 measured where it is used: on top of everything else, not alone on the paper preset.
+ms/frame is the median over the sequences of each one's fastest seed.
 Runs the **dev** split unless told otherwise (tune on dev, never on report):
 
     python benchmarks/ablation_single.py                       # dev sequences of ../shared/data
@@ -22,10 +23,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from core.evaluation.clips import load_frames, single_clip  # noqa: E402
 from core.evaluation.datasets import find_sequences  # noqa: E402
-from core.evaluation.metrics import score_single  # noqa: E402
-from core.evaluation.runner import parse_tracker, run_single  # noqa: E402
 from core.evaluation.splits import sequence_split  # noqa: E402
+from core.evaluation.studies import seeded_single  # noqa: E402
+from core.params import make_params  # noqa: E402
 
 # Row label -> parameter changes on `default`. Each is one departure taken back out.
 ROWS: dict[str, dict[str, object]] = {
@@ -44,11 +46,6 @@ ROWS: dict[str, dict[str, object]] = {
     "search radius 0.5x size": {"search_radius": 0.5},
     "search radius 2x size": {"search_radius": 2.0},
 }
-
-
-def spec_name(changes: dict[str, object], seed: int) -> str:
-    """The `psotrack eval` tracker name of `default` with these changes and this seed."""
-    return "+".join(["psotrack:default", *(f"{k}={v}" for k, v in changes.items()), f"seed={seed}"])
 
 
 def main() -> None:
@@ -83,32 +80,22 @@ def main() -> None:
     for seq in find_sequences(args.data):
         if seq.kind != "single" or (args.split != "all" and sequence_split(seq.path) != args.split):
             continue
-        first = seq.first_box()
-        if first is None:
-            continue
-        frames = [f for f in seq.open_frames()][: seq.frame_count]
-        gt = np.array(
-            [fr.scored().boxes_xywh[0] if len(fr.scored()) else [np.nan] * 4 for fr in seq.truth]
-        )
-        valid = np.isfinite(gt).all(axis=1)
-        clips.append((seq.name, frames, first, np.nan_to_num(gt), valid))
+        clip = single_clip(seq, load_frames(seq))
+        if clip is not None:
+            clips.append(clip)
     if not clips:
         sys.exit(f"no single-target {args.split} sequences under {args.data}")
-    names = [c[0] for c in clips]
+    seeds = list(range(args.seeds))
     print(f"split {args.split}, seeds 0-{args.seeds - 1}, mean success AUC")
-    print("| change from default | " + " | ".join(names) + " | mean | ms/frame |")
-    print("|---" * (len(names) + 3) + "|")
+    print("| change from default | " + " | ".join(c.name for c in clips) + " | mean | ms/frame |")
+    print("|---" * (len(clips) + 3) + "|")
     for label, changes in rows.items():
-        aucs, times = [], []
-        for _, frames, (start, box), gt, valid in clips:
-            per_seed = []
-            for seed in range(args.seeds):
-                run = run_single(parse_tracker(spec_name(changes, seed)), frames, start, box)
-                per_seed.append(score_single(run.single, gt, valid).success_auc)
-                times.append(run.ms_per_frame)
-            aucs.append(float(np.mean(per_seed)))
+        params = make_params(changes, preset="default")
+        results = [seeded_single(params, seeds, clip) for clip in clips]
+        aucs = [r.success_auc for r in results]
         cells = " | ".join(f"{a:.3f}" for a in aucs)
-        print(f"| {label} | {cells} | {np.mean(aucs):.3f} | {np.median(times):.1f} |", flush=True)
+        ms = np.median([r.ms_per_frame for r in results])
+        print(f"| {label} | {cells} | {np.mean(aucs):.3f} | {ms:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Write every generated setting's clip as a MOTChallenge folder, for the evaluator.
 
     python benchmarks/bench_generated.py --split all --seeds 0 1 --out /tmp/generated
-    python -m core.evaluation.cli /tmp/generated/held_out --trackers psotrack:default,csrt --quick
+    python -m server.cli eval /tmp/generated/held_out --trackers psotrack:default,csrt --quick
 
 Layout: <out>/<split>/<setting>_s<seed>/{video.mp4, gt/gt.txt, seqinfo.ini}, as
 samples/generate.py writes the samples. The render seed is the setting's seed, so a

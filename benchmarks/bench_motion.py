@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from core.evaluation.datasets import load_sequence  # noqa: E402
-from core.evaluation.runner import parse_tracker, score_masks  # noqa: E402
+from core.evaluation.runs import score_masks  # noqa: E402
+from core.evaluation.trackers import parse_tracker  # noqa: E402
 from core.motion import MotionDetector  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"

@@ -9,6 +9,6 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-/tmp/eval_out}
 data=${PSOTRACK_DATA:-$here/../shared/data}
 cd "$here"
-exec python -m core.evaluation.cli "$data" samples \
+exec python -m server.cli eval "$data" samples \
     --trackers psotrack:default,psotrack:paper,psotrack:default+births=detector+detector_every=1,psotrack:default+births=detector+detector_every=5,camshift,meanshift,mil,kcf,csrt,mosse,iou-linker,hog-linker,knn,mog2 \
     --quick --out "$out"

@@ -24,11 +24,10 @@ from typing import Any
 from core.params import ParamError, make_params, parse_assignment
 
 from .executor import VIDEO_SUFFIXES, Executor, JobFailed, JobSpec, make_executor
+from .exits import EXIT_FAILED, EXIT_OK, fail
 from .settings import check_engine
 from .store import write_json_atomic
 from .track_cmd import parse_init
-
-EXIT_USAGE = 2
 
 
 @dataclass(frozen=True)
@@ -201,27 +200,24 @@ def summary_table(outcomes: list[Outcome]) -> str:
     return "\n".join(lines)
 
 
-def _fail(message: str) -> int:
-    print(f"psotrack batch: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
-
-
 def run_batch(args: argparse.Namespace) -> int:
     try:
         changes = dict(parse_assignment(a) for a in args.assignments)
         params = make_params(changes, preset=args.preset).to_dict()
     except ParamError as error:
-        return _fail(str(error))
+        return fail("batch", str(error))
     try:
         engine = check_engine(args.engine)
         init = parse_init(args.init) if args.init else None
     except ValueError as error:
-        return _fail(str(error))
+        return fail("batch", str(error))
     if args.workers < 1 or args.max_attempts < 1:
-        return _fail("--workers and --max-attempts must be at least 1")
+        return fail("batch", "--workers and --max-attempts must be at least 1")
     clips = find_clips(args.source)
     if not clips:
-        return _fail(f"no video files in {args.source!r} (looked for {', '.join(VIDEO_SUFFIXES)})")
+        return fail(
+            "batch", f"no video files in {args.source!r} (looked for {', '.join(VIDEO_SUFFIXES)})"
+        )
     executor = make_executor(
         engine,
         workers=args.workers,
@@ -232,7 +228,7 @@ def run_batch(args: argparse.Namespace) -> int:
     try:
         executor.start()
     except Exception as error:  # EngineError, or Dask's own while connecting
-        return _fail(str(error))
+        return fail("batch", str(error))
     started = time.perf_counter()
     try:
         outcomes = run_clips(
@@ -249,4 +245,4 @@ def run_batch(args: argparse.Namespace) -> int:
         + ", ".join(f"{n} {s}" for s, n in counts.items() if n)
         + f"; results in {args.out}"
     )
-    return 0 if counts["failed"] == 0 and counts["cancelled"] == 0 else 1
+    return EXIT_OK if counts["failed"] == 0 and counts["cancelled"] == 0 else EXIT_FAILED

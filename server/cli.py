@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-EXIT_USAGE = 2
+from .exits import EXIT_USAGE
 
 
 def _add_param_options(parser: argparse.ArgumentParser) -> None:
@@ -162,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_param_options(batch)
 
-    from core.evaluation.cli import add_arguments as add_eval_arguments
+    from .eval_cmd import add_eval_arguments
 
     add_eval_arguments(sub.add_parser("eval", help="score trackers on annotated sequences"))
     return parser
@@ -187,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return run_batch(args)
     if args.command == "eval":
-        from core.evaluation.cli import run_eval
+        from .eval_cmd import run_eval
 
         return run_eval(args)
     print(f"psotrack: unknown command {args.command}", file=sys.stderr)

@@ -17,12 +17,12 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .exits import EXIT_FAILED, EXIT_OK, fail
 from .settings import Settings, default_data_dir, is_loopback
 
 if TYPE_CHECKING:
     import uvicorn
 
-EXIT_USAGE = 2
 TOKEN_ENV = "PSOTRACK_TOKEN"
 # Test hook (tests/test_reliability_media.py): while the file it names exists, decoding
 # children abort, as a decoder crashing on a crafted file would.
@@ -33,11 +33,6 @@ log = logging.getLogger("psotrack.serve")
 
 class _Stop(Exception):
     """SIGTERM outside uvicorn's own signal handling."""
-
-
-def _fail(message: str) -> int:
-    print(f"psotrack serve: {message}", file=sys.stderr)
-    return EXIT_USAGE
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -150,36 +145,40 @@ def run_serve(args: argparse.Namespace) -> int:
     try:
         settings = build_settings(args, os.environ)
     except ValueError as error:
-        return _fail(str(error))
+        return fail("serve", str(error))
     if not is_loopback(settings.host) and not settings.token:
-        return _fail(
+        return fail(
+            "serve",
             f"listening on {settings.host} (not loopback) needs an access token: "
             f"pass --token TOKEN or set {TOKEN_ENV}; clients then send "
-            "'Authorization: Bearer TOKEN'"
+            "'Authorization: Bearer TOKEN'",
         )
     try:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        return _fail(
-            f"cannot create the data folder {settings.data_dir}: {error.strerror or error}"
+        return fail(
+            "serve", f"cannot create the data folder {settings.data_dir}: {error.strerror or error}"
         )
 
     if settings.engine not in ("local", "dask"):
         problem = _engine_unreachable(settings.engine)
         if problem:
-            return _fail(problem)
+            return fail("serve", problem)
     try:
         sock = _bind(settings.host, settings.port)
     except OSError as error:
-        return _fail(_port_problem(settings.host, settings.port, "API", "--port", error))
+        return fail("serve", _port_problem(settings.host, settings.port, "API", "--port", error))
     if settings.viewer and settings.viewer_port:
         # viser would silently move to the next free port; refuse instead.
         try:
             _bind(settings.host, settings.viewer_port).close()
         except OSError as error:
             sock.close()
-            return _fail(
-                _port_problem(settings.host, settings.viewer_port, "viewer", "--viewer-port", error)
+            return fail(
+                "serve",
+                _port_problem(
+                    settings.host, settings.viewer_port, "viewer", "--viewer-port", error
+                ),
             )
 
     logging.basicConfig(
@@ -218,6 +217,6 @@ def run_serve(args: argparse.Namespace) -> int:
         sock.close()
     if not server.started:
         print("psotrack serve: the server failed to start (see the log above)", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     log.info("psotrack stopped")
-    return 0
+    return EXIT_OK

@@ -28,12 +28,7 @@ from core import (
     track_frames,
 )
 
-EXIT_USAGE = 2
-
-
-def _fail(message: str) -> int:
-    print(f"psotrack: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
+from .exits import EXIT_OK, fail
 
 
 def parse_init(text: str) -> tuple[float, float, float, float]:
@@ -55,30 +50,32 @@ def run_track(args: argparse.Namespace) -> int:
         changes = dict(parse_assignment(a) for a in args.assignments)
         params = make_params(changes, preset=args.preset)
     except ParamError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     try:
         init = parse_init(args.init) if args.init else None
     except ValueError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     if init is not None and args.detections:
-        return _fail(
+        return fail(
+            "track",
             "--detections gives births to multi-target tracking; with --init one window "
-            "is tracked and nothing is born: give one or the other"
+            "is tracked and nothing is born: give one or the other",
         )
     detections: DetectionTable | None = None
     if args.detections:
         try:
             detections = read_detections(args.detections)
         except OSError as error:
-            return _fail(
-                f"--detections {args.detections}: cannot read it ({error.strerror or error})"
+            return fail(
+                "track",
+                f"--detections {args.detections}: cannot read it ({error.strerror or error})",
             )
         except ValueError as error:
-            return _fail(f"--detections: {error}")
+            return fail("track", f"--detections: {error}")
     try:
         source = open_frames(args.video)
     except VideoError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     info = source.info
     if init is not None and (
         init[0] + init[2] <= 0
@@ -86,16 +83,20 @@ def run_track(args: argparse.Namespace) -> int:
         or init[0] >= info.width
         or init[1] >= info.height
     ):
-        return _fail(f"--init box {list(init)} lies outside the {info.width}x{info.height} frame")
+        return fail(
+            "track", f"--init box {list(init)} lies outside the {info.width}x{info.height} frame"
+        )
     if detections is not None and info.frames and detections.frame_count > info.frames:
-        return _fail(
+        return fail(
+            "track",
             f"--detections {args.detections} has boxes on frame {detections.frame_count} "
-            f"but {info.name} has {info.frames} frames: is it the file of another sequence?"
+            f"but {info.name} has {info.frames} frames: is it the file of another sequence?",
         )
     if detections is not None and params.births == "motion":
-        return _fail(
+        return fail(
+            "track",
             f"--detections {args.detections}: detections start tracks only with "
-            "--set births=detector (or both); this run has births=motion"
+            "--set births=detector (or both); this run has births=motion",
         )
 
     from tqdm import tqdm
@@ -117,7 +118,7 @@ def run_track(args: argparse.Namespace) -> int:
         doc = track_frames(source, params, init_xywh=init, on_frame=on_frame, detections=detections)
     except VideoError as error:
         bar.close()
-        return _fail(str(error))
+        return fail("track", str(error))
     bar.close()
     seconds = time.perf_counter() - started
     if args.json_out:
@@ -132,7 +133,7 @@ def run_track(args: argparse.Namespace) -> int:
         f"{info.name}: {frames} frames, {len(doc['tracks'])} tracks, {fps:.1f} frames per second "
         f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}"
     )
-    return 0
+    return EXIT_OK
 
 
 def run_params(args: argparse.Namespace) -> int:
@@ -140,10 +141,10 @@ def run_params(args: argparse.Namespace) -> int:
         presets = [args.preset] if args.preset else sorted(PRESETS)
         values = {name: preset_params(name).to_dict() for name in presets}
     except ParamError as error:
-        return _fail(str(error))
+        return fail("params", str(error))
     header = f"{'name':<22} {'range':<34} " + " ".join(f"{p:<16}" for p in presets) + " meaning"
     print(header)
     for name, spec in PARAM_SPECS.items():
         cells = " ".join(f"{values[p][name]!s:<16}" for p in presets)
         print(f"{name:<22} {spec.range_text():<34} {cells} {spec.description}")
-    return 0
+    return EXIT_OK

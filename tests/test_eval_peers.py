@@ -8,8 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.evaluation.clips import MultiClip
+from core.evaluation.datasets import FrameTruth
 from core.evaluation.peers import LINKER_PEERS, make_linker_peer
-from core.evaluation.runner import parse_tracker, run_multi
+from core.evaluation.runs import run_multi
+from core.evaluation.trackers import parse_tracker
 from core.params import preset_params
 from core.people import PeopleDetections, detect_people, people_hog, shrink_window_xywh
 
@@ -59,10 +62,12 @@ def test_upscaled_boxes_map_back_to_the_frame_and_low_scores_drop() -> None:
 
 
 def test_linker_peers_run_on_frames() -> None:
-    assert [parse_tracker(n).family for n in LINKER_PEERS] == ["linker", "linker"]
+    specs = [parse_tracker(n) for n in LINKER_PEERS]
+    assert all(s.multi is not None and s.single is None for s in specs)
     frames = [np.full((160, 120, 3), 90, np.uint8) for _ in range(4)]
-    run = run_multi(parse_tracker("hog-linker"), frames)
-    assert len(run.multi) == 4 and all(len(p.ids) == 0 for p in run.multi)
+    clip = MultiClip("flat", frames, (FrameTruth.empty(),) * 4)
+    run = run_multi(parse_tracker("hog-linker"), clip)
+    assert len(run.predictions) == 4 and all(len(p.ids) == 0 for p in run.predictions)
     with pytest.raises(ValueError, match="unknown linker peer"):
         make_linker_peer("sift-linker", preset_params("default"))
 

@@ -10,35 +10,41 @@ import cv2
 import numpy as np
 import pytest
 
+from core.evaluation.clips import SingleClip
 from core.evaluation.datasets import load_sequence
 from core.evaluation.metrics import score_single
 from core.evaluation.peers import IouLinker, PeerUnavailable, make_peer, peer_availability
-from core.evaluation.runner import (
-    EvalOptions,
-    TrackerSpec,
-    ablation_configs,
-    evaluate,
-    parse_tracker,
-    parse_trackers,
-    run_motion,
-    run_single,
-)
+from core.evaluation.runner import EvalOptions, evaluate
+from core.evaluation.runs import run_motion, run_single
+from core.evaluation.studies import ablation_configs
+from core.evaluation.trackers import parse_tracker, parse_trackers
 from core.params import ParamError, preset_params
 
 
 def test_tracker_names() -> None:
     spec = parse_tracker("psotrack:paper+particles=40+iterations=5")
-    assert spec.family == "psotrack" and spec.params is not None
+    assert spec.params is not None
     assert (spec.params.particles, spec.params.iterations) == (40, 5)
     assert spec.params.fitness == preset_params("paper").fitness
     assert parse_tracker("psotrack").params == preset_params("default")
-    assert [s.family for s in parse_trackers("camshift,iou-linker,hog-linker,knn,mog2,gt")] == [
-        "peer",
-        "linker",
-        "linker",
-        "motion",
-        "motion",
-        "gt",
+
+    def scored_as(names: str) -> list[str]:
+        """What each tracker can be scored on: single target, multi target, masks."""
+        specs = parse_trackers(names)
+        kinds = [("single", "multi", "masks")] * len(specs)
+        return [
+            "+".join(k for k in ks if getattr(s, k) is not None)
+            for s, ks in zip(specs, kinds, strict=True)
+        ]
+
+    assert scored_as("psotrack:default,camshift,iou-linker,hog-linker,knn,mog2,gt") == [
+        "single+multi+masks",
+        "single",
+        "multi",
+        "multi",
+        "masks",
+        "masks",
+        "single+multi",
     ]
     with pytest.raises(ValueError, match="unknown tracker 'foo'"):
         parse_tracker("foo")
@@ -87,9 +93,13 @@ def test_iou_linker_births_keeps_ids_and_ends_tracks() -> None:
     assert [i for i, _ in linker.update(np.array([b]))] == [3]
 
 
-def _moving_square(
-    frames: int = 20, size: tuple[int, int] = (96, 72)
-) -> tuple[list[np.ndarray], np.ndarray]:
+def _clip(frames: list[np.ndarray], gt: np.ndarray, start: int = 0) -> SingleClip:
+    b = gt[start]
+    box = (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
+    return SingleClip("clip", frames, start, box, gt, np.ones(len(gt), bool))
+
+
+def _moving_square(frames: int = 20, size: tuple[int, int] = (96, 72)) -> SingleClip:
     """A saturated red 16x12 square moving 2 px/frame right over mid grey; its exact boxes."""
     out, boxes = [], []
     for t in range(frames):
@@ -98,16 +108,31 @@ def _moving_square(
         frame[y : y + 12, x : x + 16] = (0, 0, 230)
         out.append(frame)
         boxes.append([x, y, 16, 12])
-    return out, np.array(boxes, float)
+    return _clip(out, np.array(boxes, float))
 
 
 @pytest.mark.parametrize("name", ["camshift", "meanshift"])
 def test_hue_peers_follow_a_coloured_square(name: str) -> None:
-    frames, gt = _moving_square()
-    run = run_single(TrackerSpec(name, "peer"), frames, 0, tuple(gt[0]))  # type: ignore[arg-type]
-    s = score_single(run.single, gt, np.ones(len(gt), bool))
+    clip = _moving_square()
+    s = run_single(parse_tracker(name), clip).scores(clip)
     assert s.precision_20px == 1.0
     assert s.lock_rate >= 0.9
+
+
+def test_every_single_target_tracker_outputs_the_start_box_then_its_own() -> None:
+    """The runner starts each adapter at the clip's start frame: nothing before it, the start
+    box (peers) or the tracker's own first box (psotrack) on it, and gt replays the truth."""
+    square = _moving_square()
+    clip = _clip(square.frames, square.truth_xywh, start=3)
+    for name in ("camshift", "mil", "psotrack:default", "gt"):
+        boxes = run_single(parse_tracker(name), clip).boxes
+        assert boxes[:3] == [None, None, None], name
+        assert boxes[3] is not None and len(boxes) == 20, name
+        assert np.allclose(boxes[3], clip.box, atol=2.0), (name, boxes[3])
+    replay = run_single(parse_tracker("gt"), clip).boxes
+    assert [list(b) for b in replay[3:] if b is not None] == clip.truth_xywh[3:].tolist()
+    with pytest.raises(ValueError, match="knn is not a single-target tracker"):
+        run_single(parse_tracker("knn"), clip)
 
 
 def test_unknown_and_unavailable_peers() -> None:
@@ -139,38 +164,46 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     report = evaluate(
         [clip_dir], "gt,psotrack:default,camshift,iou-linker", out, progress=False, options=options
     )
-    seq = report["sequences"][0]
-    assert seq["name"] == "tiny" and seq["frames_used"] == 30
-    assert seq["split"] == "unsplit"  # a generated clip: no README names it
-    assert report["splits"]["counts"] == {"unsplit": 1}
-    auc = {r["tracker"]: r["mean"] for r in report["splits"]["means"]["single"]["success_auc"]}
+    seq = report.sequences[0]
+    assert seq.name == "tiny" and seq.frames_used == 30
+    assert seq.split == "unsplit"  # a generated clip: no README names it
+    assert report.splits.counts == {"unsplit": 1}
+    auc = {r.tracker: r.mean for r in report.splits.means["single"]["success_auc"]}
     assert auc["gt"] == pytest.approx(20 / 21) and set(auc) == {
         "gt",
         "psotrack:default",
         "camshift",
     }
     # One identity, so the clip is scored as single target as well as multi target.
-    assert seq["single"]["gt"]["success_auc"] == pytest.approx(20 / 21)  # OTB's maximum
-    assert seq["single"]["gt"]["precision_20px"] == 1.0
-    assert seq["multi"]["gt"]["mota"] == 1.0 and seq["multi"]["gt"]["idf1"] == 1.0
-    assert seq["multi"]["gt"]["hota"] == pytest.approx(1.0)
-    assert set(seq["single"]) == {"gt", "psotrack:default", "camshift"}
-    assert set(seq["multi"]) == {"gt", "psotrack:default", "iou-linker"}
-    # The report's psotrack numbers are those of a direct run on the same frames.
+    assert seq.single["gt"].scores.success_auc == pytest.approx(20 / 21)  # OTB's maximum
+    assert seq.single["gt"].scores.precision_20px == 1.0
+    gt_multi = seq.multi["gt"].scores
+    assert gt_multi.mota == 1.0 and gt_multi.idf1 == 1.0 and gt_multi.hota == pytest.approx(1.0)
+    assert set(seq.single) == {"gt", "psotrack:default", "camshift"}
+    assert set(seq.multi) == {"gt", "psotrack:default", "iou-linker"}
+    # The report's psotrack numbers are those of `psotrack track` on the same frames.
+    from core import track_frames
+    from core.frames import ArraySource
+
     clip = load_sequence(clip_dir)
     frames = list(clip.open_frames())
     gt = np.array([f.boxes_xywh[0] for f in clip.truth])
-    direct = run_single(parse_tracker("psotrack:default"), frames, 0, tuple(gt[0]))  # type: ignore[arg-type]
-    assert seq["single"]["psotrack:default"]["success_auc"] == pytest.approx(
-        score_single(direct.single, gt, np.ones(len(gt), bool)).success_auc
+    doc = track_frames(ArraySource(frames), preset_params("default"), init_xywh=tuple(gt[0]))
+    tracked = [
+        next((tuple(t["box"]) for t in f["tracks"] if t["state"] == "tracked"), None)
+        for f in doc["frames"]
+    ]
+    assert seq.single["psotrack:default"].scores.success_auc == pytest.approx(
+        score_single(tracked, gt, np.ones(len(gt), bool)).success_auc, abs=1e-12
     )
-    assert [(r["particles"], r["iterations"]) for r in report["sweep"]] == [(10, 5), (10, 10)]
-    assert [r["config"] for r in report["ablation"]["rows"]] == [
+    assert [(r.particles, r.iterations) for r in report.sweep] == [(10, 5), (10, 10)]
+    assert report.ablation is not None
+    assert [r.config for r in report.ablation.rows] == [
         "paper",
         "paper+fitness=discriminative",
         "default",
     ]
-    assert set(report["ablation"]["rows"][1]["multi"]) == {"tiny"}
+    assert set(report.ablation.rows[1].multi) == {"tiny"}
     for name in ("report.md", "report.json", "otb_tiny.png", "speed_accuracy_tiny.png"):
         assert (out / name).is_file(), name
     saved = json.loads((out / "report.json").read_text())
@@ -187,9 +220,8 @@ def test_psotrack_locks_on_the_tiny_scene() -> None:
     from core.synth import render_scene, tiny_scene
 
     scene = render_scene(tiny_scene(), seed=0)
-    gt = scene.gt[:, 2:6]
-    run = run_single(parse_tracker("psotrack:default"), list(scene.frames), 0, tuple(gt[0]))  # type: ignore[arg-type]
-    s = score_single(run.single, gt, np.ones(len(gt), bool))
+    clip = _clip(list(scene.frames), scene.gt[:, 2:6])
+    s = run_single(parse_tracker("psotrack:default"), clip).scores(clip)
     assert s.lock_rate >= 0.9 and s.precision_20px == 1.0 and s.no_box_rate == 0.0
 
 
@@ -208,17 +240,17 @@ def test_motion_scoring_on_a_generated_cdnet_clip(tmp_path: Path) -> None:
     (seq / "temporalROI.txt").write_text("10 20\n")
     clip = load_sequence(seq)
     scores, ms = run_motion(parse_tracker("psotrack:default"), clip)
-    assert scores["frames_scored"] == 11  # frames 10..20, 1-based
-    assert scores["tp"] + scores["fn"] == 11 * 100  # every moving pixel of the scored frames
-    assert scores["tp"] + scores["fp"] + scores["fn"] + scores["tn"] == 11 * 48 * 64
-    assert scores["recall"] > 0.5
+    assert scores.frames_scored == 11  # frames 10..20, 1-based
+    assert scores.tp + scores.fn == 11 * 100  # every moving pixel of the scored frames
+    assert scores.tp + scores.fp + scores.fn + scores.tn == 11 * 48 * 64
+    assert scores.recall > 0.5
     step = run_motion(parse_tracker("psotrack:default"), clip, frame_step=5)[0]
-    assert step["frames_scored"] == 3  # frames 10, 15, 20
+    assert step.frames_scored == 3  # frames 10, 15, 20
     assert ms >= 0
     for name in ("knn", "mog2"):  # OpenCV's raw subtractors, scored the same way
         peer, _ = run_motion(parse_tracker(name), clip)
-        assert peer["frames_scored"] == 11 and peer["tp"] + peer["fn"] == 11 * 100
-        assert peer["fp"] == 0 and peer["recall"] > 0.4, (name, peer)  # MOG2 absorbs the square's
+        assert peer.frames_scored == 11 and peer.tp + peer.fn == 11 * 100
+        assert peer.fp == 0 and peer.recall > 0.4, (name, peer)  # MOG2 absorbs the square's
         # trailing half within its 5-frame stay (1/min(2n, 500) learns fast early): recall 0.47
 
 
@@ -242,10 +274,14 @@ def test_motion_peers_count_their_shadow_label_as_background(name: str) -> None:
 
 
 def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from core.evaluation.cli import main_eval
+    from server.cli import main
+
+    def main_eval(args: list[str]) -> int:
+        return main(["eval", *args])
 
     assert main_eval([str(tmp_path / "missing"), "--out", str(tmp_path / "o"), "--quick"]) == 2
-    assert "no such file or folder" in capsys.readouterr().err
+    assert "psotrack eval: error:" in (err := capsys.readouterr().err)
+    assert "no such file or folder" in err
     clip_dir = _write_tiny_mot(tmp_path / "tiny")
     assert main_eval([str(clip_dir), "--trackers", "nope", "--out", str(tmp_path / "o")]) == 2
     assert "unknown tracker 'nope'" in capsys.readouterr().err

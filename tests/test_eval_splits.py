@@ -97,8 +97,8 @@ def test_split_means_and_ratio_to_csrt_over_shared_sequences() -> None:
     assert rows["unsplit", "pso"].reference_ratio == pytest.approx(0.5)
 
     summary = split_summary(entries)
-    assert summary["counts"] == {"dev": 3, "report": 1, "unsplit": 1}
-    assert summary["sequences"]["d"] == "report" and "multi" not in summary["means"]
+    assert summary.counts == {"dev": 3, "report": 1, "unsplit": 1}
+    assert summary.sequences["d"] == "report" and "multi" not in summary.means
     text = "\n".join(render_splits(summary))
     assert (
         "| tracker | dev AUC (3 seq) | dev x CSRT | report AUC (1 seq) | unsplit AUC (1 seq) |"

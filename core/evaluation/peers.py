@@ -16,7 +16,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import cv2
 import numpy as np
@@ -25,10 +24,9 @@ from scipy.optimize import linear_sum_assignment
 from ..params import TrackerParams
 from ..people import detect_people, people_hog
 from .metrics import iou_matrix_xywh
+from .protocols import Box, SingleTracker
 
 log = logging.getLogger(__name__)
-
-Box = tuple[float, float, float, float]
 
 # Hue back-projection settings of the CamShift / meanShift peers (notes/peers.md, 2.3).
 HUE_BINS = 16
@@ -54,14 +52,6 @@ FOREGROUND_LABEL = 255
 
 class PeerUnavailable(ValueError):
     """A peer that this OpenCV build does not have (KCF, CSRT, MOSSE need opencv-contrib)."""
-
-
-class SingleTracker(Protocol):
-    name: str
-
-    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None: ...
-
-    def update(self, frame_bgr: np.ndarray) -> Box | None: ...
 
 
 def _clip_window(box_xywh: Box, width: int, height: int) -> tuple[int, int, int, int]:
@@ -95,7 +85,7 @@ class HueBackProjectionTracker:
         mask = cv2.inRange(hsv, (0, SAT_MIN, VAL_MIN), (180, 255, 255))
         return hsv, mask
 
-    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None:
+    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> Box | None:
         height, width = frame_bgr.shape[:2]
         self._window = _clip_window(box_xywh, width, height)
         x, y, w, h = self._window
@@ -104,6 +94,7 @@ class HueBackProjectionTracker:
             [hsv[y : y + h, x : x + w]], [0], mask[y : y + h, x : x + w], [HUE_BINS], [0, 180]
         )
         self._hist = cv2.normalize(hist, None, 0, 255, cv2.NORM_MINMAX)
+        return box_xywh  # OTB convention: the first frame's result is the start box
 
     def update(self, frame_bgr: np.ndarray) -> Box | None:
         if self._hist is None:
@@ -134,10 +125,11 @@ class OpenCVTracker:
         self._factory = factory
         self._tracker: object | None = None
 
-    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> None:
+    def init(self, frame_bgr: np.ndarray, box_xywh: Box) -> Box | None:
         height, width = frame_bgr.shape[:2]
         self._tracker = self._factory()
         self._tracker.init(frame_bgr, _clip_window(box_xywh, width, height))  # type: ignore[attr-defined]
+        return box_xywh  # OTB convention: the first frame's result is the start box
 
     def update(self, frame_bgr: np.ndarray) -> Box | None:
         if self._tracker is None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -175,27 +175,73 @@ def split_means(
     return out
 
 
-def split_summary(
-    entries: list[Mapping[str, Any]], *, reference: str = REFERENCE_TRACKER
-) -> dict[str, Any]:
-    """The `splits` part of report.json.
+@dataclass(frozen=True)
+class SplitSummary:
+    """The per-split means of an evaluation (report.json's `splits`).
 
-    {"reference": "csrt", "order": [...], "sequences": {name: split},
-     "counts": {split: number of sequences},
-     "means": {section: {metric: [SplitMean as dict, ...]}}}
+    order: the splits present, in table order; sequences: sequence name -> split;
+    counts: split -> number of sequences; means: section -> metric -> one SplitMean per
+    split and tracker.
     """
+
+    reference: str = REFERENCE_TRACKER
+    order: tuple[str, ...] = ()
+    sequences: dict[str, str] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    means: dict[str, dict[str, list[SplitMean]]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "reference": self.reference,
+            "order": list(self.order),
+            "sequences": dict(self.sequences),
+            "counts": dict(self.counts),
+            "means": {
+                section: {metric: [r.to_dict() for r in rows] for metric, rows in metrics.items()}
+                for section, metrics in self.means.items()
+            },
+        }
+
+    @staticmethod
+    def from_dict(d: Mapping[str, Any]) -> SplitSummary:
+        means = {
+            section: {
+                metric: [
+                    SplitMean(
+                        str(r["split"]),
+                        str(r["tracker"]),
+                        str(r["metric"]),
+                        float("nan") if r["mean"] is None else float(r["mean"]),
+                        int(r["sequences"]),
+                        None if r["reference_ratio"] is None else float(r["reference_ratio"]),
+                    )
+                    for r in rows
+                ]
+                for metric, rows in metrics.items()
+            }
+            for section, metrics in (d.get("means") or {}).items()
+        }
+        return SplitSummary(
+            str(d.get("reference", REFERENCE_TRACKER)),
+            tuple(d.get("order") or ()),
+            dict(d.get("sequences") or {}),
+            dict(d.get("counts") or {}),
+            means,
+        )
+
+
+def split_summary(
+    entries: Iterable[Mapping[str, Any]], *, reference: str = REFERENCE_TRACKER
+) -> SplitSummary:
+    """Per-split means of report.json's sequence entries (each with `name`, `split` and a
+    dict of scores per section)."""
+    entries = list(entries)
     sequences = {str(e["name"]): str(e.get("split", UNSPLIT)) for e in entries}
     counts = {s: sum(v == s for v in sequences.values()) for s in split_order(sequences.values())}
-    means: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    means: dict[str, dict[str, list[SplitMean]]] = {}
     for section, metrics in SECTION_METRICS.items():
         for metric in metrics:
             rows = split_means(entries, section, metric, reference=reference)
             if rows:
-                means.setdefault(section, {})[metric] = [r.to_dict() for r in rows]
-    return {
-        "reference": reference,
-        "order": list(counts),
-        "sequences": sequences,
-        "counts": counts,
-        "means": means,
-    }
+                means.setdefault(section, {})[metric] = rows
+    return SplitSummary(reference, tuple(counts), sequences, counts, means)
