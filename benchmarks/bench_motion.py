@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -29,45 +27,17 @@ sys.path.insert(0, str(ROOT))
 from core.evaluation.datasets import load_sequence  # noqa: E402
 from core.evaluation.runs import score_masks  # noqa: E402
 from core.evaluation.trackers import parse_tracker  # noqa: E402
-from core.motion import MotionDetector  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 SEQUENCES = ("cdnet2014_highway", "cdnet2014_pedestrians")
 VARIANTS = ("psotrack:paper", "psotrack:default", "knn", "mog2")
 
-MaskFn = Callable[[np.ndarray], np.ndarray]
-
-
-def make_variant(name: str) -> MaskFn:
-    """A function frame -> 0/255 foreground mask for the variant `name`."""
-    if name in ("knn", "mog2"):
-        subtractor = (
-            cv2.createBackgroundSubtractorKNN(detectShadows=True)
-            if name == "knn"
-            else cv2.createBackgroundSubtractorMOG2(detectShadows=True)
-        )
-
-        def peer(frame: np.ndarray) -> np.ndarray:
-            return np.where(subtractor.apply(frame) == 255, 255, 0).astype(np.uint8)
-
-        return peer
-    spec = parse_tracker(name)
-    if spec.params is None:
-        raise ValueError(f"{name}: not a psotrack variant, knn or mog2")
-    detector = MotionDetector(spec.params)
-
-    def ours(frame: np.ndarray) -> np.ndarray:
-        detector.apply(frame)
-        mask = detector.foreground_mask
-        return np.zeros(frame.shape[:2], np.uint8) if mask is None else mask
-
-    return ours
-
 
 def score(name: str, folder: Path, step: int, max_frames: int | None) -> dict[str, float]:
-    s, ms = score_masks(
-        make_variant(name), load_sequence(folder), frame_step=step, max_frames=max_frames
-    )
+    detector = parse_tracker(name).masks
+    if detector is None:
+        raise ValueError(f"{name}: not a psotrack variant, knn or mog2")
+    s, ms = score_masks(detector(), load_sequence(folder), frame_step=step, max_frames=max_frames)
     return {
         "f": s.f_measure,
         "precision": s.precision,

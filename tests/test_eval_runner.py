@@ -30,11 +30,9 @@ def test_tracker_names() -> None:
 
     def scored_as(names: str) -> list[str]:
         """What each tracker can be scored on: single target, multi target, masks."""
-        specs = parse_trackers(names)
-        kinds = [("single", "multi", "masks")] * len(specs)
+        kinds = ("single", "multi", "masks")
         return [
-            "+".join(k for k in ks if getattr(s, k) is not None)
-            for s, ks in zip(specs, kinds, strict=True)
+            "+".join(k for k in kinds if getattr(s, k) is not None) for s in parse_trackers(names)
         ]
 
     assert scored_as("psotrack:default,camshift,iou-linker,hog-linker,knn,mog2,gt") == [

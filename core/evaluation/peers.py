@@ -13,6 +13,7 @@ psotrack's detector.
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,17 +36,12 @@ VAL_MIN = 32
 MEANSHIFT_MAX_ITER = 10
 MEANSHIFT_EPS_PX = 1.0
 
-SINGLE_PEERS = ("camshift", "meanshift", "mil", "kcf", "csrt", "mosse")
-CONTRIB_PEERS = ("kcf", "csrt", "mosse")
-LINKER_PEERS = ("iou-linker", "hog-linker")
-
 # hog-linker: TUD-Stadtmitte's people are 128-226 px tall, above the ~100 px the 64x128 window
 # needs, so frames are not upscaled (1.3x measured MOTA 0.24 vs 0.21 there at 1.8x the cost;
 # left at 1 so the peer is the detector as shipped, not tuned on our clips).
 HOG_UPSCALE = 1.0
 HOG_MIN_SCORE = 0.0
 
-MOTION_PEERS = ("knn", "mog2")
 SHADOW_LABEL = 127  # what KNN and MOG2 write for a shadow with detectShadows=True: background here
 FOREGROUND_LABEL = 255
 
@@ -65,12 +61,12 @@ def _clip_window(box_xywh: Box, width: int, height: int) -> tuple[int, int, int,
 
 
 class HueBackProjectionTracker:
-    """CamShift or meanShift on the back-projection of the start window's hue histogram."""
+    """The back-projection of the start window's hue histogram, searched by `_locate`
+    (CamShift or meanShift)."""
 
-    def __init__(self, kind: str) -> None:
-        if kind not in ("camshift", "meanshift"):
-            raise ValueError(f"kind must be 'camshift' or 'meanshift', got {kind!r}")
-        self.name = kind
+    name = "hue back-projection"
+
+    def __init__(self) -> None:
         self._hist: np.ndarray | None = None
         self._window: tuple[int, int, int, int] = (0, 0, 1, 1)
         self._criteria = (
@@ -103,15 +99,33 @@ class HueBackProjectionTracker:
         prob = cv2.calcBackProject([hsv], [0], self._hist, [0, 180], 1)
         prob = cv2.bitwise_and(prob, mask)
         height, width = frame_bgr.shape[:2]
-        if self.name == "camshift":
-            rotated, window = cv2.CamShift(prob, self._window, self._criteria)
-            if rotated[1][0] <= 0 or rotated[1][1] <= 0:
-                return None  # no back-projection mass: lost; keep the last window to search from
-            # The upright box around the rotated rectangle, clipped to the image.
-            x, y, w, h = cv2.boundingRect(cv2.boxPoints(rotated).astype(np.float32))
-            box = _clip_window((x, y, w, h), width, height)
-            self._window = box
-            return tuple(float(v) for v in box)  # type: ignore[return-value]
+        return self._locate(prob, width, height)
+
+    def _locate(self, prob: np.ndarray, width: int, height: int) -> Box | None:
+        raise NotImplementedError
+
+
+class CamShiftTracker(HueBackProjectionTracker):
+    """CamShift: the window moves and resizes to the back-projection's mass."""
+
+    name = "camshift"
+
+    def _locate(self, prob: np.ndarray, width: int, height: int) -> Box | None:
+        rotated, _ = cv2.CamShift(prob, self._window, self._criteria)
+        if rotated[1][0] <= 0 or rotated[1][1] <= 0:
+            return None  # no back-projection mass: lost; keep the last window to search from
+        # The upright box around the rotated rectangle, clipped to the image.
+        x, y, w, h = cv2.boundingRect(cv2.boxPoints(rotated).astype(np.float32))
+        self._window = _clip_window((x, y, w, h), width, height)
+        return tuple(float(v) for v in self._window)  # type: ignore[return-value]
+
+
+class MeanShiftTracker(HueBackProjectionTracker):
+    """meanShift: the window keeps its size and moves to the back-projection's mass."""
+
+    name = "meanshift"
+
+    def _locate(self, prob: np.ndarray, width: int, height: int) -> Box | None:
         _, window = cv2.meanShift(prob, self._window, self._criteria)
         self._window = _clip_window(tuple(window), width, height)  # type: ignore[arg-type]
         return tuple(float(v) for v in self._window)  # type: ignore[return-value]
@@ -140,52 +154,64 @@ class OpenCVTracker:
         return tuple(float(v) for v in box)  # type: ignore[return-value]
 
 
+# OpenCV's trackers by name: the constructors that make one, in the order they are tried
+# (`module.attribute`; KCF, CSRT and MOSSE are only in the contrib build, some under legacy).
+OPENCV_TRACKERS: dict[str, tuple[str, ...]] = {
+    "mil": ("cv2.TrackerMIL_create",),
+    "kcf": ("cv2.TrackerKCF_create", "cv2.legacy.TrackerKCF_create"),
+    "csrt": ("cv2.TrackerCSRT_create", "cv2.legacy.TrackerCSRT_create"),
+    "mosse": ("cv2.legacy.TrackerMOSSE_create", "cv2.TrackerMOSSE_create"),
+}
+
+
 def _opencv_factory(name: str) -> Callable[[], object] | None:
     """The constructor of an OpenCV tracker in this build, or None."""
-    legacy = getattr(cv2, "legacy", None)
-    candidates = {
-        "mil": [getattr(cv2, "TrackerMIL_create", None)],
-        "kcf": [
-            getattr(cv2, "TrackerKCF_create", None),
-            getattr(legacy, "TrackerKCF_create", None),
-        ],
-        "csrt": [
-            getattr(cv2, "TrackerCSRT_create", None),
-            getattr(legacy, "TrackerCSRT_create", None),
-        ],
-        "mosse": [
-            getattr(legacy, "TrackerMOSSE_create", None),
-            getattr(cv2, "TrackerMOSSE_create", None),
-        ],
-    }[name]
-    return next((c for c in candidates if c is not None), None)
+    for dotted in OPENCV_TRACKERS[name]:
+        found: object = cv2
+        for attribute in dotted.split(".")[1:]:
+            found = getattr(found, attribute, None)
+        if found is not None:
+            return found  # type: ignore[return-value]
+    return None
+
+
+def opencv_unavailable(name: str) -> str | None:
+    """Why this build has no OpenCV tracker `name`, or None if it has one."""
+    if _opencv_factory(name) is not None:
+        return None
+    return (
+        f"{name}: not in this OpenCV build ({cv2.__version__}); it needs "
+        f"opencv-contrib-python-headless"
+    )
+
+
+def opencv_peer(name: str) -> OpenCVTracker:
+    """A fresh OpenCV tracker; PeerUnavailable if this build has none of that name."""
+    factory = _opencv_factory(name)
+    if factory is None:
+        raise PeerUnavailable(opencv_unavailable(name) or name)
+    return OpenCVTracker(name, factory)
+
+
+# Every single-target peer by name.
+SINGLE_PEERS: dict[str, Callable[[], SingleTracker]] = {
+    "camshift": CamShiftTracker,
+    "meanshift": MeanShiftTracker,
+    **{name: functools.partial(opencv_peer, name) for name in OPENCV_TRACKERS},
+}
 
 
 def peer_availability() -> dict[str, str | None]:
     """Each single-target peer's name -> None if usable here, else why not."""
-    out: dict[str, str | None] = {"camshift": None, "meanshift": None}
-    for name in ("mil", *CONTRIB_PEERS):
-        out[name] = (
-            None
-            if _opencv_factory(name) is not None
-            else (
-                f"{name}: not in this OpenCV build ({cv2.__version__}); it needs "
-                f"opencv-contrib-python-headless"
-            )
-        )
-    return out
+    return {n: opencv_unavailable(n) if n in OPENCV_TRACKERS else None for n in SINGLE_PEERS}
 
 
 def make_peer(name: str) -> SingleTracker:
     """A fresh single-target peer; ValueError for an unknown name, PeerUnavailable if not built."""
-    if name in ("camshift", "meanshift"):
-        return HueBackProjectionTracker(name)
-    if name not in SINGLE_PEERS:
-        raise ValueError(f"unknown peer {name!r}; known: {', '.join(SINGLE_PEERS)}")
-    factory = _opencv_factory(name)
+    factory = SINGLE_PEERS.get(name)
     if factory is None:
-        raise PeerUnavailable(peer_availability()[name] or name)
-    return OpenCVTracker(name, factory)
+        raise ValueError(f"unknown peer {name!r}; known: {', '.join(SINGLE_PEERS)}")
+    return factory()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -268,48 +294,68 @@ class DetectionLinker:
         return self._linker.update(self._detect(frame_bgr))
 
 
-def make_linker_peer(name: str, params: TrackerParams) -> DetectionLinker:
-    """`iou-linker` (psotrack's motion detector, configured by `params`) or `hog-linker` (HOG
-    people detections); both link with IoU >= 0.3, `params.birth_frames` hits to report a track
-    and 5 missed frames to end it, so they differ only in the detector."""
-    linker = IouLinker(birth_frames=params.birth_frames)
-    if name == "iou-linker":
-        from ..motion import MotionDetector
+# Both linkers link with IoU >= 0.3, `params.birth_frames` hits to report a track and 5 missed
+# frames to end it, so they differ only in the detector.
 
-        motion = MotionDetector(params)
-        return DetectionLinker(name, lambda frame: motion.apply(frame).boxes_xywh, linker)
-    if name == "hog-linker":
-        hog = people_hog()
-        return DetectionLinker(
-            name,
-            lambda frame: (
-                detect_people(
-                    frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog
-                ).boxes_xywh
-            ),
-            linker,
-        )
-    raise ValueError(f"unknown linker peer {name!r}; known: {', '.join(LINKER_PEERS)}")
+
+def iou_linker(params: TrackerParams) -> DetectionLinker:
+    """psotrack's motion detections (its detector configured by `params`), linked by IoU."""
+    from ..motion import MotionDetector
+
+    motion = MotionDetector(params)
+    linker = IouLinker(birth_frames=params.birth_frames)
+    return DetectionLinker("iou-linker", lambda frame: motion.apply(frame).boxes_xywh, linker)
+
+
+def hog_linker(params: TrackerParams) -> DetectionLinker:
+    """OpenCV's HOG people detections (core/people.py), linked by IoU."""
+    hog = people_hog()
+    linker = IouLinker(birth_frames=params.birth_frames)
+    return DetectionLinker(
+        "hog-linker",
+        lambda frame: (
+            detect_people(frame, upscale=HOG_UPSCALE, min_score=HOG_MIN_SCORE, hog=hog).boxes_xywh
+        ),
+        linker,
+    )
+
+
+LINKER_PEERS: dict[str, Callable[[TrackerParams], DetectionLinker]] = {
+    "iou-linker": iou_linker,
+    "hog-linker": hog_linker,
+}
+
+
+def make_linker_peer(name: str, params: TrackerParams) -> DetectionLinker:
+    """A fresh linker peer; ValueError for an unknown name."""
+    factory = LINKER_PEERS.get(name)
+    if factory is None:
+        raise ValueError(f"unknown linker peer {name!r}; known: {', '.join(LINKER_PEERS)}")
+    return factory(params)
 
 
 # ---------------------------------------------------------------------------------------------
 # Motion: OpenCV's background subtractors as they ship
 
 
+# OpenCV's subtractors by name, with their defaults (history 500, automatic learning rate
+# 1/min(2n, history)) and shadow detection on.
+MOTION_PEERS: dict[str, Callable[[], cv2.BackgroundSubtractor]] = {
+    "knn": lambda: cv2.createBackgroundSubtractorKNN(detectShadows=True),
+    "mog2": lambda: cv2.createBackgroundSubtractorMOG2(detectShadows=True),
+}
+
+
 class BackgroundSubtractorPeer:
-    """OpenCV's KNN or MOG2 subtractor with its defaults (history 500, shadow detection on,
-    automatic learning rate 1/min(2n, history)); the raw mask, shadows as background."""
+    """One of OpenCV's subtractors as it ships (MOTION_PEERS): its raw mask, shadows as
+    background."""
 
     def __init__(self, name: str) -> None:
-        if name == "knn":
-            self._subtractor: cv2.BackgroundSubtractor = cv2.createBackgroundSubtractorKNN(
-                detectShadows=True
-            )
-        elif name == "mog2":
-            self._subtractor = cv2.createBackgroundSubtractorMOG2(detectShadows=True)
-        else:
+        factory = MOTION_PEERS.get(name)
+        if factory is None:
             raise ValueError(f"unknown motion peer {name!r}; known: {', '.join(MOTION_PEERS)}")
         self.name = name
+        self._subtractor = factory()
 
     def apply(self, frame_bgr: np.ndarray) -> np.ndarray:
         """Learn this frame; its (H, W) uint8 foreground mask, 255 moving and 0 otherwise
