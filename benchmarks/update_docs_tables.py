@@ -7,8 +7,14 @@ writes), so a number in a table is always one of a report's:
     python benchmarks/update_docs_tables.py           # rewrite every table
     python benchmarks/update_docs_tables.py --check   # exit 1 naming each table that differs
 
-After a new evaluation, copy its report.json (and plots) over the committed one and run this.
-`benchmarks/eval_shared_data.sh docs/evaluation` writes the real-data report in place.
+After a new evaluation, put its report.json (and, for the real data, its plots) in place of
+the committed one and run this, e.g. for the real data:
+
+    benchmarks/eval_shared_data.sh /tmp/eval
+    cp /tmp/eval/report.json /tmp/eval/*.png docs/evaluation/
+    python benchmarks/update_docs_tables.py
+
+Text outside the markers (what a table shows, the conclusions drawn from it) is not touched.
 """
 
 from __future__ import annotations
