@@ -212,6 +212,12 @@ def test_end_to_end_report_on_a_generated_clip(tmp_path: Path) -> None:
     assert (
         "| tracker | AUC | P@20 |" in text and "| tracker | MOTA |" in text and "Ablation" in text
     )
+    # A stored report reads back into the same report: the same JSON, the same markdown.
+    from core.evaluation.report import read_report, render_markdown, report_json
+
+    stored = read_report(out / "report.json")
+    assert json.loads(report_json(stored)) == saved
+    assert render_markdown(stored) == text
 
 
 def test_psotrack_locks_on_the_tiny_scene() -> None:

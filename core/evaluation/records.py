@@ -140,6 +140,7 @@ class SequenceReport:
     def from_dict(d: Mapping[str, Any]) -> SequenceReport:
         start = d.get("start")
         roi = d.get("temporal_roi")
+        box = [float(v) for v in start["box"]] if start else []
         return SequenceReport(
             name=str(d["name"]),
             kind=d["kind"],
@@ -155,9 +156,7 @@ class SequenceReport:
             temporal_roi=None if roi is None else tuple(int(v) for v in roi),
             frames_used=None if d.get("frames_used") is None else int(d["frames_used"]),
             start=(
-                None
-                if not start
-                else StartBox(int(start["frame"]), tuple(float(v) for v in start["box"]))  # type: ignore[arg-type]
+                StartBox(int(start["frame"]), (box[0], box[1], box[2], box[3])) if start else None
             ),
         )
 

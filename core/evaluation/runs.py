@@ -1,7 +1,8 @@
 """One tracker on one clip: the loops every adapter is driven by, and their speed.
 
 ms/frame is the wall-clock time of a tracker's whole run (its construction included) divided
-by the frames it saw, on whatever OpenCV thread count the caller set.
+by the frames it saw; a mask detector's is the time of its `apply` calls. Both are on whatever
+OpenCV thread count the caller set.
 """
 
 from __future__ import annotations
