@@ -288,9 +288,23 @@ def generated_table(reports: Reports) -> list[str]:
             ]
             cells[4] = per_seed(idf1, IDF1_GOAL)
         rows.append([setting, split, GENERATED_VARIES.get(setting, ""), *cells])
+    # Each split's mean single-target AUC over its settings and seeds.
+    own_means = _split_means(reports["generated_default"], "psotrack:default")
+    csrt_means = _split_means(reports["generated"], "csrt")
+    for split in [s for s in reports["generated_default"].splits.order if s in own_means]:
+        last = max(i for i, row in enumerate(rows) if row[1] == split)
+        mean_row = [f"**{split} mean**", "", "", _f(own_means[split]), ""]
+        mean_row += [_f(csrt_means.get(split)), "", ""]
+        rows.insert(last + 1, mean_row)
     header = ["setting", "split", "what it varies", "psotrack:default AUC", "lock"]
     header += ["CSRT AUC", "CSRT lock", "IDF1"]
     return markdown_table(header, rows)
+
+
+def _split_means(report: EvaluationReport, tracker: str) -> dict[str, float]:
+    """split -> `tracker`'s mean success AUC over the split's sequences."""
+    rows = report.splits.means.get("single", {}).get("success_auc", [])
+    return {r.split: r.mean for r in rows if r.tracker == tracker}
 
 
 def _demoted(markdown: str) -> list[str]:
