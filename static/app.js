@@ -1,63 +1,46 @@
-// psotrack web UI: plain JavaScript modules, no build step; it speaks only the REST API
-// of SPEC.md. This file wires the modules in static/js/ together.
+// psotrack web UI: plain JavaScript modules, no build step; it speaks only the REST API of
+// SPEC.md. The page's state lives in one store (js/store.js); actions (js/actions.js,
+// js/review.js, js/correct.js) are its only writers; each view (js/views/) is given its root
+// element, owns the ids inside it, and draws from the state; one poller (js/poller.js)
+// follows the jobs. This file mounts the views and starts the actions.
 
-import { initToken, loadHealth } from "./js/api.js";
-import * as jobForm from "./js/jobform.js";
-import * as jobs from "./js/jobs.js";
-import * as results from "./js/results.js";
-import { state } from "./js/state.js";
-import { initUpload } from "./js/upload.js";
-import { parseHash, writtenHash } from "./js/urlstate.js";
-import { initVideos, loadVideos } from "./js/videos.js";
-import { loadViewer } from "./js/viewer.js";
+import * as actions from "./js/actions.js";
+import { openFromAddress } from "./js/review.js";
+import { writtenHash } from "./js/urlstate.js";
+import { mountAddress } from "./js/views/address.js";
+import { mountChanges } from "./js/views/changes.js";
+import { mountCorrect } from "./js/views/correct.js";
+import { mountDownloads } from "./js/views/downloads.js";
+import { mountFrame } from "./js/views/frame.js";
+import { mountHeader } from "./js/views/header.js";
+import { mountJobForm } from "./js/views/jobform.js";
+import { mountJobs } from "./js/views/jobs.js";
+import { mountOptions } from "./js/views/options.js";
+import { mountResults } from "./js/views/results.js";
+import { mountTracks } from "./js/views/tracks.js";
+import { mountUpload } from "./js/views/upload.js";
+import { mountVideos } from "./js/views/videos.js";
+import { mountViewer } from "./js/views/viewer.js";
 
-/** Open the job, frame and track the address names (a shared view), if the server has that job. */
-function openFromHash({ focus }) {
-  const wanted = parseHash(window.location.hash);
-  if (!wanted.job || !state.jobs.has(wanted.job)) return false;
-  results.openResults(wanted.job, { focus, frame: wanted.frame, track: wanted.track });
-  return true;
-}
+const root = (id) => document.getElementById(id);
 
-initUpload((video) => loadVideos(video.video_id));
-initVideos({ chosen: jobForm.chooseVideo, changed: jobForm.renderVideoSelect });
-jobForm.initJobForm((job) => {
-  jobs.addJob(job);
-  results.openResults(job.job_id);
-});
-jobs.initJobs({
-  open: (jobId) => results.openResults(jobId),
-  updated: results.jobsUpdated,
-  selected: results.openJobId,
-  // The job the address names; else, on a first visit, something alive: the newest job
-  // (e.g. the start-up demo).
-  firstList: (list) => {
-    if (openFromHash({ focus: true })) return;
-    if (!results.openJobId() && list.length) results.openResults(list[0].job_id, { focus: false });
-  },
-});
-results.initResults(() => jobs.render(), jobs.cancelJob, (job) => jobs.addJob(job));
+mountHeader(root("site-header"));
+mountUpload(root("upload"));
+mountVideos(root("video-list"));
+mountJobForm(root("new-job"));
+mountJobs(root("jobs"));
+mountResults(root("results"));
+mountFrame(root("player"));
+mountCorrect(root("correct"));
+mountOptions(root("view-options"));
+mountTracks(root("tracks"));
+mountChanges(root("changes"));
+mountDownloads(root("downloads"));
+mountViewer(root("viewer"));
+mountAddress();
+
 window.addEventListener("hashchange", () => {
-  if (window.location.hash !== writtenHash()) openFromHash({ focus: true });
+  if (window.location.hash !== writtenHash()) openFromAddress({ focus: true });
 });
 
-function refreshAll() {
-  loadHealth();
-  loadVideos();
-  jobForm.loadCatalog().then(results.catalogLoaded);
-  loadViewer().then(results.viewerAvailable);
-  jobs.schedulePoll(0);
-}
-
-let resizeTimer = null;
-window.addEventListener("resize", () => {
-  clearTimeout(resizeTimer);
-  resizeTimer = setTimeout(() => {
-    jobForm.redraw();
-    results.drawFrame();
-    results.drawPlots();
-  }, 100);
-});
-
-initToken(refreshAll);
-refreshAll();
+actions.start();

@@ -130,6 +130,17 @@ def _stable_box(page, selector: str) -> dict:
     raise AssertionError(f"{selector} keeps moving")
 
 
+def _play_stats(page, play: int) -> dict:
+    """The player's statistics of its `play`-th play, from the frame canvas's data-play-stats
+    (written when a play stops)."""
+    page.wait_for_function(
+        "n => { const s = document.getElementById('frame-canvas').dataset.playStats;"
+        " return s && JSON.parse(s).play === n; }",
+        arg=play,
+    )
+    return json.loads(page.get_attribute("#frame-canvas", "data-play-stats"))
+
+
 def _open(open_page, job: dict, hash_: str = ""):
     page = open_page(hash_ or f"#job={job['job_id']}")
     _at(page, 0 if not hash_ else int(hash_.split("frame=")[1].split("&")[0]))
@@ -172,8 +183,8 @@ def test_keyboard_player(open_page, job: dict) -> None:
     page.wait_for_timeout(600)
     page.keyboard.press("Space")
     expect(page.locator("#play-toggle")).to_have_attribute("aria-pressed", "false")
-    stats = page.evaluate("window.psotrackPlayer.stats()")
-    shown = page.evaluate("window.psotrackPlayer.frame")
+    stats = _play_stats(page, play=1)
+    shown = stats["frame"]
     assert 5 <= shown <= 25, shown  # about 0.6 s at 25 fps
     # Every frame drawn in turn (none skipped); at most one stall (a loaded machine).
     assert stats["drawn"] == shown and stats["stalls"] <= 1, json.dumps(stats)

@@ -1,13 +1,20 @@
-// The REST API (SPEC.md), with an optional bearer token asked for on the first 401,
-// and video frames fetched as JPEG into a small cache.
-
-import { $ } from "./util.js";
+// The REST API (SPEC.md): `api()` with the server's `detail` on every error, an optional
+// bearer token (asked for on the first 401), `saveDownload()` (every download the page
+// offers goes through it), and video frames fetched as JPEG into a small cache. It owns no
+// DOM: what it learns about the server goes to the hooks actions.js sets.
 
 let token = sessionStorage.getItem("psotrack-token") || "";
-let serverVersion = "";
-let onTokenChanged = () => {};
+let hooks = { status: (_ok, _text) => {}, unauthorized: () => {} };
 
 export const hasToken = () => Boolean(token);
+
+/** status(ok, text): the server answered or not; unauthorized(): a 401 (a token is needed). */
+export function setApiHooks(h) { hooks = { ...hooks, ...h }; }
+
+export function setToken(value) {
+  token = value;
+  sessionStorage.setItem("psotrack-token", token);
+}
 
 /** `url` with the access token as a query parameter, for pages that cannot send a header
  * (the viewer relay sets a cookie from it for its websocket). */
@@ -54,48 +61,42 @@ export async function api(path, { method = "GET", body, raw = false } = {}) {
   try {
     response = await fetch(path, options);
   } catch (_) {
-    setServerStatus(false, "cannot reach the server");
+    hooks.status(false, "cannot reach the server");
     throw new ApiError(0, "cannot reach the server; is `psotrack serve` still running?");
   }
   if (response.status === 401) {
-    setServerStatus(false, "access token needed");
-    showTokenBar();
+    hooks.status(false, "access token needed");
+    hooks.unauthorized();
   }
   if (!response.ok) throw new ApiError(response.status, await errorDetail(response));
-  setServerStatus(true);
+  hooks.status(true, "");
   if (raw) return response;
   return response.status === 204 ? null : response.json();
 }
 
-export function showTokenBar() {
-  $("token-bar").hidden = false;
-  $("token-input").focus();
+/** Save a blob as a file named `name`. */
+export function saveBlob(blob, name) {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = name;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
 }
 
-export function initToken(changed) {
-  onTokenChanged = changed;
-  $("token-form").addEventListener("submit", (event) => {
-    event.preventDefault();
-    token = $("token-input").value.trim();
-    sessionStorage.setItem("psotrack-token", token);
-    $("token-bar").hidden = true;
-    onTokenChanged();
-  });
-}
-
-export function setServerStatus(ok, text = "") {
-  const node = $("server-status");
-  node.classList.toggle("bad", !ok);
-  node.textContent = ok ? `server ok${serverVersion ? ` · v${serverVersion}` : ""}` : text;
-}
-
-export async function loadHealth() {
-  try {
-    const health = await api("/api/health");
-    serverVersion = health.version || "";
-    setServerStatus(true);
-    $("version").textContent = serverVersion ? `psotrack ${serverVersion}.` : "";
-  } catch (_) { /* shown in the header */ }
+/**
+ * Download `url` (GET, or POST with a JSON `body`) as a file: the server's
+ * Content-Disposition name if it gives one, else `name`. The one way the page downloads:
+ * it sends the token, and a refusal comes back as an ApiError with the server's detail.
+ */
+export async function saveDownload({ url, name, method = "GET", body }) {
+  const response = await api(url, { method, body, raw: true });
+  const disposition = response.headers.get("Content-Disposition") || "";
+  const file = (disposition.match(/filename="([^"]+)"/) || [])[1] || name;
+  saveBlob(await response.blob(), file);
+  return file;
 }
 
 // Frames ------------------------------------------------------------------------------

@@ -134,6 +134,7 @@ export class Player {
     this.waitingSince = 0;
     this.buffering = false;
     this.seekToken = 0;
+    this.plays = 0;           // how many times play() started (so a reader can tell plays apart)
     this.resetStats();
   }
 
@@ -144,14 +145,15 @@ export class Player {
     this.drawMs = [];         // time the page took to draw each frame
   }
 
-  /** {drawn, seconds, fps, stalls, worstGapMs} over the frames drawn while playing. */
+  /** {play, frame, drawn, seconds, fps, stalls, worstGapMs, drawMs, clipFps, stallLog} over
+   * the frames drawn while playing (`play`: which play; `frame`: where it stopped). */
   stats() {
     const t = this.drawTimes;
     const seconds = t.length > 1 ? (t[t.length - 1] - t[0]) / 1000 : 0;
     let worst = 0;
     for (let i = 1; i < t.length; i += 1) worst = Math.max(worst, t[i] - t[i - 1]);
     const drawMs = this.drawMs.length ? this.drawMs.reduce((a, b) => a + b, 0) / this.drawMs.length : 0;
-    return { drawn: t.length, drawMs: Math.round(drawMs * 10) / 10, seconds, fps: seconds > 0 ? (t.length - 1) / seconds : 0,
+    return { play: this.plays, frame: this.frame, drawn: t.length, drawMs: Math.round(drawMs * 10) / 10, seconds, fps: seconds > 0 ? (t.length - 1) / seconds : 0,
              stalls: this.stalls, worstGapMs: Math.round(worst), clipFps: this.fps, stallLog: this.stallLog.slice(0, 20) };
   }
 
@@ -177,6 +179,7 @@ export class Player {
     if (this.playing) return;
     if (this.frame >= this.count - 1) this.seek(0);
     this.playing = true;
+    this.plays += 1;
     this.resetStats();
     this.waitingSince = 0;
     this.stateFn(true);

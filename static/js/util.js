@@ -45,6 +45,34 @@ export function formatTime(iso) {
   return Number.isNaN(d.getTime()) ? iso : d.toLocaleTimeString();
 }
 
+/** "14:03:12" today, else "12 Mar 14:03" (when an upload arrived, to tell copies apart). */
+export function formatWhen(iso) {
+  if (!iso) return "";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  if (d.toDateString() === new Date().toDateString()) return d.toLocaleTimeString();
+  return `${d.toLocaleDateString(undefined, { day: "numeric", month: "short" })} ${d.toLocaleTimeString(undefined, { hour: "2-digit", minute: "2-digit" })}`;
+}
+
+/**
+ * The page's one way of saying no: "<what the user tried> refused: <the server's detail>",
+ * shown as {text, kind: "error"} in the message line of the part the user acted in.
+ */
+export function refusal(what, error) {
+  const detail = error && error.detail !== undefined ? error.detail : String(error);
+  return { text: `${what} refused: ${detail}`, kind: "error" };
+}
+
+/** Write a {text, kind} message (or null) into a message element. */
+export function showMessage(node, message) {
+  const text = message ? message.text : "";
+  const kind = message ? message.kind || "" : "";
+  if (node.textContent !== text) node.textContent = text;
+  const cls = `message ${kind}`.trim();
+  if (node.className !== cls) node.className = cls;
+  node.setAttribute("role", kind === "error" ? "alert" : "status");
+}
+
 export const dpr = () => window.devicePixelRatio || 1;
 
 /**

@@ -1,0 +1,348 @@
+// Actions of the results panel: open a job, load its results (so far, while it runs), the
+// play clock (player.js) and seeking, track selection, the fitness filter, retuning a running
+// job, downloads, and "open in viewer at this frame". Frames are numbered from 0 everywhere,
+// as in the API and the results document (SPEC.md); only the MOT export counts from 1.
+
+import { api, saveDownload } from "./api.js";
+import { fetchVideo, jobKnown, noteJob } from "./actions.js";
+import * as correct from "./correct.js";
+import { FrameRing, Player } from "./player.js";
+import { getState, renderNow, reviewFrameCount, reviewVideo, subscribe, update } from "./store.js";
+import { parseHash } from "./urlstate.js";
+import { ACTIVE, plural, refusal, shortId } from "./util.js";
+
+// While a job runs the server answers GET .../results with the results so far (a looping
+// job: its latest complete pass). On 409 (queued, nothing tracked yet) it is asked again later.
+const LIVE_REFRESH_MS = 1000;
+const RETRY_MS = 3000;
+const FALLBACK_FPS = 25;  // only until the job's video is known (it is asked for at once)
+
+const R = () => getState().review;
+const setReview = (patch) => update({ review: { ...R(), ...patch } });
+const openJobOf = (s) => s.jobs.get(s.review.jobId) || null;
+
+// The play clock: a service, driven by the store (fps, frame count, video) -----------------
+
+const ring = new FrameRing();
+const player = new Player({
+  ring,
+  draw: frameDrawn,
+  state: (playing) => {
+    setReview({ playing });
+    if (!playing) update({ playStats: player.stats() });
+  },
+  gaveUp: (index) => setReview({ note: { text: `Paused: frame ${index} did not arrive from the server.`, kind: "error" } }),
+});
+
+/** Keep the clock's rate, length and video in step with the state, whatever arrived first. */
+function syncPlayer(s) {
+  const video = reviewVideo(s);
+  if (!video) return;
+  const count = reviewFrameCount(s);
+  ring.setVideo(video.video_id, count);
+  player.count = count;
+  player.fps = video.fps > 0 ? video.fps : FALLBACK_FPS;
+}
+subscribe(syncPlayer);
+
+function frameDrawn(index, image) {
+  setReview(image ? { frame: index, image, imageIndex: index } : { frame: index });
+  if (player.playing) renderNow();  // inside the clock's animation frame: draw it in this one
+}
+
+function showFrame(index) {
+  syncPlayer(getState());
+  player.seek(index);
+}
+
+// Opening a job ---------------------------------------------------------------------------
+
+/** The job list arrived for the first time: open the job the address names, else the newest. */
+export function firstList(list) {
+  if (openFromAddress({ focus: true })) return;
+  if (!R().jobId && list.length) openJob(list[0].job_id, { focus: false });
+}
+
+/** Open the job, frame and track the address names, if the server has that job. */
+export function openFromAddress({ focus }) {
+  const wanted = parseHash(window.location.hash);
+  if (!wanted.job || !getState().jobs.has(wanted.job)) return false;
+  openJob(wanted.job, { focus, frame: wanted.frame, track: wanted.track });
+  return true;
+}
+
+/** Open a job's results; `frame` and `track` (e.g. from the address) pick the view. */
+export async function openJob(jobId, { focus = true, frame = null, track = null } = {}) {
+  const job = getState().jobs.get(jobId);
+  if (!job) return;
+  if (R().jobId !== jobId) {
+    player.pause();
+    correct.reset();
+    setReview({
+      jobId, doc: null, docFor: null, docFinal: false, shown: null, image: null, imageIndex: -1,
+      userMoved: false, selected: null, note: null, liveAt: 0,
+      // A running job opens at its newest tracked frame and follows it.
+      frame: ACTIVE.has(job.status) ? Math.max(0, job.frames_done - 1) : 0,
+    });
+  }
+  if (frame !== null) setReview({ frame, userMoved: true });
+  if (track !== null) setReview({ selected: track });
+  if (focus) setReview({ focus: (R().focus || 0) + 1 });
+  fetchVideo(job.video_id);
+  await load();
+}
+
+function setDoc(doc, jobId, final) {
+  const shown = correct.displayDoc(doc);
+  const selected = R().selected;
+  const keep = selected === null || (shown && shown.tracks.some((t) => t.id === selected)) ||
+    (shown && shown.frames.some((f) => f.tracks.some((t) => t.id === selected)));
+  setReview({ doc, docFor: jobId, docFinal: final, shown, selected: keep ? selected : null });
+}
+
+/** The open correction changed what is shown (kept, set aside): derive it again. */
+export function correctionChanged() {
+  const r = R();
+  setReview({ shown: correct.displayDoc(r.doc) });
+}
+
+let loading = null;
+
+async function load() {
+  const job = openJobOf(getState());
+  if (!job) return;
+  if (ACTIVE.has(job.status)) {
+    showFrame(R().frame);
+    await loadLive(job);
+    return;
+  }
+  if (R().docFor === job.job_id && R().docFinal) { showFrame(R().frame); return; }
+  if (loading === job.job_id) return;
+  loading = job.job_id;
+  try {
+    const doc = await api(`/api/jobs/${job.job_id}/results`);
+    if (R().jobId !== job.job_id) return;  // another job was opened meanwhile
+    setDoc(doc, job.job_id, true);
+    const partial = doc.complete === false ? ` Partial results: the job stopped after ${plural(doc.frames.length, "frame")}.` : "";
+    const from = doc.start_frame ? ` Tracked from frame ${doc.start_frame}.` : "";
+    setReview({ note: { text: `${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}${from}`, kind: "" } });
+    if (!R().userMoved) setReview({ frame: 0 });  // watched it run: now browse it from the start
+    correct.jobOpened();
+  } catch (error) {
+    if (R().jobId === job.job_id) setReview({ note: refusal("Loading the results", error) });
+  } finally {
+    loading = null;
+  }
+  if (R().jobId === job.job_id) showFrame(Math.min(R().frame, reviewFrameCount(getState()) - 1));
+}
+
+async function loadLive(job) {
+  setReview({ liveAt: Date.now() });
+  try {
+    const doc = await api(`/api/jobs/${job.job_id}/results`);
+    const now = openJobOf(getState());
+    if (R().jobId !== job.job_id || !now || !ACTIVE.has(now.status)) return;
+    setDoc(doc, job.job_id, false);
+    retuneSettled();
+    if (job.loop) setReview({ liveAt: Date.now() + RETRY_MS });  // a new pass comes every few seconds at most
+    setReview({ note: { kind: "", text: job.loop
+      ? `This job loops over the clip until it is cancelled; shown: its latest complete pass (${doc.frames.length} frames).`
+      : `Tracking… results so far (${plural(doc.frames.length, "frame")}); they update while it runs.` } });
+    followNewest();
+  } catch (error) {
+    if (error.status === 409) setReview({ liveAt: Date.now() + RETRY_MS });
+    if (!R().doc) {
+      setReview({ note: { kind: "", text: job.loop
+        ? "This job loops over the clip until it is cancelled (the live viewer below shows it); its results are available once it stops."
+        : "Tracking… boxes appear here as the results come in. Meanwhile you can step through the frames tracked so far." } });
+    }
+  }
+}
+
+/** A running job: show its newest frame unless the user went to another one. */
+function followNewest() {
+  const count = reviewFrameCount(getState());
+  if (player.playing) return;
+  if (!R().userMoved && R().frame !== count - 1) showFrame(count - 1);
+  else if (R().frame > count - 1) showFrame(count - 1);
+}
+
+/** The job list changed: keep the open results in step. */
+export function jobsChanged() {
+  const s = getState();
+  const job = openJobOf(s);
+  if (!job) return;
+  if (ACTIVE.has(job.status)) {
+    if (Date.now() - (s.review.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
+    followNewest();
+  } else if (!(s.review.docFor === job.job_id && s.review.docFinal)) {
+    load();
+  }
+  retuneSettled();
+}
+
+// Frames and tracks -------------------------------------------------------------------------
+
+/** A frame the user asked for (so a running job's newest frame is no longer followed). */
+export function seek(index) {
+  if (!R().jobId) return;
+  const count = reviewFrameCount(getState());
+  setReview({ userMoved: true });
+  showFrame(Math.max(0, Math.min(count - 1, Math.round(index))));
+}
+
+export const step = (delta) => seek(R().frame + delta);
+
+export function togglePlay() {
+  if (!R().jobId) return;
+  setReview({ userMoved: true });
+  syncPlayer(getState());
+  player.toggle();
+}
+
+export const pause = () => player.pause();
+
+/** [first, last] frame of track `id` in the shown results (any state), or null. */
+export function spanOf(shown, id) {
+  let first = null;
+  let last = null;
+  for (const f of shown ? shown.frames : []) {
+    if (!f.tracks.some((t) => t.id === id)) continue;
+    if (first === null) first = f.frame;
+    last = f.frame;
+  }
+  return first === null ? null : [first, last];
+}
+
+export function trackIds(shown) {
+  const ids = new Set();
+  for (const f of shown ? shown.frames : []) for (const t of f.tracks) ids.add(t.id);
+  return [...ids].sort((a, b) => a - b);
+}
+
+/** Select track `id` (null: none); with `seek`, go to its first frame if it is not on screen. */
+export function selectTrack(id, { seekInto = false } = {}) {
+  setReview({ selected: id });
+  const span = id === null ? null : spanOf(R().shown, id);
+  if (seekInto && span && (R().frame < span[0] || R().frame > span[1])) seek(span[0]);
+}
+
+/** Up / Down: the previous / next track. */
+export function selectAdjacent(delta) {
+  const ids = trackIds(R().shown);
+  if (!ids.length) return;
+  const at = ids.indexOf(R().selected);
+  const next = at < 0 ? (delta > 0 ? 0 : ids.length - 1) : Math.max(0, Math.min(ids.length - 1, at + delta));
+  selectTrack(ids[next]);
+}
+
+/** Home / End: the selected track's first / last frame (the clip's without a selection). */
+export function seekEdge(end) {
+  const r = R();
+  const span = r.selected !== null ? spanOf(r.shown, r.selected) : null;
+  const count = reviewFrameCount(getState());
+  seek(end ? (span ? span[1] : count - 1) : (span ? span[0] : 0));
+}
+
+export const setMinFitness = (value) => setReview({ minFitness: Number(value) || 0 });
+export const setShowLost = (on) => setReview({ showLost: Boolean(on) });
+export const setShowIds = (on) => setReview({ showIds: Boolean(on) });
+
+// Downloads, cancel, viewer ------------------------------------------------------------------
+
+const SUFFIX = { json: "json", mot: "mot.txt", cvat: "cvat.xml", coco: "coco.json", yolo: "yolo.zip" };
+
+/** The URL of the open job's results in `format` ("json" for the results document). */
+export function exportUrl(jobId, format) {
+  return format === "json" ? `/api/jobs/${jobId}/results` : `/api/jobs/${jobId}/export?format=${format}`;
+}
+
+export async function downloadResults(format) {
+  const jobId = R().jobId;
+  if (!jobId || !R().doc) return;
+  try {
+    await saveDownload({ url: exportUrl(jobId, format), name: `psotrack-${shortId(jobId)}.${SUFFIX[format]}` });
+    update({ downloadMessage: null });
+  } catch (error) {
+    update({ downloadMessage: refusal(`Downloading the ${format} file`, error) });
+  }
+}
+
+export async function openInViewer() {
+  const s = getState();
+  if (!s.review.doc || !s.viewer.enabled) return;
+  player.pause();
+  const jobId = s.review.jobId;
+  try {
+    const answer = await api(`/api/jobs/${jobId}/replay`, { method: "POST", body: { frame: s.review.frame } });
+    noteJob(answer.job.job_id, { kind: "replay", of: jobId, frame: answer.frame });
+    jobKnown(answer.job);
+    update({ replayMessage: { kind: "ok", text: `Replaying job ${shortId(jobId)} exactly (its seed and parameters) up to ` +
+      `frame ${answer.frame} as job ${shortId(answer.job.job_id)}; the viewer below pauses there. ` +
+      "Step, resume or cancel it from the viewer or the job list." }, viewerFocus: (s.viewerFocus || 0) + 1 });
+  } catch (error) {
+    update({ replayMessage: refusal("Opening the viewer at this frame", error) });
+  }
+}
+
+// Retuning a running job ----------------------------------------------------------------------
+
+const retune = () => getState().retune;
+const setRetune = (patch) => update({ retune: { ...retune(), ...patch } });
+
+export const chooseRetuneParam = (name) => setRetune({ name, message: null });
+
+function parseValue(info, text) {
+  if (info.type === "bool") {
+    if (/^(true|1|yes|on)$/i.test(text)) return true;
+    if (/^(false|0|no|off)$/i.test(text)) return false;
+    return text;
+  }
+  if (info.type !== "str" && text !== "" && Number.isFinite(Number(text))) return Number(text);
+  return text;  // the server's 422 says what is allowed
+}
+
+/** The value of `name` in force for the open job: a change just sent, else what the server says. */
+export function valueInForce(s, name) {
+  const job = openJobOf(s);
+  if (!job) return undefined;
+  const pending = s.retune.pending.filter((p) => p.jobId === job.job_id && p.name === name);
+  if (pending.length) return pending[pending.length - 1].to;
+  return job.params ? job.params[name] : undefined;
+}
+
+/** PATCH /api/jobs/{id}/params: applied by the tracker from its next frame on. The page shows
+ * the new value and lists the change at once; the results confirm the frame it applied from. */
+export async function sendRetune(text) {
+  const s = getState();
+  const job = openJobOf(s);
+  const info = s.catalog && s.catalog.params.find((p) => p.name === s.retune.name);
+  if (!job || !info) return;
+  const from = valueInForce(s, info.name);
+  try {
+    const answer = await api(`/api/jobs/${job.job_id}/params`, {
+      method: "PATCH", body: { [info.name]: parseValue(info, text.trim()) },
+    });
+    const to = answer.params[info.name];
+    const latest = getState().jobs.get(job.job_id) || job;
+    setRetune({
+      message: { text: `${info.name} = ${to} from the next frame on.`, kind: "ok", invalid: false },
+      pending: [...retune().pending, { jobId: job.job_id, name: info.name, from, to, frame: latest.frames_done }],
+    });
+  } catch (error) {
+    setRetune({ message: { ...refusal(`Retuning ${info.name}`, error), invalid: true } });
+  }
+}
+
+/** Forget the changes sent once the results list them (or the job ended). */
+function retuneSettled() {
+  const s = getState();
+  const pending = s.retune.pending.filter((p) => {
+    const job = s.jobs.get(p.jobId);
+    if (!job || !ACTIVE.has(job.status)) return false;
+    if (s.review.docFor !== p.jobId || !s.review.doc) return true;
+    return !(s.review.doc.param_changes || []).some((c) => c.frame >= p.frame && c.params[p.name] === p.to);
+  });
+  if (pending.length !== s.retune.pending.length) setRetune({ pending });
+}
+
