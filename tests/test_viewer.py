@@ -271,6 +271,59 @@ def test_slider_retunes_the_job_from_the_next_frame(stack: tuple, viewer: Viewer
     assert all(u.params.shift_px == 42.0 for u in seen if u.index >= change["frame"])
 
 
+def test_particles_on_a_log_slider_and_a_typed_field_that_says_why_it_refused(
+    stack: tuple, viewer: Viewer
+) -> None:
+    runner = stack[3]
+    job_id, _ = start_job(stack, viewer, pace_fps=15.0, loop=True)
+    controls = viewer.controls
+    log_slider = controls.log_sliders["particles"]
+    assert (log_slider.min, log_slider.max) == (0.0, 2.7)  # log10(1), log10(500) rounded
+    log_slider.value = 1.6  # 10 ** 1.6 = 39.8
+    wait_until(lambda: runner.get(job_id).params["particles"] == 40, what="40 particles")
+    # A typed value out of range reaches the runner; its refusal names the range, and the
+    # field goes back to the value in force.
+    controls.params["particles"].value = 900
+    assert "particles" in controls.refusal.content and "[1, 500]" in controls.refusal.content
+    assert "900" in controls.refusal.content
+    assert controls.params["particles"].value == 40
+    assert runner.get(job_id).params["particles"] == 40
+    controls.params["particles"].value = 100  # typed in range: applied, and the slider follows
+    wait_until(lambda: runner.get(job_id).params["particles"] == 100, what="100 particles")
+    controls.mirror_params(runner.get(job_id).params)
+    assert log_slider.value == 2.0
+    runner.cancel(job_id)
+
+
+def test_fitness_plot_is_clamped_below_a_spike(viewer: Viewer) -> None:
+    from server.viewer.controls import plot_top
+
+    controls = viewer.controls
+    controls.clear_plot()
+    rng = np.random.default_rng(0)
+    values = list(1.0 + 0.2 * rng.random(60))
+    values[30] = 1000.0  # 1/D as D -> 0
+    for frame, value in enumerate(values):
+        controls.add_plot_point(frame, value, value * 0.9)
+    controls.flush_plot()
+    _, best, chosen = controls.plot.data
+    top = 1.5 * float(np.percentile([*values, *(v * 0.9 for v in values)], 90))
+    assert top < 2.0 and plot_top(values) < 2.0
+    assert float(best.max()) == pytest.approx(top) and float(chosen.max()) == pytest.approx(top)
+    # The ordinary values are drawn as they are.
+    assert float(best[-1]) == pytest.approx(values[-1])
+    assert plot_top([]) == 1.0 and plot_top([0.1, 0.2]) == 1.0
+
+
+def test_readout_numbers_frames_from_zero_like_the_web_page(stack: tuple, viewer: Viewer) -> None:
+    runner = stack[3]
+    job_id, _ = start_job(stack, viewer, pace_fps=15.0, loop=True)
+    wait_until(lambda: f" / {FRAMES - 1} ·" in viewer.controls.readout.content, what="the readout")
+    index = viewer.last_pushed.index
+    assert 0 <= index <= FRAMES - 1
+    runner.cancel(job_id)
+
+
 def test_controls_over_the_protocol_retune_pause_step_and_resume(
     stack: tuple, viewer: Viewer
 ) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any, Protocol
@@ -38,12 +39,30 @@ PARAM_CONTROLS: dict[str, float] = {
     "scale_step_pct": 0.5,
     "motion_penalty": 0.1,
 }
-# Wide ranges are number fields; a slider over [0, 1000] cannot be aimed.
-NUMBER_FIELDS = frozenset({"fitness_threshold"})
+# Wide ranges are typed number fields; a slider over [0, 1000] cannot be aimed. The fields
+# have no client-side bounds, so an out-of-range value reaches the runner and its refusal
+# (naming the range) is shown, instead of the browser silently putting the old value back.
+NUMBER_FIELDS = frozenset({"fitness_threshold", "particles"})
+# ...and these also get a slider on a log10 scale (1-500 particles over ~120 px of a linear
+# slider moved 30 -> 132 in a 25 px drag; on a log scale each decade gets a third of it).
+LOG_SLIDERS = frozenset({"particles"})
+# The live fitness plot's top: a high percentile of what it shows, times this (at least 1).
+# The hue fitness 1/D spikes towards 1000 as D -> 0 and would flatten the curve.
+PLOT_TOP_PERCENTILE = 90.0
+PLOT_TOP_FACTOR = 1.5
 STREAM_FPS_DEFAULT = 12.0
 STREAM_FPS_MAX = 30.0
 PLOT_FRAMES = 300
 NO_JOB = "(no running job)"
+
+
+def plot_top(values: Sequence[float]) -> float:
+    """The live fitness plot's top: PLOT_TOP_FACTOR x a high percentile of `values` (at
+    least 1), so that one spike does not flatten the curve; values above it are drawn at it."""
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return 1.0
+    return max(1.0, PLOT_TOP_FACTOR * float(np.percentile(finite, PLOT_TOP_PERCENTILE)))
 
 
 class ViewerActions(Protocol):
@@ -131,24 +150,34 @@ class Controls:
                 "Preset", tuple(PRESETS), hint="apply every value of a preset"
             )
             self.params: dict[str, Any] = {}
+            self.log_sliders: dict[str, Any] = {}
             defaults = PRESETS["default"]
             for name, step in PARAM_CONTROLS.items():
                 spec = PARAM_SPECS[name]
                 value = getattr(defaults, name)
+                if name in LOG_SLIDERS:
+                    assert spec.maximum is not None
+                    self.log_sliders[name] = gui.add_slider(
+                        f"{name} (log)",
+                        0.0,
+                        round(math.log10(spec.maximum), 2),
+                        0.01,
+                        round(math.log10(max(1.0, float(value))), 2),
+                        hint=f"{name} on a log10 scale: 0 = 1, 1 = 10, 2 = 100; type it below",
+                    )
                 if name in NUMBER_FIELDS:
                     handle = gui.add_number(
                         name,
                         value,
-                        min=spec.minimum,
-                        max=spec.maximum,
                         step=step,
-                        hint=spec.description,
+                        hint=f"{spec.description}. Allowed: {spec.range_text()}",
                     )
                 else:
                     handle = gui.add_slider(
                         name, spec.minimum, spec.maximum, step, value, hint=spec.description
                     )
                 self.params[name] = handle
+            self.refusal = gui.add_markdown("")  # why the last change was not applied
         with gui.add_folder("Display"):
             self.history = gui.add_checkbox(
                 "Earlier iterations",
@@ -182,7 +211,9 @@ class Controls:
             try:
                 action(event)
             except Exception as error:  # shown to whoever moved the control
-                log.info("viewer control %s: %s", getattr(handle, "label", "?"), error)
+                label = getattr(handle, "label", "?")
+                log.info("viewer control %s: %s", label, error)
+                self.refusal.content = f"**{label}** not applied: {error}"
                 if event.client is not None:
                     event.client.add_notification(
                         "Not applied", str(error), color="red", auto_close_seconds=6.0
@@ -196,10 +227,18 @@ class Controls:
 
         return action
 
+    def _log_action(self, name: str) -> Callable[[Any], None]:
+        def action(ev: Any) -> None:
+            self._actions.set_params({name: max(1, round(10 ** float(ev.target.value)))})
+
+        return action
+
     def _wire(self) -> None:
         a = self._actions
         for name, handle in self.params.items():
             self._on(handle, self._param_action(name))
+        for name, handle in self.log_sliders.items():
+            self._on(handle, self._log_action(name))
         self._on(self.preset, lambda ev: a.apply_preset(ev.target.value), click=True)
         self._on(self.play_button, lambda ev: a.play(), click=True)
         self._on(self.pause_button, lambda ev: a.pause(), click=True)
@@ -240,6 +279,13 @@ class Controls:
                 value = params.get(name)
                 if value is not None and handle.value != value:
                     handle.value = value
+            for name, handle in self.log_sliders.items():
+                value = params.get(name)
+                if value is None:
+                    continue
+                position = round(math.log10(max(1.0, float(value))), 2)
+                if round(10 ** float(handle.value)) != value:  # else a drag in progress
+                    handle.value = position
 
     def mirror_pace(self, pace_fps: float) -> None:
         with self.syncing():
@@ -289,10 +335,12 @@ class Controls:
         if not self._plot_x:
             return
 
+        top = plot_top(self._plot_best + self._plot_chosen)
+
         def padded(values: list[float]) -> np.ndarray:  # the oldest value repeated on the left
             out = np.full(PLOT_FRAMES, values[0], dtype=np.float64)
             out[PLOT_FRAMES - len(values) :] = values
-            return out
+            return np.minimum(out, top)
 
         self.plot.data = (self._plot_axis, padded(self._plot_best), padded(self._plot_chosen))
 

@@ -288,7 +288,8 @@ class Viewer:
         self.server.flush()
 
     def _readout(self, update: FrameUpdate) -> str:
-        total = f" / {self._frames_total}" if self._frames_total else ""
+        # "frame 60 / 178" as on the web page: frames count from 0, the last is frames - 1.
+        total = f" / {self._frames_total - 1}" if self._frames_total else ""
         lines = [
             f"**frame** {update.index}{total} · **tracker** {self._tracker_fps:.1f} fps · "
             f"**stream** ≤{self._stream_fps:.0f} fps",
