@@ -343,10 +343,20 @@ def test_correction_retracks_from_a_drawn_box(
     fresh = httpx.get(f"{server}/api/jobs/{newest['job_id']}/results").json()
     assert fresh["start_frame"] == CORRECT_AT and fresh["frames"][0]["frame"] == CORRECT_AT
     assert fresh["frames"][0]["tracks"][0]["box"] == drawn
+    # The job list says what the new job is: a correction, of which job, from which frame.
+    expect(page.locator(f"#job-list li[data-job-id='{newest['job_id']}'] .job-label")).to_have_text(
+        f"correction of job {job['job_id'][:8]}: track 2 from frame {CORRECT_AT}"
+    )
+    # The controls sit beside the frame: Keep is on screen with the frame, not far below it.
+    frame_box = page.locator("#frame-canvas").bounding_box()
+    keep_box = page.locator("#correct-keep").bounding_box()
+    assert 0 <= keep_box["y"] - (frame_box["y"] + frame_box["height"]) < 200, (frame_box, keep_box)
 
     # Keep it: two tracks now; Up / Down move between them; the merged download.
+    expect(page.locator("#results-summary")).to_contain_text("· 1 track")
     page.click("#correct-keep")
     expect(page.locator("#track-legend li[data-track-id]")).to_have_count(2)
+    expect(page.locator("#results-summary")).to_contain_text("· 2 tracks")  # counts what is shown
     page.click("#results-title")
     page.keyboard.press("ArrowDown")
     page.keyboard.press("ArrowDown")
