@@ -1,11 +1,12 @@
 """Playback of a job's frames in the web UI, in headless Chromium against a real `psotrack serve`.
 
-    python benchmarks/bench_player.py [--seconds 4] [--frames 300] [--rates 25,50,100] [--repeats 1]
+    python benchmarks/bench_player.py [--seconds 4] [--frames 300] [--rates 15,25,50] [--repeats 1]
 
 For a generated 640x480 clip encoded at each rate, a finished job is opened at
 `#job=...&frame=0` and played (Space) for --seconds, twice: "cold" (nothing fetched yet)
 and "warm" (the same frames again, from the browser's cache). The page's player counts the
-frames it actually draws (`window.psotrackPlayer.stats()`). Prints a table: frames drawn
+frames it actually draws (published on the frame canvas as `data-play-stats` when a play stops;
+the page is driven only through its DOM: Home, Space). Prints a table: frames drawn
 per second against the clip's rate, stalls (gaps over two frame intervals), the worst gap,
 and, as context, the server's time to serve one JPEG frame (sequential GETs). With
 --repeats N each row is the best of N plays (fewest stalls, then most frames), as the
@@ -15,6 +16,7 @@ numbers depend on what else the machine is doing (its load average is printed).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import socket
@@ -50,8 +52,11 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def start_server(data_dir: Path) -> tuple[subprocess.Popen, str]:
+def start_server(data_dir: Path, with_viewer: bool) -> tuple[subprocess.Popen, str]:
     port = free_port()
+    # With the viewer: the start-up demo loops and the page shows the viser viewer (software
+    # WebGL here) beside the player, as on a first visit; without: the player alone.
+    extra = ["--viewer-port", str(free_port())] if with_viewer else ["--no-viewer", "--no-demo"]
     env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
     process = subprocess.Popen(
         [
@@ -63,8 +68,7 @@ def start_server(data_dir: Path) -> tuple[subprocess.Popen, str]:
             str(port),
             "--data-dir",
             str(data_dir),
-            "--no-viewer",
-            "--no-demo",
+            *extra,
         ],
         cwd=REPO,
         env=env,
@@ -107,15 +111,20 @@ def jpeg_ms(base: str, video_id: str, frames: int) -> float:
     return statistics.median(times)
 
 
-def play(page, seconds: float) -> dict:
-    page.evaluate("window.psotrackPlayer.seek(0)")
+def play(page, seconds: float, number: int) -> dict:
+    """The `number`-th play of this page: from frame 0 for `seconds`, then its stats."""
+    page.click("#results-title")  # keys go to the page, not to a control
+    page.keyboard.press("Home")
     page.wait_for_selector("#frame-canvas[data-frame='0']")
-    page.click("#results-title")
     page.keyboard.press("Space")
     page.wait_for_timeout(int(seconds * 1000))
-    stats = page.evaluate("window.psotrackPlayer.stats()")
     page.keyboard.press("Space")
-    return stats
+    page.wait_for_function(
+        "n => { const s = document.getElementById('frame-canvas').dataset.playStats;"
+        " return s && JSON.parse(s).play === n; }",
+        arg=number,
+    )
+    return json.loads(page.get_attribute("#frame-canvas", "data-play-stats"))
 
 
 def main() -> None:
@@ -123,9 +132,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="play time per run")
     parser.add_argument("--frames", type=int, default=300, help="frames of the generated clip")
     parser.add_argument(
-        "--rates", default="25,50,100", help="clip frame rates to try (comma separated)"
+        "--rates", default="15,25,50", help="clip frame rates to try (comma separated)"
     )
     parser.add_argument("--repeats", type=int, default=1, help="plays per row; the best is shown")
+    parser.add_argument(
+        "--with-viewer",
+        action="store_true",
+        help="serve the looping demo and the viewer (its iframe renders beside the player)",
+    )
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -134,7 +148,7 @@ def main() -> None:
     init = [float(v) for v in scene.gt[scene.gt[:, 0] == 0][0][2:6]]
     rows = []
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as playwright:
-        process, base = start_server(Path(tmp) / "data")
+        process, base = start_server(Path(tmp) / "data", args.with_viewer)
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
             for rate in (float(r) for r in args.rates.split(",")):
@@ -146,12 +160,18 @@ def main() -> None:
                 )  # do not run off the clip's end
                 plays: dict[str, list[dict]] = {"cold": [], "warm": []}
                 for _ in range(args.repeats):  # a fresh browser context (empty cache) each time
-                    context = browser.new_context(viewport={"width": 1280, "height": 900})
+                    # With the viewer, a window tall enough to show it on screen beside the player
+                    # (an iframe out of view is not loaded, or not drawn).
+                    tall = 2600 if args.with_viewer else 900
+                    context = browser.new_context(viewport={"width": 1280, "height": tall})
                     page = context.new_page()
                     page.goto(f"{base}/#job={job_id}&frame=0")
                     page.wait_for_selector("#frame-canvas[data-frame='0']", timeout=30_000)
-                    plays["cold"].append(play(page, seconds))
-                    plays["warm"].append(play(page, seconds))  # the same frames, from the cache
+                    if args.with_viewer:
+                        page.wait_for_selector("#viewer-frame-wrap iframe", state="visible")
+                        page.wait_for_timeout(4000)  # the viser client loads and starts drawing
+                    plays["cold"].append(play(page, seconds, 1))
+                    plays["warm"].append(play(page, seconds, 2))  # the same frames, from the cache
                     context.close()
                 for label, runs in plays.items():
                     best = min(runs, key=lambda s: (s["stalls"], -s["drawn"]))
@@ -165,6 +185,7 @@ def main() -> None:
     print(
         f"Playback of a 640x480 job in headless Chromium (frames drawn by the page's player); "
         f"{os.cpu_count()} CPUs, load average {load}, best of {args.repeats}"
+        f"{', demo looping and viewer shown' if args.with_viewer else ''}"
     )
     print()
     print(
