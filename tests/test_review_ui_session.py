@@ -160,17 +160,18 @@ def test_paced_job_from_the_form_and_retune_shows_the_value_in_force_at_once(
         pending = page.locator("#param-changes li[data-pending='particles']")
         assert f"particles {before} → 40" in pending.inner_text()
         # The results then say the frame it applied from, and the pending line goes.
-        expect(page.locator("#param-changes li").filter(has_text=re.compile(r"^frame \d+: "))
-               .filter(has_text=f"particles {before} → 40")).to_have_count(1)
+        expect(
+            page.locator("#param-changes li")
+            .filter(has_text=re.compile(r"^frame \d+: "))
+            .filter(has_text=f"particles {before} → 40")
+        ).to_have_count(1)
         expect(pending).to_have_count(0)
         expect(page.locator("#retune-range")).to_contain_text("Now: 40.")
     finally:
         httpx.delete(f"{server}/api/jobs/{job_id}")
 
 
-def test_two_uploads_of_one_file_are_told_apart(
-    new_page, server: str, clip: Path
-) -> None:
+def test_two_uploads_of_one_file_are_told_apart(new_page, server: str, clip: Path) -> None:
     ids = []
     for _ in range(2):
         answer = httpx.post(
@@ -219,3 +220,25 @@ def test_every_refusal_reads_what_was_tried_and_the_servers_detail(
     text = f"Starting the job refused: {bad.json()['detail']}"
     expect(page.locator("#job-error")).to_have_text(text)
     expect(page.locator("#param-particles-error")).to_have_text(text)
+
+
+def test_a_looping_job_does_not_keep_the_page_polling_fast(
+    new_page, server: str, video: dict
+) -> None:
+    job_id = httpx.post(
+        f"{server}/api/jobs", json={"video_id": video["video_id"], "loop": True, "pace_fps": FPS}
+    ).json()["job_id"]
+    try:
+        page = new_page()
+        polls: list[str] = []
+        page.on("request", lambda r: polls.append(r.url) if r.url.endswith("/api/jobs") else None)
+        page.goto(f"{server}/#job={job_id}")
+        expect(page.locator(f"#job-list li[data-job-id='{job_id}']")).to_contain_text("looping")
+        page.wait_for_timeout(500)
+        polls.clear()
+        page.wait_for_timeout(6000)
+        # Every 3 s while only looping jobs run (it was every 500 ms: 12 in 6 s), so the
+        # page goes network-idle between polls.
+        assert 1 <= len(polls) <= 3, polls
+    finally:
+        httpx.delete(f"{server}/api/jobs/{job_id}")

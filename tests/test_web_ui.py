@@ -177,10 +177,8 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     # 2d. The real job: the preset's values back, the same box.
     page.click("#param-reset")
     assert page.input_value("#param-particles") == page.evaluate(
-        (
-            "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name "
-            "=== 'particles').presets.default))"
-        )
+        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name "
+        "=== 'particles').presets.default))"
     )
     page.click("#job-start")
     page.wait_for_selector("#job-list li[data-status=done]", timeout=30_000)
