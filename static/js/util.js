@@ -1,6 +1,5 @@
-// Small DOM and formatting helpers shared by the UI modules.
-
-export const $ = (id) => document.getElementById(id);
+// Small DOM and formatting helpers shared by the UI modules (views find their elements
+// inside their own root; nothing here looks an element up by id).
 
 /** Statuses of a job that is not over yet. */
 export const ACTIVE = new Set(["queued", "running"]);
