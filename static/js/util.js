@@ -1,5 +1,8 @@
-// Small DOM and formatting helpers shared by the UI modules (views find their elements
-// inside their own root; nothing here looks an element up by id).
+// Small DOM and formatting helpers shared by the UI modules. Views find their elements
+// inside their own root; `$` (by id, page-wide) stays for self-contained panels that own a
+// set of ids of their own.
+
+export const $ = (id) => document.getElementById(id);
 
 /** Statuses of a job that is not over yet. */
 export const ACTIVE = new Set(["queued", "running"]);
