@@ -130,6 +130,17 @@ def _stable_box(page, selector: str) -> dict:
     raise AssertionError(f"{selector} keeps moving")
 
 
+def _play_stats(page, play: int) -> dict:
+    """The player's statistics of its `play`-th play, from the frame canvas's data-play-stats
+    (written when a play stops)."""
+    page.wait_for_function(
+        "n => { const s = document.getElementById('frame-canvas').dataset.playStats;"
+        " return s && JSON.parse(s).play === n; }",
+        arg=play,
+    )
+    return json.loads(page.get_attribute("#frame-canvas", "data-play-stats"))
+
+
 def _open(open_page, job: dict, hash_: str = ""):
     page = open_page(hash_ or f"#job={job['job_id']}")
     _at(page, 0 if not hash_ else int(hash_.split("frame=")[1].split("&")[0]))
@@ -172,8 +183,8 @@ def test_keyboard_player(open_page, job: dict) -> None:
     page.wait_for_timeout(600)
     page.keyboard.press("Space")
     expect(page.locator("#play-toggle")).to_have_attribute("aria-pressed", "false")
-    stats = page.evaluate("window.psotrackPlayer.stats()")
-    shown = page.evaluate("window.psotrackPlayer.frame")
+    stats = _play_stats(page, play=1)
+    shown = stats["frame"]
     assert 5 <= shown <= 25, shown  # about 0.6 s at 25 fps
     # Every frame drawn in turn (none skipped); at most one stall (a loaded machine).
     assert stats["drawn"] == shown and stats["stalls"] <= 1, json.dumps(stats)
@@ -332,10 +343,20 @@ def test_correction_retracks_from_a_drawn_box(
     fresh = httpx.get(f"{server}/api/jobs/{newest['job_id']}/results").json()
     assert fresh["start_frame"] == CORRECT_AT and fresh["frames"][0]["frame"] == CORRECT_AT
     assert fresh["frames"][0]["tracks"][0]["box"] == drawn
+    # The job list says what the new job is: a correction, of which job, from which frame.
+    expect(page.locator(f"#job-list li[data-job-id='{newest['job_id']}'] .job-label")).to_have_text(
+        f"correction of job {job['job_id'][:8]}: track 2 from frame {CORRECT_AT}"
+    )
+    # The controls sit beside the frame: Keep is on screen with the frame, not far below it.
+    frame_box = page.locator("#frame-canvas").bounding_box()
+    keep_box = page.locator("#correct-keep").bounding_box()
+    assert 0 <= keep_box["y"] - (frame_box["y"] + frame_box["height"]) < 200, (frame_box, keep_box)
 
     # Keep it: two tracks now; Up / Down move between them; the merged download.
+    expect(page.locator("#results-summary")).to_contain_text("· 1 track")
     page.click("#correct-keep")
     expect(page.locator("#track-legend li[data-track-id]")).to_have_count(2)
+    expect(page.locator("#results-summary")).to_contain_text("· 2 tracks")  # counts what is shown
     page.click("#results-title")
     page.keyboard.press("ArrowDown")
     page.keyboard.press("ArrowDown")
