@@ -7,7 +7,8 @@ Runs the **dev** split unless told otherwise (tune on dev, never on report):
 
     python benchmarks/ablation_single.py                       # dev sequences of ../shared/data
     python benchmarks/ablation_single.py --split report        # only to report, never to tune
-    python benchmarks/ablation_single.py --data DIR --seeds 3 --rows gradient_weight=0,template_weight=0
+    python benchmarks/ablation_single.py --data DIR --seeds 3 \
+        --rows gradient_weight=0,template_weight=0
 """
 
 from __future__ import annotations

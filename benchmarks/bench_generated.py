@@ -93,7 +93,8 @@ def main() -> None:
         unknown = sorted(set(args.only) - {g.name for g in settings})
         if unknown:
             parser.error(
-                f"unknown setting(s) {unknown} in split {args.split}; choose from {[g.name for g in settings]}"
+                f"unknown setting(s) {unknown} in split {args.split}; "
+                f"choose from {[g.name for g in settings]}"
             )
         settings = [g for g in settings if g.name in args.only]
     if any(seed < 0 for seed in args.seeds):

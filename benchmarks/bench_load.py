@@ -207,7 +207,8 @@ def main() -> int:
         clip_frames = make_clip(clip, args.clip_mb)
         clip_mb = clip.stat().st_size / 1e6
         print(
-            f"clip: {clip_mb:.1f} MB, {clip_frames} frames 640x480 MJPG ({time.monotonic() - t0:.1f} s to write)"
+            f"clip: {clip_mb:.1f} MB, {clip_frames} frames 640x480 MJPG "
+            f"({time.monotonic() - t0:.1f} s to write)"
         )
 
         server = Server(

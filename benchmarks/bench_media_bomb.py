@@ -6,7 +6,8 @@ server from `--repo` (this checkout by default; pass an exported older commit to
 answer, the server's VmHWM and the sampled peak RSS of the server plus its children:
 
     python benchmarks/bench_media_bomb.py --uploads 6 --frames 5
-    git archive HEAD~1 | tar -x -C /tmp/before && python benchmarks/bench_media_bomb.py --repo /tmp/before
+    git archive HEAD~1 | tar -x -C /tmp/before && \
+        python benchmarks/bench_media_bomb.py --repo /tmp/before
 """
 
 from __future__ import annotations

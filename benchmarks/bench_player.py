@@ -168,12 +168,14 @@ def main() -> None:
     )
     print()
     print(
-        "| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip | stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |"
+        "| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip "
+        "| stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |"
     )
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for rate, label, s, serve_ms in rows:
         print(
-            f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} | {s['fps'] / rate:.2f} | "
+            f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} "
+            f"| {s['fps'] / rate:.2f} | "
             f"{s['stalls']} | {s['worstGapMs']} | {s['drawMs']:.1f} | {serve_ms:.1f} |"
         )
 

@@ -177,8 +177,9 @@ def main() -> int:
 
     base_ms = statistics.median(ms["serial in-process"])
     print(
-        f"\n{args.clips} clips x {args.frames} frames (320x240, three movers), best of {args.rounds} "
-        f"round(s), {os.cpu_count()} CPUs; load average now {os.getloadavg()[0]:.1f}\n"
+        f"\n{args.clips} clips x {args.frames} frames (320x240, three movers), "
+        f"best of {args.rounds} round(s), {os.cpu_count()} CPUs; "
+        f"load average now {os.getloadavg()[0]:.1f}\n"
     )
     print(
         "| engine | workers | batch wall s | speed-up 2 vs 1 worker | speed-up vs serial | "

@@ -112,19 +112,23 @@ def main() -> int:
         median = {key: statistics.median(values) for key, values in times.items()}
         rows.append((name, docs["paper"]["frames_done"], median, docs, floor))
     print(
-        f"{args.repeats} alternate runs each, medians; CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.1f}"
+        f"{args.repeats} alternate runs each, medians; CPUs {os.cpu_count()}, "
+        f"load {os.getloadavg()[0]:.1f}"
     )
     print(
-        "| clip | frames | decode + CamShift (s) | paper process (s) | ratio | default process (s) | ratio | "
-        "ms/frame paper | ms/frame default | floor ms/frame (decode+HSV) |"
+        "| clip | frames | decode + CamShift (s) | paper process (s) | ratio "
+        "| default process (s) | ratio | ms/frame paper | ms/frame default "
+        "| floor ms/frame (decode+HSV) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, frames, median, docs, floor in rows:
         peer = median["camshift"]
         print(
-            f"| {name} | {frames} | {peer:.2f} | {median['paper']:.2f} | {median['paper'] / peer:.2f} | "
+            f"| {name} | {frames} | {peer:.2f} | {median['paper']:.2f} "
+            f"| {median['paper'] / peer:.2f} | "
             f"{median['default']:.2f} | {median['default'] / peer:.2f} | "
-            f"{docs['paper']['timing']['ms_per_frame']:.2f} | {docs['default']['timing']['ms_per_frame']:.2f} | "
+            f"{docs['paper']['timing']['ms_per_frame']:.2f} "
+            f"| {docs['default']['timing']['ms_per_frame']:.2f} | "
             f"{floor:.2f} |"
         )
     return 0

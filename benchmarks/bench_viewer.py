@@ -197,8 +197,9 @@ def soak(rig: Rig, seconds: float) -> str:
     delivered = client.images_since(t0) / elapsed
     client.close()
     return (
-        f"{pushes / elapsed:.0f} pushes/s ({1000 * elapsed / pushes:.1f} ms each), {delivered:.0f}/s delivered; "
-        f"RSS {rss0:.0f} -> {rss_mb():.0f} MB; replay buffer {buf0} -> {len(buffer.message_from_id)} msgs"
+        f"{pushes / elapsed:.0f} pushes/s ({1000 * elapsed / pushes:.1f} ms each), "
+        f"{delivered:.0f}/s delivered; RSS {rss0:.0f} -> {rss_mb():.0f} MB; "
+        f"replay buffer {buf0} -> {len(buffer.message_from_id)} msgs"
     )
 
 
@@ -249,13 +250,15 @@ def main() -> int:
                 rows.append(
                     (
                         f"slider -> first frame tracked with it, pace {pace:g}",
-                        f"p50 {1000 * statistics.median(tracked_s):.0f} ms, p95 {1000 * pct(tracked_s, 0.95):.0f} ms",
+                        f"p50 {1000 * statistics.median(tracked_s):.0f} ms, "
+                        f"p95 {1000 * pct(tracked_s, 0.95):.0f} ms",
                     )
                 )
                 rows.append(
                     (
                         f"slider -> that frame pushed to viser, pace {pace:g}, stream 15",
-                        f"p50 {1000 * statistics.median(pushed_s):.0f} ms, p95 {1000 * pct(pushed_s, 0.95):.0f} ms",
+                        f"p50 {1000 * statistics.median(pushed_s):.0f} ms, "
+                        f"p95 {1000 * pct(pushed_s, 0.95):.0f} ms",
                     )
                 )
             if args.soak > 0:
@@ -277,7 +280,8 @@ def main() -> int:
             rig.close()
     width = max(len(r[0]) for r in rows)
     print(
-        f"\nviewer benchmark: sample {SAMPLE} (640x480), {args.seconds:g} s windows, {args.trials} slider trials"
+        f"\nviewer benchmark: sample {SAMPLE} (640x480), {args.seconds:g} s windows, "
+        f"{args.trials} slider trials"
     )
     print(f"{'measurement'.ljust(width)} | result")
     print(f"{'-' * width}-|-{'-' * 44}")

@@ -103,7 +103,8 @@ class IntegralHistogram:
         x2 = np.minimum(np.maximum(boxes_xyxy[:, 2] - ox, x1), self.width)
         y2 = np.minimum(np.maximum(boxes_xyxy[:, 3] - oy, y1), self.height)
         stride = self.width + 1
-        # One gather of the four corners of every window: [D, B, C, A] = (y2,x2) (y1,x2) (y2,x1) (y1,x1).
+        # One gather of the four corners of every window:
+        # [D, B, C, A] = (y2,x2) (y1,x2) (y2,x1) (y1,x1).
         corners = np.concatenate(
             [y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1]
         )
@@ -114,7 +115,9 @@ class IntegralHistogram:
 
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
-    """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2), x2/y2 exclusive."""
+    """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2).
+
+    x2 and y2 are exclusive."""
     half = windows_cxcywh[:, 2:] / 2
     corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1)
     return np.rint(corners).astype(np.int64)

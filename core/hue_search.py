@@ -321,7 +321,8 @@ def hue_fitness_here(
 
 
 def typical_after(typical_fitness: float, fitness: float, memory: float) -> float:
-    """A track's typical fitness after a match: its EMA (rate `memory`), the match itself at first."""
+    """A track's typical fitness after a match: its EMA (rate `memory`), the match itself at
+    first."""
     return fitness if typical_fitness == 0 else (1 - memory) * typical_fitness + memory * fitness
 
 
@@ -378,5 +379,6 @@ def hue_fix(
 
 
 def blend_hue_model(model: np.ndarray, counts: np.ndarray, rate: float) -> np.ndarray:
-    """The reference histogram with share `rate` replaced by the chosen window's (normalised) counts."""
+    """The reference histogram with share `rate` replaced by the chosen window's (normalised)
+    counts."""
     return (1 - rate) * model + rate * normalise(counts)

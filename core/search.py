@@ -97,7 +97,8 @@ def run_search(
     search: ScaleSearch,
     rng: np.random.Generator,
 ) -> SearchOutcome:
-    """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`."""
+    """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size
+    `size_wh`."""
     height, width = grey.shape
     radius = search_radius_px(size_wh, search)
     step = search.scale_step_pct / 100.0

@@ -482,7 +482,8 @@ def _layout(
     end: tuple[float, float],
     first: int = 0,
 ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the frame)."""
+    """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the
+    frame)."""
     span = max(frames - 1 - first, 1)
     return (
         (start[0] * width, start[1] * height),
@@ -1212,10 +1213,8 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[3] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
         raise ValueError(
-            (
-                f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} "
-                f"{frames.shape}"
-            )
+            f"frames must be a non-empty uint8 (T, H, W, 3) array, got {frames.dtype} "
+            f"{frames.shape}"
         )
     if not 0 < fps <= 1000:
         raise ValueError(f"fps must be in (0, 1000], got {fps}")

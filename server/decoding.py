@@ -54,14 +54,15 @@ class DecodeBudget:
 
     @contextlib.contextmanager
     def admit(self, cost_bytes: int) -> Any:
-        """Hold `cost_bytes` of the budget for the `with` block; BusyError (503) when they do not fit."""
+        """Hold `cost_bytes` of the budget for the `with` block; BusyError (503) when they do not
+        fit."""
         with self._lock:
             if self._used + cost_bytes > self.capacity_bytes:
                 used = self._used
                 raise BusyError(
-                    f"decoding this video needs {cost_bytes / 2**20:.0f} MiB of the decode memory budget; "
-                    f"{used / 2**20:.0f} of {self.capacity_bytes / 2**20:.0f} MiB are in use; retry in "
-                    f"{self.retry_after_s} s",
+                    f"decoding this video needs {cost_bytes / 2**20:.0f} MiB of the decode "
+                    f"memory budget; {used / 2**20:.0f} of {self.capacity_bytes / 2**20:.0f} MiB "
+                    f"are in use; retry in {self.retry_after_s} s",
                     retry_after_s=self.retry_after_s,
                 )
             self._used += cost_bytes

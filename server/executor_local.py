@@ -7,9 +7,10 @@ with the same seed (identical results: the frames its parameter changes applied 
 replayed) or fails with the reason.
 
 Children come from a `forkserver` that has the core imported, so a job starts in tens of
-milliseconds; it runs with one BLAS thread per process (`server.executor_child_env`). The parent talks to each child over one duplex pipe: control (cancel,
-parameter changes) down, events (started, progress, applied changes) and the results
-document up. A cancelled child that does not stop within `cancel_grace_s` is killed.
+milliseconds; it runs with one BLAS thread per process (`server.executor_child_env`). The
+parent talks to each child over one duplex pipe: control (cancel, parameter changes) down,
+events (started, progress, applied changes) and the results document up. A cancelled child
+that does not stop within `cancel_grace_s` is killed.
 """
 
 from __future__ import annotations
@@ -165,7 +166,8 @@ class LocalExecutor:
                 self._jobs.pop(spec.job_id, None)
 
     def _attempt(self, spec: JobSpec, state: _JobState, on_event: EventCallback) -> str | None:
-        """One child process; None when it returned a document (in state.result), else why it died."""
+        """One child process; None when it returned a document (in state.result), else why it
+        died."""
         parent, child = self._ctx.Pipe(duplex=True)
         process = self._ctx.Process(
             target=_child_main,

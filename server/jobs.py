@@ -975,8 +975,6 @@ def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) 
         )
     if x < 0 or y < 0 or x + w > entry.width or y + h > entry.height:
         raise InvalidRequestError(
-            (
-                f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got "
-                f"{list(init_xywh)}"
-            )
+            f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got "
+            f"{list(init_xywh)}"
         )

@@ -102,10 +102,8 @@ class _PartCollector:
             self.other_bytes += end - start
             if self.other_bytes > _MAX_OTHER_FIELD_BYTES:
                 raise InvalidRequestError(
-                    (
-                        f"form fields other than '{self.field}' are limited to "
-                        f"{_MAX_OTHER_FIELD_BYTES} bytes"
-                    )
+                    f"form fields other than '{self.field}' are limited to "
+                    f"{_MAX_OTHER_FIELD_BYTES} bytes"
                 )
             if self._other is not None:
                 self._other += data[start:end]

@@ -53,10 +53,12 @@ def serve(
     stdout: int | IO[Any] | None = subprocess.PIPE,
     stderr: int | IO[Any] | None = subprocess.PIPE,
 ) -> subprocess.Popen:
-    """Start `psotrack serve --port port [--viewer-port <free>] --data-dir data_dir --no-viewer *extra`.
+    """Start `psotrack serve --port port [--viewer-port <free>] --data-dir data_dir --no-viewer
+    *extra`.
 
-    The process runs from the repository with PSOTRACK_TOKEN empty unless `env` sets it (`env` is added
-    to os.environ). `viewer_port` passes a free --viewer-port; stdout and stderr go where given (text)."""
+    The process runs from the repository with PSOTRACK_TOKEN empty unless `env` sets it (`env` is
+    added to os.environ). `viewer_port` passes a free --viewer-port; stdout and stderr go where
+    given (text)."""
     viewer = ["--viewer-port", str(free_port())] if viewer_port else []
     return subprocess.Popen(
         [
@@ -88,8 +90,8 @@ def wait_ready(
     interval_s: float = 0.1,
     log: Path | None = None,
 ) -> None:
-    """Poll base/api/health until it answers 200; fail if the process exits first (showing its stderr,
-    or the `log` file its output goes to) or after timeout_s."""
+    """Poll base/api/health until it answers 200; fail if the process exits first (showing its
+    stderr, or the `log` file its output goes to) or after timeout_s."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -107,8 +109,8 @@ def wait_ready(
 def stop(
     process: subprocess.Popen, timeout_s: float = 20.0, *, check: bool = True
 ) -> tuple[int, str | None]:
-    """SIGINT the server and wait for it: (exit code, its stderr if piped). A server still running after
-    timeout_s is killed, and then with `check` that is an AssertionError."""
+    """SIGINT the server and wait for it: (exit code, its stderr if piped). A server still running
+    after timeout_s is killed, and then with `check` that is an AssertionError."""
     process.send_signal(signal.SIGINT)
     try:
         _, err = process.communicate(timeout=timeout_s)
@@ -129,9 +131,9 @@ def serving(
     env: dict[str, str] | None = None,
     on_start: Callable[[subprocess.Popen], None] | None = None,
 ) -> Iterator[str]:
-    """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base address,
-    and stops it (SIGINT, killed after stop_s) afterwards. `env` is added to its environment;
-    `on_start` is called with the process once it answers."""
+    """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base
+    address, and stops it (SIGINT, killed after stop_s) afterwards. `env` is added to its
+    environment; `on_start` is called with the process once it answers."""
     port = free_port()
     log_path = data_dir / "serve.log"
     log = log_path.open("w")
@@ -172,8 +174,8 @@ def wait_job(
     statuses: tuple[str, ...] = TERMINAL_STATUSES,
     interval_s: float = 0.05,
 ) -> dict:
-    """Poll GET /api/jobs/{job_id} on `client` (httpx.Client or TestClient) until its status is one of
-    `statuses`; returns the job. Fails after timeout_s."""
+    """Poll GET /api/jobs/{job_id} on `client` (httpx.Client or TestClient) until its status is
+    one of `statuses`; returns the job. Fails after timeout_s."""
     deadline = time.monotonic() + timeout_s
     job: dict = {}
     while time.monotonic() < deadline:
@@ -213,7 +215,8 @@ def iou(a, b) -> float:
 
 
 def assert_error(response, status: int, *words: str) -> str:
-    """The response has `status` and a {"detail": str} body naming every word; returns the detail."""
+    """The response has `status` and a {"detail": str} body naming every word; returns the
+    detail."""
     assert response.status_code == status, response.text
     body = response.json()
     assert set(body) == {"detail"} and isinstance(body["detail"], str), body

@@ -1,4 +1,5 @@
-"""Track lifecycle from injected detections (births='detector'): exact counts, as norfair's tests."""
+"""Track lifecycle from injected detections (births='detector'): exact counts, as norfair's
+tests."""
 
 import numpy as np
 

@@ -86,7 +86,8 @@ def test_gradient_correlation_is_one_under_a_scaling_and_where_both_are_flat():
 def square_clip(
     rng: np.random.Generator, frames: int, box_at, colour=(250, 200, 250)
 ) -> tuple[list[np.ndarray], list]:
-    """Noisy textured background with a square of `colour` (BGR) at box_at(t) = (x, y, side) or None."""
+    """Noisy textured background with a square of `colour` (BGR) at box_at(t) = (x, y, side) or
+    None."""
     background = textured(rng, (H, W), mean=120, spread=20).astype(np.float32)
     out, boxes = [], []
     for t in range(frames):
@@ -134,7 +135,8 @@ def test_the_papers_running_average_finds_the_square_with_a_trail():
 
 def test_median_bootstrap_drops_an_object_that_moves_from_frame_1():
     rng = np.random.default_rng(4)
-    # Present from frame 0 at x = 10, moving 3 px/frame: over 30 frames no pixel holds it half the time.
+    # Present from frame 0 at x = 10, moving 3 px/frame: over 30 frames no pixel holds it half
+    # the time.
     frames, _ = square_clip(rng, 80, lambda t: (10 + 3 * t, 50, 16) if 10 + 3 * t < W else None)
     params = make_params(
         {"detector": "knn", "bg_init": "median", "bg_init_frames": 30, "ghost_frames": 0}

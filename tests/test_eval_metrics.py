@@ -56,7 +56,8 @@ def test_iou_of_known_boxes() -> None:
 
 def test_success_curve_is_strict_greater_than() -> None:
     curve = success_curve(np.array([1.0, 0.5, 0.25, 0.0]))
-    # t = 0..0.2: three frames above; t = 0.25..0.45: two; t = 0.5..0.95: one (0.5 is not > 0.5); t = 1: none.
+    # t = 0..0.2: three frames above; t = 0.25..0.45: two; t = 0.5..0.95: one (0.5 is not > 0.5);
+    # t = 1: none.
     expected = [0.75] * 5 + [0.5] * 5 + [0.25] * 10 + [0.0]
     np.testing.assert_allclose(curve, expected)
 
@@ -167,7 +168,8 @@ def test_cdnet_counts_exclude_unknown_outside_roi_and_count_shadow_as_negative()
     roi = np.full(gt.shape, 255, np.uint8)
     roi[0, 4] = 0  # a background pixel outside the spatial ROI
     c = mask_counts(result, gt, roi)
-    # Positives (255): 4 pixels, 2 detected. Negatives: the 0s inside the ROI (4) and the shadows (2).
+    # Positives (255): 4 pixels, 2 detected. Negatives: the 0s inside the ROI (4) and the
+    # shadows (2).
     assert (c.tp, c.fn) == (2, 2)
     assert c.fp == 3  # (0,3), (1,1) on shadow, (2,4); 170 and 85 pixels are not evaluated
     assert c.tn == 6 - 3
@@ -189,7 +191,8 @@ def test_box_between_a_visible_and_a_hidden_person_is_kept() -> None:
     visible = [0.0, 0, 10, 10]
     hidden = [3.0, 0, 10, 10]  # IoU 7/13 with the visible one
     frames = [truth([(1, visible, False), (2, hidden, True)])]
-    # The tracker box sits on the visible person (IoU 1) and also overlaps the hidden one (IoU 7/13 > 0.5).
+    # The tracker box sits on the visible person (IoU 1) and also overlaps the hidden one
+    # (IoU 7/13 > 0.5).
     s = score_multi([pred([(4, visible)])], frames)
     assert s.ignored_predictions == 0 and s.false_positives == 0 and s.misses == 0 and s.mota == 1.0
     # A box on the hidden person alone is dropped: neither a hit nor a false positive.

@@ -36,7 +36,8 @@ def test_flat_frame_has_no_people() -> None:
 
 
 class _FakeHog:
-    """Finds one fixed 64x128 window at (10, 20) with score 1.5, and one at score 0.2, in any image."""
+    """Finds one fixed 64x128 window at (10, 20) with score 1.5, and one at score 0.2, in any
+    image."""
 
     def __init__(self) -> None:
         self.shapes: list[tuple[int, ...]] = []

@@ -1,4 +1,5 @@
-"""The evaluation runner: tracker names, the ablation grid, peers, and end-to-end runs on generated clips."""
+"""The evaluation runner: tracker names, the ablation grid, peers, and end-to-end runs on
+generated clips."""
 
 from __future__ import annotations
 

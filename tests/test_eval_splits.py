@@ -1,4 +1,5 @@
-"""Dev / report splits: the README table parser, the lookup from a sequence folder, per-split means."""
+"""Dev / report splits: the README table parser, the lookup from a sequence folder, per-split
+means."""
 
 from __future__ import annotations
 

@@ -113,7 +113,8 @@ def spec_for(executor: Any, clip: Path, job_id: str, **params: Any) -> JobSpec:
 
 
 def replay_in_process(clip: Path, changes: list[dict[str, Any]]) -> dict[str, Any]:
-    """The in-process run with `changes` ([{frame, params}], as recorded) applied at their frames."""
+    """The in-process run with `changes` ([{frame, params}], as recorded) applied at their
+    frames."""
     at = {c["frame"]: c["params"] for c in changes[1:]}
     params = make_params(PARAMS)
 

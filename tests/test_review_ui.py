@@ -230,7 +230,8 @@ def test_address_reopens_the_same_view_and_timeline_seeks(open_page, job: dict) 
     # The address's grammar, and junk in it ignored.
     parsed = page.evaluate("""async () => {
         const m = await import('/static/js/urlstate.js');
-        return [m.parseHash('#job=ab12&frame=7&track=3'), m.parseHash('#job=<x>&frame=-1&track=two'),
+        return [m.parseHash('#job=ab12&frame=7&track=3'),
+                m.parseHash('#job=<x>&frame=-1&track=two'),
                 m.formatHash({job: 'ab12', frame: 0, track: null})]; }""")
     assert parsed == [
         {"job": "ab12", "frame": 7, "track": 3},

@@ -177,10 +177,8 @@ def test_upload_track_and_browse_results(page, server: str, clip: tuple[Path, np
     # 2d. The real job: the preset's values back, the same box.
     page.click("#param-reset")
     assert page.input_value("#param-particles") == page.evaluate(
-        (
-            "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name "
-            "=== 'particles').presets.default))"
-        )
+        "fetch('/api/params').then(r => r.json()).then(c => String(c.params.find(p => p.name "
+        "=== 'particles').presets.default))"
     )
     page.click("#job-start")
     page.wait_for_selector("#job-list li[data-status=done]", timeout=30_000)
@@ -267,7 +265,8 @@ def test_every_control_is_labelled_and_dropping_a_file_uploads_it(
     page, clip: tuple[Path, np.ndarray]
 ) -> None:
     page.wait_for_selector("#param-particles", state="attached")  # the parameter form is built
-    unlabelled = page.evaluate("""() => Array.from(document.querySelectorAll('input, select, textarea, button'))
+    unlabelled = page.evaluate("""() => Array.from(
+            document.querySelectorAll('input, select, textarea, button'))
         .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label')
                      && !e.getAttribute('aria-labelledby') && !(e.textContent || '').trim())
         .map(e => e.outerHTML.slice(0, 80))""")

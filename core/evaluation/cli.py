@@ -1,4 +1,5 @@
-"""Entry points for `psotrack eval`: `run_eval(args)` for server/cli.py, `main_eval(argv)` standalone.
+"""Entry points for `psotrack eval`: `run_eval(args)` for server/cli.py, `main_eval(argv)`
+standalone.
 
 Exit codes: 0 done, 2 bad arguments (unknown tracker, bad parameter, no annotated sequence).
 """

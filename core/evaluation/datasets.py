@@ -249,10 +249,8 @@ def _load_vot(folder: Path) -> Sequence:
     frames_path = _vot_frames_path(folder)
     if frames_path is None:
         raise ValueError(
-            (
-                f"{folder}: has {VOT_GT_FILE} but no frames in {'/, '.join(VOT_FRAME_FOLDERS)}/ "
-                f"or beside it"
-            )
+            f"{folder}: has {VOT_GT_FILE} but no frames in {'/, '.join(VOT_FRAME_FOLDERS)}/ "
+            f"or beside it"
         )
     paths = sorted(p for p in frames_path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     gt_file = folder / VOT_GT_FILE

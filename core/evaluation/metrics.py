@@ -9,8 +9,8 @@ Conventions (followed so the numbers compare with published ones):
   CLEAR-MOT and IDF1 come from py-motmetrics with a distance matrix built here
   (motmetrics 1.4.0's own `iou_matrix` calls `np.asfarray`, which NumPy 2 removed).
   Tracker boxes that an ignored gt box claims in a joint matching (IoU >= 0.5) are removed
-  before scoring, as TrackEval does for MOTChallenge distractors. MOTP is reported as the mean IoU of matches
-  (higher is better), i.e. 1 - motmetrics' motp.
+  before scoring, as TrackEval does for MOTChallenge distractors. MOTP is reported as the mean
+  IoU of matches (higher is better), i.e. 1 - motmetrics' motp.
   HOTA follows Luiten et al. (IJCV 2021) and TrackEval's `hota.py`: mean over
   alpha = 0.05..0.95 of sqrt(DetA * AssA).
 - CDnet (changedetection.net comparator): only pixels inside the spatial ROI (ROI.bmp

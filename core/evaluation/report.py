@@ -176,7 +176,8 @@ def _split_rows(splits: dict[str, Any], section: str) -> tuple[list[str], list[l
 
 
 def render_splits(splits: dict[str, Any]) -> list[str]:
-    """The per-split means as markdown: which sequence is in which split, then a table per section."""
+    """The per-split means as markdown: which sequence is in which split, then a table per
+    section."""
     if not splits or not splits.get("sequences"):
         return []
     by_split: dict[str, list[str]] = {}
@@ -185,8 +186,9 @@ def render_splits(splits: dict[str, Any]) -> list[str]:
     lines = [
         "## Splits: dev vs report",
         "",
-        "Tune on **dev**, only report **report** (the split is read from the data folder's README.md; "
-        f"sequences it does not name are `{UNSPLIT}`). Each cell is the mean over the split's sequences "
+        "Tune on **dev**, only report **report** (the split is read from the data folder's "
+        f"README.md; sequences it does not name are `{UNSPLIT}`). Each cell is the mean over the "
+        "split's sequences "
         'where the tracker has a score ("k of n" when it lacks some); '
         f"`x {splits.get('reference', 'csrt').upper()}` is the tracker's mean divided by "
         f"{splits.get('reference', 'csrt').upper()}'s over the sequences where both ran.",
@@ -203,8 +205,9 @@ def render_splits(splits: dict[str, Any]) -> list[str]:
 
 
 def summary_lines(splits: dict[str, Any]) -> list[str]:
-    """A few lines for stderr: per split, each single-target tracker's mean AUC (x CSRT), best first,
-    each multi-target tracker's mean MOTA / IDF1 and each motion detector's mean F, best first."""
+    """A few lines for stderr: per split, each single-target tracker's mean AUC (x CSRT), best
+    first, each multi-target tracker's mean MOTA / IDF1 and each motion detector's mean F, best
+    first."""
     means = splits.get("means", {})
     reference = splits.get("reference", "csrt").upper()
     lines = []
@@ -254,20 +257,21 @@ def render_markdown(report: dict[str, Any]) -> str:
     lines = [
         "# psotrack evaluation",
         "",
-        f"Generated {report.get('generated_at', '')}; Python {env.get('python')}, NumPy {env.get('numpy')}, "
+        f"Generated {report.get('generated_at', '')}; Python {env.get('python')}, "
+        f"NumPy {env.get('numpy')}, "
         f"OpenCV {env.get('opencv')} ({env.get('opencv_threads')} thread(s)); "
         f"contrib trackers {'available' if env.get('contrib_trackers') else 'not installed'}.",
         "",
         "Single target: OTB one-pass evaluation from the first scored gt box. AUC = mean of the "
         "success curve (IoU > t, t = 0..1 in 21 steps); P@20 = share of frames with centre error "
-        "<= 20 px; lock = share with IoU >= 0.5; no box = share of frames without a tracked box (IoU 0 there). "
-        "OTB's strict '>' makes 20/21 = 0.952 the highest AUC possible. "
-        "Multi target: CLEAR-MOT via py-motmetrics (match at IoU >= 0.5), MOTP as mean IoU of matches, "
-        "HOTA as in TrackEval. Motion: CDnet pixel counts in the temporal and spatial ROI; shadow (50) "
-        "counts as background, 85/170 are not evaluated; `knn` and `mog2` are OpenCV's subtractors with their "
-        "defaults and raw masks (their shadow label 127 is background), psotrack rows are its cleaned detector mask. "
-        "ms/frame is wall-clock per frame of the "
-        "tracker alone (frames are decoded beforehand).",
+        "<= 20 px; lock = share with IoU >= 0.5; no box = share of frames without a tracked box "
+        "(IoU 0 there). OTB's strict '>' makes 20/21 = 0.952 the highest AUC possible. "
+        "Multi target: CLEAR-MOT via py-motmetrics (match at IoU >= 0.5), MOTP as mean IoU of "
+        "matches, HOTA as in TrackEval. Motion: CDnet pixel counts in the temporal and spatial "
+        "ROI; shadow (50) counts as background, 85/170 are not evaluated; `knn` and `mog2` are "
+        "OpenCV's subtractors with their defaults and raw masks (their shadow label 127 is "
+        "background), psotrack rows are its cleaned detector mask. ms/frame is wall-clock per "
+        "frame of the tracker alone (frames are decoded beforehand).",
         "",
     ]
     for note in report.get("notes", []):
@@ -285,7 +289,8 @@ def render_markdown(report: dict[str, Any]) -> str:
             lines.append(f"- {note}")
         if seq.get("start"):
             lines.append(
-                f"- start box (frame {seq['start']['frame']}): {[round(v, 1) for v in seq['start']['box']]}"
+                f"- start box (frame {seq['start']['frame']}): "
+                f"{[round(v, 1) for v in seq['start']['box']]}"
             )
         if seq.get("temporal_roi"):
             first, last = seq["temporal_roi"]
@@ -427,7 +432,8 @@ def render_markdown(report: dict[str, Any]) -> str:
             "Rows: preset `paper`, then `paper` with one field set to its `default` value, then "
             f"`default`. Single-target AUC is the mean over seeds {ablation.get('seeds')}; "
             "multi-target runs use seed 0. The bracket is the change in mean AUC against `paper`. "
-            "ms/frame: mean over the single-target clips (fastest seed each) and over the multi-target clips.",
+            "ms/frame: mean over the single-target clips (fastest seed each) and over the "
+            "multi-target clips.",
             "",
         ]
         lines += _table(header, rows) + [""]

@@ -158,7 +158,8 @@ def run_single(
     box: Box,
     truth_boxes: np.ndarray | None = None,
 ) -> RunResult:
-    """Run `spec` from frame `start` (initialised on `box`); one box or None per frame of `frames`."""
+    """Run `spec` from frame `start` (initialised on `box`); one box or None per frame of
+    `frames`."""
     out: list[Box | None] = [None] * len(frames)
     begun = time.perf_counter()
     if spec.family == "psotrack":
@@ -283,7 +284,8 @@ def run_motion(
 
 
 def load_frames(clip: Clip, max_frames: int | None = None) -> list[np.ndarray]:
-    """Decode a clip once (at most `max_frames`, or MAX_FRAMES_IN_MEMORY) for every tracker to share."""
+    """Decode a clip once (at most `max_frames`, or MAX_FRAMES_IN_MEMORY) for every tracker to
+    share."""
     limit = min(max_frames or MAX_FRAMES_IN_MEMORY, MAX_FRAMES_IN_MEMORY)
     frames = []
     for index, frame in enumerate(clip.open_frames()):
@@ -406,10 +408,8 @@ def evaluate(
         )
     if options.motion_max_frames:
         notes.append(
-            (
-                f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI "
-                f"were scored"
-            )
+            f"CDnet: only the first {options.motion_max_frames} frames of the temporal ROI "
+            f"were scored"
         )
 
     jobs = 0

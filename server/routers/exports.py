@@ -192,8 +192,8 @@ def replay_job(
     job_id: str, body: ReplayCreate, request: Request, runner: RunnerDep, library: LibraryDep
 ) -> ReplayPublic:
     """Rerun a job exactly (its video, seed, initial box, start frame, detections file, and
-    every parameter change at the frame it applied from) as fast as possible up to `frame`, and pause there;
-    the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
+    every parameter change at the frame it applied from) as fast as possible up to `frame`, and
+    pause there; the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
     409 when the job has no results to replay; 422 for a frame outside its results."""
     original = runner.get(job_id)
     doc = runner.results(job_id)

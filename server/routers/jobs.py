@@ -82,8 +82,9 @@ async def create_job(
             and not content_type.endswith(b"+json")
         ):
             raise InvalidRequestError(
-                "expected a JSON body (application/json), or multipart/form-data with the job's JSON "
-                f"as field '{JOB_FIELD}', got content type {content_type.decode('latin-1')!r}"
+                "expected a JSON body (application/json), or multipart/form-data with the job's "
+                f"JSON as field '{JOB_FIELD}', got content type "
+                f"{content_type.decode('latin-1')!r}"
             )
         body = _job_body(await request.body())
         return await run_in_threadpool(_submit, body, library, runner, None)

@@ -11,7 +11,8 @@ router = APIRouter(include_in_schema=False)
 
 _PLACEHOLDER = """<!doctype html><html><head><meta charset="utf-8"><title>psotrack</title></head>
 <body><h1>psotrack</h1><p>The web UI is not installed. The REST API is documented at
-<a href="/docs">/docs</a>; jobs are listed at <a href="/api/jobs">/api/jobs</a>.</p></body></html>"""
+<a href="/docs">/docs</a>; jobs are listed at <a href="/api/jobs">/api/jobs</a>.</p>
+</body></html>"""
 
 
 @router.get("/")
