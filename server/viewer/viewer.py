@@ -17,7 +17,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import cv2
 import numpy as np
@@ -29,6 +29,13 @@ from ..errors import ConflictError, NotFoundError
 from ..settings import is_loopback
 from .controls import STREAM_FPS_DEFAULT, STREAM_FPS_MAX, Controls
 from .scene import SceneView, ViewMode
+
+if TYPE_CHECKING:
+    from core.params import TrackerParams
+
+    from ..jobs import DetectionsFile, JobSnapshot
+    from ..library import VideoEntry
+    from ..settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -76,16 +83,53 @@ def check_port_free(host: str, port: int) -> None:
         ) from None
 
 
+class JobControl(Protocol):
+    """The job runner's calls the viewer makes (`server.jobs.JobRunner` has them): the same
+    control API as the REST routes, plus the frame subscription and the status watch."""
+
+    def watch(self, callback: Callable[[JobSnapshot], None]) -> Callable[[], None]: ...
+    def subscribe(
+        self, job_id: str, callback: Callable[[FrameUpdate, np.ndarray], None]
+    ) -> Callable[[], None]: ...
+    def active_jobs(self) -> list[JobSnapshot]: ...
+    def get(self, job_id: str) -> JobSnapshot: ...
+    def detections_of(self, job_id: str) -> DetectionsFile | None: ...
+    def submit(
+        self,
+        entry: VideoEntry,
+        params: TrackerParams,
+        *,
+        preset: str = ...,
+        init_xywh: tuple[float, float, float, float] | None = ...,
+        pace_fps: float = ...,
+        loop: bool = ...,
+        detections: DetectionsFile | None = ...,
+    ) -> JobSnapshot: ...
+    def post_params(self, job_id: str, changes: Mapping[str, Any]) -> TrackerParams: ...
+    def pause(self, job_id: str) -> JobSnapshot: ...
+    def resume(self, job_id: str) -> JobSnapshot: ...
+    def step(self, job_id: str) -> JobSnapshot: ...
+    def set_pace(self, job_id: str, pace_fps: float) -> JobSnapshot: ...
+    def cancel(self, job_id: str) -> JobSnapshot: ...
+
+
+class ClipLibrary(Protocol):
+    """The clip lookups the viewer makes (`server.library.Library` has them)."""
+
+    def get(self, video_id: str) -> VideoEntry: ...
+    def all_videos(self) -> list[VideoEntry]: ...
+
+
 class Viewer:
     """Shows one live job of `runner` in viser. `start()` then `stop()`.
 
-    runner: a `server.jobs.JobRunner`; library: the `server.library.Library` (clip choice).
+    library: where the clips to choose from come from.
     """
 
     def __init__(
         self,
-        runner: Any,
-        library: Any,
+        runner: JobControl,
+        library: ClipLibrary,
         *,
         host: str = "127.0.0.1",
         port: int = 8080,
@@ -208,7 +252,7 @@ class Viewer:
         ):
             self.scene.move_camera(client, "flat")  # (a tab closed right away is skipped)
 
-    def _on_status(self, snapshot: Any) -> None:
+    def _on_status(self, snapshot: JobSnapshot) -> None:
         with self._cond:
             self._dirty = True
             self._cond.notify_all()
@@ -417,7 +461,7 @@ class Viewer:
             entry,
             make_params(old.params),
             preset=old.preset,
-            init_xywh=tuple(old.init) if old.init else None,
+            init_xywh=_box(old.init),
             pace_fps=old.pace_fps,
             loop=old.loop,
             detections=self._runner.detections_of(old.job_id),
@@ -471,6 +515,14 @@ class Viewer:
             self._cond.notify_all()
 
 
-def start_viewer(settings: Any, runner: Any, library: Any) -> Viewer:
+def _box(init: list[float] | None) -> tuple[float, float, float, float] | None:
+    """A job's initial [x, y, w, h] as submit takes it (None: multi-target)."""
+    if not init:
+        return None
+    x, y, w, h = init
+    return (x, y, w, h)
+
+
+def start_viewer(settings: Settings, runner: JobControl, library: ClipLibrary) -> Viewer:
     """The app's lifespan hook: a started viewer on `settings.host:settings.viewer_port`."""
     return Viewer(runner, library, host=settings.host, port=settings.viewer_port).start()
