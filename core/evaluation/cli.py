@@ -37,7 +37,7 @@ def run_eval_cli(
 
     from .runner import EvalOptions, evaluate
 
-    # One thread for every tracker, so ms/frame compares like with like (notes/peers.md).
+    # One thread for every tracker, so ms/frame compares like with like (README.md#peers).
     cv2.setNumThreads(1)
     notes = (
         f"command: psotrack eval {' '.join(str(d) for d in datasets)}"

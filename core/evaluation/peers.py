@@ -1,7 +1,7 @@
 """Other trackers run on the same frames and start box, so psotrack's numbers have a context.
 
 Single target: CamShift and meanShift on a hue back-projection (16 bins, S > 60, V > 32 mask,
-as measured in notes/peers.md), OpenCV's TrackerMIL (core build), and KCF, CSRT, MOSSE when
+as in README.md#peers), OpenCV's TrackerMIL (core build), and KCF, CSRT, MOSSE when
 the contrib build is installed. Multi target: `IouLinker`, which links the same motion
 detections psotrack starts its tracks from, frame to frame by IoU with the Hungarian
 method (`iou-linker`); the gap between it and psotrack is what the swarm and the Bayes step
@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 Box = tuple[float, float, float, float]
 
-# Hue back-projection settings of the CamShift / meanShift peers (notes/peers.md, 2.3).
+# Hue back-projection settings of the CamShift / meanShift peers (README.md#peers).
 HUE_BINS = 16
 SAT_MIN = 60
 VAL_MIN = 32
