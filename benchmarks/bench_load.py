@@ -1,4 +1,5 @@
-"""Load test of a real `psotrack serve` process (issue 7), loopback only, bounded in count and time.
+"""Load test of a real `psotrack serve` process (README.md#operations-and-security), loopback only,
+bounded in count and time.
 
     python benchmarks/bench_load.py [--uploads 20] [--clip-mb 20] [--jobs 4] [--timeout-s 240]
 
@@ -19,9 +20,6 @@ Prints a table; exits 1 if a check failed.
 from __future__ import annotations
 
 import argparse
-import os
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -37,17 +35,13 @@ import httpx
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/support.py
+
+from support import free_port, percentile, serve, stop, wait_ready  # noqa: E402
 
 from core.frames import count_frames, open_frames  # noqa: E402
 
 TERMINAL = ("done", "failed", "cancelled")
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def make_clip(
@@ -80,42 +74,16 @@ def make_clip(
 
 
 class Server:
+    """`psotrack serve --no-demo *extra` on a free port (support.serve), answering."""
+
     def __init__(self, data_dir: Path, *extra: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.data_dir = data_dir
-        env = {**os.environ, "PYTHONPATH": str(REPO)}
-        env.pop("PSOTRACK_TOKEN", None)
-        self.process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "server.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(data_dir),
-                "--no-viewer",
-                "--no-demo",
-                *extra,
-            ],
-            cwd=REPO,
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
+        self.process = serve(
+            data_dir, self.port, "--no-demo", *extra, viewer_port=False, stdout=subprocess.DEVNULL
         )
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"server exited: {self.process.stderr.read()}")
-            try:
-                if httpx.get(self.base + "/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.TransportError:
-                time.sleep(0.1)
-        raise RuntimeError("server did not start")
+        wait_ready(self.process, self.base)
 
     def rss_mib(self) -> float:
         for line in Path(f"/proc/{self.process.pid}/status").read_text().splitlines():
@@ -124,13 +92,7 @@ class Server:
         return 0.0
 
     def stop(self) -> str:
-        self.process.send_signal(signal.SIGINT)
-        try:
-            _, err = self.process.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            _, err = self.process.communicate()
-        return err or ""
+        return stop(self.process, 30, check=False)[1] or ""
 
 
 @dataclass
@@ -169,13 +131,6 @@ def upload(base: str, clip: Path, attempts: int, deadline: float) -> UploadOutco
             time.sleep(wait)
     outcome.seconds = time.monotonic() - started
     return outcome
-
-
-def percentile(values: list[float], q: float) -> float:
-    if not values:
-        return float("nan")
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
 
 
 def main() -> int:

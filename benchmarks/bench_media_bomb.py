@@ -1,4 +1,5 @@
-"""Peak memory of a `psotrack serve` under concurrent decompression-bomb uploads (issue 16).
+"""Peak memory of a `psotrack serve` under concurrent decompression-bomb uploads
+(README.md#operations-and-security).
 
 Writes an MJPG AVI of flat 16000x12000 frames (a few MB that decode to 576 MB each), starts a
 server from `--repo` (this checkout by default; pass an exported older commit to compare) on
@@ -14,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -30,6 +29,9 @@ import numpy as np
 import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # run from a checkout; tests/support.py
+
+from support import free_port, serve, wait_ready  # noqa: E402
 
 
 def write_bomb(path: Path, frames: int, w: int = 16000, h: int = 12000) -> Path:
@@ -51,42 +53,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         bomb = write_bomb(Path(tmp) / "bomb.avi", args.frames)
         content = bomb.read_bytes()
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            port = sock.getsockname()[1]
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            viewer_port = sock.getsockname()[1]
-        process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "server.cli",
-                "serve",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(port),
-                "--viewer-port",
-                str(viewer_port),
-                "--no-viewer",
-                "--no-demo",
-                "--data-dir",
-                str(Path(tmp) / "data"),
-            ],
-            cwd=args.repo,
-            env={**os.environ, "PYTHONPATH": args.repo, "PSOTRACK_TOKEN": ""},
+        port = free_port()
+        # The measured checkout's server (`--repo`), with its own code on PYTHONPATH.
+        process = serve(
+            Path(tmp) / "data",
+            port,
+            "--no-demo",
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            repo=Path(args.repo),
         )
         base = f"http://127.0.0.1:{port}"
         try:
-            for _ in range(300):
-                try:
-                    if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                        break
-                except httpx.TransportError:
-                    time.sleep(0.1)
+            wait_ready(process, base)
             server = psutil.Process(process.pid)
             peak = [0]
             stop = threading.Event()

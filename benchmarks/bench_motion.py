@@ -24,13 +24,14 @@ import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # run from a checkout; tests/support.py
+
+from support import SHARED_DATA  # noqa: E402
 
 from core.evaluation.datasets import load_sequence  # noqa: E402
 from core.evaluation.runner import parse_tracker, score_masks  # noqa: E402
 from core.motion import MotionDetector  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "data"
 SEQUENCES = ("cdnet2014_highway", "cdnet2014_pedestrians")
 VARIANTS = ("psotrack:paper", "psotrack:default", "knn", "mog2")
 
@@ -78,7 +79,7 @@ def score(name: str, folder: Path, step: int, max_frames: int | None) -> dict[st
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sequences", nargs="*", default=[str(DATA / s) for s in SEQUENCES])
+    parser.add_argument("sequences", nargs="*", default=[str(SHARED_DATA / s) for s in SEQUENCES])
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma list")
     parser.add_argument(
         "--step", type=int, default=5, help="score every N-th frame of the temporal ROI"

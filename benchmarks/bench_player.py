@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -28,59 +26,26 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/support.py
+
+from support import CHROMIUM, CHROMIUM_ARGS, free_port, serve, stop, wait_ready  # noqa: E402
 
 from core.synth import occlusion_scene, render_scene, write_video  # noqa: E402
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def start_server(data_dir: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "serve",
-            "--port",
-            str(port),
-            "--data-dir",
-            str(data_dir),
-            "--no-viewer",
-            "--no-demo",
-        ],
-        cwd=REPO,
-        env=env,
+    process = serve(
+        data_dir,
+        port,
+        "--no-demo",
+        viewer_port=False,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                return process, base
-        except httpx.TransportError:
-            time.sleep(0.1)
-    process.kill()
-    raise RuntimeError("psotrack serve did not start")
+    wait_ready(process, base)
+    return process, base
 
 
 def finished_job(base: str, path: Path, init: list[float]) -> tuple[str, str]:
@@ -135,7 +100,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as playwright:
         process, base = start_server(Path(tmp) / "data")
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
             for rate in (float(r) for r in args.rates.split(",")):
                 path = write_video(Path(tmp) / f"clip{rate:g}.mp4", scene.frames, rate)
@@ -158,8 +123,7 @@ def main() -> None:
                     rows.append((rate, label, best, serve_ms))
         finally:
             browser.close()
-            process.send_signal(signal.SIGINT)
-            process.wait(15)
+            stop(process, 15, check=False)
 
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(

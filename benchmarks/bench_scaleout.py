@@ -30,12 +30,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/support.py
+
+from support import results_equal  # noqa: E402
 
 from core import make_params, open_frames, track_frames  # noqa: E402
 from core.synth import render_scene, three_movers_scene, write_video  # noqa: E402
 from server.batch_cmd import Clip, run_clips  # noqa: E402
-from server.executor import results_equal  # noqa: E402
 
 PARAMS = make_params({"seed": 11}).to_dict()
 

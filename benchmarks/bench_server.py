@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -28,48 +26,28 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/support.py
 SAMPLE = REPO / "samples" / "three_movers" / "video.mp4"
 
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+from support import free_port, serve, stop, wait_ready  # noqa: E402
 
 
 class Server:
+    """`psotrack serve --no-demo *extra` on a free port (support.serve), answering."""
+
     def __init__(self, data_dir: Path, *extra: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "PYTHONPATH": str(REPO)}
-        env.pop("PSOTRACK_TOKEN", None)
-        self.process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "server.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(data_dir),
-                "--no-viewer",
-                "--no-demo",
-                *extra,
-            ],
-            cwd=REPO,
-            env=env,
+        self.process = serve(
+            data_dir,
+            self.port,
+            "--no-demo",
+            *extra,
+            viewer_port=False,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(self.base + "/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.TransportError:
-                time.sleep(0.1)
-        raise RuntimeError("server did not start")
+        wait_ready(self.process, self.base)
 
     def rss_kib(self, field: str = "VmRSS") -> int:
         for line in Path(f"/proc/{self.process.pid}/status").read_text().splitlines():
@@ -78,11 +56,7 @@ class Server:
         return 0
 
     def stop(self) -> None:
-        self.process.send_signal(signal.SIGINT)
-        try:
-            self.process.wait(30)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
+        stop(self.process, 30, check=False)
 
 
 def wait_done(client: httpx.Client, job_id: str) -> dict:

@@ -14,7 +14,7 @@ Prints a table:
    protocol client connected: push rate, process RSS growth and the size of viser's replay
    buffer (flat memory needs fixed node names);
 4. with --browser: image updates per second received by headless Chromium's websocket
-   (delivered, not necessarily displayed: see notes/viser.md on slow software WebGL).
+   (delivered, not necessarily displayed: README.md#headless-chromium-and-viser).
 """
 
 from __future__ import annotations
@@ -28,7 +28,10 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/ for the helpers
+
+from support import percentile  # noqa: E402
+from viser_client import ViserProtocolClient, decode_window  # noqa: E402
 
 from core.params import make_params  # noqa: E402
 from server.jobs import JobRunner  # noqa: E402
@@ -36,7 +39,6 @@ from server.library import Library  # noqa: E402
 from server.settings import Settings  # noqa: E402
 from server.store import Store  # noqa: E402
 from server.viewer import Viewer  # noqa: E402
-from server.viewer.wsclient import ViserProtocolClient, decode_window  # noqa: E402
 
 SAMPLE = "three_movers"
 CHROMIUM_ARGS = [
@@ -203,11 +205,6 @@ def soak(rig: Rig, seconds: float) -> str:
     )
 
 
-def pct(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0)
@@ -251,14 +248,14 @@ def main() -> int:
                     (
                         f"slider -> first frame tracked with it, pace {pace:g}",
                         f"p50 {1000 * statistics.median(tracked_s):.0f} ms, "
-                        f"p95 {1000 * pct(tracked_s, 0.95):.0f} ms",
+                        f"p95 {1000 * percentile(tracked_s, 95):.0f} ms",
                     )
                 )
                 rows.append(
                     (
                         f"slider -> that frame pushed to viser, pace {pace:g}, stream 15",
                         f"p50 {1000 * statistics.median(pushed_s):.0f} ms, "
-                        f"p95 {1000 * pct(pushed_s, 0.95):.0f} ms",
+                        f"p95 {1000 * percentile(pushed_s, 95):.0f} ms",
                     )
                 )
             if args.soak > 0:

@@ -350,10 +350,3 @@ def make_executor(
         shared_dir=shared_dir,
         inline_max_bytes=inline_max_bytes,
     )
-
-
-def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    """Two results documents are the same run: equal but for their timing."""
-    return {k: v for k, v in a.items() if k != "timing"} == {
-        k: v for k, v in b.items() if k != "timing"
-    }

@@ -144,9 +144,6 @@ class Library:
                 entries.append(self._sample_entry(name, path, probe))
         return entries
 
-    def sample_names(self) -> list[str]:
-        return list(self._sample_files())
-
     def sample(self, name: str) -> VideoEntry:
         files = self._sample_files()
         path = files.get(name)

@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 INTERRUPTED_ERROR = "interrupted: the server stopped while this job was running"
-ACTIVE_STATUSES = ("queued", "running")
 FINAL_STATUSES = ("done", "failed", "cancelled")
 
 _SCHEMA = """

@@ -1,27 +1,37 @@
-"""Helpers shared by the test modules: a real `psotrack serve` subprocess, waiting and error checks.
+"""The one testing helper module, for the tests and the benchmarks: paths (the repository, the
+shared real data, Chromium), free ports, a real `psotrack serve` subprocess, waiting, generated
+clips, a percentile, and checks of results and errors.
 
-pytest puts this folder on sys.path for the test modules in it (rootdir-based, prepend import mode),
-so the tests import these as `from support import ...`.
+pyproject.toml puts this folder on the tests' sys.path (pytest's `pythonpath`); the benchmarks
+insert it themselves. Both import these as `from support import ...`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import httpx
+import numpy as np
 
+from core.synth import Scene, render_scene, three_movers_scene, tiny_scene, write_video
 from server.settings import Settings
 
 REPO = Path(__file__).resolve().parents[1]
+# The shared real data (README "Data"): $PSOTRACK_DATA, else ../shared/data beside the project
+# root. Tests that read it are marked `real_data("<sequence folder>")`; conftest.py skips them,
+# naming the folder, when it is absent.
+DATA_ENV = "PSOTRACK_DATA"
+SHARED_DATA = Path(os.environ.get(DATA_ENV) or REPO.parent / "shared" / "data")
 SHOTS = REPO / "artifacts" / "screenshots"  # screenshots of the browser tests (gitignored)
 CHROMIUM = Path("/usr/bin/chromium")  # Debian's; Playwright cannot download browsers here
 # Without the background-networking flags Chromium tries to reach Google's hosts at start.
@@ -52,13 +62,14 @@ def serve(
     env: dict[str, str] | None = None,
     stdout: int | IO[Any] | None = subprocess.PIPE,
     stderr: int | IO[Any] | None = subprocess.PIPE,
+    repo: Path = REPO,
 ) -> subprocess.Popen:
     """Start `psotrack serve --port port [--viewer-port <free>] --data-dir data_dir --no-viewer
     *extra`.
 
-    The process runs from the repository with PSOTRACK_TOKEN empty unless `env` sets it (`env` is
-    added to os.environ). `viewer_port` passes a free --viewer-port; stdout and stderr go where
-    given (text)."""
+    The process runs from `repo` (this checkout unless given: a benchmark may measure another)
+    with PSOTRACK_TOKEN empty unless `env` sets it (`env` is added to os.environ). `viewer_port`
+    passes a free --viewer-port; stdout and stderr go where given (text)."""
     viewer = ["--viewer-port", str(free_port())] if viewer_port else []
     return subprocess.Popen(
         [
@@ -74,8 +85,8 @@ def serve(
             "--no-viewer",
             *extra,
         ],
-        cwd=REPO,
-        env={**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": "", **(env or {})},
+        cwd=repo,
+        env={**os.environ, "PYTHONPATH": str(repo), "PSOTRACK_TOKEN": "", **(env or {})},
         stdout=stdout,
         stderr=stderr,
         text=True,
@@ -95,7 +106,10 @@ def wait_ready(
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
-            output = log.read_text() if log is not None else process.stderr.read()
+            if log is not None:
+                output = log.read_text()
+            else:
+                output = process.stderr.read() if process.stderr is not None else ""
             raise AssertionError(f"psotrack serve exited {process.returncode}: {output}")
         try:
             if httpx.get(base + "/api/health", timeout=1).status_code == 200:
@@ -202,6 +216,74 @@ def make_settings(
     )
     base.update(changes)
     return Settings(**base)
+
+
+def mover_clip(
+    folder: Path,
+    width: int = 160,
+    height: int = 120,
+    frames: int = 30,
+    *,
+    seed: int = 5,
+    fps: float = 25.0,
+    name: str = "mover.mp4",
+) -> tuple[Path, Scene]:
+    """One mover over a textured background (core.synth.tiny_scene) rendered with `seed`, written
+    as folder/name: the path and the scene (its frames and the exact boxes, `scene.gt`)."""
+    scene = render_scene(tiny_scene(width, height, frames), seed=seed)
+    return write_video(folder / name, scene.frames, fps), scene
+
+
+def movers_clip(
+    folder: Path,
+    width: int = 320,
+    height: int = 240,
+    frames: int = 240,
+    *,
+    seed: int = 5,
+    fps: float = 25.0,
+    name: str = "movers.mp4",
+) -> tuple[Path, Scene]:
+    """Three movers that cross (core.synth.three_movers_scene), as `mover_clip`; at 320x240 and
+    240 frames about a second of tracking."""
+    scene = render_scene(three_movers_scene(width, height, frames), seed=seed)
+    return write_video(folder / name, scene.frames, fps), scene
+
+
+def detection_lines(scene: Scene) -> list[str]:
+    """The scene's true boxes as MOTChallenge det.txt lines (frame from 1, id -1, confidence
+    0.9): a detector that is never wrong."""
+    return [
+        f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1"
+        for t, _mover, x, y, w, h, _vis in scene.gt
+    ]
+
+
+def sample_folder(root: Path, videos: Mapping[str, Path]) -> Path:
+    """`root` as a samples folder the server reads (root/<name>/video.mp4, copied from each of
+    `videos`)."""
+    for name, video in videos.items():
+        (root / name).mkdir(parents=True, exist_ok=True)
+        shutil.copy(video, root / name / "video.mp4")
+    return root
+
+
+def percentile(values: Sequence[float], pct: float) -> float:
+    """The `pct`-th percentile (pct in percent, 0-100) of `values`, as the nearest of them
+    (nearest rank: the value at index round(pct/100 * (n - 1)) of the sorted values); NaN for
+    no values."""
+    if not 0 <= pct <= 100:
+        raise ValueError(f"pct must be in [0, 100] (percent), got {pct}")
+    if len(values) == 0:
+        return float("nan")
+    return float(np.percentile(values, pct, method="nearest"))
+
+
+def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Two results documents are the same run: equal but for their timing."""
+    return {k: v for k, v in a.items() if k != "timing"} == {
+        k: v for k, v in b.items() if k != "timing"
+    }
 
 
 def iou(a, b) -> float:

@@ -13,9 +13,7 @@ from typing import Any
 
 import httpx
 import pytest
-from support import assert_error, serving, wait_job
-
-from core.synth import render_scene, tiny_scene, write_video
+from support import assert_error, detection_lines, mover_clip, serving, wait_job
 
 FRAMES = 16
 SMALL_PARAMS = {"particles": 8, "iterations": 2, "births": "detector"}
@@ -24,13 +22,8 @@ SMALL_PARAMS = {"particles": 8, "iterations": 2, "births": "detector"}
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """A generated clip and a det.txt with its mover's true boxes (frames from 1)."""
-    scene = render_scene(tiny_scene(frames=FRAMES), seed=3)
-    path = write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
-    det = "".join(
-        f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1\n"
-        for t, _mover, x, y, w, h, _vis in scene.gt
-    )
-    return path, det
+    path, scene = mover_clip(tmp_path_factory.mktemp("clip"), frames=FRAMES, seed=3)
+    return path, "".join(line + "\n" for line in detection_lines(scene))
 
 
 def _create(

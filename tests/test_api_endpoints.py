@@ -4,7 +4,6 @@ ground truth."""
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,9 +12,8 @@ import cv2
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from support import assert_error, iou, wait_job
+from support import assert_error, iou, make_settings, mover_clip, sample_folder, wait_job
 
-from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
 from server.settings import Settings
 from server.store import INTERRUPTED_ERROR, JobRecord, Store
@@ -26,44 +24,16 @@ W, H, FRAMES, FPS = 320, 240, 40, 25.0
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, np.ndarray]:
     """A generated clip: its path, its frames and the mover's exact boxes (frame, x, y, w, h)."""
-    scene = render_scene(tiny_scene(W, H, FRAMES), seed=5)
-    path = write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, FPS)
+    path, scene = mover_clip(tmp_path_factory.mktemp("clip"), W, H, FRAMES, seed=5, fps=FPS)
     gt = scene.track(1)
     return path, scene.frames, gt[:, [0, 2, 3, 4, 5]]
 
 
 @pytest.fixture(scope="module")
 def samples_dir(tmp_path_factory: pytest.TempPathFactory, clip) -> Path:
-    root = tmp_path_factory.mktemp("samples")
-    (root / "mover").mkdir()
-    shutil.copy(clip[0], root / "mover" / "video.mp4")
+    root = sample_folder(tmp_path_factory.mktemp("samples"), {"mover": clip[0]})
     (root / "empty_folder").mkdir()  # no video: not a sample
     return root
-
-
-def make_settings(data_dir: Path, samples_dir: Path, **changes) -> Settings:
-    base = dict(
-        data_dir=data_dir,
-        samples_dir=samples_dir,
-        static_dir=data_dir / "no_static",
-        demo=False,
-        viewer=False,
-        workers=2,
-        default_sample="mover",
-    )
-    base.update(changes)
-    return Settings(**base)
-
-
-@pytest.fixture
-def settings(tmp_path: Path, samples_dir: Path) -> Settings:
-    return make_settings(tmp_path / "data", samples_dir)
-
-
-@pytest.fixture
-def client(settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings)) as test_client:
-        yield test_client
 
 
 def upload(client: TestClient, path: Path, name: str | None = None):
@@ -218,7 +188,7 @@ def test_upload_without_file_field_is_422(client: TestClient) -> None:
 def test_upload_over_the_limit_is_413_and_leaves_nothing(
     tmp_path: Path, samples_dir: Path, clip
 ) -> None:
-    settings = make_settings(tmp_path / "data", samples_dir, max_upload_bytes=20_000)
+    settings = make_settings(tmp_path, samples_dir, max_upload_bytes=20_000)
     assert clip[0].stat().st_size > 20_000
     with TestClient(create_app(settings)) as client:
         assert_error(upload(client, clip[0]), 413, "too large")
@@ -357,7 +327,7 @@ def test_unknown_job_ids_are_404(client: TestClient) -> None:
 
 
 def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path) -> None:
-    settings = make_settings(tmp_path / "data", samples_dir, workers=1)
+    settings = make_settings(tmp_path, samples_dir, workers=1)
     with TestClient(create_app(settings)) as client:
         # Paced at 20 fps the 40-frame clip takes 2 s: long enough to act on, short to wait for.
         running = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 20}).json()
@@ -463,9 +433,7 @@ def test_failing_job_ends_failed_and_others_finish(
 
 @pytest.fixture
 def one_worker(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    with TestClient(
-        create_app(make_settings(tmp_path / "data1", samples_dir, workers=1))
-    ) as client:
+    with TestClient(create_app(make_settings(tmp_path / "one", samples_dir, workers=1))) as client:
         yield client
 
 
@@ -527,7 +495,7 @@ def test_frame_callbacks_may_control_their_own_job(one_worker: TestClient) -> No
 
 
 def test_token_protects_the_api_but_not_the_page(tmp_path: Path, samples_dir: Path) -> None:
-    settings = make_settings(tmp_path / "data", samples_dir, token="s3cret")
+    settings = make_settings(tmp_path, samples_dir, token="s3cret")
     with TestClient(create_app(settings)) as client:
         assert_error(client.get("/api/health"), 401, "Bearer")
         assert_error(client.get("/api/jobs", headers={"Authorization": "Bearer wrong"}), 401)
@@ -540,7 +508,7 @@ def test_token_protects_the_api_but_not_the_page(tmp_path: Path, samples_dir: Pa
 def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(
     tmp_path: Path, samples_dir: Path
 ) -> None:
-    settings = make_settings(tmp_path / "data", samples_dir)
+    settings = make_settings(tmp_path, samples_dir)
     with TestClient(create_app(settings)) as client:
         job_id = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
         wait_job(client, job_id)
@@ -581,7 +549,7 @@ def test_restart_keeps_jobs_and_marks_interrupted_ones_failed(
 
 
 def test_demo_job_starts_on_the_default_sample(tmp_path: Path, samples_dir: Path) -> None:
-    settings = make_settings(tmp_path / "data", samples_dir, demo=True)
+    settings = make_settings(tmp_path, samples_dir, demo=True)
     with TestClient(create_app(settings)) as client:
         jobs = client.get("/api/jobs").json()
         assert len(jobs) == 1 and jobs[0]["sample"] == "mover"

@@ -7,19 +7,18 @@ import json
 from pathlib import Path
 
 import pytest
+from support import mover_clip, results_equal
 
 from core import make_params, open_frames, track_frames
-from core.synth import render_scene, tiny_scene, write_video
 from server.batch_cmd import find_clips
 from server.cli import main
-from server.executor import results_equal
 
 
 @pytest.fixture(scope="module")
 def clips(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("clips")
     for seed in range(3):
-        write_video(root / f"clip{seed}.mp4", render_scene(tiny_scene(), seed=seed).frames, 25.0)
+        mover_clip(root, seed=seed, name=f"clip{seed}.mp4")
     (root / "notes.txt").write_text("not a clip")
     return root
 

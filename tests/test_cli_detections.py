@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import detection_lines, mover_clip
 
 from core.boxes import iou_xywh
-from core.synth import render_scene, tiny_scene, write_video
 
 FRAMES = 12
 
@@ -27,14 +27,9 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 def clip(tmp_path_factory) -> tuple[Path, Path]:
     """A generated clip and a det.txt holding its mover's true boxes (frames from 1)."""
     folder = tmp_path_factory.mktemp("clip")
-    scene = render_scene(tiny_scene(frames=FRAMES), seed=0)
-    video = write_video(folder / "clip.mp4", scene.frames, 25.0)
-    lines = [
-        f"{int(t) + 1},-1,{x:.1f},{y:.1f},{w:.1f},{h:.1f},0.9,-1,-1,-1"
-        for t, _mover, x, y, w, h, _vis in scene.gt
-    ]
+    video, scene = mover_clip(folder, frames=FRAMES, seed=0, name="clip.mp4")
     det = folder / "det.txt"
-    det.write_text("\n".join(lines) + "\n")
+    det.write_text("\n".join(detection_lines(scene)) + "\n")
     return video, det
 
 

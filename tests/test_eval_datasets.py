@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from support import SHARED_DATA
 
 from core.evaluation.datasets import (
     find_sequences,
@@ -18,11 +18,6 @@ from core.evaluation.datasets import (
     parse_vot_rows,
     polygon_bbox_xywh,
     read_mask,
-)
-
-# The shared real data: $PSOTRACK_DATA, else ../shared/data beside the project root.
-DATA = Path(
-    os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
 )
 
 
@@ -225,11 +220,9 @@ def test_find_sequences_in_a_parent_folder_skips_unannotated(tmp_path: Path) -> 
         find_sequences(tmp_path / "videos")
 
 
-@pytest.mark.skipif(
-    not (DATA / "otb_crossing").is_dir(), reason=f"{DATA / 'otb_crossing'} is not present"
-)
+@pytest.mark.real_data("otb_crossing")
 def test_real_otb_crossing_reader() -> None:
-    clip = load_sequence(DATA / "otb_crossing")
+    clip = load_sequence(SHARED_DATA / "otb_crossing")
     assert clip.frame_count == 120 and len(clip.truth) == 120
     assert clip.first_box() == (
         0,
@@ -238,19 +231,16 @@ def test_real_otb_crossing_reader() -> None:
     assert all(not f.ignore.any() for f in clip.truth)
 
 
-@pytest.mark.skipif(
-    not (DATA / "vot2015_ball1").is_dir(),
-    reason=f"{DATA / 'vot2015_ball1'} is not present (set PSOTRACK_DATA to the shared data)",
-)
+@pytest.mark.real_data("vot2015_ball1")
 def test_real_vot_ball1_reader() -> None:
-    clip = load_sequence(DATA / "vot2015_ball1")
+    clip = load_sequence(SHARED_DATA / "vot2015_ball1")
     assert (clip.layout, clip.kind, clip.frame_count, len(clip.truth)) == (
         "vot",
         "single",
         105,
         105,
     )
-    assert clip.frames_path == DATA / "vot2015_ball1" / "imgs" and clip.notes == ()
+    assert clip.frames_path == SHARED_DATA / "vot2015_ball1" / "imgs" and clip.notes == ()
     # Line 1 is "492,463,539,463,539,417,492,417": x 492..539, y 417..463.
     assert clip.first_box() == (0, (492.0, 417.0, 47.0, 46.0))
     assert all(not f.ignore.any() for f in clip.truth)

@@ -2,21 +2,16 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
+from support import SHARED_DATA
 
 from core.evaluation.peers import LINKER_PEERS, make_linker_peer
 from core.evaluation.runner import parse_tracker, run_multi
 from core.params import preset_params
 from core.people import PeopleDetections, detect_people, people_hog, shrink_window_xywh
 
-DATA = Path(
-    os.environ.get("PSOTRACK_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
-)
-TUD = DATA / "mot15_tud_stadtmitte"
+TUD = SHARED_DATA / "mot15_tud_stadtmitte"
 
 
 def test_shrink_is_the_peopledetect_sample_box() -> None:
@@ -68,9 +63,7 @@ def test_linker_peers_run_on_frames() -> None:
         make_linker_peer("sift-linker", preset_params("default"))
 
 
-@pytest.mark.skipif(
-    not TUD.is_dir(), reason=f"{TUD} is not present (set PSOTRACK_DATA to the shared data)"
-)
+@pytest.mark.real_data(TUD.name)
 def test_hog_finds_the_people_of_tud_stadtmitte_frame_1() -> None:
     from core.evaluation.datasets import load_sequence
     from core.evaluation.metrics import iou_matrix_xywh

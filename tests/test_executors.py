@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from support import results_equal
 
 from core import ParamFeed, make_params, open_frames, track_frames
 from core.synth import render_scene, three_movers_scene, write_video
-from server.executor import JobFailed, JobSpec, VideoRef, results_equal
+from server.executor import JobFailed, JobSpec, VideoRef
 from server.executor_local import LocalExecutor
 
 PARAMS = make_params({"seed": 7}).to_dict()

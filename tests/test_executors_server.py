@@ -12,11 +12,11 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from support import results_equal
 
 from core import make_params, open_frames, track_frames
 from core.synth import render_scene, three_movers_scene, write_video
 from server.app import create_app
-from server.executor import results_equal
 from server.settings import Settings
 from server.store import INTERRUPTED_ERROR, JobRecord, Store, utc_now
 

@@ -10,10 +10,8 @@ from __future__ import annotations
 import io
 import json
 import os
-import shutil
 import time
 import zipfile
-from collections.abc import Iterator
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -25,10 +23,9 @@ import yaml
 from fastapi.testclient import TestClient
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
+from support import make_settings, mover_clip
 
 from core.exports import merge_correction, to_coco, to_cvat_xml, to_mot, to_yolo_zip, track_spans
-from core.synth import render_scene, tiny_scene, write_video
-from server.app import create_app
 from server.settings import Settings
 
 W, H = 200, 100
@@ -394,27 +391,14 @@ def test_merge_correction_takes_the_new_track_from_the_frame_on() -> None:
 
 @pytest.fixture(scope="module")
 def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    scene = render_scene(tiny_scene(160, 120, 12), seed=5)
     root = tmp_path_factory.mktemp("samples")
-    (root / "mover").mkdir()
-    write_video(root / "mover" / "video.mp4", scene.frames, 25.0)
+    mover_clip(root / "mover", 160, 120, 12, seed=5, name="video.mp4")
     return root
 
 
 @pytest.fixture
-def client(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=False,
-        viewer=False,
-        workers=1,
-        default_sample="mover",
-    )
-    with TestClient(create_app(settings)) as test_client:
-        yield test_client
-    shutil.rmtree(tmp_path / "data", ignore_errors=True)
+def settings(tmp_path: Path, samples_dir: Path) -> Settings:
+    return make_settings(tmp_path, samples_dir, workers=1)
 
 
 def _done_job(client: TestClient) -> str:

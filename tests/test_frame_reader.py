@@ -7,15 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import mover_clip
 
 from core.frames import FrameReader, VideoError, VideoFileSource
-from core.synth import render_scene, tiny_scene, write_video
 
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    scene = render_scene(tiny_scene(160, 120, 60), seed=5)
-    return write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
+    return mover_clip(tmp_path_factory.mktemp("clip"), 160, 120, 60, seed=5)[0]
 
 
 def test_reader_matches_seeking_in_any_order(clip: Path) -> None:

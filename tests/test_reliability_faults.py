@@ -1,6 +1,6 @@
-"""Reliability under faults (issue 7): the server process killed hard (SIGKILL) in the middle
-of an upload and of a running job, then restarted on the same data folder; jobs whose frame
-source or tracker raises mid-run.
+"""Reliability under faults (README.md#operations-and-security): the server process killed hard
+(SIGKILL) in the middle of an upload and of a running job, then restarted on the same data folder;
+jobs whose frame source or tracker raises mid-run.
 
 What must hold: no half-written video is listed or left on disk, the interrupted job ends
 `failed` with a reason, every finished job and its results are intact, and a crashing job
@@ -23,9 +23,8 @@ import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from support import free_port, serve, wait_job, wait_ready, wait_until
+from support import free_port, mover_clip, serve, wait_job, wait_ready, wait_until
 
-from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
 from server.settings import Settings
 from server.store import INTERRUPTED_ERROR
@@ -35,8 +34,7 @@ W, H, FRAMES = 160, 120, 40
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    scene = render_scene(tiny_scene(W, H, FRAMES), seed=13)
-    return write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
+    return mover_clip(tmp_path_factory.mktemp("clip"), W, H, FRAMES, seed=13)[0]
 
 
 def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: Path) -> None:

@@ -1,5 +1,6 @@
-"""Reliability under bad input (issue 7), in-process: hostile and broken uploads, job requests
-that cannot be served, and a video that turns out corrupt half-way through a job.
+"""Reliability under bad input (README.md#operations-and-security), in-process: hostile and broken
+uploads, job requests that cannot be served, and a video that turns out corrupt half-way through a
+job.
 
 Every refusal is a 4xx whose `detail` names what was wrong, and leaves no file behind in
 the data folder.
@@ -9,15 +10,13 @@ from __future__ import annotations
 
 import asyncio
 import shutil
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from support import assert_error, make_settings, wait_job
+from support import assert_error, make_settings, mover_clip, sample_folder, wait_job
 
 from core.frames import count_frames, open_frames
-from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
 from server.settings import Settings
 
@@ -27,27 +26,12 @@ DB_FILES = {"psotrack.sqlite3", "psotrack.sqlite3-wal", "psotrack.sqlite3-shm"}
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    scene = render_scene(tiny_scene(W, H, FRAMES), seed=11)
-    return write_video(tmp_path_factory.mktemp("clip") / "mover.mp4", scene.frames, 25.0)
+    return mover_clip(tmp_path_factory.mktemp("clip"), W, H, FRAMES, seed=11)[0]
 
 
 @pytest.fixture(scope="module")
 def samples_dir(tmp_path_factory: pytest.TempPathFactory, clip: Path) -> Path:
-    root = tmp_path_factory.mktemp("samples")
-    (root / "mover").mkdir()
-    shutil.copy(clip, root / "mover" / "video.mp4")
-    return root
-
-
-@pytest.fixture
-def settings(tmp_path: Path, samples_dir: Path) -> Settings:
-    return make_settings(tmp_path, samples_dir)
-
-
-@pytest.fixture
-def client(settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings)) as test_client:
-        yield test_client
+    return sample_folder(tmp_path_factory.mktemp("samples"), {"mover": clip})
 
 
 def data_files(settings: Settings) -> list[str]:

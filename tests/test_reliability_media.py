@@ -1,5 +1,5 @@
-"""Hostile media (issue 16) against a real `psotrack serve`: decompression bombs, broken and
-lying containers, a crashing decoder, the decode memory budget.
+"""Hostile media (README.md#operations-and-security) against a real `psotrack serve`: decompression
+bombs, broken and lying containers, a crashing decoder, the decode memory budget.
 
 Every file is generated here, in tmp folders. Each refusal is a 4xx/503 with a detail, and the
 server answers /api/health afterwards.

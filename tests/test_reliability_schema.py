@@ -1,7 +1,7 @@
-"""Property-based run of the OpenAPI document (issue 7): schemathesis generates requests for
-every operation (valid and invalid ones, unsupported methods) against the ASGI app with its
-lifespan running, and checks each response: never a 5xx, the status code, content type and
-body documented for it, `Allow` on 405.
+"""Property-based run of the OpenAPI document (README.md#operations-and-security): schemathesis
+generates requests for every operation (valid and invalid ones, unsupported methods) against the
+ASGI app with its lifespan running, and checks each response: never a 5xx, the status code, content
+type and body documented for it, `Allow` on 405.
 
 About half the requests that take a job or video id get a real one (a finished job, a job
 that keeps running, an uploaded clip) so that the paths past the 404 are exercised too.
@@ -16,7 +16,6 @@ by this test; the exports router can make the model strict).
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,8 +30,8 @@ from schemathesis.specs.openapi.checks import (  # noqa: E402
     negative_data_rejection,
     positive_data_acceptance,
 )
+from support import mover_clip, sample_folder  # noqa: E402
 
-from core.synth import render_scene, tiny_scene, write_video  # noqa: E402
 from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
 
@@ -65,10 +64,8 @@ class _Live:
         self.job_ids: list[str] = []
 
     def start(self) -> None:
-        scene = render_scene(tiny_scene(96, 72, 20), seed=2)
-        clip = write_video(self.root / "clip.mp4", scene.frames, 25.0)
-        (self.root / "samples" / "mover").mkdir(parents=True)
-        shutil.copy(clip, self.root / "samples" / "mover" / "video.mp4")
+        clip, _ = mover_clip(self.root, 96, 72, 20, seed=2, name="clip.mp4")
+        sample_folder(self.root / "samples", {"mover": clip})
         self.client = client = TestClient(self.app)
         client.__enter__()
         self.video_id = client.post(

@@ -1,8 +1,7 @@
-"""Security defaults and limits (issue 7): loopback unless a token is set, the token on every
-API route and on the viewer, no CORS, samples by name only, no outbound traffic (viser's
-share tunnel neutralised), upload concurrency, uvicorn's connection / keep-alive / head-size
-limits. Traffic goes to 127.0.0.1 only.
-"""
+"""Security defaults and limits (README.md#operations-and-security): loopback unless a token is set,
+the token on every API route and on the viewer, no CORS, samples by name only, no outbound traffic
+(viser's share tunnel neutralised), upload concurrency, uvicorn's connection / keep-alive /
+head-size limits. Traffic goes to 127.0.0.1 only."""
 
 from __future__ import annotations
 
@@ -15,9 +14,8 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from support import make_settings
+from support import make_settings, mover_clip
 
-from core.synth import render_scene, tiny_scene, write_video
 from server.app import create_app
 from server.cli import build_parser
 from server.serve_cmd import run_serve, uvicorn_config
@@ -29,15 +27,13 @@ W, H, FRAMES = 96, 72, 20
 @pytest.fixture(scope="module")
 def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("samples")
-    scene = render_scene(tiny_scene(W, H, FRAMES), seed=4)
-    write_video(root / "mover" / "video.mp4", scene.frames, 25.0)
+    mover_clip(root / "mover", W, H, FRAMES, seed=4, name="video.mp4")
     return root
 
 
 @pytest.fixture
-def client(tmp_path: Path, samples_dir: Path) -> Iterator[TestClient]:
-    with TestClient(create_app(make_settings(tmp_path, samples_dir, workers=1))) as test_client:
-        yield test_client
+def settings(tmp_path: Path, samples_dir: Path) -> Settings:
+    return make_settings(tmp_path, samples_dir, workers=1)
 
 
 def detail(response, status: int) -> str:
@@ -176,8 +172,7 @@ def test_viser_share_tunnel_is_neutralised(tmp_path: Path, samples_dir: Path, mo
     """No outbound traffic: neither a direct call nor a client's ShareUrlRequest opens the
     tunnel to share.viser.studio, and no socket connects anywhere but loopback."""
     import viser._tunnel
-
-    from server.viewer.wsclient import ViserProtocolClient
+    from viser_client import ViserProtocolClient
 
     tunnels: list[object] = []
     outbound: list[object] = []

@@ -11,16 +11,13 @@ from pathlib import Path
 
 import httpx
 import pytest
-from support import REPO, free_port, iou, serve, stop, wait_job, wait_ready
-
-from core.synth import render_scene, tiny_scene, write_video
+from support import REPO, free_port, iou, mover_clip, serve, stop, wait_job, wait_ready
 
 W, H, FRAMES = 320, 240, 40
 
 
 def test_serve_track_stop_restart(tmp_path: Path) -> None:
-    scene = render_scene(tiny_scene(W, H, FRAMES), seed=7)
-    clip = write_video(tmp_path / "mover.mp4", scene.frames, 25.0)
+    clip, scene = mover_clip(tmp_path, W, H, FRAMES, seed=7)
     gt = scene.track(1)[:, [0, 2, 3, 4, 5]]
     data_dir, port = tmp_path / "data", free_port()
     base = f"http://127.0.0.1:{port}"

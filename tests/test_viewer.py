@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 from support import free_port, wait_until
+from viser_client import ViserProtocolClient
 
 from core import Tracker, make_params
 from core.params import PRESETS
@@ -26,7 +27,6 @@ from server.store import Store
 from server.viewer import Viewer, ViewerPortInUse, check_port_free
 from server.viewer import geometry as geo
 from server.viewer import scene as scene_mod
-from server.viewer.wsclient import ViserProtocolClient
 
 W, H, FRAMES, FPS = 320, 240, 40, 25.0
 
@@ -482,9 +482,9 @@ def test_single_port_relay_serves_the_client_and_relays_the_websocket(
     import msgspec
     import viser
     from fastapi.testclient import TestClient
+    from viser_client import decode_window
 
     from server.app import create_app
-    from server.viewer.wsclient import decode_window
 
     settings = Settings(
         data_dir=tmp_path / "data",

@@ -9,8 +9,8 @@
   newest one at the stream rate and does the housekeeping; panel actions go to the runner's
   control API (`post_params`, `pause`, `resume`, `step`, `submit`, `cancel`, `set_pace`),
   the same calls as the REST API.
-* `geometry` is the pure pixel <-> world math; `wsclient` a browser-less protocol client
-  for tests and benchmarks.
+* `geometry` is the pure pixel <-> world math. (A browser-less client of viser's protocol,
+  for the tests and benchmarks, is tests/viser_client.py.)
 
 `start_viewer(settings, runner, library)` is what the app's lifespan calls; it raises
 `ViewerPortInUse` rather than letting viser move to another port.

@@ -1,4 +1,4 @@
-"""A browser-less client of viser's websocket protocol, for tests and benchmarks.
+"""A browser-less client of viser's websocket protocol, for the tests and benchmarks.
 
 It does what a browser tab does on the wire: the `viser-v<version>` handshake, a first
 `ViewerCameraMessage` (without it the server does not count it as a client), then it
