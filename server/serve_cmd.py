@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 EXIT_USAGE = 2
 TOKEN_ENV = "PSOTRACK_TOKEN"
-# Test hook (tests/test_reliability_media.py): while the file it names exists, decoding
+# Test hook (tests/server/test_reliability_media.py): while the file it names exists, decoding
 # children abort, as a decoder crashing on a crafted file would.
 DECODE_FAULT_ENV = "PSOTRACK_DECODE_FAULT_FILE"
 

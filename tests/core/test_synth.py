@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from support import REPO
 
 from core.synth import (
     GENERATED_SETTINGS,
@@ -31,7 +32,7 @@ from core.synth import (
 )
 
 RED, YELLOW, BLUE, PINK = (35, 35, 205), (35, 205, 235), (200, 95, 25), (120, 50, 235)
-SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+SAMPLES = REPO / "samples"
 
 
 def colour_mask(frame: np.ndarray, *colours: tuple[int, int, int]) -> np.ndarray:
@@ -477,7 +478,7 @@ def test_bench_generated_writes_mot_folders_the_evaluator_splits(tmp_path: Path)
     from core.evaluation.datasets import load_sequence
     from core.evaluation.splits import sequence_split
 
-    module_path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_generated.py"
+    module_path = REPO / "benchmarks" / "bench_generated.py"
     module_spec = importlib.util.spec_from_file_location("bench_generated", module_path)
     assert module_spec is not None and module_spec.loader is not None
     bench = importlib.util.module_from_spec(module_spec)

@@ -35,7 +35,6 @@ from support import mover_clip, sample_folder  # noqa: E402
 from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent
 EXAMPLES_PER_OPERATION = 20
 
 
