@@ -18,8 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -30,61 +28,29 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/support.py
+
+from support import CHROMIUM, CHROMIUM_ARGS, free_port, serve, stop, wait_ready  # noqa: E402
 
 from core.synth import occlusion_scene, render_scene, write_video  # noqa: E402
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def start_server(data_dir: Path, with_viewer: bool) -> tuple[subprocess.Popen, str]:
     port = free_port()
     # With the viewer: the start-up demo loops and the page shows the viser viewer (software
     # WebGL here) beside the player, as on a first visit; without: the player alone.
-    extra = ["--viewer-port", str(free_port())] if with_viewer else ["--no-viewer", "--no-demo"]
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PSOTRACK_TOKEN": ""}
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "serve",
-            "--port",
-            str(port),
-            "--data-dir",
-            str(data_dir),
-            *extra,
-        ],
-        cwd=REPO,
-        env=env,
+    process = serve(
+        data_dir,
+        port,
+        *([] if with_viewer else ["--no-demo"]),
+        viewer_port=with_viewer,
+        viewer=with_viewer,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                return process, base
-        except httpx.TransportError:
-            time.sleep(0.1)
-    process.kill()
-    raise RuntimeError("psotrack serve did not start")
+    wait_ready(process, base)
+    return process, base
 
 
 def finished_job(base: str, path: Path, init: list[float]) -> tuple[str, str]:
@@ -149,7 +115,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as playwright:
         process, base = start_server(Path(tmp) / "data", args.with_viewer)
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
             for rate in (float(r) for r in args.rates.split(",")):
                 path = write_video(Path(tmp) / f"clip{rate:g}.mp4", scene.frames, rate)
@@ -178,8 +144,7 @@ def main() -> None:
                     rows.append((rate, label, best, serve_ms))
         finally:
             browser.close()
-            process.send_signal(signal.SIGINT)
-            process.wait(15)
+            stop(process, 15, check=False)
 
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(
@@ -189,12 +154,14 @@ def main() -> None:
     )
     print()
     print(
-        "| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip | stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |"
+        "| clip fps | run  | frames drawn | over s | drawn fps | drawn / clip "
+        "| stalls (> 2 intervals) | worst gap ms | page draw ms | JPEG ms (server, median) |"
     )
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for rate, label, s, serve_ms in rows:
         print(
-            f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} | {s['fps'] / rate:.2f} | "
+            f"| {rate:g} | {label} | {s['drawn']} | {s['seconds']:.2f} | {s['fps']:.1f} "
+            f"| {s['fps'] / rate:.2f} | "
             f"{s['stalls']} | {s['worstGapMs']} | {s['drawMs']:.1f} | {serve_ms:.1f} |"
         )
 

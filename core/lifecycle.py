@@ -370,8 +370,8 @@ def tracks_to_end(
     tracks: Sequence[TrackLike], params: TrackerParams, frame_wh: tuple[int, int]
 ) -> tuple[int, ...]:
     """Ids (sorted) of the tracks that end this frame: lost too long, lost outside the frame,
-    still too long or a ghost (motion-born), missed by the detector too often (detector-born), or the
-    younger of two tracked ones overlapping more than `duplicate_iou`."""
+    still too long or a ghost (motion-born), missed by the detector too often (detector-born),
+    or the younger of two tracked ones overlapping more than `duplicate_iou`."""
     p = params
     ended: set[int] = set()
     for track in tracks:

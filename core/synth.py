@@ -482,7 +482,8 @@ def _layout(
     end: tuple[float, float],
     first: int = 0,
 ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the frame)."""
+    """Start centre and velocity (px/frame) that go from `start` to `end` (fractions of the
+    frame)."""
     span = max(frames - 1 - first, 1)
     return (
         (start[0] * width, start[1] * height),
