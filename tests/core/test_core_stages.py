@@ -42,6 +42,7 @@ class FakeTrack:
     fitness: float = 0.0
     typical_fitness: float = 0.0
     still_frames: int = 0
+    unchanged_frames: int = 0
     tracked: bool = True
     from_detector: bool = False
     detector_misses: int = 0
