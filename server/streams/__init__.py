@@ -1,0 +1,1 @@
+"""Live streams as job sources: the allow list, the stream endpoint's jobs."""
