@@ -515,6 +515,8 @@ def iter_multipart(
                     return
             # The body ends before the CRLF and the dashes of the delimiter line (a JPEG ends
             # with FF D9, never with those).
+            if stop - start > max_part_bytes:
+                raise StreamError(f"an MJPEG part exceeds {max_part_bytes} bytes")
             body = bytes(buffer[start:stop]).rstrip(b"-").rstrip(b"\r\n")
             del buffer[:stop]
         if body:
@@ -587,6 +589,7 @@ class LiveSource:
         self._fps = 0.0
         self._first: np.ndarray | None = None
         self._last_arrival: float | None = None
+        self._interval_s = 0.0
         self.info = VideoInfo(self.url.display, 0, 0, 0, 0.0)
 
     # Consumer side ---------------------------------------------------------------------
@@ -753,8 +756,13 @@ class LiveSource:
         last, self._last_arrival = self._last_arrival, now
         if last is None or now <= last:
             return
-        rate = 1.0 / (now - last)
-        self._fps = rate if self._fps == 0 else 0.95 * self._fps + 0.05 * rate
+        # Smoothed over intervals, not rates: bursts (frames read from a socket's buffer
+        # together) would inflate an average of 1/interval.
+        interval = now - last
+        self._interval_s = (
+            interval if self._interval_s == 0 else 0.95 * self._interval_s + 0.05 * interval
+        )
+        self._fps = 1.0 / self._interval_s
 
     def _reconnect(self, reason: str) -> None:
         """Reconnect with back-off; record the frames missed meanwhile as a gap."""

@@ -5,7 +5,7 @@ as multipart/x-mixed-replace JPEG parts, looping, at the clip's frame rate times
 
 Paths: `/stream.mjpg` (parts with Content-Length), `/stream-nolength.mjpg` (without, as some
 cameras send), `/redirect?to=URL` (a 302 to URL), `/not-a-stream` (text/plain). `accepts`
-counts accepted TCP connections; `stop()` closes the listening socket and every open
+counts accepted TCP connections, `host_headers` the requests' Host headers; `stop()` closes the listening socket and every open
 connection (a camera that goes away), `start()` again listens on the same port.
 """
 
@@ -61,6 +61,7 @@ class MjpegServer:
         self._lock = threading.Lock()
         self.accepts = 0
         self.frames_sent = 0
+        self.host_headers: list[str] = []  # the Host header of every request
         self._connections: set[socket.socket] = set()
         self._server: socketserver.ThreadingTCPServer | None = None
         self._thread: threading.Thread | None = None
@@ -128,6 +129,8 @@ def _handler(owner: MjpegServer) -> type[BaseHTTPRequestHandler]:
             pass
 
         def do_GET(self) -> None:
+            with owner._lock:
+                owner.host_headers.append(self.headers.get("Host", ""))
             parts = urlsplit(self.path)
             if parts.path in ("/stream.mjpg", "/stream-nolength.mjpg"):
                 self._stream(with_length=parts.path == "/stream.mjpg")
