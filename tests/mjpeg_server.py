@@ -12,6 +12,7 @@ connection (a camera that goes away), `start()` again listens on the same port.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import socket
 import socketserver
 import threading
@@ -106,10 +107,8 @@ class MjpegServer:
             connections = list(self._connections)
             self._connections.clear()
         for connection in connections:
-            try:
+            with contextlib.suppress(OSError):
                 connection.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
             connection.close()
         if self._thread is not None:
             self._thread.join(5)
