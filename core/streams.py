@@ -47,6 +47,7 @@ _DEFAULT_PORTS = {"rtsp": 554, "rtsps": 322, "http": 80, "https": 443}
 # backslashes, control or non-ASCII characters) is where URL parsers disagree.
 _URL_CHARS = re.compile(r"^[A-Za-z0-9\-._~:/?#\[\]@!$&'()*+,;=%]+$")
 _MAX_REDIRECTS = 5
+_GAP_HISTORY = 256
 
 
 class StreamError(VideoError):
@@ -565,13 +566,11 @@ class LiveSource:
         *,
         check: AddressCheck = resolve_any,
         options: StreamOptions | None = None,
-        on_gap: Callable[[StreamGap], None] | None = None,
         clock: Callable[[], float] = time.time,
     ) -> None:
         self.url = url if isinstance(url, StreamURL) else parse_stream_url(url)
         self._check = check
         self._options = options or StreamOptions()
-        self._on_gap = on_gap
         self._clock = clock
         self._cond = threading.Condition()
         self._buffer: deque[StreamFrame] = deque(maxlen=self._options.buffer_frames)
@@ -582,7 +581,8 @@ class LiveSource:
         self._received = 0
         self._dropped = 0
         self._reconnects = 0
-        self._gaps: list[StreamGap] = []
+        self._gaps: deque[StreamGap] = deque(maxlen=_GAP_HISTORY)
+        self._new_gaps: list[StreamGap] = []  # recorded since the last take_gaps()
         self._ended = False
         self._failure: StreamError | None = None
         self._last_error: str | None = None
@@ -658,8 +658,15 @@ class LiveSource:
 
     @property
     def gaps(self) -> list[StreamGap]:
+        """The gaps recorded so far (the last 256)."""
         with self._cond:
             return list(self._gaps)
+
+    def take_gaps(self) -> list[StreamGap]:
+        """The gaps recorded since the last call (for the consumer's results)."""
+        with self._cond:
+            new, self._new_gaps = self._new_gaps, []
+            return new
 
     @property
     def stats(self) -> StreamStats:
@@ -797,10 +804,10 @@ class LiveSource:
             gap = StreamGap(self._next_index, self._next_index + missed - 1, reason)
             self._next_index += missed
             self._gaps.append(gap)
+            if len(self._new_gaps) < _GAP_HISTORY:  # a consumer that never takes them
+                self._new_gaps.append(gap)
             if self._connection is not None:
                 self._reconnects += 1
-        if self._on_gap is not None:
-            self._on_gap(gap)
         self._last_arrival = None
         if self._connection is not None:
             log.info("stream %s reconnected after %.1f s", self.url.display, down_s)
