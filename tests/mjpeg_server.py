@@ -4,15 +4,17 @@ as multipart/x-mixed-replace JPEG parts, looping, at the clip's frame rate times
     python tests/mjpeg_server.py samples/three_movers/video.mp4 --port 8090 --speed 10
 
 Paths: `/stream.mjpg` (parts with Content-Length), `/stream-nolength.mjpg` (without, as some
-cameras send), `/redirect?to=URL` (a 302 to URL), `/not-a-stream` (text/plain). `accepts`
-counts accepted TCP connections, `host_headers` the requests' Host headers; `stop()` closes the listening socket and every open
-connection (a camera that goes away), `start()` again listens on the same port.
+cameras send), `/redirect?to=URL` (a 302 to URL), `/not-a-stream` (text/plain), `/stats`
+(accepts and frames sent, as JSON). `accepts` counts accepted TCP connections and
+`host_headers` the requests' Host headers; `stop()` closes the listening socket and every
+open connection (a camera that goes away), `start()` again listens on the same port.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import socket
 import socketserver
 import threading
@@ -139,6 +141,15 @@ def _handler(owner: MjpegServer) -> type[BaseHTTPRequestHandler]:
                 self.send_header("Location", target)
                 self.send_header("Content-Length", "0")
                 self.end_headers()
+            elif parts.path == "/stats":
+                with owner._lock:
+                    stats = {"accepts": owner.accepts, "frames_sent": owner.frames_sent}
+                body = json.dumps(stats).encode()
+                self.send_response(200)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
             elif parts.path == "/not-a-stream":
                 body = b"hello\n"
                 self.send_response(200)
@@ -187,7 +198,7 @@ def main() -> None:
     parser.add_argument("--speed", type=float, default=1.0, help="fast-forward factor")
     args = parser.parse_args()
     server = MjpegServer(args.clip, port=args.port, speed=args.speed).start()
-    print(f"serving {args.clip} at {server.url} ({server.fps:g} fps x {args.speed:g})")
+    print(f"serving {args.clip} at {server.url} ({server.fps:g} fps x {args.speed:g})", flush=True)
     try:
         while True:
             time.sleep(3600)
