@@ -118,7 +118,7 @@ class RollingResults:
                 "fps": round(stats.fps, 2),
                 "last_error": stats.last_error,
             }
-            if stats.fps and not self.video.get("fps"):
+            if stats.fps:  # as the stream states it, or as measured (MJPEG states none)
                 self.video["fps"] = round(stats.fps, 2)
 
     def _last_number(self) -> int | None:

@@ -590,6 +590,7 @@ class LiveSource:
         self._first: np.ndarray | None = None
         self._last_arrival: float | None = None
         self._interval_s = 0.0
+        self._intervals = 0
         self.info = VideoInfo(self.url.display, 0, 0, 0, 0.0)
 
     # Consumer side ---------------------------------------------------------------------
@@ -763,12 +764,12 @@ class LiveSource:
         last, self._last_arrival = self._last_arrival, now
         if last is None or now <= last:
             return
-        # Smoothed over intervals, not rates: bursts (frames read from a socket's buffer
-        # together) would inflate an average of 1/interval.
-        interval = now - last
-        self._interval_s = (
-            interval if self._interval_s == 0 else 0.95 * self._interval_s + 0.05 * interval
-        )
+        # Averaged over intervals, not rates: bursts (frames read from a socket's buffer
+        # together) would inflate an average of 1/interval. A plain mean over the first 20,
+        # then exponential smoothing, so that the first burst does not linger.
+        self._intervals += 1
+        weight = max(1.0 / self._intervals, 0.05)
+        self._interval_s += weight * ((now - last) - self._interval_s)
         self._fps = 1.0 / self._interval_s
 
     def _reconnect(self, reason: str) -> None:

@@ -32,10 +32,11 @@ from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
 from .models import ErrorBody
-from .routers import exports, jobs, meta, samples, ui, videos
+from .routers import exports, jobs, meta, samples, streams, ui, videos
 from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
 from .store import Store
+from .streams.jobs import StreamJobs
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +97,7 @@ def create_app(settings: Settings) -> FastAPI:
         runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner
+        app.state.streams = StreamJobs(settings, store)
         app.state.viewer = None
         try:
             if settings.viewer:
@@ -104,6 +106,7 @@ def create_app(settings: Settings) -> FastAPI:
                 _start_demo(settings, library, runner, loop=app.state.viewer is not None)
             yield
         finally:
+            app.state.streams.shutdown()
             runner.shutdown()  # the producer first, then the viewer that shows it
             if app.state.viewer is not None:
                 try:
@@ -125,7 +128,14 @@ def create_app(settings: Settings) -> FastAPI:
     _add_error_handlers(app)
     _document_errors_as_sent(app)
     api = [Depends(require_token)]
-    for router in (meta.router, samples.router, videos.router, jobs.router, exports.router):
+    for router in (
+        meta.router,
+        samples.router,
+        videos.router,
+        jobs.router,
+        streams.router,
+        exports.router,
+    ):
         app.include_router(router, prefix="/api", dependencies=api)
     app.include_router(ui.router)
     app.include_router(viewer_relay.router)  # /viser/ page and websocket relay to the viewer

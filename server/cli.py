@@ -142,6 +142,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-demo", action="store_true", help="do not start a job on the default sample"
     )
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
+    serve.add_argument(
+        "--allow-stream-hosts",
+        action="append",
+        default=[],
+        metavar="LIST",
+        help="what POST /api/streams may open, comma-separated: host names, IP addresses, "
+        "CIDR networks (10.0.0.0/24), 'device' or 'device:N' (local cameras), 'file:/folder'; "
+        "live streams are off without it",
+    )
+    serve.add_argument(
+        "--stream-window-frames",
+        type=int,
+        default=3000,
+        help="frames of results a live stream job keeps (older ones are let go)",
+    )
+    serve.add_argument(
+        "--max-streams", type=int, default=4, help="live stream jobs at once; one more is 429"
+    )
 
     batch = sub.add_parser("batch", help="track many clips, one job each, resumable")
     batch.add_argument(

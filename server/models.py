@@ -297,3 +297,28 @@ class ViewerPublic(BaseModel):
     enabled: bool
     port: int | None = None
     url: str | None = None
+
+
+class StreamCreate(BaseModel):
+    """Start tracking a live stream (POST /api/streams)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    url: str = Field(
+        min_length=1,
+        max_length=2048,
+        description="rtsp://, rtsps://, http(s):// (MJPEG, multipart/x-mixed-replace), "
+        "file:///path or device:N; allowed only as `psotrack serve --allow-stream-hosts` says",
+        examples=["rtsp://camera.local:8554/live", "http://10.0.0.20/video.mjpg", "device:0"],
+    )
+    name: str | None = Field(default=None, max_length=200, description="a label for the job")
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="parameter overrides, see GET /api/params"
+    )
+    preset: str = Field(default="default", description="the preset that `params` override")
+    init: list[float] | None = Field(
+        default=None,
+        min_length=4,
+        max_length=4,
+        description="[x, y, w, h]: track this window from the first frame (single target)",
+    )

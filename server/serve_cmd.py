@@ -119,6 +119,14 @@ def build_settings(
         max_video_duration_s=args.max_video_duration_s,
         decode_memory_bytes=max(1, int(args.decode_memory_mb * 1024 * 1024)),
         decode_fault_file=Path(fault_file) if fault_file else None,
+        allow_stream_hosts=tuple(
+            entry
+            for value in args.allow_stream_hosts
+            for entry in value.split(",")
+            if entry.strip()
+        ),
+        stream_window_frames=args.stream_window_frames,
+        max_streams=args.max_streams,
     )
 
 

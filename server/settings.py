@@ -115,6 +115,12 @@ class Settings:
     # A job's detections file (MOTChallenge det.txt, uploaded with POST /api/jobs) larger
     # than this is refused with 413 while it streams. MOT17's largest det.txt is about 3 MiB.
     max_detections_bytes: int = 32 * 1024 * 1024
+    # Live streams (server/streams): what POST /api/streams may open (host names, IP
+    # addresses, CIDR networks, 'device', 'device:N', 'file:/folder'; empty: streams off),
+    # frames of results each stream job keeps, and stream jobs at once (one more: 429).
+    allow_stream_hosts: tuple[str, ...] = ()
+    stream_window_frames: int = 3000
+    max_streams: int = 4
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data_dir", Path(self.data_dir))
@@ -125,6 +131,13 @@ class Settings:
         if self.decode_fault_file is not None:
             object.__setattr__(self, "decode_fault_file", Path(self.decode_fault_file))
         check_engine(self.engine)
+        from .streams.guard import StreamHosts
+
+        object.__setattr__(self, "allow_stream_hosts", tuple(self.allow_stream_hosts))
+        StreamHosts.parse(self.allow_stream_hosts)  # ValueError naming a bad entry
+        for name in ("stream_window_frames", "max_streams"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.local_jobs not in ("thread", "process"):
             raise ValueError(f"local_jobs must be 'thread' or 'process', got {self.local_jobs!r}")
         if self.max_attempts < 1:

@@ -23,6 +23,7 @@ from ..jobs import DetectionsFile, JobRunner, check_detections
 from ..library import Library
 from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated, ResultsDocument
 from ..uploads import display_name, receive_form
+from .streams import StreamsDep
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -174,9 +175,12 @@ def get_job(job_id: str, runner: RunnerDep) -> JobPublic:
 
 
 @router.delete("/{job_id}", responses=_404_409)
-def cancel_job(job_id: str, runner: RunnerDep) -> JobPublic:
+def cancel_job(job_id: str, runner: RunnerDep, streams: StreamsDep) -> JobPublic:
     """Cancel a queued or running job (409 once it has ended). Answers once the job has
     stopped; its partial results stay available with `complete: false`."""
+    if streams.owns(job_id):
+        streams.cancel(job_id)
+        return JobPublic.of(runner.get(job_id))
     return JobPublic.of(runner.cancel(job_id))
 
 
@@ -184,6 +188,7 @@ def cancel_job(job_id: str, runner: RunnerDep) -> JobPublic:
 def retune_job(
     job_id: str,
     runner: RunnerDep,
+    streams: StreamsDep,
     changes: Annotated[dict[str, Any], Body(examples=[{"particles": 40, "inertia": 0.6}])],
 ) -> ParamsUpdated:
     """Retune a queued or running job from its next frame on: a JSON object of parameter
@@ -192,6 +197,8 @@ def retune_job(
         changes = changes["params"]
     if not changes:
         raise InvalidRequestError('no parameter changes given; send e.g. {"particles": 40}')
+    if streams.owns(job_id):
+        return ParamsUpdated(job_id=job_id, params=streams.post_params(job_id, changes).to_dict())
     params = runner.post_params(job_id, changes)
     return ParamsUpdated(job_id=job_id, params=params.to_dict())
 
@@ -221,11 +228,23 @@ def pace_job(job_id: str, body: PacePatch, runner: RunnerDep) -> JobPublic:
 
 
 @router.get("/{job_id}/results", responses={200: {"model": ResultsDocument}, **_404_409})
-def job_results(job_id: str, runner: RunnerDep) -> JSONResponse:
+def job_results(
+    job_id: str,
+    runner: RunnerDep,
+    streams: StreamsDep,
+    since: Annotated[int | None, Query(ge=0, description="only frames from this one on")] = None,
+) -> JSONResponse:
     """The results document (SPEC). A running job gives its results so far (`complete: false`,
     `in_progress: true`; a looping one its latest complete pass); cancelled and failed jobs
-    their partial results with `complete: false`. 409 while queued or before the first frame."""
-    return JSONResponse(runner.results(job_id))
+    their partial results with `complete: false`. 409 while queued or before the first frame.
+    `?since=N`: only the frames numbered N or later (for clients that follow a job). A live
+    stream's results are its rolling window (`window`, `gaps`, `stream`, `next_since`)."""
+    if streams.owns(job_id):
+        return JSONResponse(streams.results(job_id, since))
+    doc = runner.results(job_id)
+    if since is not None:
+        doc = {**doc, "frames": [f for f in doc["frames"] if f["frame"] >= since], "since": since}
+    return JSONResponse(doc)
 
 
 @router.get("/{job_id}/results.mot", response_class=PlainTextResponse, responses=_404_409)
