@@ -31,7 +31,7 @@ sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
 from core.live import track_stream  # noqa: E402
 from core.params import make_params  # noqa: E402
-from core.rolling import RollingResults  # noqa: E402
+from core.rolling import DEFAULT_CHUNK_FRAMES, RollingResults  # noqa: E402
 from core.streams import LiveSource, StreamOptions  # noqa: E402
 
 MB = 1024 * 1024
@@ -103,10 +103,11 @@ def run_in_process(camera: CameraProcess, args: argparse.Namespace) -> dict[str,
     state = {"rss_start": 0.0, "rss_peak": 0.0, "last": 0}
     restart_at = total_frames // 2
     restarted = threading.Event()
+    full = args.window_frames + DEFAULT_CHUNK_FRAMES  # the window is full from here on
 
     def stop() -> bool:
         last = results.window()[1] or 0
-        if not state["rss_start"] and last >= args.warmup_frames:
+        if not state["rss_start"] and results.frames_done >= full:
             state["rss_start"] = process.memory_info().rss
         if last >= restart_at and not restarted.is_set():
             restarted.set()
@@ -173,7 +174,10 @@ def run_on_server(camera: CameraProcess, args: argparse.Namespace) -> dict[str, 
                 since = doc["next_since"]
                 rss = server.memory_info().rss
                 rss_peak = max(rss_peak, rss)
-                if not rss_start and since >= args.warmup_frames:
+                if (
+                    not rss_start
+                    and doc["frames_done"] >= args.window_frames + DEFAULT_CHUNK_FRAMES
+                ):
                     rss_start = rss
                 if since >= restart_at and not restarted:
                     restarted = True
@@ -211,9 +215,11 @@ def main() -> None:
     parser.add_argument("--clip", type=Path, default=REPO / "samples/three_movers/video.mp4")
     parser.add_argument("--minutes", type=float, default=10.0, help="stream time to run")
     parser.add_argument("--speed", type=float, default=10.0, help="fast-forward factor")
-    parser.add_argument("--window-frames", type=int, default=3000)
     parser.add_argument(
-        "--warmup-frames", type=int, default=1500, help="RSS growth counts from this frame"
+        "--window-frames",
+        type=int,
+        default=500,
+        help="results window; RSS growth counts from when it is full (window + one chunk)",
     )
     parser.add_argument("--server", action="store_true", help="through psotrack serve")
     args = parser.parse_args()
@@ -232,7 +238,7 @@ def main() -> None:
     )
     print(
         "| stream time | wall time | frames sent | tracked | dropped | reconnects | gaps "
-        "| accepts | ms/frame | RSS at warm-up | RSS end | peak | growth |"
+        "| accepts | ms/frame | RSS, window full | RSS end | peak | growth |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     print(
