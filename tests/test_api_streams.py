@@ -96,9 +96,7 @@ def test_a_stream_job_follows_retunes_survives_a_drop_and_cancels(
     job = response.json()
     job_id = job["job_id"]
     assert job["status"] == "running" and job["video_name"] == "door cam"
-    assert job in api.get("/api/jobs").json() or job_id in [
-        j["job_id"] for j in api.get("/api/jobs").json()
-    ]
+    assert job_id in [j["job_id"] for j in api.get("/api/jobs").json()]
     # One stream at a time on this server.
     assert_error(api.post("/api/streams", json={"url": local(camera)}), 429, "limit", "1")
 
@@ -168,3 +166,15 @@ def test_a_stream_job_follows_retunes_survives_a_drop_and_cancels(
     assert final["frames_done"] >= doc["frames_done"]
     assert [f["frame"] for f in results(gap["to_frame"] + 1)["frames"]][0] > gap["to_frame"]
     assert_error(api.delete(f"/api/jobs/{job_id}"), 409)
+
+
+def test_since_applies_to_file_jobs_too(api: httpx.Client) -> None:
+    from support import wait_job
+
+    job = api.post("/api/jobs", json={"sample": "occlusion", "init": [32, 220, 64, 40]}).json()
+    assert wait_job(api, job["job_id"], 120)["status"] == "done"
+    whole = api.get(f"/api/jobs/{job['job_id']}/results").json()
+    tail = api.get(f"/api/jobs/{job['job_id']}/results", params={"since": 100}).json()
+    assert [f["frame"] for f in tail["frames"]] == list(range(100, 150))
+    assert tail["frames"] == whole["frames"][100:] and tail["tracks"] == whole["tracks"]
+    assert_error(api.get(f"/api/jobs/{job['job_id']}/results", params={"since": -1}), 422)
