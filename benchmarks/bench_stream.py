@@ -159,7 +159,7 @@ def run_on_server(camera: CameraProcess, args: argparse.Namespace) -> dict[str, 
         )
         base = f"http://127.0.0.1:{port}"
         try:
-            wait_ready(process, base)
+            wait_ready(process, base, 120)
             server = psutil.Process(process.pid)
             client = httpx.Client(base_url=base, timeout=30)
             job = client.post("/api/streams", json={"url": camera.url, "name": "bench"})

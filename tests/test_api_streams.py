@@ -44,7 +44,7 @@ def local(camera: MjpegServer, path: str = "/stream.mjpg") -> str:
 def test_refused_hosts_answer_403_and_open_no_connection(
     api: httpx.Client, camera: MjpegServer
 ) -> None:
-    before = camera.accepts
+    before, jobs = camera.accepts, len(api.get("/api/jobs").json())
     refused = [
         f"http://127.0.0.1:{camera.port}/stream.mjpg",  # the same camera, by an unlisted name
         f"http://localhost@127.0.0.1:{camera.port}/stream.mjpg",  # userinfo is not the host
@@ -60,7 +60,7 @@ def test_refused_hosts_answer_403_and_open_no_connection(
     response = api.post("/api/streams", json={"url": local(camera, f"/redirect?to={elsewhere}")})
     assert_error(response, 403, "redirected", "127.0.0.1")
     assert camera.accepts == before + 1  # the redirect's request, and no other
-    assert api.get("/api/jobs").json() == []
+    assert len(api.get("/api/jobs").json()) == jobs  # and no job was made
 
 
 def test_bad_streams_are_named(api: httpx.Client, camera: MjpegServer) -> None:
