@@ -32,10 +32,11 @@ from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
 from .models import ErrorBody
-from .routers import exports, jobs, meta, samples, ui, video, videos
+from .routers import exports, jobs, meta, samples, streams, ui, video, videos
 from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
 from .store import Store
+from .streams.jobs import StreamJobs
 from .video_render import VideoRenders
 
 log = logging.getLogger(__name__)
@@ -97,6 +98,7 @@ def create_app(settings: Settings) -> FastAPI:
         runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner
+        app.state.streams = StreamJobs(settings, store)
         app.state.viewer = None
         app.state.video_renders = VideoRenders(settings.results_dir)
         try:
@@ -107,6 +109,7 @@ def create_app(settings: Settings) -> FastAPI:
             yield
         finally:
             app.state.video_renders.close()
+            app.state.streams.shutdown()
             runner.shutdown()  # the producer first, then the viewer that shows it
             if app.state.viewer is not None:
                 try:
@@ -133,6 +136,7 @@ def create_app(settings: Settings) -> FastAPI:
         samples.router,
         videos.router,
         jobs.router,
+        streams.router,
         exports.router,
         video.router,
     ):
