@@ -23,7 +23,7 @@ from core.streams import (
 )
 from server.streams.guard import StreamHosts
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CLIP = REPO / "samples" / "three_movers" / "video.mp4"
 FAST = StreamOptions(backoff_initial_s=0.1, backoff_max_s=0.4, read_timeout_s=3.0)
 

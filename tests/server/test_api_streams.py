@@ -12,7 +12,7 @@ import pytest
 from mjpeg_server import MjpegServer
 from support import assert_error, serving, wait_until
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CLIP = REPO / "samples" / "three_movers" / "video.mp4"
 
 
