@@ -56,7 +56,13 @@ def _add_engine_options(parser: argparse.ArgumentParser, *, workers_help: str) -
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
+# Commands that must start fast: they never need `eval`'s options, whose module imports
+# scipy (about 0.4 s of a `psotrack track` process, half its start-up).
+FAST_COMMANDS = ("track", "params")
+
+
+def build_parser(*, eval_options: bool = True) -> argparse.ArgumentParser:
+    """The command line; without `eval_options`, `eval` is listed but its options are not read."""
     parser = argparse.ArgumentParser(prog="psotrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -162,14 +168,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_param_options(batch)
 
-    from core.evaluation.cli import add_arguments as add_eval_arguments
+    evaluate = sub.add_parser("eval", help="score trackers on annotated sequences")
+    if eval_options:
+        from core.evaluation.cli import add_arguments as add_eval_arguments
 
-    add_eval_arguments(sub.add_parser("eval", help="score trackers on annotated sequences"))
+        add_eval_arguments(evaluate)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    eval_options = not argv or argv[0] not in FAST_COMMANDS
+    args = build_parser(eval_options=eval_options).parse_args(argv)
     if args.command == "track":
         from .track_cmd import run_track
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -100,6 +101,9 @@ def run_track(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    # One process, one bar: a thread lock spares tqdm's default multiprocessing lock, whose
+    # import costs about 0.1 s of start-up.
+    tqdm.set_lock(threading.RLock())
     bar = tqdm(
         total=info.frames or None,
         unit="frame",
