@@ -83,8 +83,14 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     """Integral images of gradient magnitude per unsigned orientation bin: (n_bins, H+1, W+1)."""
     gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
-    magnitude, angle = cv2.cartToPolar(gx, gy)
-    index = (np.mod(angle, np.pi) * (n_bins / np.pi)).astype(np.intp) % n_bins
+    magnitude, angle = cv2.cartToPolar(gx, gy)  # angle in [0, 2 pi)
+    # The angle mod pi, then its bin: one subtraction where needed (exact, Sterbenz), as
+    # np.mod gives it but a seventh of its cost; a bin of n_bins (rounding) wraps to 0.
+    half_turn = np.float32(np.pi)
+    index = (np.where(angle >= half_turn, angle - half_turn, angle) * (n_bins / np.pi)).astype(
+        np.uint8
+    )
+    index[index >= n_bins] -= n_bins
     per_bin = np.zeros((*grey.shape, n_bins), np.float32)
     np.put_along_axis(per_bin, index[..., None], magnitude[..., None], axis=2)
     # One multi-channel integral for all bins; channels last in, bins first out.
