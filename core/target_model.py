@@ -98,15 +98,23 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     return np.moveaxis(integral.reshape(grey.shape[0] + 1, grey.shape[1] + 1, n_bins), 2, 0)
 
 
+def clipped_corners(
+    boxes_xyxy: np.ndarray, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Integer windows (N, 4) clipped to a width x height image, x2 >= x1 and y2 >= y1."""
+    # np.minimum/np.maximum: np.clip's overhead dominates on arrays this small.
+    x1 = np.minimum(np.maximum(boxes_xyxy[:, 0], 0), width)
+    y1 = np.minimum(np.maximum(boxes_xyxy[:, 1], 0), height)
+    x2 = np.minimum(np.maximum(boxes_xyxy[:, 2], x1), width)
+    y2 = np.minimum(np.maximum(boxes_xyxy[:, 3], y1), height)
+    return x1, y1, x2, y2
+
+
 def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     """Sums of an integral image (..., H+1, W+1) over integer windows (N, 4) given in the
     integral's own pixels, clipped to it: (..., N)."""
     h, w = integral.shape[-2] - 1, integral.shape[-1] - 1
-    # np.minimum/np.maximum: np.clip's overhead dominates on arrays this small.
-    x1 = np.minimum(np.maximum(boxes_xyxy[:, 0], 0), w)
-    y1 = np.minimum(np.maximum(boxes_xyxy[:, 1], 0), h)
-    x2 = np.minimum(np.maximum(boxes_xyxy[:, 2], x1), w)
-    y2 = np.minimum(np.maximum(boxes_xyxy[:, 3], y1), h)
+    x1, y1, x2, y2 = clipped_corners(boxes_xyxy, w, h)
     return (
         integral[..., y2, x2]
         - integral[..., y1, x2]
@@ -115,10 +123,27 @@ def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     )
 
 
-def cell_boxes(windows_xyxy: np.ndarray, cells: int) -> np.ndarray:
-    """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major."""
+def _corner_sums(
+    flat: np.ndarray,
+    stride: int,
+    x1: np.ndarray,
+    y1: np.ndarray,
+    x2: np.ndarray,
+    y2: np.ndarray,
+) -> np.ndarray:
+    """window_sums over an integral raveled to (rows * stride, ...) with clipped corners: one
+    gather of all four corners, then D - B - C + A in window_sums' order."""
+    index = np.concatenate([y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1])
+    d, b, c, a = np.take(flat, index, axis=0).reshape(4, len(x1), *flat.shape[1:])
+    return d - b - c + a
+
+
+def cell_boxes(windows_xyxy: np.ndarray, cells: int, edges: np.ndarray | None = None) -> np.ndarray:
+    """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major.
+    `edges`: np.linspace(0, 1, cells + 1), when the caller keeps it."""
     x1, y1, x2, y2 = (windows_xyxy[:, i : i + 1].astype(np.float64) for i in range(4))
-    edges = np.linspace(0.0, 1.0, cells + 1)
+    if edges is None:
+        edges = np.linspace(0.0, 1.0, cells + 1)
     xs = np.rint(x1 + (x2 - x1) * edges).astype(np.int64)  # (N, cells+1)
     ys = np.rint(y1 + (y2 - y1) * edges).astype(np.int64)
     out = np.empty((len(windows_xyxy), cells, cells, 4), np.int64)
@@ -218,17 +243,29 @@ class RegionScorer:
         self.origin = np.array([x1, y1, x1, y1])
         self.settings = settings
         self.model = model
+        self._ring_grow = 1.0 + 2.0 * settings.surround_pct / 100.0
+        self._edges = np.linspace(0.0, 1.0, settings.gradient_cells + 1)
         patch = frame_bgr[y1:y2, x1:x2]
-        likelihood = model.colour_likelihood[colour_bin_image(patch, settings.rgb_bins)]
-        self._colour = cv2.integral(likelihood.astype(np.float32), sdepth=cv2.CV_64F)
+        self._height, self._width = patch.shape[:2]
+        self._stride = self._width + 1
+        likelihood = np.take(
+            model.colour_likelihood, colour_bin_image(patch, settings.rgb_bins)
+        ).astype(np.float32, copy=False)
+        self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._object_pixels = cv2.integral(
-            (likelihood > settings.object_likelihood).astype(np.uint8), sdepth=cv2.CV_32S
+            (likelihood > settings.object_likelihood).view(np.uint8), sdepth=cv2.CV_32S
         )
         grey_patch = grey[y1:y2, x1:x2]
         self._gradient = (
             orientation_integrals(grey_patch, settings.gradient_bins)
             if settings.gradient_weight > 0
             else None
+        )
+        # The same integrals, bins last as cv2.integral laid them out: (pixels, n_bins) rows.
+        self._gradient_rows = (
+            None
+            if self._gradient is None
+            else np.moveaxis(self._gradient, 0, 2).reshape(-1, settings.gradient_bins)
         )
         self._ncc: np.ndarray | None = None
         if settings.template_weight > 0:
@@ -251,21 +288,45 @@ class RegionScorer:
         )
         return np.rint(corners).astype(np.int64) - self.origin
 
+    def _window_and_ring(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        """(2N, 4) region pixels of the windows, then of the windows grown by their ring."""
+        n = len(windows_cxcywh)
+        centre, size = windows_cxcywh[:, :2], windows_cxcywh[:, 2:]
+        half = size * 0.5
+        ring_half = size * (self._ring_grow / 2)
+        corners = np.empty((2 * n, 4))
+        corners[:n, :2] = centre - half
+        corners[:n, 2:] = centre + half
+        corners[n:, :2] = centre - ring_half
+        corners[n:, 2:] = centre + ring_half
+        return np.rint(corners).astype(np.int64) - self.origin
+
+    def _colour_of(self, local: np.ndarray) -> np.ndarray:
+        n = len(local) // 2
+        x1, y1, x2, y2 = clipped_corners(local, self._width, self._height)
+        area = ((x2 - x1) * (y2 - y1)).astype(np.float64)
+        sums = _corner_sums(self._colour.reshape(-1), self._stride, x1, y1, x2, y2)
+        inner_sum, inner_area = sums[:n], area[:n]
+        ring_sum = sums[n:] - inner_sum
+        inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(n), where=inner_area > 0)
+        ring_area = area[n:] - inner_area
+        ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(n), where=ring_area > 0)
+        return inner_mean - self.settings.surround_weight * ring_mean
+
+    def _gradient_of(self, inner_local: np.ndarray) -> np.ndarray:
+        rows = self._gradient_rows
+        if rows is None:
+            return np.zeros(len(inner_local))
+        cells = self.settings.gradient_cells
+        boxes = cell_boxes(inner_local, cells, self._edges)
+        x1, y1, x2, y2 = clipped_corners(boxes, self._width, self._height)
+        desc = _corner_sums(rows, self._stride, x1, y1, x2, y2).reshape(len(inner_local), -1)
+        norm = np.linalg.norm(desc, axis=1, keepdims=True)
+        unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
+        return unit @ self.model.gradient
+
     def colour(self, windows_cxcywh: np.ndarray) -> np.ndarray:
-        s = self.settings
-        inner = self._local(windows_cxcywh)
-        outer = self._local(windows_cxcywh, 1.0 + 2.0 * s.surround_pct / 100.0)
-        h, w = self._colour.shape[0] - 1, self._colour.shape[1] - 1
-        inner_area = _clipped_area(inner, w, h)
-        outer_area = _clipped_area(outer, w, h)
-        inner_sum = window_sums(self._colour, inner)
-        ring_sum = window_sums(self._colour, outer) - inner_sum
-        inner_mean = np.divide(
-            inner_sum, inner_area, out=np.zeros(len(inner)), where=inner_area > 0
-        )
-        ring_area = outer_area - inner_area
-        ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(len(inner)), where=ring_area > 0)
-        return inner_mean - s.surround_weight * ring_mean
+        return self._colour_of(self._window_and_ring(windows_cxcywh))
 
     def object_share(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """Share of each window's pixels whose colour likelihood is above `object_likelihood`:
@@ -282,25 +343,17 @@ class RegionScorer:
         )
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
-        if self._gradient is None:
-            return np.zeros(len(windows_cxcywh))
-        desc = gradient_descriptors(
-            self._gradient, self._local(windows_cxcywh), self.settings.gradient_cells
-        )
-        return desc @ self.model.gradient
+        return self._gradient_of(self._local(windows_cxcywh))
 
     def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._ncc is None:
             return np.zeros(len(windows_cxcywh))
         th, tw = self.model.template.shape
+        rows, cols = self._ncc.shape
         local = windows_cxcywh[:, :2] - self.origin[:2]
-        col = np.clip(
-            np.rint(local[:, 0] * self._scale - tw / 2), 0, self._ncc.shape[1] - 1
-        ).astype(np.int64)
-        row = np.clip(
-            np.rint(local[:, 1] * self._scale - th / 2), 0, self._ncc.shape[0] - 1
-        ).astype(np.int64)
-        return self._ncc[row, col].astype(np.float64)
+        col = np.minimum(np.maximum(np.rint(local[:, 0] * self._scale - tw / 2), 0), cols - 1)
+        row = np.minimum(np.maximum(np.rint(local[:, 1] * self._scale - th / 2), 0), rows - 1)
+        return self._ncc[row.astype(np.int64), col.astype(np.int64)].astype(np.float64)
 
     def template_peaks(self, count: int) -> np.ndarray:
         """Centres (K, 2), K <= count, in frame pixels of the template's best matches in the
@@ -326,10 +379,12 @@ class RegionScorer:
         return np.array(peaks).reshape(-1, 2)
 
     def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        """The fused score of windows (N, 4): every cue from one set of corners."""
         s = self.settings
-        score = self.colour(windows_cxcywh)
+        local = self._window_and_ring(windows_cxcywh)
+        score = self._colour_of(local)
         if s.gradient_weight > 0:
-            score = score + s.gradient_weight * self.gradient(windows_cxcywh)
+            score = score + s.gradient_weight * self._gradient_of(local[: len(windows_cxcywh)])
         if s.template_weight > 0:
             score = score + s.template_weight * self.template(windows_cxcywh)
         return score
