@@ -89,7 +89,7 @@ def search_region(
 
 def run_search(
     frame_bgr: np.ndarray,
-    grey: np.ndarray,
+    grey: np.ndarray | None,
     predicted: np.ndarray,
     size_wh: np.ndarray,
     model: TargetModel,
@@ -97,8 +97,9 @@ def run_search(
     search: ScaleSearch,
     rng: np.random.Generator,
 ) -> SearchOutcome:
-    """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`."""
-    height, width = grey.shape
+    """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`
+    (`grey`: the frame in grey levels if the caller has it; otherwise the region is converted)."""
+    height, width = frame_bgr.shape[:2]
     radius = search_radius_px(size_wh, search)
     step = search.scale_step_pct / 100.0
     region = search_region(
@@ -178,7 +179,7 @@ def predicted_centre(track: TrackLike, params: TrackerParams) -> np.ndarray:
 
 def discriminative_search(
     frame_bgr: np.ndarray,
-    grey: np.ndarray,
+    grey: np.ndarray | None,
     track: TrackLike,
     target_model: TargetModel,
     params: TrackerParams,

@@ -170,36 +170,22 @@ def template_size(box_wh: np.ndarray, template_px: int) -> tuple[int, int]:
     return template_px, max(4, int(round(template_px * h / max(w, 1e-6))))
 
 
-def grey_template(grey: np.ndarray, box_cxcywh: np.ndarray, template_px: int) -> np.ndarray:
-    """The target's grey patch resized to the template size: (th, tw) float32."""
-    height, width = grey.shape
-    x1, y1, x2, y2 = _box_xyxy(box_cxcywh, 1.0, width, height)
-    tw, th = template_size(box_cxcywh[2:], template_px)
-    return cv2.resize(grey[y1:y2, x1:x2], (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
-
-
 def build_model(
-    frame_bgr: np.ndarray,
-    box_xywh: np.ndarray,
-    settings: ModelSettings,
-    grey: np.ndarray | None = None,
+    frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings
 ) -> TargetModel:
-    """The target model of the object in `box_xywh` of this frame (`grey`: the frame in grey
-    levels, when the caller has it already)."""
+    """The target model of the object in `box_xywh` of this frame (only the box is converted
+    to grey levels)."""
     box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
-    if grey is None:
-        grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
-    height, width = grey.shape
+    height, width = frame_bgr.shape[:2]
     x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
-    integrals = orientation_integrals(grey[y1:y2, x1:x2], settings.gradient_bins)
+    patch = cv2.cvtColor(frame_bgr[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY)
+    integrals = orientation_integrals(patch, settings.gradient_bins)
     gradient = gradient_descriptors(
         integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells
     )[0]
-    return TargetModel(
-        colour_likelihood(frame_bgr, box, settings),
-        gradient,
-        grey_template(grey, box, settings.template_px),
-    )
+    tw, th = template_size(box[2:], settings.template_px)
+    template = cv2.resize(patch, (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
+    return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient, template)
 
 
 def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
@@ -233,7 +219,7 @@ class RegionScorer:
     def __init__(
         self,
         frame_bgr: np.ndarray,
-        grey: np.ndarray,
+        grey: np.ndarray | None,
         region_xyxy: tuple[int, int, int, int],
         model: TargetModel,
         settings: ModelSettings,
@@ -255,7 +241,9 @@ class RegionScorer:
         self._object_pixels = cv2.integral(
             (likelihood > settings.object_likelihood).view(np.uint8), sdepth=cv2.CV_32S
         )
-        grey_patch = grey[y1:y2, x1:x2]
+        # Grey levels of the region only (a per-pixel conversion: the same values as a crop of
+        # the whole frame's).
+        grey_patch = cv2.cvtColor(patch, cv2.COLOR_BGR2GRAY) if grey is None else grey[y1:y2, x1:x2]
         self._gradient = (
             orientation_integrals(grey_patch, settings.gradient_bins)
             if settings.gradient_weight > 0

@@ -128,7 +128,6 @@ class Tracker:
         self.external_detections: Detections | None = None
         self._pending: list[PendingBirth] = []
         self._hog: cv2.HOGDescriptor | None = None
-        self._grey: np.ndarray | None = None
 
     def _fitness_kind(self, track: _Track | None = None, *, from_detector: bool = False) -> str:
         """The fitness of a track: one for a target the user boxed, one for tracks born from
@@ -255,26 +254,19 @@ class Tracker:
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
-                frame, self._grey_frame(frame), track, target_model, p, self.rng, start_only=True
+                frame, None, track, target_model, p, self.rng, start_only=True
             )
             return float(outcome.best_appearance[0])
         return hue_fitness_here(frame, track, p, fitness_kind=self._fitness_kind(track))
 
     # -- search ------------------------------------------------------------------------------
 
-    def _grey_frame(self, frame: np.ndarray) -> np.ndarray:
-        if self._grey is None:  # one conversion per frame, shared by the tracks' searches
-            self._grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        return self._grey
-
     def _search_and_fix(self, track: _Track, frame: np.ndarray) -> SwarmTrace:
         """One track's search in this frame, stored as its new state; returns the search's trace."""
         p = self.params
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
-            outcome = discriminative_search(
-                frame, self._grey_frame(frame), track, target_model, p, self.rng
-            )
+            outcome = discriminative_search(frame, None, track, target_model, p, self.rng)
             result = pick_discriminative(outcome, track, p)
             # Only a boxed target coasts while partly hidden: detector-born tracks have their
             # detections (coasting them measured TUD-Stadtmitte IDF1 0.611 -> 0.528).
@@ -300,9 +292,7 @@ class Tracker:
                     outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0]
                 )
                 track.typical_share = typical_after(track.typical_share, share, p.fitness_memory)
-                fresh = build_model(
-                    frame, track.box_xywh(), model_settings(p), self._grey_frame(frame)
-                )
+                fresh = build_model(frame, track.box_xywh(), model_settings(p))
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
             result = run_hue_search(
@@ -341,7 +331,6 @@ class Tracker:
                 f"{frame_bgr.shape[1]}x{frame_bgr.shape[0]}"
             )
         p = self.params
-        self._grey = None
         detections = Detections.empty()
         if self.detector is not None:
             hold = (
