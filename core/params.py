@@ -217,6 +217,18 @@ _SPECS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("template_px", int, "discriminative: width of the grey template", 4, 64, unit="px"),
     ParamSpec(
+        "region_px_max",
+        int,
+        (
+            "discriminative: a search region with more pixels is scored (colour and gradient "
+            "cues) shrunk to this many, so a lost track's wide search costs what a tracked one's "
+            "does (0 = never shrink)"
+        ),
+        0,
+        10_000_000,
+        unit="px",
+    ),
+    ParamSpec(
         "template_weight",
         float,
         "discriminative: weight of the grey template's NCC (0 = off)",
@@ -776,6 +788,7 @@ class TrackerParams:
     gradient_cells: int = 3
     gradient_weight: float = 1.0
     template_px: int = 24
+    region_px_max: int = 100_000
     template_weight: float = 0.5
     search_radius: float = 1.0
     scale_step_pct: float = 3.0

@@ -166,6 +166,7 @@ def model_settings(params: TrackerParams) -> ModelSettings:
         params.template_px,
         params.template_weight,
         params.object_likelihood,
+        params.region_px_max,
     )
 
 

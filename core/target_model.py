@@ -35,6 +35,7 @@ class ModelSettings:
     template_px: int
     template_weight: float
     object_likelihood: float = 0.6
+    region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
 
 
 @dataclass(frozen=True)
@@ -232,20 +233,38 @@ class RegionScorer:
         self._ring_grow = 1.0 + 2.0 * settings.surround_pct / 100.0
         self._edges = np.linspace(0.0, 1.0, settings.gradient_cells + 1)
         patch = frame_bgr[y1:y2, x1:x2]
-        self._height, self._width = patch.shape[:2]
-        self._stride = self._width + 1
+        # Grey levels of the region only (a per-pixel conversion: the same values as a crop of
+        # the whole frame's).
+        grey_patch = cv2.cvtColor(patch, cv2.COLOR_BGR2GRAY) if grey is None else grey[y1:y2, x1:x2]
+        # A region larger than region_px_max (a lost track's wide search) is scored shrunk to
+        # that many pixels, so its cost stays that of a tracked target's region. The colour
+        # likelihood is shrunk after the lookup (averaging it keeps window means; averaging
+        # colours first would make colours neither object nor background have).
         likelihood = np.take(
             model.colour_likelihood, colour_bin_image(patch, settings.rgb_bins)
         ).astype(np.float32, copy=False)
+        pixels = patch.shape[0] * patch.shape[1]
+        self._factor: np.ndarray | None = None
+        work_grey = grey_patch
+        if 0 < settings.region_px_max < pixels:
+            shrink = np.sqrt(settings.region_px_max / pixels)
+            small_wh = (
+                max(1, int(round(patch.shape[1] * shrink))),
+                max(1, int(round(patch.shape[0] * shrink))),
+            )
+            self._factor = np.array(
+                [small_wh[0] / patch.shape[1], small_wh[1] / patch.shape[0]] * 2
+            )
+            likelihood = cv2.resize(likelihood, small_wh, interpolation=cv2.INTER_AREA)
+            work_grey = cv2.resize(grey_patch, small_wh, interpolation=cv2.INTER_AREA)
+        self._height, self._width = likelihood.shape[:2]
+        self._stride = self._width + 1
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._object_pixels = cv2.integral(
             (likelihood > settings.object_likelihood).view(np.uint8), sdepth=cv2.CV_32S
         )
-        # Grey levels of the region only (a per-pixel conversion: the same values as a crop of
-        # the whole frame's).
-        grey_patch = cv2.cvtColor(patch, cv2.COLOR_BGR2GRAY) if grey is None else grey[y1:y2, x1:x2]
         self._gradient = (
-            orientation_integrals(grey_patch, settings.gradient_bins)
+            orientation_integrals(work_grey, settings.gradient_bins)
             if settings.gradient_weight > 0
             else None
         )
@@ -274,7 +293,13 @@ class RegionScorer:
         corners = np.concatenate(
             [windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1
         )
-        return np.rint(corners).astype(np.int64) - self.origin
+        return self._to_work(corners)
+
+    def _to_work(self, corners_xyxy: np.ndarray) -> np.ndarray:
+        """Float windows (N, 4) in frame pixels as integer windows in the scored region's."""
+        if self._factor is None:
+            return np.rint(corners_xyxy).astype(np.int64) - self.origin
+        return np.rint((corners_xyxy - self.origin) * self._factor).astype(np.int64)
 
     def _window_and_ring(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """(2N, 4) region pixels of the windows, then of the windows grown by their ring."""
@@ -287,7 +312,7 @@ class RegionScorer:
         corners[:n, 2:] = centre + half
         corners[n:, :2] = centre - ring_half
         corners[n:, 2:] = centre + ring_half
-        return np.rint(corners).astype(np.int64) - self.origin
+        return self._to_work(corners)
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2

@@ -3,6 +3,8 @@ histograms counted pixel by pixel, gradients from numpy, NCC written out, a know
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -122,6 +124,28 @@ def test_appearance_peaks_on_the_target() -> None:
     )
     best = windows[np.argmax(scorer.appearance(windows))]
     assert abs(best[0] - 85) <= 1 and abs(best[1] - 65) <= 1  # the target's centre
+
+
+def test_a_region_over_region_px_max_is_scored_shrunk_and_still_peaks_on_the_target() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    moved = _scene(seed=2, target_xy=(75, 50))
+    grey = cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY)
+    region = (0, 0, 160, 120)  # 19200 px
+    shrunk = dataclasses.replace(SETTINGS, region_px_max=6000)
+    scorer = RegionScorer(moved, grey, region, model, shrunk, np.array([20.0, 30.0]))
+    # The colour cue's integral covers about region_px_max pixels, not the region's 19200.
+    assert scorer._colour.size == pytest.approx(6000, rel=0.05)
+    xs, ys = np.meshgrid(np.arange(40, 121, 1.0), np.arange(30, 91, 1.0))
+    windows = np.column_stack(
+        [xs.ravel(), ys.ravel(), np.full(xs.size, 20.0), np.full(xs.size, 30.0)]
+    )
+    best = windows[np.argmax(scorer.appearance(windows))]
+    assert abs(best[0] - 85) <= 2 and abs(best[1] - 65) <= 2  # the target's centre
+    # The colour share of a window on the target, counted at full resolution, is kept.
+    full = RegionScorer(moved, grey, region, model, SETTINGS, np.array([20.0, 30.0]))
+    on_target = np.array([[85.0, 65.0, 20.0, 30.0]])
+    assert scorer.colour(on_target)[0] == pytest.approx(full.colour(on_target)[0], abs=0.05)
 
 
 def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
