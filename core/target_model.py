@@ -240,7 +240,7 @@ class RegionScorer:
         # that many pixels, so its cost stays that of a tracked target's region. The colour
         # likelihood is shrunk after the lookup (averaging it keeps window means; averaging
         # colours first would make colours neither object nor background have).
-        likelihood = np.take(
+        likelihood: np.ndarray = np.take(
             model.colour_likelihood, colour_bin_image(patch, settings.rgb_bins)
         ).astype(np.float32, copy=False)
         pixels = patch.shape[0] * patch.shape[1]
