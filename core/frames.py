@@ -57,6 +57,7 @@ class ContainerInfo:
     frames: int
     fps: float
     codec: str
+    bit_depth: int = 8  # bits per colour sample of the decoded pixel format
 
     @property
     def pixels(self) -> int:
@@ -85,13 +86,40 @@ def probe_container(path: str | Path) -> ContainerInfo:
         frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
         fourcc = int(capture.get(cv2.CAP_PROP_FOURCC) or 0)
+        pixel_format = int(capture.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT) or 0)
     finally:
         capture.release()
     if width <= 0 or height <= 0:
         raise VideoError(f"{path}: not a readable video (the container states no frame size)")
     codec = "".join(chr((fourcc >> (8 * i)) & 0xFF) for i in range(4)).strip("\x00 ")
     codec = codec if codec.isprintable() else f"0x{fourcc:08x}"
-    return ContainerInfo(width, height, max(frames, 0), fps if fps == fps else 0.0, codec)
+    return ContainerInfo(
+        width,
+        height,
+        max(frames, 0),
+        fps if fps == fps else 0.0,
+        codec,
+        pixel_format_bit_depth(pixel_format),
+    )
+
+
+def pixel_format_bit_depth(tag: int) -> int:
+    """Bits per colour sample of the pixel format FFmpeg decodes to, from its raw-video tag
+    (OpenCV's CAP_PROP_CODEC_PIXEL_FORMAT; libavcodec/raw.c). Planar YUV and GBR formats above
+    8 bits are tagged 'Y'/'G', a plane-count digit, a layout byte and the depth ('Y3' 11 10 is
+    yuv420p10); packed RGB 'RGB'/'BGR' plus the bits per pixel (48 is rgb48). Anything else
+    ('I420', 'NV12', 'YUY2', 0 when unknown) is 8 bits."""
+    raw = tag.to_bytes(4, "little") if 0 <= tag < 2**32 else b""
+    if (
+        len(raw) == 4
+        and raw[:1] in (b"Y", b"G")
+        and raw[1:2].isdigit()
+        and raw[3] in (9, 10, 12, 14, 16)
+    ):
+        return raw[3]
+    if len(raw) == 4 and raw[:3] in (b"RGB", b"BGR", b"RBA", b"BRA") and raw[3] in (48, 64):
+        return 16
+    return 8
 
 
 class FrameSource(Protocol):

@@ -154,6 +154,12 @@ def build_parser(*, eval_options: bool = True) -> argparse.ArgumentParser:
         help="longest uploaded video (frames / fps)",
     )
     serve.add_argument(
+        "--max-video-bit-depth",
+        type=int,
+        default=10,
+        help="deepest colour samples of an uploaded video, in bits (10: HDR phone video)",
+    )
+    serve.add_argument(
         "--decode-memory-mb",
         type=float,
         default=512.0,

@@ -29,6 +29,7 @@ class MediaLimits:
     max_frames: int
     max_duration_s: float
     max_fps: float = 1000.0
+    max_bit_depth: int = 10
 
     def check(self, info: ContainerInfo) -> None:
         """Raise InvalidRequestError (422) naming the first limit `info` exceeds."""
@@ -51,6 +52,11 @@ class MediaLimits:
             raise InvalidRequestError(
                 f"video frame rate must be in (0, {self.max_fps:g}] fps, the "
                 f"container states {info.fps:g}"
+            )
+        if info.bit_depth > self.max_bit_depth:
+            raise InvalidRequestError(
+                f"video has {info.bit_depth}-bit samples; the deepest accepted is "
+                f"{self.max_bit_depth} bits (its decoder's buffers grow with the depth)"
             )
         duration_s = info.frames / info.fps
         if duration_s > self.max_duration_s:

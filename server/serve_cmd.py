@@ -112,6 +112,7 @@ def build_settings(
         max_video_pixels=args.max_video_pixels,
         max_video_frames=args.max_video_frames,
         max_video_duration_s=args.max_video_duration_s,
+        max_video_bit_depth=args.max_video_bit_depth,
         decode_memory_bytes=max(1, int(args.decode_memory_mb * 1024 * 1024)),
         decode_fault_file=Path(fault_file) if fault_file else None,
         allow_stream_hosts=tuple(

@@ -53,7 +53,8 @@ class Settings:
 
     max_upload_bytes: an upload larger than this is refused with 413 while it streams.
     max_video_width / max_video_height / max_video_pixels / max_video_frames /
-    max_video_duration_s: larger claims are refused (422) before a frame is decoded.
+    max_video_duration_s / max_video_bit_depth: larger claims are refused (422) before a frame
+    is decoded.
     decode_memory_bytes: decoded bytes of the decodes running at once (503 beyond).
     default_sample: the sample tracked at start-up when `demo` is on.
     """
@@ -77,6 +78,7 @@ class Settings:
     # (422) from the container's header, before a frame is decoded.
     max_video_pixels: int = 4096 * 4096
     max_video_duration_s: float = 6 * 3600.0
+    max_video_bit_depth: int = 10
     # Decoded bytes (width x height x 3 x frames in flight) of the decodes running at once; one
     # more is answered 503 with Retry-After: upload_retry_after_s.
     decode_memory_bytes: int = 512 * 1024 * 1024
@@ -152,6 +154,7 @@ class Settings:
             "max_video_pixels",
             "max_video_frames",
             "max_video_duration_s",
+            "max_video_bit_depth",
             "decode_memory_bytes",
             "decode_timeout_s",
         ):
@@ -180,6 +183,7 @@ class Settings:
             max_pixels=self.max_video_pixels,
             max_frames=self.max_video_frames,
             max_duration_s=self.max_video_duration_s,
+            max_bit_depth=self.max_video_bit_depth,
         )
 
     @property

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from support import assert_error, serving
 
-from core.frames import ContainerInfo
+from core.frames import ContainerInfo, pixel_format_bit_depth
 from server.decoding import DecodeBudget, decode_cost_bytes
 from server.errors import BusyError, InvalidRequestError
 from server.limits import MediaLimits
@@ -124,6 +124,7 @@ LIMITS = MediaLimits(
         (ContainerInfo(64, 48, 10, 0.0, "MJPG"), ["frame rate", "states 0"]),
         (ContainerInfo(64, 48, 10, 5000.0, "MJPG"), ["frame rate", "states 5000"]),
         (ContainerInfo(64, 48, 100, 1.0, "MJPG"), ["lasts 100 s", "longest accepted is 60 s"]),
+        (ContainerInfo(64, 48, 10, 25.0, "FFV1", 16), ["16-bit", "deepest accepted is 10"]),
     ],
 )
 def test_media_limits_name_the_claim_and_the_limit(info: ContainerInfo, words: list[str]) -> None:
@@ -277,6 +278,50 @@ def test_an_unknown_codec_is_refused(base: str, clip: bytes) -> None:
     data[strh + 12 : strh + 16] = b"ZZZZ"  # strh fccHandler
     data[strf + 24 : strf + 28] = b"ZZZZ"  # BITMAPINFOHEADER biCompression
     assert_error(upload(base, bytes(data)), 415, "not a decodable video", "container or codec")
+    assert_healthy(base)
+
+
+def _clip_in_pixel_format(path: Path, codec: str, pixel_format: str) -> bytes:
+    """Three 64x48 frames encoded by PyAV (a different library than the server's decoder)."""
+    import av
+
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream(codec, rate=10)
+        stream.width, stream.height, stream.pix_fmt = 64, 48, pixel_format
+        for level in (40, 120, 200):
+            rgb = np.full((48, 64, 3), level, np.uint8)
+            frame = av.VideoFrame.from_ndarray(rgb, format="rgb24").reformat(format=pixel_format)
+            for packet in stream.encode(frame):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("tag", "depth"),
+    [
+        (b"I420", 8),
+        (b"Y3\x0b\x0a", 10),  # yuv420p10
+        (b"Y3\x0b\x10", 16),  # yuv420p16
+        (b"G3\x00\x0c", 12),  # gbrp12
+        (b"BGR\x18", 8),  # bgr24: 24 bits per pixel
+        (b"RGB\x30", 16),  # rgb48
+    ],
+)
+def test_the_bit_depth_is_read_from_ffmpegs_pixel_format_tag(tag: bytes, depth: int) -> None:
+    assert pixel_format_bit_depth(int.from_bytes(tag, "little")) == depth
+
+
+def test_a_16_bit_video_is_refused_from_its_header_and_a_10_bit_one_accepted(
+    base: str, tmp_path: Path
+) -> None:
+    deep = _clip_in_pixel_format(tmp_path / "deep.mkv", "ffv1", "yuv420p16le")
+    assert_error(upload(base, deep, "deep.mkv"), 422, "16-bit samples", "deepest accepted is 10")
+    hdr = _clip_in_pixel_format(tmp_path / "hdr.mkv", "libx264", "yuv420p10le")
+    response = upload(base, hdr, "hdr.mkv")
+    assert response.status_code == 201, response.text
+    assert response.json()["width"] == 64 and response.json()["frames"] == 3
     assert_healthy(base)
 
 
