@@ -189,12 +189,6 @@ def main() -> int:
     parser.add_argument(
         "--timeout-s", type=float, default=240.0, help="the whole run is cut off after this"
     )
-    parser.add_argument(
-        "--local-jobs",
-        choices=("thread", "process"),
-        default="thread",
-        help="passed to psotrack serve: jobs on the server's threads or in child processes",
-    )
     args = parser.parse_args()
     if not (1 <= args.uploads <= 100 and 0 < args.clip_mb <= 200 and 1 <= args.jobs <= 16):
         parser.error("bounded: --uploads 1..100, --clip-mb up to 200, --jobs 1..16")
@@ -210,9 +204,7 @@ def main() -> int:
             f"clip: {clip_mb:.1f} MB, {clip_frames} frames 640x480 MJPG ({time.monotonic() - t0:.1f} s to write)"
         )
 
-        server = Server(
-            tmp_path / "data", "--workers", str(args.jobs), "--local-jobs", args.local_jobs
-        )
+        server = Server(tmp_path / "data", "--workers", str(args.jobs))
         deadline = time.monotonic() + args.timeout_s
         stop = threading.Event()
         rss: list[float] = []
@@ -353,11 +345,7 @@ def main() -> int:
         (
             "server RSS idle / peak",
             f"{idle_rss:.0f} / {max(rss, default=0):.0f} MiB"
-            + (
-                " (the server process only; jobs ran in children)"
-                if args.local_jobs == "process"
-                else ""
-            ),
+            " (the server process only; jobs ran in children)",
         ),
     ]
     width = max(len(name) for name, _ in rows)

@@ -5,7 +5,7 @@
 Generates `--clips` clips (three movers, 320x240), then per round, interleaved:
 
 * serial in-process (`core.track_frames`, one clip after the other): the reference;
-* the server's thread runner (`local_jobs=thread`): N threads in this process;
+* N threads in this process (how the server ran jobs before each got a process);
 * the local executor (a process per job) on 1 and 2 workers;
 * Dask (LocalCluster, 1 and 2 single-threaded worker processes on 127.0.0.1);
 * with `--trap`, Dask with the nanny's default MALLOC_TRIM_THRESHOLD_=65536, the setting

@@ -41,16 +41,25 @@ class ResultsBuilder:
 
     def record_change(self, frame: int, old: TrackerParams, new: TrackerParams) -> None:
         old_d, new_d = old.to_dict(), new.to_dict()
-        changed = {k: v for k, v in new_d.items() if old_d[k] != v}
-        if changed:
-            self.param_changes.append({"frame": frame, "params": changed})
+        self.add_change(frame, {k: v for k, v in new_d.items() if old_d[k] != v})
 
     def add(self, update: FrameUpdate) -> None:
-        self.frames.append({"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]})
-        for t in update.tracks:
-            if t.state == "tracked":
-                span = self._spans.setdefault(t.track_id, [update.index, update.index])
-                span[1] = update.index
+        self.add_record({"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]})
+
+    def add_record(self, record: dict[str, Any]) -> None:
+        """One frame as the document holds it: `{"frame": i, "tracks": [track dicts]}` (what
+        a job's worker sends)."""
+        self.frames.append(record)
+        index = record["frame"]
+        for track in record["tracks"]:
+            if track["state"] == "tracked":
+                span = self._spans.setdefault(track["id"], [index, index])
+                span[1] = index
+
+    def add_change(self, frame: int, changed: dict[str, Any]) -> None:
+        """Parameters that changed from `frame` on (names -> new values)."""
+        if changed:
+            self.param_changes.append({"frame": frame, "params": dict(changed)})
 
     def document(self, *, complete: bool, stopped_reason: str | None = None) -> dict[str, Any]:
         done = len(self.frames)

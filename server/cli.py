@@ -94,11 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
         workers_help="jobs tracked at the same time (LocalCluster workers with --engine dask)",
     )
     serve.add_argument(
-        "--local-jobs",
-        choices=("thread", "process"),
-        default="thread",
-        help="with --engine local: jobs on the server's threads, or each job that is not "
-        "paced or looping in its own process",
+        "--max-jobs",
+        type=int,
+        default=16,
+        help="live (queued or running) jobs at once; one more is refused with 429",
     )
     serve.add_argument("--max-upload-mb", type=float, default=500.0)
     serve.add_argument(

@@ -37,6 +37,12 @@ class InvalidRequestError(ServerError):
     status_code = 422
 
 
+class TooManyJobsError(ServerError):
+    """The server-wide cap on live (queued or running) jobs is reached; the message names it."""
+
+    status_code = 429
+
+
 class BusyError(ServerError):
     """Too many requests of one kind at once; answered with `Retry-After: retry_after_s`."""
 

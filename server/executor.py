@@ -27,7 +27,7 @@ import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -35,10 +35,13 @@ import numpy as np
 from core.detection_file import parse_detections
 from core.frames import VideoError, open_frames
 from core.params import ParamFeed, TrackerParams, make_params
-from core.results import ResultsBuilder, track_frames
-from core.types import FrameUpdate
+from core.results import track_frames
+from core.types import Detections, FrameUpdate
 
 EventCallback = Callable[[dict[str, Any]], None]
+# Called after a held frame; blocks until the next frame may go. Its argument says whether
+# the job's process died meanwhile.
+GateCallback = Callable[[Callable[[], bool]], None]
 
 # Files a batch or the library treats as videos (lower-case suffixes).
 VIDEO_SUFFIXES = (
@@ -100,6 +103,13 @@ class JobSpec:
     detections_text: an outside detector's boxes, the text of a MOTChallenge det.txt (sent
         with the job, so a worker needs no access to the server's files); None: none.
     detections_name: that file's name, for messages.
+    start_frame: skip to this frame and track from it (`init_xywh` is the box there).
+    loop: rerun the clip until cancelled; each completed pass is sent as a `pass` event.
+    schedule: frame -> parameter changes applied from that frame on (a replay of a run).
+    every_frame: send a `frame` event per frame (the local executor) instead of `progress`
+        batches every `progress_interval_s` (Dask's event topic).
+    gated: start held between frames (see `WorkerControl.frame_done`).
+    watch: start sending what a viewer draws (swarm traces and the frame itself).
     """
 
     job_id: str
@@ -110,6 +120,12 @@ class JobSpec:
     detections_name: str | None = None
     progress_interval_s: float = 0.5
     poll_interval_s: float = 0.1
+    start_frame: int = 0
+    loop: bool = False
+    schedule: Mapping[int, Mapping[str, Any]] = field(default_factory=dict)
+    every_frame: bool = False
+    gated: bool = False
+    watch: bool = False
 
 
 class WorkerControl(Protocol):
@@ -127,14 +143,23 @@ class WorkerControl(Protocol):
 
     def emit(self, event: dict[str, Any]) -> None: ...
 
+    def watching(self) -> bool:
+        """Whether someone watches the job now (then frames carry the update and the image)."""
+        ...
+
+    def frame_done(self, event: dict[str, Any]) -> None:
+        """Hand over one tracked frame's event (None-free dict) and return when the next frame
+        may be tracked: at once unless the server holds the job (pause, step, pace)."""
+        ...
+
 
 class Executor(Protocol):
     """What the job runner and `psotrack batch` need from an engine.
 
     `run` blocks the calling thread until the job ends and returns its results document
-    (`complete: false` after a cancel), or raises JobFailed. `cancel` and `retune` may be
-    called from any thread while `run` is running (or just before: `cancelled()` is read
-    when the job is registered).
+    (`complete: false` after a cancel), or raises JobFailed. `cancel`, `retune` and `watch`
+    may be called from any thread while `run` is running (or just before: `cancelled()` is
+    read when the job is registered).
     """
 
     name: str
@@ -151,15 +176,26 @@ class Executor(Protocol):
         on_event: EventCallback,
         *,
         cancelled: Callable[[], bool] = lambda: False,
+        gate: GateCallback | None = None,
     ) -> dict[str, Any]: ...
 
     def cancel(self, job_id: str) -> None: ...
 
     def retune(self, job_id: str, params: Mapping[str, Any]) -> None: ...
 
+    def watch(self, job_id: str, on: bool) -> None: ...
+
     def cancel_orphans(self, job_ids: list[str]) -> None: ...
 
     def close(self) -> None: ...
+
+
+def viewable(update: FrameUpdate) -> FrameUpdate:
+    """The update without its per-pixel masks (the viewer does not draw them): what is sent."""
+    det = update.detections
+    if det.foreground_mask is None and det.changed_mask is None:
+        return update
+    return replace(update, detections=Detections(det.boxes_xywh, det.areas_px))
 
 
 # Worker side --------------------------------------------------------------------------------
@@ -201,7 +237,7 @@ class _ControlledFeed(ParamFeed):
 
 
 class _WorkerRun:
-    """Cancel polling, change replay and throttled progress for one attempt of one job."""
+    """Cancel polling, change replay and progress for one attempt of one job."""
 
     def __init__(
         self, spec: JobSpec, control: WorkerControl, params: TrackerParams, frames_total: int
@@ -213,13 +249,17 @@ class _WorkerRun:
         self.pending: dict[int, dict[str, Any]] = {}
         self.seen: set[int] = set()
         self.cancel = False
-        self.frame = 0  # the frame `take` is asked for next (one take per tracked frame)
+        self.frame = spec.start_frame  # the frame `take` is asked for next
         self.last_poll = float("-inf")
         self.started = time.monotonic()
         self.last_emit = self.started
         self.frames_done = 0
         self.buffer: list[dict[str, Any]] = []
-        self.changes: list[dict[str, Any]] = []
+
+    def new_pass(self) -> None:
+        self.frame = self.spec.start_frame
+        self.frames_done = 0
+        self.started = self.last_emit = time.monotonic()
 
     def should_stop(self) -> bool:
         now = time.monotonic()
@@ -237,27 +277,54 @@ class _WorkerRun:
         frame = self.frame
         self.frame += 1
         due = [rev for rev in sorted(self.pending) if self.replay.get(rev, frame) <= frame]
-        if not due:
+        scheduled = self.spec.schedule.get(frame)
+        if not due and not scheduled:
             return None
+        new = self.params
         for rev in due:
-            values = self.pending.pop(rev)
+            new = make_params(self.pending.pop(rev))
             if rev not in self.replay:
                 self.control.record_applied(rev, frame)
-        new = make_params(values)
+        if scheduled:
+            new = new.replace(scheduled)
         old_d, new_d = self.params.to_dict(), new.to_dict()
         changed = {k: v for k, v in new_d.items() if old_d[k] != v}
-        if changed:
-            self.changes.append({"frame": frame, "params": changed})
         self.params = new
+        if not changed:
+            return None
+        self.control.emit(
+            {
+                "type": "params",
+                "job_id": self.spec.job_id,
+                "frame": frame,
+                "params": new_d,
+                "changed": changed,
+            }
+        )
         return new
 
-    def on_frame(self, update: FrameUpdate, _frame: np.ndarray) -> None:
-        self.frames_done = update.index + 1
-        self.buffer.append({"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]})
-        if time.monotonic() - self.last_emit >= self.spec.progress_interval_s:
-            self.flush()
+    def on_frame(self, update: FrameUpdate, frame: np.ndarray) -> None:
+        self.frames_done += 1
+        record = {"frame": update.index, "tracks": [t.to_dict() for t in update.tracks]}
+        if not self.spec.every_frame:
+            self.buffer.append(record)
+            if self.control.watching():
+                self.control.emit(
+                    {"type": "view", "job_id": self.spec.job_id, **_view_payload(update, frame)}
+                )
+            if time.monotonic() - self.last_emit >= self.spec.progress_interval_s:
+                self.flush()
+            self.control.frame_done({})
+            return
+        event: dict[str, Any] = {"type": "frame", "job_id": self.spec.job_id, **record}
+        if self.control.watching():
+            event["update"] = viewable(update)
+            event["image"] = frame
+        self.control.frame_done(event)
 
     def flush(self) -> None:
+        if self.spec.every_frame:
+            return
         now = time.monotonic()
         self.last_emit = now
         elapsed = now - self.started
@@ -269,15 +336,46 @@ class _WorkerRun:
                 "frames_total": self.frames_total,
                 "fps": self.frames_done / elapsed if elapsed > 0 else 0.0,
                 "frames": self.buffer,
-                "param_changes": self.changes,
             }
         )
-        self.buffer, self.changes = [], []
+        self.buffer = []
+
+
+def _view_payload(update: FrameUpdate, frame: np.ndarray) -> dict[str, Any]:
+    """A watched frame for an event channel that carries only plain values (Dask's topic):
+    the update pickled and the image as JPEG."""
+    import pickle
+
+    import cv2
+
+    ok, jpeg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    return {
+        "frame": update.index,
+        "update_pickle": pickle.dumps(viewable(update)),
+        "jpeg": jpeg.tobytes() if ok else b"",
+    }
+
+
+def decode_view(event: Mapping[str, Any]) -> tuple[FrameUpdate, np.ndarray] | None:
+    """The (update, image) of a `view` event made by `_view_payload`, or None."""
+    import pickle
+
+    import cv2
+
+    try:
+        update = pickle.loads(event["update_pickle"])
+        image = cv2.imdecode(np.frombuffer(event["jpeg"], np.uint8), cv2.IMREAD_COLOR)
+    except Exception:
+        return None
+    return (update, image) if image is not None else None
 
 
 def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
     """Run one job on this worker and return its results document (`complete: false` when
-    cancelled). Raises VideoError (VideoUnreachable) for a clip it cannot open."""
+    cancelled). Raises VideoError (VideoUnreachable) for a clip it cannot open.
+
+    A looping job sends each completed pass as a `pass` event (its document) and starts
+    again, with the parameters in force, until it is cancelled."""
     detections = (
         None
         if spec.detections_text is None
@@ -296,35 +394,31 @@ def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
                 "frames_total": source.info.frames,
             }
         )
-        doc = track_frames(
-            source,
-            params,
-            init_xywh=spec.init_xywh,
-            feed=_ControlledFeed(params, run.take),
-            on_frame=run.on_frame,
-            should_stop=run.should_stop,
-            detections=detections,
-        )
-        run.flush()
-    doc["video"]["name"] = spec.video.name  # the clip's name, not a temp file's or worker path
-    return doc
+        passes = 0
+        while True:
+            doc = track_frames(
+                source,
+                run.params,
+                init_xywh=spec.init_xywh,
+                feed=_ControlledFeed(run.params, run.take),
+                on_frame=run.on_frame,
+                should_stop=run.should_stop,
+                start_frame=spec.start_frame,
+                detections=detections,
+            )
+            run.flush()
+            # the clip's name, not a temp file's or worker path
+            doc["video"]["name"] = spec.video.name
+            if not spec.loop or run.cancel or not doc.get("complete", True):
+                return doc
+            passes += 1
+            doc["passes"] = passes
+            control.emit({"type": "pass", "job_id": spec.job_id, "passes": passes, "doc": doc})
+            source = open_frames(path)
+            run.new_pass()
 
 
 # Server side --------------------------------------------------------------------------------
-
-
-class EventMirror(ResultsBuilder):
-    """The results so far of a job running on an executor, built from its progress events
-    (what `GET /results` serves while it runs)."""
-
-    def add_event(self, event: Mapping[str, Any]) -> None:
-        self.param_changes.extend(event.get("param_changes", ()))
-        for frame in event.get("frames", ()):
-            self.frames.append(frame)
-            for track in frame["tracks"]:
-                if track["state"] == "tracked":
-                    span = self._spans.setdefault(track["id"], [frame["frame"], frame["frame"]])
-                    span[1] = frame["frame"]
 
 
 def make_executor(

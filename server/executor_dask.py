@@ -34,7 +34,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from .executor import EventCallback, JobFailed, JobSpec, VideoRef, execute
+from .executor import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef, execute
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +72,7 @@ class _DaskControl:
         self._ctl = Variable(_CTL + job_id)
         self._applied_var = Variable(_APPLIED + job_id)
         self._applied: list[list[int]] = []
+        self._watch = False
 
     def _forgotten(self) -> bool:
         """True when the scheduler no longer wants this task: its client (the server) went
@@ -90,6 +91,7 @@ class _DaskControl:
         except TimeoutError:
             log.warning("job %s: no control variable: the server forgot it; stopping", self._job_id)
             return True, []
+        self._watch = bool(state.get("watch", False))
         return bool(state["cancel"]), [(int(rev), params) for rev, params in state["retunes"]]
 
     def applied_before(self) -> dict[int, int]:
@@ -103,6 +105,12 @@ class _DaskControl:
     def record_applied(self, rev: int, frame: int) -> None:
         self._applied.append([rev, frame])
         self._applied_var.set(list(self._applied))
+
+    def watching(self) -> bool:
+        return self._watch
+
+    def frame_done(self, event: dict[str, Any]) -> None:
+        """Dask jobs are never held between frames (pause and pace need a local job)."""
 
     def emit(self, event: dict[str, Any]) -> None:
         if event.get("type") == "started":
@@ -247,13 +255,15 @@ class DaskExecutor:
         on_event: EventCallback,
         *,
         cancelled: Callable[[], bool] = lambda: False,
+        gate: GateCallback | None = None,
     ) -> dict[str, Any]:
+        """`gate` is not used: a Dask job is never held (`spec.gated` must be false)."""
         from distributed import KilledWorker, Variable
 
         client = self.client
         if client is None:
             raise JobFailed("the Dask engine is not running")
-        ctl = {"cancel": False, "retunes": []}
+        ctl: dict[str, Any] = {"cancel": False, "retunes": [], "watch": spec.watch}
         with self._lock:
             self._ctl[spec.job_id] = ctl
             self._handlers[spec.job_id] = on_event
@@ -301,7 +311,11 @@ class DaskExecutor:
             value = (
                 None
                 if state is None
-                else {"cancel": state["cancel"], "retunes": list(state["retunes"])}
+                else {
+                    "cancel": state["cancel"],
+                    "retunes": list(state["retunes"]),
+                    "watch": state["watch"],
+                }
             )
         if value is not None and self.client is not None:
             Variable(_CTL + job_id, client=self.client).set(value)
@@ -320,6 +334,15 @@ class DaskExecutor:
             if state is None:
                 return
             state["retunes"].append([len(state["retunes"]) + 1, dict(params)])
+        self._publish(job_id)
+
+    def watch(self, job_id: str, on: bool) -> None:
+        """Have the worker send each frame's update and image (`view` events) or stop."""
+        with self._lock:
+            state = self._ctl.get(job_id)
+            if state is None:
+                return
+            state["watch"] = on
         self._publish(job_id)
 
     def cancel_orphans(self, job_ids: list[str]) -> None:

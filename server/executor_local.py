@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any
 
-from .executor import EventCallback, JobFailed, JobSpec, VideoRef, execute
+from .executor import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef, execute
 
 log = logging.getLogger(__name__)
 
@@ -39,33 +39,59 @@ class _JobState:
     rev: int = 0
     retunes: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
     applied: dict[int, int] = field(default_factory=dict)
+    watch: bool = False
+    gated: bool = False
     conn: Connection | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
     cancelled_at: float | None = None
     result: dict[str, Any] | None = None
 
-    def send_control(self) -> None:
+    def send(self, *messages: tuple[Any, ...]) -> None:
+        """Send to the child (any thread); nothing when it is gone (the run loop notices)."""
         with self.lock:
             if self.conn is not None:
-                # OSError: the child is gone; the runner's loop notices.
                 with contextlib.suppress(OSError):
-                    self.conn.send(("control", self.cancel, list(self.retunes)))
+                    for message in messages:
+                        self.conn.send(message)
+
+    def send_control(self) -> None:
+        with self.lock:
+            control = ("control", self.cancel, list(self.retunes))
+            watch, gated = ("watch", self.watch), ("gate", self.gated)
+        self.send(control, watch, gated)
 
 
 class _PipeControl:
-    """The child's side of the pipe (see `server.executor.WorkerControl`)."""
+    """The child's side of the pipe (see `server.executor.WorkerControl`).
 
-    def __init__(self, conn: Connection, applied: dict[int, int]) -> None:
+    Messages down: ("control", cancel, retunes), ("watch", on), ("gate", on), ("go",). A gated
+    child sends each frame with `wait: true` and reads on until "go" (or a cancel)."""
+
+    def __init__(self, conn: Connection, applied: dict[int, int], spec: JobSpec) -> None:
         self._conn = conn
         self._applied = applied
         self._cancel = False
         self._retunes: list[tuple[int, dict[str, Any]]] = []
+        self._watch = spec.watch
+        self._gated = spec.gated
+
+    def _handle(self, message: tuple[Any, ...]) -> bool:
+        """Apply one message; True for "go"."""
+        kind = message[0]
+        if kind == "control":
+            self._cancel, self._retunes = message[1], message[2]
+        elif kind == "watch":
+            self._watch = bool(message[1])
+        elif kind == "gate":
+            self._gated = bool(message[1])
+        return kind == "go"
+
+    def _drain(self) -> None:
+        while self._conn.poll(0):
+            self._handle(self._conn.recv())  # a late "go" (gate lifted meanwhile) is moot
 
     def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
-        while self._conn.poll(0):
-            kind, cancel, retunes = self._conn.recv()
-            if kind == "control":
-                self._cancel, self._retunes = cancel, retunes
+        self._drain()
         return self._cancel, self._retunes
 
     def applied_before(self) -> dict[int, int]:
@@ -77,10 +103,23 @@ class _PipeControl:
     def emit(self, event: dict[str, Any]) -> None:
         self._conn.send(("event", event))
 
+    def watching(self) -> bool:
+        return self._watch
+
+    def frame_done(self, event: dict[str, Any]) -> None:
+        self._drain()
+        wait = self._gated and not self._cancel
+        if not event and not wait:
+            return  # the frame went out in a progress batch and nothing holds the job
+        self._conn.send(("frame", {**event, "wait": wait}))
+        while wait and not self._cancel:
+            if self._handle(self._conn.recv()):
+                return
+
 
 def _child_main(spec: JobSpec, conn: Connection, applied: dict[int, int]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which cancels
-    control = _PipeControl(conn, applied)
+    control = _PipeControl(conn, applied, spec)
     try:
         doc = execute(spec, control)
     except Exception as error:
@@ -94,10 +133,12 @@ def _child_main(spec: JobSpec, conn: Connection, applied: dict[int, int]) -> Non
 def _death(exitcode: int | None) -> str:
     if exitcode is not None and exitcode < 0:
         try:
-            return f"the job's worker process died ({signal.Signals(-exitcode).name})"
+            name = signal.Signals(-exitcode).name
         except ValueError:
-            pass
-    return f"the job's worker process died (exit code {exitcode})"
+            name = f"signal {-exitcode}"
+        why = " (a crash in native code)" if name in ("SIGSEGV", "SIGBUS", "SIGILL") else ""
+        return f"the job's process died of {name}{why}"
+    return f"the job's process died (exit code {exitcode})"
 
 
 class LocalExecutor:
@@ -140,31 +181,45 @@ class LocalExecutor:
         on_event: EventCallback,
         *,
         cancelled: Callable[[], bool] = lambda: False,
+        gate: GateCallback | None = None,
     ) -> dict[str, Any]:
+        """`gate(abort)` is called (on this thread) after each frame the child sent with
+        `wait: true` and returns when the next frame may go; `abort()` turns true when the
+        child died meanwhile."""
         if self._ctx is None:
             self.start()
-        state = _JobState()
+        state = _JobState(watch=spec.watch, gated=spec.gated)
         with self._lock:
             self._jobs[spec.job_id] = state
         if cancelled():
             state.cancel = True
+        lost = "the job's process did not start"
         try:
             for attempt in range(1, self.max_attempts + 1):
-                lost = self._attempt(spec, state, on_event)
-                if lost is None:
+                died = self._attempt(spec, state, on_event, gate)
+                if died is None:
                     assert state.result is not None
                     return state.result
+                lost = died
                 if state.cancel:
                     raise JobFailed("cancelled; " + lost)
                 log.warning(
                     "job %s attempt %d/%d: %s", spec.job_id, attempt, self.max_attempts, lost
                 )
-            raise JobFailed(f"{lost} on all {self.max_attempts} attempt(s)", worker_lost=True)
+            if self.max_attempts > 1:
+                lost = f"{lost} on all {self.max_attempts} attempts"
+            raise JobFailed(lost, worker_lost=True)
         finally:
             with self._lock:
                 self._jobs.pop(spec.job_id, None)
 
-    def _attempt(self, spec: JobSpec, state: _JobState, on_event: EventCallback) -> str | None:
+    def _attempt(
+        self,
+        spec: JobSpec,
+        state: _JobState,
+        on_event: EventCallback,
+        gate: GateCallback | None,
+    ) -> str | None:
         """One child process; None when it returned a document (in state.result), else why it died."""
         parent, child = self._ctx.Pipe(duplex=True)
         process = self._ctx.Process(
@@ -205,7 +260,14 @@ class LocalExecutor:
                         return _death(process.exitcode)
                     continue
                 kind = message[0]
-                if kind == "event":
+                if kind == "frame":
+                    if "type" in message[1]:
+                        on_event(message[1])
+                    if message[1].get("wait"):
+                        if gate is not None:
+                            gate(lambda: not process.is_alive())
+                        state.send(("go",))
+                elif kind == "event":
                     on_event(message[1])
                 elif kind == "applied":
                     state.applied[message[1]] = message[2]
@@ -239,6 +301,22 @@ class LocalExecutor:
             state.rev += 1
             state.retunes.append((state.rev, dict(params)))
         state.send_control()
+
+    def watch(self, job_id: str, on: bool) -> None:
+        """Send (or stop sending) what a viewer draws with every frame of `job_id`."""
+        with self._lock:
+            state = self._jobs.get(job_id)
+        if state is not None:
+            state.watch = on
+            state.send(("watch", on))
+
+    def set_gated(self, job_id: str, on: bool) -> None:
+        """Hold `job_id` after each frame until its gate lets it go (pause, step, pace)."""
+        with self._lock:
+            state = self._jobs.get(job_id)
+        if state is not None:
+            state.gated = on
+            state.send(("gate", on))
 
     def cancel_orphans(self, job_ids: list[str]) -> None:
         """Children die with the server (daemon processes): nothing is left to stop."""

@@ -1,14 +1,25 @@
-"""The job runner: a bounded pool of worker threads that track clips with `core.track_frames`.
+"""The job runner: a queue, compute slots, and one child process per running job.
 
-A job is `queued` until a worker takes it, then `running`, then `done`, `failed` or
-`cancelled`; every transition is stored in SQLite. While a job is live it has:
+A job is `queued` until a compute slot is free, then `running`, then `done`, `failed` or
+`cancelled`; every transition is stored in SQLite. A running job runs on a backend: its own
+child process (`server.executor_local`, the default) or a Dask worker (`--engine`). Its
+worker streams events back: progress and tracks every frame, parameter changes as they
+take effect, and, while someone subscribes (the viewer), each frame's swarm traces and
+image. While a job is live it has:
 
-* a `ParamFeed` (PATCH /params and the viewer's sliders post to it; the tracker takes the
-  newest set between frames),
-* a stop request (DELETE, or the server stopping) that `should_stop` reads,
+* a `ParamFeed` (PATCH /params and the viewer's sliders post to it; the worker applies the
+  newest set from its next frame),
+* a stop request (DELETE, or the server stopping),
 * progress (frames done, rate) kept in memory and written to SQLite about once a second,
-* a gate between frames for pause / resume / step and for pacing (`pace_fps`),
-* subscribers called with every `(FrameUpdate, frame_bgr)` on the job's thread.
+* a playback gate between frames for pause / resume / step and for pacing (`pace_fps`):
+  the worker is held after a frame until the gate lets it go,
+* subscribers called with every `(FrameUpdate, frame_bgr)` (the worker is held in step
+  with them, so a change they post applies from the next frame).
+
+Compute slots (`settings.workers`) bound how many jobs track at once. A job that waits at
+its gate (paused, or waiting for its pace) gives its slot back, so queued work runs; it
+takes one again (before queued jobs) to go on. At most `settings.max_live_jobs` jobs are
+live (queued or running); one more is refused (429) and nothing queued is dropped.
 
 `loop` reruns the clip until the job is cancelled (for the start-up demo); each completed
 pass replaces the stored results. When the server stops, live jobs end `failed` with
@@ -32,13 +43,14 @@ from typing import Any
 
 import numpy as np
 
-from core.detection_file import DetectionTable, parse_detections
-from core.frames import VideoError
+from core.detection_file import DetectionTable
 from core.params import ParamFeed, TrackerParams
+from core.results import ResultsBuilder
 from core.types import FrameUpdate
 
-from .errors import ConflictError, InvalidRequestError, NotFoundError
-from .executor import EventMirror, Executor, JobFailed, JobSpec, make_executor
+from .errors import ConflictError, InvalidRequestError, NotFoundError, TooManyJobsError
+from .executor import Executor, JobFailed, JobSpec, decode_view, make_executor
+from .executor_local import LocalExecutor
 from .library import Library, VideoEntry
 from .settings import Settings
 from .store import FINAL_STATUSES, JobRecord, Store, utc_now
@@ -51,6 +63,9 @@ StatusCallback = Callable[["JobSnapshot"], None]
 SERVER_STOPPED = "server stopped"
 _CANCELLED = "cancelled"
 _FPS_SMOOTHING = 0.2
+# A wait at the gate shorter than this keeps the slot (a pace of 25 fps with 10 ms frames
+# waits 30 ms: long enough to give the slot back).
+_SLOT_KEEP_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -79,10 +94,10 @@ class JobSnapshot:
     has_results: bool
     results_complete: bool | None
     detections_name: str | None = None  # the job's detection file, as uploaded (None: none)
-    # Where a queued or running job runs: "server" (its threads: per-frame subscription,
-    # pause, step and pace work) or the executor's name ("local" processes, "dask").
-    # Not kept after the job ends (then "server").
-    runs_on: str = "server"
+    # Where a running job runs: "local" (its own child process of the server) or "dask";
+    # None while queued and after the job ended.
+    runs_on: str | None = None
+    start_frame: int = 0  # the clip's frame tracking started from
 
     @property
     def progress(self) -> float:
@@ -118,11 +133,41 @@ def check_detections(table: DetectionTable, entry: VideoEntry, name: str) -> Non
         )
 
 
+class Slots:
+    """Compute slots: `n` jobs track at once. A job that comes back from its gate takes the
+    next free slot before any queued job does."""
+
+    def __init__(self, n: int) -> None:
+        self._free = n
+        self._resuming = 0
+        self._cond = threading.Condition()
+
+    def acquire(self, *, resume: bool, give_up: Callable[[], bool]) -> bool:
+        """Wait for a slot; False (none taken) once `give_up()` is true."""
+        with self._cond:
+            if resume:
+                self._resuming += 1
+            try:
+                while self._free == 0 or (not resume and self._resuming > 0):
+                    if give_up():
+                        return False
+                    self._cond.wait(0.1)
+                self._free -= 1
+                return True
+            finally:
+                if resume:
+                    self._resuming -= 1
+
+    def release(self) -> None:
+        with self._cond:
+            self._free += 1
+            self._cond.notify_all()
+
+
 @dataclass(eq=False)
 class _LiveJob:
     job_id: str
     entry: VideoEntry
-    params: TrackerParams
     init_xywh: tuple[float, float, float, float] | None
     loop: bool
     pace_fps: float
@@ -138,23 +183,25 @@ class _LiveJob:
     frames_seen: int = 0  # over all passes; step waits on it
     fps: float = 0.0
     passes: int = 0
+    saved_complete: bool = False  # a looping job's completed pass is kept over a partial one
     last_release: float = 0.0
     last_frame_at: float = 0.0
     parked_s: float = 0.0
     last_flush: float = 0.0
     subscribers: dict[int, FrameCallback] = field(default_factory=dict)
-    # What the tracker produced so far in this pass (guarded by `cond`), for the results of
-    # a running job and for the partial results of one that fails mid-clip.
-    mirror: Any = None
-    mirror_params: TrackerParams | None = None
+    # What the worker sent so far in this pass (guarded by `cond`), for the results of a
+    # running job and for the partial results of one that fails mid-clip.
+    mirror: ResultsBuilder | None = None
     finished: threading.Event = field(default_factory=threading.Event)
     start_frame: int = 0  # track from this frame of the clip on
     pause_after: int | None = None  # pause once this frame is tracked (a replay to a frame)
     schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
-    executor: Executor | None = None  # set while the job runs on an executor, not on this thread
+    backend: Executor | None = None  # set while the job runs
+    holds_slot: bool = False
     detections_path: Path | None = None  # the job's detection file (MOTChallenge det.txt)
     detections_name: str | None = None
-    attempts: int = 0  # started attempts on an executor (a lost worker's job is retried)
+    attempts: int = 0
+    worker_pid: int | None = None  # the process tracking it (a local child or a Dask worker)
 
     def should_stop(self) -> bool:
         return self.stop_reason is not None
@@ -164,14 +211,21 @@ class _LiveJob:
             if self.stop_reason is None:
                 self.stop_reason = reason
             self.cond.notify_all()
-            executor = self.executor
-        if executor is not None:
-            executor.cancel(self.job_id)
+            backend = self.backend
+        if backend is not None:
+            backend.cancel(self.job_id)
+
+    @property
+    def gated(self) -> bool:
+        """Whether the worker must be held after each frame (it runs freely otherwise)."""
+        return bool(
+            self.paused or self.pace_fps > 0 or self.pause_after is not None or self.subscribers
+        )
 
 
 class JobRunner:
-    """Runs tracking jobs on `settings.workers` threads. Start with `start()`, end with
-    `shutdown()` (the app's lifespan does both)."""
+    """Runs tracking jobs on `settings.workers` compute slots. Start with `start()`, end
+    with `shutdown()` (the app's lifespan does both)."""
 
     def __init__(
         self,
@@ -182,15 +236,18 @@ class JobRunner:
         executor: Executor | None = None,
     ) -> None:
         self._settings = settings
-        # Jobs that need this process (paced, looping, replays: the viewer's) always run on
-        # the runner's threads; with an executor, the others run there (see `_on_executor`).
-        self._executor = executor
+        # Jobs that are held between frames (paced, paused, replays, looping: the viewer's)
+        # run on the local executor; with a remote one (Dask), the others run there.
+        self._local: Executor | None = None
+        self._remote = executor
         self._store = store
         self._library = library
         self._lock = threading.Lock()
         self._live: dict[str, _LiveJob] = {}
         self._queue: queue.Queue[str | None] = queue.Queue()
-        self._threads: list[threading.Thread] = []
+        self._slots = Slots(settings.workers)
+        self._dispatcher: threading.Thread | None = None
+        self._threads: dict[str, threading.Thread] = {}
         self._watchers: dict[int, StatusCallback] = {}
         self._next_token = 0
         self._closing = False
@@ -198,35 +255,32 @@ class JobRunner:
     # Lifecycle ------------------------------------------------------------------------
 
     def start(self, *, interrupted: list[str] | None = None) -> None:
-        """Start the executor (if the settings name one) and the worker threads; `interrupted`
-        jobs of a previous server are told to stop wherever they still run."""
+        """Start the backends and the dispatcher; `interrupted` jobs of a previous server
+        are told to stop wherever they still run."""
         settings = self._settings
-        if self._executor is None and (
-            settings.engine != "local" or settings.local_jobs == "process"
-        ):
-            self._executor = make_executor(
+        # A local job's process that dies fails the job: a native crash would only repeat.
+        self._local = LocalExecutor(workers=settings.workers, max_attempts=1)
+        self._local.start()
+        if self._remote is None and settings.engine != "local":
+            self._remote = make_executor(
                 settings.engine,
                 workers=settings.workers,
                 max_attempts=settings.max_attempts,
                 shared_dir=None if settings.shared_dir is None else str(settings.shared_dir),
                 inline_max_bytes=settings.inline_video_max_bytes,
             )
-        if self._executor is not None:
-            self._executor.start()
+        if self._remote is not None:
+            self._remote.start()
             if interrupted:
-                self._executor.cancel_orphans(interrupted)
-        slots = (
-            settings.workers
-            if self._executor is None
-            else max(settings.workers, self._executor.capacity())
+                self._remote.cancel_orphans(interrupted)
+            self._slots = Slots(max(settings.workers, self._remote.capacity()))
+        self._dispatcher = threading.Thread(
+            target=self._dispatch, name="psotrack-dispatch", daemon=True
         )
-        for number in range(slots):
-            thread = threading.Thread(target=self._work, name=f"psotrack-job-{number}", daemon=True)
-            thread.start()
-            self._threads.append(thread)
+        self._dispatcher.start()
 
     def shutdown(self, *, reason: str = SERVER_STOPPED, timeout_s: float = 10.0) -> None:
-        """Stop every live job (they end `failed` with `reason`) and the worker threads."""
+        """Stop every live job (they end `failed` with `reason`) and the dispatcher."""
         with self._lock:
             self._closing = True
             live = list(self._live.values())
@@ -241,16 +295,19 @@ class JobRunner:
                 self._forget(job)
                 self._notify(job.job_id)
             job.request_stop(reason)
-        for _ in self._threads:
-            self._queue.put(None)
+        self._queue.put(None)
         deadline = time.monotonic() + timeout_s
-        for thread in self._threads:
+        with self._lock:
+            threads = list(self._threads.values())
+        if self._dispatcher is not None:
+            threads.append(self._dispatcher)
+        for thread in threads:
             thread.join(max(0.0, deadline - time.monotonic()))
             if thread.is_alive():
                 log.warning("%s did not stop within %.0f s", thread.name, timeout_s)
-        self._threads.clear()
-        if self._executor is not None:
-            self._executor.close()
+        for backend in (self._local, self._remote):
+            if backend is not None:
+                backend.close()
 
     # Jobs -----------------------------------------------------------------------------
 
@@ -268,7 +325,8 @@ class JobRunner:
         schedule: Mapping[int, Mapping[str, Any]] | None = None,
         detections: DetectionsFile | None = None,
     ) -> JobSnapshot:
-        """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame.
+        """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame,
+        TooManyJobsError when `settings.max_live_jobs` jobs are live already.
 
         `start_frame`: skip to that frame and track from it (`init_xywh` is the box there).
         `pause_after`: hold the job once that frame is tracked. `schedule`: parameter changes
@@ -299,6 +357,7 @@ class JobRunner:
             raise InvalidRequestError(
                 f"pace_fps must be >= 0 (0 = as fast as possible), got {pace_fps}"
             )
+        self._check_cap()
         job_id = uuid.uuid4().hex
         stored: Path | None = None
         if detections is not None:
@@ -335,7 +394,6 @@ class JobRunner:
         job = _LiveJob(
             job_id,
             entry,
-            params,
             init_xywh,
             loop,
             float(pace_fps),
@@ -350,6 +408,7 @@ class JobRunner:
             with self._lock:
                 if self._closing:
                     raise ConflictError("the server is stopping; no new jobs")
+                self._check_cap()
                 self._store.add_job(record)
                 self._live[job_id] = job
         except BaseException:
@@ -360,6 +419,14 @@ class JobRunner:
         self._queue.put(job_id)
         self._notify(job_id)
         return self.get(job_id)
+
+    def _check_cap(self) -> None:
+        limit = self._settings.max_live_jobs
+        if len(self._live) >= limit:
+            raise TooManyJobsError(
+                f"{len(self._live)} jobs are live (queued or running), the limit "
+                f"(--max-jobs) is {limit}: wait for one to end or cancel one"
+            )
 
     def detections_of(self, job_id: str) -> DetectionsFile | None:
         """The detection file of a job, to give a new job the same one (None: it has none)."""
@@ -460,9 +527,9 @@ class JobRunner:
         job = self._live_job(job_id, "retune")
         params = job.feed.post(changes)
         self._store.update_job(job_id, params=params.to_dict())
-        executor = job.executor
-        if executor is not None:
-            executor.retune(job_id, params.to_dict())
+        backend = job.backend
+        if backend is not None:
+            backend.retune(job_id, params.to_dict())
         return params
 
     def pause(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
@@ -471,6 +538,8 @@ class JobRunner:
         with job.cond:
             job.paused = True
             job.step_credits = 0
+        self._regate(job)
+        with job.cond:
             if not _on_job_thread(job):  # called from a frame callback: it cannot wait for itself
                 job.cond.wait_for(
                     lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s
@@ -483,6 +552,7 @@ class JobRunner:
             job.paused = False
             job.step_credits = 0
             job.cond.notify_all()
+        self._regate(job)
         return self.get(job_id)
 
     def step(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
@@ -494,6 +564,8 @@ class JobRunner:
             job.paused = True
             job.step_credits += 1
             job.cond.notify_all()
+        self._regate(job)
+        with job.cond:
             if not _on_job_thread(job):
                 job.cond.wait_for(
                     lambda: (
@@ -513,21 +585,30 @@ class JobRunner:
         with job.cond:
             job.pace_fps = float(pace_fps)
             job.cond.notify_all()
+        self._regate(job)
         self._store.update_job(job_id, pace_fps=float(pace_fps))
         return self.get(job_id)
 
     def subscribe(self, job_id: str, callback: FrameCallback) -> Callable[[], None]:
-        """Call `callback(update, frame_bgr)` on the job's thread after every frame; returns
-        the function that unsubscribes. Keep callbacks cheap; their exceptions are logged."""
+        """Call `callback(update, frame_bgr)` after every frame (on the job's thread); returns
+        the function that unsubscribes. While a job has subscribers its worker sends each
+        frame's swarm traces and image, and waits for them to be called before the next
+        frame. Keep callbacks cheap; their exceptions are logged."""
         job = self._live_job(job_id, "subscribe to")
         with self._lock:
             token = self._next_token
             self._next_token += 1
+            first = not job.subscribers
             job.subscribers[token] = callback
+        if first:
+            self._regate(job, watch=True)
 
         def unsubscribe() -> None:
             with self._lock:
                 job.subscribers.pop(token, None)
+                last = not job.subscribers
+            if last:
+                self._regate(job, watch=False)
 
         return unsubscribe
 
@@ -562,12 +643,25 @@ class JobRunner:
         if not job.started or job.finished.is_set() or job.should_stop():
             status = "queued" if not job.started else "ending"
             raise ConflictError(f"cannot {action} job {job_id}: it is {status}, not running")
-        if job.executor is not None:
+        backend = job.backend
+        if backend is not None and backend is self._remote:
             raise ConflictError(
-                f"cannot {action} job {job_id}: it runs on the {job.executor.name} "
-                "executor; pause, step and pace apply to paced or looping jobs"
+                f"cannot {action} job {job_id}: it runs on the {backend.name} executor; "
+                "pause, step and pace apply to jobs on this machine (paced or looping jobs "
+                "run here)"
             )
         return job
+
+    def _regate(self, job: _LiveJob, *, watch: bool | None = None) -> None:
+        """Tell the job's worker whether to hold after each frame (and whether to send what
+        a viewer draws); it takes effect after the frame it is tracking."""
+        backend = job.backend
+        if backend is None:
+            return
+        if watch is not None:
+            backend.watch(job.job_id, watch)
+        if isinstance(backend, LocalExecutor):
+            backend.set_gated(job.job_id, job.gated)
 
     def _forget(self, job: _LiveJob) -> None:
         with self._lock:
@@ -580,6 +674,7 @@ class JobRunner:
         with self._lock:
             job = self._live.get(record.job_id)
         live = job is not None and record.status == "running"
+        backend = job.backend if job is not None else None
         return JobSnapshot(
             job_id=record.job_id,
             status=record.status,
@@ -603,9 +698,8 @@ class JobRunner:
             has_results=record.results_file is not None,
             results_complete=record.results_complete,
             detections_name=record.detections_name,
-            runs_on=self._executor.name
-            if self._executor is not None and job is not None and self._on_executor(job)
-            else "server",
+            runs_on=backend.name if live and backend is not None else None,
+            start_frame=job.start_frame if job is not None else 0,
         )
 
     def _notify(self, job_id: str) -> None:
@@ -623,7 +717,8 @@ class JobRunner:
             except Exception:
                 log.exception("job status watcher failed")
 
-    def _work(self) -> None:
+    def _dispatch(self) -> None:
+        """Take queued jobs in order, each once a compute slot is free, onto its own thread."""
         while True:
             job_id = self._queue.get()
             if job_id is None:
@@ -632,107 +727,136 @@ class JobRunner:
                 job = self._live.get(job_id)
             if job is None or job.should_stop():
                 continue
-            try:
-                if self._on_executor(job):
-                    self._run_on_executor(job)
-                else:
-                    self._run(job)
-            except Exception:  # the runner's own bug; the job still must not stay 'running'
-                log.exception("job %s crashed the runner", job_id)
-                self._store.update_job(
-                    job_id,
-                    status="failed",
-                    error="internal error in the job runner",
-                    finished_at=utc_now(),
-                )
-            finally:
-                self._forget(job)
-                self._notify(job_id)
+            if not self._slots.acquire(resume=False, give_up=lambda: self._closing):
+                return
+            if job.should_stop():
+                self._slots.release()
+                continue
+            job.holds_slot = True
+            thread = threading.Thread(
+                target=self._work, args=(job,), name=f"psotrack-job-{job_id[:8]}", daemon=True
+            )
+            with self._lock:
+                self._threads[job_id] = thread
+            thread.start()
+
+    def _work(self, job: _LiveJob) -> None:
+        try:
+            self._run(job)
+        except Exception:  # the runner's own bug; the job still must not stay 'running'
+            log.exception("job %s crashed the runner", job.job_id)
+            self._store.update_job(
+                job.job_id,
+                status="failed",
+                error="internal error in the job runner",
+                finished_at=utc_now(),
+            )
+        finally:
+            if job.holds_slot:
+                job.holds_slot = False
+                self._slots.release()
+            with self._lock:
+                self._threads.pop(job.job_id, None)
+            self._forget(job)
+            self._notify(job.job_id)
+
+    def _backend_for(self, job: _LiveJob) -> Executor:
+        """The remote engine for jobs that are never held; this machine for the others."""
+        if self._remote is not None and not job.loop and not job.gated:
+            return self._remote
+        assert self._local is not None
+        return self._local
 
     def _run(self, job: _LiveJob) -> None:
-        from core.results import ResultsBuilder, track_frames
-
         if not self._store.update_job(
             job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
         ):
             return
+        backend = self._backend_for(job)
+        local = backend is self._local
         job.started = True
         job.thread_id = threading.get_ident()
-        self._notify(job.job_id)
-        log.info("job %s started on %s", job.job_id, job.entry.name)
-        saved_complete = False  # a looping job's completed pass is kept over a partial one
         doc: dict[str, Any] | None = None
         error: str | None = None
         try:
-            detections = self._read_detections(job)
-            source = self._library.open(job.entry)
-            while True:
+            detections_text = None
+            if job.detections_path is not None:
+                detections_text = _read_text(job.detections_path, job.detections_name)
+            with job.cond:
+                job.backend = backend
                 params = job.feed.current
-                with job.cond:
-                    job.mirror = ResultsBuilder(
-                        {**source.info.to_dict(), "name": job.entry.name},
-                        params,
-                        job.init_xywh,
-                        start_frame=job.start_frame,
-                    )
-                    job.mirror_params = params
-                job.frames_done = 0
+                job.mirror = self._new_mirror(job, params)
                 job.last_release = job.last_frame_at = time.monotonic()
-                doc = track_frames(
-                    source,
-                    params,
-                    init_xywh=job.init_xywh,
-                    feed=job.feed,
+                spec = JobSpec(
+                    job.job_id,
+                    backend.video_ref(job.entry.path, job.entry.name),
+                    params.to_dict(),
+                    job.init_xywh,
+                    detections_text=detections_text,
+                    detections_name=job.detections_name,
                     start_frame=job.start_frame,
-                    detections=detections,
-                    on_frame=self._frame_hook(job),
-                    should_stop=job.should_stop,
+                    loop=job.loop,
+                    schedule=dict(job.schedule),
+                    every_frame=local,
+                    gated=local and job.gated,
+                    watch=bool(job.subscribers),
+                    poll_interval_s=0.0 if local else JobSpec.poll_interval_s,
                 )
-                # The clip as the client named it (an upload's file name), not the stored file's.
-                doc["video"]["name"] = job.entry.name
-                if job.should_stop():
-                    break
-                if not doc.get("complete", True):
-                    # The clip stopped decoding before its end (truncated or corrupt): the job
-                    # fails with the core's reason and keeps the frames tracked so far.
-                    error = str(doc.get("stopped_reason") or "the video ended early")
-                    error = error.replace(str(job.entry.path), job.entry.name)
-                    break
-                # Results first, then the count: a client that sees pass N can read its results.
-                if job.loop:
-                    doc["passes"] = job.passes + 1
-                self._store.save_results(job.job_id, doc)
-                job.passes += 1
-                saved_complete = bool(doc.get("complete", True))
-                if not job.loop:
-                    break
-        except Exception as exc:  # a failing job ends 'failed' and disturbs nobody else
-            if isinstance(exc, VideoError):
-                log.warning("job %s failed: %s", job.job_id, exc)
-            else:
-                log.exception("job %s failed", job.job_id)
-            # Name the clip as the client knows it, not by its path on the server.
-            error = (str(exc) or type(exc).__name__).replace(str(job.entry.path), job.entry.name)
-            doc = self._partial_document(job, stopped_reason=f"failed: {error}")
+            self._notify(job.job_id)
+            log.info("job %s started on %s (%s executor)", job.job_id, job.entry.name, backend.name)
+            doc = backend.run(
+                spec,
+                lambda event: self._on_event(job, event),
+                cancelled=job.should_stop,
+                gate=lambda abort: self._gate(job, abort),
+            )
+        except (JobFailed, OSError, ValueError) as exc:
+            error = str(exc) or type(exc).__name__
+            log.warning("job %s failed: %s", job.job_id, error)
+        finally:
+            with job.cond:
+                job.backend = None
+        self._finish(job, doc, error)
+
+    def _finish(self, job: _LiveJob, doc: dict[str, Any] | None, error: str | None) -> None:
+        """The one place a job's outcome is decided: status, error text, results stored."""
         reason = job.stop_reason
+        if error is None and doc is not None and not doc.get("complete", True) and reason is None:
+            # The clip stopped decoding before its end (truncated or corrupt): the job
+            # fails with the core's reason and keeps the frames tracked so far.
+            error = str(doc.get("stopped_reason") or "the video ended early")
         if error is not None:
             status = "failed"
+            # Name the clip as the client knows it, not by its path on the server.
+            error = error.replace(str(job.entry.path), job.entry.name)
         elif reason == _CANCELLED:
             status = "cancelled"
         elif reason is not None:
             status, error = "failed", reason
         else:
             status = "done"
-        if doc is not None and status != "done" and not saved_complete:
-            self._store.save_results(job.job_id, doc)  # partial: the core says complete: false
-        frames_done = job.frames_done
+        if doc is None and error is not None:
+            doc = self._partial_document(job, stopped_reason=f"failed: {error}")
+        if doc is not None and (status == "done" or not job.saved_complete):
+            if status == "done" and job.loop:
+                doc["passes"] = job.passes + 1
+            self._store.save_results(job.job_id, doc)  # partial ones say complete: false
+            if status == "done":
+                job.passes += 1
+        if doc is not None and status != "done":
+            job.frames_done = max(job.frames_done, job.start_frame + int(doc["frames_done"]))
+        elif doc is not None:
+            job.frames_done = job.start_frame + int(doc["frames_done"])
+        fps = job.fps
+        if doc is not None and job.pace_fps == 0 and not job.loop:
+            fps = float(doc.get("timing", {}).get("frames_per_second", job.fps))
         self._store.update_job(
             job.job_id,
             status=status,
             error=error,
             finished_at=utc_now(),
-            frames_done=frames_done,
-            fps=round(self._final_fps(doc, job), 2),
+            frames_done=job.frames_done,
+            fps=round(fps, 2),
             passes=job.passes,
             params=job.feed.current.to_dict(),
         )
@@ -740,138 +864,153 @@ class JobRunner:
             "job %s %s after %d frames%s",
             job.job_id,
             status,
-            frames_done,
-            f": {error}" if error else "",
-        )
-
-    def _on_executor(self, job: _LiveJob) -> bool:
-        return (
-            self._executor is not None
-            and not job.loop
-            and job.pace_fps == 0
-            and job.start_frame == 0
-            and job.pause_after is None
-            and not job.schedule
-        )
-
-    def _run_on_executor(self, job: _LiveJob) -> None:
-        """Run `job` on the executor: its events update progress and the results so far."""
-        executor = self._executor
-        assert executor is not None
-        if not self._store.update_job(
-            job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
-        ):
-            return
-        job.started = True
-        self._notify(job.job_id)
-        params = job.feed.current
-        doc: dict[str, Any] | None = None
-        error: str | None = None
-        info = {
-            "name": job.entry.name,
-            "frames": job.entry.frames,
-            "width": job.entry.width,
-            "height": job.entry.height,
-            "fps": job.entry.fps,
-        }
-        flush_s = self._settings.progress_flush_s
-
-        def on_event(event: dict[str, Any]) -> None:
-            if event.get("type") == "started":
-                with job.cond:
-                    job.attempts += 1
-                    job.mirror = EventMirror(info, params, job.init_xywh)
-                    job.frames_done = 0
-                log.info(
-                    "job %s attempt %d started on %s (pid %s)",
-                    job.job_id,
-                    job.attempts,
-                    event.get("worker") or event.get("host"),
-                    event.get("pid"),
-                )
-            elif event.get("type") == "progress" and job.mirror is not None:
-                with job.cond:
-                    job.mirror.add_event(event)
-                    job.frames_done = int(event["frames_done"])
-                    job.fps = float(event["fps"])
-                now = time.monotonic()
-                if now - job.last_flush >= flush_s:
-                    job.last_flush = now
-                    self._store.update_job(
-                        job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2)
-                    )
-
-        try:
-            detections_text = None
-            if job.detections_path is not None:
-                detections_text = _read_text(job.detections_path, job.detections_name)
-            spec = JobSpec(
-                job.job_id,
-                executor.video_ref(job.entry.path, job.entry.name),
-                params.to_dict(),
-                job.init_xywh,
-                detections_text=detections_text,
-                detections_name=job.detections_name,
-            )
-            with job.cond:
-                job.executor = executor
-            log.info(
-                "job %s started on %s (%s executor)", job.job_id, job.entry.name, executor.name
-            )
-            doc = executor.run(spec, on_event, cancelled=job.should_stop)
-            if not doc.get("complete", True) and job.stop_reason is None:
-                error = str(doc.get("stopped_reason") or "the video ended early")
-        except (JobFailed, OSError) as exc:
-            error = (str(exc) or type(exc).__name__).replace(str(job.entry.path), job.entry.name)
-            log.warning("job %s failed: %s", job.job_id, error)
-            doc = self._partial_document(job, stopped_reason=f"failed: {error}")
-        finally:
-            with job.cond:
-                job.executor = None
-        reason = job.stop_reason
-        if error is None and reason is not None:
-            status, error = ("cancelled", None) if reason == _CANCELLED else ("failed", reason)
-        else:
-            status = "failed" if error is not None else "done"
-        if doc is not None:
-            if status == "done":
-                job.passes = 1
-            self._store.save_results(job.job_id, doc)
-            job.frames_done = int(doc.get("frames_done", job.frames_done))
-        self._store.update_job(
-            job.job_id,
-            status=status,
-            error=error,
-            finished_at=utc_now(),
-            frames_done=job.frames_done,
-            fps=round(float((doc or {}).get("timing", {}).get("frames_per_second", job.fps)), 2),
-            passes=job.passes,
-            params=job.feed.current.to_dict(),
-        )
-        log.info(
-            "job %s %s after %d frames on %d attempt(s)%s",
-            job.job_id,
-            status,
             job.frames_done,
-            job.attempts,
             f": {error}" if error else "",
         )
 
-    @staticmethod
-    def _read_detections(job: _LiveJob) -> DetectionTable | None:
-        if job.detections_path is None:
-            return None
-        name = job.detections_name or job.detections_path.name
-        return parse_detections(_read_text(job.detections_path, name), source=name)
+    def _new_mirror(self, job: _LiveJob, params: TrackerParams) -> ResultsBuilder:
+        entry = job.entry
+        info = {
+            "name": entry.name,
+            "frames": entry.frames,
+            "width": entry.width,
+            "height": entry.height,
+            "fps": entry.fps,
+        }
+        return ResultsBuilder(info, params, job.init_xywh, start_frame=job.start_frame)
 
-    @staticmethod
-    def _final_fps(doc: dict[str, Any] | None, job: _LiveJob) -> float:
-        if job.pace_fps > 0 or doc is None:
-            return job.fps
-        return float(doc.get("timing", {}).get("frames_per_second", job.fps))
+    def _on_event(self, job: _LiveJob, event: dict[str, Any]) -> None:
+        """An event of the job's worker (on the job's thread)."""
+        kind = event.get("type")
+        if kind == "frame":
+            self._on_frame(job, event)
+        elif kind == "progress":  # Dask: the frames since the last event
+            with job.cond:
+                assert job.mirror is not None
+                for record in event["frames"]:
+                    job.mirror.add_record(record)
+                job.frames_done = job.start_frame + int(event["frames_done"])
+                job.frames_seen += len(event["frames"])
+                job.fps = float(event["fps"])
+            self._flush_progress(job)
+        elif kind == "view":  # Dask: a watched frame, the image as JPEG
+            view = decode_view(event)
+            if view is not None:
+                self._call_subscribers(job, *view)
+        elif kind == "params":
+            with job.cond:
+                assert job.mirror is not None
+                job.mirror.add_change(int(event["frame"]), event["changed"])
+        elif kind == "pass":
+            # Results first, then the count: a client that sees pass N can read its results.
+            self._store.save_results(job.job_id, event["doc"])
+            with job.cond:
+                job.passes = int(event["passes"])
+                job.saved_complete = True
+                job.mirror = self._new_mirror(job, job.feed.current)
+        elif kind == "started":
+            with job.cond:
+                job.attempts += 1
+                job.worker_pid = event.get("pid")
+                if job.attempts > 1:  # a retried attempt streams from the start again
+                    job.mirror = self._new_mirror(job, job.feed.current)
+                    job.frames_done = 0
+            log.info(
+                "job %s attempt %d on %s (pid %s)",
+                job.job_id,
+                job.attempts,
+                event.get("worker") or event.get("host"),
+                event.get("pid"),
+            )
 
-    @staticmethod
-    def _partial_document(job: _LiveJob, **extra: Any) -> dict[str, Any] | None:
+    def _on_frame(self, job: _LiveJob, event: dict[str, Any]) -> None:
+        index = int(event["frame"])
+        now = time.monotonic()
+        with job.cond:
+            assert job.mirror is not None
+            job.mirror.add_record({"frame": index, "tracks": event["tracks"]})
+            elapsed = now - job.last_frame_at - job.parked_s  # time held does not count
+            job.last_frame_at, job.parked_s = now, 0.0
+            if elapsed > 0:
+                rate = 1.0 / elapsed
+                job.fps = (
+                    rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
+                )
+            job.frames_done = index + 1
+            job.frames_seen += 1
+            if job.pause_after == index:
+                job.paused = True
+                job.step_credits = 0
+            job.cond.notify_all()
+        if "update" in event:
+            self._call_subscribers(job, event["update"], event["image"])
+        self._flush_progress(job)
+
+    def _call_subscribers(self, job: _LiveJob, update: FrameUpdate, image: np.ndarray) -> None:
+        with self._lock:
+            subscribers = list(job.subscribers.values())
+        for callback in subscribers:
+            try:
+                callback(update, image)
+            except Exception:
+                log.exception("frame subscriber of job %s failed", job.job_id)
+
+    def _flush_progress(self, job: _LiveJob) -> None:
+        now = time.monotonic()
+        if now - job.last_flush >= self._settings.progress_flush_s:
+            job.last_flush = now
+            self._store.update_job(
+                job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2), passes=job.passes
+            )
+
+    def _gate(self, job: _LiveJob, abort: Callable[[], bool]) -> None:
+        """Hold the job after a frame: pacing, then pause until resumed or stepped. A wait
+        longer than _SLOT_KEEP_S gives the compute slot back; it is taken again to go on."""
+
+        def over() -> bool:
+            return job.should_stop() or abort()
+
+        parked_at = time.monotonic()
+        with job.cond:
+            while not over():
+                delay = (
+                    job.last_release + 1.0 / job.pace_fps - time.monotonic()
+                    if job.pace_fps > 0 and not job.paused
+                    else 0.0
+                )
+                if job.paused and job.step_credits == 0:
+                    if not job.parked:
+                        job.parked = True
+                        parked_at = time.monotonic()
+                        job.cond.notify_all()
+                    self._give_slot(job)
+                    job.cond.wait(0.2)
+                    continue
+                if delay > 0:
+                    if delay > _SLOT_KEEP_S:
+                        self._give_slot(job)
+                    job.cond.wait(min(delay, 0.2))
+                    continue
+                break
+            if job.parked:
+                job.parked = False
+                job.parked_s += time.monotonic() - parked_at
+            if job.paused and job.step_credits > 0:
+                job.step_credits -= 1
+        if not job.holds_slot and not over():
+            waited = time.monotonic()
+            if self._slots.acquire(resume=True, give_up=over):
+                job.holds_slot = True
+            with job.cond:
+                job.parked_s += time.monotonic() - waited
+        job.last_release = time.monotonic()
+
+    def _give_slot(self, job: _LiveJob) -> None:
+        if job.holds_slot:
+            job.holds_slot = False
+            self._slots.release()
+
+    def _partial_document(self, job: _LiveJob, **extra: Any) -> dict[str, Any] | None:
         """The results so far of the current pass, or None before its first frame."""
         with job.cond:
             if job.mirror is None or not job.mirror.frames:
@@ -882,74 +1021,9 @@ class JobRunner:
             doc["param_changes"] = list(doc["param_changes"])
             return doc
 
-    def _frame_hook(self, job: _LiveJob) -> FrameCallback:
-        flush_s = self._settings.progress_flush_s
 
-        def on_frame(update: FrameUpdate, frame: np.ndarray) -> None:
-            with job.cond:
-                if job.mirror_params is not None and update.params != job.mirror_params:
-                    job.mirror.record_change(update.index, job.mirror_params, update.params)
-                job.mirror_params = update.params
-                job.mirror.add(update)
-            now = time.monotonic()
-            elapsed = now - job.last_frame_at - job.parked_s  # time held by pause does not count
-            job.last_frame_at, job.parked_s = now, 0.0
-            if elapsed > 0:
-                rate = 1.0 / elapsed
-                job.fps = (
-                    rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
-                )
-            with job.cond:
-                job.frames_done = update.index + 1
-                job.frames_seen += 1
-                job.cond.notify_all()
-            with self._lock:
-                subscribers = list(job.subscribers.values())
-            for callback in subscribers:
-                try:
-                    callback(update, frame)
-                except Exception:
-                    log.exception("frame subscriber of job %s failed", job.job_id)
-            if now - job.last_flush >= flush_s:
-                job.last_flush = now
-                self._store.update_job(
-                    job.job_id,
-                    frames_done=job.frames_done,
-                    fps=round(job.fps, 2),
-                    passes=job.passes,
-                )
-            scheduled = job.schedule.get(update.index + 1)
-            if scheduled:  # taken by the tracker before the next frame: applies from it
-                job.feed.post(scheduled)
-            if job.pause_after == update.index:
-                with job.cond:
-                    job.paused = True
-                    job.step_credits = 0
-            self._gate(job)
-
-        return on_frame
-
-    @staticmethod
-    def _gate(job: _LiveJob) -> None:
-        """Hold the job between frames: pacing, then pause until resumed or stepped."""
-        with job.cond:
-            while job.pace_fps > 0 and not job.should_stop() and not job.paused:
-                delay = job.last_release + 1.0 / job.pace_fps - time.monotonic()
-                if delay <= 0:
-                    break
-                job.cond.wait(delay)
-            if job.paused and not job.should_stop():
-                job.parked = True
-                job.cond.notify_all()
-                parked_at = time.monotonic()
-                job.cond.wait_for(
-                    lambda: not job.paused or job.step_credits > 0 or job.should_stop()
-                )
-                job.parked = False
-                job.parked_s += time.monotonic() - parked_at
-                if job.paused and job.step_credits > 0:
-                    job.step_credits -= 1
-            job.last_release = time.monotonic()
+def _on_job_thread(job: _LiveJob) -> bool:
+    return job.thread_id == threading.get_ident()
 
 
 def _read_text(path: Path, name: str | None) -> str:
@@ -962,10 +1036,6 @@ def _read_text(path: Path, name: str | None) -> str:
         ) from None
 
 
-def _on_job_thread(job: _LiveJob) -> bool:
-    return job.thread_id == threading.get_ident()
-
-
 def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) -> None:
     """The first window must have a positive size and lie inside the frame."""
     x, y, w, h = init_xywh
@@ -975,8 +1045,8 @@ def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) 
         )
     if x < 0 or y < 0 or x + w > entry.width or y + h > entry.height:
         raise InvalidRequestError(
-            (
+
                 f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got "
                 f"{list(init_xywh)}"
-            )
+
         )

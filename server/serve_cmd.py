@@ -108,7 +108,7 @@ def build_settings(
         demo=not args.no_demo,
         viewer=not args.no_viewer,
         engine=args.engine,
-        local_jobs=args.local_jobs,
+        max_live_jobs=args.max_jobs,
         max_attempts=args.max_attempts,
         shared_dir=Path(args.shared_dir).expanduser() if args.shared_dir else None,
         inline_video_max_bytes=max(0, int(args.inline_max_mb * 1024 * 1024)),

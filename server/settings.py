@@ -103,14 +103,16 @@ class Settings:
     # Where jobs run (see server/executor.py): 'local' (this machine), 'dask' (a Dask
     # LocalCluster on 127.0.0.1) or a Dask scheduler 'tcp://HOST:PORT' / 'tls://HOST:PORT'.
     engine: str = "local"
-    # With engine 'local': 'thread' runs jobs on the server's threads (in-process), 'process'
-    # runs each job that is not paced, looping or a replay in its own child process.
-    local_jobs: str = "thread"
+    # Live (queued or running) jobs at once; one more is refused with 429 naming this limit.
+    # Every running local job is a child process (paused ones too); `workers` of them compute
+    # at a time.
+    max_live_jobs: int = 16
     # A folder every Dask worker can read at the same path (clips under it are sent by path).
     shared_dir: Path | None = None
     # Clips outside `shared_dir` up to this size are sent to remote workers with the job.
     inline_video_max_bytes: int = 64 * 1024 * 1024
-    # Attempts a job gets when its worker dies (1 = fail at the first loss).
+    # Attempts a Dask job gets when its worker dies (1 = fail at the first loss). A local job's
+    # process that dies fails its job at once (a native crash there would only repeat).
     max_attempts: int = 3
     # A job's detections file (MOTChallenge det.txt, uploaded with POST /api/jobs) larger
     # than this is refused with 413 while it streams. MOT17's largest det.txt is about 3 MiB.
@@ -125,8 +127,8 @@ class Settings:
         if self.decode_fault_file is not None:
             object.__setattr__(self, "decode_fault_file", Path(self.decode_fault_file))
         check_engine(self.engine)
-        if self.local_jobs not in ("thread", "process"):
-            raise ValueError(f"local_jobs must be 'thread' or 'process', got {self.local_jobs!r}")
+        if self.max_live_jobs < 1:
+            raise ValueError(f"max_live_jobs must be at least 1, got {self.max_live_jobs}")
         if self.max_attempts < 1:
             raise ValueError(f"max_attempts must be at least 1, got {self.max_attempts}")
         if self.workers < 1:

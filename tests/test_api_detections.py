@@ -1,7 +1,8 @@
 """Jobs created with a detections file (MOTChallenge det.txt) over REST: against a real
-`psotrack serve` (thread and process jobs) the file is stored with the job, reported by GET,
-and the job finishes; bad files get 422 naming the line, big ones 413, and nothing is
-half-created. In-process, the boxes are seen to reach `Tracker.update` on both run paths.
+`psotrack serve` the file is stored with the job, reported by GET, and the job finishes; bad
+files get 422 naming the line, big ones 413, and nothing is half-created. In-process, the
+worker loop every backend runs (`server.executor.execute`) passes the boxes to
+`Tracker.update`.
 
 The tracker's use of the boxes (births) is another change; these tests check the plumbing."""
 
@@ -42,15 +43,14 @@ def _create(
     )
 
 
-@pytest.mark.parametrize("local_jobs", ["thread", "process"])
 def test_a_job_with_a_detections_file_stores_it_reports_it_and_finishes(
-    tmp_path: Path, clip: tuple[Path, str], local_jobs: str
+    tmp_path: Path, clip: tuple[Path, str]
 ) -> None:
     video, det = clip
     data = tmp_path / "data"
     data.mkdir()
     with (
-        serving(data, "--no-demo", "--workers", "1", "--local-jobs", local_jobs) as base,
+        serving(data, "--no-demo", "--workers", "1") as base,
         httpx.Client(base_url=base, timeout=30) as client,
     ):
         with open(video, "rb") as handle:
@@ -151,32 +151,6 @@ def _recording_tracker(monkeypatch: pytest.MonkeyPatch) -> dict[int, Any]:
     return seen
 
 
-def test_the_job_thread_passes_each_frames_boxes_to_the_tracker(
-    tmp_path: Path, clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    from fastapi.testclient import TestClient
-    from support import make_settings
-
-    from server.app import create_app
-
-    video, _ = clip
-    samples = tmp_path / "samples"
-    (samples / "mover").mkdir(parents=True)
-    (samples / "mover" / "video.mp4").write_bytes(video.read_bytes())
-    seen = _recording_tracker(monkeypatch)
-    with TestClient(create_app(make_settings(tmp_path, samples))) as client:
-        response = client.post(
-            "/api/jobs",
-            data={"job": json.dumps({"sample": "mover", "params": SMALL_PARAMS})},
-            files={"detections": ("det.txt", "2,-1,1,2,3,4,0.9\n2,-1,5,6,7,8\n")},
-        )
-        assert response.status_code == 201, response.text
-        assert wait_job(client, response.json()["job_id"])["status"] == "done"
-    assert len(seen) == FRAMES
-    assert seen[1] == [[1, 2, 3, 4], [5, 6, 7, 8]]
-    assert all(seen[i] == [] for i in seen if i != 1)
-
-
 def test_the_executor_worker_parses_the_spec_detections_and_passes_them(
     clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -192,6 +166,11 @@ def test_the_executor_worker_parses_the_spec_detections_and_passes_them(
         def record_applied(self, rev: int, frame: int) -> None: ...
 
         def emit(self, event: dict[str, Any]) -> None: ...
+
+        def watching(self) -> bool:
+            return False
+
+        def frame_done(self, event: dict[str, Any]) -> None: ...
 
     video, _ = clip
     seen = _recording_tracker(monkeypatch)

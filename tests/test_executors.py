@@ -201,7 +201,10 @@ def test_a_live_retune_is_recorded_and_replays_identically(executor: Any, clip: 
     changes = job.doc["param_changes"]
     assert len(changes) == 2 and changes[1]["params"] == {"particles": 12, "iterations": 6}
     assert 0 < changes[1]["frame"] < 240
-    assert [dict(c) for e in events.of("progress") for c in e["param_changes"]] == changes[1:]
+    # Each change is reported as it takes effect: its frame and what changed.
+    assert [{"frame": e["frame"], "params": e["changed"]} for e in events.of("params")] == (
+        changes[1:]
+    )
     assert results_equal(without_name(job.doc), without_name(replay_in_process(clip, changes)))
 
 
@@ -216,7 +219,7 @@ def test_a_killed_worker_is_retried_with_identical_results(executor: Any, clip: 
     started = events.wait(lambda e: e["type"] == "started")
     events.wait(lambda e: e["type"] == "progress" and e["frames_done"] > 0)
     executor.retune(job_id, make_params({**PARAMS, "particles": 16}).to_dict())
-    events.wait(lambda e: e["type"] == "progress" and bool(e["param_changes"]))
+    events.wait(lambda e: e["type"] == "params")
     beside_pid = beside_events.wait(lambda e: e["type"] == "started")["pid"]
     os.kill(started["pid"], signal.SIGKILL)
     job.join()

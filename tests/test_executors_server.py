@@ -1,7 +1,8 @@
-"""The server's jobs on an executor (`local_jobs="process"` and `engine="dask"`) through the
-REST API: progress while running, PATCH recorded in param_changes, DELETE within a second,
-results equal to the in-process run, pause refused with a reason; a paced job still runs
-in-process (the viewer's), and jobs a stopped server left behind end failed."""
+"""The server's jobs on their backends (a local child process, the default, and
+`engine="dask"`) through the REST API: progress while running, PATCH recorded in
+param_changes, DELETE within a second, results equal to the in-process run; pause works on
+a local job and is refused with a reason on Dask; a paced job runs locally (the viewer's)
+and streams its frames, and jobs a stopped server left behind end failed."""
 
 from __future__ import annotations
 
@@ -30,11 +31,11 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-@pytest.fixture(scope="module", params=["process", "dask"])
+@pytest.fixture(scope="module", params=["local", "dask"])
 def client(
     request: pytest.FixtureRequest, samples_dir: Path, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[TestClient]:
-    engine = {"engine": "dask"} if request.param == "dask" else {"local_jobs": "process"}
+    engine = {"engine": "dask"} if request.param == "dask" else {}
     if request.param == "dask":
         pytest.importorskip("distributed")
     data = tmp_path_factory.mktemp("data")
@@ -76,12 +77,20 @@ def test_a_job_on_the_executor_reports_progress_takes_a_retune_and_matches_in_pr
         client, job_id, lambda j: j["status"] == "running" and 0 < j["frames_done"] < 240
     )
     runner = client.app.state.runner
-    assert runner.get(job_id).runs_on == ("dask" if runner._settings.engine == "dask" else "local")
+    on_dask = runner._settings.engine == "dask"
+    assert runner.get(job_id).runs_on == ("dask" if on_dask else "local")
     assert 0 < running["progress"] < 1
     so_far = client.get(f"/api/jobs/{job_id}/results").json()
     assert so_far["in_progress"] is True and so_far["frames"]
     paused = client.post(f"/api/jobs/{job_id}/pause")
-    assert paused.status_code == 409 and "executor" in paused.json()["detail"]
+    if on_dask:
+        assert paused.status_code == 409 and "executor" in paused.json()["detail"]
+    else:  # held in its process; its frames stop until it is resumed
+        assert paused.status_code == 200 and paused.json()["paused"] is True
+        held = client.get(f"/api/jobs/{job_id}").json()["frames_done"]
+        time.sleep(0.3)
+        assert client.get(f"/api/jobs/{job_id}").json()["frames_done"] == held
+        assert client.post(f"/api/jobs/{job_id}/resume").json()["paused"] is False
     assert client.patch(f"/api/jobs/{job_id}/params", json={"particles": 14}).status_code == 200
     done = wait_job(client, job_id, ended)
     assert done["status"] == "done" and done["frames_done"] == 240
@@ -116,14 +125,14 @@ def test_delete_stops_a_running_job_on_the_executor_within_a_second(client: Test
     assert doc["complete"] is False and doc["frames_done"] < 240
 
 
-def test_a_paced_job_still_runs_in_the_server(client: TestClient) -> None:
-    """Paced and looping jobs (the viewer's) need per-frame subscription and pause/step."""
+def test_a_paced_job_runs_locally_and_streams_its_frames(client: TestClient) -> None:
+    """Paced and looping jobs (the viewer's) run in a local process with either engine."""
     runner = client.app.state.runner
     job_id = client.post("/api/jobs", json={"sample": "movers", "pace_fps": 50}).json()["job_id"]
     seen: list[int] = []
     unsubscribe = runner.subscribe(job_id, lambda update, frame: seen.append(update.index))
     wait_job(client, job_id, lambda j: j["status"] == "running" and j["frames_done"] > 2)
-    assert runner.get(job_id).runs_on == "server"
+    assert runner.get(job_id).runs_on == "local"
     assert client.post(f"/api/jobs/{job_id}/pause").json()["paused"] is True
     client.delete(f"/api/jobs/{job_id}")
     unsubscribe()
@@ -177,5 +186,5 @@ def test_jobs_left_running_by_a_stopped_server_end_failed(
         from distributed import Variable
 
         runner = client.app.state.runner
-        flag = Variable("psotrack-ctl-left-running", client=runner._executor.client).get(timeout=5)
+        flag = Variable("psotrack-ctl-left-running", client=runner._remote.client).get(timeout=5)
         assert flag["cancel"] is True

@@ -3,14 +3,15 @@ of an upload and of a running job, then restarted on the same data folder; jobs 
 source or tracker raises mid-run.
 
 What must hold: no half-written video is listed or left on disk, the interrupted job ends
-`failed` with a reason, every finished job and its results are intact, and a crashing job
-takes neither the other jobs nor the API down.
+`failed` with a reason, every finished job and its results are intact, and a job whose
+process crashes takes neither the other jobs, the viewer nor the API down.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
 import shutil
 import signal
 import socket
@@ -20,7 +21,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from support import free_port, serve, wait_job, wait_ready, wait_until
@@ -129,27 +129,7 @@ def test_sigkill_during_an_upload_and_a_job_then_restart(tmp_path: Path, clip: P
             process.wait(10)
 
 
-# Crashing jobs, in-process --------------------------------------------------------------
-
-
-class _Exploding:
-    """A frame source that yields `good` frames of `inner`, then raises or yields garbage."""
-
-    def __init__(self, inner, good: int, mode: str) -> None:
-        self.inner, self.good, self.mode = inner, good, mode
-        self.info = inner.info
-
-    def __iter__(self) -> Iterator[np.ndarray]:
-        for index, frame in enumerate(self.inner):
-            if index == self.good:
-                if self.mode == "raise":
-                    raise RuntimeError("decoder exploded")
-                yield frame[:, :, 0]  # a grey frame: the tracker fails deep inside
-                continue
-            yield frame
-
-    def read(self, index: int) -> np.ndarray:
-        return self.inner.read(index)
+# Crashing jobs ------------------------------------------------------------------------------
 
 
 @pytest.fixture
@@ -162,7 +142,8 @@ def crash_client(tmp_path: Path, clip: Path) -> Iterator[TestClient]:
         samples_dir=samples,
         static_dir=tmp_path / "none",
         demo=False,
-        viewer=False,
+        viewer=True,
+        viewer_port=0,
         workers=2,
         default_sample="mover",
     )
@@ -170,47 +151,46 @@ def crash_client(tmp_path: Path, clip: Path) -> Iterator[TestClient]:
         yield client
 
 
-def test_crashing_jobs_do_not_take_other_jobs_or_the_api_down(
+def test_a_segfault_in_one_jobs_process_fails_that_job_only(
     crash_client: TestClient, clip: Path
 ) -> None:
+    """kill -SEGV on one job's process (what a crashing decoder or numpy does): that job
+    ends failed naming the signal with its frames so far; the API, the viewer, the other
+    running job and every stored result carry on."""
     client = crash_client
-    library = client.app.state.library
-    raising = client.post("/api/videos", files={"file": ("a.mp4", clip.read_bytes())}).json()[
-        "video_id"
-    ]
-    garbage = client.post("/api/videos", files={"file": ("b.mp4", clip.read_bytes())}).json()[
-        "video_id"
-    ]
-    real_open = library.open
-    modes = {raising: "raise", garbage: "garbage"}
-
-    def open_with_faults(entry):
-        source = real_open(entry)
-        return _Exploding(source, 5, modes[entry.video_id]) if entry.video_id in modes else source
-
-    library.open = open_with_faults
-    good = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 100}).json()["job_id"]
-    bad = [
-        client.post("/api/jobs", json={"video_id": v}).json()["job_id"] for v in (raising, garbage)
-    ]
+    runner = client.app.state.runner
+    viewer = client.app.state.viewer
 
     def ended(job_id: str) -> dict:
-        return wait_job(client, job_id, 20.0, interval_s=0.02)
+        return wait_job(client, job_id, 30.0, interval_s=0.02)
 
-    for job_id in bad:
-        job = ended(job_id)
-        assert job["status"] == "failed", job
-        assert job["error"] and "internal error in the job runner" not in job["error"], job
-        doc = client.get(f"/api/jobs/{job_id}/results").json()
-        assert doc["complete"] is False and len(doc["frames"]) == 5
-    assert "decoder exploded" in client.get(f"/api/jobs/{bad[0]}").json()["error"]
+    stored = client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"]
+    assert ended(stored)["status"] == "done"
+    stored_doc = client.get(f"/api/jobs/{stored}/results").json()
+    other = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 20}).json()["job_id"]
+    victim = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 20}).json()["job_id"]
+    wait_until(
+        lambda: client.get(f"/api/jobs/{victim}").json()["frames_done"] >= 5, "victim frames", 20
+    )
+    pid = runner._live[victim].worker_pid
+    other_pid = runner._live[other].worker_pid
+    assert pid and other_pid and pid != other_pid and pid != os.getpid()
+    viewer.follow(other)
+    os.kill(pid, signal.SIGSEGV)
+    job = ended(victim)
+    assert job["status"] == "failed", job
+    assert "SIGSEGV" in job["error"] and "crash in native code" in job["error"], job
+    doc = client.get(f"/api/jobs/{victim}/results").json()
+    assert doc["complete"] is False and len(doc["frames"]) >= 5
+    assert [f["frame"] for f in doc["frames"]] == list(range(len(doc["frames"])))
     assert client.get("/api/health").status_code == 200
-    assert ended(good)["status"] == "done"
-    # Both worker threads are still alive: two more jobs run and finish.
+    shown = viewer.pushed
+    wait_until(lambda: viewer.pushed > shown + 3, "the viewer still showing the other job", 20)
+    assert ended(other)["status"] == "done"
+    assert client.get(f"/api/jobs/{stored}/results").json() == stored_doc
     more = [client.post("/api/jobs", json={"sample": "mover"}).json()["job_id"] for _ in range(2)]
     for job_id in more:
         assert ended(job_id)["status"] == "done"
-    assert all(t.is_alive() for t in client.app.state.runner._threads)
 
 
 def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestClient) -> None:

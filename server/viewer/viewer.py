@@ -308,8 +308,8 @@ class Viewer:
         active = self._runner.active_jobs()
         ids = [s.job_id for s in active]
         if self._current not in ids and active:
-            # Only jobs on the server's threads send frames; prefer the newest of those.
-            watchable = [s.job_id for s in active if s.runs_on == "server"] or ids
+            # Prefer the newest job that is tracking already (a queued one shows nothing yet).
+            watchable = [s.job_id for s in active if s.status == "running"] or ids
             preferred = (
                 self._started_job
                 if self._started_job is not None and self._started_job in ids
