@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from core import make_params, open_frames, track_frames  # noqa: E402
 from core.synth import render_scene, three_movers_scene, write_video  # noqa: E402
 from server.batch_cmd import Clip, run_clips  # noqa: E402
-from server.executor import results_equal  # noqa: E402
+from server.executor.spec import results_equal  # noqa: E402
 
 PARAMS = make_params({"seed": 11}).to_dict()
 
@@ -92,7 +92,7 @@ def on_executor(executor: Any, clips: list[Clip], out: Path) -> tuple[float, lis
 
 
 def dask_executor(workers: int, *, trap: bool = False) -> Any:
-    from server.executor_dask import DaskExecutor
+    from server.executor.dask import DaskExecutor
 
     # trap: what Dask's nanny sets by default, which psotrack unsets.
     config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 65536} if trap else None
@@ -119,7 +119,7 @@ def main() -> int:
     parser.add_argument("--no-dask", action="store_true")
     args = parser.parse_args()
 
-    from server.executor_local import LocalExecutor
+    from server.executor.local import LocalExecutor
 
     tmp = Path(tempfile.mkdtemp(prefix="psotrack-bench-"))
     clips = make_clips(tmp, args.clips, args.frames)

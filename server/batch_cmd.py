@@ -23,7 +23,8 @@ from typing import Any
 
 from core.params import ParamError, make_params, parse_assignment
 
-from .executor import VIDEO_SUFFIXES, Executor, JobFailed, JobSpec, make_executor
+from .executor import make_executor
+from .executor.spec import VIDEO_SUFFIXES, Executor, JobFailed, JobSpec
 from .settings import check_engine
 from .store import write_json_atomic
 from .track_cmd import parse_init

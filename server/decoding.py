@@ -92,7 +92,11 @@ def _mp_context() -> Any:
     with _context_lock:
         if _context is None:
             context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["cv2", "numpy", "core.frames"])
+            # One forkserver serves the decoders and the job processes (server.executor.local),
+            # whichever starts it: the job environment module first, before numpy.
+            context.set_forkserver_preload(
+                ["server.executor.child_env", "cv2", "numpy", "core.frames"]
+            )
             _context = context
         return _context
 

@@ -9,10 +9,9 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from core.params import PARAM_SPECS, PRESETS
 
-from .jobs import JobSnapshot
+from .jobs import Job
 from .library import VideoEntry
-
-JobStatus = Literal["queued", "running", "done", "failed", "cancelled"]
+from .store import JobStatus
 
 
 class ErrorBody(BaseModel):
@@ -186,10 +185,10 @@ class JobPublic(BaseModel):
     detections_name: str | None = Field(description="that file's name as uploaded (a label only)")
 
     @classmethod
-    def of(cls, job: JobSnapshot) -> JobPublic:
+    def of(cls, job: Job) -> JobPublic:
         return cls(
             job_id=job.job_id,
-            status=job.status,  # type: ignore[arg-type]
+            status=job.status,
             progress=round(job.progress, 4),
             frames_done=job.frames_done,
             frames_total=job.frames_total,

@@ -21,11 +21,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
+# A job's status, the one type for it (the job model, the REST models and this store).
+JobStatus = Literal["queued", "running", "done", "failed", "cancelled"]
 INTERRUPTED_ERROR = "interrupted: the server stopped while this job was running"
-ACTIVE_STATUSES = ("queued", "running")
-FINAL_STATUSES = ("done", "failed", "cancelled")
+ACTIVE_STATUSES: tuple[JobStatus, ...] = ("queued", "running")
+FINAL_STATUSES: tuple[JobStatus, ...] = ("done", "failed", "cancelled")
+assert set(ACTIVE_STATUSES + FINAL_STATUSES) == set(get_args(JobStatus))
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS videos (
@@ -93,7 +96,7 @@ class JobRecord:
     video_id: str
     video_name: str
     sample: str | None
-    status: str
+    status: JobStatus
     preset: str
     params: dict[str, Any]
     init: list[float] | None

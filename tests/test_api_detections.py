@@ -1,7 +1,7 @@
 """Jobs created with a detections file (MOTChallenge det.txt) over REST: against a real
 `psotrack serve` the file is stored with the job, reported by GET, and the job finishes; bad
 files get 422 naming the line, big ones 413, and nothing is half-created. In-process, the
-worker loop every backend runs (`server.executor.execute`) passes the boxes to
+worker loop every backend runs (`server.executor.worker.execute`) passes the boxes to
 `Tracker.update`.
 
 The tracker's use of the boxes (births) is another change; these tests check the plumbing."""
@@ -154,7 +154,8 @@ def _recording_tracker(monkeypatch: pytest.MonkeyPatch) -> dict[int, Any]:
 def test_the_executor_worker_parses_the_spec_detections_and_passes_them(
     clip: tuple[Path, str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from server.executor import JobSpec, VideoRef, execute
+    from server.executor.spec import JobSpec, VideoRef
+    from server.executor.worker import execute
 
     class Control:
         def poll(self):  # type: ignore[no-untyped-def]

@@ -12,7 +12,7 @@ from core import make_params, open_frames, track_frames
 from core.synth import render_scene, tiny_scene, write_video
 from server.batch_cmd import find_clips
 from server.cli import main
-from server.executor import results_equal
+from server.executor.spec import results_equal
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,8 @@ import pytest
 
 from core import ParamFeed, make_params, open_frames, track_frames
 from core.synth import render_scene, three_movers_scene, write_video
-from server.executor import JobFailed, JobSpec, VideoRef, results_equal
-from server.executor_local import LocalExecutor
+from server.executor.local import LocalExecutor
+from server.executor.spec import JobFailed, JobSpec, VideoRef, results_equal
 
 PARAMS = make_params({"seed": 7}).to_dict()
 
@@ -42,7 +42,7 @@ def reference(clip: Path) -> dict[str, Any]:
 def _make(kind: str, **options: Any) -> Any:
     if kind == "dask":
         pytest.importorskip("distributed")
-        from server.executor_dask import DaskExecutor
+        from server.executor.dask import DaskExecutor
 
         return DaskExecutor(None, workers=2, **options)
     return LocalExecutor(workers=2, **options)
@@ -307,7 +307,7 @@ def test_a_job_whose_server_went_away_stops_on_the_worker(executor: Any, clip: P
     the scheduler released it and stops (measured: 0.2 s after a SIGKILLed server)."""
     if executor.name != "dask":
         pytest.skip("Dask only")
-    from server.executor_dask import TOPIC, DaskExecutor
+    from server.executor.dask import TOPIC, DaskExecutor
 
     server = DaskExecutor(executor.cluster.scheduler_address)
     server.start()
@@ -366,7 +366,7 @@ def test_remote_dask_sends_small_clips_with_the_job_and_refuses_large_ones(
 ) -> None:
     if executor.name != "dask":
         pytest.skip("Dask only")
-    from server.executor_dask import DaskExecutor
+    from server.executor.dask import DaskExecutor
 
     remote = DaskExecutor(
         executor.cluster.scheduler_address, max_attempts=3, inline_max_bytes=clip.stat().st_size

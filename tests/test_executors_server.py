@@ -17,7 +17,7 @@ from fastapi.testclient import TestClient
 from core import make_params, open_frames, track_frames
 from core.synth import render_scene, three_movers_scene, write_video
 from server.app import create_app
-from server.executor import results_equal
+from server.executor.spec import results_equal
 from server.settings import Settings
 from server.store import INTERRUPTED_ERROR, JobRecord, Store, utc_now
 
@@ -186,5 +186,5 @@ def test_jobs_left_running_by_a_stopped_server_end_failed(
         from distributed import Variable
 
         runner = client.app.state.runner
-        flag = Variable("psotrack-ctl-left-running", client=runner._remote.client).get(timeout=5)
+        flag = Variable("psotrack-ctl-left-running", client=runner._backends.remote.client).get(timeout=5)
         assert flag["cancel"] is True

@@ -200,7 +200,7 @@ def test_status_watcher_and_subscriber_errors_are_contained(crash_client: TestCl
     def broken(*_args) -> None:
         raise RuntimeError("a broken observer")
 
-    unwatch = runner.watch(broken)
+    unwatch = runner.events.subscribe(broken)
     try:
         job_id = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 200}).json()[
             "job_id"

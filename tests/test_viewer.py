@@ -309,7 +309,7 @@ def test_controls_over_the_protocol_retune_pause_step_and_resume(
         # A refused value is reported, not half-applied.
         before = runner.get(job_id).params
         client.set_value("fitness_threshold", 5000.0)
-        time.sleep(0.5)  # well inside MIRROR_HOLD_S: only the refusal itself can have reverted it
+        time.sleep(0.5)  # the panel's own posts are not mirrored back: only the refusal reverts it
         assert viewer.controls.params["fitness_threshold"].value == before["fitness_threshold"]
         notice = wait_until(lambda: client.notifications, what="a notification to the sender")[-1]
         assert "fitness_threshold" in notice["body"] and "1000" in notice["body"]

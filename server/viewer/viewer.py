@@ -2,9 +2,11 @@
 
 The adapter between the job runner and viser. The job's thread only hands each
 `(FrameUpdate, frame)` to `_on_frame`, which keeps the newest one; a producer thread
-pushes the newest update to the scene at the stream rate (older ones are dropped), and
-does the housekeeping (job and clip lists, mirroring the job's parameters) about once a
-second. GUI callbacks (viser's thread pool) call the runner's control API
+pushes the newest update to the scene at the stream rate (older ones are dropped). The
+job and clip lists and the panel's copy of the job's parameters follow the runner's event
+bus (a job queued, started, paused or ended; parameters posted by anyone else, carried in
+the event), not a poll; only the clip list is also re-read every few seconds (uploads have
+no event). GUI callbacks (viser's thread pool) call the runner's control API
 (`post_params`, `pause`, ...), never a tracker.
 """
 
@@ -32,10 +34,6 @@ from .scene import SceneView, ViewMode
 
 log = logging.getLogger(__name__)
 
-HOUSEKEEPING_S = 1.0
-# After a change from the panel, the panel is not overwritten from the job for this long: a
-# slider being dragged would otherwise jump back to a value the job had a moment ago.
-MIRROR_HOLD_S = 2.0
 CLIPS_REFRESH_S = 5.0
 PLOT_EVERY = 3  # pushes per uPlot update
 
@@ -107,7 +105,10 @@ class Viewer:
         self._thread: threading.Thread | None = None
         self._follow_lock = threading.Lock()
         self._status_line = "waiting for a job"
-        self._last_post = -MIRROR_HOLD_S
+        self._posting = threading.local()  # set while this viewer posts (its own events)
+        self._pending_params: dict[str, Any] | None = None  # posted by someone else
+        self._mirror_job = True  # mirror the whole job on the next housekeeping (a new job)
+        self._last_frame_at = 0.0
         self._tracker_fps = 0.0
         self._frames_total = 0
         self._clips: list[tuple[str, str]] = []
@@ -158,7 +159,7 @@ class Viewer:
             self.scene = SceneView(server)
             self.controls = Controls(server, self)
             server.on_client_connect(self._on_client)  # fit each new tab's canvas
-            self._unwatch = self._runner.watch(self._on_status)
+            self._unwatch = self._runner.events.subscribe(self._on_event)
             self._thread = threading.Thread(
                 target=self._produce, name="psotrack-viewer", daemon=True
             )
@@ -197,6 +198,13 @@ class Viewer:
                 return
             self._latest = (job_id, update, frame_bgr)
             self._seq += 1
+            now = time.monotonic()
+            if self._last_frame_at:
+                rate = 1.0 / max(now - self._last_frame_at, 1e-6)
+                self._tracker_fps = (
+                    rate if not self._tracker_fps else 0.8 * self._tracker_fps + 0.2 * rate
+                )
+            self._last_frame_at = now
             self._cond.notify_all()
 
     def _on_client(self, client: Any) -> None:
@@ -208,8 +216,16 @@ class Viewer:
         ):
             self.scene.move_camera(client, "flat")  # (a tab closed right away is skipped)
 
-    def _on_status(self, snapshot: Any) -> None:
+    def _on_event(self, event: Any) -> None:
+        """A job event (on the thread that caused it): refresh on status changes; take the
+        parameters another client posted to the shown job from the event itself."""
+        if event.kind == "applied":
+            return
         with self._cond:
+            if event.kind == "params":
+                if event.job_id != self._current or getattr(self._posting, "on", False):
+                    return
+                self._pending_params = event.params
             self._dirty = True
             self._cond.notify_all()
 
@@ -218,22 +234,20 @@ class Viewer:
     def _produce(self) -> None:
         pushed_seq = 0
         last_push = 0.0
-        last_house = 0.0
         last_clips = -CLIPS_REFRESH_S
         while not self._stop.is_set():
             seen = pushed_seq
             with self._cond:
                 self._cond.wait_for(
                     lambda: self._stop.is_set() or self._seq != seen or self._dirty,  # noqa: B023
-                    timeout=HOUSEKEEPING_S,
+                    timeout=CLIPS_REFRESH_S,
                 )
             if self._stop.is_set():
                 return
             now = time.monotonic()
-            if self._dirty or now - last_house >= HOUSEKEEPING_S:
-                refresh_clips = now - last_clips >= CLIPS_REFRESH_S
+            refresh_clips = now - last_clips >= CLIPS_REFRESH_S
+            if self._dirty or refresh_clips:
                 self._dirty = False
-                last_house = now
                 if refresh_clips:
                     last_clips = now
                 self._guarded(self._housekeeping, refresh_clips)
@@ -326,15 +340,19 @@ class Viewer:
             except NotFoundError:
                 snapshot = None
         if snapshot is not None:
-            self._tracker_fps = float(snapshot.fps)
             state = "paused" if snapshot.paused else snapshot.status
             self._frames_total = int(snapshot.frames_total)
             self._status_line = f"**job** {snapshot.video_name} ({snapshot.job_id[:8]}) {state}"
-            if (
-                time.monotonic() - self._last_post >= MIRROR_HOLD_S
-            ):  # only handles that differ are set
+            with self._cond:
+                pending, self._pending_params = self._pending_params, None
+                whole, self._mirror_job = self._mirror_job, False
+            # Only handles that differ are set; the panel's own posts are not mirrored back
+            # (a slider being dragged would jump back to the value it had a moment ago).
+            if whole:
                 self.controls.mirror_params(snapshot.params)
-                self.controls.mirror_pace(snapshot.pace_fps)
+            elif pending is not None:
+                self.controls.mirror_params(pending)
+            self.controls.mirror_pace(snapshot.pace_fps)
             if self.last_pushed is not None:  # e.g. paused: no push will refresh the status
                 self.controls.show_readout(self._readout(self.last_pushed))
         if refresh_clips or snapshot is not None:
@@ -364,6 +382,9 @@ class Viewer:
                 self._unsubscribe = unsubscribe
                 self._current = job_id
                 self._latest = None
+                self._pending_params = None
+                self._mirror_job = True
+                self._last_frame_at = 0.0
                 self._dirty = True
                 self._cond.notify_all()
             if self.scene is not None:
@@ -379,11 +400,17 @@ class Viewer:
 
     # Intents from the panel (viser's thread pool) ---------------------------------------
 
-    def set_params(self, changes: Mapping[str, Any]) -> None:
-        job_id = self._job()
-        self._last_post = time.monotonic()
+    def _post(self, job_id: str, changes: Mapping[str, Any]) -> None:
+        self._posting.on = True
         try:
             self._runner.post_params(job_id, changes)
+        finally:
+            self._posting.on = False
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        job_id = self._job()
+        try:
+            self._post(job_id, changes)
         except ParamError:
             if self.controls is not None:  # put the refused control back to the job's value
                 self.controls.mirror_params(self._runner.get(job_id).params)
@@ -391,8 +418,7 @@ class Viewer:
 
     def apply_preset(self, name: str) -> None:
         values = PRESETS[name].to_dict()
-        self._last_post = time.monotonic()
-        self._runner.post_params(self._job(), values)
+        self._post(self._job(), values)
         if self.controls is not None:
             self.controls.mirror_params(values)
 
@@ -446,7 +472,6 @@ class Viewer:
         self._stream_fps = min(max(float(fps), 0.5), STREAM_FPS_MAX)
 
     def set_pace_fps(self, fps: float) -> None:
-        self._last_post = time.monotonic()
         self._runner.set_pace(self._job(), fps)
 
     def set_history_visible(self, visible: bool) -> None:

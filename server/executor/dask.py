@@ -34,7 +34,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from .executor import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef, execute
+from .spec import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef
+from .worker import execute
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +62,7 @@ def worker_config(max_attempts: int) -> dict[str, Any]:
 
 
 class _DaskControl:
-    """`server.executor.WorkerControl` over the job's two Variables and the event topic."""
+    """`server.executor.spec.WorkerControl` over the job's two Variables and the event topic."""
 
     def __init__(self, job_id: str) -> None:
         from distributed import Variable, get_worker

@@ -1,22 +1,12 @@
-"""Where jobs run: the executor interface, the job spec every engine receives, and the
-worker-side loop that runs one spec (`execute`).
+"""The worker-side loop every engine runs for one job (`execute`), in the job's own process
+(a local child, or a Dask worker). Imports only the core, the spec and the standard library.
 
-The server keeps the queue and the store; an executor only runs one `JobSpec` at a time per
-slot and returns its results document. Two implementations:
-
-* `server.executor_local.LocalExecutor` (the default): every job in its own process, so a
-  job that crashes (a segfaulting decoder, a SIGKILL) fails or retries that job only;
-* `server.executor_dask.DaskExecutor`: the jobs on a Dask cluster (`--engine dask` starts a
-  LocalCluster on 127.0.0.1, `--engine tcp://HOST:PORT` joins a running scheduler).
-
-Both run `execute(spec, control)` on the worker. `control` is the engine's channel back to
-the server: `poll()` (cancel flag and parameter changes, read at most every
-`spec.poll_interval_s`), `applied_before()` / `record_applied()` (the frame each change
-applied from, so that a retried attempt replays them at the same frames and gives identical
-results), and `emit(event)` (started / progress events, at most every
-`spec.progress_interval_s`).
-
-This module imports only the core and the standard library: workers import it.
+`control` is the engine's channel back to the server: `poll()` (cancel flag and parameter
+changes, read at most every `spec.poll_interval_s`), `applied_before()` /
+`record_applied()` (the frame each change applied from, so that a retried attempt replays
+them at the same frames and gives identical results), `emit(event)` (started, params,
+progress and pass events), `watching()` and `frame_done(event)` (each frame's event; it
+returns when the next frame may be tracked).
 """
 
 from __future__ import annotations
@@ -27,167 +17,18 @@ import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from core.detection_file import parse_detections
-from core.frames import VideoError, open_frames
+from core.frames import open_frames
 from core.params import ParamFeed, TrackerParams, make_params
 from core.results import track_frames
 from core.types import Detections, FrameUpdate
 
-EventCallback = Callable[[dict[str, Any]], None]
-# Called after a held frame; blocks until the next frame may go. Its argument says whether
-# the job's process died meanwhile.
-GateCallback = Callable[[Callable[[], bool]], None]
-
-# Files a batch or the library treats as videos (lower-case suffixes).
-VIDEO_SUFFIXES = (
-    ".mp4",
-    ".avi",
-    ".mov",
-    ".mkv",
-    ".webm",
-    ".m4v",
-    ".mpg",
-    ".mpeg",
-    ".wmv",
-    ".ogv",
-    ".flv",
-    ".mjpeg",
-    ".mjpg",
-    ".y4m",
-)
-
-
-class JobFailed(Exception):
-    """A job ended without a results document; the message is the reason clients see.
-
-    worker_lost: the worker process died (killed, crashed) on every allowed attempt.
-    """
-
-    def __init__(self, message: str, *, worker_lost: bool = False) -> None:
-        super().__init__(message)
-        self.worker_lost = worker_lost
-
-
-class VideoUnreachable(VideoError):
-    """A worker cannot read the clip a job names (shared storage not mounted there)."""
-
-
-@dataclass(frozen=True)
-class VideoRef:
-    """The clip of a job: a path every worker can read, or the file's bytes (small clips).
-
-    name: the clip's name as clients know it (used in messages instead of server paths).
-    """
-
-    name: str
-    path: str | None = None
-    data: bytes | None = field(default=None, repr=False)
-    suffix: str = ".mp4"
-
-    def __post_init__(self) -> None:
-        if (self.path is None) == (self.data is None):
-            raise ValueError("a VideoRef has exactly one of path and data")
-
-
-@dataclass(frozen=True)
-class JobSpec:
-    """One job as any engine receives it: small and picklable.
-
-    params: the full parameter set (seed included), as `TrackerParams.to_dict()`.
-    init_xywh: the first window, or None to detect and track every mover.
-    detections_text: an outside detector's boxes, the text of a MOTChallenge det.txt (sent
-        with the job, so a worker needs no access to the server's files); None: none.
-    detections_name: that file's name, for messages.
-    start_frame: skip to this frame and track from it (`init_xywh` is the box there).
-    loop: rerun the clip until cancelled; each completed pass is sent as a `pass` event.
-    schedule: frame -> parameter changes applied from that frame on (a replay of a run).
-    every_frame: send a `frame` event per frame (the local executor) instead of `progress`
-        batches every `progress_interval_s` (Dask's event topic).
-    gated: start held between frames (see `WorkerControl.frame_done`).
-    watch: start sending what a viewer draws (swarm traces and the frame itself).
-    """
-
-    job_id: str
-    video: VideoRef
-    params: dict[str, Any]
-    init_xywh: tuple[float, float, float, float] | None = None
-    detections_text: str | None = field(default=None, repr=False)
-    detections_name: str | None = None
-    progress_interval_s: float = 0.5
-    poll_interval_s: float = 0.1
-    start_frame: int = 0
-    loop: bool = False
-    schedule: Mapping[int, Mapping[str, Any]] = field(default_factory=dict)
-    every_frame: bool = False
-    gated: bool = False
-    watch: bool = False
-
-
-class WorkerControl(Protocol):
-    """The engine's control channel as the worker-side loop sees it."""
-
-    def poll(self) -> tuple[bool, list[tuple[int, dict[str, Any]]]]:
-        """(cancel requested, every parameter change posted so far as (rev, full params))."""
-        ...
-
-    def applied_before(self) -> dict[int, int]:
-        """rev -> frame of the changes an earlier attempt of this job applied."""
-        ...
-
-    def record_applied(self, rev: int, frame: int) -> None: ...
-
-    def emit(self, event: dict[str, Any]) -> None: ...
-
-    def watching(self) -> bool:
-        """Whether someone watches the job now (then frames carry the update and the image)."""
-        ...
-
-    def frame_done(self, event: dict[str, Any]) -> None:
-        """Hand over one tracked frame's event (None-free dict) and return when the next frame
-        may be tracked: at once unless the server holds the job (pause, step, pace)."""
-        ...
-
-
-class Executor(Protocol):
-    """What the job runner and `psotrack batch` need from an engine.
-
-    `run` blocks the calling thread until the job ends and returns its results document
-    (`complete: false` after a cancel), or raises JobFailed. `cancel`, `retune` and `watch`
-    may be called from any thread while `run` is running (or just before: `cancelled()` is
-    read when the job is registered).
-    """
-
-    name: str
-
-    def start(self) -> None: ...
-
-    def capacity(self) -> int: ...
-
-    def video_ref(self, path: str | os.PathLike[str], name: str) -> VideoRef: ...
-
-    def run(
-        self,
-        spec: JobSpec,
-        on_event: EventCallback,
-        *,
-        cancelled: Callable[[], bool] = lambda: False,
-        gate: GateCallback | None = None,
-    ) -> dict[str, Any]: ...
-
-    def cancel(self, job_id: str) -> None: ...
-
-    def retune(self, job_id: str, params: Mapping[str, Any]) -> None: ...
-
-    def watch(self, job_id: str, on: bool) -> None: ...
-
-    def cancel_orphans(self, job_ids: list[str]) -> None: ...
-
-    def close(self) -> None: ...
+from .spec import JobSpec, VideoRef, VideoUnreachable, WorkerControl
 
 
 def viewable(update: FrameUpdate) -> FrameUpdate:
@@ -416,38 +257,3 @@ def execute(spec: JobSpec, control: WorkerControl) -> dict[str, Any]:
             control.emit({"type": "pass", "job_id": spec.job_id, "passes": passes, "doc": doc})
             source = open_frames(path)
             run.new_pass()
-
-
-# Server side --------------------------------------------------------------------------------
-
-
-def make_executor(
-    engine: str,
-    *,
-    workers: int,
-    max_attempts: int,
-    shared_dir: str | None = None,
-    inline_max_bytes: int = 64 * 1024 * 1024,
-) -> Executor:
-    """The executor for `engine`: 'local', 'dask' (a LocalCluster on 127.0.0.1) or a
-    scheduler address ('tcp://HOST:PORT', 'tls://HOST:PORT')."""
-    if engine == "local":
-        from .executor_local import LocalExecutor
-
-        return LocalExecutor(workers=workers, max_attempts=max_attempts)
-    from .executor_dask import DaskExecutor
-
-    return DaskExecutor(
-        None if engine == "dask" else engine,
-        workers=workers,
-        max_attempts=max_attempts,
-        shared_dir=shared_dir,
-        inline_max_bytes=inline_max_bytes,
-    )
-
-
-def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    """Two results documents are the same run: equal but for their timing."""
-    return {k: v for k, v in a.items() if k != "timing"} == {
-        k: v for k, v in b.items() if k != "timing"
-    }

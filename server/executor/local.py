@@ -7,7 +7,7 @@ with the same seed (identical results: the frames its parameter changes applied 
 replayed) or fails with the reason.
 
 Children come from a `forkserver` that has the core imported, so a job starts in tens of
-milliseconds; it runs with one BLAS thread per process (`server.executor_child_env`). The parent talks to each child over one duplex pipe: control (cancel,
+milliseconds; it runs with one BLAS thread per process (`server.executor.child_env`). The parent talks to each child over one duplex pipe: control (cancel,
 parameter changes) down, events (started, progress, applied changes) and the results
 document up. A cancelled child that does not stop within `cancel_grace_s` is killed.
 """
@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any
 
-from .executor import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef, execute
+from .spec import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef
+from .worker import execute
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +63,7 @@ class _JobState:
 
 
 class _PipeControl:
-    """The child's side of the pipe (see `server.executor.WorkerControl`).
+    """The child's side of the pipe (see `server.executor.spec.WorkerControl`).
 
     Messages down: ("control", cancel, retunes), ("watch", on), ("gate", on), ("go",). A gated
     child sends each frame with `wait: true` and reads on until "go" (or a cancel)."""
@@ -167,7 +168,15 @@ class LocalExecutor:
         )
         if "forkserver" in methods:
             # The environment module before numpy is imported (see its docstring).
-            self._ctx.set_forkserver_preload(["server.executor_child_env", "server.executor"])
+            self._ctx.set_forkserver_preload(
+                [
+                    "server.executor.child_env",
+                    "cv2",
+                    "numpy",
+                    "core.frames",
+                    "server.executor.worker",
+                ]
+            )
 
     def capacity(self) -> int:
         return self.workers

@@ -1,24 +1,23 @@
-"""The job runner: a queue, compute slots, and one child process per running job.
+"""The job runner: a queue, compute slots, and a thread per running job that drives its
+backend (one child process per local job, or a Dask task).
 
 A job is `queued` until a compute slot is free, then `running`, then `done`, `failed` or
-`cancelled`; every transition is stored in SQLite. A running job runs on a backend: its own
-child process (`server.executor_local`, the default) or a Dask worker (`--engine`). Its
-worker streams events back: progress and tracks every frame, parameter changes as they
-take effect, and, while someone subscribes (the viewer), each frame's swarm traces and
-image. While a job is live it has:
+`cancelled`; every transition is stored in SQLite and published on the event bus. The
+job's worker streams events back: progress and tracks every frame, parameter changes as
+they take effect, and, while someone subscribes (the viewer), each frame's swarm traces
+and image. While a job is live it has:
 
 * a `ParamFeed` (PATCH /params and the viewer's sliders post to it; the worker applies the
   newest set from its next frame),
 * a stop request (DELETE, or the server stopping),
 * progress (frames done, rate) kept in memory and written to SQLite about once a second,
-* a playback gate between frames for pause / resume / step and for pacing (`pace_fps`):
-  the worker is held after a frame until the gate lets it go,
-* subscribers called with every `(FrameUpdate, frame_bgr)` (the worker is held in step
-  with them, so a change they post applies from the next frame).
+* a playback gate (`gate.PlaybackGate`) for pause / resume / step and pacing,
+* subscribers called with every `(FrameUpdate, frame_bgr)`; the worker is held in step
+  with them, so a change they post applies from the next frame.
 
 Compute slots (`settings.workers`) bound how many jobs track at once. A job that waits at
 its gate (paused, or waiting for its pace) gives its slot back, so queued work runs; it
-takes one again (before queued jobs) to go on. At most `settings.max_live_jobs` jobs are
+takes one again, before queued jobs, to go on. At most `settings.max_live_jobs` jobs are
 live (queued or running); one more is refused (429) and nothing queued is dropped.
 
 `loop` reruns the clip until the job is cancelled (for the start-up demo); each completed
@@ -43,94 +42,28 @@ from typing import Any
 
 import numpy as np
 
-from core.detection_file import DetectionTable
 from core.params import ParamFeed, TrackerParams
 from core.results import ResultsBuilder
 from core.types import FrameUpdate
 
-from .errors import ConflictError, InvalidRequestError, NotFoundError, TooManyJobsError
-from .executor import Executor, JobFailed, JobSpec, decode_view, make_executor
-from .executor_local import LocalExecutor
-from .library import Library, VideoEntry
-from .settings import Settings
-from .store import FINAL_STATUSES, JobRecord, Store, utc_now
+from ..errors import ConflictError, InvalidRequestError, NotFoundError, TooManyJobsError
+from ..executor.spec import Executor, JobFailed, JobSpec
+from ..executor.worker import decode_view
+from ..library import Library, VideoEntry
+from ..settings import Settings
+from ..store import FINAL_STATUSES, JobRecord, Store, utc_now
+from .backends import Backends
+from .events import EventBus, JobEvent
+from .gate import PlaybackGate
+from .model import DetectionsFile, Job, LiveState, check_init
 
 log = logging.getLogger(__name__)
 
 FrameCallback = Callable[[FrameUpdate, np.ndarray], None]
-StatusCallback = Callable[["JobSnapshot"], None]
 
 SERVER_STOPPED = "server stopped"
 _CANCELLED = "cancelled"
 _FPS_SMOOTHING = 0.2
-# A wait at the gate shorter than this keeps the slot (a pace of 25 fps with 10 ms frames
-# waits 30 ms: long enough to give the slot back).
-_SLOT_KEEP_S = 0.01
-
-
-@dataclass(frozen=True)
-class JobSnapshot:
-    """A job as clients see it: the stored record with the live state laid over it."""
-
-    job_id: str
-    status: str
-    video_id: str
-    video_name: str
-    sample: str | None
-    preset: str
-    params: dict[str, Any]
-    init: list[float] | None
-    pace_fps: float
-    loop: bool
-    paused: bool
-    frames_done: int
-    frames_total: int
-    fps: float
-    passes: int
-    error: str | None
-    created_at: str
-    started_at: str | None
-    finished_at: str | None
-    has_results: bool
-    results_complete: bool | None
-    detections_name: str | None = None  # the job's detection file, as uploaded (None: none)
-    # Where a running job runs: "local" (its own child process of the server) or "dask";
-    # None while queued and after the job ended.
-    runs_on: str | None = None
-    start_frame: int = 0  # the clip's frame tracking started from
-
-    @property
-    def progress(self) -> float:
-        if self.status == "done" and not self.loop:
-            return 1.0
-        return min(1.0, self.frames_done / self.frames_total) if self.frames_total else 0.0
-
-    @property
-    def has_detections(self) -> bool:
-        return self.detections_name is not None
-
-
-@dataclass(frozen=True)
-class DetectionsFile:
-    """A validated MOTChallenge detection file for a new job. `submit` moves it into the
-    detections folder as `<job_id>.det.txt` (copies it, with `copy`, e.g. another job's).
-
-    name: the file's name as the client knows it (a label, used in messages).
-    """
-
-    path: Path
-    name: str
-    copy: bool = False
-
-
-def check_detections(table: DetectionTable, entry: VideoEntry, name: str) -> None:
-    """A detection file must not name frames the clip does not have (it would be another
-    sequence's); InvalidRequestError otherwise."""
-    if entry.frames and table.frame_count > entry.frames:
-        raise InvalidRequestError(
-            f"detections {name} has boxes on frame {table.frame_count} (frames count from 1) but "
-            f"{entry.name} has {entry.frames} frames: is it the file of another sequence?"
-        )
 
 
 class Slots:
@@ -170,38 +103,39 @@ class _LiveJob:
     entry: VideoEntry
     init_xywh: tuple[float, float, float, float] | None
     loop: bool
-    pace_fps: float
     feed: ParamFeed
-    cond: threading.Condition = field(default_factory=threading.Condition)
+    gate: PlaybackGate
+    start_frame: int = 0  # track from this frame of the clip on
+    schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
+    detections_path: Path | None = None  # the job's detection file (MOTChallenge det.txt)
+    detections_name: str | None = None
     stop_reason: str | None = None
-    paused: bool = False
-    step_credits: int = 0
-    parked: bool = False
     started: bool = False
     thread_id: int | None = None
     frames_done: int = 0
-    frames_seen: int = 0  # over all passes; step waits on it
     fps: float = 0.0
     passes: int = 0
     saved_complete: bool = False  # a looping job's completed pass is kept over a partial one
-    last_release: float = 0.0
     last_frame_at: float = 0.0
-    parked_s: float = 0.0
     last_flush: float = 0.0
     subscribers: dict[int, FrameCallback] = field(default_factory=dict)
     # What the worker sent so far in this pass (guarded by `cond`), for the results of a
     # running job and for the partial results of one that fails mid-clip.
     mirror: ResultsBuilder | None = None
     finished: threading.Event = field(default_factory=threading.Event)
-    start_frame: int = 0  # track from this frame of the clip on
-    pause_after: int | None = None  # pause once this frame is tracked (a replay to a frame)
-    schedule: dict[int, dict[str, Any]] = field(default_factory=dict)  # frame -> changes from it on
     backend: Executor | None = None  # set while the job runs
     holds_slot: bool = False
-    detections_path: Path | None = None  # the job's detection file (MOTChallenge det.txt)
-    detections_name: str | None = None
     attempts: int = 0
     worker_pid: int | None = None  # the process tracking it (a local child or a Dask worker)
+
+    @property
+    def cond(self) -> threading.Condition:
+        return self.gate.cond
+
+    @property
+    def held(self) -> bool:
+        """Whether the worker waits after each frame (for the gate, or for subscribers)."""
+        return self.gate.holds or bool(self.subscribers)
 
     def should_stop(self) -> bool:
         return self.stop_reason is not None
@@ -215,17 +149,10 @@ class _LiveJob:
         if backend is not None:
             backend.cancel(self.job_id)
 
-    @property
-    def gated(self) -> bool:
-        """Whether the worker must be held after each frame (it runs freely otherwise)."""
-        return bool(
-            self.paused or self.pace_fps > 0 or self.pause_after is not None or self.subscribers
-        )
-
 
 class JobRunner:
-    """Runs tracking jobs on `settings.workers` compute slots. Start with `start()`, end
-    with `shutdown()` (the app's lifespan does both)."""
+    """Runs tracking jobs on compute slots. Start with `start()`, end with `shutdown()`
+    (the app's lifespan does both). `events` is the job event bus."""
 
     def __init__(
         self,
@@ -236,10 +163,7 @@ class JobRunner:
         executor: Executor | None = None,
     ) -> None:
         self._settings = settings
-        # Jobs that are held between frames (paced, paused, replays, looping: the viewer's)
-        # run on the local executor; with a remote one (Dask), the others run there.
-        self._local: Executor | None = None
-        self._remote = executor
+        self._backends = Backends(settings, executor)
         self._store = store
         self._library = library
         self._lock = threading.Lock()
@@ -248,32 +172,17 @@ class JobRunner:
         self._slots = Slots(settings.workers)
         self._dispatcher: threading.Thread | None = None
         self._threads: dict[str, threading.Thread] = {}
-        self._watchers: dict[int, StatusCallback] = {}
         self._next_token = 0
         self._closing = False
+        self.events = EventBus()
 
     # Lifecycle ------------------------------------------------------------------------
 
     def start(self, *, interrupted: list[str] | None = None) -> None:
         """Start the backends and the dispatcher; `interrupted` jobs of a previous server
         are told to stop wherever they still run."""
-        settings = self._settings
-        # A local job's process that dies fails the job: a native crash would only repeat.
-        self._local = LocalExecutor(workers=settings.workers, max_attempts=1)
-        self._local.start()
-        if self._remote is None and settings.engine != "local":
-            self._remote = make_executor(
-                settings.engine,
-                workers=settings.workers,
-                max_attempts=settings.max_attempts,
-                shared_dir=None if settings.shared_dir is None else str(settings.shared_dir),
-                inline_max_bytes=settings.inline_video_max_bytes,
-            )
-        if self._remote is not None:
-            self._remote.start()
-            if interrupted:
-                self._remote.cancel_orphans(interrupted)
-            self._slots = Slots(max(settings.workers, self._remote.capacity()))
+        self._backends.start(interrupted=interrupted)
+        self._slots = Slots(self._backends.capacity())
         self._dispatcher = threading.Thread(
             target=self._dispatch, name="psotrack-dispatch", daemon=True
         )
@@ -293,7 +202,7 @@ class JobRunner:
                 finished_at=utc_now(),
             ):
                 self._forget(job)
-                self._notify(job.job_id)
+                self._publish_status(job.job_id)
             job.request_stop(reason)
         self._queue.put(None)
         deadline = time.monotonic() + timeout_s
@@ -305,9 +214,7 @@ class JobRunner:
             thread.join(max(0.0, deadline - time.monotonic()))
             if thread.is_alive():
                 log.warning("%s did not stop within %.0f s", thread.name, timeout_s)
-        for backend in (self._local, self._remote):
-            if backend is not None:
-                backend.close()
+        self._backends.close()
 
     # Jobs -----------------------------------------------------------------------------
 
@@ -324,7 +231,7 @@ class JobRunner:
         pause_after: int | None = None,
         schedule: Mapping[int, Mapping[str, Any]] | None = None,
         detections: DetectionsFile | None = None,
-    ) -> JobSnapshot:
+    ) -> Job:
         """Queue a job on `entry`; raises InvalidRequestError for a window outside the frame,
         TooManyJobsError when `settings.max_live_jobs` jobs are live already.
 
@@ -396,10 +303,9 @@ class JobRunner:
             entry,
             init_xywh,
             loop,
-            float(pace_fps),
             ParamFeed(params),
+            PlaybackGate(threading.Condition(), pace_fps=float(pace_fps), pause_after=pause_after),
             start_frame=start_frame,
-            pause_after=pause_after,
             schedule={int(k): dict(v) for k, v in (schedule or {}).items()},
             detections_path=stored,
             detections_name=record.detections_name,
@@ -417,7 +323,7 @@ class JobRunner:
                     stored.unlink()
             raise
         self._queue.put(job_id)
-        self._notify(job_id)
+        self._publish_status(job_id)
         return self.get(job_id)
 
     def _check_cap(self) -> None:
@@ -456,27 +362,27 @@ class JobRunner:
                     removed.append(path.name)
         return removed
 
-    def get(self, job_id: str) -> JobSnapshot:
+    def get(self, job_id: str) -> Job:
         record = self._store.get_job(job_id)
         if record is None:
             raise NotFoundError(f"no job with id {job_id!r}")
-        return self._snapshot(record)
+        return self._job(record)
 
-    def list_jobs(self, status: str | None = None) -> list[JobSnapshot]:
-        return [self._snapshot(r) for r in self._store.list_jobs(status)]
+    def list_jobs(self, status: str | None = None) -> list[Job]:
+        return [self._job(r) for r in self._store.list_jobs(status)]
 
-    def active_jobs(self) -> list[JobSnapshot]:
+    def active_jobs(self) -> list[Job]:
         """Queued and running jobs, oldest first."""
         with self._lock:
             ids = list(self._live)
-        snapshots = []
+        jobs = []
         for job_id in ids:
             record = self._store.get_job(job_id)
             if record is not None and record.status not in FINAL_STATUSES:
-                snapshots.append(self._snapshot(record))
-        return sorted(snapshots, key=lambda s: s.created_at)
+                jobs.append(self._job(record))
+        return sorted(jobs, key=lambda j: j.created_at)
 
-    def cancel(self, job_id: str) -> JobSnapshot:
+    def cancel(self, job_id: str) -> Job:
         """Cancel a queued or running job; waits (up to settings.cancel_wait_s) for it to stop."""
         job = self._live_job(job_id, "cancel")
         if self._store.update_job(
@@ -484,7 +390,7 @@ class JobRunner:
         ):
             job.request_stop(_CANCELLED)
             self._forget(job)
-            self._notify(job_id)
+            self._publish_status(job_id)
             return self.get(job_id)
         job.request_stop(_CANCELLED)
         if not _on_job_thread(job):
@@ -530,63 +436,50 @@ class JobRunner:
         backend = job.backend
         if backend is not None:
             backend.retune(job_id, params.to_dict())
+        self.events.publish(JobEvent("params", job_id, params=params.to_dict()))
         return params
 
-    def pause(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
+    def pause(self, job_id: str, *, wait_s: float = 5.0) -> Job:
         """Hold a running job after its current frame; returns once it is held (or `wait_s`)."""
         job = self._running_job(job_id, "pause")
-        with job.cond:
-            job.paused = True
-            job.step_credits = 0
-        self._regate(job)
-        with job.cond:
-            if not _on_job_thread(job):  # called from a frame callback: it cannot wait for itself
-                job.cond.wait_for(
-                    lambda: job.parked or job.should_stop() or job.finished.is_set(), wait_s
-                )
+        job.gate.pause()
+        self._switch(job)
+        if not _on_job_thread(job):  # called from a frame callback: it cannot wait for itself
+            job.gate.wait_parked(lambda: job.should_stop() or job.finished.is_set(), wait_s)
+        self._publish_status(job_id)
         return self.get(job_id)
 
-    def resume(self, job_id: str) -> JobSnapshot:
+    def resume(self, job_id: str) -> Job:
         job = self._running_job(job_id, "resume")
-        with job.cond:
-            job.paused = False
-            job.step_credits = 0
-            job.cond.notify_all()
-        self._regate(job)
+        job.gate.resume()
+        self._switch(job)
+        self._publish_status(job_id)
         return self.get(job_id)
 
-    def step(self, job_id: str, *, wait_s: float = 5.0) -> JobSnapshot:
+    def step(self, job_id: str, *, wait_s: float = 5.0) -> Job:
         """Let exactly one more frame through a paused job (pausing it if it was not), and
         return once that frame is done (or `wait_s`)."""
         job = self._running_job(job_id, "step")
-        with job.cond:
-            target = job.frames_seen + 1
-            job.paused = True
-            job.step_credits += 1
-            job.cond.notify_all()
-        self._regate(job)
-        with job.cond:
-            if not _on_job_thread(job):
-                job.cond.wait_for(
-                    lambda: (
-                        (job.frames_seen >= target and job.parked)
-                        or job.should_stop()
-                        or job.finished.is_set()
-                    ),
-                    wait_s,
-                )
+        target = job.gate.step()
+        self._switch(job)
+        if not _on_job_thread(job):
+            job.gate.wait_stepped(
+                target, lambda: job.should_stop() or job.finished.is_set(), wait_s
+            )
+        self._publish_status(job_id)
         return self.get(job_id)
 
-    def set_pace(self, job_id: str, pace_fps: float) -> JobSnapshot:
+    def set_pace(self, job_id: str, pace_fps: float) -> Job:
         """Frames per second a live job is held to (0 = as fast as possible)."""
         if not 0 <= pace_fps <= 1000:
             raise InvalidRequestError(f"pace_fps must be in [0, 1000], got {pace_fps}")
         job = self._live_job(job_id, "pace")
-        with job.cond:
-            job.pace_fps = float(pace_fps)
-            job.cond.notify_all()
-        self._regate(job)
+        if self._backends.is_remote(job.backend):
+            self._running_job(job_id, "pace")  # refused with the reason
+        job.gate.set_pace(float(pace_fps))
+        self._switch(job)
         self._store.update_job(job_id, pace_fps=float(pace_fps))
+        self._publish_status(job_id)
         return self.get(job_id)
 
     def subscribe(self, job_id: str, callback: FrameCallback) -> Callable[[], None]:
@@ -601,30 +494,16 @@ class JobRunner:
             first = not job.subscribers
             job.subscribers[token] = callback
         if first:
-            self._regate(job, watch=True)
+            self._switch(job, watch=True)
 
         def unsubscribe() -> None:
             with self._lock:
                 job.subscribers.pop(token, None)
                 last = not job.subscribers
             if last:
-                self._regate(job, watch=False)
+                self._switch(job, watch=False)
 
         return unsubscribe
-
-    def watch(self, callback: StatusCallback) -> Callable[[], None]:
-        """Call `callback(snapshot)` whenever any job changes status (on the thread that
-        changed it); returns the function that stops watching."""
-        with self._lock:
-            token = self._next_token
-            self._next_token += 1
-            self._watchers[token] = callback
-
-        def unwatch() -> None:
-            with self._lock:
-                self._watchers.pop(token, None)
-
-        return unwatch
 
     # Internals ------------------------------------------------------------------------
 
@@ -644,7 +523,7 @@ class JobRunner:
             status = "queued" if not job.started else "ending"
             raise ConflictError(f"cannot {action} job {job_id}: it is {status}, not running")
         backend = job.backend
-        if backend is not None and backend is self._remote:
+        if backend is not None and self._backends.is_remote(backend):
             raise ConflictError(
                 f"cannot {action} job {job_id}: it runs on the {backend.name} executor; "
                 "pause, step and pace apply to jobs on this machine (paced or looping jobs "
@@ -652,16 +531,10 @@ class JobRunner:
             )
         return job
 
-    def _regate(self, job: _LiveJob, *, watch: bool | None = None) -> None:
-        """Tell the job's worker whether to hold after each frame (and whether to send what
-        a viewer draws); it takes effect after the frame it is tracking."""
+    def _switch(self, job: _LiveJob, *, watch: bool | None = None) -> None:
         backend = job.backend
-        if backend is None:
-            return
-        if watch is not None:
-            backend.watch(job.job_id, watch)
-        if isinstance(backend, LocalExecutor):
-            backend.set_gated(job.job_id, job.gated)
+        if backend is not None:
+            self._backends.switch(backend, job.job_id, held=job.held, watch=watch)
 
     def _forget(self, job: _LiveJob) -> None:
         with self._lock:
@@ -670,52 +543,32 @@ class JobRunner:
         with job.cond:
             job.cond.notify_all()
 
-    def _snapshot(self, record: JobRecord) -> JobSnapshot:
+    def _job(self, record: JobRecord) -> Job:
         with self._lock:
             job = self._live.get(record.job_id)
-        live = job is not None and record.status == "running"
-        backend = job.backend if job is not None else None
-        return JobSnapshot(
-            job_id=record.job_id,
-            status=record.status,
-            video_id=record.video_id,
-            video_name=record.video_name,
-            sample=record.sample,
-            preset=record.preset,
-            params=job.feed.current.to_dict() if job is not None else record.params,
-            init=record.init,
-            pace_fps=job.pace_fps if job is not None else record.pace_fps,
-            loop=record.loop,
-            paused=bool(live and job is not None and job.paused),
-            frames_done=job.frames_done if live and job is not None else record.frames_done,
-            frames_total=record.frames_total,
-            fps=round(job.fps, 2) if live and job is not None else record.fps,
-            passes=job.passes if live and job is not None else record.passes,
-            error=record.error,
-            created_at=record.created_at,
-            started_at=record.started_at,
-            finished_at=record.finished_at,
-            has_results=record.results_file is not None,
-            results_complete=record.results_complete,
-            detections_name=record.detections_name,
-            runs_on=backend.name if live and backend is not None else None,
-            start_frame=job.start_frame if job is not None else 0,
-        )
+        if job is None:
+            return Job(record)
+        with job.cond:
+            running = record.status == "running"
+            live = LiveState(
+                params=job.feed.current.to_dict(),
+                pace_fps=job.gate.pace_fps,
+                paused=running and job.gate.held,
+                frames_done=job.frames_done if running else record.frames_done,
+                fps=round(job.fps, 2) if running else record.fps,
+                passes=job.passes if running else record.passes,
+                runs_on=job.backend.name if running and job.backend is not None else None,
+            )
+        return Job(record, live)
 
-    def _notify(self, job_id: str) -> None:
-        with self._lock:
-            watchers = list(self._watchers.values())
-        if not watchers:
+    def _publish_status(self, job_id: str) -> None:
+        if not self.events.active:
             return
         try:
-            snapshot = self.get(job_id)
+            job = self.get(job_id)
         except NotFoundError:
             return
-        for callback in watchers:
-            try:
-                callback(snapshot)
-            except Exception:
-                log.exception("job status watcher failed")
+        self.events.publish(JobEvent("status", job_id, job=job))
 
     def _dispatch(self) -> None:
         """Take queued jobs in order, each once a compute slot is free, onto its own thread."""
@@ -752,28 +605,19 @@ class JobRunner:
                 finished_at=utc_now(),
             )
         finally:
-            if job.holds_slot:
-                job.holds_slot = False
-                self._slots.release()
+            self._give_slot(job)
             with self._lock:
                 self._threads.pop(job.job_id, None)
             self._forget(job)
-            self._notify(job.job_id)
-
-    def _backend_for(self, job: _LiveJob) -> Executor:
-        """The remote engine for jobs that are never held; this machine for the others."""
-        if self._remote is not None and not job.loop and not job.gated:
-            return self._remote
-        assert self._local is not None
-        return self._local
+            self._publish_status(job.job_id)
 
     def _run(self, job: _LiveJob) -> None:
         if not self._store.update_job(
             job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
         ):
             return
-        backend = self._backend_for(job)
-        local = backend is self._local
+        backend = self._backends.choose(held=job.held, loop=job.loop)
+        local = backend is self._backends.local
         job.started = True
         job.thread_id = threading.get_ident()
         doc: dict[str, Any] | None = None
@@ -786,7 +630,8 @@ class JobRunner:
                 job.backend = backend
                 params = job.feed.current
                 job.mirror = self._new_mirror(job, params)
-                job.last_release = job.last_frame_at = time.monotonic()
+                job.last_frame_at = time.monotonic()
+                job.gate.released()
                 spec = JobSpec(
                     job.job_id,
                     backend.video_ref(job.entry.path, job.entry.name),
@@ -798,17 +643,17 @@ class JobRunner:
                     loop=job.loop,
                     schedule=dict(job.schedule),
                     every_frame=local,
-                    gated=local and job.gated,
+                    gated=local and job.held,
                     watch=bool(job.subscribers),
                     poll_interval_s=0.0 if local else JobSpec.poll_interval_s,
                 )
-            self._notify(job.job_id)
+            self._publish_status(job.job_id)
             log.info("job %s started on %s (%s executor)", job.job_id, job.entry.name, backend.name)
             doc = backend.run(
                 spec,
                 lambda event: self._on_event(job, event),
                 cancelled=job.should_stop,
-                gate=lambda abort: self._gate(job, abort),
+                gate=lambda abort: self._hold(job, abort),
             )
         except (JobFailed, OSError, ValueError) as exc:
             error = str(exc) or type(exc).__name__
@@ -843,12 +688,11 @@ class JobRunner:
             self._store.save_results(job.job_id, doc)  # partial ones say complete: false
             if status == "done":
                 job.passes += 1
-        if doc is not None and status != "done":
-            job.frames_done = max(job.frames_done, job.start_frame + int(doc["frames_done"]))
-        elif doc is not None:
-            job.frames_done = job.start_frame + int(doc["frames_done"])
+        if doc is not None:
+            tracked_to = job.start_frame + int(doc["frames_done"])
+            job.frames_done = tracked_to if status == "done" else max(job.frames_done, tracked_to)
         fps = job.fps
-        if doc is not None and job.pace_fps == 0 and not job.loop:
+        if doc is not None and job.gate.pace_fps == 0 and not job.loop:
             fps = float(doc.get("timing", {}).get("frames_per_second", job.fps))
         self._store.update_job(
             job.job_id,
@@ -889,8 +733,8 @@ class JobRunner:
                 assert job.mirror is not None
                 for record in event["frames"]:
                     job.mirror.add_record(record)
+                    job.gate.frame_seen(int(record["frame"]))
                 job.frames_done = job.start_frame + int(event["frames_done"])
-                job.frames_seen += len(event["frames"])
                 job.fps = float(event["fps"])
             self._flush_progress(job)
         elif kind == "view":  # Dask: a watched frame, the image as JPEG
@@ -901,6 +745,9 @@ class JobRunner:
             with job.cond:
                 assert job.mirror is not None
                 job.mirror.add_change(int(event["frame"]), event["changed"])
+            self.events.publish(
+                JobEvent("applied", job.job_id, params=event["changed"], frame=int(event["frame"]))
+            )
         elif kind == "pass":
             # Results first, then the count: a client that sees pass N can read its results.
             self._store.save_results(job.job_id, event["doc"])
@@ -915,6 +762,9 @@ class JobRunner:
                 if job.attempts > 1:  # a retried attempt streams from the start again
                     job.mirror = self._new_mirror(job, job.feed.current)
                     job.frames_done = 0
+            # A subscribe or pause between the spec and the backend's registration of the
+            # job reached no worker: send the state as it is now.
+            self._switch(job, watch=bool(job.subscribers))
             log.info(
                 "job %s attempt %d on %s (pid %s)",
                 job.job_id,
@@ -929,19 +779,15 @@ class JobRunner:
         with job.cond:
             assert job.mirror is not None
             job.mirror.add_record({"frame": index, "tracks": event["tracks"]})
-            elapsed = now - job.last_frame_at - job.parked_s  # time held does not count
-            job.last_frame_at, job.parked_s = now, 0.0
+            elapsed = now - job.last_frame_at - job.gate.parked_s  # time held does not count
+            job.last_frame_at, job.gate.parked_s = now, 0.0
             if elapsed > 0:
                 rate = 1.0 / elapsed
                 job.fps = (
                     rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
                 )
             job.frames_done = index + 1
-            job.frames_seen += 1
-            if job.pause_after == index:
-                job.paused = True
-                job.step_credits = 0
-            job.cond.notify_all()
+            job.gate.frame_seen(index)
         if "update" in event:
             self._call_subscribers(job, event["update"], event["image"])
         self._flush_progress(job)
@@ -963,47 +809,18 @@ class JobRunner:
                 job.job_id, frames_done=job.frames_done, fps=round(job.fps, 2), passes=job.passes
             )
 
-    def _gate(self, job: _LiveJob, abort: Callable[[], bool]) -> None:
-        """Hold the job after a frame: pacing, then pause until resumed or stepped. A wait
-        longer than _SLOT_KEEP_S gives the compute slot back; it is taken again to go on."""
+    def _hold(self, job: _LiveJob, abort: Callable[[], bool]) -> None:
+        """After a frame the worker waits on: the gate, then a compute slot again if the
+        wait gave it back (before queued jobs)."""
 
         def over() -> bool:
             return job.should_stop() or abort()
 
-        parked_at = time.monotonic()
-        with job.cond:
-            while not over():
-                delay = (
-                    job.last_release + 1.0 / job.pace_fps - time.monotonic()
-                    if job.pace_fps > 0 and not job.paused
-                    else 0.0
-                )
-                if job.paused and job.step_credits == 0:
-                    if not job.parked:
-                        job.parked = True
-                        parked_at = time.monotonic()
-                        job.cond.notify_all()
-                    self._give_slot(job)
-                    job.cond.wait(0.2)
-                    continue
-                if delay > 0:
-                    if delay > _SLOT_KEEP_S:
-                        self._give_slot(job)
-                    job.cond.wait(min(delay, 0.2))
-                    continue
-                break
-            if job.parked:
-                job.parked = False
-                job.parked_s += time.monotonic() - parked_at
-            if job.paused and job.step_credits > 0:
-                job.step_credits -= 1
+        job.gate.wait(over, lambda: self._give_slot(job))
+        waited = time.monotonic()
         if not job.holds_slot and not over():
-            waited = time.monotonic()
-            if self._slots.acquire(resume=True, give_up=over):
-                job.holds_slot = True
-            with job.cond:
-                job.parked_s += time.monotonic() - waited
-        job.last_release = time.monotonic()
+            job.holds_slot = self._slots.acquire(resume=True, give_up=over)
+        job.gate.released(time.monotonic() - waited)
 
     def _give_slot(self, job: _LiveJob) -> None:
         if job.holds_slot:
@@ -1022,10 +839,6 @@ class JobRunner:
             return doc
 
 
-def _on_job_thread(job: _LiveJob) -> bool:
-    return job.thread_id == threading.get_ident()
-
-
 def _read_text(path: Path, name: str | None) -> str:
     """A stored detection file's text; OSError naming the file as the client knows it."""
     try:
@@ -1036,17 +849,5 @@ def _read_text(path: Path, name: str | None) -> str:
         ) from None
 
 
-def check_init(init_xywh: tuple[float, float, float, float], entry: VideoEntry) -> None:
-    """The first window must have a positive size and lie inside the frame."""
-    x, y, w, h = init_xywh
-    if w < 1 or h < 1:
-        raise InvalidRequestError(
-            f"init [x, y, w, h] must have w and h >= 1 px, got {list(init_xywh)}"
-        )
-    if x < 0 or y < 0 or x + w > entry.width or y + h > entry.height:
-        raise InvalidRequestError(
-
-                f"init [x, y, w, h] must lie inside the {entry.width}x{entry.height} frame, got "
-                f"{list(init_xywh)}"
-
-        )
+def _on_job_thread(job: _LiveJob) -> bool:
+    return job.thread_id == threading.get_ident()
