@@ -175,6 +175,7 @@ class JobPublic(BaseModel):
     preset: str
     params: dict[str, Any] = Field(description="the parameters in force now (or at the end)")
     init: list[float] | None
+    start_frame: int = Field(description="the clip's frame (0-based) tracking started from")
     pace_fps: float
     loop: bool
     paused: bool
@@ -203,6 +204,7 @@ class JobPublic(BaseModel):
             preset=job.preset,
             params=job.params,
             init=job.init,
+            start_frame=job.start_frame,
             pace_fps=job.pace_fps,
             loop=job.loop,
             paused=job.paused,

@@ -64,12 +64,17 @@ CREATE TABLE IF NOT EXISTS jobs (
     results_file     TEXT,
     results_complete INTEGER,
     detections_file  TEXT,
-    detections_name  TEXT
+    detections_name  TEXT,
+    start_frame      INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_created ON jobs (created_at);
 """
 # Columns added after the first release: a database written before them gets them at open.
-_ADDED_JOB_COLUMNS = {"detections_file": "TEXT", "detections_name": "TEXT"}
+_ADDED_JOB_COLUMNS = {
+    "detections_file": "TEXT",
+    "detections_name": "TEXT",
+    "start_frame": "INTEGER NOT NULL DEFAULT 0",
+}
 
 
 def utc_now() -> str:
@@ -115,6 +120,7 @@ class JobRecord:
     # The job's MOTChallenge detection file in the detections folder, and its uploaded name.
     detections_file: str | None = None
     detections_name: str | None = None
+    start_frame: int = 0  # the clip's frame tracking starts from (0-based)
 
 
 def write_json_atomic(path: Path, doc: Any) -> None:

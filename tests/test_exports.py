@@ -547,6 +547,44 @@ def test_replay_is_exact_and_pauses_at_the_frame(client: TestClient) -> None:
     assert client.post("/api/jobs/nope/replay", json={"frame": 1}).status_code == 404
 
 
+def test_start_frame_is_stored_with_the_job_and_replays_after_a_restart(
+    tmp_path: Path, samples_dir: Path
+) -> None:
+    settings = Settings(
+        data_dir=tmp_path / "data",
+        samples_dir=samples_dir,
+        static_dir=tmp_path / "none",
+        demo=False,
+        viewer=False,
+        workers=2,
+        default_sample="mover",
+    )
+    box = [52.0, 49.0, 24.0, 16.0]
+    with TestClient(create_app(settings)) as client:
+        done = client.post(
+            "/api/jobs", json={"sample": "mover", "init": box, "start_frame": 7}
+        ).json()["job_id"]
+        _wait(client, done, lambda j: j["status"] == "done")
+        doc = client.get(f"/api/jobs/{done}/results").json()
+        # Still running when the server stops: it has no complete results to read it from.
+        cut = client.post(
+            "/api/jobs", json={"sample": "mover", "start_frame": 3, "pace_fps": 2}
+        ).json()["job_id"]
+        _wait(client, cut, lambda j: j["status"] == "running")
+    with TestClient(create_app(settings)) as client:
+        jobs = {j["job_id"]: j for j in client.get("/api/jobs").json()}
+        assert jobs[done]["start_frame"] == 7 and jobs[cut]["start_frame"] == 3
+        assert jobs[cut]["status"] == "failed"
+        answer = client.post(f"/api/jobs/{done}/replay", json={"frame": 9})
+        assert answer.status_code == 201, answer.text
+        replay = answer.json()["job"]
+        assert replay["start_frame"] == 7
+        _wait(client, replay["job_id"], lambda j: j["paused"] and j["frames_done"] == 10)
+        so_far = client.get(f"/api/jobs/{replay['job_id']}/results").json()
+        assert so_far["start_frame"] == 7 and so_far["frames"] == doc["frames"][:3]  # 7, 8, 9
+        client.delete(f"/api/jobs/{replay['job_id']}")
+
+
 def test_export_of_a_posted_document(client: TestClient) -> None:
     doc = _doc()
     answer = client.post("/api/exports?format=cvat&name=clip-corrected", json=doc)

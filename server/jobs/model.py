@@ -72,6 +72,10 @@ class Job:
         return self.record.loop
 
     @property
+    def start_frame(self) -> int:
+        return self.record.start_frame
+
+    @property
     def frames_total(self) -> int:
         return self.record.frames_total
 

@@ -297,6 +297,7 @@ class JobRunner:
             results_complete=None,
             detections_file=None if stored is None else stored.name,
             detections_name=None if detections is None else detections.name,
+            start_frame=start_frame,
         )
         job = _LiveJob(
             job_id,

@@ -212,7 +212,7 @@ def replay_job(
         make_params(changes[0]["params"]),
         preset=original.preset,
         init_xywh=tuple(init) if init else None,
-        start_frame=int(doc.get("start_frame", 0)),
+        start_frame=original.start_frame,
         pause_after=body.frame,
         schedule=schedule,
         detections=runner.detections_of(job_id),

@@ -444,6 +444,7 @@ class Viewer:
             make_params(old.params),
             preset=old.preset,
             init_xywh=tuple(old.init) if old.init else None,
+            start_frame=old.start_frame,
             pace_fps=old.pace_fps,
             loop=old.loop,
             detections=self._runner.detections_of(old.job_id),
