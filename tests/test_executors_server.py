@@ -186,5 +186,32 @@ def test_jobs_left_running_by_a_stopped_server_end_failed(
         from distributed import Variable
 
         runner = client.app.state.runner
-        flag = Variable("psotrack-ctl-left-running", client=runner._backends.remote.client).get(timeout=5)
+        flag = Variable("psotrack-ctl-left-running", client=runner._backends.remote.client).get(
+            timeout=5
+        )
         assert flag["cancel"] is True
+
+
+def test_a_subscriber_sees_the_frames_of_any_running_job(client: TestClient) -> None:
+    """What the viewer follows: every frame's update and image, from a local process or a
+    Dask worker (there as JPEG over the event topic)."""
+    runner = client.app.state.runner
+    job_id = client.post("/api/jobs", json={"sample": "movers"}).json()["job_id"]
+    # By frame 60 the movers have tracks, searched by a swarm every frame.
+    wait_job(client, job_id, lambda j: j["status"] == "running" and j["frames_done"] > 60)
+    seen: list[tuple[int, tuple[int, ...], int]] = []
+    unsubscribe = runner.subscribe(
+        job_id, lambda update, frame: seen.append((update.index, frame.shape, len(update.swarms)))
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while len(seen) < 5:
+            assert time.monotonic() < deadline, seen
+            time.sleep(0.02)
+    finally:
+        unsubscribe()
+        client.delete(f"/api/jobs/{job_id}")
+    indices = [index for index, _, _ in seen]
+    assert indices == sorted(indices) and len(set(indices)) == len(indices)
+    assert all(shape == (240, 320, 3) for _, shape, _ in seen)
+    assert any(swarms for _, _, swarms in seen)  # the swarm traces come with them

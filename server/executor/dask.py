@@ -27,6 +27,8 @@ speed; it is unset for the workers of a LocalCluster here, and remote `dask work
 
 from __future__ import annotations
 
+import asyncio
+import inspect
 import logging
 import os
 import threading
@@ -319,7 +321,9 @@ class DaskExecutor:
                 }
             )
         if value is not None and self.client is not None:
-            Variable(_CTL + job_id, client=self.client).set(value)
+            done = Variable(_CTL + job_id, client=self.client).set(value)
+            if inspect.isawaitable(done):  # called on the client's loop (an event handler)
+                asyncio.ensure_future(done)
 
     def cancel(self, job_id: str) -> None:
         with self._lock:
