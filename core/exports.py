@@ -24,14 +24,15 @@ from __future__ import annotations
 import io
 import json
 import zipfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 from xml.etree import ElementTree as ET
 
 import cv2
 import numpy as np
 
-from .results import results_to_mot
+from .results import ResultsDocument, results_to_mot
+from .results import track_spans as track_spans  # the document's `tracks`, for callers here
 
 ExportFormat = Literal["mot", "cvat", "coco", "yolo"]
 EXPORT_FORMATS: tuple[ExportFormat, ...] = ("mot", "cvat", "coco", "yolo")
@@ -291,50 +292,14 @@ def to_yolo_zip(
     return buffer.getvalue()
 
 
-def track_spans(frames: Sequence[Mapping[str, Any]]) -> list[dict[str, int]]:
-    """The `tracks` list of a results document: each id's first and last tracked frame."""
-    spans: dict[int, list[int]] = {}
-    for frame in frames:
-        for track in frame["tracks"]:
-            if track["state"] == "tracked":
-                span = spans.setdefault(
-                    int(track["id"]), [int(frame["frame"]), int(frame["frame"])]
-                )
-                span[0] = min(span[0], int(frame["frame"]))
-                span[1] = max(span[1], int(frame["frame"]))
-    return [{"id": tid, "first_frame": a, "last_frame": b} for tid, (a, b) in sorted(spans.items())]
-
-
 def merge_correction(
     old: Doc, new: Doc, *, track_id: int, from_frame: int, new_track_id: int = 1
 ) -> dict[str, Any]:
-    """`old` with track `track_id` replaced from frame `from_frame` on by track `new_track_id`
-    of `new` (a re-run seeded with a corrected box): old frames before `from_frame` as they
-    were, and from it on the other tracks of `old` with `new`'s box for `track_id`.
-    Returns a new document; the inputs are not changed."""
-    if from_frame < 0:
-        raise ValueError(f"from_frame must be >= 0, got {from_frame}")
-    replacement = {
-        int(f["frame"]): [dict(t, id=track_id) for t in f["tracks"] if int(t["id"]) == new_track_id]
-        for f in new["frames"]
-        if int(f["frame"]) >= from_frame
-    }
-    frames: list[dict[str, Any]] = []
-    for frame in old["frames"]:
-        index = int(frame["frame"])
-        tracks = [dict(t) for t in frame["tracks"]]
-        if index >= from_frame:
-            tracks = [t for t in tracks if int(t["id"]) != track_id] + replacement.pop(index, [])
-        frames.append({"frame": index, "tracks": tracks})
-    frames += [{"frame": index, "tracks": tracks} for index, tracks in sorted(replacement.items())]
-    frames.sort(key=lambda f: f["frame"])
-    merged: dict[str, Any] = {
-        key: value for key, value in old.items() if key not in ("frames", "tracks")
-    }
-    merged["frames"] = frames
-    merged["tracks"] = track_spans(frames)
-    merged["corrections"] = [
-        *old.get("corrections", []),
-        {"track_id": track_id, "from_frame": from_frame},
-    ]
-    return merged
+    """`ResultsDocument.with_correction` on two documents as dicts (posted, stored)."""
+    merged = ResultsDocument.from_dict(old).with_correction(
+        ResultsDocument.from_dict(new),
+        track_id=track_id,
+        from_frame=from_frame,
+        new_track_id=new_track_id,
+    )
+    return merged.to_dict()

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -17,8 +18,126 @@ from .types import FrameUpdate
 OnFrame = Callable[[FrameUpdate, np.ndarray], None]
 
 
+def track_spans(frames: Sequence[Mapping[str, Any]]) -> list[dict[str, int]]:
+    """The `tracks` list of a results document: each id's first and last tracked frame."""
+    spans: dict[int, list[int]] = {}
+    for frame in frames:
+        index = int(frame["frame"])
+        for track in frame["tracks"]:
+            if track["state"] == "tracked":
+                span = spans.setdefault(int(track["id"]), [index, index])
+                span[0] = min(span[0], index)
+                span[1] = max(span[1], index)
+    return [{"id": tid, "first_frame": a, "last_frame": b} for tid, (a, b) in sorted(spans.items())]
+
+
+_REQUIRED = ("video", "params", "param_changes", "frames")
+# Fields the value holds itself (`tracks` and `frames_done` follow from `frames`).
+_OWN = frozenset(
+    (*_REQUIRED, "init", "tracks", "timing", "frames_done", "complete", "start_frame")
+) | {"stopped_reason"}
+
+
+@dataclass(frozen=True)
+class ResultsDocument:
+    """SPEC's results document as a value: `to_dict()` is its JSON, `from_dict` reads one
+    (stored, posted or sent by a worker). `tracks` and `frames_done` follow from `frames`.
+
+    extra: fields beyond SPEC's own, kept as they are (`passes`, `corrections`, ...).
+    """
+
+    video: dict[str, Any]
+    params: dict[str, Any]
+    init: list[float] | None
+    param_changes: tuple[dict[str, Any], ...]
+    frames: tuple[dict[str, Any], ...]
+    complete: bool
+    timing: dict[str, float] = field(
+        default_factory=lambda: {"frames_per_second": 0.0, "ms_per_frame": 0.0}
+    )
+    start_frame: int = 0
+    stopped_reason: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def tracks(self) -> list[dict[str, int]]:
+        return track_spans(self.frames)
+
+    def to_dict(self) -> dict[str, Any]:
+        doc: dict[str, Any] = {
+            "video": dict(self.video),
+            "params": self.params,
+            "init": self.init,
+            "param_changes": list(self.param_changes),
+            "frames": list(self.frames),
+            "tracks": self.tracks,
+            "timing": dict(self.timing),
+            "frames_done": len(self.frames),
+            "complete": self.complete,
+        }
+        if self.start_frame:
+            doc["start_frame"] = self.start_frame
+        if self.stopped_reason:
+            doc["stopped_reason"] = self.stopped_reason
+        doc.update(self.extra)
+        return doc
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> ResultsDocument:
+        """ValueError naming the first missing field of a document that is not one."""
+        missing = [key for key in _REQUIRED if key not in doc]
+        if missing:
+            raise ValueError(f"not a results document: no {missing[0]!r}")
+        return cls(
+            video=dict(doc["video"]),
+            params=dict(doc["params"]),
+            init=None if doc.get("init") is None else [float(v) for v in doc["init"]],
+            param_changes=tuple(doc["param_changes"]),
+            frames=tuple(doc["frames"]),
+            complete=bool(doc.get("complete", True)),
+            timing=dict(doc.get("timing") or {"frames_per_second": 0.0, "ms_per_frame": 0.0}),
+            start_frame=int(doc.get("start_frame", 0)),
+            stopped_reason=doc.get("stopped_reason"),
+            extra={k: v for k, v in doc.items() if k not in _OWN},
+        )
+
+    def with_correction(
+        self, new: ResultsDocument, *, track_id: int, from_frame: int, new_track_id: int = 1
+    ) -> ResultsDocument:
+        """This document with track `track_id` replaced from frame `from_frame` on by track
+        `new_track_id` of `new` (a re-run seeded with a corrected box): frames before
+        `from_frame` as they were, and from it on the other tracks with `new`'s box for
+        `track_id`. The correction is listed in `corrections`. The one correction merge."""
+        if from_frame < 0:
+            raise ValueError(f"from_frame must be >= 0, got {from_frame}")
+        replacement = {
+            int(f["frame"]): [
+                dict(t, id=track_id) for t in f["tracks"] if int(t["id"]) == new_track_id
+            ]
+            for f in new.frames
+            if int(f["frame"]) >= from_frame
+        }
+        frames: list[dict[str, Any]] = []
+        for frame in self.frames:
+            index = int(frame["frame"])
+            tracks = [dict(t) for t in frame["tracks"]]
+            if index >= from_frame:
+                tracks = [t for t in tracks if int(t["id"]) != track_id] + replacement.pop(
+                    index, []
+                )
+            frames.append({"frame": index, "tracks": tracks})
+        frames += [{"frame": i, "tracks": tracks} for i, tracks in sorted(replacement.items())]
+        frames.sort(key=lambda f: f["frame"])
+        corrections = [
+            *self.extra.get("corrections", []),
+            {"track_id": track_id, "from_frame": from_frame},
+        ]
+        return replace(self, frames=tuple(frames), extra={**self.extra, "corrections": corrections})
+
+
 class ResultsBuilder:
-    """Accumulates FrameUpdates into the results document."""
+    """Accumulates frames into a ResultsDocument: the one builder (the tracking loop, and
+    the server's copy of a running job's results)."""
 
     def __init__(
         self,
@@ -36,7 +155,6 @@ class ResultsBuilder:
             {"frame": start_frame, "params": dict(self.params)}
         ]
         self.frames: list[dict[str, Any]] = []
-        self._spans: dict[int, list[int]] = {}
         self.seconds = 0.0
 
     def record_change(self, frame: int, old: TrackerParams, new: TrackerParams) -> None:
@@ -50,43 +168,37 @@ class ResultsBuilder:
         """One frame as the document holds it: `{"frame": i, "tracks": [track dicts]}` (what
         a job's worker sends)."""
         self.frames.append(record)
-        index = record["frame"]
-        for track in record["tracks"]:
-            if track["state"] == "tracked":
-                span = self._spans.setdefault(track["id"], [index, index])
-                span[1] = index
 
     def add_change(self, frame: int, changed: dict[str, Any]) -> None:
         """Parameters that changed from `frame` on (names -> new values)."""
         if changed:
             self.param_changes.append({"frame": frame, "params": dict(changed)})
 
-    def document(self, *, complete: bool, stopped_reason: str | None = None) -> dict[str, Any]:
+    def build(self, *, complete: bool, stopped_reason: str | None = None) -> ResultsDocument:
         done = len(self.frames)
-        video = dict(self.video)
         ms = 1000.0 * self.seconds / done if done else 0.0
-        doc: dict[str, Any] = {
-            "video": video,
-            "params": self.params,
-            "init": self.init_xywh,
-            "param_changes": self.param_changes,
-            "frames": self.frames,
-            "tracks": [
-                {"id": tid, "first_frame": a, "last_frame": b}
-                for tid, (a, b) in sorted(self._spans.items())
-            ],
-            "timing": {
+        return ResultsDocument(
+            video=dict(self.video),
+            params=self.params,
+            init=self.init_xywh,
+            param_changes=tuple(self.param_changes),
+            frames=tuple(self.frames),  # a copy: the builder may go on appending
+            complete=complete,
+            timing={
                 "frames_per_second": round(1000.0 / ms, 2) if ms > 0 else 0.0,
                 "ms_per_frame": round(ms, 3),
             },
-            "frames_done": done,
-            "complete": complete,
-        }
-        if self.start_frame:
-            doc["start_frame"] = self.start_frame
-        if stopped_reason:
-            doc["stopped_reason"] = stopped_reason
-        return doc
+            start_frame=self.start_frame,
+            stopped_reason=stopped_reason,
+        )
+
+    def snapshot(self, *, stopped_reason: str | None = None) -> ResultsDocument:
+        """The partial results so far (`complete: false`), safe to serialise while frames
+        keep being added."""
+        return self.build(complete=False, stopped_reason=stopped_reason)
+
+    def document(self, *, complete: bool, stopped_reason: str | None = None) -> dict[str, Any]:
+        return self.build(complete=complete, stopped_reason=stopped_reason).to_dict()
 
 
 class TrackingError(RuntimeError):

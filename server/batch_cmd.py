@@ -17,11 +17,12 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from core.params import ParamError, make_params, parse_assignment
+from core.results import ResultsDocument
 
 from .executor import make_executor
 from .executor.spec import VIDEO_SUFFIXES, Executor, JobFailed, JobSpec
@@ -131,17 +132,17 @@ def run_clips(
             doc = executor.run(spec, lambda event: None, cancelled=stop.is_set)
         except (JobFailed, OSError) as error:
             return Outcome(clip, "failed", error=str(error))
-        doc["video"]["name"] = clip.path.name
-        write_json_atomic(out_dir / clip.out_name, doc)
-        frames = int(doc.get("frames_done", len(doc["frames"])))
-        status = "done" if doc.get("complete") else ("cancelled" if stop.is_set() else "failed")
+        result = ResultsDocument.from_dict(doc)
+        result = replace(result, video={**result.video, "name": clip.path.name})
+        write_json_atomic(out_dir / clip.out_name, result.to_dict())
+        status = "done" if result.complete else ("cancelled" if stop.is_set() else "failed")
         return Outcome(
             clip,
             status,
-            frames,
-            len(doc["tracks"]),
-            float(doc["timing"]["frames_per_second"]),
-            "" if status == "done" else str(doc.get("stopped_reason", "")),
+            len(result.frames),
+            len(result.tracks),
+            float(result.timing["frames_per_second"]),
+            "" if status == "done" else str(result.stopped_reason or ""),
         )
 
     slots = max(1, min(executor.capacity(), len(todo) or 1))

@@ -828,16 +828,15 @@ class JobRunner:
             job.holds_slot = False
             self._slots.release()
 
-    def _partial_document(self, job: _LiveJob, **extra: Any) -> dict[str, Any] | None:
+    def _partial_document(
+        self, job: _LiveJob, *, stopped_reason: str | None = None
+    ) -> dict[str, Any] | None:
         """The results so far of the current pass, or None before its first frame."""
         with job.cond:
             if job.mirror is None or not job.mirror.frames:
                 return None
-            doc = job.mirror.document(complete=False, **extra)
-            # Copies, so that serialising it does not race the job thread's appends.
-            doc["frames"] = list(doc["frames"])
-            doc["param_changes"] = list(doc["param_changes"])
-            return doc
+            snapshot = job.mirror.snapshot(stopped_reason=stopped_reason)
+        return snapshot.to_dict()
 
 
 def _read_text(path: Path, name: str | None) -> str:
