@@ -1,7 +1,7 @@
 """Write every generated setting's clip as a MOTChallenge folder, for the evaluator.
 
     python benchmarks/bench_generated.py --split all --seeds 0 1 --out /tmp/generated
-    python -m core.evaluation.cli /tmp/generated/held_out --trackers psotrack:default,csrt --quick
+    python -m server.cli eval /tmp/generated/held_out --trackers psotrack:default,csrt --quick
 
 Layout: <out>/<split>/<setting>_s<seed>/{video.mp4, gt/gt.txt, seqinfo.ini}, as
 samples/generate.py writes the samples. The render seed is the setting's seed, so a
@@ -93,7 +93,8 @@ def main() -> None:
         unknown = sorted(set(args.only) - {g.name for g in settings})
         if unknown:
             parser.error(
-                f"unknown setting(s) {unknown} in split {args.split}; choose from {[g.name for g in settings]}"
+                f"unknown setting(s) {unknown} in split {args.split}; "
+                f"choose from {[g.name for g in settings]}"
             )
         settings = [g for g in settings if g.name in args.only]
     if any(seed < 0 for seed in args.seeds):

@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-EXIT_USAGE = 2
+from .exits import EXIT_USAGE
 
 
 def _add_param_options(parser: argparse.ArgumentParser) -> None:
@@ -79,6 +79,25 @@ def build_parser() -> argparse.ArgumentParser:
         "births parameter says; not with --init",
     )
     track.add_argument("--quiet", action="store_true", help="no progress bar")
+    video = track.add_argument_group("annotated video (--video)")
+    video.add_argument(
+        "--video",
+        dest="video_out",
+        metavar="OUT.mp4",
+        help="write the clip with the results drawn on it: H.264 MP4 at the clip's frame rate",
+    )
+    video.add_argument(
+        "--trails",
+        type=int,
+        default=40,
+        metavar="FRAMES",
+        help="frames of each track's path to draw (0: no trails; default 40)",
+    )
+    video.add_argument("--no-ids", action="store_true", help="no id labels on the boxes")
+    video.add_argument("--no-lost", action="store_true", help="do not draw lost tracks (dashed)")
+    video.add_argument(
+        "--swarm", action="store_true", help="draw every particle's window, faint (the PSO search)"
+    )
     _add_param_options(track)
 
     params = sub.add_parser("params", help="list every parameter with its range and preset values")
@@ -141,6 +160,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-demo", action="store_true", help="do not start a job on the default sample"
     )
     serve.add_argument("--no-viewer", action="store_true", help="do not start the viser viewer")
+    serve.add_argument(
+        "--allow-stream-hosts",
+        action="append",
+        default=[],
+        metavar="LIST",
+        help="what POST /api/streams may open, comma-separated: host names, IP addresses, "
+        "CIDR networks (10.0.0.0/24), 'device' or 'device:N' (local cameras), 'file:/folder'; "
+        "live streams are off without it",
+    )
+    serve.add_argument(
+        "--stream-window-frames",
+        type=int,
+        default=3000,
+        help="frames of results a live stream job keeps (older ones are let go)",
+    )
+    serve.add_argument(
+        "--max-streams", type=int, default=4, help="live stream jobs at once; one more is 429"
+    )
 
     batch = sub.add_parser("batch", help="track many clips, one job each, resumable")
     batch.add_argument(
@@ -161,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_param_options(batch)
 
-    from core.evaluation.cli import add_arguments as add_eval_arguments
+    from .eval_cmd import add_eval_arguments
 
     add_eval_arguments(sub.add_parser("eval", help="score trackers on annotated sequences"))
     return parser
@@ -186,7 +223,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return run_batch(args)
     if args.command == "eval":
-        from core.evaluation.cli import run_eval
+        from .eval_cmd import run_eval
 
         return run_eval(args)
     print(f"psotrack: unknown command {args.command}", file=sys.stderr)

@@ -19,6 +19,7 @@ from core import (
     FrameUpdate,
     ParamError,
     VideoError,
+    VideoInfo,
     make_params,
     open_frames,
     parse_assignment,
@@ -27,13 +28,9 @@ from core import (
     results_to_mot,
     track_frames,
 )
+from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
 
-EXIT_USAGE = 2
-
-
-def _fail(message: str) -> int:
-    print(f"psotrack: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
+from .exits import EXIT_OK, fail
 
 
 def parse_init(text: str) -> tuple[float, float, float, float]:
@@ -55,30 +52,32 @@ def run_track(args: argparse.Namespace) -> int:
         changes = dict(parse_assignment(a) for a in args.assignments)
         params = make_params(changes, preset=args.preset)
     except ParamError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     try:
         init = parse_init(args.init) if args.init else None
     except ValueError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     if init is not None and args.detections:
-        return _fail(
+        return fail(
+            "track",
             "--detections gives births to multi-target tracking; with --init one window "
-            "is tracked and nothing is born: give one or the other"
+            "is tracked and nothing is born: give one or the other",
         )
     detections: DetectionTable | None = None
     if args.detections:
         try:
             detections = read_detections(args.detections)
         except OSError as error:
-            return _fail(
-                f"--detections {args.detections}: cannot read it ({error.strerror or error})"
+            return fail(
+                "track",
+                f"--detections {args.detections}: cannot read it ({error.strerror or error})",
             )
         except ValueError as error:
-            return _fail(f"--detections: {error}")
+            return fail("track", f"--detections: {error}")
     try:
         source = open_frames(args.video)
     except VideoError as error:
-        return _fail(str(error))
+        return fail("track", str(error))
     info = source.info
     if init is not None and (
         init[0] + init[2] <= 0
@@ -86,17 +85,26 @@ def run_track(args: argparse.Namespace) -> int:
         or init[0] >= info.width
         or init[1] >= info.height
     ):
-        return _fail(f"--init box {list(init)} lies outside the {info.width}x{info.height} frame")
+        return fail(
+            "track", f"--init box {list(init)} lies outside the {info.width}x{info.height} frame"
+        )
     if detections is not None and info.frames and detections.frame_count > info.frames:
-        return _fail(
+        return fail(
+            "track",
             f"--detections {args.detections} has boxes on frame {detections.frame_count} "
-            f"but {info.name} has {info.frames} frames: is it the file of another sequence?"
+            f"but {info.name} has {info.frames} frames: is it the file of another sequence?",
         )
     if detections is not None and params.births == "motion":
-        return _fail(
+        return fail(
+            "track",
             f"--detections {args.detections}: detections start tracks only with "
-            "--set births=detector (or both); this run has births=motion"
+            "--set births=detector (or both); this run has births=motion",
         )
+
+    try:
+        video_options = _video_options(args)
+    except ValueError as error:
+        return fail("track", str(error))
 
     from tqdm import tqdm
 
@@ -109,21 +117,51 @@ def run_track(args: argparse.Namespace) -> int:
         leave=False,
     )
 
-    def on_frame(update: FrameUpdate, _frame: Any) -> None:
+    annotated: AnnotatedVideoOut | None = None
+    if video_options is not None:
+        try:
+            annotated = AnnotatedVideoOut(args.video_out, video_options, info)
+        except (OSError, ValueError) as error:
+            return fail("track", f"--video {args.video_out}: cannot write it ({error})")
+
+    video_failed: list[str] = []  # why the annotated video could not be written
+
+    def on_frame(update: FrameUpdate, frame: Any) -> None:
+        if annotated is not None and not video_failed:
+            try:
+                annotated.add(update, frame)
+            except Exception as error:  # the encoder or the disk: stop, and say so below
+                video_failed.append(str(error) or type(error).__name__)
         bar.update(1)
 
     started = time.perf_counter()
     try:
-        doc = track_frames(source, params, init_xywh=init, on_frame=on_frame, detections=detections)
+        doc = track_frames(
+            source,
+            params,
+            init_xywh=init,
+            on_frame=on_frame,
+            detections=detections,
+            should_stop=lambda: bool(video_failed),
+        )
     except VideoError as error:
+        return fail("track", str(error))
+    finally:
         bar.close()
-        return _fail(str(error))
-    bar.close()
+        if annotated is not None:
+            try:
+                annotated.close()
+            except Exception as error:
+                video_failed.append(str(error) or type(error).__name__)
+    if video_failed:
+        return fail("track", f"--video {args.video_out}: cannot write it ({video_failed[0]})")
     seconds = time.perf_counter() - started
     if args.json_out:
         Path(args.json_out).write_text(json.dumps(doc))
     if args.mot_out:
         Path(args.mot_out).write_text(results_to_mot(doc))
+    if annotated is not None:
+        print(f"{args.video_out}: {annotated.frames} frames at {info.fps:g} fps (H.264 MP4)")
     frames = doc["frames_done"]
     fps = frames / seconds if seconds > 0 else 0.0
     note = "" if doc["complete"] else f" (incomplete: {doc.get('stopped_reason')})"
@@ -132,7 +170,44 @@ def run_track(args: argparse.Namespace) -> int:
         f"{info.name}: {frames} frames, {len(doc['tracks'])} tracks, {fps:.1f} frames per second "
         f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}"
     )
-    return 0
+    return EXIT_OK
+
+
+def _video_options(args: argparse.Namespace) -> AnnotateOptions | None:
+    """The --video drawing options, or None without --video; ValueError for a bad one."""
+    if not args.video_out:
+        return None
+    if Path(args.video_out).suffix.lower() != ".mp4":
+        raise ValueError(
+            f"--video writes an MP4 file: give a name ending in .mp4, not {args.video_out!r}"
+        )
+    if not 0 <= args.trails <= MAX_TRAIL_FRAMES:
+        raise ValueError(f"--trails must be in [0, {MAX_TRAIL_FRAMES}] frames, got {args.trails}")
+    return AnnotateOptions(
+        trail_frames=args.trails, ids=not args.no_ids, lost=not args.no_lost, swarm=args.swarm
+    )
+
+
+class AnnotatedVideoOut:
+    """Draws each tracked frame as it comes (with its live swarm traces) and encodes it."""
+
+    def __init__(self, path: str, options: AnnotateOptions, info: VideoInfo) -> None:
+        from core.annotate import Annotator
+        from core.video_out import H264Writer
+
+        self._annotator = Annotator(options, (info.width, info.height))
+        self._writer = H264Writer(path, info.width, info.height, info.fps)
+
+    @property
+    def frames(self) -> int:
+        return self._writer.frames
+
+    def add(self, update: FrameUpdate, frame: Any) -> None:
+        tracks = [t.to_dict() for t in update.tracks]
+        self._writer.write(self._annotator.draw(frame, update.index, tracks, update.swarms))
+
+    def close(self) -> None:
+        self._writer.close()
 
 
 def run_params(args: argparse.Namespace) -> int:
@@ -140,10 +215,10 @@ def run_params(args: argparse.Namespace) -> int:
         presets = [args.preset] if args.preset else sorted(PRESETS)
         values = {name: preset_params(name).to_dict() for name in presets}
     except ParamError as error:
-        return _fail(str(error))
+        return fail("params", str(error))
     header = f"{'name':<22} {'range':<34} " + " ".join(f"{p:<16}" for p in presets) + " meaning"
     print(header)
     for name, spec in PARAM_SPECS.items():
         cells = " ".join(f"{values[p][name]!s:<16}" for p in presets)
         print(f"{name:<22} {spec.range_text():<34} {cells} {spec.description}")
-    return 0
+    return EXIT_OK

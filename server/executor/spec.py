@@ -161,10 +161,3 @@ class Executor(Protocol):
     def cancel_orphans(self, job_ids: list[str]) -> None: ...
 
     def close(self) -> None: ...
-
-
-def results_equal(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    """Two results documents are the same run: equal but for their timing."""
-    return {k: v for k, v in a.items() if k != "timing"} == {
-        k: v for k, v in b.items() if k != "timing"
-    }
