@@ -5,7 +5,7 @@
 Generates `--clips` clips (three movers, 320x240), then per round, interleaved:
 
 * serial in-process (`core.track_frames`, one clip after the other): the reference;
-* the server's thread runner (`local_jobs=thread`): N threads in this process;
+* N threads in this process (how the server ran jobs before each got a process);
 * the local executor (a process per job) on 1 and 2 workers;
 * Dask (LocalCluster, 1 and 2 single-threaded worker processes on 127.0.0.1);
 * with `--trap`, Dask with the nanny's default MALLOC_TRIM_THRESHOLD_=65536, the setting
@@ -94,7 +94,7 @@ def on_executor(executor: Any, clips: list[Clip], out: Path) -> tuple[float, lis
 
 
 def dask_executor(workers: int, *, trap: bool = False) -> Any:
-    from server.executor_dask import DaskExecutor
+    from server.executor.dask import DaskExecutor
 
     # trap: what Dask's nanny sets by default, which psotrack unsets.
     config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 65536} if trap else None
@@ -121,7 +121,7 @@ def main() -> int:
     parser.add_argument("--no-dask", action="store_true")
     args = parser.parse_args()
 
-    from server.executor_local import LocalExecutor
+    from server.executor.local import LocalExecutor
 
     tmp = Path(tempfile.mkdtemp(prefix="psotrack-bench-"))
     clips = make_clips(tmp, args.clips, args.frames)

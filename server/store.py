@@ -21,10 +21,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
+# A job's status, the one type for it (the job model, the REST models and this store).
+JobStatus = Literal["queued", "running", "done", "failed", "cancelled"]
 INTERRUPTED_ERROR = "interrupted: the server stopped while this job was running"
-FINAL_STATUSES = ("done", "failed", "cancelled")
+ACTIVE_STATUSES: tuple[JobStatus, ...] = ("queued", "running")
+FINAL_STATUSES: tuple[JobStatus, ...] = ("done", "failed", "cancelled")
+assert set(ACTIVE_STATUSES + FINAL_STATUSES) == set(get_args(JobStatus))
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS videos (
@@ -60,12 +64,17 @@ CREATE TABLE IF NOT EXISTS jobs (
     results_file     TEXT,
     results_complete INTEGER,
     detections_file  TEXT,
-    detections_name  TEXT
+    detections_name  TEXT,
+    start_frame      INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX IF NOT EXISTS jobs_created ON jobs (created_at);
 """
 # Columns added after the first release: a database written before them gets them at open.
-_ADDED_JOB_COLUMNS = {"detections_file": "TEXT", "detections_name": "TEXT"}
+_ADDED_JOB_COLUMNS = {
+    "detections_file": "TEXT",
+    "detections_name": "TEXT",
+    "start_frame": "INTEGER NOT NULL DEFAULT 0",
+}
 
 
 def utc_now() -> str:
@@ -92,7 +101,7 @@ class JobRecord:
     video_id: str
     video_name: str
     sample: str | None
-    status: str
+    status: JobStatus
     preset: str
     params: dict[str, Any]
     init: list[float] | None
@@ -111,6 +120,7 @@ class JobRecord:
     # The job's MOTChallenge detection file in the detections folder, and its uploaded name.
     detections_file: str | None = None
     detections_name: str | None = None
+    start_frame: int = 0  # the clip's frame tracking starts from (0-based)
 
 
 def write_json_atomic(path: Path, doc: Any) -> None:

@@ -22,8 +22,8 @@ from support import results_equal
 
 from core import ParamFeed, make_params, open_frames, track_frames
 from core.synth import render_scene, three_movers_scene, write_video
-from server.executor import JobFailed, JobSpec, VideoRef
-from server.executor_local import LocalExecutor
+from server.executor.local import LocalExecutor
+from server.executor.spec import JobFailed, JobSpec, VideoRef
 
 PARAMS = make_params({"seed": 7}).to_dict()
 
@@ -43,7 +43,7 @@ def reference(clip: Path) -> dict[str, Any]:
 def _make(kind: str, **options: Any) -> Any:
     if kind == "dask":
         pytest.importorskip("distributed")
-        from server.executor_dask import DaskExecutor
+        from server.executor.dask import DaskExecutor
 
         return DaskExecutor(None, workers=2, **options)
     return LocalExecutor(workers=2, **options)
@@ -203,7 +203,10 @@ def test_a_live_retune_is_recorded_and_replays_identically(executor: Any, clip: 
     changes = job.doc["param_changes"]
     assert len(changes) == 2 and changes[1]["params"] == {"particles": 12, "iterations": 6}
     assert 0 < changes[1]["frame"] < 240
-    assert [dict(c) for e in events.of("progress") for c in e["param_changes"]] == changes[1:]
+    # Each change is reported as it takes effect: its frame and what changed.
+    assert [{"frame": e["frame"], "params": e["changed"]} for e in events.of("params")] == (
+        changes[1:]
+    )
     assert results_equal(without_name(job.doc), without_name(replay_in_process(clip, changes)))
 
 
@@ -218,7 +221,7 @@ def test_a_killed_worker_is_retried_with_identical_results(executor: Any, clip: 
     started = events.wait(lambda e: e["type"] == "started")
     events.wait(lambda e: e["type"] == "progress" and e["frames_done"] > 0)
     executor.retune(job_id, make_params({**PARAMS, "particles": 16}).to_dict())
-    events.wait(lambda e: e["type"] == "progress" and bool(e["param_changes"]))
+    events.wait(lambda e: e["type"] == "params")
     beside_pid = beside_events.wait(lambda e: e["type"] == "started")["pid"]
     os.kill(started["pid"], signal.SIGKILL)
     job.join()
@@ -306,7 +309,7 @@ def test_a_job_whose_server_went_away_stops_on_the_worker(executor: Any, clip: P
     the scheduler released it and stops (measured: 0.2 s after a SIGKILLed server)."""
     if executor.name != "dask":
         pytest.skip("Dask only")
-    from server.executor_dask import TOPIC, DaskExecutor
+    from server.executor.dask import TOPIC, DaskExecutor
 
     server = DaskExecutor(executor.cluster.scheduler_address)
     server.start()
@@ -365,7 +368,7 @@ def test_remote_dask_sends_small_clips_with_the_job_and_refuses_large_ones(
 ) -> None:
     if executor.name != "dask":
         pytest.skip("Dask only")
-    from server.executor_dask import DaskExecutor
+    from server.executor.dask import DaskExecutor
 
     remote = DaskExecutor(
         executor.cluster.scheduler_address, max_attempts=3, inline_max_bytes=clip.stat().st_size
