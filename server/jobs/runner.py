@@ -683,7 +683,9 @@ class JobRunner:
             status = "done"
         if doc is None and error is not None:
             doc = self._partial_document(job, stopped_reason=f"failed: {error}")
-        if doc is not None and (status == "done" or not job.saved_complete):
+        # A job stopped before its first frame has no results (not an empty document).
+        partial = doc is not None and not job.saved_complete and int(doc.get("frames_done", 0)) > 0
+        if doc is not None and (status == "done" or partial):
             if status == "done" and job.loop:
                 doc["passes"] = job.passes + 1
             self._store.save_results(job.job_id, doc)  # partial ones say complete: false

@@ -147,6 +147,11 @@ def test_delete_video(client: TestClient, clip, settings: Settings) -> None:
     video_id = upload(client, clip[0]).json()["video_id"]
     job = client.post("/api/jobs", json={"video_id": video_id, "pace_fps": 5}).json()
     assert_error(client.delete(f"/api/videos/{video_id}"), 409, job["job_id"])
+    # Cancel once a frame is tracked: a job stopped before its first frame has no results.
+    deadline = time.monotonic() + 30
+    while client.get(f"/api/jobs/{job['job_id']}").json()["frames_done"] < 1:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
     client.delete(f"/api/jobs/{job['job_id']}")
     assert client.delete(f"/api/videos/{video_id}").status_code == 204
     assert list(settings.videos_dir.iterdir()) == []
