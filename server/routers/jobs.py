@@ -15,6 +15,7 @@ from starlette.concurrency import run_in_threadpool
 
 from core.detection_file import parse_detections
 from core.params import make_params
+from core.results import ResultsDocument as ResultsDocumentValue
 from core.results import results_to_mot
 
 from ..deps import LibraryDep, RunnerDep, SettingsDep
@@ -234,18 +235,57 @@ def job_results(
     runner: RunnerDep,
     streams: StreamsDep,
     since: Annotated[int | None, Query(ge=0, description="only frames from this one on")] = None,
+    corrected_by: Annotated[
+        str | None,
+        Query(
+            description="a correction job (started from a frame with a corrected box): merge its "
+            "track 1 in place of `track_id` from its start frame on"
+        ),
+    ] = None,
+    track_id: Annotated[
+        int | None, Query(ge=1, description="with corrected_by: the track it corrects")
+    ] = None,
 ) -> JSONResponse:
     """The results document (SPEC). A running job gives its results so far (`complete: false`,
     `in_progress: true`; a looping one its latest complete pass); cancelled and failed jobs
     their partial results with `complete: false`. 409 while queued or before the first frame.
     `?since=N`: only the frames numbered N or later (for clients that follow a job). A live
-    stream's results are its rolling window (`window`, `gaps`, `stream`, `next_since`)."""
+    stream's results are its rolling window (`window`, `gaps`, `stream`, `next_since`).
+    `?corrected_by=JOB&track_id=T`: these results with track T replaced, from the correction
+    job's start frame on, by that job's track 1 (the one correction merge, listed in
+    `corrections`); 422 naming what does not fit."""
     if streams.owns(job_id):
         return JSONResponse(streams.results(job_id, since))
     doc = runner.results(job_id)
+    if corrected_by is not None:
+        doc = _corrected(job_id, doc, runner, corrected_by, track_id)
     if since is not None:
         doc = {**doc, "frames": [f for f in doc["frames"] if f["frame"] >= since], "since": since}
     return JSONResponse(doc)
+
+
+def _corrected(
+    job_id: str, doc: dict[str, Any], runner: JobRunner, correction_id: str, track_id: int | None
+) -> dict[str, Any]:
+    """Job `job_id`'s results `doc` merged with the correction job `correction_id` for
+    `track_id`; 404 for an unknown correction job, 409 while it has no results, 422 if unfit."""
+    if track_id is None:
+        raise InvalidRequestError("corrected_by needs track_id: the track it corrects")
+    correction = runner.get(correction_id)
+    if correction.video_id != runner.get(job_id).video_id:
+        raise InvalidRequestError(
+            f"job {correction_id} tracked another video than job {job_id}: not a correction of it"
+        )
+    fresh = runner.results(correction_id)
+    return (
+        ResultsDocumentValue.from_dict(doc)
+        .with_correction(
+            ResultsDocumentValue.from_dict(fresh),
+            track_id=track_id,
+            from_frame=correction.start_frame,
+        )
+        .to_dict()
+    )
 
 
 @router.get("/{job_id}/results.mot", response_class=PlainTextResponse, responses=_404_409)

@@ -2,8 +2,9 @@
 // tracker runs again from N seeded with it, as a new job over the same video (POST /api/jobs
 // with `init` and `start_frame`). Old and new boxes are shown together until one is kept;
 // the choice is remembered (localStorage), and a kept correction gives the merged results
-// document. These are actions (they write the store's `correction`, `drawing` and
-// `correctMessage`); the merge itself is the one pure function `mergeCorrection`.
+// document, merged by the server (`GET /api/jobs/{id}/results?corrected_by=…&track_id=…`, the
+// one correction merge). These are actions (they write the store's `correction`, `drawing`
+// and `correctMessage`).
 
 import { api, saveBlob, saveDownload } from "./api.js";
 import { jobKnown, noteJob } from "./actions.js";
@@ -15,40 +16,8 @@ import { ACTIVE, refusal, shortId } from "./util.js";
 const key = (jobId) => `psotrack-correction:${jobId}`;
 
 // state.correction: {jobId (the corrected job), job_id (the new run), track_id, new_track,
-// from_frame, box, kept: null | true | false, doc (the new run's results), status}
-
-/**
- * `old` with track `trackId` replaced from frame `fromFrame` on by track `newTrackId` of
- * `fresh` (the same as core.exports.merge_correction). A new document; inputs unchanged.
- * The server may merge corrections itself one day; until then this is the page's only merge.
- */
-export function mergeCorrection(old, fresh, { trackId, fromFrame, newTrackId = 1 }) {
-  const replacement = new Map();
-  for (const f of fresh.frames) {
-    if (f.frame < fromFrame) continue;
-    replacement.set(f.frame, f.tracks.filter((t) => t.id === newTrackId).map((t) => ({ ...t, id: trackId })));
-  }
-  const frames = old.frames.map((f) => {
-    let tracks = f.tracks.map((t) => ({ ...t }));
-    if (f.frame >= fromFrame) {
-      tracks = tracks.filter((t) => t.id !== trackId).concat(replacement.get(f.frame) || []);
-      replacement.delete(f.frame);
-    }
-    return { frame: f.frame, tracks };
-  });
-  for (const [frame, tracks] of replacement) frames.push({ frame, tracks });
-  frames.sort((a, b) => a.frame - b.frame);
-  const spans = new Map();
-  for (const f of frames) {
-    for (const t of f.tracks) {
-      if (t.state !== "tracked") continue;
-      const s = spans.get(t.id) || [f.frame, f.frame];
-      spans.set(t.id, [Math.min(s[0], f.frame), Math.max(s[1], f.frame)]);
-    }
-  }
-  const tracks = [...spans.entries()].sort((a, b) => a[0] - b[0]).map(([id, [a, b]]) => ({ id, first_frame: a, last_frame: b }));
-  return { ...old, frames, tracks, corrections: [...(old.corrections || []), { track_id: trackId, from_frame: fromFrame }] };
-}
+// from_frame, box, kept: null | true | false, doc (the new run's results), merged (the
+// corrected job's results with it merged in, from the server), status}
 
 const correction = () => getState().correction;
 const setCorrection = (c) => update({ correction: c });
@@ -61,8 +30,8 @@ function say(message) {
 
 /** The document to show: the merged one once a correction is kept, else `doc`. */
 export function displayDoc(doc, c = correction()) {
-  if (!doc || !c || c.kept !== true || !c.doc) return doc;
-  return mergeCorrection(doc, c.doc, { trackId: c.track_id, fromFrame: c.from_frame });
+  if (!doc || !c || c.kept !== true || !c.merged) return doc;
+  return c.merged;
 }
 
 /** The new run's boxes on `frame` while old and new are compared, as [{id, box, fitness, state}]. */
@@ -94,7 +63,7 @@ export function jobOpened() {
   update({ correction: null, drawing: null });
   const stored = JSON.parse(localStorage.getItem(key(jobId)) || "null");
   if (!stored || !s.review.doc) return;
-  setCorrection({ ...stored, jobId, doc: null, status: "waiting" });
+  setCorrection({ ...stored, jobId, doc: null, merged: null, status: "waiting" });
   jobsChanged();
 }
 
@@ -152,7 +121,7 @@ async function submit(box) {
   const isNew = target.startsWith("new:");
   const trackId = Number(isNew ? target.slice(4) : target);
   update({ drawing: null });
-  setCorrection({ jobId, job_id: null, track_id: trackId, new_track: isNew, from_frame: frame, box, kept: null, doc: null, status: "submitting" });
+  setCorrection({ jobId, job_id: null, track_id: trackId, new_track: isNew, from_frame: frame, box, kept: null, doc: null, merged: null, status: "submitting" });
   say({ kind: "", text: `Re-tracking ${isNew ? "a new track" : `track ${trackId}`} from frame ${frame} with the box [${box.join(", ")}]…` });
   try {
     const created = await api("/api/jobs", { method: "POST", body: {
@@ -199,23 +168,25 @@ export function jobsChanged() {
 
 async function loadResults(c) {
   patchCorrection({ status: "loading" });
-  let doc;
+  let doc, merged;
   try {
     doc = await api(`/api/jobs/${c.job_id}/results`);
+    merged = await api(`/api/jobs/${c.jobId}/results?corrected_by=${encodeURIComponent(c.job_id)}` +
+                       `&track_id=${c.track_id}`);
   } catch (error) {
     say(refusal("Loading the correction's results", error));
     patchCorrection({ status: "failed" });
     return;
   }
   if (!correction() || correction().job_id !== c.job_id) return;
-  patchCorrection({ doc, status: "compare" });
+  patchCorrection({ doc, merged, status: "compare" });
   say(null);
   correctionChanged();
   if (correction().kept === null) seek(c.from_frame);
 }
 
 export function choose(keep) {
-  if (!correction() || !correction().doc) return;
+  if (!correction() || !correction().merged) return;
   patchCorrection({ kept: keep });
   remember();
   correctionChanged();

@@ -388,14 +388,30 @@ def test_correction_retracks_from_a_drawn_box(
     expect(again.locator("#track-legend li[data-track-id]")).to_have_count(2, timeout=10_000)
     expect(again.locator("#correct-legend")).to_contain_text("Kept")
 
-    # The page's merge for an existing track is the core's too.
-    js = page.evaluate(
-        """async ([old, fresh, n]) => {
-        const m = await import('/static/js/correct.js');
-        return m.mergeCorrection(old, fresh, {trackId: 1, fromFrame: n}); }""",
-        [job["doc"], fresh, CORRECT_AT],
+    # The server's merge, asked for another track: track 1's boxes are the original's before
+    # the correction's frame and the correction run's (its track 1) from it on; track 2 as
+    # it was; the correction is listed.
+    served = httpx.get(
+        f"{server}/api/jobs/{job['job_id']}/results",
+        params={"corrected_by": newest["job_id"], "track_id": 1},
+    ).json()
+    fresh_boxes = {
+        f["frame"]: [t["box"] for t in f["tracks"] if t["id"] == 1] for f in fresh["frames"]
+    }
+    for old_frame, new_frame in zip(job["doc"]["frames"], served["frames"], strict=True):
+        n = old_frame["frame"]
+        ones = [t["box"] for t in new_frame["tracks"] if t["id"] == 1]
+        if n < CORRECT_AT:
+            assert ones == [t["box"] for t in old_frame["tracks"] if t["id"] == 1], n
+        else:
+            assert ones == fresh_boxes.get(n, []), n
+        twos = [t["box"] for t in new_frame["tracks"] if t["id"] == 2]
+        assert twos == [t["box"] for t in old_frame["tracks"] if t["id"] == 2], n
+    assert served["corrections"][-1] == {"track_id": 1, "from_frame": CORRECT_AT}
+    unfit = httpx.get(
+        f"{server}/api/jobs/{job['job_id']}/results", params={"corrected_by": newest["job_id"]}
     )
-    assert js == merge_correction(job["doc"], fresh, track_id=1, from_frame=CORRECT_AT)
+    assert unfit.status_code == 422 and "track_id" in unfit.json()["detail"]
 
 
 def _runs(doc: dict) -> dict[int, list[tuple[str, int, int]]]:
