@@ -166,6 +166,13 @@ def build_parser(*, eval_options: bool = True) -> argparse.ArgumentParser:
         "running at once; more are answered 503 with Retry-After",
     )
     serve.add_argument(
+        "--job-memory-mb",
+        type=float,
+        default=None,
+        help="address space (RLIMIT_AS) of each local job's process; a job over it fails "
+        "alone (default: sized from the video limits, 1984 with theirs; 0: no limit)",
+    )
+    serve.add_argument(
         "--token", default=None, help="access token (required off loopback; or PSOTRACK_TOKEN)"
     )
     serve.add_argument(

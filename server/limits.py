@@ -16,6 +16,13 @@ if TYPE_CHECKING:
 CHILD_BASE_ADDRESS_SPACE = 1024 * 2**20
 # The decoders' own reference frames and scratch buffers, as a multiple of one BGR frame.
 DECODER_FRAME_OVERHEAD = 4
+# A tracking job's working memory beyond its decoder's, as a multiple of one BGR frame of the
+# largest accepted size: the tracker's float images, masks and swarm scratch. Measured
+# (benchmarks/bench_job_memory.py, default preset, 12 frames): VmPeak of a job's process is
+# 606 MiB at 320x240 and 1228 MiB at 4096x4096 multi-target (939 single-target), about 39 bytes
+# (13 frames) per pixel with the decoder's, 9 frames beyond it; 16 leaves a margin of 7 frames
+# (about 1.8x the measured beyond-decoder growth), and the 1 GiB base 400 MiB over the measured.
+TRACKER_FRAME_OVERHEAD = 16
 
 
 @dataclass(frozen=True)
@@ -69,3 +76,9 @@ class MediaLimits:
     def address_space_bytes(self) -> int:
         """RLIMIT_AS for a decoding child: its base plus the largest accepted frame's buffers."""
         return CHILD_BASE_ADDRESS_SPACE + self.max_pixels * 3 * DECODER_FRAME_OVERHEAD
+
+    @property
+    def job_address_space_bytes(self) -> int:
+        """RLIMIT_AS for a local job's process: a decoding child's, plus the tracker's working
+        memory for the largest accepted frame (the default of `--job-memory-mb`)."""
+        return self.address_space_bytes + self.max_pixels * 3 * TRACKER_FRAME_OVERHEAD

@@ -90,6 +90,10 @@ def build_settings(
     width, sep, height = args.max_video_size.lower().partition("x")
     if not sep or not width.isdigit() or not height.isdigit():
         raise ValueError(f"--max-video-size must be WIDTHxHEIGHT, got {args.max_video_size!r}")
+    if args.job_memory_mb is not None and args.job_memory_mb < 0:
+        raise ValueError(
+            f"--job-memory-mb must be 0 (no limit) or positive, got {args.job_memory_mb:g}"
+        )
     fault_file = environ.get(DECODE_FAULT_ENV) or None
     return Settings(
         host=args.host,
@@ -114,6 +118,7 @@ def build_settings(
         max_video_duration_s=args.max_video_duration_s,
         max_video_bit_depth=args.max_video_bit_depth,
         decode_memory_bytes=max(1, int(args.decode_memory_mb * 1024 * 1024)),
+        job_memory_bytes=None if args.job_memory_mb is None else int(args.job_memory_mb * 2**20),
         decode_fault_file=Path(fault_file) if fault_file else None,
         allow_stream_hosts=tuple(
             entry

@@ -82,6 +82,9 @@ class Settings:
     # Decoded bytes (width x height x 3 x frames in flight) of the decodes running at once; one
     # more is answered 503 with Retry-After: upload_retry_after_s.
     decode_memory_bytes: int = 512 * 1024 * 1024
+    # RLIMIT_AS of each local job's process (`--job-memory-mb`): None derives it from the media
+    # limits (`MediaLimits.job_address_space_bytes`), 0 sets none. A job over it fails alone.
+    job_memory_bytes: int | None = None
     # An upload probe's child process is killed after this long (422).
     decode_timeout_s: float = 120.0
     # Test hook: while this file exists, decoding children abort (a decoder crash).
@@ -162,6 +165,10 @@ class Settings:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.job_memory_bytes is not None and self.job_memory_bytes < 0:
+            raise ValueError(
+                f"job_memory_bytes must be 0 (no limit) or positive, got {self.job_memory_bytes}"
+            )
         for name in ("port", "viewer_port"):
             value = getattr(self, name)
             if not 0 <= value <= 65535:
@@ -187,6 +194,13 @@ class Settings:
             max_duration_s=self.max_video_duration_s,
             max_bit_depth=self.max_video_bit_depth,
         )
+
+    @property
+    def job_address_space_bytes(self) -> int:
+        """RLIMIT_AS of a local job's process in bytes; 0: no limit."""
+        if self.job_memory_bytes is None:
+            return self.media_limits.job_address_space_bytes
+        return self.job_memory_bytes
 
     @property
     def videos_dir(self) -> Path:

@@ -7,7 +7,9 @@ with the same seed (identical results: the frames its parameter changes applied 
 replayed) or fails with the reason.
 
 Children come from a `forkserver` that has the core imported, so a job starts in tens of
-milliseconds; it runs with one BLAS thread per process (`server.executor.child_env`). The
+milliseconds; it runs with one BLAS thread per process (`server.executor.child_env`) and,
+given `address_space_bytes`, under that RLIMIT_AS: an allocation refused there (MemoryError,
+or OpenCV's "insufficient memory") fails the job with a message naming the limit. The
 parent talks to each child over one duplex pipe: control (cancel, parameter changes) down,
 events (started, progress, applied changes) and the results document up. A cancelled child
 that does not stop within `cancel_grace_s` is killed.
@@ -19,6 +21,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import resource
 import signal
 import threading
 import time
@@ -119,17 +122,73 @@ class _PipeControl:
                 return
 
 
-def _child_main(spec: JobSpec, conn: Connection, applied: dict[int, int]) -> None:
+def _child_main(
+    spec: JobSpec, conn: Connection, applied: dict[int, int], address_space_bytes: int
+) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which cancels
+    limit = memory_limit_text(address_space_bytes)  # made before the limit, which may be tight
+    if address_space_bytes:
+        resource.setrlimit(resource.RLIMIT_AS, (address_space_bytes, address_space_bytes))
     control = _PipeControl(conn, applied, spec)
     try:
         doc = execute(spec, control)
     except Exception as error:
-        conn.send(("error", str(error) or type(error).__name__))
+        if address_space_bytes and _out_of_memory(error):
+            frame = _failed_at(error)
+            at = "" if frame is None else f" at frame {frame}"
+            conn.send(("error", f"the job ran out of memory{at}: {limit}"))
+        else:
+            text = str(error) or type(error).__name__
+            if address_space_bytes and _near(address_space_bytes):
+                text += f" (the job's process came near its memory limit: {limit})"
+            conn.send(("error", text))
     else:
+        reason = doc.get("stopped_reason")
+        if address_space_bytes and reason and reason != "stopped" and _near(address_space_bytes):
+            # FFmpeg reports an allocation it was refused as a frame that does not decode.
+            doc["stopped_reason"] = (
+                f"{reason} (the job's process came near its memory limit: {limit})"
+            )
         conn.send(("done", doc))
     finally:
         conn.close()
+
+
+def memory_limit_text(address_space_bytes: int) -> str:
+    """How a failure names the job's memory limit."""
+    mib = address_space_bytes / 2**20
+    return f"its process is limited to {mib:.0f} MiB of address space (--job-memory-mb)"
+
+
+def _out_of_memory(error: BaseException | None) -> bool:
+    """MemoryError (numpy's too), or cv2.error for an allocation refused, anywhere in the
+    chain of causes (the core wraps a tracker's error in TrackingError)."""
+    while error is not None:
+        text = str(error).lower()
+        if isinstance(error, MemoryError) or "insufficient memory" in text or "alloc" in text:
+            return True
+        error = error.__cause__
+    return False
+
+
+def _failed_at(error: BaseException) -> int | None:
+    """The frame a TrackingError stopped at (its partial document says how far it got)."""
+    doc = getattr(error, "partial_results", None)
+    if isinstance(doc, dict) and isinstance(doc.get("frames_done"), int):
+        return int(doc.get("start_frame", 0) or 0) + int(doc["frames_done"])
+    return None
+
+
+def _near(address_space_bytes: int) -> bool:
+    """Whether this process's peak address space came within a quarter of its limit."""
+    try:
+        with open("/proc/self/status") as handle:
+            for line in handle:
+                if line.startswith("VmPeak:"):
+                    return int(line.split()[1]) * 1024 > 0.75 * address_space_bytes
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
 
 
 def _death(exitcode: int | None) -> str:
@@ -149,8 +208,14 @@ class LocalExecutor:
     name = "local"
 
     def __init__(
-        self, *, workers: int = 2, max_attempts: int = 1, cancel_grace_s: float = 2.0
+        self,
+        *,
+        workers: int = 2,
+        max_attempts: int = 1,
+        cancel_grace_s: float = 2.0,
+        address_space_bytes: int = 0,
     ) -> None:
+        """`address_space_bytes`: RLIMIT_AS of each job's process (0: none)."""
         if workers < 1 or max_attempts < 1:
             raise ValueError(
                 f"workers and max_attempts must be >= 1, got {workers}, {max_attempts}"
@@ -158,6 +223,7 @@ class LocalExecutor:
         self.workers = workers
         self.max_attempts = max_attempts
         self.cancel_grace_s = cancel_grace_s
+        self.address_space_bytes = address_space_bytes
         self._jobs: dict[str, _JobState] = {}
         self._lock = threading.Lock()
         self._ctx: Any = None
@@ -235,7 +301,7 @@ class LocalExecutor:
         parent, child = self._ctx.Pipe(duplex=True)
         process = self._ctx.Process(
             target=_child_main,
-            args=(spec, child, dict(state.applied)),
+            args=(spec, child, dict(state.applied), self.address_space_bytes),
             name=f"psotrack-job-{spec.job_id[:8]}",
             daemon=True,
         )
@@ -264,11 +330,11 @@ class LocalExecutor:
                     message = parent.recv() if ready else None
                 except (EOFError, OSError):
                     process.join(5)
-                    return _death(process.exitcode)
+                    return self._death(process.exitcode, state)
                 if message is None:
                     if not process.is_alive() and not parent.poll(0):
                         process.join(1)
-                        return _death(process.exitcode)
+                        return self._death(process.exitcode, state)
                     continue
                 kind = message[0]
                 if kind == "frame":
@@ -295,6 +361,13 @@ class LocalExecutor:
             if process.is_alive():
                 process.kill()
                 process.join(2)
+
+    def _death(self, exitcode: int | None, state: _JobState) -> str:
+        why = _death(exitcode)
+        if self.address_space_bytes and not state.cancel:
+            # An allocation refused in native code can end in abort() rather than MemoryError.
+            why += f"; {memory_limit_text(self.address_space_bytes)}"
+        return why
 
     def cancel(self, job_id: str) -> None:
         with self._lock:

@@ -15,7 +15,11 @@ class Backends:
     def __init__(self, settings: Settings, remote: Executor | None = None) -> None:
         self._settings = settings
         # A local job's process that dies fails the job: a native crash would only repeat.
-        self.local = LocalExecutor(workers=settings.workers, max_attempts=1)
+        self.local = LocalExecutor(
+            workers=settings.workers,
+            max_attempts=1,
+            address_space_bytes=settings.job_address_space_bytes,
+        )
         self.remote = remote
         if remote is None and settings.engine != "local":
             self.remote = make_executor(
