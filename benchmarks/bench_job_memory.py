@@ -117,7 +117,7 @@ def main() -> int:
     mib = 2**20
     print(
         f"limit the server derives (--job-memory-mb default): "
-        f"{getattr(settings, 'job_address_space_bytes', 0) / mib:.0f} MiB"
+        f"{settings.job_address_space_bytes / mib:.0f} MiB"
     )
     print(
         f"{'clip':>10} {'mode':>7} {'frames':>6} {'VmPeak MiB':>10} {'VmHWM MiB':>9} "
