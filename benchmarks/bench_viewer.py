@@ -30,7 +30,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]  # run from a checkout; tests/ for the helpers
 
-from support import percentile  # noqa: E402
+from support import CHROMIUM_ARGS, percentile  # noqa: E402
 from viser_client import ViserProtocolClient, decode_window  # noqa: E402
 
 from core.params import make_params  # noqa: E402
@@ -41,15 +41,6 @@ from server.store import Store  # noqa: E402
 from server.viewer import Viewer  # noqa: E402
 
 SAMPLE = "three_movers"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 class Rig:

@@ -20,6 +20,25 @@ log = logging.getLogger(__name__)
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
 
+# Files treated as videos (lower-case suffixes): the library, batches and the evaluation.
+VIDEO_SUFFIXES = (
+    ".mp4",
+    ".avi",
+    ".mov",
+    ".mkv",
+    ".webm",
+    ".m4v",
+    ".mpg",
+    ".mpeg",
+    ".wmv",
+    ".ogv",
+    ".flv",
+    ".mjpeg",
+    ".mjpg",
+    ".y4m",
+)
+
+
 class VideoError(ValueError):
     """A path that is not a readable video or frame folder, or a frame that cannot be read."""
 

@@ -21,11 +21,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from core.frames import VIDEO_SUFFIXES
 from core.params import ParamError, make_params, parse_assignment
 from core.results import ResultsDocument
 
 from .executor import make_executor
-from .executor.spec import VIDEO_SUFFIXES, Executor, JobFailed, JobSpec
+from .executor.spec import Executor, JobFailed, JobSpec
 from .exits import EXIT_FAILED, EXIT_OK, fail
 from .settings import check_engine
 from .store import write_json_atomic

@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 from starlette.requests import Request
 
-from core.frames import FrameSource, VideoError, open_frames
+from core.frames import VIDEO_SUFFIXES, FrameSource, VideoError, open_frames
 
 from .decoding import DecodeBudget, DecoderProcess, FrameWorker
 from .errors import BusyError, ConflictError, InvalidRequestError, NotFoundError
@@ -28,22 +28,6 @@ from .uploads import display_name, drain_body, receive_upload
 log = logging.getLogger(__name__)
 
 SAMPLE_PREFIX = "sample:"
-VIDEO_SUFFIXES = (
-    ".mp4",
-    ".avi",
-    ".mov",
-    ".mkv",
-    ".webm",
-    ".m4v",
-    ".mpg",
-    ".mpeg",
-    ".wmv",
-    ".ogv",
-    ".flv",
-    ".mjpeg",
-    ".mjpg",
-    ".y4m",
-)
 
 
 @dataclass(frozen=True)

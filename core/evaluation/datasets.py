@@ -26,14 +26,13 @@ from typing import Literal
 
 import numpy as np
 
-from ..frames import IMAGE_SUFFIXES, FrameSource, open_frames
+from ..frames import IMAGE_SUFFIXES, VIDEO_SUFFIXES, FrameSource, open_frames
 
 log = logging.getLogger(__name__)
 
 SequenceKind = Literal["single", "multi", "motion"]
 Layout = Literal["otb", "vot", "mot", "cdnet"]
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg")
 LAYOUTS_TEXT = (
     "OTB (img/ + groundtruth_rect.txt), VOT (groundtruth.txt + imgs/, color/ or frames beside it), "
     "MOTChallenge (gt/gt.txt + img1/ or a video file), "

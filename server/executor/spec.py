@@ -16,24 +16,6 @@ EventCallback = Callable[[dict[str, Any]], None]
 # the job's process died meanwhile.
 GateCallback = Callable[[Callable[[], bool]], None]
 
-# Files a batch or the library treats as videos (lower-case suffixes).
-VIDEO_SUFFIXES = (
-    ".mp4",
-    ".avi",
-    ".mov",
-    ".mkv",
-    ".webm",
-    ".m4v",
-    ".mpg",
-    ".mpeg",
-    ".wmv",
-    ".ogv",
-    ".flv",
-    ".mjpeg",
-    ".mjpg",
-    ".y4m",
-)
-
 
 class JobFailed(Exception):
     """A job ended without a results document; the message is the reason clients see.
