@@ -32,7 +32,7 @@ from .errors import NotFoundError, ServerError
 from .jobs import JobRunner
 from .library import Library
 from .models import ErrorBody
-from .routers import exports, jobs, meta, samples, streams, ui, video, videos
+from .routers import events, exports, jobs, meta, samples, streams, ui, video, videos
 from .routers import viewer as viewer_relay
 from .settings import REPO_DIR, Settings
 from .store import Store
@@ -128,6 +128,7 @@ def create_app(settings: Settings) -> FastAPI:
     )
     # Reachable before the lifespan has run (e.g. by dependencies in tests).
     app.state.settings = settings
+    app.state.event_streams = events.EventStreams(settings.max_connections)
     _add_error_handlers(app)
     _document_errors_as_sent(app)
     api = [Depends(require_token)]
@@ -136,6 +137,7 @@ def create_app(settings: Settings) -> FastAPI:
         samples.router,
         videos.router,
         jobs.router,
+        events.router,
         streams.router,
         exports.router,
         video.router,
