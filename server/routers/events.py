@@ -4,7 +4,7 @@ The bus calls back on the job's worker thread; each event is encoded there, hand
 event loop with `call_soon_threadsafe`, and put into the client's bounded queue. A client
 that does not keep up loses what is queued and gets one `resync` (re-read `GET /api/jobs`)
 instead: the publisher never waits for a client, and nothing grows without bound.
-Progress is not a bus event (it changes every frame): the stream reads running jobs'
+Progress is not a bus event (it changes every frame): the stream reads live jobs'
 progress itself, at most every PROGRESS_S, and sends it only when it moved.
 """
 
@@ -26,6 +26,7 @@ from ..deps import RunnerDep
 from ..errors import BusyError, NotFoundError
 from ..jobs import Job, JobEvent, JobRunner
 from ..models import ErrorBody, JobPublic
+from ..store import FINAL_STATUSES
 
 router = APIRouter(tags=["events"])
 
@@ -125,33 +126,33 @@ async def _stream(
 ) -> AsyncIterator[str]:
     try:
         yield f"retry: {RETRY_MS}\n\n"
-        running: dict[str, Job] = {}  # job_id -> the job as last sent, while it runs
+        live: dict[str, Job] = {}  # job_id -> the job as last sent, while queued or running
         for job in first:
             yield _job_message("status", job)
-            if job.status == "running":
-                running[job.job_id] = job
+            if job.status not in FINAL_STATUSES:
+                live[job.job_id] = job
         loop = asyncio.get_running_loop()
         next_heartbeat = loop.time() + HEARTBEAT_S
         next_progress = loop.time() + PROGRESS_S
         while True:
             now = loop.time()
-            timeout = min(next_heartbeat, next_progress if running else next_heartbeat) - now
+            timeout = min(next_heartbeat, next_progress if live else next_heartbeat) - now
             item: tuple[str, Job | None] | None = None
             with contextlib.suppress(TimeoutError):
                 item = await asyncio.wait_for(client.queue.get(), max(0.0, timeout))
             if item is not None:
                 message, changed = item
                 if changed is not None:
-                    if changed.status == "running":
-                        running[changed.job_id] = changed
+                    if changed.status not in FINAL_STATUSES:
+                        live[changed.job_id] = changed
                     else:
-                        running.pop(changed.job_id, None)
+                        live.pop(changed.job_id, None)
                 yield message
                 next_heartbeat = loop.time() + HEARTBEAT_S
             now = loop.time()
-            if running and now >= next_progress:
+            if live and now >= next_progress:
                 next_progress = now + PROGRESS_S
-                for progress in await run_in_threadpool(_progress, runner, running):
+                for progress in await run_in_threadpool(_progress, runner, live):
                     yield progress
             if now >= next_heartbeat:
                 yield ": heartbeat\n\n"
@@ -160,21 +161,30 @@ async def _stream(
         close()
 
 
-def _progress(runner: JobRunner, running: dict[str, Job]) -> list[str]:
-    """`progress` messages of the running jobs whose progress moved since last sent
-    (updates `running`)."""
+def _progress(runner: JobRunner, live: dict[str, Job]) -> list[str]:
+    """`progress` messages of the running jobs whose frames moved since last sent, and a
+    `status` for a job whose status differs from the one last sent (an event published just
+    before the stream read its first state comes after that state); updates `live`."""
     messages = []
-    for job_id, last in list(running.items()):
+    for job_id, last in list(live.items()):
         try:
             job = runner.get(job_id)
         except NotFoundError:
-            running.pop(job_id, None)
+            live.pop(job_id, None)
             continue
-        if job.status != "running":
-            continue  # its status event is on its way
-        if (job.frames_done, job.passes) != (last.frames_done, last.passes):
-            running[job_id] = job
+        if job.status != last.status:
+            messages.append(_job_message("status", job))
+        elif job.status == "running" and (job.frames_done, job.passes) != (
+            last.frames_done,
+            last.passes,
+        ):
             messages.append(_job_message("progress", job))
+        else:
+            continue
+        if job.status in FINAL_STATUSES:
+            live.pop(job_id, None)
+        else:
+            live[job_id] = job
     return messages
 
 
