@@ -237,8 +237,8 @@ def test_a_looping_job_does_not_keep_the_page_polling_fast(
         page.wait_for_timeout(500)
         polls.clear()
         page.wait_for_timeout(6000)
-        # Every 3 s while only looping jobs run (it was every 500 ms: 12 in 6 s), so the
-        # page goes network-idle between polls.
-        assert 1 <= len(polls) <= 3, polls
+        # The event stream follows it, with a safety poll every 10 s (polling, it would be
+        # every 3 s while only looping jobs run; it was every 500 ms: 12 in 6 s).
+        assert len(polls) <= 3, polls
     finally:
         httpx.delete(f"{server}/api/jobs/{job_id}")
