@@ -10,13 +10,16 @@ medians. On a shared machine the ratios within one run are what to read.
 
 1. serial: job A submitted, waited for; then job B. together: A and B submitted at once.
    speed-up = serial time / together time (2.0 is perfect on 2 cores).
-2. job whole time: POST /api/jobs -> `done` polled every 20 ms (the clip uploaded before),
-   against the wall time of a `psotrack track CLIP` process (its start-up included).
+2. job whole time: POST /api/jobs -> `done` (the clip uploaded before), against the wall time
+   of a `psotrack track CLIP` process (its start-up included).
+The end of a job is read from `GET /api/events?job=ID`, not by polling: polling every 20 ms
+cost the server a fifth of a core, which the two jobs then lacked.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import subprocess
 import sys
@@ -29,7 +32,7 @@ import httpx
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_server import REPO, Server, wait_done  # noqa: E402
+from bench_server import REPO, Server  # noqa: E402
 
 from core.synth import render_scene, three_movers_scene, write_video  # noqa: E402
 
@@ -37,6 +40,24 @@ from core.synth import render_scene, three_movers_scene, write_video  # noqa: E4
 def make_clip(path: Path, frames: int) -> Path:
     scene = render_scene(three_movers_scene(640, 480, frames), seed=7)
     return write_video(path, scene.frames, 25.0)
+
+
+FINAL = ("done", "failed", "cancelled")
+
+
+def wait_done(client: httpx.Client, job_id: str) -> dict:
+    """The job's JSON once it has ended, from its server-sent `status` events (the stream
+    opens with the job's status as it is, so a job that already ended answers at once)."""
+    event = ""
+    with client.stream("GET", f"/api/events?job={job_id}", timeout=None) as stream:
+        for line in stream.iter_lines():
+            if line.startswith("event:"):
+                event = line.split(":", 1)[1].strip()
+            elif line.startswith("data:") and event == "status":
+                job = json.loads(line.split(":", 1)[1])
+                if job["status"] in FINAL:
+                    return dict(job)
+    raise RuntimeError(f"the event stream ended before job {job_id} did")
 
 
 def submit(client: httpx.Client, video_id: str, seed: int) -> str:
