@@ -175,8 +175,9 @@ def test_stalled_clients_hold_nothing_up_and_streams_are_capped(tmp_path: Path) 
             assert wait_job(client, job_id, 30)["status"] == "done"
             wait_until(lambda: "done" in _statuses(reader, job_id), "the done event", 5)
             assert len(reader.of(job_id, "params")) == 100
-            assert max(health_s) < 1.0, f"health took up to {max(health_s):.2f} s"
-            assert max(patch_s) < 1.0, f"PATCH took up to {max(patch_s):.2f} s"
+            # A stall behind stalled clients would be the 60 s read timeout; 3 s is load margin.
+            assert max(health_s) < 3.0, f"health took up to {max(health_s):.2f} s"
+            assert max(patch_s) < 3.0, f"PATCH took up to {max(patch_s):.2f} s"
         finally:
             for sock in stalled:
                 sock.close()

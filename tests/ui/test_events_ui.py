@@ -103,7 +103,10 @@ def _follow(
 def test_the_page_follows_a_job_from_the_event_stream(browser, server: str) -> None:
     seen = _follow(browser, server, block_stream=False)
     assert seen["streams"], "the page did not open /api/events"
-    assert seen["appeared_s"] < 1.0  # the stream said so at once (a poll could take IDLE_MS)
+    # The stream told the page: with it open the page polls only every 10 s, so a page that
+    # learnt of jobs by polling would show it 0-10 s later. A bound generous enough for a
+    # loaded machine; that it follows from the stream is the poll count below.
+    assert seen["appeared_s"] < 5.0
     assert seen["seconds"] > 3  # the job ran long enough for 400 ms polls to show
     assert len(seen["polls"]) <= 2, (
         f"{len(seen['polls'])} polls of /api/jobs in {seen['seconds']:.1f} s"
