@@ -26,6 +26,7 @@ from pycocotools.cocoeval import COCOeval
 from support import make_settings, mover_clip
 
 from core.exports import merge_correction, to_coco, to_cvat_xml, to_mot, to_yolo_zip, track_spans
+from server.app import create_app
 from server.settings import Settings
 
 W, H = 200, 100
@@ -534,17 +535,7 @@ def test_replay_is_exact_and_pauses_at_the_frame(client: TestClient) -> None:
 def test_start_frame_is_stored_with_the_job_and_replays_after_a_restart(
     tmp_path: Path, samples_dir: Path
 ) -> None:
-    from server.app import create_app
-
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=False,
-        viewer=False,
-        workers=2,
-        default_sample="mover",
-    )
+    settings = make_settings(tmp_path, samples_dir)
     box = [52.0, 49.0, 24.0, 16.0]
     with TestClient(create_app(settings)) as client:
         done = client.post(

@@ -23,10 +23,9 @@ from pathlib import Path
 import httpx
 import pytest
 from fastapi.testclient import TestClient
-from support import free_port, mover_clip, serve, wait_job, wait_ready, wait_until
+from support import free_port, make_settings, mover_clip, serve, wait_job, wait_ready, wait_until
 
 from server.app import create_app
-from server.settings import Settings
 from server.store import INTERRUPTED_ERROR
 
 W, H, FRAMES = 160, 120, 40
@@ -135,16 +134,7 @@ def crash_client(tmp_path: Path, clip: Path) -> Iterator[TestClient]:
     samples = tmp_path / "samples"
     (samples / "mover").mkdir(parents=True)
     shutil.copy(clip, samples / "mover" / "video.mp4")
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples,
-        static_dir=tmp_path / "none",
-        demo=False,
-        viewer=True,
-        viewer_port=0,
-        workers=2,
-        default_sample="mover",
-    )
+    settings = make_settings(tmp_path, samples, viewer=True, viewer_port=0)
     with TestClient(create_app(settings)) as client:
         yield client
 

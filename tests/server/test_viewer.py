@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from support import free_port, wait_until
+from support import free_port, make_settings, wait_until
 from viser_client import ViserProtocolClient
 
 from core import Tracker, make_params
@@ -50,16 +50,7 @@ def samples_dir(tmp_path_factory: pytest.TempPathFactory, scene: Any) -> Path:
 def stack(
     tmp_path: Path, samples_dir: Path
 ) -> Iterator[tuple[Settings, Store, Library, JobRunner]]:
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=False,
-        viewer=True,
-        viewer_port=0,
-        workers=2,
-        default_sample="mover",
-    )
+    settings = make_settings(tmp_path, samples_dir, viewer=True, viewer_port=0)
     settings.data_dir.mkdir(parents=True)
     store = Store(settings.db_path, settings.results_dir)
     library = Library(settings, store)
