@@ -503,15 +503,7 @@ def test_app_lifespan_runs_the_viewer_on_the_demo_and_reports_its_port(
     from server.app import create_app
 
     port = free_port()
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=True,
-        viewer=True,
-        viewer_port=port,
-        default_sample="mover",
-    )
+    settings = make_settings(tmp_path, samples_dir, demo=True, viewer=True, viewer_port=port)
     with TestClient(create_app(settings)) as client:
         info = client.get("/api/viewer").json()
         assert info["enabled"] is True and info["port"] == port
@@ -530,15 +522,7 @@ def test_single_port_relay_serves_the_client_and_relays_the_websocket(
 
     from server.app import create_app
 
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=True,
-        viewer=True,
-        viewer_port=0,
-        default_sample="mover",
-    )
+    settings = make_settings(tmp_path, samples_dir, demo=True, viewer=True, viewer_port=0)
     with TestClient(create_app(settings)) as client:
         page = client.get("/viser/")
         assert page.status_code == 200 and "<html" in page.text.lower()
@@ -591,14 +575,13 @@ def test_relay_needs_the_token_when_one_is_set(tmp_path: Path, samples_dir: Path
 
     from server.app import create_app
 
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples_dir,
-        static_dir=tmp_path / "none",
-        demo=False,
+    settings = make_settings(
+        tmp_path,
+        samples_dir,
         viewer=True,
         viewer_port=0,
         token="s3cret",
+        default_sample="three_movers",
     )
     with TestClient(create_app(settings)) as client:
         assert client.get("/viser/").status_code == 401

@@ -12,13 +12,12 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from support import CHROMIUM, CHROMIUM_ARGS, SHOTS
+from support import CHROMIUM, CHROMIUM_ARGS, SHOTS, make_settings
 
 from core import make_params
 from core.synth import render_scene, tiny_scene, write_video
 from server.jobs import JobRunner
 from server.library import Library
-from server.settings import Settings
 from server.store import Store
 from server.viewer import Viewer
 from server.viewer import scene as scene_mod
@@ -62,13 +61,8 @@ def paused(tmp_path: Path, scene: Any) -> Iterator[tuple[Viewer, JobRunner, str,
     samples = tmp_path / "samples"
     (samples / "mover").mkdir(parents=True)
     write_video(samples / "mover" / "video.mp4", scene.frames, FPS)
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        samples_dir=samples,
-        static_dir=tmp_path / "none",
-        demo=False,
-        viewer=True,
-        viewer_port=0,
+    settings = make_settings(
+        tmp_path, samples, viewer=True, viewer_port=0, default_sample="three_movers"
     )
     settings.data_dir.mkdir(parents=True)
     store = Store(settings.db_path, settings.results_dir)
