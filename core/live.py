@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -15,6 +16,8 @@ from .tracker import Tracker
 from .types import FrameUpdate
 
 OnFrame = Callable[[FrameUpdate, np.ndarray], None]
+# (frame, the parameters that changed from it on, the full set now in force)
+OnChange = Callable[[int, dict[str, Any], TrackerParams], None]
 
 
 def track_stream(
@@ -25,6 +28,7 @@ def track_stream(
     init_xywh: tuple[float, float, float, float] | None = None,
     feed: ParamFeed | None = None,
     on_frame: OnFrame | None = None,
+    on_change: OnChange | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> str | None:
     """Track `source` (opened) into `results` until `should_stop()`, the end of a `file://`
@@ -32,7 +36,9 @@ def track_stream(
     stopped ('stopped', 'ended'), for the job's record.
 
     Each frame keeps the number the stream gave it (frames dropped for pacing, and gaps,
-    leave numbers out); parameter changes posted to `feed` apply from the next frame.
+    leave numbers out); parameter changes posted to `feed` apply from the next frame, and
+    `on_change` hears of each as it applies. `on_frame` is called after each frame; while it
+    blocks (a paused job), the source goes on reading and drops what waits (counted).
     """
     info = source.info
     tracker = Tracker(params, frame_size=(info.width, info.height), init_xywh=init_xywh)
@@ -42,8 +48,10 @@ def track_stream(
         if feed is not None:
             new = feed.take()
             if new is not None:
-                results.record_change(item.index, tracker.params, new)
+                changed = results.record_change(item.index, tracker.params, new)
                 tracker.set_params(new)
+                if changed and on_change is not None:
+                    on_change(item.index, changed, new)
         tracker.frame_index = item.index
         started = time.perf_counter()
         update = tracker.update(item.image)

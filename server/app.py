@@ -98,7 +98,7 @@ def create_app(settings: Settings) -> FastAPI:
         runner.start(interrupted=interrupted)  # the executor stops their orphaned attempts
         app.state.settings, app.state.store = settings, store
         app.state.library, app.state.runner = library, runner
-        app.state.streams = StreamJobs(settings, store)
+        app.state.streams = StreamJobs(settings, runner)
         app.state.viewer = None
         app.state.video_renders = VideoRenders(settings.results_dir)
         try:

@@ -1,11 +1,13 @@
 """The backends jobs run on: this machine (each job in its own child process,
-`server.executor.local`) always, and a remote engine (Dask) when `--engine` names one."""
+`server.executor.local`) always, a remote engine (Dask) when `--engine` names one, and the
+stream engine for jobs over live sources (`server.executor.stream`, in the server)."""
 
 from __future__ import annotations
 
 from ..executor import make_executor
 from ..executor.local import LocalExecutor
 from ..executor.spec import Executor
+from ..executor.stream import StreamExecutor
 from ..settings import Settings
 
 
@@ -20,6 +22,7 @@ class Backends:
             max_attempts=1,
             address_space_bytes=settings.job_address_space_bytes,
         )
+        self.stream = StreamExecutor()
         self.remote = remote
         if remote is None and settings.engine != "local":
             self.remote = make_executor(
@@ -60,10 +63,11 @@ class Backends:
         (unless None) whether to send what a viewer draws."""
         if watch is not None:
             backend.watch(job_id, watch)
-        if isinstance(backend, LocalExecutor):
+        if isinstance(backend, (LocalExecutor, StreamExecutor)):
             backend.set_gated(job_id, held)
 
     def close(self) -> None:
+        self.stream.close()
         self.local.close()
         if self.remote is not None:
             self.remote.close()

@@ -48,6 +48,7 @@ from core.types import FrameUpdate
 
 from ..errors import ConflictError, InvalidRequestError, NotFoundError, TooManyJobsError
 from ..executor.spec import Executor, JobFailed, JobSpec
+from ..executor.stream import StreamRun
 from ..executor.worker import decode_view
 from ..library import Library, VideoEntry
 from ..settings import Settings
@@ -127,6 +128,7 @@ class _LiveJob:
     holds_slot: bool = False
     attempts: int = 0
     worker_pid: int | None = None  # the process tracking it (a local child or a Dask worker)
+    stream: StreamRun | None = None  # a live stream's source and rolling window (no end)
 
     @property
     def cond(self) -> threading.Condition:
@@ -328,12 +330,93 @@ class JobRunner:
         return self.get(job_id)
 
     def _check_cap(self) -> None:
+        """Stream jobs have their own cap (`--max-streams`, checked by server.streams)."""
         limit = self._settings.max_live_jobs
-        if len(self._live) >= limit:
+        live = sum(1 for job in self._live.values() if job.stream is None)
+        if live >= limit:
             raise TooManyJobsError(
-                f"{len(self._live)} jobs are live (queued or running), the limit "
+                f"{live} jobs are live (queued or running), the limit "
                 f"(--max-jobs) is {limit}: wait for one to end or cancel one"
             )
+
+    def submit_stream(
+        self,
+        job_id: str,
+        entry: VideoEntry,
+        run: StreamRun,
+        *,
+        preset: str = "default",
+    ) -> Job:
+        """Start a job over a live source (opened; `entry` describes it, `run` carries it
+        and its rolling window). It runs at once, on no compute slot (it has no end and is
+        read at the camera's pace), with the same statuses, events, retuning, gate and
+        subscribers as every job. The caller checks the stream cap first."""
+        params = run.feed.current
+        now = utc_now()
+        record = JobRecord(
+            job_id=job_id,
+            video_id=entry.video_id,
+            video_name=entry.name,
+            sample=None,
+            status="running",
+            preset=preset,
+            params=params.to_dict(),
+            init=None if run.init_xywh is None else [float(v) for v in run.init_xywh],
+            pace_fps=0.0,
+            loop=False,
+            frames_done=0,
+            frames_total=0,
+            fps=0.0,
+            passes=0,
+            error=None,
+            created_at=now,
+            started_at=now,
+            finished_at=None,
+            results_file=None,
+            results_complete=None,
+        )
+        job = _LiveJob(
+            job_id,
+            entry,
+            run.init_xywh,
+            False,
+            ParamFeed(params),
+            PlaybackGate(threading.Condition(), pace_fps=0.0, pause_after=None),
+            stream=run,
+        )
+        job.started = True  # running from its record on: pause and step apply at once
+        with self._lock:
+            if self._closing:
+                raise ConflictError("the server is stopping; no new jobs")
+            self._store.add_job(record)
+            self._live[job_id] = job
+        self._backends.stream.attach(job_id, run)
+        self._start_thread(job)
+        return self.get(job_id)
+
+    def streams_live(self) -> int:
+        """Stream jobs running now (for the stream cap)."""
+        with self._lock:
+            return sum(1 for job in self._live.values() if job.stream is not None)
+
+    def stream_frame(self, job_id: str, index: int) -> bytes:
+        """Frame `index` of a running stream job as JPEG (the newest ones are kept)."""
+        with self._lock:
+            job = self._live.get(job_id)
+        if job is None or job.stream is None:
+            raise NotFoundError(
+                f"no running stream job {job_id!r}: a stream's frames are kept only while "
+                "it runs"
+            )
+        jpeg = job.stream.frames.get(index)
+        if jpeg is None:
+            oldest, newest = job.stream.frames.kept()
+            kept = "none yet" if newest is None else f"frames {oldest} to {newest}"
+            raise NotFoundError(
+                f"frame {index} of stream job {job_id} is not kept (the newest are: {kept}; "
+                "frames dropped for pacing have no picture)"
+            )
+        return jpeg
 
     def detections_of(self, job_id: str) -> DetectionsFile | None:
         """The detection file of a job, to give a new job the same one (None: it has none)."""
@@ -398,12 +481,27 @@ class JobRunner:
             job.finished.wait(self._settings.cancel_wait_s)
         return self.get(job_id)
 
-    def results(self, job_id: str) -> dict[str, Any]:
+    def results(self, job_id: str, since: int | None = None) -> dict[str, Any]:
         """The results document of an ended job. A running job gives its results so far
-        (`complete: false`, `in_progress: true`), a looping one its latest complete pass."""
+        (`complete: false`, `in_progress: true`), a looping one its latest complete pass, a
+        stream its rolling window. `since`: only the frames numbered `since` or later."""
         record = self._store.get_job(job_id)
         if record is None:
             raise NotFoundError(f"no job with id {job_id!r}")
+        with self._lock:
+            live = self._live.get(job_id)
+        if live is not None and live.stream is not None and record.status == "running":
+            doc = live.stream.document(since=since)
+            doc["in_progress"] = True
+            return doc
+        doc = self._results(record)
+        if since is not None:
+            doc = {**doc, "frames": [f for f in doc["frames"] if f["frame"] >= since]}
+            doc["since"] = since
+        return doc
+
+    def _results(self, record: JobRecord) -> dict[str, Any]:
+        job_id = record.job_id
         if record.status not in FINAL_STATUSES and not (record.loop and record.results_file):
             with self._lock:
                 job = self._live.get(job_id)
@@ -587,12 +685,16 @@ class JobRunner:
                 self._slots.release()
                 continue
             job.holds_slot = True
-            thread = threading.Thread(
-                target=self._work, args=(job,), name=f"psotrack-job-{job_id[:8]}", daemon=True
-            )
-            with self._lock:
-                self._threads[job_id] = thread
-            thread.start()
+            self._start_thread(job)
+
+    def _start_thread(self, job: _LiveJob) -> None:
+        kind = "stream" if job.stream is not None else "job"
+        thread = threading.Thread(
+            target=self._work, args=(job,), name=f"psotrack-{kind}-{job.job_id[:8]}", daemon=True
+        )
+        with self._lock:
+            self._threads[job.job_id] = thread
+        thread.start()
 
     def _work(self, job: _LiveJob) -> None:
         try:
@@ -610,15 +712,20 @@ class JobRunner:
             with self._lock:
                 self._threads.pop(job.job_id, None)
             self._forget(job)
+            if job.stream is not None:
+                self._backends.stream.forget(job.job_id)
             self._publish_status(job.job_id)
 
     def _run(self, job: _LiveJob) -> None:
-        if not self._store.update_job(
+        if job.stream is None and not self._store.update_job(
             job.job_id, only_if_status=("queued",), status="running", started_at=utc_now()
         ):
             return
-        backend = self._backends.choose(held=job.held, loop=job.loop)
-        local = backend is self._backends.local
+        if job.stream is not None:
+            backend: Executor = self._backends.stream
+        else:
+            backend = self._backends.choose(held=job.held, loop=job.loop)
+        local = backend is not self._backends.remote
         job.started = True
         job.thread_id = threading.get_ident()
         doc: dict[str, Any] | None = None
@@ -630,7 +737,8 @@ class JobRunner:
             with job.cond:
                 job.backend = backend
                 params = job.feed.current
-                job.mirror = self._new_mirror(job, params)
+                if job.stream is None:
+                    job.mirror = self._new_mirror(job, params)
                 job.last_frame_at = time.monotonic()
                 job.gate.released()
                 spec = JobSpec(
@@ -673,8 +781,8 @@ class JobRunner:
             error = str(doc.get("stopped_reason") or "the video ended early")
         if error is not None:
             status = "failed"
-            # Name the clip as the client knows it, not by its path on the server.
-            error = error.replace(str(job.entry.path), job.entry.name)
+            if job.stream is None:  # the clip as the client knows it, not its server path
+                error = error.replace(str(job.entry.path), job.entry.name)
         elif reason == _CANCELLED:
             status = "cancelled"
         elif reason is not None:
@@ -746,8 +854,8 @@ class JobRunner:
                 self._call_subscribers(job, *view)
         elif kind == "params":
             with job.cond:
-                assert job.mirror is not None
-                job.mirror.add_change(int(event["frame"]), event["changed"])
+                if job.mirror is not None:  # (a stream's rolling window records its own)
+                    job.mirror.add_change(int(event["frame"]), event["changed"])
             self.events.publish(
                 JobEvent("applied", job.job_id, params=event["changed"], frame=int(event["frame"]))
             )
@@ -780,8 +888,8 @@ class JobRunner:
         index = int(event["frame"])
         now = time.monotonic()
         with job.cond:
-            assert job.mirror is not None
-            job.mirror.add_record({"frame": index, "tracks": event["tracks"]})
+            if job.mirror is not None:  # (a stream's rolling window records its own)
+                job.mirror.add_record({"frame": index, "tracks": event["tracks"]})
             elapsed = now - job.last_frame_at - job.gate.parked_s  # time held does not count
             job.last_frame_at, job.gate.parked_s = now, 0.0
             if elapsed > 0:
@@ -789,7 +897,8 @@ class JobRunner:
                 job.fps = (
                     rate if job.fps == 0 else (1 - _FPS_SMOOTHING) * job.fps + _FPS_SMOOTHING * rate
                 )
-            job.frames_done = index + 1
+            # A stream counts the frames it tracked (its numbers skip the ones it dropped).
+            job.frames_done = int(event.get("frames_done", index + 1))
             job.gate.frame_seen(index)
         if "update" in event:
             self._call_subscribers(job, event["update"], event["image"])
@@ -821,7 +930,7 @@ class JobRunner:
 
         job.gate.wait(over, lambda: self._give_slot(job))
         waited = time.monotonic()
-        if not job.holds_slot and not over():
+        if not job.holds_slot and job.stream is None and not over():
             job.holds_slot = self._slots.acquire(resume=True, give_up=over)
         job.gate.released(time.monotonic() - waited)
 
@@ -834,6 +943,9 @@ class JobRunner:
         self, job: _LiveJob, *, stopped_reason: str | None = None
     ) -> dict[str, Any] | None:
         """The results so far of the current pass, or None before its first frame."""
+        if job.stream is not None:
+            doc = job.stream.document(stopped_reason=stopped_reason)
+            return doc if doc["frames_done"] else None
         with job.cond:
             if job.mirror is None or not job.mirror.frames:
                 return None

@@ -24,7 +24,6 @@ from ..jobs import DetectionsFile, JobRunner, check_detections
 from ..library import Library
 from ..models import ErrorBody, JobCreate, JobPublic, PacePatch, ParamsUpdated, ResultsDocument
 from ..uploads import display_name, receive_form
-from .streams import StreamsDep
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -177,12 +176,10 @@ def get_job(job_id: str, runner: RunnerDep) -> JobPublic:
 
 
 @router.delete("/{job_id}", responses=_404_409)
-def cancel_job(job_id: str, runner: RunnerDep, streams: StreamsDep) -> JobPublic:
+def cancel_job(job_id: str, runner: RunnerDep) -> JobPublic:
     """Cancel a queued or running job (409 once it has ended). Answers once the job has
-    stopped; its partial results stay available with `complete: false`."""
-    if streams.owns(job_id):
-        streams.cancel(job_id)
-        return JobPublic.of(runner.get(job_id))
+    stopped; its partial results stay available with `complete: false` (a stream's: its
+    last window)."""
     return JobPublic.of(runner.cancel(job_id))
 
 
@@ -190,7 +187,6 @@ def cancel_job(job_id: str, runner: RunnerDep, streams: StreamsDep) -> JobPublic
 def retune_job(
     job_id: str,
     runner: RunnerDep,
-    streams: StreamsDep,
     changes: Annotated[dict[str, Any], Body(examples=[{"particles": 40, "inertia": 0.6}])],
 ) -> ParamsUpdated:
     """Retune a queued or running job from its next frame on: a JSON object of parameter
@@ -199,8 +195,6 @@ def retune_job(
         changes = changes["params"]
     if not changes:
         raise InvalidRequestError('no parameter changes given; send e.g. {"particles": 40}')
-    if streams.owns(job_id):
-        return ParamsUpdated(job_id=job_id, params=streams.post_params(job_id, changes).to_dict())
     params = runner.post_params(job_id, changes)
     return ParamsUpdated(job_id=job_id, params=params.to_dict())
 
@@ -233,7 +227,6 @@ def pace_job(job_id: str, body: PacePatch, runner: RunnerDep) -> JobPublic:
 def job_results(
     job_id: str,
     runner: RunnerDep,
-    streams: StreamsDep,
     since: Annotated[int | None, Query(ge=0, description="only frames from this one on")] = None,
     corrected_by: Annotated[
         str | None,
@@ -254,11 +247,9 @@ def job_results(
     `?corrected_by=JOB&track_id=T`: these results with track T replaced, from the correction
     job's start frame on, by that job's track 1 (the one correction merge, listed in
     `corrections`); 422 naming what does not fit."""
-    if streams.owns(job_id):
-        return JSONResponse(streams.results(job_id, since))
-    doc = runner.results(job_id)
-    if corrected_by is not None:
-        doc = _corrected(job_id, doc, runner, corrected_by, track_id)
+    if corrected_by is None:
+        return JSONResponse(runner.results(job_id, since))
+    doc = _corrected(job_id, runner.results(job_id), runner, corrected_by, track_id)
     if since is not None:
         doc = {**doc, "frames": [f for f in doc["frames"] if f["frame"] >= since], "since": since}
     return JSONResponse(doc)

@@ -9,7 +9,6 @@ from starlette.concurrency import run_in_threadpool
 
 from core.params import make_params
 
-from ..deps import RunnerDep
 from ..models import ErrorBody, JobPublic, StreamCreate
 from ..streams.jobs import StreamJobs
 
@@ -28,9 +27,11 @@ _RESPONSES: dict[int | str, dict[str, Any]] = {
 
 
 @router.post("", status_code=201, responses=_RESPONSES)
-async def create_stream(body: StreamCreate, streams: StreamsDep, runner: RunnerDep) -> JobPublic:
+async def create_stream(body: StreamCreate, streams: StreamsDep) -> JobPublic:
     """Start a job over a live stream: it runs until cancelled (`DELETE /api/jobs/{id}`),
-    follows with `GET /api/jobs/{id}/results?since=N`, retunes with `PATCH .../params`.
+    follows with `GET /api/jobs/{id}/results?since=N` and `GET /api/events`, retunes with
+    `PATCH .../params`, pauses and steps with `POST .../pause|step|resume` (a paused stream
+    drops the frames it does not take, and counts them), shows in the viewer.
 
     403 when `--allow-stream-hosts` does not allow the URL's host (nothing is connected to),
     or when the stream redirects to a host it does not allow; 422 for a malformed URL or
@@ -40,7 +41,7 @@ async def create_stream(body: StreamCreate, streams: StreamsDep, runner: RunnerD
     params = make_params(body.params, preset=body.preset)
     init = None if body.init is None else (body.init[0], body.init[1], body.init[2], body.init[3])
     source = await run_in_threadpool(streams.open, body.url)
-    job_id = await run_in_threadpool(
+    job = await run_in_threadpool(
         streams.submit, source, params, name=body.name, preset=body.preset, init_xywh=init
     )
-    return JobPublic.of(runner.get(job_id))
+    return JobPublic.of(job)

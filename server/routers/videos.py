@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Request, Response
 
 from ..deps import LibraryDep, RunnerDep
 from ..errors import ConflictError
+from ..executor.stream import STREAM_PREFIX
 from ..models import ErrorBody, VideoPublic
 
 router = APIRouter(prefix="/videos", tags=["videos"])
@@ -92,10 +93,19 @@ def get_frame(
     video_id: str,
     index: int,
     library: LibraryDep,
+    runner: RunnerDep,
     quality: Annotated[int, Query(ge=10, le=100)] = 85,
 ) -> Response:
     """Frame `index` (0-based) as JPEG of the given quality, decoded in a child process (502 if
-    it crashes; 503 + Retry-After when the decode memory budget is in use)."""
+    it crashes; 503 + Retry-After when the decode memory budget is in use). For a running
+    stream job's video (`stream:<job_id>`), one of its newest tracked frames (404 naming the
+    frames kept for one that is gone or was dropped)."""
+    if video_id.startswith(STREAM_PREFIX):
+        return Response(
+            runner.stream_frame(video_id.removeprefix(STREAM_PREFIX), index),
+            media_type="image/jpeg",
+            headers={"Cache-Control": "no-store"},
+        )
     return Response(
         library.frame_jpeg(video_id, index, quality=quality),
         media_type="image/jpeg",
