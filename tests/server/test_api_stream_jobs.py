@@ -1,0 +1,196 @@
+"""Stream jobs are jobs: against a real `psotrack serve` and the MJPEG camera fixture, a
+stream job is retuned by PATCH (the change recorded at a frame, and the tracker tracking
+with it), paused (its progress stops while the camera's frames are dropped and counted),
+stepped and resumed, reported on the event stream, and its newest frames are served for the
+results page."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import cv2
+import httpx
+import numpy as np
+import pytest
+from mjpeg_server import MjpegServer
+from support import assert_error, serving, wait_until
+
+REPO = Path(__file__).resolve().parents[2]
+CLIP = REPO / "samples" / "three_movers" / "video.mp4"
+
+
+@pytest.fixture(scope="module")
+def camera() -> Iterator[MjpegServer]:
+    server = MjpegServer(CLIP).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[httpx.Client]:
+    data = tmp_path_factory.mktemp("stream-jobs")
+    with (
+        serving(data, "--no-demo", "--allow-stream-hosts", "localhost") as base,
+        httpx.Client(base_url=base, timeout=30) as client,
+    ):
+        yield client
+
+
+@pytest.fixture()
+def stream_job(api: httpx.Client, camera: MjpegServer) -> Iterator[str]:
+    """A running stream job over the camera (multi-target), cancelled afterwards."""
+    url = f"http://localhost:{camera.port}/stream.mjpg"
+    response = api.post("/api/streams", json={"url": url, "name": "yard"})
+    assert response.status_code == 201, response.text
+    job_id = response.json()["job_id"]
+    yield job_id
+    api.delete(f"/api/jobs/{job_id}")
+
+
+def results(api: httpx.Client, job_id: str, since: int | None = None) -> dict[str, Any]:
+    response = api.get(
+        f"/api/jobs/{job_id}/results", params={} if since is None else {"since": since}
+    )
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+def tracked_per_frame(frames: list[dict[str, Any]]) -> float:
+    if not frames:
+        return 0.0
+    tracked = sum(1 for f in frames for t in f["tracks"] if t["state"] == "tracked")
+    return tracked / len(frames)
+
+
+def test_patch_retunes_a_running_stream_and_the_tracker_uses_it(
+    api: httpx.Client, stream_job: str
+) -> None:
+    # three_movers: three rectangles move from about frame 30 on (the camera starts the clip
+    # at frame 0 for each connection), so a few frames later about three boxes are tracked.
+    before = wait_until(
+        lambda: (f := results(api, stream_job)["frames"]) and tracked_per_frame(f[-10:]) >= 1.5,
+        "the movers tracked",
+        60,
+        interval_s=0.2,
+    )
+    assert before
+    # No candidate reaches a fitness threshold of 1000 (1/D of two histograms, capped
+    # there): from the frame the change applies on, no track stays tracked.
+    response = api.patch(f"/api/jobs/{stream_job}/params", json={"fitness_threshold": 1000})
+    assert response.status_code == 200, response.text
+    assert response.json()["params"]["fitness_threshold"] == 1000
+    posted_before = results(api, stream_job)["next_since"]
+    change = wait_until(
+        lambda: [c for c in results(api, stream_job)["param_changes"][1:]],
+        "the change to apply",
+        30,
+        interval_s=0.1,
+    )[-1]
+    assert change["params"] == {"fitness_threshold": 1000}
+    assert change["frame"] >= posted_before
+    applied = change["frame"]
+    after = wait_until(
+        lambda: len(f := results(api, stream_job, applied + 3)["frames"]) >= 20 and f,
+        "20 frames tracked with the change",
+        60,
+        interval_s=0.2,
+    )
+    # Births still happen (a new track is tracked on its first frame), nothing more.
+    assert tracked_per_frame(after) < 0.3, after[:5]
+    job = api.get(f"/api/jobs/{stream_job}").json()
+    assert job["params"]["fitness_threshold"] == 1000 and job["status"] == "running"
+    # All or nothing, as for files.
+    assert_error(api.patch(f"/api/jobs/{stream_job}/params", json={"particles": 0}), 422)
+
+
+def test_pause_drops_and_counts_frames_step_takes_one_resume_goes_on(
+    api: httpx.Client, stream_job: str
+) -> None:
+    wait_until(lambda: results(api, stream_job)["frames_done"] >= 5, "frames", 60)
+    response = api.post(f"/api/jobs/{stream_job}/pause")
+    assert response.status_code == 200, response.text
+    assert response.json()["paused"] is True
+    held = results(api, stream_job)
+    time.sleep(1.0)  # the camera sends about 25 frames meanwhile
+    still = results(api, stream_job)
+    assert still["frames_done"] == held["frames_done"]
+    assert [f["frame"] for f in still["frames"]] == [f["frame"] for f in held["frames"]]
+    # The camera is still read: what the job does not take is dropped and counted.
+    assert still["stream"]["received_frames"] >= held["stream"]["received_frames"] + 10
+    assert still["stream"]["dropped_frames"] >= held["stream"]["dropped_frames"] + 10
+    assert api.get(f"/api/jobs/{stream_job}").json()["paused"] is True
+
+    # Step: exactly one more frame, the newest the camera sent (not the one paused on).
+    stepped = api.post(f"/api/jobs/{stream_job}/step").json()
+    assert stepped["frames_done"] == held["frames_done"] + 1
+    after_step = results(api, stream_job)
+    assert after_step["frames_done"] == held["frames_done"] + 1
+    newest = after_step["frames"][-1]["frame"]
+    assert newest > held["frames"][-1]["frame"] + 10  # the frames in between were dropped
+
+    resumed = api.post(f"/api/jobs/{stream_job}/resume").json()
+    assert resumed["paused"] is False
+    wait_until(
+        lambda: results(api, stream_job)["frames_done"] >= after_step["frames_done"] + 10,
+        "progress after resume",
+        30,
+    )
+
+
+def test_events_and_frames_of_a_stream_job(api: httpx.Client, camera: MjpegServer) -> None:
+    """The event stream reports a stream job's start, progress, a retune and its end, and
+    its newest frames are served as JPEG under its video id."""
+    seen: list[tuple[str, dict[str, Any]]] = []
+    events_client = httpx.Client(base_url=api.base_url, timeout=30)
+
+    def listen() -> None:
+        with (
+            contextlib.suppress(httpx.HTTPError),
+            events_client.stream("GET", "/api/events") as response,
+        ):
+            kind = ""
+            for line in response.iter_lines():
+                if line.startswith("event: "):
+                    kind = line[7:]
+                elif line.startswith("data: "):
+                    seen.append((kind, json.loads(line[6:])))
+
+    listener = threading.Thread(target=listen, daemon=True)
+    listener.start()
+    time.sleep(0.5)
+    url = f"http://localhost:{camera.port}/stream.mjpg"
+    job_id = api.post("/api/streams", json={"url": url}).json()["job_id"]
+    try:
+
+        def events(kind: str) -> list[dict[str, Any]]:
+            return [d for k, d in seen if k == kind and d.get("job_id") == job_id]
+
+        wait_until(lambda: events("progress"), "a progress event", 30)
+        api.patch(f"/api/jobs/{job_id}/params", json={"particles": 31})
+        posted = wait_until(lambda: events("params"), "the params event", 10)
+        assert posted[0]["params"]["particles"] == 31
+        applied = wait_until(lambda: events("applied"), "the applied event", 10)
+        assert applied[0]["params"] == {"particles": 31} and applied[0]["frame"] >= 0
+
+        # The newest frame as JPEG, the picture the camera sent (640x480, not blank).
+        newest = results(api, job_id)["window"]["last_frame"]
+        response = api.get(f"/api/videos/stream:{job_id}/frames/{newest}")
+        assert response.status_code == 200, response.text
+        assert response.headers["content-type"] == "image/jpeg"
+        image = cv2.imdecode(np.frombuffer(response.content, np.uint8), cv2.IMREAD_COLOR)
+        assert image.shape == (480, 640, 3) and image.std() > 5
+        assert_error(api.get(f"/api/videos/stream:{job_id}/frames/999999"), 404, "not kept")
+    finally:
+        api.delete(f"/api/jobs/{job_id}")
+    ended = wait_until(
+        lambda: [d for d in events("status") if d["status"] == "cancelled"], "its end", 10
+    )
+    assert ended[0]["frames_done"] > 0
+    events_client.close()  # ends the listener's stream (else it holds the server's stop)
+    assert_error(api.get(f"/api/videos/stream:{job_id}/frames/0"), 404, "only while it runs")
