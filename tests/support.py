@@ -146,14 +146,18 @@ def serving(
     stop_s: float = 15.0,
     env: dict[str, str] | None = None,
     on_start: Callable[[subprocess.Popen], None] | None = None,
+    viewer: bool = False,
 ) -> Iterator[str]:
     """A `psotrack serve` on a free port with its output in data_dir/serve.log: yields its base
     address, and stops it (SIGINT, killed after stop_s) afterwards. `env` is added to its
-    environment; `on_start` is called with the process once it answers."""
+    environment; `on_start` is called with the process once it answers; `viewer` starts the
+    viser viewer (on a free port, named by GET /api/viewer)."""
     port = free_port()
     log_path = data_dir / "serve.log"
     log = log_path.open("w")
-    process = serve(data_dir, port, *extra, env=env, stdout=log, stderr=subprocess.STDOUT)
+    process = serve(
+        data_dir, port, *extra, viewer=viewer, env=env, stdout=log, stderr=subprocess.STDOUT
+    )
     base = f"http://127.0.0.1:{port}"
     try:
         wait_ready(process, base, ready_s, log=log_path)

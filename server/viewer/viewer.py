@@ -28,6 +28,7 @@ from core.params import PRESETS, ParamError, make_params
 from core.types import FrameUpdate
 
 from ..errors import ConflictError, NotFoundError
+from ..executor.stream import STREAM_PREFIX
 from ..settings import is_loopback
 from .controls import STREAM_FPS_DEFAULT, STREAM_FPS_MAX, Controls
 from .scene import SceneView, ViewMode
@@ -484,6 +485,11 @@ class Viewer:
     def restart(self) -> None:
         """Cancel the shown job and start the same clip again with its current settings."""
         old = self._runner.get(self._job())
+        if old.video_id.startswith(STREAM_PREFIX):
+            raise ConflictError(
+                f"job {old.job_id} tracks a live stream, which has no start to go back to; "
+                "start another with POST /api/streams"
+            )
         entry = self._library.get(old.video_id)
         self._cancel_quietly(old.job_id)
         new = self._runner.submit(

@@ -1,7 +1,8 @@
-"""Stream jobs are jobs: against a real `psotrack serve` and the MJPEG camera fixture, a
-stream job is retuned by PATCH (the change recorded at a frame, and the tracker tracking
-with it), paused (its progress stops while the camera's frames are dropped and counted),
-stepped and resumed, reported on the event stream, and its newest frames are served for the
+"""Stream jobs are jobs: against a real `psotrack serve` (with its viewer) and the MJPEG
+camera fixture, a stream job is retuned by PATCH (the change recorded at a frame, and the
+tracker tracking with it), paused (its progress stops while the camera's frames are dropped
+and counted), stepped and resumed, reported on the event stream, followed by the viewer
+(frames, boxes, swarm; its sliders retune it), and its newest frames are served for the
 results page."""
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 import pytest
 from mjpeg_server import MjpegServer
 from support import assert_error, serving, wait_until
+from viser_client import ViserProtocolClient
 
 REPO = Path(__file__).resolve().parents[2]
 CLIP = REPO / "samples" / "three_movers" / "video.mp4"
@@ -36,7 +38,7 @@ def camera() -> Iterator[MjpegServer]:
 def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[httpx.Client]:
     data = tmp_path_factory.mktemp("stream-jobs")
     with (
-        serving(data, "--no-demo", "--allow-stream-hosts", "localhost") as base,
+        serving(data, "--no-demo", "--allow-stream-hosts", "localhost", viewer=True) as base,
         httpx.Client(base_url=base, timeout=30) as client,
     ):
         yield client
@@ -194,3 +196,52 @@ def test_events_and_frames_of_a_stream_job(api: httpx.Client, camera: MjpegServe
     assert ended[0]["frames_done"] > 0
     events_client.close()  # ends the listener's stream (else it holds the server's stop)
     assert_error(api.get(f"/api/videos/stream:{job_id}/frames/0"), 404, "only while it runs")
+
+
+def test_the_viewer_follows_a_stream_job_and_its_sliders_retune_it(
+    api: httpx.Client, stream_job: str
+) -> None:
+    info = api.get("/api/viewer").json()
+    assert info["enabled"], info
+    updated: list[str] = []  # scene nodes updated, in order
+
+    def on_message(message: dict[str, Any]) -> None:
+        if message.get("type") == "SceneNodeUpdateMessage":
+            updated.append(str(message.get("name")))
+
+    client = ViserProtocolClient(f"ws://127.0.0.1:{info['port']}/", on_message=on_message)
+    try:
+        assert client.replay_done.wait(10)
+        t0 = time.monotonic()
+        # The viewer follows the newest running job by itself: the stream's frames arrive,
+        # with each frame's particle windows and, once the movers are tracked, their boxes.
+        wait_until(lambda: client.images_since(t0) >= 10, "ten frames in the viewer", 30)
+        wait_until(lambda: "/overlay/particles" in updated, "the swarm drawn", 30)
+        wait_until(lambda: any(n.startswith("/tracks/") for n in updated), "a box drawn", 60)
+        # A slider retunes the stream job from its next frame, as for a file.
+        client.set_value("iterations", 5)
+        wait_until(
+            lambda: api.get(f"/api/jobs/{stream_job}").json()["params"]["iterations"] == 5,
+            "iterations posted",
+            10,
+        )
+        change = wait_until(
+            lambda: [
+                c
+                for c in results(api, stream_job)["param_changes"][1:]
+                if c["params"].get("iterations") == 5
+            ],
+            "the change applied",
+            10,
+        )[0]
+        frames = results(api, stream_job, change["frame"])["frames"]
+        assert frames and frames[0]["frame"] == change["frame"]
+        # The pause button holds the stream job as the API's pause does.
+        client.click("Pause")
+        wait_until(lambda: api.get(f"/api/jobs/{stream_job}").json()["paused"], "paused", 10)
+        client.click("Play")
+        wait_until(
+            lambda: not api.get(f"/api/jobs/{stream_job}").json()["paused"], "playing", 10
+        )
+    finally:
+        client.close()
