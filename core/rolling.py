@@ -94,9 +94,7 @@ class RollingResults:
                     span[1] = update.index
             self._evict()
 
-    def record_change(
-        self, frame: int, old: TrackerParams, new: TrackerParams
-    ) -> dict[str, Any]:
+    def record_change(self, frame: int, old: TrackerParams, new: TrackerParams) -> dict[str, Any]:
         """Record the parameters that differ from `frame` on; returns them (empty: none)."""
         old_d, new_d = old.to_dict(), new.to_dict()
         changed = {k: v for k, v in new_d.items() if old_d[k] != v}

@@ -124,9 +124,7 @@ class StreamRun:
         self.results.set_stream(self.source.stats, url=self.source.url.display)
         for gap in self.source.take_gaps():
             self.results.add_gap(gap)
-        return self.results.document(
-            since=since, complete=complete, stopped_reason=stopped_reason
-        )
+        return self.results.document(since=since, complete=complete, stopped_reason=stopped_reason)
 
 
 class StreamExecutor:
@@ -226,9 +224,7 @@ class StreamExecutor:
         finally:
             run.source.close()
         run.ended = not run.cancel
-        return run.document(
-            complete=run.ended, stopped_reason=None if run.ended else "stopped"
-        )
+        return run.document(complete=run.ended, stopped_reason=None if run.ended else "stopped")
 
     def forget(self, job_id: str) -> None:
         """The job has ended: drop its source and window (the runner stored its results)."""

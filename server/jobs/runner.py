@@ -405,8 +405,7 @@ class JobRunner:
             job = self._live.get(job_id)
         if job is None or job.stream is None:
             raise NotFoundError(
-                f"no running stream job {job_id!r}: a stream's frames are kept only while "
-                "it runs"
+                f"no running stream job {job_id!r}: a stream's frames are kept only while it runs"
             )
         jpeg = job.stream.frames.get(index)
         if jpeg is None:

@@ -240,8 +240,6 @@ def test_the_viewer_follows_a_stream_job_and_its_sliders_retune_it(
         client.click("Pause")
         wait_until(lambda: api.get(f"/api/jobs/{stream_job}").json()["paused"], "paused", 10)
         client.click("Play")
-        wait_until(
-            lambda: not api.get(f"/api/jobs/{stream_job}").json()["paused"], "playing", 10
-        )
+        wait_until(lambda: not api.get(f"/api/jobs/{stream_job}").json()["paused"], "playing", 10)
     finally:
         client.close()
