@@ -23,6 +23,7 @@ export class FrameRing {
     this.inflight = 0;
     this.head = 0;
     this.waiters = new Map();  // index -> [resolve]
+    this.has = null;           // index -> whether the server has its picture (null: every one)
   }
 
   setVideo(videoId, count) {
@@ -70,6 +71,7 @@ export class FrameRing {
     for (const index of wanted) {
       if (this.inflight >= PARALLEL) return;
       if (index < 0 || index >= this.count) continue;
+      if (this.has && !this.has(index)) continue;  // a live stream's dropped or old frames
       const slot = this.slots.get(index);
       if (slot && !(slot.failed && performance.now() - slot.failedAt > RETRY_MS)) continue;
       this._start(index);

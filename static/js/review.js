@@ -7,7 +7,7 @@ import { api, saveDownload } from "./api.js";
 import { fetchVideo, jobKnown, noteJob } from "./actions.js";
 import * as correct from "./correct.js";
 import { FrameRing, Player } from "./player.js";
-import { getState, renderNow, reviewFrameCount, reviewVideo, subscribe, update } from "./store.js";
+import { getState, isStream, renderNow, reviewFrameCount, reviewVideo, subscribe, update } from "./store.js";
 import { parseHash } from "./urlstate.js";
 import { ACTIVE, plural, refusal, shortId } from "./util.js";
 
@@ -16,6 +16,12 @@ import { ACTIVE, plural, refusal, shortId } from "./util.js";
 const LIVE_REFRESH_MS = 1000;
 const RETRY_MS = 3000;
 const FALLBACK_FPS = 25;  // only until the job's video is known (it is asked for at once)
+// A live stream job is followed with ?since= (only the frames tracked since the last read)
+// and kept to a bounded window here too: the server's (--stream-window-frames), at most
+// STREAM_WINDOW_MAX. Its pictures are the server's newest STREAM_PICTURES frames only.
+const STREAM_REFRESH_MS = 500;
+export const STREAM_WINDOW_MAX = 3000;
+const STREAM_PICTURES = 64;
 
 const R = () => getState().review;
 const setReview = (patch) => update({ review: { ...R(), ...patch } });
@@ -40,10 +46,28 @@ function syncPlayer(s) {
   if (!video) return;
   const count = reviewFrameCount(s);
   ring.setVideo(video.video_id, count);
+  ring.has = streamPictures(s);
   player.count = count;
   player.fps = video.fps > 0 ? video.fps : FALLBACK_FPS;
 }
 subscribe(syncPlayer);
+
+let picturesOf = null;
+let pictures = null;
+
+/** For a live stream, which frames the server has a picture of (tracked, and among the
+ * newest); null for a clip (every frame). */
+function streamPictures(s) {
+  const job = s.jobs.get(s.review.jobId);
+  const doc = s.review.docFor === s.review.jobId ? s.review.doc : null;
+  if (!isStream(job) || !doc) return null;
+  if (picturesOf !== doc) {
+    picturesOf = doc;
+    const numbers = new Set(doc.frames.slice(-STREAM_PICTURES).map((f) => f.frame));
+    pictures = (index) => numbers.has(index);
+  }
+  return pictures;
+}
 
 function frameDrawn(index, image) {
   setReview(image ? { frame: index, image, imageIndex: index } : { frame: index });
@@ -136,7 +160,54 @@ async function load() {
   if (R().jobId === job.job_id) showFrame(Math.min(R().frame, reviewFrameCount(getState()) - 1));
 }
 
+/** A live stream's window so far with the frames of `fresh` (read with ?since=) added, cut to
+ * the server's window and to STREAM_WINDOW_MAX frames. The rest of `fresh` (tracks, changes,
+ * gaps, counters) describes the whole window and replaces the old. */
+export function mergeWindow(previous, fresh) {
+  let frames = previous ? previous.frames.concat(fresh.frames.filter((f) => f.frame >= (previous.next_since || 0)))
+                        : fresh.frames;
+  const window = fresh.window || {};
+  if (window.first_frame !== null && window.first_frame !== undefined) {
+    frames = frames.filter((f) => f.frame >= window.first_frame);
+  }
+  const limit = Math.min(STREAM_WINDOW_MAX, window.frames || STREAM_WINDOW_MAX);
+  if (frames.length > limit) frames = frames.slice(frames.length - limit);
+  return { ...fresh, frames };
+}
+
+let streamLoading = null;
+
+async function loadStream(job) {
+  if (streamLoading === job.job_id) return;
+  streamLoading = job.job_id;
+  setReview({ liveAt: Date.now() });
+  try {
+    const r = R();
+    const previous = r.docFor === job.job_id && r.doc && r.doc.live ? r.doc : null;
+    const query = previous ? `?since=${previous.next_since}` : "";
+    const fresh = await api(`/api/jobs/${job.job_id}/results${query}`);
+    const now = openJobOf(getState());
+    if (R().jobId !== job.job_id || !now || !ACTIVE.has(now.status)) return;
+    const doc = mergeWindow(R().docFor === job.job_id && R().doc && R().doc.live ? R().doc : null, fresh);
+    setDoc(doc, job.job_id, false);
+    retuneSettled();
+    const w = doc.window || {};
+    const st = doc.stream || {};
+    const gaps = doc.gaps_total ? `, ${plural(doc.gaps_total, "gap")} (reconnected ${st.reconnects || 0}×)` : "";
+    setReview({ note: { kind: "", text: `Live stream: ${plural(doc.frames_done, "frame")} tracked, ` +
+      `${st.dropped_frames || 0} dropped while tracking was busy or paused${gaps}; frames ${w.first_frame ?? "–"}` +
+      `–${w.last_frame ?? "–"} kept (${doc.frames.length} here).${st.connected === false ? " Reconnecting…" : ""}` } });
+    followNewest();
+  } catch (error) {
+    setReview({ liveAt: Date.now() + RETRY_MS });
+    if (!R().doc) setReview({ note: refusal("Following the stream", error) });
+  } finally {
+    if (streamLoading === job.job_id) streamLoading = null;
+  }
+}
+
 async function loadLive(job) {
+  if (isStream(job)) { await loadStream(job); return; }
   setReview({ liveAt: Date.now() });
   try {
     const doc = await api(`/api/jobs/${job.job_id}/results`);
@@ -173,7 +244,8 @@ export function jobsChanged() {
   const job = openJobOf(s);
   if (!job) return;
   if (ACTIVE.has(job.status)) {
-    if (Date.now() - (s.review.liveAt || 0) >= LIVE_REFRESH_MS) loadLive(job);
+    const every = isStream(job) ? STREAM_REFRESH_MS : LIVE_REFRESH_MS;
+    if (Date.now() - (s.review.liveAt || 0) >= every) loadLive(job);
     followNewest();
   } else if (!(s.review.docFor === job.job_id && s.review.docFinal)) {
     load();

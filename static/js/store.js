@@ -97,6 +97,9 @@ export function changed(state, previous, slice, ...keys) {
 
 // Derived values (pure) --------------------------------------------------------------------
 
+/** A job over a live stream (POST /api/streams): no end, its video is `stream:<job_id>`. */
+export const isStream = (job) => Boolean(job) && String(job.video_id || "").startsWith("stream:");
+
 export const jobTitle = (job) => job.video_name || job.sample || job.video_id;
 
 export function videoById(s, id) {

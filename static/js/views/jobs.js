@@ -5,7 +5,7 @@
 
 import { jobAction } from "../actions.js";
 import * as review from "../review.js";
-import { changed, jobTitle, subscribe } from "../store.js";
+import { changed, isStream, jobTitle, subscribe } from "../store.js";
 import { ACTIVE, el, fmt, formatTime, shortId } from "../util.js";
 
 /** What the page knows a job is for, in words ("" for an ordinary job). */
@@ -18,6 +18,18 @@ export function jobLabel(s, job) {
   if (note && note.kind === "replay") return `replay of job ${shortId(note.of)} up to frame ${note.frame}`;
   if (Number.isInteger(startFrame) && startFrame > 0) return `from frame ${startFrame}`;
   return "";
+}
+
+/** A job's progress bar and numbers; a live stream has no end: frames tracked so far, and
+ * the bar moves without a value. */
+export function showProgress(bar, numbers, job) {
+  if (isStream(job)) {
+    bar.removeAttribute("value");
+    numbers.textContent = `${job.frames_done} frames tracked · live stream · ${fmt(job.fps)} fps${job.paused ? " · paused" : ""}`;
+    return;
+  }
+  bar.value = Math.min(1, Math.max(0, job.progress || 0));
+  numbers.textContent = `${job.frames_done} / ${job.frames_total} frames · ${fmt(job.fps)} fps`;
 }
 
 export function mountJobs(root) {
@@ -65,8 +77,7 @@ export function mountJobs(root) {
     parts.meta.textContent = `job ${shortId(job.job_id)} · ${job.preset} preset · ${mode} · started ${formatTime(job.created_at)}` +
       (job.pace_fps > 0 ? ` · paced at ${fmt(job.pace_fps)} fps` : "") +
       (job.loop ? ` · looping (pass ${job.passes + 1})` : "");
-    parts.progress.value = Math.min(1, Math.max(0, job.progress || 0));
-    parts.numbers.textContent = `${job.frames_done} / ${job.frames_total} frames · ${fmt(job.fps)} fps`;
+    showProgress(parts.progress, parts.numbers, job);
     const error = s.jobErrors[job.job_id] || job.error || "";
     parts.error.textContent = error;
     parts.error.hidden = !error;

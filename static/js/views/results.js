@@ -5,7 +5,7 @@
 import { jobAction } from "../actions.js";
 import { changed, jobTitle, reviewVideo, subscribe } from "../store.js";
 import { ACTIVE, fmt, plural, shortId, showMessage } from "../util.js";
-import { jobLabel } from "./jobs.js";
+import { jobLabel, showProgress } from "./jobs.js";
 
 export function mountResults(root) {
   const q = (id) => root.querySelector(`#${id}`);
@@ -40,8 +40,7 @@ export function mountResults(root) {
       const active = ACTIVE.has(job.status);
       q("results-progress").hidden = !active;
       if (active) {
-        q("results-progress-bar").value = Math.min(1, Math.max(0, job.progress || 0));
-        q("results-progress-text").textContent = `${job.frames_done} / ${job.frames_total} frames · ${fmt(job.fps)} fps`;
+        showProgress(q("results-progress-bar"), q("results-progress-text"), job);
       }
     }
     if ((r.focus || 0) !== focused) {

@@ -1,0 +1,114 @@
+"""The results page follows a live stream job in real headless Chromium: against a real
+`psotrack serve` and the MJPEG camera fixture, the page opened on a stream job shows its
+newest frames as they are tracked (the frame counter and the drawn picture's frame grow),
+reads only the frames since its last read (`?since=`), keeps a bounded window, and shows
+the stream's pause from the job list."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+import httpx
+import pytest
+from mjpeg_server import MjpegServer
+from support import CHROMIUM, SHOTS, serving, wait_until
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(
+        not CHROMIUM.is_file(),
+        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
+    ),
+]
+
+REPO = Path(__file__).resolve().parents[2]
+CLIP = REPO / "samples" / "three_movers" / "video.mp4"
+WINDOW = 60  # --stream-window-frames: small, so that the window moves within the test
+
+
+@pytest.fixture(scope="module")
+def camera() -> Iterator[MjpegServer]:
+    server = MjpegServer(CLIP).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    data = tmp_path_factory.mktemp("stream-ui")
+    with serving(
+        data,
+        "--no-demo",
+        "--allow-stream-hosts",
+        "localhost",
+        "--stream-window-frames",
+        str(WINDOW),
+    ) as base:
+        yield base
+
+
+def test_results_page_follows_a_stream_job(browser, server: str, camera: MjpegServer) -> None:
+    url = f"http://localhost:{camera.port}/stream.mjpg"
+    response = httpx.post(server + "/api/streams", json={"url": url, "name": "gate"}, timeout=30)
+    assert response.status_code == 201, response.text
+    job_id = response.json()["job_id"]
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = context.new_page()
+    errors: list[str] = []
+    since: list[int | None] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+
+    def on_request(request) -> None:
+        parts = urlsplit(request.url)
+        if parts.path == f"/api/jobs/{job_id}/results":
+            values = parse_qs(parts.query).get("since")
+            since.append(int(values[0]) if values else None)
+
+    page.on("request", on_request)
+    try:
+        page.set_default_timeout(20_000)
+        page.goto(f"{server}/#job={job_id}")
+        canvas = page.locator("#frame-canvas")
+        label = page.locator("#frame-label")
+
+        def shown() -> tuple[int, int]:
+            """(the frame the counter names, the frame whose picture is drawn)."""
+            text = label.text_content() or ""
+            drawn = canvas.get_attribute("data-frame")
+            return int(text.split()[1]), int(drawn) if drawn else -1
+
+        first = wait_until(lambda: (s := shown())[1] > 0 and s, "a stream frame drawn", 20)
+        time.sleep(2.0)  # about 50 frames from the camera at 25 fps
+        later = wait_until(lambda: (s := shown())[1] > first[1] + 10 and s, "newer frames", 20)
+        assert later[0] > first[0] + 10
+        page.screenshot(path=str(SHOTS / "stream_results.png"))
+        # The first read takes the window; every later one only the frames since the last.
+        assert since[0] is None and len(since) >= 3
+        assert all(s is not None for s in since[1:]) and since[1:] == sorted(since[1:])
+        # The page keeps a bounded window: the server's, WINDOW frames.
+        kept = page.evaluate(
+            "async () => (await import('/static/js/store.js')).getState().review.doc.frames.length"
+        )
+        assert 0 < kept <= WINDOW
+        summary = page.locator("#results-progress-text").text_content() or ""
+        assert "frames tracked" in summary and "live stream" in summary
+        note = page.locator("#results-note").text_content() or ""
+        assert "Live stream" in note and "dropped" in note
+
+        # Pause from the job list: the counter stops; resume: it goes on.
+        row = page.locator(f"#job-list li[data-job-id='{job_id}']")
+        row.get_by_role("button", name="Pause").click()
+        wait_until(lambda: row.locator(".status").text_content() == "paused", "paused", 10)
+        time.sleep(1.0)  # the last reads before the pause land
+        held = shown()
+        time.sleep(1.5)
+        assert shown()[0] == held[0]
+        row.get_by_role("button", name="Resume").click()
+        wait_until(lambda: shown()[0] > held[0] + 5, "following again", 20)
+        assert not errors, errors
+    finally:
+        context.close()
+        httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
