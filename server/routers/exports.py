@@ -19,6 +19,7 @@ from core.params import make_params
 
 from ..deps import LibraryDep, RunnerDep
 from ..errors import ConflictError, InvalidRequestError, NotFoundError
+from ..executor.stream import STREAM_PREFIX
 from ..library import Library, VideoEntry
 from ..models import ErrorBody, JobPublic, ResultsDocument
 
@@ -196,6 +197,11 @@ def replay_job(
     pause there; the live viewer, when it runs, shows it. Resume, step or cancel it like any job.
     409 when the job has no results to replay; 422 for a frame outside its results."""
     original = runner.get(job_id)
+    if original.video_id.startswith(STREAM_PREFIX):
+        raise ConflictError(
+            f"job {job_id} tracks a live stream, which is not recorded: there is nothing to "
+            "replay (the viewer follows a running stream job itself)"
+        )
     doc = runner.results(job_id)
     frames = [int(f["frame"]) for f in doc["frames"]]
     if not frames:

@@ -144,6 +144,17 @@ def test_pause_drops_and_counts_frames_step_takes_one_resume_goes_on(
         30,
     )
 
+    # Paced at 4 fps, below the camera's 25: about 4 frames a second are tracked, the rest
+    # dropped and counted.
+    response = api.put(f"/api/jobs/{stream_job}/pace", json={"pace_fps": 4})
+    assert response.status_code == 200 and response.json()["pace_fps"] == 4
+    time.sleep(0.5)  # the frame in flight at the change
+    start = results(api, stream_job)
+    time.sleep(2.0)
+    paced = results(api, stream_job)
+    assert 3 <= paced["frames_done"] - start["frames_done"] <= 10
+    assert paced["stream"]["dropped_frames"] >= start["stream"]["dropped_frames"] + 25
+
 
 def test_events_and_frames_of_a_stream_job(api: httpx.Client, camera: MjpegServer) -> None:
     """The event stream reports a stream job's start, progress, a retune and its end, and
@@ -180,7 +191,10 @@ def test_events_and_frames_of_a_stream_job(api: httpx.Client, camera: MjpegServe
         applied = wait_until(lambda: events("applied"), "the applied event", 10)
         assert applied[0]["params"] == {"particles": 31} and applied[0]["frame"] >= 0
 
-        # The newest frame as JPEG, the picture the camera sent (640x480, not blank).
+        # The newest frames as JPEG, the pictures the camera sent (640x480, not blank). They
+        # are encoded only once someone asks: the first ask may find only the very newest.
+        api.get(f"/api/videos/stream:{job_id}/frames/0")
+        time.sleep(0.3)
         newest = results(api, job_id)["window"]["last_frame"]
         response = api.get(f"/api/videos/stream:{job_id}/frames/{newest}")
         assert response.status_code == 200, response.text
@@ -234,8 +248,11 @@ def test_the_viewer_follows_a_stream_job_and_its_sliders_retune_it(
             "the change applied",
             10,
         )[0]
-        frames = results(api, stream_job, change["frame"])["frames"]
-        assert frames and frames[0]["frame"] == change["frame"]
+        # (the change is recorded as its frame starts, the frame once it is tracked)
+        frames = wait_until(
+            lambda: results(api, stream_job, change["frame"])["frames"], "its frame", 10
+        )
+        assert frames[0]["frame"] == change["frame"]
         # The pause button holds the stream job as the API's pause does.
         client.click("Pause")
         wait_until(lambda: api.get(f"/api/jobs/{stream_job}").json()["paused"], "paused", 10)
