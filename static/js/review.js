@@ -61,6 +61,7 @@ function streamPictures(s) {
   const job = s.jobs.get(s.review.jobId);
   const doc = s.review.docFor === s.review.jobId ? s.review.doc : null;
   if (!isStream(job) || !doc) return null;
+  if (!ACTIVE.has(job.status)) return () => false;  // its pictures went with it
   if (picturesOf !== doc) {
     picturesOf = doc;
     const numbers = new Set(doc.frames.slice(-STREAM_PICTURES).map((f) => f.frame));
@@ -150,7 +151,8 @@ async function load() {
     const partial = doc.complete === false ? ` Partial results: the job stopped after ${plural(doc.frames.length, "frame")}.` : "";
     const from = doc.start_frame ? ` Tracked from frame ${doc.start_frame}.` : "";
     setReview({ note: { text: `${job.status === "done" ? "Done." : `Job ${job.status}.`}${partial}${from}`, kind: "" } });
-    if (!R().userMoved) setReview({ frame: 0 });  // watched it run: now browse it from the start
+    // Watched it run: now browse it from the start (a stream's: its window's first frame).
+    if (!R().userMoved) setReview({ frame: isStream(job) && doc.frames.length ? doc.frames[0].frame : 0 });
     correct.jobOpened();
   } catch (error) {
     if (R().jobId === job.job_id) setReview({ note: refusal("Loading the results", error) });
