@@ -1,5 +1,6 @@
 """The job runner: a queue, compute slots, and a thread per running job that drives its
-backend (one child process per local job, or a Dask task).
+backend (one child process per local job, or a Dask task; a live stream job is tracked on
+that thread by the stream engine, `server.executor.stream`, and takes no slot).
 
 A job is `queued` until a compute slot is free, then `running`, then `done`, `failed` or
 `cancelled`; every transition is stored in SQLite and published on the event bus. The

@@ -20,6 +20,7 @@ from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
 
 from ..deps import LibraryDep, RunnerDep
 from ..errors import ConflictError, NotFoundError
+from ..executor.stream import STREAM_PREFIX
 from ..jobs import JobRunner
 from ..library import Library
 from ..models import ErrorBody
@@ -119,6 +120,11 @@ def _check_ended(runner: JobRunner, job_id: str) -> None:
 def _render_input(runner: JobRunner, library: Library, job_id: str) -> RenderInput:
     """The job's clip, results and detections; 409 when it has no results or its clip is gone."""
     job = runner.get(job_id)
+    if job.video_id.startswith(STREAM_PREFIX):
+        raise ConflictError(
+            f"job {job_id} tracked a live stream, which is not recorded: there is no clip to "
+            "draw its results on (its results and exports are available)"
+        )
     doc = runner.results(job_id)  # 409 for a job that ended without results
     if not doc.get("frames"):
         raise ConflictError(f"job {job_id} has no tracked frames to draw")

@@ -210,6 +210,9 @@ def test_events_and_frames_of_a_stream_job(api: httpx.Client, camera: MjpegServe
     assert ended[0]["frames_done"] > 0
     events_client.close()  # ends the listener's stream (else it holds the server's stop)
     assert_error(api.get(f"/api/videos/stream:{job_id}/frames/0"), 404, "only while it runs")
+    # Its last window stays as its results; a stream is not recorded, so no annotated video.
+    assert results(api, job_id)["frames"]
+    assert_error(api.get(f"/api/jobs/{job_id}/video"), 409, "not recorded")
 
 
 def test_the_viewer_follows_a_stream_job_and_its_sliders_retune_it(
