@@ -69,7 +69,8 @@ def bhattacharyya(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 def bhattacharyya_distance(coefficient: np.ndarray | float) -> np.ndarray:
     """D = sqrt(1 - BC) (eq. 5), with rounding that pushes BC past 1 taken as D = 0."""
-    return np.sqrt(np.clip(1.0 - np.asarray(coefficient, dtype=np.float64), 0.0, None))
+    # np.maximum, not np.clip: the same values (NaN stays NaN) at a fraction of the overhead.
+    return np.sqrt(np.maximum(1.0 - np.asarray(coefficient, dtype=np.float64), 0.0))
 
 
 def fitness_from_similarity(similarity: np.ndarray, eps: float) -> np.ndarray:
@@ -89,29 +90,39 @@ class IntegralHistogram:
         self.height, self.width = bins.shape
         self.n_bins = n_bins
         self.integral = np.empty((n_bins, self.height + 1, self.width + 1), dtype=np.int32)
+        is_bin = np.empty(bins.shape, bool)
         for b in range(n_bins):
-            self.integral[b] = cv2.integral((bins == b).view(np.uint8), sdepth=cv2.CV_32S)
+            # Integer counts, written in place: the same values in any summation order.
+            np.equal(bins, b, out=is_bin)
+            cv2.integral(is_bin.view(np.uint8), self.integral[b], sdepth=cv2.CV_32S)
         self._flat = self.integral.reshape(n_bins, -1)
+        self._origin = np.array([origin_xy[0], origin_xy[1]] * 2)
+        self._limits = np.array([self.width, self.height] * 2)
 
     def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
         """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
         exclusive; windows are clipped to the region. Returns (N, n_bins) float64."""
-        # np.minimum/np.maximum: np.clip's overhead dominates on arrays this small.
-        ox, oy = self.origin_xy
-        x1 = np.minimum(np.maximum(boxes_xyxy[:, 0] - ox, 0), self.width)
-        y1 = np.minimum(np.maximum(boxes_xyxy[:, 1] - oy, 0), self.height)
-        x2 = np.minimum(np.maximum(boxes_xyxy[:, 2] - ox, x1), self.width)
-        y2 = np.minimum(np.maximum(boxes_xyxy[:, 3] - oy, y1), self.height)
-        stride = self.width + 1
-        # One gather of the four corners of every window:
-        # [D, B, C, A] = (y2,x2) (y1,x2) (y2,x1) (y1,x1).
-        corners = np.concatenate(
-            [y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1]
-        )
+        local = boxes_xyxy - self._origin
+        # x1, y1 into [0, size]; x2, y2 into [x1, size], y1 likewise (maximum after minimum:
+        # the same integers as clipping each to [start, size]).
+        np.minimum(np.maximum(local, 0, out=local), self._limits, out=local)
+        np.maximum(local[:, 2:], local[:, :2], out=local[:, 2:])
+        # One gather of the four corners of every window, (y2,x2) (y1,x2) (y2,x1) (y1,x1):
+        # D - B - C + A.
+        corners = local[:, _CORNER_ROWS] * (self.width + 1) + local[:, _CORNER_COLS]
         d, b, c, a = (
-            np.take(self._flat, corners, axis=1).reshape(self.n_bins, 4, -1).transpose(1, 0, 2)
+            np.take(self._flat, corners.T.ravel(), axis=1)
+            .reshape(self.n_bins, 4, -1)
+            .transpose(1, 0, 2)
         )
+        # Windows first, bins second, in the layout the similarity's matrix product was
+        # measured with (its rounding depends on it).
         return (d - b - c + a).T.astype(np.float64)
+
+
+# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
+_CORNER_ROWS = np.array([3, 1, 3, 1])
+_CORNER_COLS = np.array([2, 2, 0, 0])
 
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:

@@ -66,23 +66,30 @@ def init_swarm(positions: np.ndarray, fitness_fn: FitnessFn) -> tuple[Swarm, np.
 
 
 def pso_step(
-    swarm: Swarm, fitness_fn: FitnessFn, settings: PsoSettings, rng: np.random.Generator
+    swarm: Swarm,
+    fitness_fn: FitnessFn,
+    settings: PsoSettings,
+    rng: np.random.Generator,
+    phi: np.ndarray | None = None,
 ) -> tuple[Swarm, np.ndarray]:
-    """One iteration; returns the new swarm and the fitness of its new positions."""
+    """One iteration; returns the new swarm and the fitness of its new positions.
+
+    phi: (2, N, D) this step's uniform draws when the caller drew them (run_pso draws every
+    step's at once: the same numbers, in the same order, as one draw per step)."""
     x, p = swarm.positions, swarm.best_positions
     g = neighbourhood_best(p, swarm.best_fitness, settings.topology)
-    phi1, phi2 = rng.random((2, *x.shape))
-    v = (
-        settings.inertia * swarm.velocities
-        + settings.cognitive * phi1 * (p - x)
-        + settings.social * phi2 * (g - x)
-    )  # eq. 1
-    v = np.minimum(np.maximum(v, -settings.v_max), settings.v_max)
+    phi1, phi2 = rng.random((2, *x.shape)) if phi is None else phi
+    # eq. 1, term by term in place (the same operations in the same order as the sum written
+    # out; small arrays, so the cost is the number of numpy calls).
+    v = settings.inertia * swarm.velocities
+    v += settings.cognitive * phi1 * (p - x)
+    v += settings.social * phi2 * (g - x)
+    np.minimum(np.maximum(v, -settings.v_max, out=v), settings.v_max, out=v)
     x = x + v  # eq. 2
     # Absorbing walls: a particle that would leave the box stops on the wall in that dimension.
     outside = (x < settings.lower) | (x > settings.upper)
-    x = np.minimum(np.maximum(x, settings.lower), settings.upper)
-    v = np.where(outside, 0.0, v)
+    np.minimum(np.maximum(x, settings.lower, out=x), settings.upper, out=x)
+    np.copyto(v, 0.0, where=outside)
     fitness = np.asarray(fitness_fn(x), dtype=np.float64)
     improved = fitness > swarm.best_fitness
     best_positions = np.where(improved[:, None], x, p)
@@ -106,7 +113,8 @@ def run_pso(
     history = np.empty((iterations + 1, *start.shape))
     history_fitness = np.empty((iterations + 1, len(start)))
     history[0], history_fitness[0] = start, fitness
+    draws = rng.random((iterations, 2, *start.shape))
     for t in range(1, iterations + 1):
-        swarm, fitness = pso_step(swarm, fitness_fn, settings, rng)
+        swarm, fitness = pso_step(swarm, fitness_fn, settings, rng, draws[t - 1])
         history[t], history_fitness[t] = swarm.positions, fitness
     return swarm, history, history_fitness

@@ -330,10 +330,20 @@ class RegionScorer:
         rows = self._gradient_rows
         if rows is None:
             return np.zeros(len(inner_local))
-        cells = self.settings.gradient_cells
-        boxes = cell_boxes(inner_local, cells, self._edges)
-        x1, y1, x2, y2 = clipped_corners(boxes, self._width, self._height)
-        desc = _corner_sums(rows, self._stride, x1, y1, x2, y2).reshape(len(inner_local), -1)
+        n, cells = len(inner_local), self.settings.gradient_cells
+        # The grid lines of every window's cells, as cell_boxes draws them. A window's lines
+        # are in order, so clipping them to the region clips every cell as clipped_corners
+        # does; each of the (cells + 1)^2 grid points is then gathered once, not four times.
+        x1, y1, x2, y2 = (inner_local[:, i : i + 1].astype(np.float64) for i in range(4))
+        xs = np.rint(x1 + (x2 - x1) * self._edges).astype(np.int64)  # (N, cells+1)
+        ys = np.rint(y1 + (y2 - y1) * self._edges).astype(np.int64)
+        np.minimum(np.maximum(xs, 0, out=xs), self._width, out=xs)
+        np.minimum(np.maximum(ys, 0, out=ys), self._height, out=ys)
+        points = (ys * self._stride)[:, :, None] + xs[:, None, :]
+        p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
+        # D - B - C + A per cell, (y2, x2) (y1, x2) (y2, x1) (y1, x1), cells row-major.
+        sums = p[:, 1:, 1:] - p[:, :-1, 1:] - p[:, 1:, :-1] + p[:, :-1, :-1]
+        desc = sums.reshape(n, -1)
         norm = np.linalg.norm(desc, axis=1, keepdims=True)
         unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
         return unit @ self.model.gradient
