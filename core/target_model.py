@@ -139,6 +139,11 @@ def _corner_sums(
     return d - b - c + a
 
 
+# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
+_CORNER_ROWS = np.array([3, 1, 3, 1])
+_CORNER_COLS = np.array([2, 2, 0, 0])
+
+
 def cell_boxes(windows_xyxy: np.ndarray, cells: int, edges: np.ndarray | None = None) -> np.ndarray:
     """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major.
     `edges`: np.linspace(0, 1, cells + 1), when the caller keeps it."""
@@ -259,7 +264,10 @@ class RegionScorer:
             work_grey = cv2.resize(grey_patch, small_wh, interpolation=cv2.INTER_AREA)
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
+        self._limits = np.array([self._width, self._height] * 2)
+        self._line_limits = np.array([[self._width], [self._height]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
+        self._colour_flat = self._colour.reshape(-1)
         self._object_pixels = cv2.integral(
             (likelihood > settings.object_likelihood).view(np.uint8), sdepth=cv2.CV_32S
         )
@@ -316,9 +324,13 @@ class RegionScorer:
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2
-        x1, y1, x2, y2 = clipped_corners(local, self._width, self._height)
-        area = ((x2 - x1) * (y2 - y1)).astype(np.float64)
-        sums = _corner_sums(self._colour.reshape(-1), self._stride, x1, y1, x2, y2)
+        # Windows have x2 >= x1 and y2 >= y1, so clipping each coordinate to the region is
+        # clipped_corners' result (a new array: the gradient still needs the windows unclipped).
+        box = np.minimum(np.maximum(local, 0), self._limits)
+        area = ((box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1])).astype(np.float64)
+        corners = box[:, _CORNER_ROWS] * self._stride + box[:, _CORNER_COLS]
+        v = np.take(self._colour_flat, corners)
+        sums = v[:, 0] - v[:, 1] - v[:, 2] + v[:, 3]  # D - B - C + A
         inner_sum, inner_area = sums[:n], area[:n]
         ring_sum = sums[n:] - inner_sum
         inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(n), where=inner_area > 0)
@@ -331,20 +343,20 @@ class RegionScorer:
         if rows is None:
             return np.zeros(len(inner_local))
         n, cells = len(inner_local), self.settings.gradient_cells
-        # The grid lines of every window's cells, as cell_boxes draws them. A window's lines
-        # are in order, so clipping them to the region clips every cell as clipped_corners
-        # does; each of the (cells + 1)^2 grid points is then gathered once, not four times.
-        x1, y1, x2, y2 = (inner_local[:, i : i + 1].astype(np.float64) for i in range(4))
-        xs = np.rint(x1 + (x2 - x1) * self._edges).astype(np.int64)  # (N, cells+1)
-        ys = np.rint(y1 + (y2 - y1) * self._edges).astype(np.int64)
-        np.minimum(np.maximum(xs, 0, out=xs), self._width, out=xs)
-        np.minimum(np.maximum(ys, 0, out=ys), self._height, out=ys)
-        points = (ys * self._stride)[:, :, None] + xs[:, None, :]
+        # The grid lines of every window's cells, as cell_boxes draws them (x and y at once).
+        # A window's lines are in order, so clipping them to the region clips every cell as
+        # clipped_corners does; each of the (cells + 1)^2 grid points is gathered once.
+        corners = inner_local.astype(np.float64)
+        start, end = corners[:, :2, None], corners[:, 2:, None]
+        lines = np.rint(start + (end - start) * self._edges).astype(np.int64)  # (N, 2, cells+1)
+        np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
+        points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
         p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
         # D - B - C + A per cell, (y2, x2) (y1, x2) (y2, x1) (y1, x1), cells row-major.
         sums = p[:, 1:, 1:] - p[:, :-1, 1:] - p[:, 1:, :-1] + p[:, :-1, :-1]
         desc = sums.reshape(n, -1)
-        norm = np.linalg.norm(desc, axis=1, keepdims=True)
+        # np.linalg.norm's own sum for one axis, without its dispatch.
+        norm = np.sqrt(np.add.reduce(desc * desc, axis=1, keepdims=True))
         unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
         return unit @ self.model.gradient
 

@@ -31,6 +31,7 @@ from core import (
 )
 from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
 
+from .allocator import keep_freed_memory
 from .exits import EXIT_OK, fail
 
 
@@ -49,6 +50,7 @@ def parse_init(text: str) -> tuple[float, float, float, float]:
 
 
 def run_track(args: argparse.Namespace) -> int:
+    keep_freed_memory()
     try:
         changes = dict(parse_assignment(a) for a in args.assignments)
         params = make_params(changes, preset=args.preset)
