@@ -13,6 +13,7 @@ Three cues, each built from the target's box in one frame and compared per windo
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -49,8 +50,10 @@ class TargetModel:
 
 
 def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
-    """Per-pixel joint colour bin of a BGR image: (H, W) int32 in [0, rgb_bins^3)."""
-    q = (bgr.astype(np.int32) * rgb_bins) >> 8
+    """Per-pixel joint colour bin of a BGR image: (H, W) uint16 in [0, rgb_bins^3)."""
+    # 16 bits hold every step for rgb_bins <= 32 (255 * 32 and 32^3 - 1 < 2^16): the same
+    # integers as in int32, at half the memory traffic.
+    q = (bgr.astype(np.uint16) * rgb_bins) >> 8
     return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
 
 
@@ -144,12 +147,20 @@ _CORNER_ROWS = np.array([3, 1, 3, 1])
 _CORNER_COLS = np.array([2, 2, 0, 0])
 
 
+@functools.cache
+def cell_edges(cells: int) -> np.ndarray:
+    """np.linspace(0, 1, cells + 1), made once per grid (linspace costs more than its use)."""
+    edges = np.linspace(0.0, 1.0, cells + 1)
+    edges.flags.writeable = False
+    return edges
+
+
 def cell_boxes(windows_xyxy: np.ndarray, cells: int, edges: np.ndarray | None = None) -> np.ndarray:
     """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major.
-    `edges`: np.linspace(0, 1, cells + 1), when the caller keeps it."""
+    `edges`: cell_edges(cells), when the caller keeps it."""
     x1, y1, x2, y2 = (windows_xyxy[:, i : i + 1].astype(np.float64) for i in range(4))
     if edges is None:
-        edges = np.linspace(0.0, 1.0, cells + 1)
+        edges = cell_edges(cells)
     xs = np.rint(x1 + (x2 - x1) * edges).astype(np.int64)  # (N, cells+1)
     ys = np.rint(y1 + (y2 - y1) * edges).astype(np.int64)
     out = np.empty((len(windows_xyxy), cells, cells, 4), np.int64)
@@ -236,7 +247,7 @@ class RegionScorer:
         self.settings = settings
         self.model = model
         self._ring_grow = 1.0 + 2.0 * settings.surround_pct / 100.0
-        self._edges = np.linspace(0.0, 1.0, settings.gradient_cells + 1)
+        self._edges = cell_edges(settings.gradient_cells)
         patch = frame_bgr[y1:y2, x1:x2]
         # Grey levels of the region only (a per-pixel conversion: the same values as a crop of
         # the whole frame's).

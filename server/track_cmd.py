@@ -1,6 +1,6 @@
 """`psotrack track` and `psotrack params`: the offline tracker on the command line.
 
-Imports only the core (and tqdm), so the command starts fast.
+Imports only the core (and tqdm, unless --quiet), so the command starts fast.
 """
 
 from __future__ import annotations
@@ -109,19 +109,7 @@ def run_track(args: argparse.Namespace) -> int:
     except ValueError as error:
         return fail("track", str(error))
 
-    from tqdm import tqdm
-
-    # One process, one bar: a thread lock spares tqdm's default multiprocessing lock, whose
-    # import costs about 0.1 s of start-up.
-    tqdm.set_lock(threading.RLock())
-    bar = tqdm(
-        total=info.frames or None,
-        unit="frame",
-        disable=args.quiet,
-        file=sys.stderr,
-        desc=info.name,
-        leave=False,
-    )
+    bar = _progress_bar(info, quiet=args.quiet)
 
     annotated: AnnotatedVideoOut | None = None
     if video_options is not None:
@@ -177,6 +165,35 @@ def run_track(args: argparse.Namespace) -> int:
         f"(tracker alone {doc['timing']['frames_per_second']:.1f}){boxes}{note}"
     )
     return EXIT_OK
+
+
+class _NoProgress:
+    """--quiet: no bar, and tqdm (with the logging, email and socket modules it brings, about
+    30 ms of start-up) is not imported."""
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(info: VideoInfo, *, quiet: bool) -> Any:
+    """The progress bar on stderr (tqdm), or one that draws nothing."""
+    if quiet:
+        return _NoProgress()
+    from tqdm import tqdm
+
+    # One process, one bar: a thread lock spares tqdm's default multiprocessing lock, whose
+    # import costs about 0.1 s of start-up.
+    tqdm.set_lock(threading.RLock())
+    return tqdm(
+        total=info.frames or None,
+        unit="frame",
+        file=sys.stderr,
+        desc=info.name,
+        leave=False,
+    )
 
 
 def _video_options(args: argparse.Namespace) -> AnnotateOptions | None:
