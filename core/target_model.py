@@ -13,6 +13,7 @@ Three cues, each built from the target's box in one frame and compared per windo
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -49,8 +50,10 @@ class TargetModel:
 
 
 def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
-    """Per-pixel joint colour bin of a BGR image: (H, W) int32 in [0, rgb_bins^3)."""
-    q = (bgr.astype(np.int32) * rgb_bins) >> 8
+    """Per-pixel joint colour bin of a BGR image: (H, W) uint16 in [0, rgb_bins^3)."""
+    # 16 bits hold every step for rgb_bins <= 32 (255 * 32 and 32^3 - 1 < 2^16): the same
+    # integers as in int32, at half the memory traffic.
+    q = (bgr.astype(np.uint16) * rgb_bins) >> 8
     return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
 
 
@@ -139,12 +142,25 @@ def _corner_sums(
     return d - b - c + a
 
 
+# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
+_CORNER_ROWS = np.array([3, 1, 3, 1])
+_CORNER_COLS = np.array([2, 2, 0, 0])
+
+
+@functools.cache
+def cell_edges(cells: int) -> np.ndarray:
+    """np.linspace(0, 1, cells + 1), made once per grid (linspace costs more than its use)."""
+    edges = np.linspace(0.0, 1.0, cells + 1)
+    edges.flags.writeable = False
+    return edges
+
+
 def cell_boxes(windows_xyxy: np.ndarray, cells: int, edges: np.ndarray | None = None) -> np.ndarray:
     """The cells x cells grid of each window: (N * cells^2, 4) integer xyxy, window-major.
-    `edges`: np.linspace(0, 1, cells + 1), when the caller keeps it."""
+    `edges`: cell_edges(cells), when the caller keeps it."""
     x1, y1, x2, y2 = (windows_xyxy[:, i : i + 1].astype(np.float64) for i in range(4))
     if edges is None:
-        edges = np.linspace(0.0, 1.0, cells + 1)
+        edges = cell_edges(cells)
     xs = np.rint(x1 + (x2 - x1) * edges).astype(np.int64)  # (N, cells+1)
     ys = np.rint(y1 + (y2 - y1) * edges).astype(np.int64)
     out = np.empty((len(windows_xyxy), cells, cells, 4), np.int64)
@@ -231,7 +247,7 @@ class RegionScorer:
         self.settings = settings
         self.model = model
         self._ring_grow = 1.0 + 2.0 * settings.surround_pct / 100.0
-        self._edges = np.linspace(0.0, 1.0, settings.gradient_cells + 1)
+        self._edges = cell_edges(settings.gradient_cells)
         patch = frame_bgr[y1:y2, x1:x2]
         # Grey levels of the region only (a per-pixel conversion: the same values as a crop of
         # the whole frame's).
@@ -259,7 +275,10 @@ class RegionScorer:
             work_grey = cv2.resize(grey_patch, small_wh, interpolation=cv2.INTER_AREA)
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
+        self._limits = np.array([self._width, self._height] * 2)
+        self._line_limits = np.array([[self._width], [self._height]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
+        self._colour_flat = self._colour.reshape(-1)
         self._object_pixels = cv2.integral(
             (likelihood > settings.object_likelihood).view(np.uint8), sdepth=cv2.CV_32S
         )
@@ -316,9 +335,13 @@ class RegionScorer:
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2
-        x1, y1, x2, y2 = clipped_corners(local, self._width, self._height)
-        area = ((x2 - x1) * (y2 - y1)).astype(np.float64)
-        sums = _corner_sums(self._colour.reshape(-1), self._stride, x1, y1, x2, y2)
+        # Windows have x2 >= x1 and y2 >= y1, so clipping each coordinate to the region is
+        # clipped_corners' result (a new array: the gradient still needs the windows unclipped).
+        box = np.minimum(np.maximum(local, 0), self._limits)
+        area = ((box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1])).astype(np.float64)
+        corners = box[:, _CORNER_ROWS] * self._stride + box[:, _CORNER_COLS]
+        v = np.take(self._colour_flat, corners)
+        sums = v[:, 0] - v[:, 1] - v[:, 2] + v[:, 3]  # D - B - C + A
         inner_sum, inner_area = sums[:n], area[:n]
         ring_sum = sums[n:] - inner_sum
         inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(n), where=inner_area > 0)
@@ -330,11 +353,21 @@ class RegionScorer:
         rows = self._gradient_rows
         if rows is None:
             return np.zeros(len(inner_local))
-        cells = self.settings.gradient_cells
-        boxes = cell_boxes(inner_local, cells, self._edges)
-        x1, y1, x2, y2 = clipped_corners(boxes, self._width, self._height)
-        desc = _corner_sums(rows, self._stride, x1, y1, x2, y2).reshape(len(inner_local), -1)
-        norm = np.linalg.norm(desc, axis=1, keepdims=True)
+        n, cells = len(inner_local), self.settings.gradient_cells
+        # The grid lines of every window's cells, as cell_boxes draws them (x and y at once).
+        # A window's lines are in order, so clipping them to the region clips every cell as
+        # clipped_corners does; each of the (cells + 1)^2 grid points is gathered once.
+        corners = inner_local.astype(np.float64)
+        start, end = corners[:, :2, None], corners[:, 2:, None]
+        lines = np.rint(start + (end - start) * self._edges).astype(np.int64)  # (N, 2, cells+1)
+        np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
+        points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
+        p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
+        # D - B - C + A per cell, (y2, x2) (y1, x2) (y2, x1) (y1, x1), cells row-major.
+        sums = p[:, 1:, 1:] - p[:, :-1, 1:] - p[:, 1:, :-1] + p[:, :-1, :-1]
+        desc = sums.reshape(n, -1)
+        # np.linalg.norm's own sum for one axis, without its dispatch.
+        norm = np.sqrt(np.add.reduce(desc * desc, axis=1, keepdims=True))
         unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
         return unit @ self.model.gradient
 
