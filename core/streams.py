@@ -1,5 +1,5 @@
-"""Live frame sources: RTSP, HTTP(S) MJPEG, `file://` clips and local cameras, read at
-their own rate.
+"""Live frame sources: RTSP, HTTP(S) MJPEG, HLS (`core/hls.py`), `file://` clips and local
+cameras, read at their own rate.
 
 `LiveSource` reads its stream on a thread of its own and keeps at most `buffer_frames`
 frames for the consumer: when tracking is slower than the camera the oldest waiting frame
@@ -12,9 +12,10 @@ unused, and a gap covers the numbers the camera would have sent while it was awa
 seen.
 
 Whom a stream may connect to is not decided here: `LiveSource` takes an `AddressCheck`,
-called for the URL and for every redirect, which returns the IP address to connect to (the
-server's allow list, `server/streams/guard.py`). The connection goes to that address, not
-to a name resolved again, so a DNS answer cannot change between check and connect.
+called for the URL, for every redirect and for every HLS playlist and segment, which
+returns the IP address to connect to (the server's allow list, `server/streams/guard.py`).
+The connection goes to that address, not to a name resolved again, so a DNS answer cannot
+change between check and connect.
 """
 
 from __future__ import annotations
@@ -181,6 +182,10 @@ class StreamOptions:
     for this long is dropped.
     backoff_initial_s, backoff_factor, backoff_max_s: waits between reconnection attempts.
     max_part_bytes: an MJPEG part larger than this drops the connection.
+    max_playlist_bytes / max_segment_bytes: the largest HLS playlist and segment fetched.
+    hls_variant_pixels: of an HLS master playlist's variants, the largest whose RESOLUTION
+    is at most this many pixels is played (tracking costs grow with the pixel count); if
+    every one is larger, the smallest.
     max_width / max_height / max_pixels: larger frames are refused before they are decoded.
     """
 
@@ -191,6 +196,9 @@ class StreamOptions:
     backoff_factor: float = 2.0
     backoff_max_s: float = 10.0
     max_part_bytes: int = 16 * 1024 * 1024
+    max_playlist_bytes: int = 1024 * 1024
+    max_segment_bytes: int = 64 * 1024 * 1024
+    hls_variant_pixels: int = 1280 * 720
     max_width: int = 4096
     max_height: int = 4096
     max_pixels: int = 4096 * 4096
@@ -249,9 +257,17 @@ class _Connection:
 
     fps: float = 0.0  # what the stream states (0: unknown)
     paced: bool = False  # a file: the source itself holds it to its frame rate
+    ended: bool = False  # read() gave None at the stream's own end (HLS EXT-X-ENDLIST)
+    # What a reconnection picks up from (HLS: the last segment played), or None.
+    resume_state: object | None = None
 
     def read(self) -> np.ndarray | None:
         raise NotImplementedError
+
+    def take_skips(self) -> list[tuple[float, str]]:
+        """Stretches of the stream the connection passed over before the next frame
+        (seconds, why): HLS segments that left the playlist, EXT-X-GAP, discontinuities."""
+        return []
 
     def close(self) -> None:
         """Release the connection (on the thread that reads it)."""
@@ -315,73 +331,77 @@ def _pinned_rtsp_url(url: StreamURL, address: str | None) -> str:
     return f"{url.scheme}://{auth}{host}:{url.port}{url.target}"
 
 
-class _MjpegConnection(_Connection):
-    """An HTTP(S) multipart/x-mixed-replace stream of JPEG images (what IP cameras call
-    MJPEG over HTTP). Redirects are followed by hand, each target through the address check,
-    and the connection goes to the checked address with the URL's host in Host and SNI."""
+class GuardedHttp:
+    """HTTP(S) GETs through the address check, for the MJPEG and HLS sources.
 
-    def __init__(self, url: StreamURL, check: AddressCheck, options: StreamOptions) -> None:
+    Every URL, and every redirect's target, goes through `check` before anything is sent;
+    the connection goes to the address it returned, with the URL's host in Host and SNI.
+    Redirects are followed by hand (at most 5) and must stay on HTTP(S). One client per
+    origin name, so a TLS connection verified for one name is never reused for another
+    that happens to share its address.
+    """
+
+    def __init__(self, check: AddressCheck, options: StreamOptions) -> None:
+        self._check = check
+        self._options = options
+        self._clients: dict[tuple[str, str, int], httpx.Client] = {}
+
+    def _client(self, url: StreamURL) -> httpx.Client:
         import httpx
 
-        self._options = options
-        self._client = httpx.Client(
-            timeout=httpx.Timeout(options.read_timeout_s, connect=options.open_timeout_s),
-            follow_redirects=False,
-            trust_env=False,  # no proxy from the environment: the checked address is the peer
-        )
-        self._response: httpx.Response | None = None
-        self._closed = False
-        try:
-            response = self._get(url, check)
-            boundary = _multipart_boundary(response.headers.get("content-type", ""))
-            if boundary is None:
-                kind = response.headers.get("content-type", "none")
-                response.close()
-                raise StreamError(
-                    f"{url.display}: not an MJPEG stream (content type {kind}; expected "
-                    "multipart/x-mixed-replace)"
-                )
-            self._response = response
-            self._parts = iter_multipart(
-                response.iter_bytes(), boundary, max_part_bytes=options.max_part_bytes
+        key = (url.scheme, url.host or "", url.port or 0)
+        client = self._clients.get(key)
+        if client is None:
+            client = self._clients[key] = httpx.Client(
+                timeout=httpx.Timeout(
+                    self._options.read_timeout_s, connect=self._options.open_timeout_s
+                ),
+                follow_redirects=False,
+                trust_env=False,  # no proxy from the environment: the checked address is the peer
             )
-        except BaseException:
-            self._client.close()
-            raise
+        return client
 
-    def _get(self, url: StreamURL, check: AddressCheck) -> httpx.Response:
+    def get(
+        self, url: StreamURL, *, headers: dict[str, str] | None = None, what: str = ""
+    ) -> tuple[httpx.Response, StreamURL]:
+        """The streaming response to GET `url` (status 200, or 206 for a Range request) and
+        the URL it came from after redirects. StreamRefused for a URL or redirect the check
+        refuses (nothing is sent to it), StreamError for a failed request."""
         import httpx
 
         origin: StreamURL | None = None  # the URL that redirected here
+        label = f"{what} " if what else ""
         for _ in range(_MAX_REDIRECTS + 1):
             try:
-                address = check(url)
+                address = self._check(url)
             except StreamRefused as error:
                 if origin is None:
-                    raise
+                    raise StreamRefused(f"{label}{url.display} refused: {error}") from None
                 raise StreamRefused(
-                    f"{origin.display} redirected to {url.display}, refused: {error}"
+                    f"{label}{origin.display} redirected to {url.display}, refused: {error}"
                 ) from None
             peer = address or url.host or ""
             peer = f"[{peer}]" if ":" in peer else peer
             name = url.host or ""
             named = f"[{name}]" if ":" in name else name
-            request = self._client.build_request(
+            client = self._client(url)
+            request = client.build_request(
                 "GET",
                 f"{url.scheme}://{peer}:{url.port}{url.target}",
                 headers={
+                    **(headers or {}),
                     "Host": named
                     if url.port == _DEFAULT_PORTS[url.scheme]
-                    else f"{named}:{url.port}"
+                    else f"{named}:{url.port}",
                 },
                 extensions={"sni_hostname": url.host} if url.scheme == "https" else {},
             )
             # Credentials go only where the URL that names them points.
             auth = None if url.username is None else (url.username, url.password or "")
             try:
-                response = self._client.send(request, auth=auth, stream=True)
+                response = client.send(request, auth=auth, stream=True)
             except httpx.HTTPError as error:
-                raise StreamError(f"{url.display}: {_http_reason(error)}") from None
+                raise StreamError(f"{label}{url.display}: {_http_reason(error)}") from None
             if response.is_redirect:
                 location = response.headers.get("location", "")
                 response.close()
@@ -389,20 +409,67 @@ class _MjpegConnection(_Connection):
                     target = parse_stream_url(urljoin(url.url, location))
                 except StreamError as error:
                     raise StreamRefused(
-                        f"{url.display} redirected to {location!r}, refused: {error}"
+                        f"{label}{url.display} redirected to {location!r}, refused: {error}"
                     ) from None
                 if target.kind != "http":
                     raise StreamRefused(
-                        f"{url.display} redirected to {target.display}, refused: a redirect "
-                        "must stay on HTTP(S)"
+                        f"{label}{url.display} redirected to {target.display}, refused: a "
+                        "redirect must stay on HTTP(S)"
                     )
                 origin, url = url, target
                 continue
-            if response.status_code != 200:
+            if response.status_code != 200 and not (
+                response.status_code == 206 and headers and "Range" in headers
+            ):
                 response.close()
-                raise StreamError(f"{url.display}: HTTP {response.status_code}")
-            return response
-        raise StreamError(f"{url.display}: more than {_MAX_REDIRECTS} redirects")
+                raise StreamError(f"{label}{url.display}: HTTP {response.status_code}")
+            return response, url
+        raise StreamError(f"{label}{url.display}: more than {_MAX_REDIRECTS} redirects")
+
+    def read_body(self, response: httpx.Response, *, max_bytes: int, what: str) -> bytes:
+        """The whole body of `response` (closing it); StreamError past `max_bytes`."""
+        import httpx
+
+        try:
+            declared = response.headers.get("content-length", "")
+            if declared.isdigit() and int(declared) > max_bytes:
+                raise StreamError(f"{what} is {int(declared)} bytes, over the {max_bytes} limit")
+            body = bytearray()
+            for chunk in response.iter_bytes():
+                body.extend(chunk)
+                if len(body) > max_bytes:
+                    raise StreamError(f"{what} runs over the {max_bytes} byte limit")
+            return bytes(body)
+        except (httpx.HTTPError, httpx.StreamError) as error:
+            raise StreamError(f"{what}: {_http_reason(error)}") from None
+        finally:
+            response.close()
+
+    def close(self) -> None:
+        for client in self._clients.values():
+            with contextlib.suppress(Exception):
+                client.close()
+        self._clients.clear()
+
+
+class _MjpegConnection(_Connection):
+    """An HTTP(S) multipart/x-mixed-replace stream of JPEG images (what IP cameras call
+    MJPEG over HTTP), read from a response `GuardedHttp` opened."""
+
+    def __init__(
+        self,
+        http: GuardedHttp,
+        response: httpx.Response,
+        boundary: bytes,
+        options: StreamOptions,
+    ) -> None:
+        self._options = options
+        self._http = http
+        self._response = response
+        self._closed = False
+        self._parts = iter_multipart(
+            response.iter_bytes(), boundary, max_part_bytes=options.max_part_bytes
+        )
 
     def read(self) -> np.ndarray | None:
         import httpx
@@ -425,11 +492,9 @@ class _MjpegConnection(_Connection):
 
     def close(self) -> None:
         self._closed = True
-        if self._response is not None:
-            with contextlib.suppress(Exception):
-                self._response.close()
         with contextlib.suppress(Exception):
-            self._client.close()
+            self._response.close()
+        self._http.close()
 
 
 def _http_reason(error: Exception) -> str:
@@ -545,10 +610,59 @@ def jpeg_size(data: bytes) -> tuple[int, int] | None:
     return None
 
 
-def _connect(url: StreamURL, check: AddressCheck, options: StreamOptions) -> _Connection:
+# Content types servers give HLS playlists (RFC 8216 section 4 and the older names).
+_HLS_TYPES = frozenset(
+    {"application/vnd.apple.mpegurl", "application/x-mpegurl", "audio/mpegurl", "audio/x-mpegurl"}
+)
+
+
+def _connect(
+    url: StreamURL,
+    check: AddressCheck,
+    options: StreamOptions,
+    *,
+    stop: threading.Event | None = None,
+    resume: object | None = None,
+) -> _Connection:
     if url.kind == "http":
-        return _MjpegConnection(url, check, options)
+        return _connect_http(url, check, options, stop=stop, resume=resume)
     return _CaptureConnection(url, check(url), options)
+
+
+def _connect_http(
+    url: StreamURL,
+    check: AddressCheck,
+    options: StreamOptions,
+    *,
+    stop: threading.Event | None,
+    resume: object | None,
+) -> _Connection:
+    """An MJPEG or HLS connection, by what the server answers: a multipart/x-mixed-replace
+    body is MJPEG; an HLS content type, or a path ending in .m3u8, is a playlist."""
+    http = GuardedHttp(check, options)
+    try:
+        response, final = http.get(url)
+        content_type = response.headers.get("content-type", "")
+        boundary = _multipart_boundary(content_type)
+        if boundary is not None:
+            return _MjpegConnection(http, response, boundary, options)
+        kind = content_type.partition(";")[0].strip().lower()
+        if kind in _HLS_TYPES or final.target.partition("?")[0].lower().endswith(".m3u8"):
+            from .hls import HlsConnection  # PyAV is imported only for HLS
+
+            body = http.read_body(
+                response, max_bytes=options.max_playlist_bytes, what=f"playlist {final.display}"
+            )
+            return HlsConnection(http, final, body, options, stop=stop, resume=resume)
+        response.close()
+        raise StreamError(
+            f"{url.display}: not an MJPEG stream (content type {content_type or 'none'}; "
+            "expected multipart/x-mixed-replace) nor an HLS playlist "
+            "(application/vnd.apple.mpegurl or a .m3u8 path)"
+        )
+    except BaseException:
+        http.close()
+        raise
 
 
 # The source ------------------------------------------------------------------------------
@@ -599,7 +713,7 @@ class LiveSource:
         """Connect and read the first frame (its size is `info`'s); start the reader."""
         if self._thread is not None:
             return self
-        connection = _connect(self.url, self._check, self._options)
+        connection = _connect(self.url, self._check, self._options, stop=self._closed)
         try:
             first = connection.read()
         except BaseException:
@@ -736,14 +850,16 @@ class LiveSource:
         while not self._closed.is_set():
             try:
                 image = connection.read()
-            except _Fatal:
+            except (_Fatal, StreamRefused):  # reconnecting would be refused again
                 raise
             except StreamError as error:
                 return str(error)
             except (OSError, cv2.error) as error:
                 return f"{type(error).__name__}: {error}"
+            for seconds, why in connection.take_skips():
+                self._record_gap(max(1, round(seconds * (self._fps or connection.fps or 1.0))), why)
             if image is None:
-                if connection.paced:  # a file's end is the stream's end
+                if connection.paced or connection.ended:  # a file's end is the stream's end
                     with self._cond:
                         self._ended = True
                         self._cond.notify_all()
@@ -758,6 +874,15 @@ class LiveSource:
             if not period and self._received > 1:
                 self._measure_fps()
         return "closed"
+
+    def _record_gap(self, missed: int, reason: str) -> None:
+        """The next `missed` frame numbers were not delivered, for `reason`."""
+        with self._cond:
+            gap = StreamGap(self._next_index, self._next_index + missed - 1, reason)
+            self._next_index += missed
+            self._gaps.append(gap)
+            if len(self._new_gaps) < _GAP_HISTORY:  # a consumer that never takes them
+                self._new_gaps.append(gap)
 
     def _measure_fps(self) -> None:
         now = time.monotonic()
@@ -778,14 +903,18 @@ class LiveSource:
         with self._cond:
             connection, self._connection = self._connection, None
             self._last_error = reason
+        resume = None
         if connection is not None:
+            resume = connection.resume_state
             connection.close()
         log.info("stream %s dropped (%s); reconnecting", self.url.display, reason)
         down_at = self._clock()
         delay = options.backoff_initial_s
         while not self._closed.wait(delay):
             try:
-                connection = _connect(self.url, self._check, options)
+                connection = _connect(
+                    self.url, self._check, options, stop=self._closed, resume=resume
+                )
             except StreamRefused as error:
                 raise _Fatal(str(error)) from None
             except _Fatal:
@@ -800,13 +929,8 @@ class LiveSource:
             break
         down_s = max(0.0, self._clock() - down_at)
         fps = self._fps or (connection.fps if connection is not None else 0.0)
-        missed = max(1, round(down_s * (fps or 1.0)))
+        self._record_gap(max(1, round(down_s * (fps or 1.0))), reason)
         with self._cond:
-            gap = StreamGap(self._next_index, self._next_index + missed - 1, reason)
-            self._next_index += missed
-            self._gaps.append(gap)
-            if len(self._new_gaps) < _GAP_HISTORY:  # a consumer that never takes them
-                self._new_gaps.append(gap)
             if self._connection is not None:
                 self._reconnects += 1
         self._last_arrival = None
