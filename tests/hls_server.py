@@ -1,0 +1,345 @@
+"""A tiny HLS server for the stream tests: a clip cut into MPEG-TS segments with PyAV when
+it starts, served as a finished (VOD) playlist, a live sliding one, a master playlist, and
+fragmented MP4.
+
+    python tests/hls_server.py samples/three_movers/video.mp4 --port 8091
+
+Paths, all under `/hls/`: `vod.m3u8` (every segment, EXT-X-ENDLIST), `live.m3u8` (the last
+`window` segments of a clip that loops, one more every segment duration, an
+EXT-X-DISCONTINUITY where it wraps), `master.m3u8` (an audio-only variant and 320x240,
+640x480 and 1920x1080 ones of which only 640x480 exists: `vod.m3u8`), `fmp4.m3u8` (the
+clip as fMP4 fragments after an EXT-X-MAP), `elsewhere.m3u8?to=BASE` (the VOD playlist with
+absolute segment URLs on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
+`seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). `accepts` counts accepted TCP
+connections and `fetched` the segment numbers requested; `freeze()` holds the live playlist
+where it is (the clock goes on), `jump(n)` moves it n segments ahead at once, `stop()` cuts
+every connection and `start()` listens again on the same port.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import math
+import socket
+import socketserver
+import threading
+import time
+from fractions import Fraction
+from http.server import BaseHTTPRequestHandler
+from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+import av
+import cv2
+import numpy as np
+
+PLAYLIST_TYPE = "application/vnd.apple.mpegurl"
+
+
+def clip_frames(path: Path, count: int) -> tuple[list[np.ndarray], float]:
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    fps = float(capture.get(cv2.CAP_PROP_FPS) or 25.0)
+    frames: list[np.ndarray] = []
+    while len(frames) < count:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    capture.release()
+    if not frames:
+        raise ValueError(f"{path}: no frame decoded")
+    return frames, fps
+
+
+def _encoder(container: av.container.OutputContainer, fps: int, image: np.ndarray) -> av.VideoStream:
+    stream = container.add_stream("libx264", rate=fps)
+    stream.width, stream.height = image.shape[1], image.shape[0]
+    stream.pix_fmt = "yuv420p"
+    stream.options = {"preset": "ultrafast", "tune": "zerolatency"}
+    return stream
+
+
+def encode_ts_segments(frames: list[np.ndarray], fps: int, per_segment: int) -> list[bytes]:
+    """The frames as MPEG-TS segments of `per_segment` frames, each starting with a keyframe,
+    their timestamps running on across segments (frame i at i / fps seconds)."""
+    segments = []
+    for start in range(0, len(frames), per_segment):
+        buffer = io.BytesIO()
+        container = av.open(buffer, "w", format="mpegts")
+        stream = _encoder(container, fps, frames[0])
+        for i, image in enumerate(frames[start : start + per_segment]):
+            frame = av.VideoFrame.from_ndarray(image, format="bgr24")
+            frame.pts, frame.time_base = start + i, Fraction(1, fps)
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode(None))
+        container.close()
+        segments.append(buffer.getvalue())
+    return segments
+
+
+def encode_fmp4(frames: list[np.ndarray], fps: int, per_segment: int) -> tuple[bytes, list[bytes]]:
+    """The frames as fragmented MP4: the initialisation section (ftyp + moov) and one
+    fragment (moof + mdat) per `per_segment` frames."""
+    buffer = io.BytesIO()
+    container = av.open(
+        buffer,
+        "w",
+        format="mp4",
+        options={"movflags": "frag_keyframe+empty_moov+default_base_moof"},
+    )
+    stream = _encoder(container, fps, frames[0])
+    stream.codec_context.gop_size = per_segment
+    stream.options = {**stream.options, "x264-params": f"keyint={per_segment}:min-keyint={per_segment}:scenecut=0"}
+    for i, image in enumerate(frames):
+        frame = av.VideoFrame.from_ndarray(image, format="bgr24")
+        frame.pts, frame.time_base = i, Fraction(1, fps)
+        container.mux(stream.encode(frame))
+    container.mux(stream.encode(None))
+    container.close()
+    data = buffer.getvalue()
+    boxes, at = [], 0
+    while at < len(data):
+        size = int.from_bytes(data[at : at + 4], "big")
+        boxes.append((data[at + 4 : at + 8], data[at : at + size]))
+        at += size
+    init = b"".join(box for kind, box in boxes if kind in (b"ftyp", b"moov"))
+    fragments, current = [], b""
+    for kind, box in boxes:
+        if kind == b"moof" and current:
+            fragments.append(current)
+            current = b""
+        if kind in (b"moof", b"mdat"):
+            current += box
+    if current:
+        fragments.append(current)
+    return init, fragments
+
+
+class HlsServer:
+    """An HLS server on `host` (see the module's docstring)."""
+
+    def __init__(
+        self,
+        clip: Path,
+        *,
+        max_frames: int = 100,
+        segment_frames: int = 25,
+        window: int = 4,
+        host: str = "127.0.0.1",
+        port: int = 0,
+    ) -> None:
+        self.frames, clip_fps = clip_frames(clip, max_frames)
+        self.fps = round(clip_fps)
+        self.segment_frames = segment_frames
+        self.segment_s = segment_frames / self.fps
+        self.segments = encode_ts_segments(self.frames, self.fps, segment_frames)
+        self.init, self.fragments = encode_fmp4(self.frames, self.fps, segment_frames)
+        self.window = window
+        self.host = host
+        self.port = port
+        self.accepts = 0
+        self.fetched: list[int] = []  # media sequence numbers of the segments requested
+        self._lock = threading.Lock()
+        self._started = time.monotonic()
+        self._frozen: tuple[int, int] | None = None  # the live window held by freeze()
+        self._connections: set[socket.socket] = set()
+        self._server: socketserver.ThreadingTCPServer | None = None
+        self._thread: threading.Thread | None = None
+
+    def url(self, name: str, host: str | None = None) -> str:
+        return f"http://{host or self.host}:{self.port}/hls/{name}"
+
+    @property
+    def target_duration(self) -> int:
+        return max(1, math.ceil(self.segment_s))
+
+    # The live window -----------------------------------------------------------------------
+
+    def live_window(self) -> tuple[int, int]:
+        """(first, last) media sequence numbers the live playlist lists now."""
+        with self._lock:
+            if self._frozen is not None:
+                return self._frozen
+            last = self.window - 1 + int((time.monotonic() - self._started) / self.segment_s)
+        return last - self.window + 1, last
+
+    def freeze(self) -> None:
+        window = self.live_window()
+        with self._lock:
+            self._frozen = window
+
+    def thaw(self) -> None:
+        with self._lock:
+            self._frozen = None
+
+    def jump(self, segments: int) -> None:
+        with self._lock:
+            self._started -= segments * self.segment_s
+
+    def live_playlist(self) -> str:
+        first, last = self.live_window()
+        count = len(self.segments)
+        lines = [
+            "#EXTM3U",
+            "#EXT-X-VERSION:3",
+            f"#EXT-X-TARGETDURATION:{self.target_duration}",
+            f"#EXT-X-MEDIA-SEQUENCE:{first}",
+            f"#EXT-X-DISCONTINUITY-SEQUENCE:{first // count}",
+        ]
+        for sequence in range(first, last + 1):
+            if sequence % count == 0 and sequence > first:
+                lines.append("#EXT-X-DISCONTINUITY")  # the clip loops: its timestamps restart
+            lines += [f"#EXTINF:{self._duration(sequence % count):.3f},", f"seg/{sequence}.ts"]
+        return "\n".join(lines) + "\n"
+
+    def vod_playlist(self, base: str = "seg/", *, fmp4: bool = False) -> str:
+        lines = ["#EXTM3U", "#EXT-X-VERSION:7" if fmp4 else "#EXT-X-VERSION:3"]
+        lines += [f"#EXT-X-TARGETDURATION:{self.target_duration}", "#EXT-X-PLAYLIST-TYPE:VOD"]
+        if fmp4:
+            lines.append('#EXT-X-MAP:URI="init.mp4"')
+        for index in range(len(self.fragments if fmp4 else self.segments)):
+            uri = f"frag/{index}.m4s" if fmp4 else f"{base}{index}.ts"
+            lines += [f"#EXTINF:{self._duration(index):.3f},", uri]
+        return "\n".join(lines + ["#EXT-X-ENDLIST"]) + "\n"
+
+    def _duration(self, index: int) -> float:
+        return min(self.segment_frames, len(self.frames) - index * self.segment_frames) / self.fps
+
+    # Serving -------------------------------------------------------------------------------
+
+    def start(self) -> HlsServer:
+        owner = self
+
+        class Server(socketserver.ThreadingTCPServer):
+            allow_reuse_address = True
+            daemon_threads = True
+
+            def get_request(self) -> tuple[socket.socket, object]:
+                request = super().get_request()
+                with owner._lock:
+                    owner.accepts += 1
+                    owner._connections.add(request[0])
+                return request
+
+            def shutdown_request(self, request: object) -> None:
+                with owner._lock:
+                    owner._connections.discard(request)  # type: ignore[arg-type]
+                super().shutdown_request(request)  # type: ignore[arg-type]
+
+        self._server = Server((self.host, self.port), _handler(self))
+        self.port = self._server.server_address[1]
+        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop listening and cut every open connection."""
+        server, self._server = self._server, None
+        if server is None:
+            return
+        server.shutdown()
+        server.server_close()
+        with self._lock:
+            connections = list(self._connections)
+            self._connections.clear()
+        for connection in connections:
+            with contextlib.suppress(OSError):
+                connection.shutdown(socket.SHUT_RDWR)
+            connection.close()
+        if self._thread is not None:
+            self._thread.join(5)
+
+    def __enter__(self) -> HlsServer:
+        return self.start()
+
+    def __exit__(self, *_: object) -> None:
+        self.stop()
+
+
+def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:
+    class Handler(BaseHTTPRequestHandler):
+        protocol_version = "HTTP/1.1"
+
+        def log_message(self, format: str, *args: object) -> None:  # quiet
+            pass
+
+        def _send(self, body: bytes, content_type: str, status: int = 200) -> None:
+            self.send_response(status)
+            self.send_header("Content-Type", content_type)
+            self.send_header("Content-Length", str(len(body)))
+            self.send_header("Cache-Control", "no-cache")
+            self.end_headers()
+            self.wfile.write(body)
+
+        def do_GET(self) -> None:
+            parts = urlsplit(self.path)
+            path, query = parts.path, parse_qs(parts.query)
+            to = query.get("to", [""])[0]
+            name = path.removeprefix("/hls/")
+            if name == "live.m3u8":
+                self._send(owner.live_playlist().encode(), PLAYLIST_TYPE)
+            elif name == "vod.m3u8":
+                self._send(owner.vod_playlist().encode(), PLAYLIST_TYPE)
+            elif name == "fmp4.m3u8":
+                self._send(owner.vod_playlist(fmp4=True).encode(), PLAYLIST_TYPE)
+            elif name == "elsewhere.m3u8":
+                self._send(owner.vod_playlist(f"{to}/hls/seg/").encode(), PLAYLIST_TYPE)
+            elif name == "redirected.m3u8":
+                base = f"redirect?to={to}/hls/seg/"
+                self._send(owner.vod_playlist(base).encode(), PLAYLIST_TYPE)
+            elif name == "master.m3u8":
+                body = "\n".join(
+                    [
+                        "#EXTM3U",
+                        '#EXT-X-STREAM-INF:BANDWIDTH=64000,CODECS="mp4a.40.2"',
+                        "audio.m3u8",
+                        '#EXT-X-STREAM-INF:BANDWIDTH=300000,RESOLUTION=320x240,CODECS="avc1.42c00d"',
+                        "low/missing.m3u8",
+                        '#EXT-X-STREAM-INF:BANDWIDTH=1200000,RESOLUTION=640x480,CODECS="avc1.42c01e"',
+                        "vod.m3u8",
+                        "#EXT-X-STREAM-INF:BANDWIDTH=6000000,RESOLUTION=1920x1080",
+                        "high/missing.m3u8",
+                    ]
+                )
+                self._send(body.encode() + b"\n", PLAYLIST_TYPE)
+            elif name.startswith("seg/") and name.endswith(".ts"):
+                number = name[4:-3]
+                if not number.isdigit():
+                    return self.send_error(404)
+                with owner._lock:
+                    owner.fetched.append(int(number))
+                self._send(owner.segments[int(number) % len(owner.segments)], "video/mp2t")
+            elif name == "init.mp4":
+                self._send(owner.init, "video/mp4")
+            elif name.startswith("frag/") and name.endswith(".m4s"):
+                index = int(name[5:-4])
+                self._send(owner.fragments[index], "video/iso.segment")
+            elif name.startswith("redirect"):
+                self.send_response(302)
+                self.send_header("Location", to)
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+            else:
+                self.send_error(404)
+
+    return Handler
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("clip", type=Path)
+    parser.add_argument("--port", type=int, default=8091)
+    args = parser.parse_args()
+    server = HlsServer(args.clip, port=args.port).start()
+    print(f"{server.url('live.m3u8')}  {server.url('vod.m3u8')}  {server.url('master.m3u8')}")
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        server.stop()
+
+
+if __name__ == "__main__":
+    main()
