@@ -10,7 +10,8 @@ EXT-X-DISCONTINUITY where it wraps), `master.m3u8` (an audio-only variant and 32
 640x480 and 1920x1080 ones of which only 640x480 exists: `vod.m3u8`), `fmp4.m3u8` (the
 clip as fMP4 fragments after an EXT-X-MAP), `elsewhere.m3u8?to=BASE` (the VOD playlist with
 absolute segment URLs on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
-`seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). `accepts` counts accepted TCP
+`seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). Setting `live_base` makes the
+live playlist's segment URLs absolute on that base. `accepts` counts accepted TCP
 connections and `fetched` the segment numbers requested; `freeze()` holds the live playlist
 where it is (the clock goes on), `jump(n)` moves it n segments ahead at once, `stop()` cuts
 every connection and `start()` listens again on the same port.
@@ -53,7 +54,9 @@ def clip_frames(path: Path, count: int) -> tuple[list[np.ndarray], float]:
     return frames, fps
 
 
-def _encoder(container: av.container.OutputContainer, fps: int, image: np.ndarray) -> av.VideoStream:
+def _encoder(
+    container: av.container.OutputContainer, fps: int, image: np.ndarray
+) -> av.VideoStream:
     stream = container.add_stream("libx264", rate=fps)
     stream.width, stream.height = image.shape[1], image.shape[0]
     stream.pix_fmt = "yuv420p"
@@ -91,7 +94,8 @@ def encode_fmp4(frames: list[np.ndarray], fps: int, per_segment: int) -> tuple[b
     )
     stream = _encoder(container, fps, frames[0])
     stream.codec_context.gop_size = per_segment
-    stream.options = {**stream.options, "x264-params": f"keyint={per_segment}:min-keyint={per_segment}:scenecut=0"}
+    keyframes = f"keyint={per_segment}:min-keyint={per_segment}:scenecut=0"
+    stream.options = {**stream.options, "x264-params": keyframes}
     for i, image in enumerate(frames):
         frame = av.VideoFrame.from_ndarray(image, format="bgr24")
         frame.pts, frame.time_base = i, Fraction(1, fps)
@@ -137,6 +141,7 @@ class HlsServer:
         self.segments = encode_ts_segments(self.frames, self.fps, segment_frames)
         self.init, self.fragments = encode_fmp4(self.frames, self.fps, segment_frames)
         self.window = window
+        self.live_base = ""  # set: the live playlist's segments are absolute URLs there
         self.host = host
         self.port = port
         self.accepts = 0
@@ -191,7 +196,10 @@ class HlsServer:
         for sequence in range(first, last + 1):
             if sequence % count == 0 and sequence > first:
                 lines.append("#EXT-X-DISCONTINUITY")  # the clip loops: its timestamps restart
-            lines += [f"#EXTINF:{self._duration(sequence % count):.3f},", f"seg/{sequence}.ts"]
+            uri = f"seg/{sequence}.ts"
+            if self.live_base:
+                uri = f"{self.live_base}/hls/{uri}"
+            lines += [f"#EXTINF:{self._duration(sequence % count):.3f},", uri]
         return "\n".join(lines) + "\n"
 
     def vod_playlist(self, base: str = "seg/", *, fmp4: bool = False) -> str:

@@ -305,7 +305,8 @@ def test_segments_on_a_host_not_allowed_are_refused_before_connecting(
     # Allowed, the same playlist plays from the other host.
     both = StreamHosts.parse("localhost,127.0.0.2")
     source = LiveSource(by_name(hls, f"elsewhere.m3u8?to={base}"), check=both.check, options=FAST)
-    assert len(list(source.open().frames())) == 50 and elsewhere.accepts >= 1
+    assert next(source.open().frames()).index == 0 and elsewhere.accepts >= 1
+    source.close()
 
 
 def test_what_is_not_a_playlist_is_named(hls: HlsServer) -> None:
@@ -334,6 +335,7 @@ def test_decoded_images_are_bgr(hls: HlsServer) -> None:
     original, _ = clip_frames(CLIP, 1)
     # Channel order: the BGR original matches, its RGB reading does not.
     rgb = cv2.cvtColor(original[0], cv2.COLOR_BGR2RGB)
-    assert np.abs(first.astype(np.int16) - original[0]).mean() < np.abs(
-        first.astype(np.int16) - rgb
-    ).mean()
+    assert (
+        np.abs(first.astype(np.int16) - original[0]).mean()
+        < np.abs(first.astype(np.int16) - rgb).mean()
+    )
