@@ -359,6 +359,7 @@ class HlsConnection(_Connection):
         self._options = options
         self._stop = stop or threading.Event()
         self._skips: list[tuple[float, str]] = []
+        self._missed: tuple[float, str] | None = None  # segments gone before they were fetched
         self._decoder: VideoCodecContext | None = None
         self._init_cache: tuple[InitSection, bytes] | None = None
         self._anchor: tuple[float, float] | None = None  # (monotonic s, media s) in step
@@ -410,24 +411,27 @@ class HlsConnection(_Connection):
     def _play(self) -> Generator[np.ndarray, None, None]:
         while True:
             segment = self._next_segment()
+            missed, self._missed = self._missed, None
+            if segment is None or segment.gap or segment.discontinuity or missed:
+                # The next frames do not follow the decoder's: what it still holds (frames
+                # kept for reordering) comes out first, and the next segment gets a new one.
+                for frame in self._flush():
+                    if not self._pace(frame.time, segment):
+                        return
+                    yield self._image(frame)
+            if missed is not None:
+                self._skip(*missed)
             if segment is None:
                 if not self._stop.is_set():  # EXT-X-ENDLIST, and every segment played
-                    for frame in self._flush():
-                        yield self._image(frame)
                     self.ended = True
                 return
             if segment.gap:
                 self._skip(segment.duration_s, f"segment {segment.sequence} is an EXT-X-GAP")
                 continue
-            if segment.discontinuity:
-                for frame in self._flush():  # the frames the decoder still holds come first
-                    if not self._pace(frame.time, segment):
-                        return
-                    yield self._image(frame)
-                if self._delivered:
-                    # The timeline (and maybe the encoding) restarts: no frames are missing,
-                    # but the motion before and after it is not one motion.
-                    self._skip(0.0, f"EXT-X-DISCONTINUITY before segment {segment.sequence}")
+            if segment.discontinuity and self._delivered:
+                # The timeline (and maybe the encoding) restarts: no frames are missing, but
+                # the motion before and after it is not one motion.
+                self._skip(0.0, f"EXT-X-DISCONTINUITY before segment {segment.sequence}")
             data = self._fetch_segment(segment)
             self.resume_state = HlsPosition(self._url.url, segment.sequence)
             for frame, time_s in self._decode(segment, data):
@@ -451,13 +455,12 @@ class HlsConnection(_Connection):
             playlist = self._playlist
             if self._next < playlist.media_sequence:
                 missed = playlist.media_sequence - self._next
-                self._skip(
+                self._missed = (
                     missed * playlist.target_duration_s,
                     f"segments {self._next}..{playlist.media_sequence - 1} left the playlist "
                     "before they were fetched",
                 )
                 self._next = playlist.media_sequence
-                self._decoder = None  # the next segment does not follow the last one
             index = self._next - playlist.media_sequence
             if index < len(playlist.segments):
                 self._next += 1
@@ -583,7 +586,7 @@ class HlsConnection(_Connection):
             with contextlib.suppress(Exception):
                 yield from decoder.decode(None)
 
-    def _pace(self, time_s: float | None, segment: Segment) -> bool:
+    def _pace(self, time_s: float | None, segment: Segment | None) -> bool:
         """Wait until the frame at `time_s` is due; False if stopped meanwhile. The clock
         restarts at a discontinuity, a skip, a time that goes back or jumps, and when the
         frames fall more than a target duration behind (a slow fetch), rather than burst."""
@@ -598,7 +601,7 @@ class HlsConnection(_Connection):
             self._anchor is None
             or last is None
             or time_s < last
-            or time_s - last > 2 * max(target_s, segment.duration_s)
+            or time_s - last > 2 * max(target_s, segment.duration_s if segment else 0.0)
         ):
             self._anchor = (now, time_s)
         due = self._anchor[0] + (time_s - self._anchor[1])

@@ -856,8 +856,8 @@ class LiveSource:
                 return str(error)
             except (OSError, cv2.error) as error:
                 return f"{type(error).__name__}: {error}"
-            for seconds, why in connection.take_skips():
-                self._record_gap(max(1, round(seconds * (self._fps or connection.fps or 1.0))), why)
+            for seconds, why in connection.take_skips():  # the rate the stream states
+                self._record_gap(max(1, round(seconds * (connection.fps or self._fps or 1.0))), why)
             if image is None:
                 if connection.paced or connection.ended:  # a file's end is the stream's end
                     with self._cond:

@@ -10,6 +10,7 @@ EXT-X-DISCONTINUITY where it wraps), `master.m3u8` (an audio-only variant and 32
 640x480 and 1920x1080 ones of which only 640x480 exists: `vod.m3u8`), `fmp4.m3u8` (the
 clip as fMP4 fragments after an EXT-X-MAP), `elsewhere.m3u8?to=BASE` (the VOD playlist with
 absolute segment URLs on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
+`ranges.m3u8` (the segments as EXT-X-BYTERANGEs of `all.ts`, then an EXT-X-GAP),
 `seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). Setting `live_base` makes the
 live playlist's segment URLs absolute on that base. `accepts` counts accepted TCP
 connections and `fetched` the segment numbers requested; `freeze()` holds the live playlist
@@ -146,6 +147,7 @@ class HlsServer:
         self.port = port
         self.accepts = 0
         self.fetched: list[int] = []  # media sequence numbers of the segments requested
+        self.ranges: list[tuple[int, int]] = []  # byte ranges of all.ts served
         self._lock = threading.Lock()
         self._started = time.monotonic()
         self._frozen: tuple[int, int] | None = None  # the live window held by freeze()
@@ -211,6 +213,20 @@ class HlsServer:
             uri = f"frag/{index}.m4s" if fmp4 else f"{base}{index}.ts"
             lines += [f"#EXTINF:{self._duration(index):.3f},", uri]
         return "\n".join(lines + ["#EXT-X-ENDLIST"]) + "\n"
+
+    def ranges_playlist(self) -> str:
+        """The segments as byte ranges of one file (`all.ts`; the second range without an
+        offset, so it follows the first), then an EXT-X-GAP segment."""
+        lines = ["#EXTM3U", "#EXT-X-VERSION:4", f"#EXT-X-TARGETDURATION:{self.target_duration}"]
+        for index, segment in enumerate(self.segments):
+            offset = "@0" if index == 0 else ""
+            lines += [
+                f"#EXTINF:{self._duration(index):.3f},",
+                f"#EXT-X-BYTERANGE:{len(segment)}{offset}",
+                "all.ts",
+            ]
+        lines += ["#EXT-X-GAP", f"#EXTINF:{self.segment_s:.3f},", "seg/0.ts", "#EXT-X-ENDLIST"]
+        return "\n".join(lines) + "\n"
 
     def _duration(self, index: int) -> float:
         return min(self.segment_frames, len(self.frames) - index * self.segment_frames) / self.fps
@@ -281,6 +297,23 @@ def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:
             self.end_headers()
             self.wfile.write(body)
 
+        def _ranged(self, body: bytes, content_type: str) -> None:
+            """`body`, or the part a `Range: bytes=A-B` header asks for (206)."""
+            asked = self.headers.get("Range", "")
+            if not asked.startswith("bytes="):
+                return self._send(body, content_type)
+            first, _, last = asked.removeprefix("bytes=").partition("-")
+            start, stop = int(first), min(int(last), len(body) - 1)
+            with owner._lock:
+                owner.ranges.append((start, stop))
+            part = body[start : stop + 1]
+            self.send_response(206)
+            self.send_header("Content-Type", content_type)
+            self.send_header("Content-Range", f"bytes {start}-{stop}/{len(body)}")
+            self.send_header("Content-Length", str(len(part)))
+            self.end_headers()
+            self.wfile.write(part)
+
         def do_GET(self) -> None:
             parts = urlsplit(self.path)
             path, query = parts.path, parse_qs(parts.query)
@@ -290,6 +323,10 @@ def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:
                 self._send(owner.live_playlist().encode(), PLAYLIST_TYPE)
             elif name == "vod.m3u8":
                 self._send(owner.vod_playlist().encode(), PLAYLIST_TYPE)
+            elif name == "ranges.m3u8":
+                self._send(owner.ranges_playlist().encode(), PLAYLIST_TYPE)
+            elif name == "all.ts":
+                self._ranged(b"".join(owner.segments), "video/mp2t")
             elif name == "fmp4.m3u8":
                 self._send(owner.vod_playlist(fmp4=True).encode(), PLAYLIST_TYPE)
             elif name == "elsewhere.m3u8":

@@ -210,6 +210,23 @@ def test_a_finished_playlist_plays_the_clip_at_its_rate_and_ends(hls: HlsServer,
     assert source.gaps == [] and source.stats.dropped == 0
 
 
+def test_byte_ranges_are_fetched_and_a_gap_segment_is_a_gap(hls: HlsServer) -> None:
+    originals, _ = clip_frames(CLIP, 50)
+    before = len(hls.fetched)
+    source = LiveSource(by_name(hls, "ranges.m3u8"), check=LOCAL_ONLY.check, options=FAST).open()
+    frames = list(source.frames())
+    assert [f.index for f in frames] == list(range(50))
+    first, second = len(hls.segments[0]), len(hls.segments[1])
+    assert hls.ranges[-2:] == [(0, first - 1), (first, first + second - 1)]
+    for item in frames[::12]:
+        assert np.abs(item.image.astype(np.int16) - originals[item.index]).mean() < 6
+    # The EXT-X-GAP segment is not fetched; its second is 25 frame numbers.
+    assert len(hls.fetched) == before
+    assert [g.to_dict() for g in source.gaps] == [
+        {"from_frame": 50, "to_frame": 74, "reason": "segment 2 is an EXT-X-GAP"}
+    ]
+
+
 def test_a_live_playlist_is_followed_by_media_sequence_and_its_loop_is_a_gap(
     hls: HlsServer,
 ) -> None:
