@@ -553,7 +553,14 @@ class HlsConnection(_Connection):
         out with the next; a discontinuity (or another codec) starts a new decoder."""
         import av
 
-        container = av.open(io.BytesIO(data), "r", format="mp4" if segment.init else "mpegts")
+        # No MP4 data references to other files: FFmpeg must open nothing by itself.
+        fmp4 = {"enable_drefs": "0"}
+        container = av.open(
+            io.BytesIO(data),
+            "r",
+            format="mp4" if segment.init else "mpegts",
+            options=fmp4 if segment.init else None,
+        )
         try:
             if not container.streams.video:
                 raise StreamError(f"segment {segment.sequence} holds no video stream")
