@@ -426,16 +426,25 @@ class GuardedHttp:
             return response, url
         raise StreamError(f"{label}{url.display}: more than {_MAX_REDIRECTS} redirects")
 
-    def read_body(self, response: httpx.Response, *, max_bytes: int, what: str) -> bytes:
-        """The whole body of `response` (closing it); StreamError past `max_bytes`."""
+    def read_body(
+        self,
+        response: httpx.Response,
+        *,
+        max_bytes: int,
+        what: str,
+        head: bytes = b"",
+        chunks: Iterator[bytes] | None = None,
+    ) -> bytes:
+        """The whole body of `response` (closing it); StreamError past `max_bytes`. `head`
+        and `chunks`: what was read of it already, and the iterator that read it."""
         import httpx
 
         try:
             declared = response.headers.get("content-length", "")
             if declared.isdigit() and int(declared) > max_bytes:
                 raise StreamError(f"{what} is {int(declared)} bytes, over the {max_bytes} limit")
-            body = bytearray()
-            for chunk in response.iter_bytes():
+            body = bytearray(head)
+            for chunk in chunks if chunks is not None else response.iter_bytes():
                 body.extend(chunk)
                 if len(body) > max_bytes:
                     raise StreamError(f"{what} runs over the {max_bytes} byte limit")
@@ -616,6 +625,25 @@ _HLS_TYPES = frozenset(
 )
 
 
+_HLS_SIGNATURE = b"#EXTM3U"
+
+
+def _first_bytes(chunks: Iterator[bytes], count: int) -> bytes:
+    """At least `count` bytes from `chunks` (fewer at the body's end); StreamError on a
+    failed read."""
+    import httpx
+
+    head = b""
+    try:
+        for chunk in chunks:
+            head += chunk
+            if len(head) >= count:
+                break
+    except (httpx.HTTPError, httpx.StreamError) as error:
+        raise StreamError(_http_reason(error)) from None
+    return head
+
+
 def _connect(
     url: StreamURL,
     check: AddressCheck,
@@ -638,7 +666,8 @@ def _connect_http(
     resume: object | None,
 ) -> _Connection:
     """An MJPEG or HLS connection, by what the server answers: a multipart/x-mixed-replace
-    body is MJPEG; an HLS content type, or a path ending in .m3u8, is a playlist."""
+    body is MJPEG; an HLS content type, a path ending in .m3u8 or a body that starts with
+    #EXTM3U is a playlist."""
     http = GuardedHttp(check, options)
     try:
         response, final = http.get(url)
@@ -647,18 +676,26 @@ def _connect_http(
         if boundary is not None:
             return _MjpegConnection(http, response, boundary, options)
         kind = content_type.partition(";")[0].strip().lower()
-        if kind in _HLS_TYPES or final.target.partition("?")[0].lower().endswith(".m3u8"):
+        head, chunks = b"", None
+        if kind not in _HLS_TYPES and not final.target.partition("?")[0].lower().endswith(".m3u8"):
+            # Servers often send playlists as text/plain or octet-stream: look at the start.
+            chunks = response.iter_bytes()
+            head = _first_bytes(chunks, len(_HLS_SIGNATURE) + 3)
+        if chunks is None or head.removeprefix(b"\xef\xbb\xbf").startswith(_HLS_SIGNATURE):
             from .hls import HlsConnection  # PyAV is imported only for HLS
 
             body = http.read_body(
-                response, max_bytes=options.max_playlist_bytes, what=f"playlist {final.display}"
+                response,
+                max_bytes=options.max_playlist_bytes,
+                what=f"playlist {final.display}",
+                head=head,
+                chunks=chunks,
             )
             return HlsConnection(http, final, body, options, stop=stop, resume=resume)
         response.close()
         raise StreamError(
             f"{url.display}: not an MJPEG stream (content type {content_type or 'none'}; "
-            "expected multipart/x-mixed-replace) nor an HLS playlist "
-            "(application/vnd.apple.mpegurl or a .m3u8 path)"
+            "expected multipart/x-mixed-replace) nor an HLS playlist (#EXTM3U)"
         )
     except BaseException:
         http.close()

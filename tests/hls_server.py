@@ -10,6 +10,7 @@ EXT-X-DISCONTINUITY where it wraps), `master.m3u8` (an audio-only variant and 32
 640x480 and 1920x1080 ones of which only 640x480 exists: `vod.m3u8`), `fmp4.m3u8` (the
 clip as fMP4 fragments after an EXT-X-MAP), `elsewhere.m3u8?to=BASE` (the VOD playlist with
 absolute segment URLs on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
+`playlist.txt` (the VOD playlist as text/plain), `not-a-playlist` (HTML),
 `ranges.m3u8` (the segments as EXT-X-BYTERANGEs of `all.ts`, then an EXT-X-GAP),
 `seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). Setting `live_base` makes the
 live playlist's segment URLs absolute on that base. `accepts` counts accepted TCP
@@ -323,6 +324,10 @@ def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:
                 self._send(owner.live_playlist().encode(), PLAYLIST_TYPE)
             elif name == "vod.m3u8":
                 self._send(owner.vod_playlist().encode(), PLAYLIST_TYPE)
+            elif name == "playlist.txt":  # a server that does not know the HLS type
+                self._send(owner.vod_playlist().encode(), "text/plain; charset=utf-8")
+            elif name == "not-a-playlist":
+                self._send(b"<html>no</html>", "text/html")
             elif name == "ranges.m3u8":
                 self._send(owner.ranges_playlist().encode(), PLAYLIST_TYPE)
             elif name == "all.ts":

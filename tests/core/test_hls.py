@@ -191,7 +191,7 @@ def test_live_playlists_start_three_target_durations_before_their_end() -> None:
 # Against the fixture -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["vod.m3u8", "fmp4.m3u8", "master.m3u8"])
+@pytest.mark.parametrize("name", ["vod.m3u8", "fmp4.m3u8", "master.m3u8", "playlist.txt"])
 def test_a_finished_playlist_plays_the_clip_at_its_rate_and_ends(hls: HlsServer, name: str) -> None:
     originals, _ = clip_frames(CLIP, 50)
     started = time.monotonic()
@@ -329,6 +329,9 @@ def test_segments_on_a_host_not_allowed_are_refused_before_connecting(
 def test_what_is_not_a_playlist_is_named(hls: HlsServer) -> None:
     source = LiveSource(by_name(hls, "low/missing.m3u8"), check=LOCAL_ONLY.check, options=FAST)
     with pytest.raises(StreamError, match="HTTP 404"):
+        source.open()
+    source = LiveSource(by_name(hls, "not-a-playlist"), check=LOCAL_ONLY.check, options=FAST)
+    with pytest.raises(StreamError, match=r"not an MJPEG stream \(content type text/html"):
         source.open()
     # A frame size over the limits is refused before decoding.
     small = StreamOptions(max_width=320, max_height=240)
