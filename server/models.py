@@ -308,9 +308,15 @@ class StreamCreate(BaseModel):
     url: str = Field(
         min_length=1,
         max_length=2048,
-        description="rtsp://, rtsps://, http(s):// (MJPEG, multipart/x-mixed-replace), "
-        "file:///path or device:N; allowed only as `psotrack serve --allow-stream-hosts` says",
-        examples=["rtsp://camera.local:8554/live", "http://10.0.0.20/video.mjpg", "device:0"],
+        description="rtsp://, rtsps://, http(s):// (MJPEG, multipart/x-mixed-replace, or an HLS "
+        ".m3u8 playlist), file:///path or device:N; allowed only as `psotrack serve "
+        "--allow-stream-hosts` says (for HLS, every playlist and segment host too)",
+        examples=[
+            "rtsp://camera.local:8554/live",
+            "http://10.0.0.20/video.mjpg",
+            "https://cam.example.com/live/index.m3u8",
+            "device:0",
+        ],
     )
     name: str | None = Field(default=None, max_length=200, description="a label for the job")
     params: dict[str, Any] = Field(

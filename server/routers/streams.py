@@ -33,7 +33,8 @@ async def create_stream(body: StreamCreate, streams: StreamsDep, runner: RunnerD
     follows with `GET /api/jobs/{id}/results?since=N`, retunes with `PATCH .../params`.
 
     403 when `--allow-stream-hosts` does not allow the URL's host (nothing is connected to),
-    or when the stream redirects to a host it does not allow; 422 for a malformed URL or
+    or when the stream redirects to a host it does not allow (or an HLS playlist's variant or
+    segments lie on one); 422 for a malformed URL or
     parameters; 429 over `--max-streams`; 502 when the stream cannot be opened or sends no
     frame."""
     streams.check(body.url)  # before any connection: 422, 403 or 429
