@@ -9,7 +9,8 @@ Paths, all under `/hls/`: `vod.m3u8` (every segment, EXT-X-ENDLIST), `live.m3u8`
 EXT-X-DISCONTINUITY where it wraps), `master.m3u8` (an audio-only variant and 320x240,
 640x480 and 1920x1080 ones of which only 640x480 exists: `vod.m3u8`), `fmp4.m3u8` (the
 clip as fMP4 fragments after an EXT-X-MAP), `elsewhere.m3u8?to=BASE` (the VOD playlist with
-absolute segment URLs on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
+absolute segment URLs on BASE), `elsewhere-master.m3u8?to=BASE` (a master playlist whose
+variant is on BASE), `redirected.m3u8?to=BASE` (segments that redirect to BASE),
 `playlist.txt` (the VOD playlist as text/plain), `not-a-playlist` (HTML),
 `ranges.m3u8` (the segments as EXT-X-BYTERANGEs of `all.ts`, then an EXT-X-GAP),
 `seg/N.ts` (media sequence N), `redirect?to=URL` (a 302). Setting `live_base` makes the
@@ -336,6 +337,9 @@ def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:
                 self._send(owner.vod_playlist(fmp4=True).encode(), PLAYLIST_TYPE)
             elif name == "elsewhere.m3u8":
                 self._send(owner.vod_playlist(f"{to}/hls/seg/").encode(), PLAYLIST_TYPE)
+            elif name == "elsewhere-master.m3u8":
+                body = f"#EXTM3U\n#EXT-X-STREAM-INF:BANDWIDTH=1\n{to}/hls/vod.m3u8\n"
+                self._send(body.encode(), PLAYLIST_TYPE)
             elif name == "redirected.m3u8":
                 base = f"redirect?to={to}/hls/seg/"
                 self._send(owner.vod_playlist(base).encode(), PLAYLIST_TYPE)

@@ -311,6 +311,7 @@ def test_segments_on_a_host_not_allowed_are_refused_before_connecting(
     for name, words in [
         (f"elsewhere.m3u8?to={base}", ["segment 0", "127.0.0.2", "not allowed"]),
         (f"redirected.m3u8?to={base}", ["segment 0", "redirected", "127.0.0.2", "not allowed"]),
+        (f"elsewhere-master.m3u8?to={base}", ["playlist", "127.0.0.2", "not allowed"]),
         ("elsewhere.m3u8?to=file:///etc", ["segment", "file:///etc/hls/seg/0.ts", "HTTP(S) only"]),
     ]:
         source = LiveSource(by_name(hls, name), check=LOCAL_ONLY.check, options=FAST)
