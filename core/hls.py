@@ -1,5 +1,5 @@
 """HTTP Live Streaming (HLS, RFC 8216) as a live source: our own playlist reader over the
-guarded HTTP client of `core/streams.py`, segments decoded from memory with PyAV.
+guarded HTTP client of `core/stream_base.py`, segments decoded from memory with PyAV.
 
 FFmpeg could open an `.m3u8` itself, but it would then fetch the segment URLs and follow
 their redirects on its own, past the address check. Here every playlist, variant playlist,
@@ -33,7 +33,7 @@ from urllib.parse import urljoin
 
 import numpy as np
 
-from .streams import (
+from .stream_base import (
     GuardedHttp,
     StreamError,
     StreamOptions,
