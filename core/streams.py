@@ -1,5 +1,5 @@
-"""Live frame sources: RTSP, HTTP(S) MJPEG, `file://` clips and local cameras, read at
-their own rate.
+"""Live frame sources: RTSP, HTTP(S) MJPEG, HLS (`core/hls.py`), `file://` clips and local
+cameras, read at their own rate.
 
 `LiveSource` reads its stream on a thread of its own and keeps at most `buffer_frames`
 frames for the consumer: when tracking is slower than the camera the oldest waiting frame
@@ -12,9 +12,10 @@ unused, and a gap covers the numbers the camera would have sent while it was awa
 seen.
 
 Whom a stream may connect to is not decided here: `LiveSource` takes an `AddressCheck`,
-called for the URL and for every redirect, which returns the IP address to connect to (the
-server's allow list, `server/streams/guard.py`). The connection goes to that address, not
-to a name resolved again, so a DNS answer cannot change between check and connect.
+called for the URL, for every redirect and for every HLS playlist and segment, which
+returns the IP address to connect to (the server's allow list, `server/streams/guard.py`).
+The connection goes to that address, not to a name resolved again, so a DNS answer cannot
+change between check and connect.
 """
 
 from __future__ import annotations
@@ -28,181 +29,53 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
-from urllib.parse import unquote, urljoin, urlsplit
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from .frames import VideoError, VideoInfo
+from .frames import VideoInfo
+from .hls import HlsConnection
+from .stream_base import (
+    AddressCheck,
+    GuardedHttp,
+    StreamError,
+    StreamKind,
+    StreamOptions,
+    StreamRefused,
+    StreamURL,
+    _check_size,
+    _Connection,
+    _Fatal,
+    _http_reason,
+    parse_stream_url,
+    resolve_any,
+)
+
+__all__ = [
+    "AddressCheck",
+    "GuardedHttp",
+    "LiveSource",
+    "StreamError",
+    "StreamFrame",
+    "StreamGap",
+    "StreamKind",
+    "StreamOptions",
+    "StreamRefused",
+    "StreamStats",
+    "StreamURL",
+    "iter_multipart",
+    "jpeg_size",
+    "parse_stream_url",
+    "resolve_any",
+]
 
 if TYPE_CHECKING:
     import httpx
 
 log = logging.getLogger(__name__)
 
-StreamKind = Literal["rtsp", "http", "file", "device"]
-_DEFAULT_PORTS = {"rtsp": 554, "rtsps": 322, "http": 80, "https": 443}
-# Characters a URL may hold (RFC 3986 unreserved, reserved and '%'); anything else (spaces,
-# backslashes, control or non-ASCII characters) is where URL parsers disagree.
-_URL_CHARS = re.compile(r"^[A-Za-z0-9\-._~:/?#\[\]@!$&'()*+,;=%]+$")
-_MAX_REDIRECTS = 5
 _GAP_HISTORY = 256
-
-
-class StreamError(VideoError):
-    """A stream that cannot be opened or read (refused connection, not a video, bad URL)."""
-
-
-class StreamRefused(StreamError):
-    """The address check refused a URL or a redirect (not on the allow list)."""
-
-
-class _Fatal(StreamError):
-    """A stream that is not worth reconnecting to (its frame size changed, a policy refusal)."""
-
-
-@dataclass(frozen=True)
-class StreamURL:
-    """A parsed stream address.
-
-    kind: 'rtsp', 'http' (also https), 'file' or 'device'.
-    scheme: as given ('rtsp', 'rtsps', 'http', 'https', 'file', 'device').
-    host: lower-case host name or IP literal (no brackets); None for files and devices.
-    port: the port, explicit or the scheme's default; None for files and devices.
-    target: path and query to request ('/stream.mjpg?x=1'); the file's path for 'file'.
-    username / password: the URL's credentials, percent-decoded (None: none).
-    device: the camera index for 'device'.
-    """
-
-    url: str
-    kind: StreamKind
-    scheme: str
-    host: str | None = None
-    port: int | None = None
-    target: str = ""
-    username: str | None = None
-    password: str | None = None
-    device: int | None = None
-
-    @property
-    def display(self) -> str:
-        """The URL without its credentials, for messages and the job's name."""
-        if self.kind == "device":
-            return f"device:{self.device}"
-        if self.kind == "file":
-            return f"file://{self.target}"
-        host = f"[{self.host}]" if self.host and ":" in self.host else self.host
-        default = _DEFAULT_PORTS.get(self.scheme)
-        port = "" if self.port == default else f":{self.port}"
-        return f"{self.scheme}://{host}{port}{self.target}"
-
-
-def parse_stream_url(url: str) -> StreamURL:
-    """Parse `url` (rtsp://, rtsps://, http://, https://, file:///path or device:N).
-
-    Raises StreamError naming what is wrong. The host is taken from the URL's authority as
-    RFC 3986 splits it, so `http://allowed@evil/` names host `evil` (with user `allowed`).
-    """
-    if not isinstance(url, str) or not url:
-        raise StreamError("a stream URL is required, e.g. rtsp://camera/stream or device:0")
-    if len(url) > 2048:
-        raise StreamError(f"the stream URL is {len(url)} characters long; at most 2048")
-    match = re.fullmatch(r"device:(\d{1,3})", url)
-    if match:
-        return StreamURL(url, "device", "device", device=int(match.group(1)))
-    if not _URL_CHARS.match(url):
-        raise StreamError(
-            "the stream URL holds characters a URL may not (spaces, backslashes, control or "
-            "non-ASCII characters); percent-encode them"
-        )
-    parts = urlsplit(url)
-    scheme = parts.scheme.lower()
-    if scheme == "file":
-        if parts.netloc not in ("", "localhost"):
-            raise StreamError(f"a file URL names no host (file:///path), got host {parts.netloc!r}")
-        path = unquote(parts.path)
-        if not path.startswith("/"):
-            raise StreamError(f"a file URL needs an absolute path (file:///path), got {url!r}")
-        return StreamURL(url, "file", "file", target=path)
-    if scheme not in _DEFAULT_PORTS:
-        raise StreamError(
-            f"stream URL scheme must be rtsp, rtsps, http, https or file (or device:N), "
-            f"got {parts.scheme or url!r}"
-        )
-    try:
-        host = parts.hostname
-        port = parts.port
-    except ValueError as error:  # a port that is not a number or out of range
-        raise StreamError(f"stream URL {url!r}: {error}") from None
-    if not host:
-        raise StreamError(f"stream URL {url!r} names no host")
-    if "%" in host:
-        raise StreamError(f"stream URL host {host!r}: percent-encoded or scoped hosts are refused")
-    target = parts.path or "/"
-    if parts.query:
-        target += "?" + parts.query
-    return StreamURL(
-        url,
-        "rtsp" if scheme.startswith("rtsp") else "http",
-        scheme,
-        host=host.lower().rstrip("."),
-        port=port or _DEFAULT_PORTS[scheme],
-        target=target,
-        username=None if parts.username is None else unquote(parts.username),
-        password=None if parts.password is None else unquote(parts.password),
-    )
-
-
-# (the URL, or a redirect's target) -> the IP address to connect to; None for a file or a
-# device. Raises StreamRefused for an address that is not allowed.
-AddressCheck = Callable[[StreamURL], str | None]
-
-
-def resolve_any(url: StreamURL) -> str | None:
-    """An AddressCheck that allows everything (command line use): the first address."""
-    import socket
-
-    if url.host is None:
-        return None
-    try:
-        infos = socket.getaddrinfo(url.host, url.port, type=socket.SOCK_STREAM)
-    except socket.gaierror as error:
-        raise StreamError(f"cannot resolve {url.host}: {error.strerror}") from None
-    return str(infos[0][4][0])
-
-
-@dataclass(frozen=True)
-class StreamOptions:
-    """How a live source connects, paces and reconnects.
-
-    buffer_frames: frames kept for a slow consumer (1 or 2); a newer one drops the oldest.
-    open_timeout_s / read_timeout_s: a connection that does not open, or sends no frame,
-    for this long is dropped.
-    backoff_initial_s, backoff_factor, backoff_max_s: waits between reconnection attempts.
-    max_part_bytes: an MJPEG part larger than this drops the connection.
-    max_width / max_height / max_pixels: larger frames are refused before they are decoded.
-    """
-
-    buffer_frames: int = 1
-    open_timeout_s: float = 10.0
-    read_timeout_s: float = 10.0
-    backoff_initial_s: float = 0.5
-    backoff_factor: float = 2.0
-    backoff_max_s: float = 10.0
-    max_part_bytes: int = 16 * 1024 * 1024
-    max_width: int = 4096
-    max_height: int = 4096
-    max_pixels: int = 4096 * 4096
-
-    def __post_init__(self) -> None:
-        if self.buffer_frames not in (1, 2):
-            raise ValueError(f"buffer_frames must be 1 or 2, got {self.buffer_frames}")
-        for name in ("open_timeout_s", "read_timeout_s", "backoff_initial_s", "backoff_max_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.backoff_factor < 1:
-            raise ValueError(f"backoff_factor must be >= 1, got {self.backoff_factor}")
 
 
 @dataclass(frozen=True)
@@ -242,19 +115,6 @@ class StreamStats:
 
 
 # Connections -----------------------------------------------------------------------------
-
-
-class _Connection:
-    """One open connection to a stream: `read()` gives the next frame, or None at its end."""
-
-    fps: float = 0.0  # what the stream states (0: unknown)
-    paced: bool = False  # a file: the source itself holds it to its frame rate
-
-    def read(self) -> np.ndarray | None:
-        raise NotImplementedError
-
-    def close(self) -> None:
-        """Release the connection (on the thread that reads it)."""
 
 
 class _CaptureConnection(_Connection):
@@ -317,92 +177,22 @@ def _pinned_rtsp_url(url: StreamURL, address: str | None) -> str:
 
 class _MjpegConnection(_Connection):
     """An HTTP(S) multipart/x-mixed-replace stream of JPEG images (what IP cameras call
-    MJPEG over HTTP). Redirects are followed by hand, each target through the address check,
-    and the connection goes to the checked address with the URL's host in Host and SNI."""
+    MJPEG over HTTP), read from a response `GuardedHttp` opened."""
 
-    def __init__(self, url: StreamURL, check: AddressCheck, options: StreamOptions) -> None:
-        import httpx
-
+    def __init__(
+        self,
+        http: GuardedHttp,
+        response: httpx.Response,
+        boundary: bytes,
+        options: StreamOptions,
+    ) -> None:
         self._options = options
-        self._client = httpx.Client(
-            timeout=httpx.Timeout(options.read_timeout_s, connect=options.open_timeout_s),
-            follow_redirects=False,
-            trust_env=False,  # no proxy from the environment: the checked address is the peer
-        )
-        self._response: httpx.Response | None = None
+        self._http = http
+        self._response = response
         self._closed = False
-        try:
-            response = self._get(url, check)
-            boundary = _multipart_boundary(response.headers.get("content-type", ""))
-            if boundary is None:
-                kind = response.headers.get("content-type", "none")
-                response.close()
-                raise StreamError(
-                    f"{url.display}: not an MJPEG stream (content type {kind}; expected "
-                    "multipart/x-mixed-replace)"
-                )
-            self._response = response
-            self._parts = iter_multipart(
-                response.iter_bytes(), boundary, max_part_bytes=options.max_part_bytes
-            )
-        except BaseException:
-            self._client.close()
-            raise
-
-    def _get(self, url: StreamURL, check: AddressCheck) -> httpx.Response:
-        import httpx
-
-        origin: StreamURL | None = None  # the URL that redirected here
-        for _ in range(_MAX_REDIRECTS + 1):
-            try:
-                address = check(url)
-            except StreamRefused as error:
-                if origin is None:
-                    raise
-                raise StreamRefused(
-                    f"{origin.display} redirected to {url.display}, refused: {error}"
-                ) from None
-            peer = address or url.host or ""
-            peer = f"[{peer}]" if ":" in peer else peer
-            name = url.host or ""
-            named = f"[{name}]" if ":" in name else name
-            request = self._client.build_request(
-                "GET",
-                f"{url.scheme}://{peer}:{url.port}{url.target}",
-                headers={
-                    "Host": named
-                    if url.port == _DEFAULT_PORTS[url.scheme]
-                    else f"{named}:{url.port}"
-                },
-                extensions={"sni_hostname": url.host} if url.scheme == "https" else {},
-            )
-            # Credentials go only where the URL that names them points.
-            auth = None if url.username is None else (url.username, url.password or "")
-            try:
-                response = self._client.send(request, auth=auth, stream=True)
-            except httpx.HTTPError as error:
-                raise StreamError(f"{url.display}: {_http_reason(error)}") from None
-            if response.is_redirect:
-                location = response.headers.get("location", "")
-                response.close()
-                try:
-                    target = parse_stream_url(urljoin(url.url, location))
-                except StreamError as error:
-                    raise StreamRefused(
-                        f"{url.display} redirected to {location!r}, refused: {error}"
-                    ) from None
-                if target.kind != "http":
-                    raise StreamRefused(
-                        f"{url.display} redirected to {target.display}, refused: a redirect "
-                        "must stay on HTTP(S)"
-                    )
-                origin, url = url, target
-                continue
-            if response.status_code != 200:
-                response.close()
-                raise StreamError(f"{url.display}: HTTP {response.status_code}")
-            return response
-        raise StreamError(f"{url.display}: more than {_MAX_REDIRECTS} redirects")
+        self._parts = iter_multipart(
+            response.iter_bytes(), boundary, max_part_bytes=options.max_part_bytes
+        )
 
     def read(self) -> np.ndarray | None:
         import httpx
@@ -425,31 +215,9 @@ class _MjpegConnection(_Connection):
 
     def close(self) -> None:
         self._closed = True
-        if self._response is not None:
-            with contextlib.suppress(Exception):
-                self._response.close()
         with contextlib.suppress(Exception):
-            self._client.close()
-
-
-def _http_reason(error: Exception) -> str:
-    import httpx
-
-    if isinstance(error, httpx.TimeoutException):
-        return f"timed out ({type(error).__name__})"
-    if isinstance(error, httpx.RemoteProtocolError):
-        return "the server closed the connection"
-    return str(error) or type(error).__name__
-
-
-def _check_size(width: int, height: int, options: StreamOptions) -> None:
-    if width > options.max_width or height > options.max_height:
-        raise _Fatal(
-            f"frames of {width}x{height} exceed the limit of "
-            f"{options.max_width}x{options.max_height}"
-        )
-    if width * height > options.max_pixels:
-        raise _Fatal(f"frames of {width}x{height} exceed {options.max_pixels} pixels")
+            self._response.close()
+        self._http.close()
 
 
 def _multipart_boundary(content_type: str) -> bytes | None:
@@ -545,10 +313,85 @@ def jpeg_size(data: bytes) -> tuple[int, int] | None:
     return None
 
 
-def _connect(url: StreamURL, check: AddressCheck, options: StreamOptions) -> _Connection:
+# Content types servers give HLS playlists (RFC 8216 section 4 and the older names).
+_HLS_TYPES = frozenset(
+    {"application/vnd.apple.mpegurl", "application/x-mpegurl", "audio/mpegurl", "audio/x-mpegurl"}
+)
+
+
+_HLS_SIGNATURE = b"#EXTM3U"
+
+
+def _first_bytes(chunks: Iterator[bytes], count: int) -> bytes:
+    """At least `count` bytes from `chunks` (fewer at the body's end); StreamError on a
+    failed read."""
+    import httpx
+
+    head = b""
+    try:
+        for chunk in chunks:
+            head += chunk
+            if len(head) >= count:
+                break
+    except (httpx.HTTPError, httpx.StreamError) as error:
+        raise StreamError(_http_reason(error)) from None
+    return head
+
+
+def _connect(
+    url: StreamURL,
+    check: AddressCheck,
+    options: StreamOptions,
+    *,
+    stop: threading.Event | None = None,
+    resume: object | None = None,
+) -> _Connection:
     if url.kind == "http":
-        return _MjpegConnection(url, check, options)
+        return _connect_http(url, check, options, stop=stop, resume=resume)
     return _CaptureConnection(url, check(url), options)
+
+
+def _connect_http(
+    url: StreamURL,
+    check: AddressCheck,
+    options: StreamOptions,
+    *,
+    stop: threading.Event | None,
+    resume: object | None,
+) -> _Connection:
+    """An MJPEG or HLS connection, by what the server answers: a multipart/x-mixed-replace
+    body is MJPEG; an HLS content type, a path ending in .m3u8 or a body that starts with
+    #EXTM3U is a playlist."""
+    http = GuardedHttp(check, options)
+    try:
+        response, final = http.get(url)
+        content_type = response.headers.get("content-type", "")
+        boundary = _multipart_boundary(content_type)
+        if boundary is not None:
+            return _MjpegConnection(http, response, boundary, options)
+        kind = content_type.partition(";")[0].strip().lower()
+        head, chunks = b"", None
+        if kind not in _HLS_TYPES and not final.target.partition("?")[0].lower().endswith(".m3u8"):
+            # Servers often send playlists as text/plain or octet-stream: look at the start.
+            chunks = response.iter_bytes()
+            head = _first_bytes(chunks, len(_HLS_SIGNATURE) + 3)
+        if chunks is None or head.removeprefix(b"\xef\xbb\xbf").startswith(_HLS_SIGNATURE):
+            body = http.read_body(
+                response,
+                max_bytes=options.max_playlist_bytes,
+                what=f"playlist {final.display}",
+                head=head,
+                chunks=chunks,
+            )
+            return HlsConnection(http, final, body, options, stop=stop, resume=resume)
+        response.close()
+        raise StreamError(
+            f"{url.display}: not an MJPEG stream (content type {content_type or 'none'}; "
+            "expected multipart/x-mixed-replace) nor an HLS playlist (#EXTM3U)"
+        )
+    except BaseException:
+        http.close()
+        raise
 
 
 # The source ------------------------------------------------------------------------------
@@ -599,7 +442,7 @@ class LiveSource:
         """Connect and read the first frame (its size is `info`'s); start the reader."""
         if self._thread is not None:
             return self
-        connection = _connect(self.url, self._check, self._options)
+        connection = _connect(self.url, self._check, self._options, stop=self._closed)
         try:
             first = connection.read()
         except BaseException:
@@ -736,14 +579,16 @@ class LiveSource:
         while not self._closed.is_set():
             try:
                 image = connection.read()
-            except _Fatal:
+            except (_Fatal, StreamRefused):  # reconnecting would be refused again
                 raise
             except StreamError as error:
                 return str(error)
             except (OSError, cv2.error) as error:
                 return f"{type(error).__name__}: {error}"
+            for seconds, why in connection.take_skips():  # the rate the stream states
+                self._record_gap(max(1, round(seconds * (connection.fps or self._fps or 1.0))), why)
             if image is None:
-                if connection.paced:  # a file's end is the stream's end
+                if connection.paced or connection.ended:  # a file's end is the stream's end
                     with self._cond:
                         self._ended = True
                         self._cond.notify_all()
@@ -758,6 +603,15 @@ class LiveSource:
             if not period and self._received > 1:
                 self._measure_fps()
         return "closed"
+
+    def _record_gap(self, missed: int, reason: str) -> None:
+        """The next `missed` frame numbers were not delivered, for `reason`."""
+        with self._cond:
+            gap = StreamGap(self._next_index, self._next_index + missed - 1, reason)
+            self._next_index += missed
+            self._gaps.append(gap)
+            if len(self._new_gaps) < _GAP_HISTORY:  # a consumer that never takes them
+                self._new_gaps.append(gap)
 
     def _measure_fps(self) -> None:
         now = time.monotonic()
@@ -778,14 +632,18 @@ class LiveSource:
         with self._cond:
             connection, self._connection = self._connection, None
             self._last_error = reason
+        resume = None
         if connection is not None:
+            resume = connection.resume_state
             connection.close()
         log.info("stream %s dropped (%s); reconnecting", self.url.display, reason)
         down_at = self._clock()
         delay = options.backoff_initial_s
         while not self._closed.wait(delay):
             try:
-                connection = _connect(self.url, self._check, options)
+                connection = _connect(
+                    self.url, self._check, options, stop=self._closed, resume=resume
+                )
             except StreamRefused as error:
                 raise _Fatal(str(error)) from None
             except _Fatal:
@@ -800,13 +658,8 @@ class LiveSource:
             break
         down_s = max(0.0, self._clock() - down_at)
         fps = self._fps or (connection.fps if connection is not None else 0.0)
-        missed = max(1, round(down_s * (fps or 1.0)))
+        self._record_gap(max(1, round(down_s * (fps or 1.0))), reason)
         with self._cond:
-            gap = StreamGap(self._next_index, self._next_index + missed - 1, reason)
-            self._next_index += missed
-            self._gaps.append(gap)
-            if len(self._new_gaps) < _GAP_HISTORY:  # a consumer that never takes them
-                self._new_gaps.append(gap)
             if self._connection is not None:
                 self._reconnects += 1
         self._last_arrival = None
