@@ -208,11 +208,44 @@ send it: poll instead). Streams count against `--max-connections`; beyond a quar
 503 with Retry-After."""
 
 
+def _event_kind(kind: str, data: dict[str, Any]) -> dict[str, Any]:
+    """`data` of a `kind` event: a JSON string (contentMediaType) holding `data`."""
+    return {
+        "if": {"properties": {"event": {"const": kind}}},
+        "then": {"properties": {"data": {"contentMediaType": "application/json", **data}}},
+    }
+
+
+_JOB_JSON = {"contentSchema": {"$ref": "#/components/schemas/JobPublic"}}
+_PARAMS_JSON = {"type": "object", "required": ["job_id", "params"]}
+# One event as the OpenAPI 3.1 `schema` of text/event-stream describes it (the `event` and
+# `data` fields of the SSE message, `data` being the JSON of the description above).
+_EVENT_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["event", "data"],
+    "properties": {
+        "event": {"enum": ["status", "progress", "params", "applied", "resync"]},
+        "data": {"type": "string", "contentMediaType": "application/json"},
+        "retry": {"type": "integer"},
+    },
+    "allOf": [
+        _event_kind("status", _JOB_JSON),
+        _event_kind("progress", _JOB_JSON),
+        _event_kind("params", {"contentSchema": _PARAMS_JSON}),
+        _event_kind(
+            "applied",
+            {"contentSchema": {**_PARAMS_JSON, "required": ["job_id", "frame", "params"]}},
+        ),
+        _event_kind("resync", {"contentSchema": {"type": "object", "maxProperties": 0}}),
+    ],
+}
+
+
 @router.get(
     "/events",
     response_class=StreamingResponse,
     responses={
-        200: {"content": {"text/event-stream": {"schema": {"type": "string"}}}},
+        200: {"content": {"text/event-stream": {"schema": _EVENT_SCHEMA}}},
         404: {"model": ErrorBody},
         503: {"model": ErrorBody},
     },

@@ -36,6 +36,11 @@ from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
 
 EXAMPLES_PER_OPERATION = 20
+# GET /api/events never ends: schemathesis reads a stream up to this many events (its default
+# 20, at the live job's 4 progress events a second, would be 5 s for each generated request)
+# and checks each against the documented event schema.
+STREAM_EVENTS = 6
+RUNNING_PACE_FPS = 30
 
 
 class _Live:
@@ -77,10 +82,28 @@ class _Live:
             and time.monotonic() < deadline
         ):
             time.sleep(0.05)
-        running = client.post(
-            "/api/jobs", json={"video_id": self.video_id, "loop": True, "pace_fps": 30}
-        ).json()["job_id"]
-        self.job_ids = [done, running]
+        self.job_ids = [done, self._start_running()]
+
+    def _start_running(self) -> str:
+        assert self.client is not None
+        created = self.client.post(
+            "/api/jobs",
+            json={"video_id": self.video_id, "loop": True, "pace_fps": RUNNING_PACE_FPS},
+        )
+        assert created.status_code == 201, created.text
+        return created.json()["job_id"]
+
+    def keep_running(self) -> None:
+        """A job that keeps running at its pace, so that the event stream has events to check:
+        the generated requests may have cancelled, paused or slowed the one started."""
+        assert self.client is not None
+        job = self.client.get(f"/api/jobs/{self.job_ids[1]}").json()
+        live = job["status"] in ("queued", "running")
+        if live and not job["paused"] and job["pace_fps"] == RUNNING_PACE_FPS:
+            return
+        if live:
+            self.client.delete(f"/api/jobs/{self.job_ids[1]}")
+        self.job_ids[1] = self._start_running()
 
     def close(self) -> None:
         if self.client is not None:
@@ -108,6 +131,7 @@ async def _without_lifespan(scope, receive, send) -> None:
 
 
 schema = schemathesis.openapi.from_asgi("/openapi.json", _without_lifespan)
+schema.config.max_stream_events = STREAM_EVENTS
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -134,6 +158,8 @@ def _point_at_real_objects(case) -> None:
 )
 def test_every_operation_matches_its_schema_and_never_5xx(case) -> None:
     _point_at_real_objects(case)
+    if case.operation.path == "/api/events":
+        _live.keep_running()
     excluded = [positive_data_acceptance]
     if case.operation.path == "/api/exports":  # see the module docstring
         excluded.append(negative_data_rejection)
