@@ -23,6 +23,8 @@ from .settings import Settings, default_data_dir, is_loopback
 if TYPE_CHECKING:
     import uvicorn
 
+    from .routers.events import EventStreams
+
 TOKEN_ENV = "PSOTRACK_TOKEN"
 # Test hook (tests/server/test_reliability_media.py): while the file it names exists, decoding
 # children abort, as a decoder crashing on a crafted file would.
@@ -155,6 +157,20 @@ def uvicorn_config(app: Any, settings: Settings, *, port: int) -> uvicorn.Config
     )
 
 
+def uvicorn_server(config: uvicorn.Config, event_streams: EventStreams) -> uvicorn.Server:
+    """uvicorn's server, ending the open event streams first when it stops: its graceful
+    shutdown waits for every response to finish, which a stream never does, so each Ctrl-C
+    would wait out `timeout_graceful_shutdown` and cut the streams off mid-message."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
+            event_streams.end_all()
+            await super().shutdown(sockets)
+
+    return Server(config)
+
+
 def run_serve(args: argparse.Namespace) -> int:
     try:
         settings = build_settings(args, os.environ)
@@ -198,13 +214,11 @@ def run_serve(args: argparse.Namespace) -> int:
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
-    import uvicorn
-
     from .app import create_app
 
     app = create_app(settings)
     config = uvicorn_config(app, settings, port=sock.getsockname()[1])
-    server = uvicorn.Server(config)
+    server = uvicorn_server(config, app.state.event_streams)
 
     def on_term(signum: int, frame: object) -> None:
         raise _Stop()

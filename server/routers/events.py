@@ -42,26 +42,43 @@ _RESYNC = "event: resync\ndata: {}\n\n"
 
 
 class EventStreams:
-    """Counts the open event streams against their cap (a share of the connection limit)."""
+    """The open event streams, counted against their cap (a share of the connection limit),
+    and ended together when the server stops."""
 
     def __init__(self, max_connections: int) -> None:
         self.limit = max(1, max_connections // STREAMS_SHARE)
-        self._open = 0
+        self._open: set[_Client] = set()
+        self._stopping = False
         self._lock = threading.Lock()
 
-    def take(self) -> None:
+    def take(self, client: _Client) -> None:
         with self._lock:
-            if self._open >= self.limit:
+            if self._stopping:
                 raise BusyError(
-                    f"{self._open} event streams are open, the most the server keeps "
+                    "the server is stopping; reconnect to it once it is back",
+                    retry_after_s=STREAMS_RETRY_AFTER_S,
+                )
+            if len(self._open) >= self.limit:
+                raise BusyError(
+                    f"{len(self._open)} event streams are open, the most the server keeps "
                     f"(a quarter of --max-connections); poll GET /api/jobs instead",
                     retry_after_s=STREAMS_RETRY_AFTER_S,
                 )
-            self._open += 1
+            self._open.add(client)
 
-    def give(self) -> None:
+    def give(self, client: _Client) -> None:
         with self._lock:
-            self._open -= 1
+            self._open.discard(client)
+
+    def end_all(self) -> None:
+        """End every open stream and refuse new ones: the server is stopping. uvicorn's
+        graceful shutdown waits for responses to finish, and a stream never would (it would
+        be cut off after the graceful timeout, mid-message). Call on the event loop."""
+        with self._lock:
+            self._stopping = True
+            clients = list(self._open)
+        for client in clients:
+            client.end()
 
 
 def get_event_streams(request: Request) -> EventStreams:
@@ -91,19 +108,34 @@ def _encode(event: JobEvent) -> str | None:
     return None
 
 
+_END = ("", None)  # queued last by `_Client.end`: the stream ends there
+
+
 class _Client:
     """One stream's queue, fed on the event loop."""
 
     def __init__(self) -> None:
         self.queue: asyncio.Queue[tuple[str, Job | None]] = asyncio.Queue(QUEUE_MAX)
+        self.ended = False
 
     def offer(self, message: str, job: Job | None) -> None:
+        if self.ended:
+            return
         try:
             self.queue.put_nowait((message, job))
         except asyncio.QueueFull:  # too slow: what it missed is replaced by one resync
             while not self.queue.empty():
                 self.queue.get_nowait()
             self.queue.put_nowait((_RESYNC, None))
+
+    def end(self) -> None:
+        """End the stream after what is queued (or at once, if it is full)."""
+        if not self.ended:
+            self.ended = True
+            if self.queue.full():
+                while not self.queue.empty():
+                    self.queue.get_nowait()
+            self.queue.put_nowait(_END)
 
 
 def _subscribe(runner: JobRunner, client: _Client, job_id: str | None) -> Callable[[], None]:
@@ -140,6 +172,8 @@ async def _stream(
             item: tuple[str, Job | None] | None = None
             with contextlib.suppress(TimeoutError):
                 item = await asyncio.wait_for(client.queue.get(), max(0.0, timeout))
+            if item is _END:
+                return
             if item is not None:
                 message, changed = item
                 if changed is not None:
@@ -205,7 +239,7 @@ _DESCRIPTION = f"""Server-Sent Events (`text/event-stream`) of every job, or of 
 A comment (`: heartbeat`) comes every {HEARTBEAT_S:g} s. With a token configured the request
 needs `Authorization: Bearer <token>` like every /api route (a browser's EventSource cannot
 send it: poll instead). Streams count against `--max-connections`; beyond a quarter of it,
-503 with Retry-After."""
+503 with Retry-After. When the server stops, the stream ends (after the messages queued)."""
 
 
 def _event_kind(kind: str, data: dict[str, Any]) -> dict[str, Any]:
@@ -256,8 +290,8 @@ async def job_events(
     streams: EventStreamsDep,
     job: Annotated[str | None, Query(description="follow this job only")] = None,
 ) -> StreamingResponse:
-    streams.take()
     client = _Client()
+    streams.take(client)
     # Subscribe before reading the first state, so that no change falls between the two.
     unsubscribe = _subscribe(runner, client, job)
     try:
@@ -267,7 +301,7 @@ async def job_events(
             first = await run_in_threadpool(runner.active_jobs)
     except BaseException:
         unsubscribe()
-        streams.give()
+        streams.give(client)
         raise
     closed = False
 
@@ -276,7 +310,7 @@ async def job_events(
         if not closed:
             closed = True
             unsubscribe()
-            streams.give()
+            streams.give(client)
 
     return _EventResponse(_stream(runner, client, close, first), close)
 

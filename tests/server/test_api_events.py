@@ -6,6 +6,7 @@ process, the hand-over from the publishing thread to a client's bounded queue.""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import socket
 import threading
@@ -15,8 +16,19 @@ from types import SimpleNamespace
 from typing import Any
 
 import httpx
-from support import assert_error, free_port, serve, serving, stop, wait_job, wait_until
+import pytest
+from support import (
+    assert_error,
+    free_port,
+    serve,
+    serving,
+    stop,
+    wait_job,
+    wait_ready,
+    wait_until,
+)
 
+from server.errors import BusyError
 from server.jobs import EventBus, JobEvent
 from server.routers import events as events_router
 
@@ -24,29 +36,38 @@ PACE_FPS = 50  # three_movers has 150 frames: a 3 s job
 
 
 class EventReader:
-    """Reads an event stream on a thread: `events` gets (receive time, kind, data) tuples."""
+    """Reads an event stream on a thread: `events` gets (receive time, kind, data) tuples;
+    `ended` is set when the stream ends, with `error` what broke it, if anything."""
 
     def __init__(self, base: str, path: str = "/api/events", **headers: str) -> None:
         self.events: list[tuple[float, str, Any]] = []
         self.comments: list[str] = []
         self.status: int | None = None
         self.content_type = ""
+        self.ended = threading.Event()
+        self.error: BaseException | None = None
+        self._socket: socket.socket | None = None
         self._client = httpx.Client(base_url=base, timeout=httpx.Timeout(5, read=60))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, args=(path, headers), daemon=True)
         self._thread.start()
-        wait_until(lambda: self.status is not None, "the event stream to answer")
+        wait_until(
+            lambda: self.status is not None or self.ended.is_set(), "the event stream to answer"
+        )
 
     def _read(self, path: str, headers: dict[str, str]) -> None:
         try:
             self._read_stream(path, headers)
-        except (httpx.HTTPError, OSError):
+        except (httpx.HTTPError, OSError) as error:
             if not self._stop.is_set():  # closed by close(): expected
-                raise
+                self.error = error
+        finally:
+            self.ended.set()
 
     def _read_stream(self, path: str, headers: dict[str, str]) -> None:
         with self._client.stream("GET", path, headers=headers) as response:
             self.content_type = response.headers.get("content-type", "")
+            self._socket = response.extensions["network_stream"].get_extra_info("socket")
             self.status = response.status_code
             kind = ""
             for line in response.iter_lines():
@@ -67,9 +88,16 @@ class EventReader:
         ]
 
     def close(self) -> None:
+        """Disconnect, as a client that goes away does (closing the httpx client would not
+        end a stream that another thread reads), and fail on what broke the stream."""
         self._stop.set()
-        self._client.close()  # ends the stream; the server sees the disconnect
+        if self._socket is not None and not self.ended.is_set():
+            with contextlib.suppress(OSError):
+                self._socket.shutdown(socket.SHUT_RDWR)
         self._thread.join(5)
+        self._client.close()
+        assert self.ended.is_set(), "the stream did not end"
+        assert self.error is None, f"the stream broke: {self.error!r}"
 
 
 def _statuses(reader: EventReader, job_id: str) -> list[str]:
@@ -205,6 +233,57 @@ def test_events_need_the_token(tmp_path: Path) -> None:
         reader.close()
     finally:
         stop(process, check=False)
+
+
+def test_stopping_the_server_ends_its_event_streams(tmp_path: Path) -> None:
+    """Ctrl-C with streams open, one job running: each stream ends as a response should (its
+    last chunk sent), not cut off when uvicorn's graceful shutdown runs out of time waiting
+    for responses that never end; the server exits cleanly."""
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    process = serve(tmp_path, port, "--no-demo", viewer_port=False)
+    try:
+        wait_ready(process, base)
+        job_id = httpx.post(
+            base + "/api/jobs", json={"sample": "three_movers", "pace_fps": 10}
+        ).json()["job_id"]
+        everything = EventReader(base)
+        one = EventReader(base, f"/api/events?job={job_id}")
+        wait_until(lambda: everything.of(job_id, "progress"), "a progress event", 15)
+        assert not everything.ended.is_set() and not one.ended.is_set()
+    finally:
+        code, err = stop(process, check=False)
+    assert code == 0, err
+    for reader in (everything, one):
+        assert reader.ended.wait(5), "the stream outlived the server"
+        # httpx raises RemoteProtocolError for a stream cut off before its last chunk.
+        assert reader.error is None, f"the stream broke: {reader.error!r}"
+        assert reader.of(job_id, "progress")
+    assert "timeout graceful shutdown exceeded" not in (err or "")
+
+
+def test_ending_the_streams_sends_what_is_queued_then_refuses_new_ones() -> None:
+    """What the server does on stopping (EventStreams.end_all, on the event loop): each open
+    stream sends what it has queued and ends, giving its place back; new ones get 503."""
+    streams = events_router.EventStreams(256)
+
+    async def stop_while_streaming() -> list[str]:
+        client = events_router._Client()
+        streams.take(client)
+        runner: Any = SimpleNamespace(events=EventBus())
+        body = events_router._stream(runner, client, lambda: streams.give(client), [])
+        sent = [await anext(body)]  # retry:
+        client.offer("event: resync\ndata: {}\n\n", None)
+        streams.end_all()
+        client.offer("event: late\ndata: {}\n\n", None)  # after the end: dropped
+        sent += [message async for message in body]
+        return sent
+
+    sent = asyncio.run(asyncio.wait_for(stop_while_streaming(), 5))
+    assert sent == [f"retry: {events_router.RETRY_MS}\n\n", "event: resync\ndata: {}\n\n"]
+    with pytest.raises(BusyError, match="stopping"):
+        streams.take(events_router._Client())
+    assert not streams._open
 
 
 def test_a_client_that_does_not_read_gets_resync_and_never_blocks_the_publisher() -> None:
