@@ -1,6 +1,6 @@
 """Annotated MP4s in real headless Chromium (Debian's, its own FFmpeg).
 
-`psotrack track samples/three_movers/video.mp4 --video out.mp4` plays in a <video> element;
+`psotrack track clip.mp4 --video out.mp4` (a generated clip) plays in a <video> element;
 the web UI offers "Download annotated MP4" beside the other downloads (disabled while the
 job runs, progress while it renders) and plays the video inline instead of the frames.
 """
@@ -18,10 +18,11 @@ from pathlib import Path
 import cv2
 import httpx
 import pytest
-from support import CHROMIUM, REPO, SHOTS, serving, wait_job
+from support import CHROMIUM, REPO, SHOTS, movers_clip, serving, wait_job
 
-CLIP = REPO / "samples" / "three_movers" / "video.mp4"
-FRAMES, FPS = 150, 25.0
+FRAMES, FPS = 150, 25.0  # the three_movers sample the server test tracks
+# The CLI's clip: three movers, 2 s at 25 fps (a third of the sample's frames and pixels).
+CLI_W, CLI_H, CLI_FRAMES = 320, 240, 50
 
 pytestmark = [
     pytest.mark.browser,
@@ -55,9 +56,11 @@ _SEEK = """async ([video, t]) => {
 
 @pytest.fixture(scope="module")
 def cli_video(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("cli") / "out.mp4"
+    folder = tmp_path_factory.mktemp("cli")
+    clip, _ = movers_clip(folder, CLI_W, CLI_H, CLI_FRAMES, fps=FPS, name="clip.mp4")
+    out = folder / "out.mp4"
     result = subprocess.run(
-        [sys.executable, "-m", "server.cli", "track", str(CLIP), "--video", str(out), "--quiet"],
+        [sys.executable, "-m", "server.cli", "track", str(clip), "--video", str(out), "--quiet"],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -92,8 +95,8 @@ def test_cli_video_plays_in_a_video_element(browser, static_server: str) -> None
         video = page.query_selector("#v")
         assert page.evaluate("(v) => v.canPlayType('video/mp4; codecs=\"avc1.640028\"')", video)
         duration = page.evaluate("(v) => v.duration", video)
-        assert duration == pytest.approx(FRAMES / FPS, abs=0.05)
-        assert page.evaluate("(v) => [v.videoWidth, v.videoHeight]", video) == [640, 480]
+        assert duration == pytest.approx(CLI_FRAMES / FPS, abs=0.05)
+        assert page.evaluate("(v) => [v.videoWidth, v.videoHeight]", video) == [CLI_W, CLI_H]
         # It plays (this static server has no Range support, so no seeking here; the API's
         # video is seeked in the test below).
         page.evaluate("(v) => v.play()", video)
