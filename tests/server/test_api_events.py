@@ -249,7 +249,8 @@ def test_stopping_the_server_ends_its_event_streams(tmp_path: Path) -> None:
         ).json()["job_id"]
         everything = EventReader(base)
         one = EventReader(base, f"/api/events?job={job_id}")
-        wait_until(lambda: everything.of(job_id, "progress"), "a progress event", 15)
+        for reader in (everything, one):  # both streams busy when the server stops
+            wait_until(lambda r=reader: r.of(job_id, "progress"), "a progress event", 15)
         assert not everything.ended.is_set() and not one.ended.is_set()
     finally:
         code, err = stop(process, check=False)
@@ -258,7 +259,6 @@ def test_stopping_the_server_ends_its_event_streams(tmp_path: Path) -> None:
         assert reader.ended.wait(5), "the stream outlived the server"
         # httpx raises RemoteProtocolError for a stream cut off before its last chunk.
         assert reader.error is None, f"the stream broke: {reader.error!r}"
-        assert reader.of(job_id, "progress")
     assert "timeout graceful shutdown exceeded" not in (err or "")
 
 
