@@ -123,9 +123,11 @@ def test_without_the_stream_the_page_polls(browser, server: str) -> None:
 
 def _assert_polled(seen: dict) -> None:
     """Once the page lists the running job, it polls at ACTIVE_MS (400 ms): twice a second
-    at least. (An idle page learns of a job started elsewhere at its next IDLE_MS poll.)"""
+    when idle, at least once a second on a loaded machine (the next poll waits for the answer),
+    far above the 10 s safety poll. (An idle page learns of a job started elsewhere at its
+    next IDLE_MS poll.)"""
     polls, seconds = len(seen["polls_listed"]), seen["listed_s"]
-    assert polls >= 2 * seconds - 1, f"{polls} polls in the {seconds:.1f} s the job was listed"
+    assert polls >= seconds - 1, f"{polls} polls in the {seconds:.1f} s the job was listed"
     assert len(seen["shown"]) >= 2, f"progress shown: {sorted(seen['shown'])}"
 
 

@@ -161,7 +161,9 @@ def test_results_page_downloads_and_plays_the_annotated_mp4(
         download.value.save_as(saved)
         assert download.value.suggested_filename == f"psotrack-{job_id[:8]}.mp4"
         states = page.evaluate("window.videoStates")
-        assert "rendering:false" in states, states  # the progress bar showed while it rendered
+        # The progress bar showed while it was queued or rendered (a render that ends between two
+        # progress polls is seen only as queued).
+        assert {"queued:false", "rendering:false"} & set(states), states
         assert states[-1] == "ready:true", states
         capture = cv2.VideoCapture(str(saved))
         count = 0
