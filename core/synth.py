@@ -42,7 +42,7 @@ _BG_BROWN: BGR = (85, 120, 140)
 _BG_BLOCK_PX = 16  # coarse texture cell; a finer octave at a quarter of it adds grain
 _BG_LUMA_RANGE = (0.6, 1.35)  # multiplies the palette colour: moderate contrast
 
-MoverPattern = Literal["two_tone", "stripes"]
+MoverPattern = Literal["two_tone", "stripes", "walker"]
 OccluderStyle = Literal["text", "plain", "bricks"]
 BackgroundPalette = Literal["natural", "grey"]
 
@@ -62,7 +62,11 @@ class Mover:
     at last_frame. last_frame None means the last frame of the clip. pattern "two_tone":
     the body is body_bgr and an inner patch (the middle half in each direction) is
     patch_bgr; "stripes": horizontal bands stripe_px high, alternating body_bgr and
-    patch_bgr from the top.
+    patch_bgr from the top; "walker": an upright person, see `walker_mask`: a head
+    (_HEAD_BGR), a body_bgr torso as wide as the box and two patch_bgr legs whose stride
+    opens and closes once per wiggle period (the background shows between them).
+    in_truth False makes a passer-by: drawn (and hiding what is under it) but given no
+    ground-truth rows.
     """
 
     mover_id: int
@@ -78,6 +82,7 @@ class Mover:
     last_frame: int | None = None
     pattern: MoverPattern = "two_tone"
     stripe_px: int = 4
+    in_truth: bool = True
 
     def __post_init__(self) -> None:
         if self.mover_id < 1:
@@ -98,8 +103,10 @@ class Mover:
             raise ValueError(
                 f"last_frame must be >= first_frame ({self.first_frame}), got {self.last_frame}"
             )
-        if self.pattern not in ("two_tone", "stripes"):
-            raise ValueError(f"pattern must be 'two_tone' or 'stripes', got {self.pattern!r}")
+        if self.pattern not in ("two_tone", "stripes", "walker"):
+            raise ValueError(
+                f"pattern must be 'two_tone', 'stripes' or 'walker', got {self.pattern!r}"
+            )
         if self.stripe_px < 1:
             raise ValueError(f"stripe_px must be >= 1, got {self.stripe_px}")
 
@@ -121,6 +128,40 @@ class Mover:
         w = max(1, round(self.size_wh[0] * scale))
         h = max(1, round(self.size_wh[1] * scale))
         return round(cx - w / 2), round(cy - h / 2), w, h
+
+    def stride_at(self, frame: int) -> float:
+        """A walker's leg spread in [0, 1] at `frame`: 0 legs together, 1 at the box's sides."""
+        if not self.wiggle_period_frames:
+            return 1.0
+        return abs(math.sin(math.pi * (frame - self.first_frame) / self.wiggle_period_frames))
+
+
+_HEAD_BGR: BGR = (120, 145, 180)  # a muted skin tone
+
+
+def walker_mask(w: int, h: int, stride: float) -> np.ndarray:
+    """Part labels of an upright walker in a w x h box, (h, w) uint8: 0 background, 1 head,
+    2 torso, 3 legs.
+
+    Head: the top seventh, the middle half of the width. Torso (with arms): down to 0.52 of
+    the height, the full width. Legs: two columns 0.38 of the width each, down to the bottom,
+    together in the middle at stride 0 and at the box's left and right edges at stride 1.
+    Every row and column of the box's edge is covered by some part at any stride (the head
+    touches the top, the torso both sides, the legs the bottom), so the box is the extent.
+    """
+    labels = np.zeros((h, w), np.uint8)
+    head_h = max(1, round(h / 7))
+    head_w = max(1, round(w / 2))
+    labels[:head_h, (w - head_w) // 2 : (w - head_w) // 2 + head_w] = 1
+    torso_end = max(head_h + 1, round(0.52 * h))
+    labels[head_h:torso_end] = 2
+    leg_w = max(1, round(0.38 * w))
+    inner_left = max(0, w // 2 - leg_w)  # the left leg's x when the legs are together
+    left = round(inner_left * (1.0 - stride))
+    right = w - leg_w - left
+    labels[torso_end:, left : left + leg_w] = 3
+    labels[torso_end:, right : right + leg_w] = 3
+    return labels
 
 
 @dataclass(frozen=True)
@@ -180,6 +221,9 @@ class SceneSpec:
     bg_palette "natural" (greys, greens, browns) or "grey". light_ramp is the brightness
     gain at the last frame, rising or falling linearly from 1 at frame 0 (a cloud, dusk);
     it applies to the whole picture before the noise, and does not change the ground truth.
+    blur_sigma_px (0 = none) is a Gaussian blur of the drawn picture (soft optics), before
+    the light and the noise; jpeg_quality (0 = none, else 1-100) round-trips each finished
+    frame through JPEG at that quality, for the blocking and ringing of cheap cameras.
     """
 
     width: int
@@ -195,6 +239,8 @@ class SceneSpec:
     bg_luma_range: tuple[float, float] = _BG_LUMA_RANGE
     bg_palette: BackgroundPalette = "natural"
     light_ramp: float = 1.0
+    blur_sigma_px: float = 0.0
+    jpeg_quality: int = 0
 
     def __post_init__(self) -> None:
         for name, value, low in (
@@ -215,6 +261,14 @@ class SceneSpec:
         if not 0.1 <= self.light_ramp <= 4.0:
             raise ValueError(
                 f"light_ramp must be in [0.1, 4] (gain at the last frame), got {self.light_ramp}"
+            )
+        if not 0 <= self.blur_sigma_px <= 8:
+            raise ValueError(
+                f"blur_sigma_px must be in [0, 8] (0 = none), got {self.blur_sigma_px}"
+            )
+        if not 0 <= self.jpeg_quality <= 100:
+            raise ValueError(
+                f"jpeg_quality must be in [0, 100] (0 = no JPEG), got {self.jpeg_quality}"
             )
 
     def light_gain(self, frame: int) -> float:
@@ -384,12 +438,16 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
         frame = static.copy()
         owner.fill(-1)
         alive: list[tuple[int, tuple[int, int, int, int]]] = []
+        full_px = np.zeros(len(spec.movers), np.int64)  # a walker's drawn pixel count
         for k, mover in enumerate(spec.movers):
             box = mover.box_at(t, spec.frames)
             if box is None:
                 continue
             alive.append((k, box))
             x, y, w, h = box
+            if mover.pattern == "walker":
+                full_px[k] = _draw_walker(frame, owner, mover, box, t, k)
+                continue
             _fill(frame, owner, (x, y, w, h), mover.body_bgr, k, width, height)
             if mover.pattern == "stripes":
                 for sy in range(y + mover.stripe_px, y + h, 2 * mover.stripe_px):
@@ -424,10 +482,12 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             counts = np.bincount(owner[owner >= 0].ravel(), minlength=len(spec.movers))
             for k, box in alive:
                 clipped = _clip_box(box, width, height)
-                if clipped[2] == 0 or clipped[3] == 0:
-                    continue  # wholly outside the image: no row
-                visibility = counts[k] / (box[2] * box[3])
+                if clipped[2] == 0 or clipped[3] == 0 or not spec.movers[k].in_truth:
+                    continue  # wholly outside the image, or a passer-by: no row
+                visibility = counts[k] / (full_px[k] or box[2] * box[3])
                 rows.append((t, spec.movers[k].mover_id, *clipped, float(visibility)))
+        if spec.blur_sigma_px > 0:
+            frame = cv2.GaussianBlur(frame, (0, 0), spec.blur_sigma_px)
         gain = spec.light_gain(t)
         if spec.noise_sigma > 0 or gain != 1.0:
             # In place in one float32 buffer: this is most of the rendering time.
@@ -443,9 +503,34 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             noise += 0.5  # round half up on the truncating cast below
             np.clip(noise, 0, 255, out=noise)
             frame = noise.astype(np.uint8)
+        if spec.jpeg_quality:
+            _, jpeg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, spec.jpeg_quality])
+            frame = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
         frames[t] = frame
     gt = np.array(rows, np.float64).reshape(-1, len(GT_COLUMNS))
     return Scene(spec, frames, gt)
+
+
+def _draw_walker(
+    frame: np.ndarray,
+    owner: np.ndarray,
+    mover: Mover,
+    box: tuple[int, int, int, int],
+    t: int,
+    index: int,
+) -> int:
+    """Draw a walker (see `walker_mask`) in place; returns its full (unclipped) pixel count."""
+    x, y, w, h = box
+    labels = walker_mask(w, h, mover.stride_at(t))
+    height, width = owner.shape
+    x0, y0, cw, ch = _clip_box(box, width, height)
+    if cw and ch:
+        local = labels[y0 - y : y0 - y + ch, x0 - x : x0 - x + cw]
+        region = frame[y0 : y0 + ch, x0 : x0 + cw]
+        for label, bgr in ((1, _HEAD_BGR), (2, mover.body_bgr), (3, mover.patch_bgr)):
+            region[local == label] = bgr
+        owner[y0 : y0 + ch, x0 : x0 + cw][local > 0] = index
+    return int(np.count_nonzero(labels))
 
 
 def _fill(
@@ -1092,6 +1177,198 @@ def _five_movers_dusk_design(
     )
 
 
+# Clothes for the walkers: muted, like real pedestrians (torsos; legs).
+_TORSO_BGR: tuple[BGR, ...] = (
+    (95, 62, 45),  # navy
+    (62, 62, 68),  # charcoal
+    (50, 72, 112),  # brown
+    (72, 96, 84),  # olive
+    (62, 52, 122),  # maroon
+    (150, 156, 162),  # light grey
+)
+_LEGS_BGR: tuple[BGR, ...] = ((112, 78, 52), (42, 42, 46), (108, 132, 150), (78, 78, 82))
+_LANE_BGR, _TRUNK_BGR = (186, 188, 184), (58, 74, 92)
+
+
+def _clothes(rng: np.random.Generator) -> tuple[BGR, BGR]:
+    return (
+        _TORSO_BGR[int(rng.integers(len(_TORSO_BGR)))],
+        _LEGS_BGR[int(rng.integers(len(_LEGS_BGR)))],
+    )
+
+
+def _walker(
+    mover_id: int,
+    clothes: tuple[BGR, BGR],
+    size_wh: tuple[float, float],
+    path: tuple[tuple[float, float], tuple[float, float]],
+    gait_frames: float,
+    *,
+    bob_px: float,
+    size_change_pct: float = 0.0,
+    in_truth: bool = True,
+) -> Mover:
+    return Mover(
+        mover_id,
+        clothes[0],
+        clothes[1],
+        size_wh,
+        *path,
+        wiggle_px=(0.0, bob_px),
+        wiggle_period_frames=gait_frames,
+        size_change_pct=size_change_pct,
+        pattern="walker",
+        in_truth=in_truth,
+    )
+
+
+def _small_walker_pole_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Seen from high up: a ~20x60 walker (at 768 wide) on a fine-grained grey road with a lane
+    # line, crossing behind a pole 1.5x its width; three passers-by in the same clothes
+    # family, one in the target's own torso colour, walk under it on nearby lanes.
+    s = width / 768
+    size = (20 * s * rng.uniform(0.9, 1.1), 60 * s * rng.uniform(0.92, 1.08))
+    gait = rng.uniform(12, 16)
+    y = rng.uniform(0.5, 0.6)
+    clothes = _clothes(rng)
+    target = _walker(
+        1,
+        clothes,
+        size,
+        _layout(width, height, frames, (0.14, y), (0.78, y + rng.uniform(0.02, 0.06))),
+        gait,
+        bob_px=1.5 * s,
+        size_change_pct=rng.uniform(5, 15),
+    )
+    passers = (
+        _walker(  # the other way, one lane up, passing the target mid-clip
+            2,
+            _clothes(rng),
+            size,
+            _layout(width, height, frames, (0.86, y - 0.09), (0.2, y - 0.07)),
+            rng.uniform(12, 16),
+            bob_px=1.5 * s,
+            in_truth=False,
+        ),
+        _walker(  # the target's torso colour, same way, a lane down, slower
+            3,
+            (clothes[0], _LEGS_BGR[int(rng.integers(len(_LEGS_BGR)))]),
+            (size[0] * 1.05, size[1] * 1.05),
+            _layout(width, height, frames, (0.05, y + 0.14), (0.5, y + 0.15)),
+            rng.uniform(12, 16),
+            bob_px=1.5 * s,
+            in_truth=False,
+        ),
+        _walker(  # crossing the road top to bottom, ahead of the target
+            4,
+            _clothes(rng),
+            (size[0] * 0.9, size[1] * 0.9),
+            _layout(width, height, frames, (0.66, 0.12), (0.6, 0.95)),
+            rng.uniform(12, 16),
+            bob_px=1.5 * s,
+            in_truth=False,
+        ),
+    )
+    pole_w = max(2, round(1.5 * size[0]))
+    pole = Occluder(
+        (round(rng.uniform(0.4, 0.5) * width), -1, pole_w, round(0.85 * height)),
+        plate_bgr=_POLE_BGR,
+        style="plain",
+    )
+    dash_w, dash_h = max(2, round(40 * s)), max(1, round(4 * s))
+    lane = tuple(
+        Distractor((round(x), round(0.78 * height), dash_w, dash_h), _LANE_BGR)
+        for x in np.arange(0.02 * width, width, 3 * dash_w)
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (*passers, target),
+        (pole,),
+        lane,
+        background_seed=_bg_seed(rng),
+        noise_sigma=4.0,
+        bg_block_px=6,
+        bg_luma_range=(0.78, 1.12),
+        bg_palette="grey",
+        blur_sigma_px=0.8,
+        jpeg_quality=int(rng.integers(45, 70)),
+    )
+
+
+def _far_walkers_tree_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Farther away: a ~14x44 walker (at 768 wide) going up and away (shrinking) on a low-contrast
+    # campus (grass and paths), behind a tree trunk; a look-alike in the same clothes walks
+    # beside it, and a passer-by crosses its path the other way.
+    s = width / 768
+    size = (14 * s * rng.uniform(0.9, 1.1), 44 * s * rng.uniform(0.92, 1.08))
+    gait = rng.uniform(10, 14)
+    x0, y0 = rng.uniform(0.15, 0.22), rng.uniform(0.62, 0.7)
+    x1, y1 = x0 + rng.uniform(0.45, 0.55), y0 - rng.uniform(0.16, 0.22)
+    clothes = _clothes(rng)
+    target = _walker(
+        1,
+        clothes,
+        size,
+        _layout(width, height, frames, (x0, y0), (x1, y1)),
+        gait,
+        bob_px=1.0 * s,
+        size_change_pct=-20.0,
+    )
+    lag = 2.6 * size[0] / width  # the companion walks 2.6 widths behind, a little lower
+    dy = 0.6 * size[1] / height
+    passers = (
+        _walker(
+            2,
+            clothes,
+            size,
+            _layout(width, height, frames, (x0 - lag, y0 + dy), (x1 - lag, y1 + dy)),
+            gait * rng.uniform(0.9, 1.1),
+            bob_px=1.0 * s,
+            size_change_pct=-20.0,
+            in_truth=False,
+        ),
+        _walker(
+            3,
+            _clothes(rng),
+            (size[0] * 1.1, size[1] * 1.1),
+            _layout(width, height, frames, (x1 + 0.05, y1 + 0.02), (x0 - 0.02, y0 - 0.04)),
+            rng.uniform(10, 14),
+            bob_px=1.0 * s,
+            in_truth=False,
+        ),
+    )
+    # The trunk stands on the path about 40 % of the way along (entering it ~35-40 % through).
+    tx = x0 + 0.42 * (x1 - x0)
+    trunk_w = max(2, round(1.8 * size[0]))
+    trunk = Occluder(
+        (round(tx * width - trunk_w / 2), round(0.1 * height), trunk_w, round(0.75 * height)),
+        plate_bgr=_TRUNK_BGR,
+        style="plain",
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (*passers, target),
+        (trunk,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        noise_sigma=3.0,
+        bg_block_px=10,
+        bg_luma_range=(0.82, 1.1),
+        blur_sigma_px=1.0,
+        jpeg_quality=int(rng.integers(40, 60)),
+    )
+
+
 GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
     g.name: g
     for g in (
@@ -1123,6 +1400,26 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "occlusion",
             "texture: fine high-contrast background; occluder: a brick plate",
             _bricks_fine_design,
+        ),
+        GeneratedSetting(
+            "small_walker_pole",
+            "tuning",
+            "occlusion",
+            "size: a ~20x60 upright walker in 768x576 (elevated camera), three passers-by in "
+            "like clothes, a pole; fine grey road, blur, JPEG, low contrast",
+            _small_walker_pole_design,
+            width=768,
+            height=576,
+        ),
+        GeneratedSetting(
+            "far_walkers_tree",
+            "tuning",
+            "occlusion",
+            "size: a ~14x44 walker going away (shrinking) beside a look-alike companion, behind "
+            "a tree trunk; low-contrast campus, blur, JPEG",
+            _far_walkers_tree_design,
+            width=768,
+            height=576,
         ),
         GeneratedSetting(
             "four_movers",
