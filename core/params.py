@@ -335,6 +335,18 @@ _SPECS: tuple[ParamSpec, ...] = (
         0,
         1.5,
     ),
+    ParamSpec(
+        "typical_drift",
+        float,
+        (
+            "discriminative: EMA rate at which the typical match follows an accepted match under "
+            "update_threshold of it (0 = held until a confident match; then a typical match set "
+            "by the first frames, where the model fits itself best, is never reached again and "
+            "the model freezes)"
+        ),
+        0,
+        1,
+    ),
     # Bayes filter (paper 4.5).
     ParamSpec(
         "selection", str, "how a candidate is chosen", choices=("nearest_motion", "posterior")
@@ -828,12 +840,13 @@ class TrackerParams:
     model_update: float = 0.0
     learning_rate: float = 0.04
     update_threshold: float = 0.95
+    typical_drift: float = 0.0
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0
     predict_motion: bool = True
     motion_smoothing: float = 0.5
     max_lost_frames: int = 40
-    lost_search_growth: float = 1.15
+    lost_search_growth: float = 1.05
     lost_search_max: float = 5.0
     lost_seeds: int = 4
     object_likelihood: float = 0.6

@@ -251,7 +251,8 @@ def discriminative_fix(track: TrackLike, result: SearchResult, params: TrackerPa
     """A track's state after its discriminative search. Lost: it stays where last seen (a target
     that turned is not where its old velocity points) and its model is frozen. Found: it moves
     onto the window; a match under `update_threshold` of its typical one (partly hidden, or a
-    look-alike) updates neither the typical match nor the model (`learn`)."""
+    look-alike) updates not the model (`learn`), and the typical match only at the slow
+    `typical_drift` rate."""
     p = params
     if result.window_cxcywh is None:
         return TrackFix(
@@ -267,14 +268,12 @@ def discriminative_fix(track: TrackLike, result: SearchResult, params: TrackerPa
         )
     window = result.window_cxcywh
     centre, size = window[:2].copy(), window[2:].copy()
-    velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
     uncertain = (
         track.typical_fitness > 0 and result.fitness < p.update_threshold * track.typical_fitness
     )
-    typical = (
-        track.typical_fitness
-        if uncertain
-        else typical_after(track.typical_fitness, result.fitness, p.fitness_memory)
+    velocity = p.motion_smoothing * result.motion + (1 - p.motion_smoothing) * track.velocity
+    typical = typical_after(
+        track.typical_fitness, result.fitness, p.typical_drift if uncertain else p.fitness_memory
     )
     return TrackFix(
         centre,

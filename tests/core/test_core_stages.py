@@ -21,7 +21,8 @@ from core.lifecycle import (
 )
 from core.motion import MotionDetector
 from core.params import make_params
-from core.types import Detections
+from core.search import discriminative_fix
+from core.types import Detections, SearchResult, SwarmTrace
 
 SIZE = (160, 120)
 
@@ -220,3 +221,29 @@ def test_hue_bounds_clamp_the_size_reach_and_stay_in_the_frame() -> None:
     np.testing.assert_array_equal(
         start[0], [5.0, 60.0, 40.0, 40.0]
     )  # the prediction is always tried
+
+
+def _found(fitness: float) -> SearchResult:
+    trace = SwarmTrace(
+        1, np.zeros((1, 1, 4)), np.zeros((1, 1)), np.zeros((1, 4)), np.zeros(1), np.zeros(1), 0,
+        (0.0, 0.0, 1.0, 1.0),
+    )  # fmt: skip
+    return SearchResult(trace, np.array([50.0, 40.0, 20.0, 60.0]), fitness, np.array([1.0, 0.0]))
+
+
+@pytest.mark.parametrize(
+    ("drift", "fitness", "typical", "learn"),
+    [
+        (0.0, 1.5, 2.0, False),  # under 0.95 * 2.0: uncertain, the typical match held
+        (0.1, 1.5, 2.0 - 0.1 * 0.5, False),  # uncertain: 10 % of the way to 1.5, no learning
+        (0.1, 1.96, 0.9 * 2.0 + 0.1 * 1.96, True),  # confident: fitness_memory's EMA, learns
+    ],
+)
+def test_the_typical_match_drifts_slowly_after_uncertain_matches(
+    drift: float, fitness: float, typical: float, learn: bool
+) -> None:
+    p = make_params({"typical_drift": drift, "update_threshold": 0.95, "fitness_memory": 0.1})
+    track = _track(1, 49, 40, 20, 60, typical_fitness=2.0)
+    fix = discriminative_fix(track, _found(fitness), p)  # type: ignore[arg-type]
+    assert fix.tracked and fix.typical_fitness == pytest.approx(typical)
+    assert fix.learn is learn

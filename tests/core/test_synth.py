@@ -13,6 +13,7 @@ import pytest
 from support import REPO
 
 from core.synth import (
+    _HEAD_BGR,
     GENERATED_SETTINGS,
     GT_COLUMNS,
     Distractor,
@@ -26,6 +27,7 @@ from core.synth import (
     settings_in,
     three_movers_scene,
     tiny_scene,
+    walker_mask,
     write_mot_gt,
     write_seqinfo,
     write_video,
@@ -489,3 +491,86 @@ def test_bench_generated_writes_mot_folders_the_evaluator_splits(tmp_path: Path)
     sequence = load_sequence(folder)
     assert (sequence.kind, sequence.frame_count, sequence.name) == ("multi", 6, "pole_s3")
     assert sequence_split(folder) == "held_out"
+
+
+def test_walker_mask_parts_reach_every_side_of_the_box_at_any_stride() -> None:
+    w, h = 20, 56  # head 8 rows x 10 px; torso rows 8-28 (round(0.52 * 56) = 29); legs 8 px wide
+    apart, together = walker_mask(w, h, 1.0), walker_mask(w, h, 0.0)
+    for labels in (apart, together):
+        assert (labels[0] > 0).any() and (labels[-1] > 0).any()  # top and bottom rows
+        assert (labels[:, 0] > 0).any() and (labels[:, -1] > 0).any()  # left and right
+        np.testing.assert_array_equal(labels[:8, 5:15], 1)
+        assert not labels[:8, :5].any() and not labels[:8, 15:].any()
+        np.testing.assert_array_equal(labels[8:29], 2)
+    # Apart: the legs at the box's sides, a 4 px gap of background between them.
+    np.testing.assert_array_equal(apart[29:, :8], 3)
+    np.testing.assert_array_equal(apart[29:, 12:], 3)
+    assert not apart[29:, 8:12].any()
+    # Together: both legs in the middle 16 columns, background at the bottom corners.
+    np.testing.assert_array_equal(together[29:, 2:18], 3)
+    assert not together[29:, :2].any() and not together[29:, 18:].any()
+
+
+def test_a_walker_fills_its_gt_box_and_a_passer_by_has_no_rows() -> None:
+    walker = Mover(
+        1, BLUE, YELLOW, (12, 36), (40, 60), (2.0, 0.0), (0.0, 1.0), 8.0, pattern="walker"
+    )
+    passer = Mover(2, RED, PINK, (12, 36), (120, 40), (-2.0, 0.0), pattern="walker", in_truth=False)
+    spec = SceneSpec(160, 120, 12, movers=(passer, walker), noise_sigma=0.0)
+    scene = render_scene(spec, seed=0)
+    assert set(scene.gt[:, 1]) == {1}  # the passer-by is drawn but has no ground truth
+    for t in range(spec.frames):
+        frame = scene.frames[t]
+        (row,) = scene.gt_at(t)
+        ours = colour_mask(frame, BLUE, YELLOW, _HEAD_BGR)
+        ours[:, 90:] = False  # the passer-by (x >= 92) has the same head colour
+        ys, xs = np.nonzero(ours)
+        drawn = (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+        assert drawn == tuple(row[2:6].astype(int))
+        assert row[6] == 1.0  # whole, although the background shows between its legs
+        assert colour_mask(frame, RED, PINK).sum() > 0
+
+
+@pytest.mark.parametrize("name", ["small_walker_pole", "far_walkers_tree"])
+def test_small_walker_settings_are_deterministic_and_the_box_is_where_the_target_is(
+    name: str,
+) -> None:
+    setting = GENERATED_SETTINGS[name]
+    assert setting.split == "tuning" and (setting.width, setting.height) == (768, 576)
+    spec = setting.spec(2, frames=40)
+    assert spec == setting.spec(2, frames=40) and spec != setting.spec(3, frames=40)
+    np.testing.assert_array_equal(
+        render_scene(spec, seed=2).frames[::13], render_scene(spec, seed=2).frames[::13]
+    )
+    target = spec.movers[-1]
+    assert target.mover_id == 1 and target.pattern == "walker" and target.in_truth
+    assert 12 <= target.size_wh[0] <= 24 and 38 <= target.size_wh[1] <= 66  # small and upright
+    assert spec.jpeg_quality > 0 and spec.blur_sigma_px > 0
+    # The target's pixels are what differs from the same scene without it: their extent is
+    # the gt box whenever the target is wholly visible.
+    plain = dataclasses.replace(spec, noise_sigma=0.0, blur_sigma_px=0.0, jpeg_quality=0)
+    scene = render_scene(plain, seed=0)
+    without = render_scene(dataclasses.replace(plain, movers=spec.movers[:-1]), seed=0)
+    checked = 0
+    for row in scene.track(1):
+        if row[6] < 1.0:
+            continue
+        t = int(row[0])
+        ys, xs = np.nonzero(np.any(scene.frames[t] != without.frames[t], axis=2))
+        drawn = (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+        assert drawn == tuple(row[2:6].astype(int))
+        checked += 1
+    assert checked >= 20
+
+
+def test_blur_and_jpeg_change_the_pixels_not_the_truth() -> None:
+    spec = dataclasses.replace(tiny_scene(), noise_sigma=0.0)
+    clean = render_scene(spec, seed=0)
+    soft = render_scene(dataclasses.replace(spec, blur_sigma_px=1.0, jpeg_quality=40), seed=0)
+    np.testing.assert_array_equal(clean.gt, soft.gt)
+    difference = np.abs(clean.frames.astype(int) - soft.frames.astype(int))
+    assert 0 < difference.mean() < 10
+    with pytest.raises(ValueError, match="blur_sigma_px"):
+        dataclasses.replace(spec, blur_sigma_px=-1.0)
+    with pytest.raises(ValueError, match="jpeg_quality"):
+        dataclasses.replace(spec, jpeg_quality=101)
