@@ -505,7 +505,10 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             frame = noise.astype(np.uint8)
         if spec.jpeg_quality:
             _, jpeg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, spec.jpeg_quality])
-            frame = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
+            decoded = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
+            if decoded is None:
+                raise RuntimeError(f"JPEG round trip of frame {t} failed")
+            frame = decoded
         frames[t] = frame
     gt = np.array(rows, np.float64).reshape(-1, len(GT_COLUMNS))
     return Scene(spec, frames, gt)
