@@ -104,6 +104,8 @@ GENERATED_VARIES = {
     "fast_mover": "10 px/frame",
     "growing_bar": "grows 2.2× behind a bar",
     "bricks_fine_texture": "fine high-contrast texture, brick plate",
+    "small_walker_pole": "a ~20×60 walker in 768×576, look-alike passers-by, a pole, JPEG",
+    "far_walkers_tree": "a ~14×44 walker going away beside a look-alike, a trunk, JPEG",
     "four_movers": "4 movers, striped, growing, late",
 }
 # The goals a held-out generated setting is bold for: locked in >= 90 % of frames, IDF1 0.8.
