@@ -616,6 +616,44 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "detection_learning_rate",
+        float,
+        (
+            "share of a fresh model, taken at the box a detection corrected, a detector-born "
+            "track's model learns at each matching detection"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
+        "detector_confirm_near",
+        bool,
+        (
+            "births from the HOG people detector: between its full-frame runs, run it around the "
+            "births not yet confirmed, so that they confirm in birth_frames frames"
+        ),
+    ),
+    ParamSpec(
+        "detector_confirm_margin",
+        float,
+        (
+            "births from the HOG people detector: the region searched around a pending birth, "
+            "its detector window grown by this share of its size on every side"
+        ),
+        0,
+        2,
+    ),
+    ParamSpec(
+        "detector_confirm_smallest",
+        float,
+        (
+            "births from the HOG people detector: the smallest person looked for around a "
+            "pending birth, as a share of its height"
+        ),
+        0.3,
+        1,
+    ),
+    ParamSpec(
         "birth_link_iou",
         float,
         (
@@ -883,6 +921,10 @@ class TrackerParams:
     detector_max_misses: int = 3
     detection_match_iou: float = 0.3
     detection_weight: float = 0.5
+    detection_learning_rate: float = 0.1
+    detector_confirm_near: bool = True
+    detector_confirm_margin: float = 0.25
+    detector_confirm_smallest: float = 0.85
     birth_link_iou: float = 0.3
     birth_frames: int = 3
     birth_motion_px: float = 3.0

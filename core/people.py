@@ -9,6 +9,7 @@ padded window to the person as OpenCV's `samples/python/peopledetect.py` draws t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -125,3 +126,53 @@ def detect_people(
         else keep_centre_xywh(kept, width_share=box_share[0], height_share=box_share[1])
     ) / upscale
     return PeopleDetections(boxes, scores[keep])
+
+
+def crop_around_xywh(
+    box_xywh: np.ndarray, *, margin: float, box_share: tuple[float, float], frame_wh: tuple[int, int]
+) -> tuple[int, int, int, int]:
+    """The frame region (xyxy, whole pixels, clipped) that holds the detector window of a person
+    box (the box divided by `box_share`, centred) grown by `margin` of its size on every side."""
+    x, y, w, h = np.asarray(box_xywh, dtype=np.float64)
+    win_w, win_h = w / box_share[0], h / box_share[1]
+    cx, cy = x + w / 2, y + h / 2
+    half_w, half_h = win_w * (0.5 + margin), win_h * (0.5 + margin)
+    width, height = frame_wh
+    return (
+        max(0, int(np.floor(cx - half_w))),
+        max(0, int(np.floor(cy - half_h))),
+        min(width, int(np.ceil(cx + half_w))),
+        min(height, int(np.ceil(cy + half_h))),
+    )
+
+
+def detect_people_near(
+    frame_bgr: np.ndarray,
+    boxes_xywh: np.ndarray,
+    *,
+    margin: float,
+    smallest: float,
+    box_share: tuple[float, float],
+    **detect: Any,
+) -> PeopleDetections:
+    """People about the size of (K, 4) person boxes found around them: `detect_people` on
+    each box's region (`crop_around_xywh`), scaled so that a person `smallest` times the box's
+    height fills the detector's window; the crop's pyramid then holds only the sizes from
+    there up to the crop, so a crop costs a few small images instead of the frame's pyramid.
+    Boxes are in frame pixels. `detect`: `detect_people`'s other options (not `upscale`)."""
+    height, width = frame_bgr.shape[:2]
+    found_boxes, found_scores = [], []
+    for box in np.asarray(boxes_xywh, dtype=np.float64).reshape(-1, 4):
+        x1, y1, x2, y2 = crop_around_xywh(
+            box, margin=margin, box_share=box_share, frame_wh=(width, height)
+        )
+        window_h = box[3] / box_share[1]
+        scale = float(np.clip(HOG_WINDOW_PX[1] / (smallest * window_h), 0.1, 8.0))
+        found = detect_people(
+            frame_bgr[y1:y2, x1:x2], upscale=scale, box_share=box_share, **detect
+        )
+        found_boxes.append(found.boxes_xywh + np.array([x1, y1, 0, 0], dtype=np.float64))
+        found_scores.append(found.scores)
+    if not found_boxes:
+        return PeopleDetections.empty()
+    return PeopleDetections(np.concatenate(found_boxes), np.concatenate(found_scores))

@@ -39,7 +39,7 @@ from .lifecycle import (
 )
 from .motion import MotionDetector
 from .params import TrackerParams
-from .people import detect_people, people_hog
+from .people import detect_people, detect_people_near, people_hog
 from .search import (
     discriminative_fix,
     discriminative_search,
@@ -354,7 +354,8 @@ class Tracker:
             swarms = [self._search_and_fix(track, frame_bgr) for track in self.tracks]
         people = self._object_detections(frame_bgr)
         if people is not None:
-            self._follow_detections(people)
+            self._follow_detections(frame_bgr, people)
+        pending_found = None if people is not None else self._pending_detections(frame_bgr)
         if self.detector is not None:
             self._settle(frame_bgr, detections)
             self._count_still(detections)
@@ -363,6 +364,8 @@ class Tracker:
             self._motion_births(frame_bgr, detections)
         if people is not None:
             self._births_from_detector(frame_bgr, people)
+        elif pending_found is not None:
+            self._births_from_detector(frame_bgr, pending_found)
         outputs = tuple(track_output(t, (self.width, self.height), p) for t in self.tracks)
         update = FrameUpdate(self.frame_index, outputs, tuple(swarms), detections, p, ended)
         self.frame_index += 1
@@ -391,7 +394,32 @@ class Tracker:
             box_share=(p.detector_box_width, p.detector_box_height),
         ).boxes_xywh
 
-    def _follow_detections(self, boxes_xywh: np.ndarray) -> None:
+    def _pending_detections(self, frame: np.ndarray) -> np.ndarray | None:
+        """Between full-frame HOG runs, people found only around the births still pending
+        (`detector_confirm_near`), so that a birth takes `birth_frames` frames to confirm, not
+        `birth_frames` runs; None when there is nothing to confirm or it is off."""
+        p = self.params
+        if (
+            not p.detector_confirm_near
+            or not self._pending
+            or self.external_detections is not None
+            or self.single_target
+            or p.births == "motion"
+        ):
+            return None
+        if self._hog is None:
+            self._hog = people_hog()
+        return detect_people_near(
+            frame,
+            np.array([b.box_xywh for b in self._pending]),
+            margin=p.detector_confirm_margin,
+            smallest=p.detector_confirm_smallest,
+            min_score=p.detector_min_score,
+            hog=self._hog,
+            box_share=(p.detector_box_width, p.detector_box_height),
+        ).boxes_xywh
+
+    def _follow_detections(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
         """Tracks matched by a detection move part way onto it (the detector's box fixes the
         swarm's drift in size); a lost track matched by one is found again there."""
         p = self.params
@@ -411,6 +439,14 @@ class Tracker:
                 track.tracked, track.lost_frames, track.velocity = True, 0, np.zeros(2)
             track.still_frames = 0
             track.detector_misses = 0
+            if track.target_model is not None and p.detection_learning_rate > 0:
+                # A detection says the box is on a person: learn from it, or the frozen model
+                # of the birth frame falls below the lost threshold within a few frames while
+                # the detector does not run (TUD every=5: IDF1 0.40 -> 0.60).
+                fresh = build_model(frame, track.box_xywh(), model_settings(p))
+                track.target_model = blend_models(
+                    track.target_model, fresh, p.detection_learning_rate
+                )
 
     def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
         """Detections that belong to no track and persist `birth_frames` detector runs start
