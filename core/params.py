@@ -565,6 +565,16 @@ _SPECS: tuple[ParamSpec, ...] = (
         4,
     ),
     ParamSpec(
+        "detector_scale_step",
+        float,
+        (
+            "births from the HOG people detector: ratio between the sizes of its image pyramid's "
+            "levels (larger: fewer levels, faster, sizes sampled more coarsely)"
+        ),
+        1.01,
+        2,
+    ),
+    ParamSpec(
         "detector_min_score",
         float,
         "births from the HOG people detector: lowest SVM score kept",
@@ -910,6 +920,8 @@ class TrackerParams:
     births: BirthKind = "motion"
     detector_every: int = 5
     detector_upscale: float = 1.0
+    # 1.1, not OpenCV's 1.05: about 0.6 of the time, TUD every=5 IDF1 0.625 -> 0.628 (seeds 0-2).
+    detector_scale_step: float = 1.1
     detector_min_score: float = 0.0
     # HOG boxes on TUD-Stadtmitte: median 195 px tall with peopledetect.py's shrink (0.7 x 0.9)
     # against gt's 155; centred 0.56 x 0.78 doubles their precision at IoU 0.5 (FP 280 -> 76,

@@ -129,7 +129,11 @@ def detect_people(
 
 
 def crop_around_xywh(
-    box_xywh: np.ndarray, *, margin: float, box_share: tuple[float, float], frame_wh: tuple[int, int]
+    box_xywh: np.ndarray,
+    *,
+    margin: float,
+    box_share: tuple[float, float],
+    frame_wh: tuple[int, int],
 ) -> tuple[int, int, int, int]:
     """The frame region (xyxy, whole pixels, clipped) that holds the detector window of a person
     box (the box divided by `box_share`, centred) grown by `margin` of its size on every side."""
@@ -168,9 +172,7 @@ def detect_people_near(
         )
         window_h = box[3] / box_share[1]
         scale = float(np.clip(HOG_WINDOW_PX[1] / (smallest * window_h), 0.1, 8.0))
-        found = detect_people(
-            frame_bgr[y1:y2, x1:x2], upscale=scale, box_share=box_share, **detect
-        )
+        found = detect_people(frame_bgr[y1:y2, x1:x2], upscale=scale, box_share=box_share, **detect)
         found_boxes.append(found.boxes_xywh + np.array([x1, y1, 0, 0], dtype=np.float64))
         found_scores.append(found.scores)
     if not found_boxes:

@@ -389,6 +389,7 @@ class Tracker:
         return detect_people(
             frame,
             upscale=p.detector_upscale,
+            scale_step=p.detector_scale_step,
             min_score=p.detector_min_score,
             hog=self._hog,
             box_share=(p.detector_box_width, p.detector_box_height),
@@ -414,6 +415,7 @@ class Tracker:
             np.array([b.box_xywh for b in self._pending]),
             margin=p.detector_confirm_margin,
             smallest=p.detector_confirm_smallest,
+            scale_step=p.detector_scale_step,
             min_score=p.detector_min_score,
             hog=self._hog,
             box_share=(p.detector_box_width, p.detector_box_height),
