@@ -130,3 +130,12 @@ def test_a_matched_detector_born_track_learns_detection_learning_rate_of_its_det
     first = frozen.tracks[0].target_model
     frozen.update(_frame(moved))
     assert frozen.tracks[0].target_model is first  # never learns
+
+
+def test_detector_births_keep_no_motion_detector_until_births_need_one() -> None:
+    tracker = _tracker(_SeeingHog(), detector_every=5)
+    tracker.update(_frame())
+    assert tracker.detector is None
+    tracker.set_params(tracker.params.replace({"births": "both"}))
+    assert tracker.detector is not None
+    assert tracker.update(_frame()).detections.foreground_mask is not None
