@@ -577,6 +577,16 @@ _SPECS: tuple[ParamSpec, ...] = (
         4,
     ),
     ParamSpec(
+        "detector_scale_step",
+        float,
+        (
+            "births from the HOG people detector: ratio between the sizes of its image pyramid's "
+            "levels (larger: fewer levels, faster, sizes sampled more coarsely)"
+        ),
+        1.01,
+        2,
+    ),
+    ParamSpec(
         "detector_min_score",
         float,
         "births from the HOG people detector: lowest SVM score kept",
@@ -625,6 +635,44 @@ _SPECS: tuple[ParamSpec, ...] = (
         float,
         "share of a matched detection's box a tracked box moves onto",
         0,
+        1,
+    ),
+    ParamSpec(
+        "detection_learning_rate",
+        float,
+        (
+            "share of a fresh model, taken at the box a detection corrected, a detector-born "
+            "track's model learns at each matching detection"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
+        "detector_confirm_near",
+        bool,
+        (
+            "births from the HOG people detector: between its full-frame runs, run it around the "
+            "births not yet confirmed, so that they confirm in birth_frames frames"
+        ),
+    ),
+    ParamSpec(
+        "detector_confirm_margin",
+        float,
+        (
+            "births from the HOG people detector: the region searched around a pending birth, "
+            "its detector window grown by this share of its size on every side"
+        ),
+        0,
+        2,
+    ),
+    ParamSpec(
+        "detector_confirm_smallest",
+        float,
+        (
+            "births from the HOG people detector: the smallest person looked for around a "
+            "pending birth, as a share of its height"
+        ),
+        0.3,
         1,
     ),
     ParamSpec(
@@ -885,6 +933,8 @@ class TrackerParams:
     births: BirthKind = "motion"
     detector_every: int = 5
     detector_upscale: float = 1.0
+    # 1.1, not OpenCV's 1.05: about 0.6 of the time, TUD every=5 IDF1 0.625 -> 0.628 (seeds 0-2).
+    detector_scale_step: float = 1.1
     detector_min_score: float = 0.0
     # HOG boxes on TUD-Stadtmitte: median 195 px tall with peopledetect.py's shrink (0.7 x 0.9)
     # against gt's 155; centred 0.56 x 0.78 doubles their precision at IoU 0.5 (FP 280 -> 76,
@@ -896,6 +946,10 @@ class TrackerParams:
     detector_max_misses: int = 3
     detection_match_iou: float = 0.3
     detection_weight: float = 0.5
+    detection_learning_rate: float = 0.1
+    detector_confirm_near: bool = True
+    detector_confirm_margin: float = 0.25
+    detector_confirm_smallest: float = 0.85
     birth_link_iou: float = 0.3
     birth_frames: int = 3
     birth_motion_px: float = 3.0
