@@ -43,7 +43,7 @@ _BG_BLOCK_PX = 16  # coarse texture cell; a finer octave at a quarter of it adds
 _BG_LUMA_RANGE = (0.6, 1.35)  # multiplies the palette colour: moderate contrast
 
 MoverPattern = Literal["two_tone", "stripes"]
-OccluderStyle = Literal["text", "plain", "bricks"]
+OccluderStyle = Literal["text", "plain", "bricks", "tree", "fence", "awning"]
 BackgroundPalette = Literal["natural", "grey"]
 
 
@@ -59,7 +59,9 @@ class Mover:
     Centre at frame t (first_frame <= t <= last_frame), with s = t - first_frame:
         start_xy + velocity_px_per_frame * s + wiggle_px * sin(2 pi s / wiggle_period_frames)
     Size grows linearly from size_wh at first_frame to size_wh * (1 + size_change_pct/100)
-    at last_frame. last_frame None means the last frame of the clip. pattern "two_tone":
+    at last_frame. last_frame None means the last frame of the clip. With pause_frames > 0
+    the mover stands still (path, wiggle and size frozen) for pause_frames frames from
+    s = pause_at, then goes on where it stopped. pattern "two_tone":
     the body is body_bgr and an inner patch (the middle half in each direction) is
     patch_bgr; "stripes": horizontal bands stripe_px high, alternating body_bgr and
     patch_bgr from the top.
@@ -78,6 +80,8 @@ class Mover:
     last_frame: int | None = None
     pattern: MoverPattern = "two_tone"
     stripe_px: int = 4
+    pause_at: int = 0
+    pause_frames: int = 0
 
     def __post_init__(self) -> None:
         if self.mover_id < 1:
@@ -102,6 +106,10 @@ class Mover:
             raise ValueError(f"pattern must be 'two_tone' or 'stripes', got {self.pattern!r}")
         if self.stripe_px < 1:
             raise ValueError(f"stripe_px must be >= 1, got {self.stripe_px}")
+        if self.pause_at < 0 or self.pause_frames < 0:
+            raise ValueError(
+                f"pause_at and pause_frames must be >= 0, got {self.pause_at}, {self.pause_frames}"
+            )
 
     def box_at(self, frame: int, clip_frames: int) -> tuple[int, int, int, int] | None:
         """Full (unclipped) box x, y, w, h in whole pixels at `frame`, or None when not alive."""
@@ -109,6 +117,8 @@ class Mover:
         if not self.first_frame <= frame <= last:
             return None
         s = frame - self.first_frame
+        if self.pause_frames and s > self.pause_at:
+            s = max(self.pause_at, s - self.pause_frames)  # stood still for pause_frames
         life = max(last - self.first_frame, 1)
         scale = 1.0 + self.size_change_pct / 100.0 * s / life
         wiggle = (
@@ -129,8 +139,12 @@ class Occluder:
 
     style "text": a plate_bgr plate with lines of large dark text (text_bgr) on it;
     "plain": a solid plate_bgr bar, pole or wall; "bricks": a wall of plate_bgr bricks
-    brick_px high with text_bgr mortar lines. A box reaching past the image border makes a
-    wall edge.
+    brick_px high with text_bgr mortar lines. Styles that do not fill their box (what lies
+    between their parts shows through): "tree", a text_bgr elliptic crown over the top 60 %
+    of the box on a plate_bgr trunk a quarter of its width; "fence", plate_bgr pickets
+    brick_px wide with gaps of half that between them, on two text_bgr rails; "awning",
+    vertical stripes brick_px wide of plate_bgr and text_bgr with a scalloped lower edge.
+    A box reaching past the image border makes a wall edge.
     """
 
     box_xywh: tuple[int, int, int, int]
@@ -147,8 +161,9 @@ class Occluder:
             )
         _check_bgr("plate_bgr", self.plate_bgr)
         _check_bgr("text_bgr", self.text_bgr)
-        if self.style not in ("text", "plain", "bricks"):
-            raise ValueError(f"style must be 'text', 'plain' or 'bricks', got {self.style!r}")
+        styles = ("text", "plain", "bricks", "tree", "fence", "awning")
+        if self.style not in styles:
+            raise ValueError(f"style must be one of {styles}, got {self.style!r}")
         if self.brick_px < 3:
             raise ValueError(f"brick_px must be >= 3, got {self.brick_px}")
 
@@ -180,6 +195,9 @@ class SceneSpec:
     bg_palette "natural" (greys, greens, browns) or "grey". light_ramp is the brightness
     gain at the last frame, rising or falling linearly from 1 at frame 0 (a cloud, dusk);
     it applies to the whole picture before the noise, and does not change the ground truth.
+    light_flicker multiplies that gain by 1 + light_flicker * sin(2 pi t /
+    light_flicker_period_frames) (a flickering lamp, or with a period of twice the clip and
+    a negative amplitude a cloud that dims the scene and passes).
     """
 
     width: int
@@ -195,6 +213,8 @@ class SceneSpec:
     bg_luma_range: tuple[float, float] = _BG_LUMA_RANGE
     bg_palette: BackgroundPalette = "natural"
     light_ramp: float = 1.0
+    light_flicker: float = 0.0
+    light_flicker_period_frames: float = 0.0
 
     def __post_init__(self) -> None:
         for name, value, low in (
@@ -216,10 +236,22 @@ class SceneSpec:
             raise ValueError(
                 f"light_ramp must be in [0.1, 4] (gain at the last frame), got {self.light_ramp}"
             )
+        if not -0.9 <= self.light_flicker <= 0.9:
+            raise ValueError(f"light_flicker must be in [-0.9, 0.9], got {self.light_flicker}")
+        if self.light_flicker and self.light_flicker_period_frames <= 0:
+            raise ValueError(
+                "light_flicker_period_frames must be > 0 with a light_flicker, got "
+                f"{self.light_flicker_period_frames}"
+            )
 
     def light_gain(self, frame: int) -> float:
-        """Brightness multiplier at `frame`: 1 at frame 0, light_ramp at the last frame."""
-        return 1.0 + (self.light_ramp - 1.0) * frame / max(self.frames - 1, 1)
+        """Brightness multiplier at `frame`: the ramp (1 at frame 0, light_ramp at the last
+        frame) times the flicker."""
+        ramp = 1.0 + (self.light_ramp - 1.0) * frame / max(self.frames - 1, 1)
+        if not self.light_flicker:
+            return ramp
+        phase = 2 * math.pi * frame / self.light_flicker_period_frames
+        return ramp * (1.0 + self.light_flicker * math.sin(phase))
 
 
 def _check_texture(block_px: int, luma_range: tuple[float, float], palette: str) -> None:
@@ -301,18 +333,21 @@ def _clip_box(box: tuple[int, int, int, int], width: int, height: int) -> tuple[
     return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)
 
 
-def _occluder_patch(occ: Occluder) -> np.ndarray:
-    """The occluder's pixels, (h, w, 3) uint8; text is fitted to the plate's width."""
+def _occluder_patch(occ: Occluder) -> tuple[np.ndarray, np.ndarray | None]:
+    """The occluder's pixels, (h, w, 3) uint8, and which of them it covers, (h, w) bool
+    (None: all); text is fitted to the plate's width."""
     w, h = occ.box_xywh[2], occ.box_xywh[3]
     plate = np.empty((h, w, 3), np.uint8)
     plate[:] = occ.plate_bgr
     if occ.style == "plain":
-        return plate
+        return plate, None
     if occ.style == "bricks":
-        return _bricks(plate, occ.brick_px, occ.text_bgr)
+        return _bricks(plate, occ.brick_px, occ.text_bgr), None
+    if occ.style in ("tree", "fence", "awning"):
+        return _open_shape(plate, occ)
     lines = [line for line in occ.text_lines if line]
     if not lines:
-        return plate
+        return plate, None
     font, thickness = cv2.FONT_HERSHEY_DUPLEX, max(2, round(min(w, h) / 30))
     margin = 0.08
     widest = max(cv2.getTextSize(line, font, 1.0, thickness)[0][0] for line in lines)
@@ -323,7 +358,34 @@ def _occluder_patch(occ: Occluder) -> np.ndarray:
         (tw, th), _ = cv2.getTextSize(line, font, scale, thickness)
         org = (round((w - tw) / 2), round(pitch * i + (pitch + th) / 2))
         cv2.putText(plate, line, org, font, scale, occ.text_bgr, thickness, cv2.LINE_AA)
-    return plate
+    return plate, None
+
+
+def _open_shape(plate: np.ndarray, occ: Occluder) -> tuple[np.ndarray, np.ndarray]:
+    """A tree, fence or awning drawn on `plate` in place, and the mask of what it covers."""
+    h, w = plate.shape[:2]
+    ys, xs = np.mgrid[0:h, 0:w]
+    if occ.style == "tree":
+        crown_h = max(1, round(0.6 * h))
+        trunk = (np.abs(xs - (w - 1) / 2) <= w / 8) & (ys >= crown_h // 2)
+        rx, ry = (xs - (w - 1) / 2) / (w / 2), (ys - (crown_h - 1) / 2) / (crown_h / 2)
+        crown_mask = rx**2 + ry**2 <= 1.0
+        plate[crown_mask] = occ.text_bgr
+        return plate, trunk | crown_mask
+    if occ.style == "fence":
+        pitch = occ.brick_px + max(1, occ.brick_px // 2)
+        pickets = (xs % pitch) < occ.brick_px
+        rail_px = max(1, occ.brick_px // 3)
+        rails = (np.abs(ys - round(0.25 * h)) < rail_px) | (np.abs(ys - round(0.7 * h)) < rail_px)
+        plate[rails] = occ.text_bgr
+        return plate, pickets | rails
+    # awning: stripes, and a lower edge of half-discs one stripe pair wide
+    plate[(xs // occ.brick_px) % 2 == 1] = occ.text_bgr
+    radius = occ.brick_px
+    body = ys < h - radius
+    centre_x = (xs // (2 * radius)) * 2 * radius + radius
+    scallop = (xs - centre_x) ** 2 + (ys - (h - radius)) ** 2 <= radius**2
+    return plate, body | scallop
 
 
 def _bricks(plate: np.ndarray, brick_px: int, mortar_bgr: BGR) -> np.ndarray:
@@ -414,12 +476,16 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
                     width,
                     height,
                 )
-        for (cx, cy, cw, ch), (ox, oy, _, _), patch in occluders:
+        for (cx, cy, cw, ch), (ox, oy, _, _), (patch, covers) in occluders:
             if cw and ch:
-                frame[cy : cy + ch, cx : cx + cw] = patch[
-                    cy - oy : cy - oy + ch, cx - ox : cx - ox + cw
-                ]
-                owner[cy : cy + ch, cx : cx + cw] = -1
+                part = patch[cy - oy : cy - oy + ch, cx - ox : cx - ox + cw]
+                if covers is None:
+                    frame[cy : cy + ch, cx : cx + cw] = part
+                    owner[cy : cy + ch, cx : cx + cw] = -1
+                else:
+                    cover = covers[cy - oy : cy - oy + ch, cx - ox : cx - ox + cw]
+                    frame[cy : cy + ch, cx : cx + cw][cover] = part[cover]
+                    owner[cy : cy + ch, cx : cx + cw][cover] = -1
         if alive:
             counts = np.bincount(owner[owner >= 0].ravel(), minlength=len(spec.movers))
             for k, box in alive:
@@ -1092,6 +1158,317 @@ def _five_movers_dusk_design(
     )
 
 
+# Colours of the widened tuning settings: a low-saturation olive coat, a tree, a lamp post,
+# a fence and an awning (none of them the held-out pole, wall or plate).
+_OLIVE_BODY, _OLIVE_PATCH = (62, 92, 98), (104, 108, 112)
+_TRUNK_BGR, _CROWN_BGR = (40, 62, 90), (46, 98, 58)
+_LAMP_BGR, _FENCE_BGR, _RAIL_BGR = (175, 178, 182), (200, 214, 222), (120, 130, 140)
+_AWNING_BGR, _AWNING_STRIPE_BGR = (60, 60, 190), (225, 225, 230)
+
+
+def _tree(width: int, height: int, x: float, crown_w: float) -> Occluder:
+    """A tree standing on the ground, its crown crown_w of the frame wide, centred at x."""
+    w = round(crown_w * width)
+    return Occluder(
+        (round(x * width - w / 2), round(0.04 * height), w, round(0.8 * height)),
+        plate_bgr=_TRUNK_BGR,
+        text_bgr=_CROWN_BGR,
+        style="tree",
+    )
+
+
+def _three_movers_tree_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Two movers are in the first frames (the background is built with them in it); the blue
+    # one stops for 30 frames; the dark one passes behind the tree; the light rises.
+    s = width / 640
+    dy = rng.uniform(-0.03, 0.03)
+    movers = (
+        Mover(
+            1,
+            _DARK_BODY,
+            _DARK_PATCH,
+            (26 * s, 62 * s),
+            *_layout(width, height, frames, (0.12, 0.62 + dy), (0.88, 0.6 + dy)),
+            wiggle_px=(0.0, 3 * s),
+            wiggle_period_frames=12.0,
+        ),
+        Mover(
+            2,
+            _BLUE,
+            _PINK,
+            (48 * s, 36 * s),
+            *_layout(width, height, frames - 30, (0.82, 0.22 + dy), (0.2, 0.3 + dy)),
+            pause_at=round(0.35 * frames),
+            pause_frames=30,
+        ),
+        Mover(
+            3,
+            _OLIVE_BODY,
+            _OLIVE_PATCH,
+            (40 * s, 44 * s),
+            *_layout(width, height, frames, (0.3, 1.02), (0.36, 0.4), first=round(0.1 * frames)),
+            first_frame=round(0.1 * frames),
+        ),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (_tree(width, height, 0.42 + rng.uniform(-0.03, 0.03), 0.16),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_ramp=1.3,
+    )
+
+
+def _six_movers_flicker_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Six movers under a flickering lamp (+-12 %): two cross, one stops, one enters late,
+    # one is dark; a lamp post stands in the middle.
+    s = width / 640
+    late = round(0.3 * frames)
+    dy = rng.uniform(-0.03, 0.03)
+    movers = (
+        Mover(
+            1,
+            _RED,
+            _CYAN,
+            (54 * s, 36 * s),
+            *_layout(width, height, frames, (0.08, 0.45 + dy), (0.9, 0.5 + dy)),
+        ),
+        Mover(
+            2,
+            _MAGENTA,
+            _GREEN,
+            (44 * s, 40 * s),
+            *_layout(width, height, frames, (0.9, 0.55 + dy), (0.1, 0.44 + dy)),
+            pattern="stripes",
+            stripe_px=max(1, round(5 * s)),
+        ),
+        Mover(
+            3,
+            _DARK_BODY,
+            _DARK_PATCH,
+            (24 * s, 58 * s),
+            *_layout(width, height, frames, (0.2, 0.18), (0.3, 0.82)),
+            wiggle_px=(0.0, 3 * s),
+            wiggle_period_frames=12.0,
+        ),
+        Mover(
+            4,
+            _BLUE,
+            _PINK,
+            (40 * s, 44 * s),
+            *_layout(width, height, frames, (1.03, 0.82), (0.62, 0.78), first=late),
+            first_frame=late,
+            size_change_pct=-25.0,
+        ),
+        Mover(
+            5,
+            _YELLOW_STRIPE,
+            _MAGENTA,
+            (36 * s, 36 * s),
+            *_layout(width, height, frames - 25, (0.72, 0.12), (0.9, 0.35)),
+            pause_at=round(0.3 * frames),
+            pause_frames=25,
+        ),
+        Mover(
+            6,
+            _CYAN,
+            _RED,
+            (30 * s, 22 * s),
+            *_layout(width, height, frames, (0.45, 0.92), (0.8, 0.68)),
+            size_change_pct=30.0,
+        ),
+    )
+    w = max(2, round(0.02 * width))
+    lamp = Occluder(
+        (round((0.42 + rng.uniform(-0.02, 0.02)) * width), round(0.15 * height), w, height),
+        plate_bgr=_LAMP_BGR,
+        style="plain",
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (lamp,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_flicker=0.12,
+        light_flicker_period_frames=37.0,
+    )
+
+
+def _stop_and_go_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Four movers, three of them in the first frame; two stop for 40 frames; a low fence
+    # hides the lower part of the ones behind it; a cloud dims the light to 0.75 and passes.
+    s = width / 640
+    dy = rng.uniform(-0.03, 0.03)
+    movers = (
+        Mover(
+            1,
+            _OLIVE_BODY,
+            _OLIVE_PATCH,
+            (30 * s, 60 * s),
+            *_layout(width, height, frames - 40, (0.15, 0.7 + dy), (0.85, 0.7 + dy)),
+            pause_at=round(0.25 * frames),
+            pause_frames=40,
+        ),
+        Mover(
+            2,
+            _RED,
+            _CYAN,
+            (50 * s, 34 * s),
+            *_layout(width, height, frames, (0.25, 0.3 + dy), (0.75, 0.2 + dy)),
+        ),
+        Mover(
+            3,
+            _DARK_BODY,
+            _DARK_PATCH,
+            (26 * s, 60 * s),
+            *_layout(width, height, frames - 40, (0.8, 0.45), (0.4, 0.5)),
+            pause_at=round(0.45 * frames),
+            pause_frames=40,
+        ),
+        Mover(
+            4,
+            _MAGENTA,
+            _CYAN,
+            (44 * s, 34 * s),
+            *_layout(width, height, frames, (1.04, 0.85), (0.3, 0.9), first=round(0.2 * frames)),
+            first_frame=round(0.2 * frames),
+        ),
+    )
+    fence = Occluder(
+        (round(0.3 * width), round(0.74 * height + dy * height), round(0.4 * width), height),
+        plate_bgr=_FENCE_BGR,
+        text_bgr=_RAIL_BGR,
+        style="fence",
+        brick_px=max(3, round(8 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (fence,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_flicker=-0.25,
+        light_flicker_period_frames=2.0 * max(frames - 1, 1),
+    )
+
+
+def _fence_rising_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # A target crosses behind a picket fence that runs off the bottom edge: mid-clip its
+    # lower part shows only between the pickets; the light rises to 1.35.
+    s = width / 640
+    target = Mover(
+        1,
+        _MAGENTA,
+        _CYAN,
+        (52 * s, 44 * s),
+        *_crossing_path(rng, width, height, frames, 0.56),
+        wiggle_px=(0.0, 3 * s),
+        wiggle_period_frames=frames / 3,
+    )
+    # The fence's top is just under the target's top mid-clip, whatever the path's jitter.
+    mid_y = target.start_xy[1] + target.velocity_px_per_frame[1] * frames / 2
+    fence = Occluder(
+        (round(0.3 * width), round(mid_y - 0.4 * target.size_wh[1]), round(0.4 * width), height),
+        plate_bgr=_FENCE_BGR,
+        text_bgr=_RAIL_BGR,
+        style="fence",
+        brick_px=max(3, round(10 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (fence,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_ramp=1.35,
+    )
+
+
+def _awning_flicker_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # An upright target walks under a striped awning hanging from the top edge, which hides
+    # its upper part; the light flickers (+-15 %).
+    s = width / 640
+    target = Mover(
+        1,
+        _BLUE,
+        _PINK,
+        (36 * s, 66 * s),
+        *_crossing_path(rng, width, height, frames, 0.42),
+    )
+    # The awning's scallops reach to just under the target's middle mid-clip.
+    mid_y = target.start_xy[1] + target.velocity_px_per_frame[1] * frames / 2
+    awning = Occluder(
+        (round(0.36 * width), -1, round(0.3 * width), round(mid_y + 0.2 * target.size_wh[1])),
+        plate_bgr=_AWNING_BGR,
+        text_bgr=_AWNING_STRIPE_BGR,
+        style="awning",
+        brick_px=max(3, round(14 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (awning,),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_flicker=0.15,
+        light_flicker_period_frames=30.0,
+    )
+
+
+def _tree_cloud_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # A target passes wholly behind a tree's crown while a cloud dims the light to 0.75 and
+    # passes.
+    s = width / 640
+    target = Mover(
+        1,
+        _YELLOW_STRIPE,
+        _BLUE,
+        (50 * s, 34 * s),
+        *_crossing_path(rng, width, height, frames, 0.28),
+        pattern="stripes",
+        stripe_px=max(1, round(5 * s)),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (target,),
+        (_tree(width, height, 0.5, 0.3),),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        light_flicker=-0.25,
+        light_flicker_period_frames=2.0 * max(frames - 1, 1),
+    )
+
+
 GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
     g.name: g
     for g in (
@@ -1130,6 +1507,53 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "multi",
             "count 4: two-tone, striped, growing, shrinking (late) movers; text plate",
             _four_movers_design,
+        ),
+        GeneratedSetting(
+            "three_movers_tree",
+            "tuning",
+            "multi",
+            "count 3: dark, low-saturation and stopping movers, two there from frame 1, a tree, "
+            "light rising to 1.3",
+            _three_movers_tree_design,
+        ),
+        GeneratedSetting(
+            "six_movers_flicker",
+            "tuning",
+            "multi",
+            "count 6: two crossing, one dark, one stopping, one late; a lamp post; light "
+            "flickering +-12 %",
+            _six_movers_flicker_design,
+        ),
+        GeneratedSetting(
+            "stop_and_go",
+            "tuning",
+            "multi",
+            "count 4: three there from frame 1, two stopping 40 frames, dark and olive bodies; "
+            "a low fence; a cloud dims the light to 0.75",
+            _stop_and_go_design,
+        ),
+        GeneratedSetting(
+            "fence_rising_light",
+            "tuning",
+            "occlusion",
+            "occluder: a picket fence off the bottom edge (partial, gaps); light rising to 1.35",
+            _fence_rising_design,
+            hidden_to=0.45,
+        ),
+        GeneratedSetting(
+            "awning_flicker",
+            "tuning",
+            "occlusion",
+            "occluder: a striped awning off the top edge (partial); light flickering +-15 %",
+            _awning_flicker_design,
+            hidden_to=0.45,
+        ),
+        GeneratedSetting(
+            "tree_cloud",
+            "tuning",
+            "occlusion",
+            "occluder: a tree's crown (wholly hidden); a cloud dims the light to 0.75",
+            _tree_cloud_design,
         ),
         GeneratedSetting(
             "pole",

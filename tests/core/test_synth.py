@@ -489,3 +489,77 @@ def test_bench_generated_writes_mot_folders_the_evaluator_splits(tmp_path: Path)
     sequence = load_sequence(folder)
     assert (sequence.kind, sequence.frame_count, sequence.name) == ("multi", 6, "pole_s3")
     assert sequence_split(folder) == "held_out"
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED_SETTINGS))
+def test_every_setting_draws_its_movers_exactly_in_their_gt_boxes(name: str) -> None:
+    # Against the same scene rendered without movers (same light, no noise): the pixels that
+    # differ are the movers' visible pixels, so they lie in the gt boxes and each box holds
+    # as many as its visibility says (a box no other box overlaps).
+    spec = noiseless(GENERATED_SETTINGS[name].spec(1, **SMALL, frames=40))
+    scene = render_scene(spec, seed=0)
+    empty = render_scene(dataclasses.replace(spec, movers=()), seed=0)
+    full = {m.mover_id: m for m in spec.movers}
+    checked = 0
+    for t in range(0, spec.frames, 3):
+        drawn = np.any(scene.frames[t] != empty.frames[t], axis=2)
+        rows = scene.gt_at(t)
+        in_boxes = np.zeros(drawn.shape, bool)
+        for row in rows:
+            in_boxes |= box_mask(drawn.shape, row[2:6])
+        assert not (drawn & ~in_boxes).any(), f"frame {t}: mover pixels outside every gt box"
+        for i, row in enumerate(rows):
+            others = [r for j, r in enumerate(rows) if j != i]
+            mask = box_mask(drawn.shape, row[2:6])
+            if any((mask & box_mask(drawn.shape, r[2:6])).any() for r in others):
+                continue
+            box = full[int(row[1])].box_at(t, spec.frames)
+            assert box is not None
+            assert np.count_nonzero(drawn & mask) == round(row[6] * box[2] * box[3])
+            checked += 1
+    assert checked >= spec.frames // 3
+
+
+def test_a_pausing_mover_stands_still_then_goes_on_where_it_stopped() -> None:
+    mover = Mover(1, RED, YELLOW, (10, 8), (20, 30), (2.0, 1.0), pause_at=5, pause_frames=4)
+    boxes = [mover.box_at(t, 20) for t in range(20)]
+    assert boxes[5] == boxes[6] == boxes[9]  # still from s = 5 for 4 frames
+    x5, x10 = boxes[5][0], boxes[10][0]
+    assert x10 - x5 == 2  # one step on after the pause, at the same speed
+    with pytest.raises(ValueError, match="pause_at"):
+        Mover(1, RED, YELLOW, (10, 8), (20, 30), pause_frames=-1)
+
+
+def test_light_flicker_and_cloud_follow_light_gain() -> None:
+    spec = SceneSpec(
+        64, 48, 40, noise_sigma=0.0, light_flicker=0.2, light_flicker_period_frames=20.0
+    )
+    frames = render_scene(spec, seed=0).frames.astype(np.float64)
+    assert spec.light_gain(5) == pytest.approx(1.2) and spec.light_gain(15) == pytest.approx(0.8)
+    for t in (5, 15, 25):
+        assert frames[t].mean() / frames[0].mean() == pytest.approx(spec.light_gain(t), rel=0.02)
+    cloud = GENERATED_SETTINGS["tree_cloud"].spec(0)
+    gains = [cloud.light_gain(t) for t in range(cloud.frames)]
+    assert gains[0] == pytest.approx(1.0) and gains[-1] == pytest.approx(1.0, abs=1e-9)
+    assert min(gains) == pytest.approx(0.75, abs=0.01)  # dims, then passes
+    rising = GENERATED_SETTINGS["fence_rising_light"].spec(0)
+    assert rising.light_gain(rising.frames - 1) == pytest.approx(1.35)
+    with pytest.raises(ValueError, match="light_flicker_period_frames"):
+        SceneSpec(64, 48, 4, light_flicker=0.1)
+
+
+def test_open_occluders_let_the_mover_show_between_their_parts() -> None:
+    # A fence hides the mover behind its pickets only; what is between them stays visible.
+    fence = Occluder((0, 20, 60, 40), plate_bgr=(200, 200, 200), style="fence", brick_px=6)
+    mover = Mover(1, RED, RED, (40, 20), (30, 40))
+    spec = SceneSpec(60, 60, 1, movers=(mover,), occluders=(fence,), noise_sigma=0.0)
+    scene = render_scene(spec, seed=0)
+    frame, vis = scene.frames[0], scene.gt[0, 6]
+    assert 0.2 < vis < 0.6
+    assert colour_mask(frame, RED).sum() == round(vis * 40 * 20)
+    tree = Occluder((0, 0, 60, 60), style="tree")
+    crown_only = render_scene(
+        dataclasses.replace(spec, occluders=(tree,), movers=(Mover(1, RED, RED, (6, 4), (3, 3)),)),
+        seed=0,
+    )
+    assert crown_only.gt[0, 6] == 1.0  # the crown is an ellipse: its corner shows the mover
