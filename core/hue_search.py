@@ -166,6 +166,39 @@ def hue_bounds(
     )
 
 
+def held_shape(
+    windows_cxcywh: np.ndarray,
+    reference_box_xyxy: tuple[int, int, int, int],
+    *,
+    aspect_change_max: float,
+    area_change_max: float,
+) -> np.ndarray:
+    """Windows (N, 4) brought within bounds of the reference box's shape: an aspect ratio w/h
+    at most `aspect_change_max` (a share) from its own, keeping the window's area, and an
+    area within a factor `area_change_max` of its own, keeping the window's aspect (0 = no
+    bound). A hue histogram scores a window stretched over background or an occluder that
+    shares the target's colours about as well as the target, so its shape is bounded."""
+    if aspect_change_max <= 0 and area_change_max <= 0:
+        return windows_cxcywh
+    x1, y1, x2, y2 = reference_box_xyxy
+    ref_w, ref_h = max(x2 - x1, 1), max(y2 - y1, 1)
+    out = np.array(windows_cxcywh, dtype=np.float64, copy=True)
+    w, h = out[:, 2], out[:, 3]
+    aspect = w / np.maximum(h, 1e-9)
+    if aspect_change_max > 0:
+        ref_aspect = ref_w / ref_h
+        aspect = np.clip(
+            aspect, ref_aspect * (1 - aspect_change_max), ref_aspect * (1 + aspect_change_max)
+        )
+    area = w * h
+    if area_change_max > 0:
+        ref_area = float(ref_w * ref_h)
+        area = np.clip(area, ref_area / area_change_max, ref_area * area_change_max)
+    out[:, 2] = np.sqrt(area * aspect)
+    out[:, 3] = np.sqrt(area / aspect)
+    return out
+
+
 def hue_search_region(
     bounds: HueBounds, grow: float, frame_wh: tuple[int, int]
 ) -> tuple[int, int, int, int]:
@@ -259,8 +292,14 @@ def run_hue_search(
         bin_image(frame_bgr[ry1:ry2, rx1:rx2], scheme), scheme.n_bins, (rx1, ry1)
     )
     model = track.model
+    reference_box = track.reference_box
+    shape_bounds = {
+        "aspect_change_max": p.aspect_change_max,
+        "area_change_max": p.area_change_max,
+    }
 
     def fitness_fn(windows: np.ndarray) -> np.ndarray:
+        windows = held_shape(windows, reference_box, **shape_bounds)
         similarity = window_similarity(
             integral, windows, model, surround_weight=surround, surround_pct=p.surround_pct
         )
@@ -291,7 +330,7 @@ def run_hue_search(
     )
     if chosen < 0:
         return SearchResult(trace, None, float(swarm.best_fitness.max()), np.zeros(2))
-    window = swarm.best_positions[chosen].copy()
+    window = held_shape(swarm.best_positions[chosen][None], reference_box, **shape_bounds)[0]
     counts = integral.counts(windows_to_xyxy(window[None]))[0] if p.model_update > 0 else None
     return SearchResult(
         trace, window, float(swarm.best_fitness[chosen]), choice.motion[choice.pick], counts

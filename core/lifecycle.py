@@ -343,18 +343,26 @@ def unchanged_frames_after(
     changed_mask: np.ndarray, track: TrackLike, frame_index: int, params: TrackerParams
 ) -> int:
     """A young motion-born track's count of frames in a row whose window shows no
-    frame-to-frame change (`birth_change_share`); 0 for detector-born tracks and once the
-    track is older than `ghost_check_frames`. A moving object changes at its edges every few
+    frame-to-frame change (`birth_change_share`); 0 for detector-born tracks, once the
+    track is older than `ghost_check_frames`, and once it has travelled more than
+    `ghost_travel` times its size from where it was born. A moving object changes at its edges every few
     frames, however slow; background uncovered by an object that was there from the first
     frame (a ghost of the background model) never does."""
+    travelled = float(np.linalg.norm(track.centre - track.first_centre))
     if (
         track.from_detector
         or not track.tracked  # a lost track's window shows whatever hides the target
         or frame_index - track.first_frame > params.ghost_check_frames
+        # It went somewhere: an object that stopped, not background it uncovered.
+        or (params.ghost_travel > 0 and travelled > params.ghost_travel * _side(track.size))
     ):
         return 0
     unchanged = share_set(changed_mask, track.box_xywh()) < params.birth_change_share
     return track.unchanged_frames + 1 if unchanged else 0
+
+
+def _side(size_wh: np.ndarray) -> float:
+    return float(np.sqrt(max(size_wh[0] * size_wh[1], 1.0)))
 
 
 def outside_frame(centre: np.ndarray, frame_wh: tuple[int, int], border_px: float) -> bool:

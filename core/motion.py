@@ -112,6 +112,19 @@ def shadow_mask(
     return shadow & (ncc >= texture)
 
 
+def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) -> float:
+    """The scene's brightness change from `background` to `image` (same shape, grey or
+    colour): the median of their pixel ratios on a grid every `step_px` pixels, over
+    background pixels brighter than 16. Movers cover a minority of the pixels, so the median
+    is the light's change (a cloud, a lamp, dusk), not theirs; 1.0 with nothing to measure."""
+    b = background[::step_px, ::step_px].astype(np.float32)
+    f = image[::step_px, ::step_px].astype(np.float32)
+    lit = b > 16.0
+    if not lit.any():
+        return 1.0
+    return float(np.median(f[lit] / b[lit]))
+
+
 def still_blobs(mask: np.ndarray, changed: np.ndarray, *, min_share: float) -> np.ndarray:
     """Pixels of `mask`'s blobs whose share of `changed` pixels is below `min_share` (bool)."""
     count, labels = cv2.connectedComponents(mask, connectivity=8)
@@ -195,6 +208,10 @@ class MotionDetector:
         # Frame-to-frame change is taken in colour whatever the background uses: an object
         # can match its background's grey level and still change every pixel's colour.
         self._update_changed(grey if p.colour_difference else self._blurred(frame_bgr))
+        if p.light_compensation and self.frames_seen >= p.bg_init_frames:
+            # The whole scene brightened or darkened: so does the model, at once, or every
+            # lit surface would be read as motion while the running average caught up.
+            self._background *= np.float32(global_gain(grey, self._background))
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
             difference = _channel_max(difference)

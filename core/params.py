@@ -136,6 +136,28 @@ _SPECS: tuple[ParamSpec, ...] = (
         0.99,
     ),
     ParamSpec(
+        "aspect_change_max",
+        float,
+        (
+            "hue search: largest change of a window's aspect ratio (w/h) from that of the box "
+            "the track's model was taken from, as a share; a wider or taller window is scored "
+            "and reported at that aspect with its area kept (0 = off)"
+        ),
+        0,
+        10,
+    ),
+    ParamSpec(
+        "area_change_max",
+        float,
+        (
+            "hue search: a window's area stays within this factor (larger or smaller) of the "
+            "area of the box the track's model was taken from; a window outside is scored and "
+            "reported at that bound with its aspect kept (0 = off)"
+        ),
+        0,
+        100,
+    ),
+    ParamSpec(
         "seed",
         int,
         "random seed; the same seed, video and parameters give the same results",
@@ -436,6 +458,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="grey levels²",
     ),
     ParamSpec("bg_learning_rate", float, "running-average weight of each new frame", 0.0001, 1),
+    ParamSpec(
+        "light_compensation",
+        bool,
+        (
+            "running average: scale the background by the scene's brightness change each frame "
+            "(the median ratio of frame to background), so a cloud, a flickering lamp or dusk "
+            "is not read as motion"
+        ),
+    ),
     ParamSpec(
         "bg_hold_tracks",
         bool,
@@ -758,6 +789,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="frames",
     ),
     ParamSpec(
+        "ghost_travel",
+        float,
+        (
+            "a young motion-born track that has travelled more than this many times its size "
+            "sqrt(w*h) from where it was born is an object that stopped, never ended as a ghost "
+            "(uncovered background stays where it is; 0 = off)"
+        ),
+        0,
+        100,
+    ),
+    ParamSpec(
         "border_px",
         int,
         "a track whose window leaves the frame by more than this ends",
@@ -794,6 +836,10 @@ class TrackerParams:
     min_window_px: float = 6.0
     min_visible_px: float = 2.0
     size_reach_max: float = 0.95
+    # Generated tuning multi clips, IDF1 mean/worst: 0.686/0.27 -> 0.739/0.26 (aspect), ->
+    # 0.746/0.47 (+ area), -> 0.759/0.59 (+ ghost_travel), -> 0.774/0.66 (+ light_compensation).
+    aspect_change_max: float = 0.25
+    area_change_max: float = 2.0
     seed: int = 0
     hue_bins: int = 16
     sat_min: int = 60
@@ -846,6 +892,7 @@ class TrackerParams:
     # 0.005, not 0.02: passing cars left trails in the faster average (CDnet highway F 0.742 ->
     # 0.820, pedestrians 0.882 -> 0.955, step 5; three_movers IDF1 0.872 -> 0.890).
     bg_learning_rate: float = 0.005
+    light_compensation: bool = True
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
     # Median start and ghost masking: no gain measured on three_movers (IDF1 0.879 with a
@@ -900,6 +947,7 @@ class TrackerParams:
     # clips: four_movers_s1 IDF1 0.64 -> 0.76, the others unchanged; samples unchanged).
     ghost_track_frames: int = 8
     ghost_check_frames: int = 30
+    ghost_travel: float = 1.0
     border_px: int = 0
     duplicate_iou: float = 0.5
 
@@ -974,6 +1022,10 @@ _PAPER = TrackerParams(
     colour_difference=False,
     lost_search_growth=1.0,
     lost_search_max=1.0,
+    aspect_change_max=0.0,
+    area_change_max=0.0,
+    ghost_travel=0.0,
+    light_compensation=False,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

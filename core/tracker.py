@@ -66,6 +66,7 @@ class _Track:
     first_frame: int
     last_centre: np.ndarray
     reference_size: np.ndarray
+    first_centre: np.ndarray  # where it was born
     lost_frames: int = 0
     fitness: float = 0.0
     typical_fitness: float = 0.0
@@ -202,6 +203,7 @@ class Tracker:
                 first_frame=self.frame_index,
                 last_centre=centre[:2].copy(),
                 reference_size=centre[2:].copy(),
+                first_centre=centre[:2].copy(),
                 fitness=0.0,
                 target_model=build_model(
                     frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params)

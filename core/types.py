@@ -90,8 +90,9 @@ class FrameUpdate:
 class TrackLike(Protocol):
     """What the pure stages read of a track (the tracker's mutable `_Track`); they never write it.
 
-    centre, size, velocity, last_centre, reference_size: (2,) pixels (per frame);
-    model: the hue reference histogram (n_bins,).
+    centre, size, velocity, last_centre, reference_size, first_centre (where it was born):
+    (2,) pixels (per frame); model: the hue reference histogram (n_bins,); reference_box:
+    xyxy of the box it was taken from.
     """
 
     track_id: int
@@ -99,7 +100,9 @@ class TrackLike(Protocol):
     size: np.ndarray
     velocity: np.ndarray
     model: np.ndarray
+    reference_box: tuple[int, int, int, int]
     first_frame: int
+    first_centre: np.ndarray
     last_centre: np.ndarray
     reference_size: np.ndarray
     lost_frames: int
