@@ -345,9 +345,9 @@ def unchanged_frames_after(
     """A young motion-born track's count of frames in a row whose window shows no
     frame-to-frame change (`birth_change_share`); 0 for detector-born tracks, once the
     track is older than `ghost_check_frames`, and once it has travelled more than
-    `ghost_travel` times its size from where it was born. A moving object changes at its edges every few
-    frames, however slow; background uncovered by an object that was there from the first
-    frame (a ghost of the background model) never does."""
+    `ghost_travel` times its size from where it was born. A moving object changes at its
+    edges every few frames, however slow; background uncovered by an object that was there
+    from the first frame (a ghost of the background model) never does."""
     travelled = float(np.linalg.norm(track.centre - track.first_centre))
     if (
         track.from_detector

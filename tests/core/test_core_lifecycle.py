@@ -109,6 +109,7 @@ def _motion_track(first_frame: int = 0, **fields: object) -> SimpleNamespace:
     base = dict(
         track_id=1,
         centre=box[:2] + box[2:] / 2,
+        first_centre=box[:2] + box[2:] / 2,
         size=box[2:].copy(),
         first_frame=first_frame,
         lost_frames=0,
@@ -152,3 +153,18 @@ def test_a_slow_mover_changing_every_other_frame_or_an_older_or_detected_track_i
         (_motion_track(tracked=False), 5),  # a lost track's window shows what hides it
     ):
         assert unchanged_frames_after(still, track, frame, params) == 0
+
+
+def test_a_young_track_that_travelled_and_stopped_is_no_ghost() -> None:
+    # Born 30 px (1.5x its 20 px side) from where it stands still now: an object that
+    # stopped; one born 10 px away may be a ghost the search slid along.
+    params = make_params({"ghost_track_frames": 4, "ghost_check_frames": 30, "ghost_travel": 1.0})
+    still = np.zeros((SIZE[1], SIZE[0]), np.uint8)
+    centre = np.array([50.0, 40.0])
+    stopped = _motion_track(first_centre=centre - [30.0, 0.0])
+    near = _motion_track(first_centre=centre - [10.0, 0.0])
+    for frame in range(1, 10):
+        stopped.unchanged_frames = unchanged_frames_after(still, stopped, frame, params)
+        near.unchanged_frames = unchanged_frames_after(still, near, frame, params)
+    assert stopped.unchanged_frames == 0 and near.unchanged_frames == 9
+    assert tracks_to_end([stopped, near], params, SIZE) == (near.track_id,)

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from core.motion import MotionDetector, gradient_correlation, shadow_mask
+from core.motion import MotionDetector, global_gain, gradient_correlation, shadow_mask
 from core.params import PRESETS, ParamError, make_params
 
 H, W = 120, 160
@@ -200,3 +200,26 @@ def test_new_parameters_are_validated_and_the_paper_preset_keeps_its_detector():
         False,
         0,
     )
+
+
+def test_global_gain_is_the_lights_change_not_a_movers() -> None:
+    rng = np.random.default_rng(0)
+    background = rng.integers(40, 220, (120, 160)).astype(np.float32)
+    frame = background * 0.7
+    frame[20:60, 30:80] = 255  # a bright mover on a fifth of the frame
+    assert global_gain(frame.astype(np.uint8), background) == pytest.approx(0.7, abs=0.01)
+    assert global_gain(np.zeros((8, 8), np.uint8), np.zeros((8, 8), np.float32)) == 1.0
+
+
+@pytest.mark.parametrize("light", [{"light_ramp": 1.4}, {"light_ramp": 0.6}])
+def test_light_compensation_keeps_a_changing_light_out_of_the_mask(light: dict) -> None:
+    from core.synth import SceneSpec, render_scene
+
+    scene = render_scene(SceneSpec(160, 120, 60, background_seed=4, **light), seed=0)
+    foreground = {}
+    for on in (False, True):
+        detector = MotionDetector(make_params({"light_compensation": on}))
+        masks = [detector.apply(frame).foreground_mask for frame in scene.frames]
+        foreground[on] = max(np.count_nonzero(m) for m in masks) / masks[0].size
+    assert foreground[False] > 0.05  # a 40 % light change outruns a 0.005 running average
+    assert foreground[True] == 0.0

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from core.boxes import cxcywh_to_xywh
-from core.hue_search import hue_bounds, scatter
+from core.hue_search import held_shape, hue_bounds, scatter
 from core.lifecycle import (
     MotionBirth,
     distinct_box,
@@ -36,6 +36,8 @@ class FakeTrack:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
     model: np.ndarray = field(default_factory=lambda: np.full(20, 0.05))
     first_frame: int = 0
+    first_centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    reference_box: tuple[int, int, int, int] = (0, 0, 20, 20)
     last_centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
     reference_size: np.ndarray = field(default_factory=lambda: np.ones(2))
     lost_frames: int = 0
@@ -220,3 +222,22 @@ def test_hue_bounds_clamp_the_size_reach_and_stay_in_the_frame() -> None:
     np.testing.assert_array_equal(
         start[0], [5.0, 60.0, 40.0, 40.0]
     )  # the prediction is always tried
+
+
+def test_held_shape_bounds_a_windows_aspect_and_area_by_the_model_box() -> None:
+    reference = (10, 10, 30, 50)  # 20 x 40: aspect 0.5, area 800
+    windows = np.array(
+        [
+            [50.0, 50, 100, 20],  # stretched sideways: aspect 5, area 2000
+            [50.0, 50, 21, 40],  # within both bounds
+            [50.0, 50, 4, 8],  # aspect 0.5 but 1/25 of the area
+        ]
+    )
+    held = held_shape(windows, reference, aspect_change_max=0.25, area_change_max=2.0)
+    aspect, area = held[:, 2] / held[:, 3], held[:, 2] * held[:, 3]
+    assert aspect[0] == pytest.approx(0.625) and area[0] == pytest.approx(1600)
+    np.testing.assert_allclose(held[1], windows[1])
+    assert aspect[2] == pytest.approx(0.5) and area[2] == pytest.approx(400)
+    np.testing.assert_array_equal(held[:, :2], windows[:, :2])  # centres stay
+    off = held_shape(windows, reference, aspect_change_max=0.0, area_change_max=0.0)
+    np.testing.assert_array_equal(off, windows)
