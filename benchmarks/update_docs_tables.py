@@ -105,6 +105,12 @@ GENERATED_VARIES = {
     "growing_bar": "grows 2.2× behind a bar",
     "bricks_fine_texture": "fine high-contrast texture, brick plate",
     "four_movers": "4 movers, striped, growing, late",
+    "three_movers_tree": "3 movers (dark, olive, stopping), a tree, light rising",
+    "six_movers_flicker": "6 movers, a lamp post, flickering light",
+    "stop_and_go": "4 movers, two stopping, a fence, a passing cloud",
+    "fence_rising_light": "a picket fence off the bottom edge, light rising",
+    "awning_flicker": "a striped awning off the top edge, flickering light",
+    "tree_cloud": "wholly behind a tree's crown, a passing cloud",
 }
 # The goals a held-out generated setting is bold for: locked in >= 90 % of frames, IDF1 0.8.
 LOCK_GOAL = 0.9
