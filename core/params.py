@@ -391,6 +391,32 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "light_normalise",
+        bool,
+        (
+            "a boxed target: bring each frame back to the first frame's light (the median ratio "
+            "of their grey levels) before it is searched, so the colour model learned in that "
+            "light still matches under a cloud, at dusk or under a flickering lamp"
+        ),
+    ),
+    ParamSpec(
+        "light_tolerance",
+        float,
+        "light_normalise: a brightness change up to this share is left as it is",
+        0,
+        1,
+    ),
+    ParamSpec(
+        "light_gain_max",
+        float,
+        (
+            "light_normalise: a frame brighter or darker than the first by more than this factor "
+            "is left as it is (the lights were switched: a new scene, not a cloud)"
+        ),
+        1,
+        100,
+    ),
+    ParamSpec(
         "hidden_share",
         float,
         (
@@ -883,7 +909,7 @@ class TrackerParams:
     lost_search_max: float = 5.0
     lost_seeds: int = 4
     object_likelihood: float = 0.6
-    hidden_share: float = 0.25
+    hidden_share: float = 0.15  # tuning occlusion lock 0.763 -> 0.777 (0.25 before)
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -893,6 +919,10 @@ class TrackerParams:
     # 0.820, pedestrians 0.882 -> 0.955, step 5; three_movers IDF1 0.872 -> 0.890).
     bg_learning_rate: float = 0.005
     light_compensation: bool = True
+    # Generated tuning occlusion clips, lock mean: 0.725 -> 0.763; dev AUC 0.747 -> 0.747.
+    light_normalise: bool = True
+    light_tolerance: float = 0.05
+    light_gain_max: float = 2.0
     bg_hold_tracks: bool = False
     bg_init_frames: int = 5
     # Median start and ghost masking: no gain measured on three_movers (IDF1 0.879 with a
@@ -1026,6 +1056,8 @@ _PAPER = TrackerParams(
     area_change_max=0.0,
     ghost_travel=0.0,
     light_compensation=False,
+    light_normalise=False,
+    hidden_share=0.25,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

@@ -37,7 +37,7 @@ from .lifecycle import (
     tracks_to_end,
     unchanged_frames_after,
 )
-from .motion import MotionDetector
+from .motion import MotionDetector, global_gain
 from .params import TrackerParams
 from .people import detect_people, people_hog
 from .search import (
@@ -131,6 +131,7 @@ class Tracker:
         self.external_detections: Detections | None = None
         self._pending: list[PendingBirth] = []
         self._hog: cv2.HOGDescriptor | None = None
+        self._light_reference: np.ndarray | None = None  # grey of the boxed target's first frame
 
     def _fitness_kind(self, track: _Track | None = None, *, from_detector: bool = False) -> str:
         """The fitness of a track: one for a target the user boxed, one for tracks born from
@@ -347,6 +348,8 @@ class Tracker:
             )
             detections = self.detector.apply(frame_bgr, hold)
         swarms: list[SwarmTrace] = []
+        if self.single_target and p.light_normalise:
+            frame_bgr = self._light_normalised(frame_bgr)
         if self._init_xywh is not None:
             self._start_track(frame_bgr, self._init_xywh, None)
             self._init_xywh = None
@@ -369,6 +372,27 @@ class Tracker:
         update = FrameUpdate(self.frame_index, outputs, tuple(swarms), detections, p, ended)
         self.frame_index += 1
         return update
+
+    def _light_normalised(self, frame_bgr: np.ndarray) -> np.ndarray:
+        """The frame brought back to the light of the first frame when the scene's brightness
+        changed since by more than `light_tolerance` and at most `light_gain_max` times (a
+        cloud, dusk, a lamp): the colour model was learned in that light, and its joint
+        colour bins shift with it."""
+        step = 4
+        grey = cv2.cvtColor(frame_bgr[::step, ::step], cv2.COLOR_BGR2GRAY)
+        if self._light_reference is None or self._light_reference.shape != grey.shape:
+            self._light_reference = grey.astype(np.float32)
+            return frame_bgr
+        gain = global_gain(grey, self._light_reference, step_px=1)
+        p = self.params
+        if (
+            abs(gain - 1.0) <= p.light_tolerance
+            or not 1.0 / p.light_gain_max <= gain <= p.light_gain_max
+        ):
+            # Beyond light_gain_max the light is a new scene (lights switched on: OTB Man's
+            # frames brighten 5.6x); scaling back would crush the colours into a few bins.
+            return frame_bgr
+        return cv2.convertScaleAbs(frame_bgr, alpha=1.0 / gain)
 
     # -- births and corrections from an object detector -------------------------------------
 

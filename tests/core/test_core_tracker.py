@@ -390,3 +390,34 @@ def test_a_target_leaving_the_frame_is_lost_once_too_little_of_it_is_inside() ->
     boxes = [t for f in doc["frames"] for t in f["tracks"]]
     assert all(min(t["box"][2:]) >= 2 for t in boxes if t["state"] == "tracked")
     assert boxes[-1]["state"] == "lost"
+
+
+def test_a_boxed_target_is_searched_in_the_first_frames_light() -> None:
+    rng = np.random.default_rng(0)
+    first = rng.integers(20, 80, (60, 80, 3)).astype(np.uint8)  # dusk
+    tracker = Tracker(make_params({}), frame_size=(80, 60), init_xywh=(10, 10, 20, 20))
+    assert tracker._light_normalised(first) is first  # the reference
+    dimmed = (first * 0.75).astype(np.uint8)  # a cloud
+    back = tracker._light_normalised(dimmed).astype(int)
+    assert np.abs(back - first.astype(int)).mean() < 2.0
+    slight = (first * 0.97).astype(np.uint8)  # within light_tolerance: as it is
+    assert tracker._light_normalised(slight) is slight
+    switched = (first * 3).astype(np.uint8)  # lights on, past light_gain_max: a new scene
+    assert tracker._light_normalised(switched) is switched
+
+
+def test_a_target_passing_behind_a_tree_under_a_cloud_is_found_again() -> None:
+    from core.synth import GENERATED_SETTINGS
+
+    spec = GENERATED_SETTINGS["tree_cloud"].spec(0, width=320, height=240, frames=100)
+    scene = render_scene(spec, seed=0)
+    truth = _truth(scene)
+    locked = {}
+    for on in (False, True):
+        doc = track_frames(
+            ArraySource(scene.frames),
+            make_params({"light_normalise": on}),
+            init_xywh=tuple(truth[0][0]),
+        )
+        locked[on] = _locked_share(doc, truth)
+    assert locked[True] >= 0.9 and locked[True] > locked[False]
