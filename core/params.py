@@ -862,9 +862,10 @@ class TrackerParams:
     min_window_px: float = 6.0
     min_visible_px: float = 2.0
     size_reach_max: float = 0.95
-    # Generated tuning multi clips, IDF1 mean/worst: 0.686/0.27 -> 0.739/0.26 (aspect), ->
-    # 0.746/0.47 (+ area), -> 0.759/0.59 (+ ghost_travel), -> 0.774/0.66 (+ light_compensation).
-    aspect_change_max: float = 0.25
+    # Generated tuning multi clips, IDF1 mean/worst: 0.686/0.27 -> 0.739/0.26 (aspect 0.25), ->
+    # 0.746/0.47 (+ area), -> 0.759/0.59 (+ ghost_travel), -> 0.774/0.66 (+ light_compensation),
+    # -> 0.805/0.65 (aspect 0.5: 0.25 swapped two ids on three_movers, IDF1 0.79 against 0.93).
+    aspect_change_max: float = 0.5
     area_change_max: float = 2.0
     seed: int = 0
     hue_bins: int = 16
