@@ -107,6 +107,12 @@ GENERATED_VARIES = {
     "small_walker_pole": "a ~20×60 walker in 768×576, look-alike passers-by, a pole, JPEG",
     "far_walkers_tree": "a ~14×44 walker going away beside a look-alike, a trunk, JPEG",
     "four_movers": "4 movers, striped, growing, late",
+    "three_movers_tree": "3 movers (dark, olive, stopping), a tree, light rising",
+    "six_movers_flicker": "6 movers, a lamp post, flickering light",
+    "stop_and_go": "4 movers, two stopping, a fence, a passing cloud",
+    "fence_rising_light": "a picket fence off the bottom edge, light rising",
+    "awning_flicker": "a striped awning off the top edge, flickering light",
+    "tree_cloud": "wholly behind a tree's crown, a passing cloud",
 }
 # The goals a held-out generated setting is bold for: locked in >= 90 % of frames, IDF1 0.8.
 LOCK_GOAL = 0.9
