@@ -23,12 +23,8 @@ every connection and `start()` listens again on the same port.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import math
-import socket
-import socketserver
-import threading
 import time
 from fractions import Fraction
 from http.server import BaseHTTPRequestHandler
@@ -38,6 +34,7 @@ from urllib.parse import parse_qs, urlsplit
 import av
 import cv2
 import numpy as np
+from counting_server import CountingServer
 
 PLAYLIST_TYPE = "application/vnd.apple.mpegurl"
 
@@ -124,7 +121,7 @@ def encode_fmp4(frames: list[np.ndarray], fps: int, per_segment: int) -> tuple[b
     return init, fragments
 
 
-class HlsServer:
+class HlsServer(CountingServer):
     """An HLS server on `host` (see the module's docstring)."""
 
     def __init__(
@@ -145,17 +142,11 @@ class HlsServer:
         self.init, self.fragments = encode_fmp4(self.frames, self.fps, segment_frames)
         self.window = window
         self.live_base = ""  # set: the live playlist's segments are absolute URLs there
-        self.host = host
-        self.port = port
-        self.accepts = 0
+        super().__init__(host=host, port=port)
         self.fetched: list[int] = []  # media sequence numbers of the segments requested
         self.ranges: list[tuple[int, int]] = []  # byte ranges of all.ts served
-        self._lock = threading.Lock()
         self._started = time.monotonic()
         self._frozen: tuple[int, int] | None = None  # the live window held by freeze()
-        self._connections: set[socket.socket] = set()
-        self._server: socketserver.ThreadingTCPServer | None = None
-        self._thread: threading.Thread | None = None
 
     def url(self, name: str, host: str | None = None) -> str:
         return f"http://{host or self.host}:{self.port}/hls/{name}"
@@ -235,53 +226,8 @@ class HlsServer:
 
     # Serving -------------------------------------------------------------------------------
 
-    def start(self) -> HlsServer:
-        owner = self
-
-        class Server(socketserver.ThreadingTCPServer):
-            allow_reuse_address = True
-            daemon_threads = True
-
-            def get_request(self) -> tuple[socket.socket, object]:
-                request = super().get_request()
-                with owner._lock:
-                    owner.accepts += 1
-                    owner._connections.add(request[0])
-                return request
-
-            def shutdown_request(self, request: object) -> None:
-                with owner._lock:
-                    owner._connections.discard(request)  # type: ignore[arg-type]
-                super().shutdown_request(request)  # type: ignore[arg-type]
-
-        self._server = Server((self.host, self.port), _handler(self))
-        self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop listening and cut every open connection."""
-        server, self._server = self._server, None
-        if server is None:
-            return
-        server.shutdown()
-        server.server_close()
-        with self._lock:
-            connections = list(self._connections)
-            self._connections.clear()
-        for connection in connections:
-            with contextlib.suppress(OSError):
-                connection.shutdown(socket.SHUT_RDWR)
-            connection.close()
-        if self._thread is not None:
-            self._thread.join(5)
-
-    def __enter__(self) -> HlsServer:
-        return self.start()
-
-    def __exit__(self, *_: object) -> None:
-        self.stop()
+    def _handler(self) -> type[BaseHTTPRequestHandler]:
+        return _handler(self)
 
 
 def _handler(owner: HlsServer) -> type[BaseHTTPRequestHandler]:

@@ -13,17 +13,14 @@ open connection (a camera that goes away), `start()` again listens on the same p
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import socket
-import socketserver
-import threading
 import time
 from http.server import BaseHTTPRequestHandler
 from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 import cv2
+from counting_server import CountingServer
 
 BOUNDARY = "psotrackframe"
 
@@ -44,7 +41,7 @@ def encode_clip(path: Path, *, quality: int = 85) -> tuple[list[bytes], float]:
     return frames, fps if 0 < fps < 1000 else 25.0
 
 
-class MjpegServer:
+class MjpegServer(CountingServer):
     """An MJPEG camera on 127.0.0.1 (see the module's docstring)."""
 
     def __init__(
@@ -59,67 +56,16 @@ class MjpegServer:
         self.jpegs, clip_fps = encode_clip(clip)
         self.fps = fps or clip_fps
         self.speed = speed
-        self.host = host
-        self.port = port
-        self._lock = threading.Lock()
-        self.accepts = 0
+        super().__init__(host=host, port=port)
         self.frames_sent = 0
         self.host_headers: list[str] = []  # the Host header of every request
-        self._connections: set[socket.socket] = set()
-        self._server: socketserver.ThreadingTCPServer | None = None
-        self._thread: threading.Thread | None = None
 
     @property
     def url(self) -> str:
         return f"http://{self.host}:{self.port}/stream.mjpg"
 
-    def start(self) -> MjpegServer:
-        owner = self
-
-        class Server(socketserver.ThreadingTCPServer):
-            allow_reuse_address = True
-            daemon_threads = True
-
-            def get_request(self) -> tuple[socket.socket, object]:
-                request = super().get_request()
-                with owner._lock:
-                    owner.accepts += 1
-                    owner._connections.add(request[0])
-                return request
-
-            def shutdown_request(self, request: object) -> None:
-                with owner._lock:
-                    owner._connections.discard(request)  # type: ignore[arg-type]
-                super().shutdown_request(request)  # type: ignore[arg-type]
-
-        self._server = Server((self.host, self.port), _handler(self))
-        self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop listening and cut every open connection."""
-        server, self._server = self._server, None
-        if server is None:
-            return
-        server.shutdown()
-        server.server_close()
-        with self._lock:
-            connections = list(self._connections)
-            self._connections.clear()
-        for connection in connections:
-            with contextlib.suppress(OSError):
-                connection.shutdown(socket.SHUT_RDWR)
-            connection.close()
-        if self._thread is not None:
-            self._thread.join(5)
-
-    def __enter__(self) -> MjpegServer:
-        return self.start()
-
-    def __exit__(self, *_: object) -> None:
-        self.stop()
+    def _handler(self) -> type[BaseHTTPRequestHandler]:
+        return _handler(self)
 
 
 def _handler(owner: MjpegServer) -> type[BaseHTTPRequestHandler]:
