@@ -46,6 +46,9 @@ ROWS: dict[str, dict[str, object]] = {
     "no re-detection seeds while lost (lost_seeds 0)": {"lost_seeds": 0},
     "search radius 0.5x size": {"search_radius": 0.5},
     "search radius 2x size": {"search_radius": 2.0},
+    "lost search widens x1.15 a frame (not x1.05)": {"lost_search_growth": 1.15},
+    "no light normalisation": {"light_normalise": False},
+    "partly hidden at 25 % object pixels (not 15 %)": {"hidden_share": 0.25},
 }
 
 

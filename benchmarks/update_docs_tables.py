@@ -40,9 +40,6 @@ REPORTS = {
     "real": "docs/evaluation/report.json",
     # benchmarks/bench_generated.py then psotrack eval DIR/tuning DIR/held_out, every peer
     "generated": "docs/evaluation/generated.json",
-    # the same clips rerun with psotrack:default alone after a change to it; the peers'
-    # numbers (deterministic, and not psotrack's code) come from `generated`
-    "generated_default": "docs/evaluation/generated_default.json",
 }
 BLOCK = re.compile(
     r"(<!-- tables:begin (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- tables:end -->)", re.S
@@ -252,11 +249,11 @@ def sample_multi_table(reports: Reports) -> list[str]:
 
 def generated_table(reports: Reports) -> list[str]:
     """Generated settings, seeds side by side: single-target AUC and lock of psotrack:default
-    (from `generated_default`) and CSRT (from `generated`), multi-mover IDF1 of psotrack.
+    and CSRT, multi-mover IDF1 of psotrack.
     Bold: a held-out setting that meets its goal on every seed (lock, IDF1)."""
     peers = {s.name: s for s in reports["generated"].sequences}
     settings: dict[str, list[SequenceReport]] = {}
-    for seq in reports["generated_default"].sequences:  # named SETTING_sSEED
+    for seq in reports["generated"].sequences:  # named SETTING_sSEED
         settings.setdefault(seq.name.rpartition("_s")[0], []).append(seq)
     order = [s for s in GENERATED_VARIES if s in settings]
     order += sorted(s for s in settings if s not in GENERATED_VARIES)
@@ -297,9 +294,9 @@ def generated_table(reports: Reports) -> list[str]:
             cells[4] = per_seed(idf1, IDF1_GOAL)
         rows.append([setting, split, GENERATED_VARIES.get(setting, ""), *cells])
     # Each split's mean single-target AUC over its settings and seeds.
-    own_means = _split_means(reports["generated_default"], "psotrack:default")
+    own_means = _split_means(reports["generated"], "psotrack:default")
     csrt_means = _split_means(reports["generated"], "csrt")
-    for split in [s for s in reports["generated_default"].splits.order if s in own_means]:
+    for split in [s for s in reports["generated"].splits.order if s in own_means]:
         last = max(i for i, row in enumerate(rows) if row[1] == split)
         mean_row = [f"**{split} mean**", "", "", _f(own_means[split]), ""]
         mean_row += [_f(csrt_means.get(split)), "", ""]

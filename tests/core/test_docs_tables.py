@@ -72,19 +72,16 @@ def test_a_changed_number_in_a_report_makes_its_tables_stale(tables: ModuleType)
     assert cells[4] == "0.500" and cells[-1] == f"{ours / 0.5:.2f}"
 
 
-def test_generated_table_takes_psotrack_from_the_rerun_and_csrt_from_the_peers_run(
+def test_generated_table_takes_psotrack_and_csrt_from_the_generated_run(
     tables: ModuleType,
 ) -> None:
     raw = _raw_reports(tables)
-    pole = {
-        name: next(s for s in raw[name]["sequences"] if s["name"] == "pole_s0")
-        for name in ("generated", "generated_default")
-    }
+    pole = next(s for s in raw["generated"]["sequences"] if s["name"] == "pole_s0")
     lines = tables.generated_table(_reports(tables, raw))
     row = next(line for line in lines if line.startswith("| pole |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    own = pole["generated_default"]["single"]["psotrack:default"]["success_auc"]
-    csrt = pole["generated"]["single"]["csrt"]["success_auc"]
+    own = pole["single"]["psotrack:default"]["success_auc"]
+    csrt = pole["single"]["csrt"]["success_auc"]
     assert cells[3].startswith(f"{own:.2f} / ") and cells[5].startswith(f"{csrt:.2f} / ")
 
 
