@@ -486,8 +486,9 @@ class Tracker:
                 )
 
     def _births_from_detector(self, frame: np.ndarray, boxes_xywh: np.ndarray) -> None:
-        """Detections that belong to no track and persist `birth_frames` detector runs start
-        tracks (people who stand still from the first frame are never in a motion mask)."""
+        """Detections that belong to no track and persist `birth_frames` detector runs (full
+        frame, or the crops around pending births in between) start tracks (people who stand
+        still from the first frame are never in a motion mask)."""
         self._pending, born = detector_births(self.tracks, self._pending, boxes_xywh, self.params)
         for box in born:
             self._start_track(frame, box, None, from_detector=True)
