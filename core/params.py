@@ -440,6 +440,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "hidden_visible_threshold",
+        bool,
+        (
+            "discriminative, a boxed target partly hidden or lost up to hidden_recent_frames: a "
+            "candidate's relative_threshold scales with its share of object pixels (a fence's "
+            "gaps hide that part of every cue); under hidden_share it never counts"
+        ),
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -972,6 +981,9 @@ class TrackerParams:
     lost_seeds: int = 4
     object_likelihood: float = 0.6
     hidden_share: float = 0.15  # tuning occlusion lock 0.763 -> 0.777 (0.25 before)
+    # Generated tuning single-target AUC mean 0.724 -> 0.761 (fence 0.506 -> 0.646), worst 0.376
+    # -> 0.458, lock mean 0.802 -> 0.843; dev AUC 0.747 -> 0.747 (seeds 0-2).
+    hidden_visible_threshold: bool = True
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"

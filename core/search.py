@@ -214,15 +214,30 @@ def discriminative_search(
 
 
 def pick_discriminative(
-    outcome: SearchOutcome, track: TrackLike, params: TrackerParams
+    outcome: SearchOutcome,
+    track: TrackLike,
+    params: TrackerParams,
+    *,
+    hidden: bool = False,
+    typical_share: float = 0.0,
 ) -> SearchResult:
     """The best posterior among personal bests whose appearance is at least `relative_threshold`
-    of the track's typical one (all of them before it has one); its scale change smoothed."""
+    of the track's typical one (all of them before it has one); its scale change smoothed.
+    `hidden` (the track partly hidden or lost) with `hidden_visible_threshold`: the threshold
+    scales with a window's share of object pixels against `typical_share`, since an occluder
+    with gaps (a fence) hides that part of every cue; windows under `hidden_share` never count."""
     p = params
     size = track.size
     typical = track.typical_fitness
+    threshold = np.full(len(outcome.best_appearance), p.relative_threshold * typical)
+    if hidden and p.hidden_visible_threshold and typical_share > 0 and p.hidden_share > 0:
+        windows = windows_of(outcome.best_xys, size)
+        visible = outcome.scorer.object_share(windows) / typical_share
+        threshold = np.where(
+            visible >= p.hidden_share, threshold * np.minimum(visible, 1.0), np.inf
+        )
     candidates = (
-        np.flatnonzero(outcome.best_appearance >= p.relative_threshold * typical)
+        np.flatnonzero(outcome.best_appearance >= threshold)
         if typical > 0
         else np.arange(len(outcome.best_appearance))
     )

@@ -284,7 +284,15 @@ class Tracker:
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(frame, None, track, target_model, p, self.rng)
-            result = pick_discriminative(outcome, track, p)
+            # Only just lost: later, the widening search took a corner look-alike (tree_cloud).
+            result = pick_discriminative(
+                outcome,
+                track,
+                p,
+                hidden=self.single_target
+                and (track.hidden_frames > 0 or 0 < track.lost_frames <= p.hidden_recent_frames),
+                typical_share=track.typical_share,
+            )
             # Only a boxed target coasts while partly hidden: detector-born tracks have their
             # detections (coasting them measured TUD-Stadtmitte IDF1 0.611 -> 0.528).
             hidden = (

@@ -421,3 +421,22 @@ def test_a_target_passing_behind_a_tree_under_a_cloud_is_found_again() -> None:
         )
         locked[on] = _locked_share(doc, truth)
     assert locked[True] >= 0.9 and locked[True] > locked[False]
+
+
+def test_a_target_seen_through_the_gaps_of_a_fence_stays_locked() -> None:
+    from core.synth import GENERATED_SETTINGS
+
+    # Pickets hide about half of every cue, under relative_threshold; scaled by the share of
+    # object pixels a window shows, the half-hidden target still counts (measured 0.47 -> 0.69).
+    spec = GENERATED_SETTINGS["fence_rising_light"].spec(0, width=320, height=240, frames=150)
+    scene = render_scene(spec, seed=0)
+    truth = _truth(scene)
+    locked = {}
+    for on in (False, True):
+        doc = track_frames(
+            ArraySource(scene.frames),
+            make_params({"hidden_visible_threshold": on}),
+            init_xywh=tuple(truth[0][0]),
+        )
+        locked[on] = _locked_share(doc, truth)
+    assert locked[True] >= locked[False] + 0.1, locked
