@@ -49,6 +49,9 @@ ROWS: dict[str, dict[str, object]] = {
     "lost search widens x1.15 a frame (not x1.05)": {"lost_search_growth": 1.15},
     "no light normalisation": {"light_normalise": False},
     "partly hidden at 25 % object pixels (not 15 %)": {"hidden_share": 0.25},
+    "acceptance not scaled by visible share (hidden_visible_threshold off)": {
+        "hidden_visible_threshold": False
+    },
 }
 
 

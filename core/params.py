@@ -1138,6 +1138,7 @@ _PAPER = TrackerParams(
     light_compensation=False,
     light_normalise=False,
     hidden_share=0.25,
+    hidden_visible_threshold=False,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 
