@@ -13,7 +13,8 @@ import pytest
 pytest.register_assert_rewrite("support")
 
 from fastapi.testclient import TestClient  # noqa: E402
-from support import CHROMIUM, CHROMIUM_ARGS, DATA_ENV, SHARED_DATA, make_settings  # noqa: E402
+from mjpeg_server import MjpegServer  # noqa: E402
+from support import CHROMIUM, CHROMIUM_ARGS, DATA_ENV, REPO, SHARED_DATA, make_settings  # noqa: E402
 
 from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
@@ -52,3 +53,12 @@ def browser() -> Iterator[object]:
             yield instance
         finally:
             instance.close()
+
+
+@pytest.fixture(scope="module")
+def camera() -> Iterator[MjpegServer]:
+    """The MJPEG camera fixture (tests/mjpeg_server.py) serving samples/three_movers, one per
+    test module (a module may stop and restart it)."""
+    server = MjpegServer(REPO / "samples" / "three_movers" / "video.mp4").start()
+    yield server
+    server.stop()

@@ -22,6 +22,7 @@ from typing import IO, Any
 
 import httpx
 import numpy as np
+import pytest
 
 from core.synth import Scene, render_scene, three_movers_scene, tiny_scene, write_video
 from server.settings import Settings
@@ -43,6 +44,15 @@ CHROMIUM_ARGS = [
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",
+]
+# The marks of a module of browser tests (`pytestmark = BROWSER_MARKS`): skipped, naming it,
+# where Debian's chromium is missing.
+BROWSER_MARKS = [
+    pytest.mark.browser,
+    pytest.mark.skipif(
+        not CHROMIUM.is_file(),
+        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
+    ),
 ]
 TERMINAL_STATUSES = ("done", "failed", "cancelled")
 

@@ -406,37 +406,30 @@ def test_a_boxed_target_is_searched_in_the_first_frames_light() -> None:
     assert tracker._light_normalised(switched) is switched
 
 
-def test_a_target_passing_behind_a_tree_under_a_cloud_is_found_again() -> None:
+def _locked_share_off_and_on(setting: str, flag: str, *, frames: int) -> dict[bool, float]:
+    """The locked share of a boxed target on a 320x240 render of a generated setting (seed
+    0), with the boolean parameter `flag` off and on."""
     from core.synth import GENERATED_SETTINGS
 
-    spec = GENERATED_SETTINGS["tree_cloud"].spec(0, width=320, height=240, frames=100)
+    spec = GENERATED_SETTINGS[setting].spec(0, width=320, height=240, frames=frames)
     scene = render_scene(spec, seed=0)
     truth = _truth(scene)
     locked = {}
     for on in (False, True):
         doc = track_frames(
-            ArraySource(scene.frames),
-            make_params({"light_normalise": on}),
-            init_xywh=tuple(truth[0][0]),
+            ArraySource(scene.frames), make_params({flag: on}), init_xywh=tuple(truth[0][0])
         )
         locked[on] = _locked_share(doc, truth)
+    return locked
+
+
+def test_a_target_passing_behind_a_tree_under_a_cloud_is_found_again() -> None:
+    locked = _locked_share_off_and_on("tree_cloud", "light_normalise", frames=100)
     assert locked[True] >= 0.9 and locked[True] > locked[False]
 
 
 def test_a_target_seen_through_the_gaps_of_a_fence_stays_locked() -> None:
-    from core.synth import GENERATED_SETTINGS
-
     # Pickets hide about half of every cue, under relative_threshold; scaled by the share of
     # object pixels a window shows, the half-hidden target still counts (measured 0.47 -> 0.69).
-    spec = GENERATED_SETTINGS["fence_rising_light"].spec(0, width=320, height=240, frames=150)
-    scene = render_scene(spec, seed=0)
-    truth = _truth(scene)
-    locked = {}
-    for on in (False, True):
-        doc = track_frames(
-            ArraySource(scene.frames),
-            make_params({"hidden_visible_threshold": on}),
-            init_xywh=tuple(truth[0][0]),
-        )
-        locked[on] = _locked_share(doc, truth)
+    locked = _locked_share_off_and_on("fence_rising_light", "hidden_visible_threshold", frames=150)
     assert locked[True] >= locked[False] + 0.1, locked

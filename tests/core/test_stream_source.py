@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -38,13 +37,6 @@ def clip_frames(path: Path, count: int) -> list[np.ndarray]:
         frames.append(frame)
     capture.release()
     return frames
-
-
-@pytest.fixture(scope="module")
-def camera() -> Iterator[MjpegServer]:
-    server = MjpegServer(CLIP).start()
-    yield server
-    server.stop()
 
 
 def jpeg(width: int, height: int, value: int) -> bytes:

@@ -12,7 +12,6 @@ import json
 import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import cv2
@@ -22,16 +21,6 @@ import pytest
 from mjpeg_server import MjpegServer
 from support import assert_error, serving, wait_until
 from viser_client import ViserProtocolClient
-
-REPO = Path(__file__).resolve().parents[2]
-CLIP = REPO / "samples" / "three_movers" / "video.mp4"
-
-
-@pytest.fixture(scope="module")
-def camera() -> Iterator[MjpegServer]:
-    server = MjpegServer(CLIP).start()
-    yield server
-    server.stop()
 
 
 @pytest.fixture(scope="module")

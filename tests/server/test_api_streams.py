@@ -12,16 +12,6 @@ import pytest
 from mjpeg_server import MjpegServer
 from support import assert_error, serving, wait_until
 
-REPO = Path(__file__).resolve().parents[2]
-CLIP = REPO / "samples" / "three_movers" / "video.mp4"
-
-
-@pytest.fixture(scope="module")
-def camera() -> Iterator[MjpegServer]:
-    server = MjpegServer(CLIP).start()
-    yield server
-    server.stop()
-
 
 @pytest.fixture(scope="module")
 def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[httpx.Client]:

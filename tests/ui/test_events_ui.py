@@ -11,15 +11,9 @@ from urllib.parse import urlsplit
 
 import httpx
 import pytest
-from support import CHROMIUM, free_port, serve, serving, stop, wait_until
+from support import BROWSER_MARKS, free_port, serve, serving, stop, wait_until
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
 sync_api = pytest.importorskip(
     "playwright.sync_api", reason="the playwright package is not installed"

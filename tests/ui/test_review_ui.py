@@ -22,7 +22,7 @@ from xml.etree import ElementTree as ET
 import httpx
 import numpy as np
 import pytest
-from support import CHROMIUM, SHOTS, serving, wait_job
+from support import BROWSER_MARKS, SHOTS, serving, wait_job
 
 from core.exports import merge_correction
 from core.synth import render_scene, tiny_scene, write_video
@@ -30,13 +30,7 @@ from core.synth import render_scene, tiny_scene, write_video
 W, H, FRAMES = 320, 240, 40
 CORRECT_AT = 15
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
 sync_api = pytest.importorskip(
     "playwright.sync_api", reason="the playwright package is not installed"

@@ -16,19 +16,13 @@ from pathlib import Path
 
 import httpx
 import pytest
-from support import CHROMIUM, serving, wait_job
+from support import BROWSER_MARKS, serving, wait_job
 
 from core.synth import render_scene, tiny_scene, write_video
 
 W, H, FRAMES, FPS = 320, 240, 150, 15.0
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
 sync_api = pytest.importorskip(
     "playwright.sync_api", reason="the playwright package is not installed"

@@ -8,32 +8,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 import httpx
 import pytest
 from mjpeg_server import MjpegServer
-from support import CHROMIUM, SHOTS, serving, wait_until
+from support import BROWSER_MARKS, SHOTS, serving, wait_until
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
-REPO = Path(__file__).resolve().parents[2]
-CLIP = REPO / "samples" / "three_movers" / "video.mp4"
 WINDOW = 60  # --stream-window-frames: small, so that the window moves within the test
-
-
-@pytest.fixture(scope="module")
-def camera() -> Iterator[MjpegServer]:
-    server = MjpegServer(CLIP).start()
-    yield server
-    server.stop()
 
 
 @pytest.fixture(scope="module")

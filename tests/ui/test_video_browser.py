@@ -18,19 +18,13 @@ from pathlib import Path
 import cv2
 import httpx
 import pytest
-from support import CHROMIUM, REPO, SHOTS, movers_clip, serving, wait_job
+from support import BROWSER_MARKS, REPO, SHOTS, movers_clip, serving, wait_job
 
 FRAMES, FPS = 150, 25.0  # the three_movers sample the server test tracks
 # The CLI's clip: three movers, 2 s at 25 fps (a third of the sample's frames and pixels).
 CLI_W, CLI_H, CLI_FRAMES = 320, 240, 50
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
 # Draws the <video>'s current frame to a canvas and returns [mean, max] of its RGB values.
 _FRAME_STATS = """(video) => {

@@ -21,7 +21,7 @@ import cv2
 import httpx
 import numpy as np
 import pytest
-from support import CHROMIUM, SHOTS, serving
+from support import BROWSER_MARKS, SHOTS, serving
 
 from core.synth import render_scene, tiny_scene, write_video
 
@@ -29,13 +29,7 @@ W, H, FRAMES = 320, 240, 40
 MAX_UPLOAD_MB = 1  # small, so that a 413 is cheap to provoke
 CHECK_FRAME = 21
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        not CHROMIUM.is_file(),
-        reason=f"{CHROMIUM} is missing: the browser tests need Debian's chromium",
-    ),
-]
+pytestmark = BROWSER_MARKS
 
 sync_api = pytest.importorskip(
     "playwright.sync_api", reason="the playwright package is not installed"
