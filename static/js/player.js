@@ -39,6 +39,15 @@ export class FrameRing {
     return `/api/videos/${encodeURIComponent(this.videoId)}/frames/${index}`;
   }
 
+  /** The first frame from `index` on, going `direction` (+1 or -1), whose picture the server
+   * has: a live stream's frames dropped while tracking was busy or paused have none, and
+   * playing or stepping waits on them for ever. `index` itself when there is none. */
+  nearestPicture(index, direction = 1) {
+    if (!this.has) return index;
+    for (let k = index; k >= 0 && k < this.count; k += direction) if (this.has(k)) return k;
+    return index;
+  }
+
   /** The decoded image of frame `index`, or null while it is not ready. */
   ready(index) {
     const slot = this.slots.get(index);
@@ -65,9 +74,13 @@ export class FrameRing {
   }
 
   _pump() {
-    const wanted = [];
-    for (let k = 0; k <= AHEAD; k += 1) wanted.push(this.head + k);
-    for (let k = 1; k <= BEHIND; k += 1) wanted.splice(Math.min(wanted.length, 2 * k), 0, this.head - k);
+    // The AHEAD frames with pictures after the head and BEHIND before it, nearest first (a
+    // live stream's dropped frames are passed over, not counted).
+    const wanted = [this.head];
+    for (let k = 0, at = this.head; k < AHEAD; k += 1) wanted.push(at = this.nearestPicture(at + 1));
+    for (let k = 1, at = this.head; k <= BEHIND; k += 1) {
+      wanted.splice(Math.min(wanted.length, 2 * k), 0, at = this.nearestPicture(at - 1, -1));
+    }
     for (const index of wanted) {
       if (this.inflight >= PARALLEL) return;
       if (index < 0 || index >= this.count) continue;
@@ -195,14 +208,17 @@ export class Player {
       if (this.buffering) {
         const wanted = Math.min(START_BUFFER, this.count - 1 - this.frame);
         let ready = 0;
-        while (ready < wanted && this.ring.ready(this.frame + 1 + ready)) ready += 1;
+        for (let k = this.frame; ready < wanted; ready += 1) {
+          k = this.ring.nearestPicture(k + 1);
+          if (!this.ring.ready(k)) break;
+        }
         if (ready < wanted && now - startedAt < START_WAIT_MS) return;
         this.buffering = false;
         this.due = now + 1000 / this.fps;
         return;
       }
       if (now < this.due) return;
-      const next = this.frame + 1;
+      const next = this.ring.nearestPicture(this.frame + 1);
       if (next >= this.count) { this.pause(); this.ended(); return; }
       const image = this.ring.ready(next);
       if (!image) {

@@ -265,7 +265,7 @@ export function seek(index) {
   showFrame(Math.max(0, Math.min(count - 1, Math.round(index))));
 }
 
-export const step = (delta) => seek(R().frame + delta);
+export const step = (delta) => seek(ring.nearestPicture(R().frame + delta, Math.sign(delta) || 1));
 
 export function togglePlay() {
   if (!R().jobId) return;

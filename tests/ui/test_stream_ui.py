@@ -96,3 +96,51 @@ def test_results_page_follows_a_stream_job(browser, server: str, camera: MjpegSe
     finally:
         context.close()
         httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
+
+
+def test_play_on_a_stream_crosses_its_dropped_frames(
+    browser, server: str, camera: MjpegServer
+) -> None:
+    """Frames dropped while the job was paused have no picture; Play goes over them to the
+    newest frame instead of waiting for one that never comes."""
+    url = f"http://localhost:{camera.port}/stream.mjpg"
+    response = httpx.post(server + "/api/streams", json={"url": url, "name": "hall"}, timeout=30)
+    assert response.status_code == 201, response.text
+    job_id = response.json()["job_id"]
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    store = "(await import('/static/js/store.js')).getState()"
+    try:
+        page.set_default_timeout(20_000)
+        page.goto(f"{server}/#job={job_id}")
+        canvas = page.locator("#frame-canvas")
+        wait_until(lambda: int(canvas.get_attribute("data-frame") or -1) > 5, "a frame drawn", 20)
+        # Paused for 1.5 s the camera's ~37 frames are dropped; then a few more are tracked.
+        for action, seconds in (("pause", 1.5), ("resume", 1.0), ("pause", 1.5)):
+            answer = httpx.post(f"{server}/api/jobs/{job_id}/{action}", timeout=30)
+            assert answer.status_code == 200, answer.text
+            time.sleep(seconds)
+        numbers: list[int] = page.evaluate(
+            f"async () => {store}.review.doc.frames.slice(-64).map((f) => f.frame)"
+        )
+        gaps = [(a, b) for a, b in zip(numbers, numbers[1:], strict=False) if b - a > 5]
+        assert gaps, f"no dropped frames among {numbers}"
+        before, after = gaps[-1]
+        page.evaluate("async (i) => (await import('/static/js/review.js')).seek(i)", before)
+        wait_until(lambda: canvas.get_attribute("data-frame") == str(before), "the seek", 10)
+        page.locator("#play-toggle").click()
+        wait_until(
+            lambda: int(canvas.get_attribute("data-frame") or -1) >= after, "play over the gap", 10
+        )
+        note = page.locator("#results-note").text_content() or ""
+        assert "did not arrive" not in note, note
+        # Stepping back from past the gap lands on the frame before it, not on a dropped one.
+        page.evaluate("async (i) => (await import('/static/js/review.js')).seek(i)", after)
+        page.evaluate("async () => (await import('/static/js/review.js')).step(-1)")
+        wait_until(lambda: canvas.get_attribute("data-frame") == str(before), "a step back", 10)
+        assert not errors, errors
+    finally:
+        context.close()
+        httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
