@@ -5,8 +5,8 @@ of its search region). glibc serves a block above its mmap threshold (128 KiB at
 as such blocks are freed) from fresh pages, and gives the top of its heap back once twice
 that is free, so each frame paid for new zeroed pages: on the 640x480 samples the `default`
 preset took 1,000 page faults a frame, a fifth of the process's CPU time. Fixed thresholds
-keep the freed blocks in the heap. Called by the commands that track in their own process;
-a process whose environment already sets glibc's MALLOC_* tunables is left as it is.
+keep the freed blocks in the heap. Called by `psotrack track`, `psotrack eval` and each job's
+process; a process whose environment already sets glibc's MALLOC_* tunables is left as it is.
 """
 
 from __future__ import annotations

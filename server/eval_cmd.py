@@ -90,8 +90,11 @@ def run_eval(args: argparse.Namespace, *, progress: bool = True) -> int:
     from core.evaluation.report import summary_lines
     from core.evaluation.runner import EvalOptions, evaluate
 
+    from .allocator import keep_freed_memory
+
     # One thread for every tracker, so ms/frame compares like with like.
     cv2.setNumThreads(1)
+    keep_freed_memory()
     options = EvalOptions(
         max_frames=args.max_frames,
         motion_frame_step=max(1, args.motion_step),

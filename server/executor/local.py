@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any
 
+from ..allocator import keep_freed_memory
 from .spec import EventCallback, GateCallback, JobFailed, JobSpec, VideoRef
 from .worker import execute
 
@@ -126,6 +127,7 @@ def _child_main(
     spec: JobSpec, conn: Connection, applied: dict[int, int], address_space_bytes: int
 ) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which cancels
+    keep_freed_memory()  # a job's process tracks: the per-frame arrays reuse freed memory
     limit = memory_limit_text(address_space_bytes)  # made before the limit, which may be tight
     if address_space_bytes:
         resource.setrlimit(resource.RLIMIT_AS, (address_space_bytes, address_space_bytes))
