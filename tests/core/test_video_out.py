@@ -35,7 +35,10 @@ from core.video_out import H264Writer, frame_rate, render_results_video
 
 CLIP = REPO / "samples" / "three_movers" / "video.mp4"
 COLOUR_TOLERANCE = 60.0  # BGR distance an H.264 (crf 20, 4:2:0) line pixel stays within
-PATCH_TOLERANCE = 12.0  # mean absolute difference of an undrawn patch to the original frame
+# Mean absolute difference of an undrawn patch to the original frame. H.264's ringing beside a
+# line reaches 12.5 on a saturated red body (three_movers frame 100, 115 patches: median 3.3,
+# the next worst 9.7); a line or label through the patch differs by tens.
+PATCH_TOLERANCE = 16.0
 
 
 def _fourcc(value: float) -> str:
