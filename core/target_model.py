@@ -53,6 +53,17 @@ def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
     """Per-pixel joint colour bin of a BGR image: (H, W) uint16 in [0, rgb_bins^3)."""
     # 16 bits hold every step for rgb_bins <= 32 (255 * 32 and 32^3 - 1 < 2^16): the same
     # integers as in int32, at half the memory traffic.
+    if rgb_bins & (rgb_bins - 1) == 0:
+        # A power of two: (v * rgb_bins) >> 8 is v >> shift, and the joint bin the channels'
+        # bits side by side; the same integers in fewer passes.
+        shift = 9 - rgb_bins.bit_length()
+        q = bgr >> shift
+        joint = q[..., 0].astype(np.uint16)
+        joint <<= 8 - shift
+        joint |= q[..., 1]
+        joint <<= 8 - shift
+        joint |= q[..., 2]
+        return joint
     q = (bgr.astype(np.uint16) * rgb_bins) >> 8
     return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
 
@@ -95,8 +106,12 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
         np.uint8
     )
     index[index >= n_bins] -= n_bins
+    # Each pixel's magnitude into its bin's channel: one flat assignment (np.put_along_axis
+    # writes the same values at three times the cost).
     per_bin = np.zeros((*grey.shape, n_bins), np.float32)
-    np.put_along_axis(per_bin, index[..., None], magnitude[..., None], axis=2)
+    slots = np.arange(0, per_bin.size, n_bins)
+    slots += index.ravel()
+    per_bin.reshape(-1)[slots] = magnitude.ravel()
     # One multi-channel integral for all bins; channels last in, bins first out.
     integral = cv2.integral(per_bin, sdepth=cv2.CV_32F)
     return np.moveaxis(integral.reshape(grey.shape[0] + 1, grey.shape[1] + 1, n_bins), 2, 0)
