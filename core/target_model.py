@@ -142,24 +142,19 @@ def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     )
 
 
-def _corner_sums(
-    flat: np.ndarray,
-    stride: int,
-    x1: np.ndarray,
-    y1: np.ndarray,
-    x2: np.ndarray,
-    y2: np.ndarray,
-) -> np.ndarray:
-    """window_sums over an integral raveled to (rows * stride, ...) with clipped corners: one
-    gather of all four corners, then D - B - C + A in window_sums' order."""
-    index = np.concatenate([y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1])
-    d, b, c, a = np.take(flat, index, axis=0).reshape(4, len(x1), *flat.shape[1:])
-    return d - b - c + a
-
-
-# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
-_CORNER_ROWS = np.array([3, 1, 3, 1])
-_CORNER_COLS = np.array([2, 2, 0, 0])
+# Flat indices of a window's corners D (y2, x2), B (y1, x2), C (y2, x1), A (y1, x1) in an
+# integral raveled with `stride` columns: (x1, y1, x2, y2) @ corner_matrix(stride), one integer
+# product (exact) for all four.
+@functools.cache
+def corner_matrix(stride: int) -> np.ndarray:
+    """(4, 4) int64: row i the weight of coordinate i in each corner's flat index."""
+    m = np.zeros((4, 4), np.int64)
+    m[2, [0, 1]] = 1  # x2 in D, B
+    m[0, [2, 3]] = 1  # x1 in C, A
+    m[3, [0, 2]] = stride  # y2 in D, C
+    m[1, [1, 3]] = stride  # y1 in B, A
+    m.flags.writeable = False
+    return m
 
 
 @functools.cache
@@ -291,6 +286,7 @@ class RegionScorer:
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
+        self._corners = corner_matrix(self._stride)
         self._line_limits = np.array([[self._width], [self._height]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._colour_flat = self._colour.reshape(-1)
@@ -320,7 +316,13 @@ class RegionScorer:
                 small = cv2.resize(
                     grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA
                 ).astype(np.float32)
-                self._ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
+                # float64 once here, not per lookup (the same values).
+                self._ncc = cv2.matchTemplate(
+                    small, model.template, cv2.TM_CCOEFF_NORMED
+                ).astype(np.float64)
+                th, tw = model.template.shape
+                self._ncc_half = np.array([tw / 2, th / 2])
+                self._ncc_last = np.array([self._ncc.shape[1] - 1, self._ncc.shape[0] - 1])
 
     def _local(self, windows_cxcywh: np.ndarray, grow: float = 1.0) -> np.ndarray:
         half = windows_cxcywh[:, 2:] * (grow / 2)
@@ -342,27 +344,27 @@ class RegionScorer:
         half = size * 0.5
         ring_half = size * (self._ring_grow / 2)
         corners = np.empty((2 * n, 4))
-        corners[:n, :2] = centre - half
-        corners[:n, 2:] = centre + half
-        corners[n:, :2] = centre - ring_half
-        corners[n:, 2:] = centre + ring_half
+        np.subtract(centre, half, out=corners[:n, :2])
+        np.add(centre, half, out=corners[:n, 2:])
+        np.subtract(centre, ring_half, out=corners[n:, :2])
+        np.add(centre, ring_half, out=corners[n:, 2:])
         return self._to_work(corners)
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2
         # Windows have x2 >= x1 and y2 >= y1, so clipping each coordinate to the region is
         # clipped_corners' result (a new array: the gradient still needs the windows unclipped).
-        box = np.minimum(np.maximum(local, 0), self._limits)
-        area = ((box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1])).astype(np.float64)
-        corners = box[:, _CORNER_ROWS] * self._stride + box[:, _CORNER_COLS]
-        v = np.take(self._colour_flat, corners)
+        box = np.maximum(local, 0)
+        np.minimum(box, self._limits, out=box)
+        wh = box[:, 2:] - box[:, :2]
+        area = (wh[:, 0] * wh[:, 1]).astype(np.float64)
+        v = np.take(self._colour_flat, box @ self._corners)
         sums = v[:, 0] - v[:, 1] - v[:, 2] + v[:, 3]  # D - B - C + A
-        inner_sum, inner_area = sums[:n], area[:n]
-        ring_sum = sums[n:] - inner_sum
-        inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(n), where=inner_area > 0)
-        ring_area = area[n:] - inner_area
-        ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(n), where=ring_area > 0)
-        return inner_mean - self.settings.surround_weight * ring_mean
+        # The ring: the grown window's sum and area less the window's.
+        sums[n:] -= sums[:n]
+        area[n:] -= area[:n]
+        means = np.divide(sums, area, out=np.zeros(2 * n), where=area > 0)
+        return means[:n] - self.settings.surround_weight * means[n:]
 
     def _gradient_of(self, inner_local: np.ndarray) -> np.ndarray:
         rows = self._gradient_rows
@@ -372,9 +374,11 @@ class RegionScorer:
         # The grid lines of every window's cells, as cell_boxes draws them (x and y at once).
         # A window's lines are in order, so clipping them to the region clips every cell as
         # clipped_corners does; each of the (cells + 1)^2 grid points is gathered once.
-        corners = inner_local.astype(np.float64)
-        start, end = corners[:, :2, None], corners[:, 2:, None]
-        lines = np.rint(start + (end - start) * self._edges).astype(np.int64)  # (N, 2, cells+1)
+        # start + (end - start) * edges in float64 (integer differences are exact).
+        start = inner_local[:, :2, None]
+        lines = (inner_local[:, 2:, None] - start) * self._edges
+        lines += start
+        lines = np.rint(lines, out=lines).astype(np.int64)  # (N, 2, cells+1)
         np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
         points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
         p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
@@ -409,12 +413,12 @@ class RegionScorer:
     def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._ncc is None:
             return np.zeros(len(windows_cxcywh))
-        th, tw = self.model.template.shape
-        rows, cols = self._ncc.shape
         local = windows_cxcywh[:, :2] - self.origin[:2]
-        col = np.minimum(np.maximum(np.rint(local[:, 0] * self._scale - tw / 2), 0), cols - 1)
-        row = np.minimum(np.maximum(np.rint(local[:, 1] * self._scale - th / 2), 0), rows - 1)
-        return self._ncc[row.astype(np.int64), col.astype(np.int64)].astype(np.float64)
+        local *= self._scale
+        local -= self._ncc_half
+        # (col, row) of each window's template corner, clipped to the NCC map.
+        at = np.minimum(np.maximum(np.rint(local), 0), self._ncc_last).astype(np.int64)
+        return np.take(self._ncc, at[:, 1] * self._ncc.shape[1] + at[:, 0])
 
     def template_peaks(self, count: int) -> np.ndarray:
         """Centres (K, 2), K <= count, in frame pixels of the template's best matches in the
