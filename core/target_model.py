@@ -317,9 +317,8 @@ class RegionScorer:
                     grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA
                 ).astype(np.float32)
                 # float64 once here, not per lookup (the same values).
-                self._ncc = cv2.matchTemplate(
-                    small, model.template, cv2.TM_CCOEFF_NORMED
-                ).astype(np.float64)
+                ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
+                self._ncc = ncc.astype(np.float64)
                 th, tw = model.template.shape
                 self._ncc_half = np.array([tw / 2, th / 2])
                 self._ncc_last = np.array([self._ncc.shape[1] - 1, self._ncc.shape[0] - 1])
