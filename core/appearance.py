@@ -8,6 +8,7 @@ is unreliable (dark or unsaturated) either go to extra bins by brightness or are
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -78,6 +79,21 @@ def fitness_from_similarity(similarity: np.ndarray, eps: float) -> np.ndarray:
     return 1.0 / np.maximum(bhattacharyya_distance(similarity), eps)
 
 
+# Flat indices of a window's corners D (y2, x2), B (y1, x2), C (y2, x1), A (y1, x1) in an
+# integral raveled with `stride` columns: (x1, y1, x2, y2) @ corner_matrix(stride), one integer
+# product (exact) for all four.
+@functools.lru_cache(maxsize=1024)
+def corner_matrix(stride: int) -> np.ndarray:
+    """(4, 4) int64: row i the weight of coordinate i in each corner's flat index."""
+    m = np.zeros((4, 4), np.int64)
+    m[2, [0, 1]] = 1  # x2 in D, B
+    m[0, [2, 3]] = 1  # x1 in C, A
+    m[3, [0, 2]] = stride  # y2 in D, C
+    m[1, [1, 3]] = stride  # y1 in B, A
+    m.flags.writeable = False
+    return m
+
+
 class IntegralHistogram:
     """Histogram counts of any axis-aligned window of one region in O(n_bins) per window.
 
@@ -98,6 +114,7 @@ class IntegralHistogram:
         self._flat = self.integral.reshape(n_bins, -1)
         self._origin = np.array([origin_xy[0], origin_xy[1]] * 2)
         self._limits = np.array([self.width, self.height] * 2)
+        self._corners = corner_matrix(self.width + 1)
 
     def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
         """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
@@ -108,30 +125,25 @@ class IntegralHistogram:
         np.minimum(np.maximum(local, 0, out=local), self._limits, out=local)
         np.maximum(local[:, 2:], local[:, :2], out=local[:, 2:])
         # One gather of the four corners of every window, (y2,x2) (y1,x2) (y2,x1) (y1,x1):
-        # D - B - C + A.
-        corners = local[:, _CORNER_ROWS] * (self.width + 1) + local[:, _CORNER_COLS]
-        d, b, c, a = (
-            np.take(self._flat, corners.T.ravel(), axis=1)
-            .reshape(self.n_bins, 4, -1)
-            .transpose(1, 0, 2)
-        )
+        # D - B - C + A (integers: exact in any order).
+        d, b, c, a = np.take(self._flat, (local @ self._corners).T, axis=1).transpose(1, 0, 2)
+        counts = d - b
+        counts -= c
+        counts += a
         # Windows first, bins second, in the layout the similarity's matrix product was
         # measured with (its rounding depends on it).
-        return (d - b - c + a).T.astype(np.float64)
-
-
-# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
-_CORNER_ROWS = np.array([3, 1, 3, 1])
-_CORNER_COLS = np.array([2, 2, 0, 0])
+        return counts.T.astype(np.float64)
 
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
     """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2).
 
     x2 and y2 are exclusive."""
-    half = windows_cxcywh[:, 2:] / 2
-    corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], axis=1)
-    return np.rint(corners).astype(np.int64)
+    centre, half = windows_cxcywh[:, :2], windows_cxcywh[:, 2:] / 2
+    corners = np.empty((len(windows_cxcywh), 4))
+    np.subtract(centre, half, out=corners[:, :2])
+    np.add(centre, half, out=corners[:, 2:])
+    return np.rint(corners, out=corners).astype(np.int64)
 
 
 def window_similarity(

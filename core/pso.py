@@ -70,31 +70,44 @@ def pso_step(
     fitness_fn: FitnessFn,
     settings: PsoSettings,
     rng: np.random.Generator,
-    phi: np.ndarray | None = None,
+    pull: np.ndarray | None = None,
 ) -> tuple[Swarm, np.ndarray]:
     """One iteration; returns the new swarm and the fitness of its new positions.
 
-    phi: (2, N, D) this step's uniform draws when the caller drew them (run_pso draws every
-    step's at once: the same numbers, in the same order, as one draw per step)."""
+    pull: (2, N, D) this step's (c1 * phi1, c2 * phi2) when the caller drew them (run_pso
+    draws every step's at once: the same numbers, in the same order, as one draw per step)."""
     x, p = swarm.positions, swarm.best_positions
     g = neighbourhood_best(p, swarm.best_fitness, settings.topology)
-    phi1, phi2 = rng.random((2, *x.shape)) if phi is None else phi
-    # eq. 1, term by term in place (the same operations in the same order as the sum written
-    # out; small arrays, so the cost is the number of numpy calls).
+    if pull is None:
+        pull = rng.random((2, *x.shape)) * _coefficients(settings)
+    # eq. 1, term by term in place: c1 * phi1 * (p - x) is (c1 * phi1) * (p - x), so the same
+    # roundings as the sum written out; small arrays, so the cost is the number of numpy calls.
     v = settings.inertia * swarm.velocities
-    v += settings.cognitive * phi1 * (p - x)
-    v += settings.social * phi2 * (g - x)
-    np.minimum(np.maximum(v, -settings.v_max, out=v), settings.v_max, out=v)
+    toward = p - x
+    toward *= pull[0]
+    v += toward
+    np.subtract(g, x, out=toward)
+    toward *= pull[1]
+    v += toward
+    np.maximum(v, -settings.v_max, out=v)
+    np.minimum(v, settings.v_max, out=v)
     x = x + v  # eq. 2
     # Absorbing walls: a particle that would leave the box stops on the wall in that dimension.
-    outside = (x < settings.lower) | (x > settings.upper)
-    np.minimum(np.maximum(x, settings.lower, out=x), settings.upper, out=x)
+    outside = x < settings.lower
+    outside |= x > settings.upper
+    np.maximum(x, settings.lower, out=x)
+    np.minimum(x, settings.upper, out=x)
     np.copyto(v, 0.0, where=outside)
     fitness = np.asarray(fitness_fn(x), dtype=np.float64)
     improved = fitness > swarm.best_fitness
     best_positions = np.where(improved[:, None], x, p)
     best_fitness = np.where(improved, fitness, swarm.best_fitness)
     return Swarm(x, v, best_positions, best_fitness), fitness
+
+
+def _coefficients(settings: PsoSettings) -> np.ndarray:
+    """(2, 1, 1) c1 and c2, to scale a step's (phi1, phi2) draws by."""
+    return np.array([settings.cognitive, settings.social])[:, None, None]
 
 
 def run_pso(
@@ -113,8 +126,9 @@ def run_pso(
     history = np.empty((iterations + 1, *start.shape))
     history_fitness = np.empty((iterations + 1, len(start)))
     history[0], history_fitness[0] = start, fitness
-    draws = rng.random((iterations, 2, *start.shape))
+    pulls = rng.random((iterations, 2, *start.shape))
+    pulls *= _coefficients(settings)
     for t in range(1, iterations + 1):
-        swarm, fitness = pso_step(swarm, fitness_fn, settings, rng, draws[t - 1])
+        swarm, fitness = pso_step(swarm, fitness_fn, settings, rng, pulls[t - 1])
         history[t], history_fitness[t] = swarm.positions, fitness
     return swarm, history, history_fitness

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .appearance import corner_matrix
 from .boxes import xywh_to_cxcywh
 
 
@@ -140,21 +141,6 @@ def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
         - integral[..., y2, x1]
         + integral[..., y1, x1]
     )
-
-
-# Flat indices of a window's corners D (y2, x2), B (y1, x2), C (y2, x1), A (y1, x1) in an
-# integral raveled with `stride` columns: (x1, y1, x2, y2) @ corner_matrix(stride), one integer
-# product (exact) for all four.
-@functools.cache
-def corner_matrix(stride: int) -> np.ndarray:
-    """(4, 4) int64: row i the weight of coordinate i in each corner's flat index."""
-    m = np.zeros((4, 4), np.int64)
-    m[2, [0, 1]] = 1  # x2 in D, B
-    m[0, [2, 3]] = 1  # x1 in C, A
-    m[3, [0, 2]] = stride  # y2 in D, C
-    m[1, [1, 3]] = stride  # y1 in B, A
-    m.flags.writeable = False
-    return m
 
 
 @functools.cache
