@@ -73,10 +73,11 @@ def _box_xyxy(
     box_cxcywh: np.ndarray, grow: float, width: int, height: int
 ) -> tuple[int, int, int, int]:
     cx, cy, w, h = box_cxcywh
-    x1 = int(np.clip(round(cx - w * grow / 2), 0, width - 1))
-    y1 = int(np.clip(round(cy - h * grow / 2), 0, height - 1))
-    x2 = int(np.clip(round(cx + w * grow / 2), x1 + 1, width))
-    y2 = int(np.clip(round(cy + h * grow / 2), y1 + 1, height))
+    # Python's min and max on scalars: np.clip's result at a small share of its overhead.
+    x1 = int(min(max(round(cx - w * grow / 2), 0), width - 1))
+    y1 = int(min(max(round(cy - h * grow / 2), 0), height - 1))
+    x2 = int(min(max(round(cx + w * grow / 2), x1 + 1), width))
+    y2 = int(min(max(round(cy + h * grow / 2), y1 + 1), height))
     return x1, y1, x2, y2
 
 

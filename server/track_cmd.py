@@ -1,6 +1,7 @@
 """`psotrack track` and `psotrack params`: the offline tracker on the command line.
 
-Imports only the core (and tqdm, unless --quiet), so the command starts fast.
+Imports only the core (tqdm unless --quiet, the drawing code only with --video), so the
+command starts fast.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from core import (
     PARAM_SPECS,
@@ -29,10 +30,12 @@ from core import (
     results_to_mot,
     track_frames,
 )
-from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
 
 from .allocator import keep_freed_memory
 from .exits import EXIT_OK, fail
+
+if TYPE_CHECKING:
+    from core.annotate import AnnotateOptions
 
 
 def parse_init(text: str) -> tuple[float, float, float, float]:
@@ -200,6 +203,9 @@ def _video_options(args: argparse.Namespace) -> AnnotateOptions | None:
     """The --video drawing options, or None without --video; ValueError for a bad one."""
     if not args.video_out:
         return None
+    # Only with --video: a run without it never imports the drawing code.
+    from core.annotate import MAX_TRAIL_FRAMES, AnnotateOptions
+
     if Path(args.video_out).suffix.lower() != ".mp4":
         raise ValueError(
             f"--video writes an MP4 file: give a name ending in .mp4, not {args.video_out!r}"
