@@ -91,13 +91,12 @@ def pso_step(
     v += toward
     np.maximum(v, -settings.v_max, out=v)
     np.minimum(v, settings.v_max, out=v)
-    x = x + v  # eq. 2
-    # Absorbing walls: a particle that would leave the box stops on the wall in that dimension.
-    outside = x < settings.lower
-    outside |= x > settings.upper
-    np.maximum(x, settings.lower, out=x)
+    moved = x + v  # eq. 2
+    # Absorbing walls: a particle that would leave the box stops on the wall in that dimension
+    # (outside the box is where clamping changed the position).
+    x = np.maximum(moved, settings.lower)
     np.minimum(x, settings.upper, out=x)
-    np.copyto(v, 0.0, where=outside)
+    np.copyto(v, 0.0, where=x != moved)
     fitness = np.asarray(fitness_fn(x), dtype=np.float64)
     improved = fitness > swarm.best_fitness
     best_positions = np.where(improved[:, None], x, p)
