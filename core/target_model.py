@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .appearance import corner_matrix
 from .boxes import xywh_to_cxcywh
 
 
@@ -53,6 +54,17 @@ def colour_bin_image(bgr: np.ndarray, rgb_bins: int) -> np.ndarray:
     """Per-pixel joint colour bin of a BGR image: (H, W) uint16 in [0, rgb_bins^3)."""
     # 16 bits hold every step for rgb_bins <= 32 (255 * 32 and 32^3 - 1 < 2^16): the same
     # integers as in int32, at half the memory traffic.
+    if rgb_bins & (rgb_bins - 1) == 0:
+        # A power of two: (v * rgb_bins) >> 8 is v >> shift, and the joint bin the channels'
+        # bits side by side; the same integers in fewer passes.
+        shift = 9 - rgb_bins.bit_length()
+        q = bgr >> shift
+        joint = q[..., 0].astype(np.uint16)
+        joint <<= 8 - shift
+        joint |= q[..., 1]
+        joint <<= 8 - shift
+        joint |= q[..., 2]
+        return joint
     q = (bgr.astype(np.uint16) * rgb_bins) >> 8
     return (q[..., 0] * rgb_bins + q[..., 1]) * rgb_bins + q[..., 2]
 
@@ -61,10 +73,11 @@ def _box_xyxy(
     box_cxcywh: np.ndarray, grow: float, width: int, height: int
 ) -> tuple[int, int, int, int]:
     cx, cy, w, h = box_cxcywh
-    x1 = int(np.clip(round(cx - w * grow / 2), 0, width - 1))
-    y1 = int(np.clip(round(cy - h * grow / 2), 0, height - 1))
-    x2 = int(np.clip(round(cx + w * grow / 2), x1 + 1, width))
-    y2 = int(np.clip(round(cy + h * grow / 2), y1 + 1, height))
+    # Python's min and max on scalars: np.clip's result at a small share of its overhead.
+    x1 = int(min(max(round(cx - w * grow / 2), 0), width - 1))
+    y1 = int(min(max(round(cy - h * grow / 2), 0), height - 1))
+    x2 = int(min(max(round(cx + w * grow / 2), x1 + 1), width))
+    y2 = int(min(max(round(cy + h * grow / 2), y1 + 1), height))
     return x1, y1, x2, y2
 
 
@@ -95,8 +108,12 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
         np.uint8
     )
     index[index >= n_bins] -= n_bins
+    # Each pixel's magnitude into its bin's channel: one flat assignment (np.put_along_axis
+    # writes the same values at three times the cost).
     per_bin = np.zeros((*grey.shape, n_bins), np.float32)
-    np.put_along_axis(per_bin, index[..., None], magnitude[..., None], axis=2)
+    slots = np.arange(0, per_bin.size, n_bins)
+    slots += index.ravel()
+    per_bin.reshape(-1)[slots] = magnitude.ravel()
     # One multi-channel integral for all bins; channels last in, bins first out.
     integral = cv2.integral(per_bin, sdepth=cv2.CV_32F)
     return np.moveaxis(integral.reshape(grey.shape[0] + 1, grey.shape[1] + 1, n_bins), 2, 0)
@@ -125,26 +142,6 @@ def window_sums(integral: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
         - integral[..., y2, x1]
         + integral[..., y1, x1]
     )
-
-
-def _corner_sums(
-    flat: np.ndarray,
-    stride: int,
-    x1: np.ndarray,
-    y1: np.ndarray,
-    x2: np.ndarray,
-    y2: np.ndarray,
-) -> np.ndarray:
-    """window_sums over an integral raveled to (rows * stride, ...) with clipped corners: one
-    gather of all four corners, then D - B - C + A in window_sums' order."""
-    index = np.concatenate([y2 * stride + x2, y1 * stride + x2, y2 * stride + x1, y1 * stride + x1])
-    d, b, c, a = np.take(flat, index, axis=0).reshape(4, len(x1), *flat.shape[1:])
-    return d - b - c + a
-
-
-# Indices into (x1, y1, x2, y2) of the rows and columns of a window's corners D, B, C, A.
-_CORNER_ROWS = np.array([3, 1, 3, 1])
-_CORNER_COLS = np.array([2, 2, 0, 0])
 
 
 @functools.cache
@@ -276,6 +273,7 @@ class RegionScorer:
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
+        self._corners = corner_matrix(self._stride)
         self._line_limits = np.array([[self._width], [self._height]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._colour_flat = self._colour.reshape(-1)
@@ -305,7 +303,12 @@ class RegionScorer:
                 small = cv2.resize(
                     grey_patch, (small_w, small_h), interpolation=cv2.INTER_AREA
                 ).astype(np.float32)
-                self._ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
+                # float64 once here, not per lookup (the same values).
+                ncc = cv2.matchTemplate(small, model.template, cv2.TM_CCOEFF_NORMED)
+                self._ncc = ncc.astype(np.float64)
+                th, tw = model.template.shape
+                self._ncc_half = np.array([tw / 2, th / 2])
+                self._ncc_last = np.array([self._ncc.shape[1] - 1, self._ncc.shape[0] - 1])
 
     def _local(self, windows_cxcywh: np.ndarray, grow: float = 1.0) -> np.ndarray:
         half = windows_cxcywh[:, 2:] * (grow / 2)
@@ -327,27 +330,27 @@ class RegionScorer:
         half = size * 0.5
         ring_half = size * (self._ring_grow / 2)
         corners = np.empty((2 * n, 4))
-        corners[:n, :2] = centre - half
-        corners[:n, 2:] = centre + half
-        corners[n:, :2] = centre - ring_half
-        corners[n:, 2:] = centre + ring_half
+        np.subtract(centre, half, out=corners[:n, :2])
+        np.add(centre, half, out=corners[:n, 2:])
+        np.subtract(centre, ring_half, out=corners[n:, :2])
+        np.add(centre, ring_half, out=corners[n:, 2:])
         return self._to_work(corners)
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2
         # Windows have x2 >= x1 and y2 >= y1, so clipping each coordinate to the region is
         # clipped_corners' result (a new array: the gradient still needs the windows unclipped).
-        box = np.minimum(np.maximum(local, 0), self._limits)
-        area = ((box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1])).astype(np.float64)
-        corners = box[:, _CORNER_ROWS] * self._stride + box[:, _CORNER_COLS]
-        v = np.take(self._colour_flat, corners)
+        box = np.maximum(local, 0)
+        np.minimum(box, self._limits, out=box)
+        wh = box[:, 2:] - box[:, :2]
+        area = (wh[:, 0] * wh[:, 1]).astype(np.float64)
+        v = np.take(self._colour_flat, box @ self._corners)
         sums = v[:, 0] - v[:, 1] - v[:, 2] + v[:, 3]  # D - B - C + A
-        inner_sum, inner_area = sums[:n], area[:n]
-        ring_sum = sums[n:] - inner_sum
-        inner_mean = np.divide(inner_sum, inner_area, out=np.zeros(n), where=inner_area > 0)
-        ring_area = area[n:] - inner_area
-        ring_mean = np.divide(ring_sum, ring_area, out=np.zeros(n), where=ring_area > 0)
-        return inner_mean - self.settings.surround_weight * ring_mean
+        # The ring: the grown window's sum and area less the window's.
+        sums[n:] -= sums[:n]
+        area[n:] -= area[:n]
+        means = np.divide(sums, area, out=np.zeros(2 * n), where=area > 0)
+        return means[:n] - self.settings.surround_weight * means[n:]
 
     def _gradient_of(self, inner_local: np.ndarray) -> np.ndarray:
         rows = self._gradient_rows
@@ -357,9 +360,11 @@ class RegionScorer:
         # The grid lines of every window's cells, as cell_boxes draws them (x and y at once).
         # A window's lines are in order, so clipping them to the region clips every cell as
         # clipped_corners does; each of the (cells + 1)^2 grid points is gathered once.
-        corners = inner_local.astype(np.float64)
-        start, end = corners[:, :2, None], corners[:, 2:, None]
-        lines = np.rint(start + (end - start) * self._edges).astype(np.int64)  # (N, 2, cells+1)
+        # start + (end - start) * edges in float64 (integer differences are exact).
+        start = inner_local[:, :2, None]
+        lines = (inner_local[:, 2:, None] - start) * self._edges
+        lines += start
+        lines = np.rint(lines, out=lines).astype(np.int64)  # (N, 2, cells+1)
         np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
         points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
         p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
@@ -394,12 +399,12 @@ class RegionScorer:
     def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._ncc is None:
             return np.zeros(len(windows_cxcywh))
-        th, tw = self.model.template.shape
-        rows, cols = self._ncc.shape
         local = windows_cxcywh[:, :2] - self.origin[:2]
-        col = np.minimum(np.maximum(np.rint(local[:, 0] * self._scale - tw / 2), 0), cols - 1)
-        row = np.minimum(np.maximum(np.rint(local[:, 1] * self._scale - th / 2), 0), rows - 1)
-        return self._ncc[row.astype(np.int64), col.astype(np.int64)].astype(np.float64)
+        local *= self._scale
+        local -= self._ncc_half
+        # (col, row) of each window's template corner, clipped to the NCC map.
+        at = np.minimum(np.maximum(np.rint(local), 0), self._ncc_last).astype(np.int64)
+        return np.take(self._ncc, at[:, 1] * self._ncc.shape[1] + at[:, 0])
 
     def template_peaks(self, count: int) -> np.ndarray:
         """Centres (K, 2), K <= count, in frame pixels of the template's best matches in the
