@@ -6,7 +6,8 @@ change leaves tracking bit-identical.
 
 Runs: single target from the first box on samples/occlusion, samples/three_movers and the dev
 sequences otb_crossing, otb_walking2, otb_man, vot2015_ball1 (those found in ../shared/data);
-multi-target on samples/three_movers and mot15_tud_stadtmitte. Each run keeps every frame's
+multi-target on samples/three_movers and mot15_tud_stadtmitte, and on mot15_tud_stadtmitte with
+HOG people-detector births (`births=detector`, every 5th frame). Each run keeps every frame's
 tracks (box, fitness, state) and a SHA-256 of every particle's position and fitness. Prints a
 table: identical, or the first frame whose tracks differ.
 """
@@ -20,6 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from core import make_params
@@ -35,9 +37,15 @@ SINGLE = [ROOT / "samples" / "occlusion", ROOT / "samples" / "three_movers"] + [
 MULTI = [ROOT / "samples" / "three_movers", DATA / "mot15_tud_stadtmitte"]
 
 
-def run(frames: list[np.ndarray], preset: str, init: Any) -> dict[str, Any]:
+DETECTOR_BIRTHS = {"births": "detector", "detector_every": 5}
+
+
+def run(
+    frames: list[np.ndarray], preset: str, init: Any, overrides: dict[str, Any] | None = None
+) -> dict[str, Any]:
     height, width = frames[0].shape[:2]
-    tracker = Tracker(make_params({}, preset=preset), frame_size=(width, height), init_xywh=init)
+    params = make_params(overrides or {}, preset=preset)
+    tracker = Tracker(params, frame_size=(width, height), init_xywh=init)
     digest = hashlib.sha256()
     tracks = []
     for frame in frames:
@@ -69,6 +77,18 @@ def all_runs() -> dict[str, dict[str, Any]]:
         frames = load_frames(sequence)
         for preset in ("default", "paper"):
             runs[f"{sequence.name} {preset} multi"] = run(frames, preset, None)
+        if path.name == "mot15_tud_stadtmitte":
+            # One OpenCV thread, as `psotrack eval` runs: HOG's detectMultiScale gathers the
+            # windows of its threads in the order they finish, and so the order of the people
+            # it returns (and the births made from them) can change from run to run.
+            threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            try:
+                runs[f"{sequence.name} default births=detector multi"] = run(
+                    frames, "default", None, DETECTOR_BIRTHS
+                )
+            finally:
+                cv2.setNumThreads(threads)
     return runs
 
 

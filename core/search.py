@@ -10,13 +10,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from .boxes import cxcywh_to_xywh
 from .hue_search import typical_after
 from .params import Topology, TrackerParams
 from .pso import PsoSettings, run_pso
-from .target_model import ModelSettings, RegionScorer, TargetModel
+from .target_model import ModelSettings, RegionScorer, TargetModel, colour_bin_image
 from .types import SearchResult, SwarmTrace, TrackFix, TrackLike
 
 
@@ -52,6 +53,23 @@ class SearchOutcome:
     best_appearance: np.ndarray
     region_xyxy: tuple[int, int, int, int]
     scorer: RegionScorer
+
+
+@dataclass(frozen=True)
+class FrameFeatures:
+    """Per-pixel features of a whole frame, made once when several tracks search it (each
+    track's region would otherwise convert its own pixels, and in a crowd the regions overlap):
+    grey: (H, W) uint8 grey levels; colour_bins: (H, W) uint16 colour_bin_image."""
+
+    grey: np.ndarray
+    colour_bins: np.ndarray
+
+
+def frame_features(frame_bgr: np.ndarray, params: TrackerParams) -> FrameFeatures:
+    """The frame's FrameFeatures for the discriminative search of `params`."""
+    return FrameFeatures(
+        cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY), colour_bin_image(frame_bgr, params.rgb_bins)
+    )
 
 
 def search_radius_px(size_wh: np.ndarray, search: ScaleSearch) -> float:
@@ -96,16 +114,21 @@ def run_search(
     model_settings: ModelSettings,
     search: ScaleSearch,
     rng: np.random.Generator,
+    *,
+    colour_bins: np.ndarray | None = None,
 ) -> SearchOutcome:
     """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`
-    (`grey`: the frame in grey levels if the caller has it; otherwise the region is converted)."""
+    (`grey`, `colour_bins`: the frame in grey levels and colour_bin_image if the caller has
+    them, see FrameFeatures; otherwise the region is converted)."""
     height, width = frame_bgr.shape[:2]
     radius = search_radius_px(size_wh, search)
     step = search.scale_step_pct / 100.0
     region = search_region(
         predicted, size_wh, radius, step, model_settings.surround_pct, (width, height)
     )
-    scorer = RegionScorer(frame_bgr, grey, region, model, model_settings, size_wh)
+    scorer = RegionScorer(
+        frame_bgr, grey, region, model, model_settings, size_wh, colour_bins=colour_bins
+    )
     centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
     lower = np.array([max(centre[0] - radius, 0.0), max(centre[1] - radius, 0.0), 1.0 - step])
     upper = np.array(
@@ -187,6 +210,7 @@ def discriminative_search(
     rng: np.random.Generator,
     *,
     start_only: bool = False,
+    colour_bins: np.ndarray | None = None,
 ) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
     where it was last seen, ever wider, while lost. `start_only` scores the prediction alone."""
@@ -209,7 +233,15 @@ def discriminative_search(
         lost=not track.tracked,
     )
     return run_search(
-        frame_bgr, grey, predicted, track.size, target_model, model_settings(p), search, rng
+        frame_bgr,
+        grey,
+        predicted,
+        track.size,
+        target_model,
+        model_settings(p),
+        search,
+        rng,
+        colour_bins=colour_bins,
     )
 
 

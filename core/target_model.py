@@ -241,7 +241,11 @@ class RegionScorer:
         model: TargetModel,
         settings: ModelSettings,
         window_wh: np.ndarray,
+        *,
+        colour_bins: np.ndarray | None = None,
     ) -> None:
+        """grey / colour_bins: the whole frame's grey levels / colour_bin_image when the caller
+        made them once for several regions (crops of them are the region's own values)."""
         x1, y1, x2, y2 = region_xyxy
         self.origin = np.array([x1, y1, x1, y1])
         self.settings = settings
@@ -256,9 +260,14 @@ class RegionScorer:
         # that many pixels, so its cost stays that of a tracked target's region. The colour
         # likelihood is shrunk after the lookup (averaging it keeps window means; averaging
         # colours first would make colours neither object nor background have).
-        likelihood: np.ndarray = np.take(
-            model.colour_likelihood, colour_bin_image(patch, settings.rgb_bins)
-        ).astype(np.float32, copy=False)
+        bins = (
+            colour_bin_image(patch, settings.rgb_bins)
+            if colour_bins is None
+            else colour_bins[y1:y2, x1:x2]
+        )
+        likelihood: np.ndarray = np.take(model.colour_likelihood, bins).astype(
+            np.float32, copy=False
+        )
         pixels = patch.shape[0] * patch.shape[1]
         self._factor: np.ndarray | None = None
         work_grey = grey_patch

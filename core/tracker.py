@@ -41,8 +41,10 @@ from .motion import MotionDetector, global_gain
 from .params import TrackerParams
 from .people import detect_people, detect_people_near, people_hog
 from .search import (
+    FrameFeatures,
     discriminative_fix,
     discriminative_search,
+    frame_features,
     model_settings,
     partly_hidden_fix,
     pick_discriminative,
@@ -278,12 +280,35 @@ class Tracker:
 
     # -- search ------------------------------------------------------------------------------
 
-    def _search_and_fix(self, track: _Track, frame: np.ndarray) -> SwarmTrace:
-        """One track's search in this frame, stored as its new state; returns the search's trace."""
+    def _shared_features(self, frame: np.ndarray) -> FrameFeatures | None:
+        """The frame's grey levels and colour bins, made once when two or more tracks run the
+        discriminative search (their regions span most of a 640x480 frame each: TUD-Stadtmitte's
+        people are half its height); None for one track, whose region is smaller than the frame.
+        The same values as each region converting its own pixels."""
+        searching = sum(
+            1
+            for t in self.tracks
+            if t.target_model is not None and self._fitness_kind(t) == "discriminative"
+        )
+        return frame_features(frame, self.params) if searching >= 2 else None
+
+    def _search_and_fix(
+        self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None = None
+    ) -> SwarmTrace:
+        """One track's search in this frame, stored as its new state; returns the search's trace.
+        shared: the frame's features when several tracks search it (_shared_features)."""
         p = self.params
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
-            outcome = discriminative_search(frame, None, track, target_model, p, self.rng)
+            outcome = discriminative_search(
+                frame,
+                None if shared is None else shared.grey,
+                track,
+                target_model,
+                p,
+                self.rng,
+                colour_bins=None if shared is None else shared.colour_bins,
+            )
             # Only just lost: later, the widening search took a corner look-alike (tree_cloud).
             result = pick_discriminative(
                 outcome,
@@ -373,7 +398,8 @@ class Tracker:
             if self.tracks:
                 self.tracks[0].fitness = self._fitness_here(self.tracks[0], frame_bgr)
         else:
-            swarms = [self._search_and_fix(track, frame_bgr) for track in self.tracks]
+            shared = self._shared_features(frame_bgr)
+            swarms = [self._search_and_fix(track, frame_bgr, shared) for track in self.tracks]
         people = self._object_detections(frame_bgr)
         if people is not None:
             self._follow_detections(frame_bgr, people)

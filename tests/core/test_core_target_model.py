@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.params import make_params
-from core.search import ScaleSearch, run_search
+from core.search import ScaleSearch, frame_features, run_search
 from core.target_model import (
     ModelSettings,
     RegionScorer,
@@ -178,6 +178,53 @@ def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
     assert abs(best[0] - 78) <= 1.5 and abs(best[1] - 61) <= 1.5
     assert 0.97 <= best[2] <= 1.03  # the scale moves at most scale_step_pct per frame
     assert outcome.positions_xys.shape == (13, 24, 3)
+
+
+@pytest.mark.parametrize("region_px_max", [0, 1500])
+def test_search_from_the_whole_frames_features_is_the_search_from_the_regions_pixels(
+    region_px_max: int,
+) -> None:
+    # The frame's grey levels and colour bins made once (for several tracks) and cropped are
+    # each region's own conversions: the same swarm, fitness and picks to the last bit, for a
+    # region inside the frame, scored at full size or shrunk.
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    moved = _scene(seed=3, target_xy=(68, 46))
+    settings = dataclasses.replace(SETTINGS, region_px_max=region_px_max)
+    search = ScaleSearch(
+        particles=12,
+        iterations=4,
+        pso=(0.7298, 1.49618, 1.49618),
+        velocity_clamp=0.5,
+        topology="global",
+        search_radius=0.8,
+        scale_step_pct=3.0,
+        motion_penalty=3.0,
+        motion_penalty_max=0.3,
+        widen=1.0,
+    )
+    features = frame_features(moved, make_params({"rgb_bins": SETTINGS.rgb_bins}))
+    assert features.colour_bins.shape == moved.shape[:2]
+    outcomes = [
+        run_search(
+            moved,
+            grey,
+            np.array([72.0, 57.0]),
+            np.array([20.0, 30.0]),
+            model,
+            settings,
+            search,
+            np.random.default_rng(5),
+            colour_bins=bins,
+        )
+        for grey, bins in ((None, None), (features.grey, features.colour_bins))
+    ]
+    own, shared = outcomes
+    x1, y1, x2, y2 = own.region_xyxy
+    assert x1 > 0 and y1 > 0 and x2 < 160 and y2 < 120  # a crop, not the whole frame
+    assert np.array_equal(own.positions_xys, shared.positions_xys)
+    assert np.array_equal(own.fitness, shared.fitness)
+    assert np.array_equal(own.best_appearance, shared.best_appearance)
 
 
 def test_tracker_follows_a_target_and_is_lost_when_it_vanishes() -> None:
