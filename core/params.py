@@ -288,6 +288,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         20,
     ),
     ParamSpec(
+        "motion_prior_back",
+        float,
+        (
+            "discriminative: the motion prior is free on the segment from the predicted centre "
+            "back by this multiple of the velocity (1: to the last centre; a target that slowed "
+            "or stopped is not penalised; 0: the predicted point only)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
         "motion_penalty_max",
         float,
         (
@@ -960,6 +971,7 @@ class TrackerParams:
     scale_smoothing: float = 0.2
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
+    motion_prior_back: float = 0.0
     fitness_eps: float = 1e-3
     fitness_threshold: float = 1.2
     relative_threshold: float = 0.75

@@ -35,6 +35,7 @@ class ScaleSearch:
     motion_penalty_max: float
     widen: float  # growth of the reach while lost (1 when tracked)
     lost_travel_px: float = 0.0  # how far the target could have gone since it was lost
+    prior_back_px: tuple[float, float] = (0.0, 0.0)  # the prior's free segment, from the prediction
     lost_seeds: int = 0  # particles started at the template's best matches while lost
     lost: bool = False
 
@@ -62,6 +63,20 @@ def search_radius_px(size_wh: np.ndarray, search: ScaleSearch) -> float:
         + search.lost_travel_px
     )
     return max(float(reach), 2.0)
+
+
+def prior_distance2(
+    xy: np.ndarray, predicted: np.ndarray, back_px: tuple[float, float]
+) -> np.ndarray:
+    """Squared distances (N,) of centres (N, 2) from the segment from `predicted` to
+    `predicted + back_px`: where the motion prior puts no penalty (a point when back_px is 0)."""
+    back = np.asarray(back_px)
+    length2 = float(back @ back)
+    offset = xy - predicted
+    if length2 <= 0.0:
+        return (offset**2).sum(axis=1)
+    t = np.clip(offset @ back / length2, 0.0, 1.0)
+    return ((offset - t[:, None] * back) ** 2).sum(axis=1)
 
 
 def windows_of(xys: np.ndarray, size_wh: np.ndarray) -> np.ndarray:
@@ -114,7 +129,7 @@ def run_search(
     upper = np.maximum(upper, lower)
 
     def posterior(xys: np.ndarray) -> np.ndarray:
-        d2 = ((xys[:, :2] - centre) ** 2).sum(axis=1)
+        d2 = prior_distance2(xys[:, :2], centre, search.prior_back_px)
         penalty = np.minimum(search.motion_penalty * d2 / radius**2, search.motion_penalty_max)
         return scorer.appearance(windows_of(xys, size_wh)) - penalty
 
@@ -204,6 +219,11 @@ def discriminative_search(
         motion_penalty=p.motion_penalty,
         motion_penalty_max=p.motion_penalty_max,
         widen=widen,
+        prior_back_px=(
+            (-p.motion_prior_back * track.velocity[0], -p.motion_prior_back * track.velocity[1])
+            if p.predict_motion and track.tracked
+            else (0.0, 0.0)
+        ),
         lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames,
         lost_seeds=p.lost_seeds,
         lost=not track.tracked,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.params import make_params
-from core.search import ScaleSearch, run_search
+from core.search import ScaleSearch, prior_distance2, run_search
 from core.target_model import (
     ModelSettings,
     RegionScorer,
@@ -178,6 +178,16 @@ def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
     assert abs(best[0] - 78) <= 1.5 and abs(best[1] - 61) <= 1.5
     assert 0.97 <= best[2] <= 1.03  # the scale moves at most scale_step_pct per frame
     assert outcome.positions_xys.shape == (13, 24, 3)
+
+
+def test_motion_prior_distance_is_to_the_segment_back_from_the_prediction() -> None:
+    # Predicted at (10, 0), free back to the last centre (0, 0).
+    centres = np.array([[5.0, 0.0], [5.0, 3.0], [15.0, 0.0], [-4.0, 0.0], [0.0, -2.0]])
+    d2 = prior_distance2(centres, np.array([10.0, 0.0]), (-10.0, 0.0))
+    np.testing.assert_allclose(d2, [0.0, 9.0, 25.0, 16.0, 4.0])
+    # No segment: the squared distance from the prediction.
+    point = prior_distance2(centres, np.array([10.0, 0.0]), (0.0, 0.0))
+    np.testing.assert_allclose(point, [25.0, 34.0, 25.0, 196.0, 104.0])
 
 
 def test_tracker_follows_a_target_and_is_lost_when_it_vanishes() -> None:
