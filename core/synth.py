@@ -42,7 +42,7 @@ _BG_BROWN: BGR = (85, 120, 140)
 _BG_BLOCK_PX = 16  # coarse texture cell; a finer octave at a quarter of it adds grain
 _BG_LUMA_RANGE = (0.6, 1.35)  # multiplies the palette colour: moderate contrast
 
-MoverPattern = Literal["two_tone", "stripes", "walker"]
+MoverPattern = Literal["two_tone", "stripes", "walker", "dancer"]
 OccluderStyle = Literal["text", "plain", "bricks", "tree", "fence", "awning"]
 BackgroundPalette = Literal["natural", "grey"]
 
@@ -66,7 +66,10 @@ class Mover:
     patch_bgr; "stripes": horizontal bands stripe_px high, alternating body_bgr and
     patch_bgr from the top; "walker": an upright person, see `walker_mask`: a head
     (_HEAD_BGR), a body_bgr torso as wide as the box and two patch_bgr legs whose stride
-    opens and closes once per wiggle period (the background shows between them).
+    opens and closes once per wiggle period (the background shows between them); "dancer":
+    a figure that changes its silhouette, see `dancer_mask`: size_wh is its canvas (arms
+    level, standing), its arms swing and its knees bend with the wiggle period, and its box
+    is the extent of the pose drawn in the canvas.
     in_truth False makes a passer-by: drawn (and hiding what is under it) but given no
     ground-truth rows.
     """
@@ -107,9 +110,9 @@ class Mover:
             raise ValueError(
                 f"last_frame must be >= first_frame ({self.first_frame}), got {self.last_frame}"
             )
-        if self.pattern not in ("two_tone", "stripes", "walker"):
+        if self.pattern not in ("two_tone", "stripes", "walker", "dancer"):
             raise ValueError(
-                f"pattern must be 'two_tone', 'stripes' or 'walker', got {self.pattern!r}"
+                f"pattern must be 'two_tone', 'stripes', 'walker' or 'dancer', got {self.pattern!r}"
             )
         if self.stripe_px < 1:
             raise ValueError(f"stripe_px must be >= 1, got {self.stripe_px}")
@@ -118,8 +121,26 @@ class Mover:
                 f"pause_at and pause_frames must be >= 0, got {self.pause_at}, {self.pause_frames}"
             )
 
-    def box_at(self, frame: int, clip_frames: int) -> tuple[int, int, int, int] | None:
-        """Full (unclipped) box x, y, w, h in whole pixels at `frame`, or None when not alive."""
+    def box_at(
+        self, frame: int, clip_frames: int, *, camera_xy: tuple[float, float] = (0.0, 0.0)
+    ) -> tuple[int, int, int, int] | None:
+        """Full (unclipped) box x, y, w, h in whole pixels at `frame`, or None when not alive.
+
+        camera_xy: the camera's shift of the picture at `frame` (`SceneSpec.camera_offsets_px`),
+        added to the centre before rounding.
+        """
+        canvas = self.canvas_at(frame, clip_frames, camera_xy=camera_xy)
+        if canvas is None or self.pattern != "dancer":
+            return canvas
+        x, y, w, h = canvas
+        labels, (px, py) = dancer_mask(w, h, self.pose_phase(frame))
+        return x + px, y + py, labels.shape[1], labels.shape[0]
+
+    def canvas_at(
+        self, frame: int, clip_frames: int, *, camera_xy: tuple[float, float] = (0.0, 0.0)
+    ) -> tuple[int, int, int, int] | None:
+        """size_wh (after the size change) around the centre at `frame`: the box, except for a
+        dancer, whose box is its pose's extent in this canvas."""
         last = clip_frames - 1 if self.last_frame is None else min(self.last_frame, clip_frames - 1)
         if not self.first_frame <= frame <= last:
             return None
@@ -135,9 +156,16 @@ class Mover:
         )
         cx = self.start_xy[0] + self.velocity_px_per_frame[0] * s + self.wiggle_px[0] * wiggle
         cy = self.start_xy[1] + self.velocity_px_per_frame[1] * s + self.wiggle_px[1] * wiggle
+        cx, cy = cx + camera_xy[0], cy + camera_xy[1]
         w = max(1, round(self.size_wh[0] * scale))
         h = max(1, round(self.size_wh[1] * scale))
         return round(cx - w / 2), round(cy - h / 2), w, h
+
+    def pose_phase(self, frame: int) -> float:
+        """A dancer's pose angle (radians) at `frame`: 2 pi per wiggle period, 0 without one."""
+        if not self.wiggle_period_frames:
+            return 0.0
+        return 2 * math.pi * (frame - self.first_frame) / self.wiggle_period_frames
 
     def stride_at(self, frame: int) -> float:
         """A walker's leg spread in [0, 1] at `frame`: 0 legs together, 1 at the box's sides."""
@@ -172,6 +200,82 @@ def walker_mask(w: int, h: int, stride: float) -> np.ndarray:
     labels[torso_end:, left : left + leg_w] = 3
     labels[torso_end:, right : right + leg_w] = 3
     return labels
+
+
+_SKIN_BGR: BGR = (175, 195, 215)  # a dancer's bare head and arms: lighter than any background
+_POINT_SHIFT = 4  # cv2 fixed-point bits: sub-pixel limb ends, so a pose changes smoothly
+
+
+def dancer_mask(w: int, h: int, phase: float) -> tuple[np.ndarray, tuple[int, int]]:
+    """Part labels of a dancer posed at `phase` (radians) in a w x h canvas, cropped to the
+    figure's extent, (h', w') uint8: 0 background, 1 head and arms (skin), 2 torso, 3 legs;
+    and the crop's top-left (x, y) in the canvas.
+
+    In units of h: the feet stay on the canvas's bottom row; the knees bend by up to 0.12
+    (the head comes down that much and the feet spread) at 1.5x the arm rate; each arm, 0.36
+    long from a shoulder of a torso 0.2 wide, swings between 0.3 rad from hanging straight
+    down and 2.1 (above the head; the right an eighth of a cycle behind the left). The
+    extent's width varies by about +-30 % and its height by about +-10 %: the box is the
+    figure's own size.
+    """
+    labels = np.zeros((h, w), np.uint8)
+    one = 1 << _POINT_SHIFT
+
+    def pt(x: float, y: float) -> tuple[int, int]:
+        return round(x * one), round(y * one)
+
+    def thick(fraction: float) -> int:
+        return max(1, round(fraction * h))
+
+    cx = (w - 1) / 2
+    drop = 0.12 * h * (1 - math.cos(1.5 * phase)) / 2
+    foot_y, hip_y = h - 1 - thick(0.08) / 2, 0.55 * h + drop
+    leg_len = foot_y - 0.55 * h
+    spread = math.sqrt(max(leg_len**2 - (foot_y - hip_y) ** 2, 0.0))
+    for side in (-1, 1):
+        hip_x = cx + side * 0.05 * h
+        cv2.line(
+            labels,
+            pt(hip_x, hip_y),
+            pt(hip_x + side * spread, foot_y),
+            3,
+            thick(0.08),
+            cv2.LINE_8,
+            _POINT_SHIFT,
+        )
+    torso_half, shoulder_y = 0.1 * h, 0.17 * h + drop
+    cv2.rectangle(
+        labels,
+        pt(cx - torso_half, 0.14 * h + drop),
+        pt(cx + torso_half, hip_y),
+        2,
+        -1,
+        cv2.LINE_8,
+        _POINT_SHIFT,
+    )
+    for side, lag in ((-1, 0.0), (1, math.pi / 4)):
+        angle = 1.2 + 0.9 * math.sin(phase - lag)
+        shoulder_x = cx + side * torso_half
+        hand = (
+            shoulder_x + side * 0.36 * h * math.sin(angle),
+            shoulder_y + 0.36 * h * math.cos(angle),
+        )
+        cv2.line(
+            labels,
+            pt(shoulder_x, shoulder_y),
+            pt(*hand),
+            1,
+            thick(0.06),
+            cv2.LINE_8,
+            _POINT_SHIFT,
+        )
+    head_r = max(1.0, 0.07 * h)
+    cv2.circle(labels, pt(cx, head_r + drop), round(head_r * one), 1, -1, cv2.LINE_8, _POINT_SHIFT)
+    ys, xs = np.nonzero(labels)
+    if not len(xs):  # a canvas too small to draw in: one pixel of torso
+        return np.full((1, 1), 2, np.uint8), (w // 2, h - 1)
+    x0, y0 = int(xs.min()), int(ys.min())
+    return labels[y0 : int(ys.max()) + 1, x0 : int(xs.max()) + 1], (x0, y0)
 
 
 @dataclass(frozen=True)
@@ -242,6 +346,13 @@ class SceneSpec:
     light_flicker multiplies that gain by 1 + light_flicker * sin(2 pi t /
     light_flicker_period_frames) (a flickering lamp, or with a period of twice the clip and
     a negative amplitude a cloud that dims the scene and passes).
+    greyscale True makes every finished frame grey (three equal channels, JPEG-coded as
+    grey). Camera: camera_drift_px is the farthest the picture drifts from where it starts
+    (a slow smooth random path), camera_jitter_px the standard deviation of a fresh
+    per-frame shake, camera_seed their randomness; see `camera_offsets_px`. The background
+    (with its distractors) moves by the exact sub-pixel offset, interpolated; movers and
+    occluders, drawn in whole pixels, by the offset rounded, so the ground truth is the box
+    drawn in the shifted picture.
     """
 
     width: int
@@ -261,6 +372,10 @@ class SceneSpec:
     jpeg_quality: int = 0
     light_flicker: float = 0.0
     light_flicker_period_frames: float = 0.0
+    greyscale: bool = False
+    camera_drift_px: float = 0.0
+    camera_jitter_px: float = 0.0
+    camera_seed: int = 0
 
     def __post_init__(self) -> None:
         for name, value, low in (
@@ -297,6 +412,37 @@ class SceneSpec:
             raise ValueError(
                 f"jpeg_quality must be in [0, 100] (0 = no JPEG), got {self.jpeg_quality}"
             )
+        if not 0 <= self.camera_drift_px <= 64:
+            raise ValueError(f"camera_drift_px must be in [0, 64], got {self.camera_drift_px}")
+        if not 0 <= self.camera_jitter_px <= 8:
+            raise ValueError(f"camera_jitter_px must be in [0, 8], got {self.camera_jitter_px}")
+
+    def camera_offsets_px(self) -> np.ndarray:
+        """The camera's shift of the picture per frame, (frames, 2) float64 dx, dy in pixels.
+
+        Drift: per axis a sum of three sines with periods of 0.6-2.5 clip lengths and random
+        phases, from (0, 0) at frame 0, scaled so that its farthest point is camera_drift_px
+        away; jitter: Gaussian camera_jitter_px per frame and axis, clipped at 2.5 sigma.
+        All zeros without drift and jitter.
+        """
+        offsets = np.zeros((self.frames, 2))
+        rng = np.random.default_rng(self.camera_seed)
+        t = np.arange(self.frames)
+        if self.camera_drift_px:
+            for axis in range(2):
+                for _ in range(3):
+                    period = rng.uniform(0.6, 2.5) * self.frames
+                    offsets[:, axis] += rng.uniform(0.3, 1.0) * np.sin(
+                        2 * np.pi * t / period + rng.uniform(0, 2 * np.pi)
+                    )
+            offsets -= offsets[0]
+            farthest = float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
+            if farthest > 0:
+                offsets *= self.camera_drift_px / farthest
+        if self.camera_jitter_px:
+            shake = rng.normal(0.0, self.camera_jitter_px, (self.frames, 2))
+            offsets += np.clip(shake, -2.5 * self.camera_jitter_px, 2.5 * self.camera_jitter_px)
+        return offsets
 
     def light_gain(self, frame: int) -> float:
         """Brightness multiplier at `frame`: the ramp (1 at frame 0, light_ramp at the last
@@ -454,10 +600,11 @@ def _bricks(plate: np.ndarray, brick_px: int, mortar_bgr: BGR) -> np.ndarray:
     return plate
 
 
-def _static_layer(spec: SceneSpec) -> np.ndarray:
+def _static_layer(spec: SceneSpec, margin_px: int = 0) -> np.ndarray:
+    """Background and distractors, with margin_px more on every side for a moving camera."""
     frame = make_background(
-        spec.width,
-        spec.height,
+        spec.width + 2 * margin_px,
+        spec.height + 2 * margin_px,
         seed=spec.background_seed,
         block_px=spec.bg_block_px,
         luma_range=spec.bg_luma_range,
@@ -465,6 +612,7 @@ def _static_layer(spec: SceneSpec) -> np.ndarray:
     )
     for d in spec.distractors:
         x, y, w, h = d.box_xywh
+        x, y = x + margin_px, y + margin_px
         if d.shape == "rect":
             cv2.rectangle(frame, (x, y), (x + w - 1, y + h - 1), d.bgr, thickness=-1)
         else:
@@ -486,29 +634,50 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
     """Draw every frame of `spec` and its exact ground truth; `seed` drives the pixel noise."""
     rng = np.random.default_rng(seed)
     width, height = spec.width, spec.height
-    static = _static_layer(spec)
-    occluders = [
-        (_clip_box(o.box_xywh, width, height), o.box_xywh, _occluder_patch(o))
-        for o in spec.occluders
-    ]
+    camera = spec.camera_offsets_px()
+    moving_camera = bool(camera.any())
+    margin_px = math.ceil(float(np.abs(camera).max())) + 1 if moving_camera else 0
+    static = _static_layer(spec, margin_px)
+    occluders = [(o.box_xywh, _occluder_patch(o)) for o in spec.occluders]
     frames = np.empty((spec.frames, height, width, 3), np.uint8)
     # owner[y, x] = index of the mover whose pixel is on top there, -1 for background/occluder.
     owner = np.empty((height, width), np.int16)
     noise = np.empty((height, width, 3), np.float32)
     rows: list[tuple[float, ...]] = []
     for t in range(spec.frames):
-        frame = static.copy()
+        dx, dy = float(camera[t, 0]), float(camera[t, 1])
+        if moving_camera:
+            # dst(x, y) = static(x - dx + margin, y - dy + margin), bilinear: sub-pixel drift.
+            shift = np.array([[1, 0, dx - margin_px], [0, 1, dy - margin_px]], np.float64)
+            frame = cv2.warpAffine(
+                static,
+                shift,
+                (width, height),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REFLECT,
+            )
+        else:
+            frame = static.copy()
         owner.fill(-1)
         alive: list[tuple[int, tuple[int, int, int, int]]] = []
         full_px = np.zeros(len(spec.movers), np.int64)  # a walker's drawn pixel count
         for k, mover in enumerate(spec.movers):
-            box = mover.box_at(t, spec.frames)
+            box = mover.box_at(t, spec.frames, camera_xy=(dx, dy))
             if box is None:
                 continue
             alive.append((k, box))
             x, y, w, h = box
             if mover.pattern == "walker":
-                full_px[k] = _draw_walker(frame, owner, mover, box, t, k)
+                labels = walker_mask(w, h, mover.stride_at(t))
+                colours = (_HEAD_BGR, mover.body_bgr, mover.patch_bgr)
+                full_px[k] = _draw_parts(frame, owner, box, labels, colours, k)
+                continue
+            if mover.pattern == "dancer":
+                canvas = mover.canvas_at(t, spec.frames)
+                assert canvas is not None  # alive, as box_at said
+                labels = dancer_mask(canvas[2], canvas[3], mover.pose_phase(t))[0]
+                colours = (_SKIN_BGR, mover.body_bgr, mover.patch_bgr)
+                full_px[k] = _draw_parts(frame, owner, box, labels, colours, k)
                 continue
             _fill(frame, owner, (x, y, w, h), mover.body_bgr, k, width, height)
             if mover.pattern == "stripes":
@@ -534,7 +703,9 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
                     width,
                     height,
                 )
-        for (cx, cy, cw, ch), (ox, oy, _, _), (patch, covers) in occluders:
+        for (ox, oy, ow, oh), (patch, covers) in occluders:
+            ox, oy = ox + round(dx), oy + round(dy)  # whole pixels, as the movers
+            cx, cy, cw, ch = _clip_box((ox, oy, ow, oh), width, height)
             if cw and ch:
                 part = patch[cy - oy : cy - oy + ch, cx - ox : cx - ox + cw]
                 if covers is None:
@@ -569,34 +740,44 @@ def render_scene(spec: SceneSpec, *, seed: int) -> Scene:
             noise += 0.5  # round half up on the truncating cast below
             np.clip(noise, 0, 255, out=noise)
             frame = noise.astype(np.uint8)
-        if spec.jpeg_quality:
-            _, jpeg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, spec.jpeg_quality])
-            decoded = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
-            if decoded is None:
-                raise RuntimeError(f"JPEG round trip of frame {t} failed")
-            frame = decoded
+        if spec.greyscale:
+            grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+            if spec.jpeg_quality:
+                grey = _jpeg_round_trip(grey, spec.jpeg_quality, t)
+            frame = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+        elif spec.jpeg_quality:
+            frame = _jpeg_round_trip(frame, spec.jpeg_quality, t)
         frames[t] = frame
     gt = np.array(rows, np.float64).reshape(-1, len(GT_COLUMNS))
     return Scene(spec, frames, gt)
 
 
-def _draw_walker(
+def _jpeg_round_trip(image: np.ndarray, quality: int, t: int) -> np.ndarray:
+    """Encode and decode a BGR or grey image as JPEG at `quality`."""
+    _, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    decoded = cv2.imdecode(jpeg, cv2.IMREAD_COLOR if image.ndim == 3 else cv2.IMREAD_GRAYSCALE)
+    if decoded is None:
+        raise RuntimeError(f"JPEG round trip of frame {t} failed")
+    return decoded
+
+
+def _draw_parts(
     frame: np.ndarray,
     owner: np.ndarray,
-    mover: Mover,
     box: tuple[int, int, int, int],
-    t: int,
+    labels: np.ndarray,
+    colours: tuple[BGR, BGR, BGR],
     index: int,
 ) -> int:
-    """Draw a walker (see `walker_mask`) in place; returns its full (unclipped) pixel count."""
-    x, y, w, h = box
-    labels = walker_mask(w, h, mover.stride_at(t))
+    """Draw part labels 1, 2, 3 of a figure filling `box` in `colours`, in place; returns its
+    full (unclipped) pixel count."""
+    x, y, _, _ = box
     height, width = owner.shape
     x0, y0, cw, ch = _clip_box(box, width, height)
     if cw and ch:
         local = labels[y0 - y : y0 - y + ch, x0 - x : x0 - x + cw]
         region = frame[y0 : y0 + ch, x0 : x0 + cw]
-        for label, bgr in ((1, _HEAD_BGR), (2, mover.body_bgr), (3, mover.patch_bgr)):
+        for label, bgr in enumerate(colours, start=1):
             region[local == label] = bgr
         owner[y0 : y0 + ch, x0 : x0 + cw][local > 0] = index
     return int(np.count_nonzero(labels))
@@ -761,7 +942,7 @@ def tiny_scene(width: int = 160, height: int = 120, frames: int = 30) -> SceneSp
 # designs out of tuning, so a test scene is not the scene the tracker was tuned on.
 
 SettingSplit = Literal["tuning", "held_out"]
-SettingKind = Literal["occlusion", "multi"]
+SettingKind = Literal["occlusion", "single", "multi"]
 SceneDesign = Callable[[np.random.Generator, int, int, int], SceneSpec]
 """(rng, width, height, frames) -> SceneSpec; rng jitters paths and picks the background."""
 
@@ -777,6 +958,7 @@ class GeneratedSetting:
 
     kind "occlusion": one target (id 1), fully visible at frame 0, hidden mid-clip down to
     a visibility of at most `hidden_to` (0 = wholly hidden), fully visible again later.
+    kind "single": one target (id 1) that need not be hidden (passers-by may cover it);
     kind "multi": several movers. `varies` says what the design changes against the
     original scenes.
     """
@@ -1749,6 +1931,146 @@ def _far_walkers_tree_design(
     )
 
 
+# Greyscale clothes whose grey levels (0.299 R + 0.587 G + 0.114 B) lie outside the grey
+# backgrounds' (about 90-140), so the figure's edge rows and columns differ from what is
+# behind them: a dancer's torso dark or light, legs dark; walkers' torsos and legs.
+_DANCER_TORSO_BGR: tuple[BGR, ...] = ((40, 40, 44), (205, 205, 210))
+_DANCER_LEGS_BGR: BGR = (70, 70, 74)
+_GREY_TORSO_BGR = tuple(c for c in _TORSO_BGR if c != (72, 96, 84))  # olive greys to ~90
+_GREY_LEGS_BGR = tuple(c for c in _LEGS_BGR if c != (108, 132, 150))  # ~135
+
+
+def _grey_dancer_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # A dancer about half the frame high on a textured grey floor and wall, greyscale: its
+    # arms swing and its knees bend over about two seconds (box width +-30 %, height +-10 %),
+    # it sways and wanders slowly; the camera drifts up to ~10 px (at 400 wide), sub-pixel,
+    # with a slight shake; soft optics and JPEG.
+    s = width / 400
+    canvas_h = 0.5 * height * rng.uniform(0.92, 1.08)
+    period = rng.uniform(40, 60)
+    x0, y = rng.uniform(0.36, 0.44), rng.uniform(0.5, 0.56)
+    dancer = Mover(
+        1,
+        _DANCER_TORSO_BGR[int(rng.integers(len(_DANCER_TORSO_BGR)))],
+        _DANCER_LEGS_BGR,
+        (canvas_h, canvas_h),
+        *_layout(width, height, frames, (x0, y), (x0 + rng.uniform(0.12, 0.2), y)),
+        wiggle_px=(6 * s, 2 * s),
+        wiggle_period_frames=period,
+        size_change_pct=rng.uniform(-8, 8),
+        pattern="dancer",
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (dancer,),
+        background_seed=_bg_seed(rng),
+        noise_sigma=3.0,
+        bg_block_px=10,
+        bg_luma_range=(0.72, 1.08),
+        bg_palette="grey",
+        blur_sigma_px=0.8,
+        jpeg_quality=int(rng.integers(50, 75)),
+        greyscale=True,
+        camera_drift_px=rng.uniform(7, 10) * s,
+        camera_jitter_px=0.3 * s,
+        camera_seed=_bg_seed(rng),
+    )
+
+
+def _grey_walkers_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Greyscale, a hand-held camera (shake and a few px of drift): a ~30x90 walker (at 640
+    # wide) crossing among three passers-by whose clothes look alike in grey: one in the
+    # target's torso colour walks the same way just behind, one crosses in front of it (drawn
+    # over it) the other way, one walks down the frame ahead of it.
+    s = width / 640
+    size = (30 * s * rng.uniform(0.9, 1.1), 90 * s * rng.uniform(0.92, 1.08))
+    gait = rng.uniform(12, 16)
+    y = rng.uniform(0.5, 0.58)
+    clothes = (
+        _GREY_TORSO_BGR[int(rng.integers(len(_GREY_TORSO_BGR)))],
+        _GREY_LEGS_BGR[int(rng.integers(len(_GREY_LEGS_BGR)))],
+    )
+    target = _walker(
+        1,
+        clothes,
+        size,
+        _layout(width, height, frames, (0.12, y), (0.8, y + rng.uniform(-0.03, 0.03))),
+        gait,
+        bob_px=1.5 * s,
+        size_change_pct=rng.uniform(-10, 10),
+    )
+    behind = (
+        _walker(  # the target's torso colour, same way, a little higher and slower
+            2,
+            (clothes[0], _LEGS_BGR[int(rng.integers(len(_LEGS_BGR)))]),
+            (size[0] * 0.95, size[1] * 0.95),
+            _layout(width, height, frames, (0.02, y - 0.08), (0.55, y - 0.07)),
+            rng.uniform(12, 16),
+            bob_px=1.5 * s,
+            in_truth=False,
+        ),
+        _walker(  # walking down the frame ahead of the target
+            3,
+            _clothes(rng),
+            (size[0] * 0.9, size[1] * 0.9),
+            _layout(width, height, frames, (0.7, 0.1), (0.64, 0.9)),
+            rng.uniform(12, 16),
+            bob_px=1.5 * s,
+            in_truth=False,
+        ),
+    )
+    in_front = _walker(  # the other way, a little lower (nearer): passes over the target
+        4,
+        _clothes(rng),
+        (size[0] * 1.08, size[1] * 1.08),
+        _layout(width, height, frames, (0.9, y + 0.05), (0.15, y + 0.06)),
+        rng.uniform(12, 16),
+        bob_px=1.5 * s,
+        in_truth=False,
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        (*behind, target, in_front),
+        background_seed=_bg_seed(rng),
+        noise_sigma=3.5,
+        bg_block_px=8,
+        bg_luma_range=(0.72, 1.08),
+        bg_palette="grey",
+        blur_sigma_px=0.7,
+        jpeg_quality=int(rng.integers(45, 70)),
+        greyscale=True,
+        camera_drift_px=rng.uniform(3, 5) * s,
+        camera_jitter_px=0.8 * s,
+        camera_seed=_bg_seed(rng),
+    )
+
+
+def _drift_occluder_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # The text-plate crossing with the camera drifting up to ~10 px (at 640 wide, sub-pixel)
+    # and shaking slightly; soft optics and JPEG.
+    s = width / 640
+    return replace(
+        _text_plate_design(rng, width, height, frames),
+        blur_sigma_px=0.7,
+        jpeg_quality=int(rng.integers(50, 75)),
+        camera_drift_px=rng.uniform(7, 10) * s,
+        camera_jitter_px=0.3 * s,
+        camera_seed=_bg_seed(rng),
+    )
+
+
 GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
     g.name: g
     for g in (
@@ -1854,6 +2176,31 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "occlusion",
             "occluder: a tree's crown (wholly hidden); a cloud dims the light to 0.75",
             _tree_cloud_design,
+        ),
+        GeneratedSetting(
+            "grey_dancer",
+            "tuning",
+            "single",
+            "appearance: greyscale; shape: a dancer swinging its arms and bending its knees "
+            "(box width +-30 %); camera: drift up to ~10 px, sub-pixel; blur, JPEG",
+            _grey_dancer_design,
+            width=400,
+            height=320,
+        ),
+        GeneratedSetting(
+            "grey_walkers",
+            "tuning",
+            "single",
+            "appearance: greyscale; a ~30x90 walker among three passers-by alike in grey, one "
+            "crossing in front; camera: shake and a few px of drift; blur, JPEG",
+            _grey_walkers_design,
+        ),
+        GeneratedSetting(
+            "drift_occluder",
+            "tuning",
+            "occlusion",
+            "camera: drift up to ~10 px (sub-pixel) and a slight shake; the text plate; blur, JPEG",
+            _drift_occluder_design,
         ),
         GeneratedSetting(
             "pole",

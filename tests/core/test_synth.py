@@ -20,6 +20,7 @@ from core.synth import (
     Mover,
     Occluder,
     SceneSpec,
+    dancer_mask,
     make_background,
     mot_gt_rows,
     occlusion_scene,
@@ -325,9 +326,7 @@ def test_every_setting_renders_with_boxes_inside_the_frame(name: str) -> None:
     x, y, w, h = scene.gt[:, 2:6].T
     assert (x >= 0).all() and (y >= 0).all() and (w >= 1).all() and (h >= 1).all()
     assert (x + w <= spec.width).all() and (y + h <= spec.height).all()
-    assert len(np.unique(scene.gt[:, 1])) == (
-        1 if setting.kind == "occlusion" else len(spec.movers)
-    )
+    assert len(np.unique(scene.gt[:, 1])) == (len(spec.movers) if setting.kind == "multi" else 1)
     # Seeds give different renders of the same design.
     other = setting.spec(1, **SMALL, frames=40)
     assert other.background_seed != spec.background_seed
@@ -582,7 +581,8 @@ def test_every_setting_draws_its_movers_exactly_in_their_gt_boxes(name: str) -> 
     # differ are the movers' visible pixels, so they lie in the gt boxes and each box holds
     # as many as its visibility says (a box no other box overlaps). Blur and JPEG spread pixels
     # and passers-by have no rows by design, so both are left out here (tested on their own);
-    # a walker fills only part of its box (its exact count is checked by the walker tests).
+    # a walker or dancer fills only part of its box (exact extents: the figure tests below).
+    # A moving camera shifts the empty scene's background alike.
     spec = noiseless(GENERATED_SETTINGS[name].spec(1, **SMALL, frames=40))
     spec = dataclasses.replace(
         spec, blur_sigma_px=0.0, jpeg_quality=0, movers=tuple(m for m in spec.movers if m.in_truth)
@@ -606,7 +606,7 @@ def test_every_setting_draws_its_movers_exactly_in_their_gt_boxes(name: str) -> 
             box = full[int(row[1])].box_at(t, spec.frames)
             assert box is not None
             count = np.count_nonzero(drawn & mask)
-            if full[int(row[1])].pattern == "walker":  # fills part of its box
+            if full[int(row[1])].pattern in ("walker", "dancer"):  # fills part of its box
                 assert (count > 0) == (row[6] > 0) and count <= box[2] * box[3]
             else:
                 assert count == round(row[6] * box[2] * box[3])
@@ -657,3 +657,104 @@ def test_open_occluders_let_the_mover_show_between_their_parts() -> None:
         seed=0,
     )
     assert crown_only.gt[0, 6] == 1.0  # the crown is an ellipse: its corner shows the mover
+
+
+# ---------------------------------------------------------------------------------------
+# Greyscale, a deforming figure and a moving camera
+
+CAMERA_SETTINGS = ["grey_dancer", "grey_walkers", "drift_occluder"]
+
+
+def test_dancer_mask_deforms_by_a_fifth_or_more_with_its_feet_on_the_floor() -> None:
+    w = h = 120
+    widths, heights = [], []
+    for phase in np.linspace(0, 4 * np.pi, 48):
+        labels, (x0, y0) = dancer_mask(w, h, float(phase))
+        assert set(np.unique(labels)) == {0, 1, 2, 3}  # background, skin, torso, legs
+        assert y0 + labels.shape[0] == h  # the feet stay on the canvas's bottom row
+        assert x0 >= 0 and x0 + labels.shape[1] <= w
+        # Cropped to the figure: every side of the box touches it.
+        assert labels[0].any() and labels[-1].any() and labels[:, 0].any() and labels[:, -1].any()
+        widths.append(labels.shape[1])
+        heights.append(labels.shape[0])
+    assert max(widths) / min(widths) >= 1.4  # +-20 % or more around the middle
+    assert max(heights) / min(heights) >= 1.08  # the knees bend
+    with pytest.raises(ValueError, match="pattern"):
+        Mover(1, RED, YELLOW, (10, 10), (5, 5), pattern="robot")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", CAMERA_SETTINGS)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_camera_settings_box_is_exactly_the_drawn_target_in_the_shifted_picture(
+    name: str, seed: int
+) -> None:
+    # The target's pixels are what differs from the same scene (same camera path) without it:
+    # whenever it is wholly visible their extent is the gt box, although the camera moved.
+    setting = GENERATED_SETTINGS[name]
+    assert setting.split == "tuning" and setting.kind in ("single", "occlusion")
+    spec = setting.spec(seed, frames=60)
+    camera = spec.camera_offsets_px()
+    assert 2.5 <= np.hypot(camera[:, 0], camera[:, 1]).max() <= 11.0  # drifts a few to ~10 px
+    assert not np.allclose(camera, np.round(camera))  # sub-pixel
+    plain = dataclasses.replace(spec, noise_sigma=0.0, blur_sigma_px=0.0, jpeg_quality=0)
+    scene = render_scene(plain, seed=0)
+    without = render_scene(
+        dataclasses.replace(plain, movers=tuple(m for m in spec.movers if m.mover_id != 1)),
+        seed=0,
+    )
+    checked = 0
+    for row in scene.track(1)[::3]:
+        if row[6] < 1.0:
+            continue
+        t = int(row[0])
+        ys, xs = np.nonzero(np.any(scene.frames[t] != without.frames[t], axis=2))
+        drawn = (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+        assert drawn == tuple(row[2:6].astype(int)), f"frame {t}"
+        checked += 1
+    assert checked >= 8
+
+
+def test_the_camera_shifts_the_background_by_its_sub_pixel_offset() -> None:
+    spec = SceneSpec(
+        160,
+        120,
+        40,
+        noise_sigma=0.0,
+        bg_block_px=6,
+        camera_drift_px=6.0,
+        camera_jitter_px=0.5,
+        camera_seed=7,
+    )
+    camera = spec.camera_offsets_px()
+    assert np.hypot(*(camera - camera[0]).T).max() > 4.0
+    frames = render_scene(spec, seed=0).frames
+    first = cv2.cvtColor(frames[0], cv2.COLOR_BGR2GRAY).astype(np.float32)
+
+    def error(now: np.ndarray, shift: np.ndarray) -> float:
+        """Mean grey difference of `now` from frame 0 moved by `shift`, inside a 15 px border."""
+        moved = cv2.warpAffine(first, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (160, 120))
+        return float(np.abs(moved - now)[15:-15, 15:-15].mean())
+
+    for t in (10, 25, 39):
+        now = cv2.cvtColor(frames[t], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        expected = camera[t] - camera[0]
+        at_expected = error(now, expected)
+        assert at_expected < 1.5
+        for step in ((0.4, 0), (-0.4, 0), (0, 0.4), (0, -0.4)):  # a sub-pixel minimum there
+            assert error(now, expected + np.array(step)) > at_expected, (t, step)
+    still = SceneSpec(160, 120, 5)
+    assert not still.camera_offsets_px().any()
+    with pytest.raises(ValueError, match="camera_drift_px"):
+        SceneSpec(64, 48, 4, camera_drift_px=-1.0)
+    with pytest.raises(ValueError, match="camera_jitter_px"):
+        SceneSpec(64, 48, 4, camera_jitter_px=9.0)
+
+
+def test_greyscale_frames_have_three_equal_channels_after_noise_and_jpeg() -> None:
+    spec = dataclasses.replace(tiny_scene(), greyscale=True, jpeg_quality=50, blur_sigma_px=0.8)
+    frames = render_scene(spec, seed=3).frames
+    np.testing.assert_array_equal(frames[..., 0], frames[..., 1])
+    np.testing.assert_array_equal(frames[..., 0], frames[..., 2])
+    colour = render_scene(dataclasses.replace(spec, greyscale=False), seed=3)
+    np.testing.assert_array_equal(render_scene(spec, seed=3).gt, colour.gt)  # truth unchanged
+    assert (colour.frames[..., 0] != colour.frames[..., 2]).any()
