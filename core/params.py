@@ -358,6 +358,18 @@ _SPECS: tuple[ParamSpec, ...] = (
         1.5,
     ),
     ParamSpec(
+        "learn_share",
+        float,
+        (
+            "discriminative, a boxed target: a found match under update_threshold still updates "
+            "the model when its box shows at least this share of the track's typical "
+            "object-coloured pixels: the target is all there and only changed its look (a "
+            "dancer's pose); a target partly hidden shows fewer (0 = off)"
+        ),
+        0,
+        2,
+    ),
+    ParamSpec(
         "typical_drift",
         float,
         (
@@ -970,6 +982,7 @@ class TrackerParams:
     model_update: float = 0.0
     learning_rate: float = 0.04
     update_threshold: float = 0.95
+    learn_share: float = 0.0
     typical_drift: float = 0.0
     selection: SelectionKind = "posterior"
     motion_sigma_px: float = 10.0

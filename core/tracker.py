@@ -312,10 +312,25 @@ class Tracker:
             track.hidden_frames = track.hidden_frames + 1 if hidden is not None else 0
             track.since_confident = 0 if fix.learn else track.since_confident + 1
             self._store(track, fix)
-            if fix.learn and track.target_model is not None:
-                share = float(
-                    outcome.scorer.object_share(np.concatenate([fix.centre, fix.size])[None])[0]
-                )
+            box = np.concatenate([fix.centre, fix.size])[None]
+            share = None  # the box's object-pixel share, measured when needed
+            learn = fix.learn
+            if (
+                not learn
+                and self.single_target
+                and hidden is None
+                and result.window_cxcywh is not None
+                and p.learn_share > 0
+                and track.typical_share > 0
+            ):
+                # A match fallen under update_threshold with all of the target's colours in
+                # its box: the look changed (a pose), not a cover; learning it keeps the model
+                # from freezing on the first frames' look.
+                share = float(outcome.scorer.object_share(box)[0])
+                learn = share >= p.learn_share * track.typical_share
+            if learn and track.target_model is not None:
+                if share is None:
+                    share = float(outcome.scorer.object_share(box)[0])
                 track.typical_share = typical_after(track.typical_share, share, p.fitness_memory)
                 fresh = build_model(frame, track.box_xywh(), model_settings(p))
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)

@@ -406,9 +406,11 @@ def test_a_boxed_target_is_searched_in_the_first_frames_light() -> None:
     assert tracker._light_normalised(switched) is switched
 
 
-def _locked_share_off_and_on(setting: str, flag: str, *, frames: int) -> dict[bool, float]:
+def _locked_share_off_and_on(
+    setting: str, flag: str, *, frames: int, values: tuple[object, object] = (False, True)
+) -> dict[bool, float]:
     """The locked share of a boxed target on a 320x240 render of a generated setting (seed
-    0), with the boolean parameter `flag` off and on."""
+    0), with the parameter `flag` at values[0] (key False, off) and values[1] (True, on)."""
     from core.synth import GENERATED_SETTINGS
 
     spec = GENERATED_SETTINGS[setting].spec(0, width=320, height=240, frames=frames)
@@ -416,9 +418,8 @@ def _locked_share_off_and_on(setting: str, flag: str, *, frames: int) -> dict[bo
     truth = _truth(scene)
     locked = {}
     for on in (False, True):
-        doc = track_frames(
-            ArraySource(scene.frames), make_params({flag: on}), init_xywh=tuple(truth[0][0])
-        )
+        params = make_params({flag: values[on]})
+        doc = track_frames(ArraySource(scene.frames), params, init_xywh=tuple(truth[0][0]))
         locked[on] = _locked_share(doc, truth)
     return locked
 
@@ -433,3 +434,11 @@ def test_a_target_seen_through_the_gaps_of_a_fence_stays_locked() -> None:
     # object pixels a window shows, the half-hidden target still counts (measured 0.47 -> 0.69).
     locked = _locked_share_off_and_on("fence_rising_light", "hidden_visible_threshold", frames=150)
     assert locked[True] >= locked[False] + 0.1, locked
+
+
+def test_a_dancer_changing_its_pose_stays_locked_when_its_colours_are_all_there() -> None:
+    # Its arms and knees change the look, so matches fall under update_threshold and the
+    # model froze on the first pose; learning a match whose box shows the target's colours
+    # keeps the track on it.
+    locked = _locked_share_off_and_on("grey_dancer", "learn_share", frames=100, values=(0.0, 0.9))
+    assert locked[True] >= 0.9 and locked[True] >= locked[False] + 0.1, locked
