@@ -52,6 +52,9 @@ ROWS: dict[str, dict[str, object]] = {
     "acceptance not scaled by visible share (hidden_visible_threshold off)": {
         "hidden_visible_threshold": False
     },
+    "lowered acceptance not kept while tracked (hidden_visible_carry off)": {
+        "hidden_visible_carry": False
+    },
 }
 
 

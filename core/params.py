@@ -449,6 +449,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         ),
     ),
     ParamSpec(
+        "hidden_visible_carry",
+        bool,
+        (
+            "discriminative, a boxed target: hidden_visible_threshold also applies while the "
+            "track is tracked on a match it took under that lowered threshold (behind a fence "
+            "the plain threshold rejected every other frame's match)"
+        ),
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -984,6 +993,7 @@ class TrackerParams:
     # Generated tuning single-target AUC mean 0.724 -> 0.761 (fence 0.506 -> 0.646), worst 0.376
     # -> 0.458, lock mean 0.802 -> 0.843; dev AUC 0.747 -> 0.747 (seeds 0-2).
     hidden_visible_threshold: bool = True
+    hidden_visible_carry: bool = True
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -1139,6 +1149,7 @@ _PAPER = TrackerParams(
     light_normalise=False,
     hidden_share=0.25,
     hidden_visible_threshold=False,
+    hidden_visible_carry=False,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

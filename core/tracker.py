@@ -100,6 +100,16 @@ def track_output(track: TrackLike, frame_wh: tuple[int, int], params: TrackerPar
     )
 
 
+def _took_lowered_match(track: _Track, params: TrackerParams) -> bool:
+    """A tracked track whose last match was under relative_threshold of its typical one: it
+    was accepted only through hidden_visible_threshold (the target still behind the fence)."""
+    return (
+        track.tracked
+        and track.typical_fitness > 0
+        and track.fitness < params.relative_threshold * track.typical_fitness
+    )
+
+
 class Tracker:
     """Tracks one target from `init_xywh`, or every moving object when it is None.
 
@@ -290,7 +300,11 @@ class Tracker:
                 track,
                 p,
                 hidden=self.single_target
-                and (track.hidden_frames > 0 or 0 < track.lost_frames <= p.hidden_recent_frames),
+                and (
+                    track.hidden_frames > 0
+                    or 0 < track.lost_frames <= p.hidden_recent_frames
+                    or (p.hidden_visible_carry and _took_lowered_match(track, p))
+                ),
                 typical_share=track.typical_share,
             )
             # Only a boxed target coasts while partly hidden: detector-born tracks have their

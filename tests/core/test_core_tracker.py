@@ -433,3 +433,10 @@ def test_a_target_seen_through_the_gaps_of_a_fence_stays_locked() -> None:
     # object pixels a window shows, the half-hidden target still counts (measured 0.47 -> 0.69).
     locked = _locked_share_off_and_on("fence_rising_light", "hidden_visible_threshold", frames=150)
     assert locked[True] >= locked[False] + 0.1, locked
+
+
+def test_a_target_tracked_through_a_fence_keeps_the_lowered_threshold() -> None:
+    # Taken under the lowered threshold, the next frame's match was judged by the plain one
+    # and rejected: lost every other frame behind the fence (locked 0.73 at 640x480).
+    locked = _locked_share_off_and_on("fence_rising_light", "hidden_visible_carry", frames=150)
+    assert locked[True] >= 0.9 and locked[True] >= locked[False] + 0.1, locked
