@@ -55,6 +55,7 @@ ROWS: dict[str, dict[str, object]] = {
     "lowered acceptance not kept while tracked (hidden_visible_carry off)": {
         "hidden_visible_carry": False
     },
+    "hidden target picked by posterior alone (hidden_visible_pick 0)": {"hidden_visible_pick": 0.0},
 }
 
 

@@ -458,6 +458,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         ),
     ),
     ParamSpec(
+        "hidden_visible_pick",
+        float,
+        (
+            "discriminative, with hidden_visible_threshold in use: only candidates showing at "
+            "least this share of the most object pixels any candidate shows are picked from "
+            "(0 = off)"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -994,6 +1005,9 @@ class TrackerParams:
     # -> 0.458, lock mean 0.802 -> 0.843; dev AUC 0.747 -> 0.747 (seeds 0-2).
     hidden_visible_threshold: bool = True
     hidden_visible_carry: bool = True
+    # awning_flicker lock 0.87 -> 0.88 (0.91 at 0.7, 0.93 at 0.8, but there dev Walking2
+    # 0.683 -> 0.679); dev 0.747 -> 0.747, the other generated tuning clips unchanged.
+    hidden_visible_pick: float = 0.6
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -1150,6 +1164,7 @@ _PAPER = TrackerParams(
     hidden_share=0.25,
     hidden_visible_threshold=False,
     hidden_visible_carry=False,
+    hidden_visible_pick=0.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

@@ -230,6 +230,7 @@ def pick_discriminative(
     size = track.size
     typical = track.typical_fitness
     threshold = np.full(len(outcome.best_appearance), p.relative_threshold * typical)
+    visible: np.ndarray | None = None
     if hidden and p.hidden_visible_threshold and typical_share > 0 and p.hidden_share > 0:
         windows = windows_of(outcome.best_xys, size)
         visible = outcome.scorer.object_share(windows) / typical_share
@@ -241,6 +242,11 @@ def pick_discriminative(
         if typical > 0
         else np.arange(len(outcome.best_appearance))
     )
+    if visible is not None and p.hidden_visible_pick > 0 and len(candidates):
+        # Mostly hidden, the template and gradient cues score the occluder's pattern: a window
+        # lagging on an awning's stripes beat the one on the target's visible strip.
+        most = float(visible[candidates].max())
+        candidates = candidates[visible[candidates] >= p.hidden_visible_pick * most]
     chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
     rx1, ry1, rx2, ry2 = outcome.region_xyxy
     trace = SwarmTrace(

@@ -21,7 +21,7 @@ from core.lifecycle import (
 )
 from core.motion import MotionDetector
 from core.params import make_params
-from core.search import discriminative_fix
+from core.search import SearchOutcome, discriminative_fix, pick_discriminative
 from core.types import Detections, SearchResult, SwarmTrace
 
 SIZE = (160, 120)
@@ -268,3 +268,35 @@ def test_held_shape_bounds_a_windows_aspect_and_area_by_the_model_box() -> None:
     np.testing.assert_array_equal(held[:, :2], windows[:, :2])  # centres stay
     off = held_shape(windows, reference, aspect_change_max=0.0, area_change_max=0.0)
     np.testing.assert_array_equal(off, windows)
+
+
+class _SharesScorer:
+    """A scorer stand-in whose object share is set per window centre x."""
+
+    def __init__(self, share_by_x: dict[float, float]) -> None:
+        self.share_by_x = share_by_x
+
+    def object_share(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        return np.array([self.share_by_x[float(x)] for x in windows_cxcywh[:, 0]])
+
+
+@pytest.mark.parametrize(("pick", "chosen_x"), [(0.0, 40.0), (0.8, 58.0)])
+def test_a_hidden_target_is_picked_among_the_windows_showing_most_of_it(
+    pick: float, chosen_x: float
+) -> None:
+    # Two personal bests, both over their lowered thresholds (0.75 * 2.0 * visible share):
+    # x 40 scores higher (the occluder's stripes) but shows 0.2 of the target, x 58 shows 0.35.
+    best = np.array([[40.0, 50.0, 1.0], [58.0, 50.0, 1.0]])
+    outcome = SearchOutcome(
+        positions_xys=best[None],
+        fitness=np.array([[1.3, 1.1]]),
+        best_xys=best,
+        best_fitness=np.array([1.3, 1.1]),
+        best_appearance=np.array([1.3, 1.1]),
+        region_xyxy=(0, 0, 100, 100),
+        scorer=_SharesScorer({40.0: 0.2, 58.0: 0.35}),  # type: ignore[arg-type]
+    )
+    p = make_params({"hidden_visible_pick": pick, "hidden_share": 0.15})
+    track = _track(1, 50, 50, 20, 40, typical_fitness=2.0)
+    result = pick_discriminative(outcome, track, p, hidden=True, typical_share=1.0)  # type: ignore[arg-type]
+    assert result.window_cxcywh is not None and result.window_cxcywh[0] == chosen_x
