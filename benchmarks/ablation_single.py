@@ -52,6 +52,10 @@ ROWS: dict[str, dict[str, object]] = {
     "acceptance not scaled by visible share (hidden_visible_threshold off)": {
         "hidden_visible_threshold": False
     },
+    "lowered acceptance not kept while tracked (hidden_visible_carry off)": {
+        "hidden_visible_carry": False
+    },
+    "hidden target picked by posterior alone (hidden_visible_pick 0)": {"hidden_visible_pick": 0.0},
 }
 
 
