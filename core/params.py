@@ -278,6 +278,26 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "scale_fit_rate",
+        float,
+        (
+            "discriminative: on a confident match the scale is re-fitted at the found centre to "
+            "the object-likelihood map (the window, among scale_fit_steps per side within "
+            "scale_step_pct, with the most likelihood above the level found on the first box's "
+            "edge); this share of the fitted change is applied in place of the swarm's smoothed "
+            "scale (0 = off)"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
+        "scale_fit_steps",
+        int,
+        "discriminative: candidate scales per side of 1 in the scale fit, up to scale_step_pct",
+        1,
+        20,
+    ),
+    ParamSpec(
         "motion_penalty",
         float,
         (
@@ -958,6 +978,10 @@ class TrackerParams:
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
     scale_smoothing: float = 0.2
+    # Off: generated tuning single-target AUC 0.762 -> 0.809 at 0.5, but dev 0.746 -> 0.743
+    # (Walking2 0.683 -> 0.634, follows the man in black more often; README, the scale row).
+    scale_fit_rate: float = 0.0
+    scale_fit_steps: int = 3
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
     fitness_eps: float = 1e-3
@@ -1139,6 +1163,7 @@ _PAPER = TrackerParams(
     light_normalise=False,
     hidden_share=0.25,
     hidden_visible_threshold=False,
+    scale_fit_rate=0.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

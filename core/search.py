@@ -213,6 +213,28 @@ def discriminative_search(
     )
 
 
+def fitted_scale(
+    scorer: RegionScorer,
+    centre: np.ndarray,
+    size_wh: np.ndarray,
+    *,
+    scale_step: float,
+    steps: int,
+    level: float,
+) -> float:
+    """The scale, among `steps` per side of 1 up to 1 +- `scale_step`, of the window at `centre`
+    (aspect of `size_wh` held) with the most object likelihood above `level`. The swarm's
+    fused score prefers the target's core (0.75-0.85 of its true size on OTB Crossing), so its
+    scale can only be applied heavily smoothed and lags a target walking away or nearer."""
+    # Nearest to 1 first, so that a tie (a flat map) keeps the scale.
+    offsets = np.arange(-steps, steps + 1)
+    scales = 1.0 + scale_step * offsets[np.argsort(np.abs(offsets), kind="stable")] / steps
+    windows = np.column_stack(
+        [np.repeat(centre[None, :2], len(scales), axis=0), np.outer(scales, size_wh)]
+    )
+    return float(scales[int(np.argmax(scorer.likelihood_excess(windows, level)))])
+
+
 def pick_discriminative(
     outcome: SearchOutcome,
     track: TrackLike,
@@ -220,12 +242,15 @@ def pick_discriminative(
     *,
     hidden: bool = False,
     typical_share: float = 0.0,
+    fit_level: float = 0.0,
 ) -> SearchResult:
     """The best posterior among personal bests whose appearance is at least `relative_threshold`
-    of the track's typical one (all of them before it has one); its scale change smoothed.
+    of the track's typical one (all of them before it has one); its scale change smoothed, or
+    re-fitted to the likelihood map (`scale_fit_rate`).
     `hidden` (the track partly hidden or lost) with `hidden_visible_threshold`: the threshold
     scales with a window's share of object pixels against `typical_share`, since an occluder
-    with gaps (a fence) hides that part of every cue; windows under `hidden_share` never count."""
+    with gaps (a fence) hides that part of every cue; windows under `hidden_share` never count.
+    `fit_level` (> 0, with `scale_fit_rate`): the likelihood level of the scale fit."""
     p = params
     size = track.size
     typical = track.typical_fitness
@@ -256,7 +281,21 @@ def pick_discriminative(
     if chosen < 0:
         return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
     best = outcome.best_xys[chosen]
-    scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
+    # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
+    # black) is object-coloured too, and a fitted box grew onto him and followed him.
+    confident = typical <= 0 or outcome.best_appearance[chosen] >= p.update_threshold * typical
+    if p.scale_fit_rate > 0 and fit_level > 0 and confident:
+        fitted = fitted_scale(
+            outcome.scorer,
+            best[:2],
+            size,
+            scale_step=p.scale_step_pct / 100.0,
+            steps=p.scale_fit_steps,
+            level=fit_level,
+        )
+        scale = 1.0 + p.scale_fit_rate * (fitted - 1.0)
+    else:
+        scale = 1.0 + p.scale_smoothing * (best[2] - 1.0)
     window = np.concatenate([best[:2], size * scale])
     motion = (best[:2] - track.last_centre) / (track.lost_frames + 1)
     return SearchResult(trace, window, float(outcome.best_appearance[chosen]), motion)

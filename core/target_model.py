@@ -83,6 +83,33 @@ def colour_likelihood(
     return (obj + 1.0) / (surround + 2.0)
 
 
+def edge_likelihood(
+    frame_bgr: np.ndarray,
+    box_xywh: np.ndarray,
+    colour_likelihood: np.ndarray,
+    rgb_bins: int,
+    step: float,
+) -> float:
+    """Mean P(object | colour) on the box's edge: over the ring between the box shrunk and grown
+    by `step` (a share of its size; at least a pixel each side): the level above which this box
+    holds the most likelihood among its slightly grown and shrunk windows. 0 if the ring holds
+    no pixel."""
+    height, width = frame_bgr.shape[:2]
+    x, y, w, h = (float(v) for v in box_xywh)
+    dx, dy = max(1.0, w * step / 2), max(1.0, h * step / 2)
+    ox1, oy1 = int(max(0, round(x - dx))), int(max(0, round(y - dy)))
+    ox2, oy2 = int(min(width, round(x + w + dx))), int(min(height, round(y + h + dy)))
+    if ox2 <= ox1 or oy2 <= oy1:
+        return 0.0
+    likelihood = np.take(colour_likelihood, colour_bin_image(frame_bgr[oy1:oy2, ox1:ox2], rgb_bins))
+    ring = np.ones(likelihood.shape, bool)
+    ix1, iy1 = int(round(x + dx)) - ox1, int(round(y + dy)) - oy1
+    ix2, iy2 = int(round(x + w - dx)) - ox1, int(round(y + h - dy)) - oy1
+    if ix2 > ix1 and iy2 > iy1:
+        ring[max(0, iy1) : iy2, max(0, ix1) : ix2] = False
+    return float(likelihood[ring].mean()) if ring.any() else 0.0
+
+
 def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     """Integral images of gradient magnitude per unsigned orientation bin: (n_bins, H+1, W+1)."""
     gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
@@ -390,6 +417,13 @@ class RegionScorer:
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         return self._gradient_of(self._local(windows_cxcywh))
+
+    def likelihood_excess(self, windows_cxcywh: np.ndarray, level: float) -> np.ndarray:
+        """Sum over each window (N, 4) of P(object | colour) - `level`, in the scored region's
+        pixels: largest for the window holding the pixels above `level` and few below it."""
+        local = self._local(windows_cxcywh)
+        area = _clipped_area(local, self._width, self._height)
+        return window_sums(self._colour, local) - level * area
 
     def template(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         if self._ncc is None:

@@ -47,7 +47,7 @@ from .search import (
     partly_hidden_fix,
     pick_discriminative,
 )
-from .target_model import TargetModel, blend_models, build_model
+from .target_model import TargetModel, blend_models, build_model, edge_likelihood
 from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackLike, TrackOutput, TrackState
 
 
@@ -79,6 +79,7 @@ class _Track:
     hidden_frames: int = 0  # frames in a row taken as partly hidden (discriminative)
     since_confident: int = 0  # frames since the last confident match (discriminative)
     typical_share: float = 0.0  # typical share of object pixels in the box (discriminative)
+    edge_likelihood: float = 0.0  # P(object | colour) on the first box's edge (the scale fit's)
 
     def box_xywh(self) -> np.ndarray:
         return cxcywh_to_xywh(np.concatenate([self.centre, self.size]))
@@ -200,6 +201,11 @@ class Tracker:
         patch_mask = None if mask is None else mask[y1:y2, x1:x2].copy()
         use_mask = patch_mask if self.params.model_mask else None
         centre = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
+        target_model = (
+            build_model(frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params))
+            if self._fitness_kind(from_detector=from_detector) == "discriminative"
+            else None
+        )
         self.tracks.append(
             _Track(
                 track_id=self._next_id,
@@ -215,12 +221,17 @@ class Tracker:
                 reference_size=centre[2:].copy(),
                 first_centre=centre[:2].copy(),
                 fitness=0.0,
-                target_model=build_model(
-                    frame, np.asarray(box_xywh, dtype=np.float64), model_settings(self.params)
-                )
-                if self._fitness_kind(from_detector=from_detector) == "discriminative"
-                else None,
+                target_model=target_model,
                 from_detector=from_detector,
+                edge_likelihood=0.0
+                if target_model is None or self.params.scale_fit_rate <= 0
+                else edge_likelihood(
+                    frame,
+                    np.asarray(box_xywh, dtype=np.float64),
+                    target_model.colour_likelihood,
+                    self.params.rgb_bins,
+                    self.params.scale_step_pct / 100.0,
+                ),
             )
         )
         self._next_id += 1
@@ -292,6 +303,7 @@ class Tracker:
                 hidden=self.single_target
                 and (track.hidden_frames > 0 or 0 < track.lost_frames <= p.hidden_recent_frames),
                 typical_share=track.typical_share,
+                fit_level=track.edge_likelihood,
             )
             # Only a boxed target coasts while partly hidden: detector-born tracks have their
             # detections (coasting them measured TUD-Stadtmitte IDF1 0.611 -> 0.528).
