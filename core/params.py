@@ -1021,9 +1021,8 @@ class TrackerParams:
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
     scale_smoothing: float = 0.2
-    # Off: generated tuning single-target AUC 0.762 -> 0.809 at 0.5, but dev 0.746 -> 0.743
-    # (Walking2 0.683 -> 0.634, follows the man in black more often; README, the scale row).
-    scale_fit_rate: float = 0.0
+    # Dev seeds 0-5 0.732 -> 0.745, generated tuning single-target 0.780 -> 0.824 (README).
+    scale_fit_rate: float = 0.5
     scale_fit_steps: int = 3
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
