@@ -110,6 +110,9 @@ GENERATED_VARIES = {
     "fence_rising_light": "a picket fence off the bottom edge, light rising",
     "awning_flicker": "a striped awning off the top edge, flickering light",
     "tree_cloud": "wholly behind a tree's crown, a passing cloud",
+    "grey_dancer": "greyscale; a dancer swinging arms and knees (width ±30 %), camera drift ~10 px",
+    "grey_walkers": "greyscale; a walker among look-alike passers-by, one crossing in front; shake",
+    "drift_occluder": "the text-plate crossing with ~10 px camera drift",
 }
 # The goals a held-out generated setting is bold for: locked in >= 90 % of frames, IDF1 0.8.
 LOCK_GOAL = 0.9
