@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from core.synth import Scene, render_scene, three_movers_scene, tiny_scene, write_video
+from core.target_model import ModelSettings
 from server.settings import Settings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -321,3 +322,18 @@ def assert_error(response, status: int, *words: str) -> str:
     for word in words:
         assert word in body["detail"], (word, body["detail"])
     return body["detail"]
+
+
+# A small discriminative model (4 colour bins a channel, 2x2 gradient cells, a 16 px template)
+# for the core's model and scale-fit tests.
+SMALL_MODEL = ModelSettings(
+    rgb_bins=4,
+    likelihood_surround=2.0,
+    surround_pct=50.0,
+    surround_weight=0.5,
+    gradient_bins=9,
+    gradient_cells=2,
+    gradient_weight=1.0,
+    template_px=16,
+    template_weight=0.5,
+)

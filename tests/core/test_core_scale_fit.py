@@ -6,23 +6,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from support import SMALL_MODEL as SETTINGS
 
 from core.params import make_params
 from core.search import fitted_scale
-from core.target_model import ModelSettings, RegionScorer, build_model, edge_likelihood
+from core.target_model import RegionScorer, build_model, edge_likelihood
 from core.tracker import Tracker
 
-SETTINGS = ModelSettings(
-    rgb_bins=4,
-    likelihood_surround=2.0,
-    surround_pct=50.0,
-    surround_weight=0.5,
-    gradient_bins=9,
-    gradient_cells=2,
-    gradient_weight=1.0,
-    template_px=16,
-    template_weight=0.5,
-)
 BOX_XYWH = np.array([60.0, 40.0, 20.0, 40.0])
 CENTRE = np.array([70.0, 60.0])
 

@@ -8,11 +8,11 @@ import dataclasses
 import cv2
 import numpy as np
 import pytest
+from support import SMALL_MODEL
 
 from core.params import make_params
 from core.search import ScaleSearch, frame_features, prior_distance2, run_search
 from core.target_model import (
-    ModelSettings,
     RegionScorer,
     build_model,
     colour_bin_image,
@@ -22,17 +22,7 @@ from core.target_model import (
 )
 from core.tracker import Tracker, model_settings
 
-SETTINGS = ModelSettings(
-    rgb_bins=4,
-    likelihood_surround=2.0,
-    surround_pct=50.0,
-    surround_weight=0.5,
-    gradient_bins=9,
-    gradient_cells=2,
-    gradient_weight=1.0,
-    template_px=16,
-    template_weight=0.5,
-)
+SETTINGS = SMALL_MODEL
 
 
 def _scene(seed: int = 0, target_xy: tuple[int, int] = (60, 40)) -> np.ndarray:
