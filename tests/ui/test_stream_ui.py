@@ -6,8 +6,10 @@ the stream's pause from the job list."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterator
+from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 import httpx
@@ -34,26 +36,39 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield base
 
 
-def test_results_page_follows_a_stream_job(browser, server: str, camera: MjpegServer) -> None:
+@contextlib.contextmanager
+def stream_job_page(
+    browser, server: str, camera: MjpegServer, name: str
+) -> Iterator[tuple[str, Any, list[str]]]:
+    """A stream job on the camera fixture and a page (not yet opened on it) with the page's
+    errors collected: (job id, page, errors). The job is deleted afterwards."""
     url = f"http://localhost:{camera.port}/stream.mjpg"
-    response = httpx.post(server + "/api/streams", json={"url": url, "name": "gate"}, timeout=30)
+    response = httpx.post(server + "/api/streams", json={"url": url, "name": name}, timeout=30)
     assert response.status_code == 201, response.text
     job_id = response.json()["job_id"]
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     page = context.new_page()
     errors: list[str] = []
-    since: list[int | None] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
-
-    def on_request(request) -> None:
-        parts = urlsplit(request.url)
-        if parts.path == f"/api/jobs/{job_id}/results":
-            values = parse_qs(parts.query).get("since")
-            since.append(int(values[0]) if values else None)
-
-    page.on("request", on_request)
+    page.set_default_timeout(20_000)
     try:
-        page.set_default_timeout(20_000)
+        yield job_id, page, errors
+    finally:
+        context.close()
+        httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
+
+
+def test_results_page_follows_a_stream_job(browser, server: str, camera: MjpegServer) -> None:
+    with stream_job_page(browser, server, camera, "gate") as (job_id, page, errors):
+        since: list[int | None] = []
+
+        def on_request(request) -> None:
+            parts = urlsplit(request.url)
+            if parts.path == f"/api/jobs/{job_id}/results":
+                values = parse_qs(parts.query).get("since")
+                since.append(int(values[0]) if values else None)
+
+        page.on("request", on_request)
         page.goto(f"{server}/#job={job_id}")
         canvas = page.locator("#frame-canvas")
         label = page.locator("#frame-label")
@@ -93,9 +108,6 @@ def test_results_page_follows_a_stream_job(browser, server: str, camera: MjpegSe
         row.get_by_role("button", name="Resume").click()
         wait_until(lambda: shown()[0] > held[0] + 5, "following again", 20)
         assert not errors, errors
-    finally:
-        context.close()
-        httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
 
 
 def test_play_on_a_stream_crosses_its_dropped_frames(
@@ -103,17 +115,8 @@ def test_play_on_a_stream_crosses_its_dropped_frames(
 ) -> None:
     """Frames dropped while the job was paused have no picture; Play goes over them to the
     newest frame instead of waiting for one that never comes."""
-    url = f"http://localhost:{camera.port}/stream.mjpg"
-    response = httpx.post(server + "/api/streams", json={"url": url, "name": "hall"}, timeout=30)
-    assert response.status_code == 201, response.text
-    job_id = response.json()["job_id"]
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda error: errors.append(str(error)))
     store = "(await import('/static/js/store.js')).getState()"
-    try:
-        page.set_default_timeout(20_000)
+    with stream_job_page(browser, server, camera, "hall") as (job_id, page, errors):
         page.goto(f"{server}/#job={job_id}")
         canvas = page.locator("#frame-canvas")
         wait_until(lambda: int(canvas.get_attribute("data-frame") or -1) > 5, "a frame drawn", 20)
@@ -141,6 +144,3 @@ def test_play_on_a_stream_crosses_its_dropped_frames(
         page.evaluate("async () => (await import('/static/js/review.js')).step(-1)")
         wait_until(lambda: canvas.get_attribute("data-frame") == str(before), "a step back", 10)
         assert not errors, errors
-    finally:
-        context.close()
-        httpx.delete(f"{server}/api/jobs/{job_id}", timeout=30)
