@@ -88,9 +88,12 @@ def prior_distance2(
 ) -> np.ndarray:
     """Squared distances (N,) of centres (N, 2) from the segment from `predicted` to
     `predicted + back_px`: where the motion prior puts no penalty (a point when back_px is 0)."""
+    offset = xy - predicted
+    # The tuple test first: this runs every swarm step, and the segment is off by default.
+    if back_px == (0.0, 0.0):
+        return (offset**2).sum(axis=1)
     back = np.asarray(back_px)
     length2 = float(back @ back)
-    offset = xy - predicted
     if length2 <= 0.0:
         return (offset**2).sum(axis=1)
     t = np.clip(offset @ back / length2, 0.0, 1.0)
