@@ -94,6 +94,11 @@ class Controls:
         self._local = threading.local()
         self._job_ids: dict[str, str] = {}  # dropdown label -> job id
         self._clip_ids: dict[str, str] = {}  # dropdown label -> video id
+        # What the job and clip dropdowns were last set to show (options, current): they are
+        # written only when that changes, so a housekeeping tick does not put back the old
+        # value between a user's pick arriving and its callback reading it.
+        self._jobs_shown: tuple[tuple[str, ...], str | None] | None = None
+        self._clips_shown: tuple[tuple[str, ...], str | None] | None = None
         self._plot_x: list[float] = []
         self._plot_best: list[float] = []
         self._plot_chosen: list[float] = []
@@ -297,6 +302,9 @@ class Controls:
         """jobs: (job_id, label) pairs; current: the job shown."""
         self._job_ids = {label: job_id for job_id, label in jobs}
         options = tuple(self._job_ids) or (NO_JOB,)
+        if self._jobs_shown == (options, current):
+            return
+        self._jobs_shown = (options, current)
         value = next((label for job_id, label in jobs if job_id == current), options[0])
         with self.syncing():
             if tuple(self.job.options) != options:
@@ -308,6 +316,9 @@ class Controls:
         """clips: (video_id, label) pairs; current: the video id of the job shown."""
         self._clip_ids = {label: video_id for video_id, label in clips}
         options = tuple(self._clip_ids) or ("(no clips)",)
+        if self._clips_shown == (options, current):
+            return
+        self._clips_shown = (options, current)
         value = next((label for video_id, label in clips if video_id == current), options[0])
         with self.syncing():
             if tuple(self.clip.options) != options:
