@@ -57,6 +57,7 @@ ROWS: dict[str, dict[str, object]] = {
         "hidden_visible_carry": False
     },
     "hidden target picked by posterior alone (hidden_visible_pick 0)": {"hidden_visible_pick": 0.0},
+    "an uncertain match taken anywhere (uncertain_reach 0)": {"uncertain_reach": 0.0},
 }
 
 

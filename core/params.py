@@ -512,6 +512,27 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "uncertain_reach",
+        float,
+        (
+            "discriminative, a tracked target: a match under update_threshold of its typical one "
+            "is taken only within this multiple of the target's size sqrt(w*h) (plus "
+            "uncertain_speed_reach times its speed) of the predicted centre while the predicted "
+            "box still shows hidden_share of its typical "
+            "object-coloured pixels (a look-alike crossing it is not followed; a confident "
+            "match, or any once the target has left that box, goes anywhere; 0 = off)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
+        "uncertain_speed_reach",
+        float,
+        "discriminative: uncertain_reach's reach grows by this multiple of the target's speed",
+        0,
+        20,
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -1056,6 +1077,12 @@ class TrackerParams:
     # awning_flicker lock 0.87 -> 0.88 (0.91 at 0.7, 0.93 at 0.8, but there dev Walking2
     # 0.683 -> 0.679); dev 0.747 -> 0.747, the other generated tuning clips unchanged.
     hidden_visible_pick: float = 0.6
+    # Dev AUC (seeds 0-5) 0.745 -> 0.750 (Walking2 0.649 -> 0.666: the hop onto the man in
+    # black blocked in 2 of 6 seeds; 0.5 sizes: 0.643); without the speed term ball1 0.748 ->
+    # 0.694 (speed x3: 0.734); generated tuning single-target 0.836 -> 0.837, only grey_dancer
+    # moved (0.583/0.522 -> 0.587/0.538).
+    uncertain_reach: float = 0.3
+    uncertain_speed_reach: float = 5.0
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -1213,6 +1240,7 @@ _PAPER = TrackerParams(
     hidden_visible_threshold=False,
     hidden_visible_carry=False,
     hidden_visible_pick=0.0,
+    uncertain_reach=0.0,
     scale_fit_rate=0.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}

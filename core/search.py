@@ -327,6 +327,22 @@ def pick_discriminative(
         # lagging on an awning's stripes beat the one on the target's visible strip.
         most = float(visible[candidates].max())
         candidates = candidates[visible[candidates] >= p.hidden_visible_pick * most]
+    if p.uncertain_reach > 0 and track.tracked and typical > 0 and typical_share > 0:
+        # A look-alike crossing in front (OTB Walking2's man in black, 0.5 px a frame) matched
+        # under the confident level 0.7-0.86 sizes away while the target still showed where it
+        # was predicted, and the box followed him. A fast target's prediction is less sure (a
+        # kicked ball's blurred matches are uncertain too, 0.85 sizes off at 9 px a frame),
+        # and once it has left the predicted box any candidate may be taken.
+        predicted = predicted_centre(track, p)
+        share = float(outcome.scorer.object_share(np.concatenate([predicted, size])[None])[0])
+        if share >= p.hidden_share * typical_share:
+            offset = outcome.best_xys[candidates, :2] - predicted
+            reach = p.uncertain_reach * np.sqrt(size.prod()) + p.uncertain_speed_reach * np.hypot(
+                *track.velocity
+            )
+            near = np.hypot(offset[:, 0], offset[:, 1]) <= reach
+            sure = outcome.best_appearance[candidates] >= p.update_threshold * typical
+            candidates = candidates[near | sure]
     chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
     rx1, ry1, rx2, ry2 = outcome.region_xyxy
     trace = SwarmTrace(

@@ -296,7 +296,36 @@ def test_a_hidden_target_is_picked_among_the_windows_showing_most_of_it(
         region_xyxy=(0, 0, 100, 100),
         scorer=_SharesScorer({40.0: 0.2, 58.0: 0.35}),  # type: ignore[arg-type]
     )
-    p = make_params({"hidden_visible_pick": pick, "hidden_share": 0.15})
+    p = make_params({"hidden_visible_pick": pick, "hidden_share": 0.15, "uncertain_reach": 0.0})
     track = _track(1, 50, 50, 20, 40, typical_fitness=2.0)
     result = pick_discriminative(outcome, track, p, hidden=True, typical_share=1.0)  # type: ignore[arg-type]
+    assert result.window_cxcywh is not None and result.window_cxcywh[0] == chosen_x
+
+
+@pytest.mark.parametrize(
+    ("reach", "far_appearance", "share_at_prediction", "chosen_x"),
+    [(0.0, 1.7, 0.5, 75.0), (0.5, 1.7, 0.5, 52.0), (0.5, 2.0, 0.5, 75.0), (0.5, 1.7, 0.05, 75.0)],
+)
+def test_an_uncertain_match_far_from_the_prediction_is_not_taken(
+    reach: float, far_appearance: float, share_at_prediction: float, chosen_x: float
+) -> None:
+    # A 20 x 20 target predicted at (50, 50), typical match 2.0 (confident from 0.95 * 2.0 = 1.9)
+    # and typical object share 0.5: x 52 matches 1.6, x 75 (1.25 sizes away: a look-alike
+    # crossing) scores higher. While the predicted box still shows the target (hidden_share
+    # 0.15 of 0.5), an uncertain match is taken only within `reach` sizes; a confident one, or
+    # any once the target has left the predicted box, anywhere.
+    best = np.array([[52.0, 50.0, 1.0], [75.0, 50.0, 1.0]])
+    appearance = np.array([1.6, far_appearance])
+    outcome = SearchOutcome(
+        positions_xys=best[None],
+        fitness=appearance[None],
+        best_xys=best,
+        best_fitness=appearance,
+        best_appearance=appearance,
+        region_xyxy=(0, 0, 100, 100),
+        scorer=_SharesScorer({50.0: share_at_prediction, 52.0: 0.5, 75.0: 0.5}),  # type: ignore[arg-type]
+    )
+    p = make_params({"uncertain_reach": reach, "update_threshold": 0.95, "hidden_share": 0.15})
+    track = _track(1, 50, 50, typical_fitness=2.0)
+    result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
     assert result.window_cxcywh is not None and result.window_cxcywh[0] == chosen_x
