@@ -8,6 +8,7 @@ real, moving object from uncovered background. Boxes are `xywh` in frame pixels;
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from .appearance import BinScheme, bhattacharyya, bin_image, histogram, normalise
@@ -90,4 +91,70 @@ def distinct_part(
     )
     mask = np.zeros(foreground.shape, np.uint8)
     mask[y1:y2, x1:x2][keep] = 255
+    return box, mask
+
+
+def colour_extent(
+    frame_bgr: np.ndarray,
+    part_mask: np.ndarray,
+    scheme: BinScheme,
+    *,
+    reach: float,
+    rare_share: float,
+    min_share: float,
+    close_px: int,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The whole object a detection's distinct pixels are part of, found by colour, not by
+    motion: its bounding box (xywh) and a frame-sized 0/255 mask; None without pixels in
+    `part_mask` (frame-sized, nonzero = the part).
+
+    Within the part's box grown by `reach` times its longer side on every side, a pixel
+    belongs to the object if its colour bin holds at least `min_share` of the part's pixels
+    and less than `rare_share` of a ring around that region (the background there); the
+    object is those pixels' 8-connected components (after a closing of `close_px`) that
+    touch the part. An object present since the first frames is in the background model:
+    only slivers of it move, while its colours still show all of it.
+    """
+    ys, xs = np.nonzero(part_mask)
+    if not len(xs):
+        return None
+    x0, y0, x1, y1 = int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
+    side = max(x1 - x0, y1 - y0)
+    grow = int(np.ceil(reach * side))
+    height, width = part_mask.shape
+    rx0, ry0 = max(0, x0 - grow), max(0, y0 - grow)
+    rx1, ry1 = min(width, x1 + grow), min(height, y1 + grow)
+    # The ring: a quarter of the region's size around it.
+    margin = max(2, (max(rx1 - rx0, ry1 - ry0) + 3) // 4)
+    ox0, oy0 = max(0, rx0 - margin), max(0, ry0 - margin)
+    ox1, oy1 = min(width, rx1 + margin), min(height, ry1 + margin)
+    bins = bin_image(frame_bgr[oy0:oy1, ox0:ox1], scheme)
+    region = np.zeros(bins.shape, bool)
+    region[ry0 - oy0 : ry1 - oy0, rx0 - ox0 : rx1 - ox0] = True
+    part = part_mask[oy0:oy1, ox0:ox1] > 0
+    ring = normalise(histogram(bins, scheme.n_bins, (~region).view(np.uint8)))
+    if not (~region).any():  # the region is the whole frame: no background to compare
+        return None
+    own = normalise(histogram(bins, scheme.n_bins, part.view(np.uint8)))
+    # The EXCLUDED bin value maps past the end: never the object's.
+    colours = np.append((own >= min_share) & (ring < rare_share), False)
+    member = (colours[np.minimum(bins, scheme.n_bins)] & region) | part
+    member_u8 = member.astype(np.uint8) * 255
+    if close_px > 1:
+        kernel = np.ones((close_px, close_px), np.uint8)
+        member_u8 = cv2.morphologyEx(member_u8, cv2.MORPH_CLOSE, kernel) & np.where(
+            region, 255, 0
+        ).astype(np.uint8)
+        member_u8[part] = 255
+    count, labels = cv2.connectedComponents(member_u8, connectivity=8)
+    touching = np.unique(labels[part])
+    touching = touching[touching > 0]
+    keep = np.isin(labels, touching) & (member_u8 > 0)
+    ys, xs = np.nonzero(keep)
+    box = np.array(
+        [xs.min() + ox0, ys.min() + oy0, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
+        dtype=np.float64,
+    )
+    mask = np.zeros(part_mask.shape, np.uint8)
+    mask[oy0:oy1, ox0:ox1][keep] = 255
     return box, mask

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .appearance import bhattacharyya
-from .births import distinct_part, share_set, surround_similarity
+from .births import colour_extent, distinct_part, share_set, surround_similarity
 from .boxes import cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .hue_search import bin_scheme, reference_model
 from .params import TrackerParams
@@ -234,6 +234,32 @@ def unmatched_boxes(
     return boxes
 
 
+def whole_object(
+    frame_bgr: np.ndarray,
+    distinct: tuple[np.ndarray, np.ndarray],
+    tracks: Sequence[TrackLike],
+    params: TrackerParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A new track's box and mask grown from its distinct moving pixels to the object those
+    colours make up (`birth_extent_reach`, see births.colour_extent); the distinct part itself
+    when that is off, finds nothing or reaches another track."""
+    p = params
+    if p.birth_extent_reach <= 0:
+        return distinct
+    found = colour_extent(
+        frame_bgr,
+        distinct[1],
+        bin_scheme(p),
+        reach=p.birth_extent_reach,
+        rare_share=p.distinct_share if p.distinct_share > 0 else 0.1,
+        min_share=p.birth_extent_min_share,
+        close_px=p.close_px,
+    )
+    if found is None or not len(unmatched_boxes(found[0][None], tracks, p)):
+        return distinct
+    return found
+
+
 def motion_births(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -276,12 +302,10 @@ def motion_births(
         moved = float(np.linalg.norm(centre - birth.first_centre))
         if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
             distinct = distinct_box(frame_bgr, detections, box, p)
-            if (
-                distinct is not None
-                and changing(detections, distinct[0], p)
-                and stands_out(frame_bgr, distinct[0], p)
-            ):
-                starts.append(distinct)
+            if distinct is not None and changing(detections, distinct[0], p):
+                whole = whole_object(frame_bgr, distinct, tracks, p)
+                if stands_out(frame_bgr, whole[0], p):
+                    starts.append(whole)
         else:
             carried.append(birth)
     return MotionBirths(carried, reacquired, starts)

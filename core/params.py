@@ -891,6 +891,24 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "birth_extent_reach",
+        float,
+        (
+            "a new motion-born track's box grows to the pixels of its distinct colours connected "
+            "to it within this many times its longer side around it (an object there since the "
+            "first frames is in the background model and shows only slivers of motion; 0 = off)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
+        "birth_extent_min_share",
+        float,
+        "birth_extent_reach: a colour bin is the object's if it holds this share of its pixels",
+        0.001,
+        1,
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1121,6 +1139,8 @@ class TrackerParams:
     reacquire_similarity: float = 0.7
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
+    birth_extent_reach: float = 1.0
+    birth_extent_min_share: float = 0.05
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1188,6 +1208,7 @@ _PAPER = TrackerParams(
     reacquire_similarity=1.01,
     match_margin_pct=0.0,
     settle_frames=0,
+    birth_extent_reach=0.0,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,

@@ -2071,6 +2071,143 @@ def _drift_occluder_design(
     )
 
 
+def _slow_plaza_design(rng: np.random.Generator, width: int, height: int, frames: int) -> SceneSpec:
+    # A plaza on a fine grey texture: two movers are there from the first frame and creep
+    # (~0.5 px/frame, so the first frames' background holds them), a third there from the
+    # first frame crosses at a normal pace, a fourth comes in later. Taller movers than the
+    # other multi settings; JPEG, a slight blur.
+    s = width / 720
+    y = rng.uniform(0.55, 0.62)
+    slow = rng.uniform(0.45, 0.6) * s
+    late = round(0.3 * frames)
+    movers = (
+        Mover(
+            1,
+            (95, 62, 45),  # navy
+            (150, 156, 162),  # light grey
+            (34 * s, 90 * s),
+            ((0.22 + rng.uniform(-0.03, 0.03)) * width, y * height),
+            (slow, 0.0),
+            wiggle_px=(0.0, 1.0 * s),
+            wiggle_period_frames=16.0,
+        ),
+        Mover(
+            2,
+            _PINK,
+            _BLUE,
+            (42 * s, 38 * s),
+            ((0.72 + rng.uniform(-0.03, 0.03)) * width, 0.25 * height),
+            (-slow * 0.6, slow * 0.8),
+        ),
+        Mover(
+            3,
+            (62, 52, 122),  # maroon
+            (42, 42, 46),
+            (30 * s, 80 * s),
+            *_layout(width, height, frames, (0.9, 0.78), (0.15, 0.8)),
+            wiggle_px=(0.0, 1.5 * s),
+            wiggle_period_frames=14.0,
+        ),
+        Mover(
+            4,
+            _YELLOW_STRIPE,
+            _GREEN,
+            (30 * s, 74 * s),
+            *_layout(width, height, frames, (1.03, 0.4), (0.45, 0.42), first=late),
+            first_frame=late,
+        ),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        noise_sigma=3.5,
+        bg_block_px=8,
+        bg_luma_range=(0.7, 1.25),
+        bg_palette="grey",
+        blur_sigma_px=0.6,
+        jpeg_quality=int(rng.integers(55, 75)),
+    )
+
+
+_STRIPE_BGR: tuple[tuple[BGR, BGR], ...] = (
+    ((62, 52, 122), (150, 156, 162)),  # maroon and light grey
+    ((96, 128, 104), (44, 44, 50)),  # grass green (the background's) and charcoal
+)
+
+
+def _striped_pause_park_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # A park on a coarse low-contrast texture, the light rising to 1.2: two movers in striped
+    # clothes (one half in the grass's own colour), a mover that stands still for 45 frames
+    # and a two-tone mover that stops for 35; all walk in after the first frames.
+    s = width / 640
+    dy = rng.uniform(-0.03, 0.03)
+    movers = (
+        Mover(
+            1,
+            *_STRIPE_BGR[0],
+            (34 * s, 70 * s),
+            *_layout(width, height, frames, (-0.03, 0.5 + dy), (0.85, 0.52 + dy), first=8),
+            wiggle_px=(0.0, 2 * s),
+            wiggle_period_frames=14.0,
+            first_frame=8,
+            pattern="stripes",
+            stripe_px=max(1, round(5 * s)),
+        ),
+        Mover(
+            2,
+            *_STRIPE_BGR[1],
+            (44 * s, 48 * s),
+            *_layout(width, height, frames, (0.88, 1.04), (0.55, 0.3), first=15),
+            first_frame=15,
+            pattern="stripes",
+            stripe_px=max(1, round(3 * s)),
+        ),
+        Mover(
+            3,
+            (50, 72, 112),  # brown
+            (108, 132, 150),
+            (28 * s, 72 * s),
+            *_layout(width, height, frames - 45, (0.2, -0.05), (0.3, 0.8), first=5),
+            wiggle_px=(0.0, 1.5 * s),
+            wiggle_period_frames=12.0,
+            first_frame=5,
+            pause_at=round(0.3 * frames),
+            pause_frames=45,
+        ),
+        Mover(
+            4,
+            _CYAN,
+            _RED,
+            (40 * s, 32 * s),
+            *_layout(width, height, frames - 35, (1.04, 0.2 + dy), (0.5, 0.15 + dy), first=10),
+            first_frame=10,
+            pause_at=round(0.35 * frames),
+            pause_frames=35,
+        ),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_block_px=28,
+        bg_luma_range=(0.75, 1.2),
+        light_ramp=1.2,
+    )
+
+
 GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
     g.name: g
     for g in (
@@ -2201,6 +2338,24 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "occlusion",
             "camera: drift up to ~10 px (sub-pixel) and a slight shake; the text plate; blur, JPEG",
             _drift_occluder_design,
+        ),
+        GeneratedSetting(
+            "slow_plaza",
+            "tuning",
+            "multi",
+            "count 4: two there from frame 1 creeping ~0.5 px/frame, tall movers (~34x90 in "
+            "720x400); fine grey texture, blur, JPEG",
+            _slow_plaza_design,
+            width=720,
+            height=400,
+        ),
+        GeneratedSetting(
+            "striped_pause_park",
+            "tuning",
+            "multi",
+            "count 4: two in striped clothes (one half the grass's colour), one standing 45 "
+            "frames, one stopping 35; coarse low-contrast texture, light rising to 1.2",
+            _striped_pause_park_design,
         ),
         GeneratedSetting(
             "pole",
