@@ -909,6 +909,16 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "birth_extent_wait",
+        int,
+        (
+            "birth_extent_reach: a birth whose grown box does not stand out waits up to this many "
+            "frames for a better view, then starts from its moving part"
+        ),
+        0,
+        1000,
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1141,6 +1151,7 @@ class TrackerParams:
     distinct_share: float = 0.1
     birth_extent_reach: float = 1.0
     birth_extent_min_share: float = 0.05
+    birth_extent_wait: int = 15
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
