@@ -1,9 +1,10 @@
-"""The birth tests on hand-made frames: a ghost is cut off, background does not stand out."""
+"""The birth tests on hand-made frames: a ghost is cut off, background does not stand out, a
+sliver of motion grows to its whole object."""
 
 import numpy as np
 
 from core.appearance import BinScheme
-from core.births import distinct_part, share_set, surround_similarity
+from core.births import colour_extent, distinct_part, share_set, surround_similarity
 
 SCHEME = BinScheme(hue_bins=16, sat_min=60, val_min=40, grey_bins=4)
 
@@ -65,3 +66,38 @@ def test_share_set_counts_the_box_only() -> None:
     assert share_set(mask, np.array([0.0, 0, 10, 10])) == 0.25
     assert share_set(mask, np.array([0.0, 0, 5, 5])) == 1.0
     assert share_set(mask, np.array([20.0, 20, 5, 5])) == 0.0
+
+
+def _two_tone(frame: np.ndarray) -> np.ndarray:
+    frame[30:70, 60:100] = (0, 0, 220)  # a red body at x 60..99, y 30..69
+    frame[40:60, 70:90] = (220, 60, 0)  # a blue patch inside it
+    return frame
+
+
+def test_colour_extent_grows_a_sliver_of_motion_to_its_whole_object() -> None:
+    frame = _two_tone(_textured())
+    part = np.zeros(frame.shape[:2], np.uint8)
+    part[30:70, 60:64] = 255  # only the leading edge moved: the rest is in the background model
+    found = colour_extent(
+        frame, part, SCHEME, reach=1.0, rare_share=0.1, min_share=0.05, close_px=7
+    )
+    assert found is not None
+    box, mask = found
+    assert box.tolist() == [60, 30, 40, 40]
+    # The red body, holes and all: the blue patch is not among the moving part's colours.
+    assert np.count_nonzero(mask[30:70, 60:100]) == 1600 - 400 and np.count_nonzero(mask) == 1200
+
+
+def test_colour_extent_stops_at_its_reach_and_needs_a_part() -> None:
+    frame = _two_tone(_textured())
+    part = np.zeros(frame.shape[:2], np.uint8)
+    part[30:70, 60:64] = 255
+    box, _ = colour_extent(
+        frame, part, SCHEME, reach=0.25, rare_share=0.1, min_share=0.05, close_px=7
+    ) or (None, None)
+    assert box is not None and box.tolist() == [60, 30, 14, 40]  # 4 px + 0.25 x 40
+    empty = np.zeros(frame.shape[:2], np.uint8)
+    assert (
+        colour_extent(frame, empty, SCHEME, reach=1.0, rare_share=0.1, min_share=0.05, close_px=7)
+        is None
+    )

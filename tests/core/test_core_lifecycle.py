@@ -8,6 +8,7 @@ import numpy as np
 from core.lifecycle import (
     assign_detections,
     confirm_births,
+    motion_births,
     tracks_to_end,
     unchanged_frames_after,
 )
@@ -168,3 +169,45 @@ def test_a_young_track_that_travelled_and_stopped_is_no_ghost() -> None:
         near.unchanged_frames = unchanged_frames_after(still, near, frame, params)
     assert stopped.unchanged_frames == 0 and near.unchanged_frames == 9
     assert tracks_to_end([stopped, near], params, SIZE) == (near.track_id,)
+
+
+def _sliver_detections() -> Detections:
+    """A motion detector's view of a person there since the first frames (x 60..83): its 4 px
+    leading edge, the rest held by the background model."""
+    mask = np.zeros((SIZE[1], SIZE[0]), np.uint8)
+    mask[30:90, 80:84] = 255
+    return Detections(np.array([[80.0, 30, 4, 60]]), np.array([240.0]), foreground_mask=mask)
+
+
+def _baked_in_person() -> np.ndarray:
+    frame = _blank()
+    frame[::2, ::2] = 70  # some texture, so the surroundings have colours of their own
+    frame[30:90, 60:84] = (40, 40, 200)
+    return frame
+
+
+# The ring around a 4 px sliver is a fifth the person's red: rare below 0.25.
+_SLIVER = {"birth_motion_px": 0.0, "birth_frames": 3, "distinct_share": 0.25}
+
+
+def test_a_sliver_of_a_baked_in_object_starts_exactly_one_track_on_its_whole_box() -> None:
+    params = make_params(_SLIVER)
+    frame, pending = _baked_in_person(), []
+    starts_per_frame = []
+    for _ in range(3):
+        step = motion_births(frame, _sliver_detections(), [], pending, params)
+        pending = step.pending
+        starts_per_frame.append(len(step.starts))
+    assert starts_per_frame == [0, 0, 1]
+    box, mask = step.starts[0]
+    assert box.tolist() == [60, 30, 24, 60]
+    assert np.count_nonzero(mask) == 24 * 60
+
+
+def test_without_birth_extent_the_track_starts_on_the_sliver() -> None:
+    params = make_params({**_SLIVER, "birth_extent_reach": 0})
+    frame, pending = _baked_in_person(), []
+    for _ in range(3):
+        step = motion_births(frame, _sliver_detections(), [], pending, params)
+        pending = step.pending
+    assert [box.tolist() for box, _ in step.starts] == [[80, 30, 4, 60]]
