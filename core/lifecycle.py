@@ -250,6 +250,10 @@ def whole_object(
     p = params
     if p.birth_extent_reach <= 0:
         return distinct
+
+    def similarity(box: np.ndarray) -> float:
+        return surround_similarity(frame_bgr, box, bin_scheme(p), surround_pct=p.surround_pct)
+
     found = colour_extent(
         frame_bgr,
         distinct[1],
@@ -267,8 +271,12 @@ def whole_object(
         or not len(unmatched_boxes(found[0][None], tracks, p))
     ):
         return distinct
-    if stands_out(frame_bgr, found[0], p):
+    if stands_out(frame_bgr, found[0], p) and (
+        not p.birth_extent_better or similarity(found[0]) <= similarity(distinct[0])
+    ):
         return found
+    if p.birth_extent_better and stands_out(frame_bgr, distinct[0], p):
+        return distinct
     # Grown onto background of like colours: a part with a ghost, or an object half in view.
     # A few frames on it shows better (stop_and_go_s1 IDF1 0.56 -> 0.82); then the part.
     return None if waited < p.birth_extent_wait else distinct

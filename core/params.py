@@ -909,6 +909,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "birth_extent_better",
+        bool,
+        (
+            "birth_extent_reach: the grown box is taken only if it stands out from its "
+            "surroundings better than the moving part does (a whole object does; a part grown "
+            "onto background of like colours does not)"
+        ),
+    ),
+    ParamSpec(
         "birth_extent_wait",
         int,
         (
@@ -1151,7 +1160,8 @@ class TrackerParams:
     distinct_share: float = 0.1
     birth_extent_reach: float = 1.0
     birth_extent_min_share: float = 0.05
-    birth_extent_wait: int = 15
+    birth_extent_better: bool = True
+    birth_extent_wait: int = 5
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
