@@ -2144,9 +2144,10 @@ _STRIPE_BGR: tuple[tuple[BGR, BGR], ...] = (
 def _striped_pause_park_design(
     rng: np.random.Generator, width: int, height: int, frames: int
 ) -> SceneSpec:
-    # A park on a coarse low-contrast texture, the light rising to 1.2: two movers in striped
-    # clothes (one half in the grass's own colour), a mover that stands still for 45 frames
-    # and a two-tone mover that stops for 35; all walk in after the first frames.
+    # A park on a coarse low-contrast texture, the light rising to 1.2, a soft cheap camera:
+    # two movers in striped clothes (fine 2 px maroon and grey stripes that blur and JPEG mix
+    # into a brown like the soil's; grass green and charcoal), a mover that stands still for 45
+    # frames and a two-tone mover that stops for 35; all walk in after the first frames.
     s = width / 640
     dy = rng.uniform(-0.03, 0.03)
     movers = (
@@ -2159,7 +2160,7 @@ def _striped_pause_park_design(
             wiggle_period_frames=14.0,
             first_frame=8,
             pattern="stripes",
-            stripe_px=max(1, round(5 * s)),
+            stripe_px=max(1, round(2 * s)),
         ),
         Mover(
             2,
@@ -2205,6 +2206,8 @@ def _striped_pause_park_design(
         bg_block_px=28,
         bg_luma_range=(0.75, 1.2),
         light_ramp=1.2,
+        blur_sigma_px=0.8,
+        jpeg_quality=int(rng.integers(45, 60)),
     )
 
 
@@ -2353,8 +2356,9 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "striped_pause_park",
             "tuning",
             "multi",
-            "count 4: two in striped clothes (one half the grass's colour), one standing 45 "
-            "frames, one stopping 35; coarse low-contrast texture, light rising to 1.2",
+            "count 4: two in striped clothes (fine 2 px stripes that blur into the soil's brown; "
+            "one half the grass's colour), one standing 45 frames, one stopping 35; coarse "
+            "low-contrast texture, light rising to 1.2, blur, JPEG",
             _striped_pause_park_design,
         ),
         GeneratedSetting(
