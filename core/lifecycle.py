@@ -278,7 +278,7 @@ def whole_object(
     if p.birth_extent_better and stands_out(frame_bgr, distinct[0], p):
         return distinct
     # Grown onto background of like colours: a part with a ghost, or an object half in view.
-    # A few frames on it shows better (stop_and_go_s1 IDF1 0.56 -> 0.82); then the part.
+    # A few frames on it may show better; then the part.
     return None if waited < p.birth_extent_wait else distinct
 
 
