@@ -1159,9 +1159,9 @@ class TrackerParams:
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
     # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
-    # 0.798 / 0.656, 0.628 -> 0.844 / 0.729, 0.722 (slow_plaza 0.66 / 0.67 -> 0.90 / 0.90);
-    # waiting 5 frames for a grown box that stands out: 0.822 / 0.502 (four_movers_s1 0.78 ->
-    # 0.50), so 0. TUD-Stadtmitte motion births IDF1 0.095 -> 0.075 (seed 0; see the README).
+    # 0.765 / 0.656, 0.582 -> 0.807 / 0.668, 0.674 (slow_plaza 0.66 / 0.67 -> 0.90 / 0.90);
+    # waiting 5 frames for a grown box that stands out cost four_movers_s1 0.78 -> 0.50, so 0.
+    # TUD-Stadtmitte motion births IDF1 seeds 0-2 0.095 / 0.046 / 0.112 -> 0.075 / 0.044 / 0.062.
     birth_extent_reach: float = 1.0
     birth_extent_min_share: float = 0.05
     birth_extent_better: bool = True
