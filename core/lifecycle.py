@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .appearance import bhattacharyya
-from .births import distinct_part, share_set, surround_similarity
+from .births import colour_extent, distinct_part, share_set, surround_similarity
 from .boxes import cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .hue_search import bin_scheme, reference_model
 from .params import TrackerParams
@@ -234,6 +234,54 @@ def unmatched_boxes(
     return boxes
 
 
+def whole_object(
+    frame_bgr: np.ndarray,
+    distinct: tuple[np.ndarray, np.ndarray],
+    tracks: Sequence[TrackLike],
+    params: TrackerParams,
+    *,
+    waited: int,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """A new track's box and mask grown from its distinct moving pixels to the object those
+    colours make up (`birth_extent_reach`, see births.colour_extent) when that is more than
+    `settle_area_factor` times larger; the distinct part itself when it is not, when it
+    reaches another track, or when it does not stand out and the birth has `waited` (frames
+    past birth_frames) `birth_extent_wait` frames already; None to wait for a better view."""
+    p = params
+    if p.birth_extent_reach <= 0:
+        return distinct
+
+    def similarity(box: np.ndarray) -> float:
+        return surround_similarity(frame_bgr, box, bin_scheme(p), surround_pct=p.surround_pct)
+
+    found = colour_extent(
+        frame_bgr,
+        distinct[1],
+        bin_scheme(p),
+        reach=p.birth_extent_reach,
+        rare_share=p.distinct_share if p.distinct_share > 0 else 0.1,
+        min_share=p.birth_extent_min_share,
+        close_px=p.close_px,
+    )
+    # Only a real growth replaces the part: a detection that already holds its whole object
+    # keeps its moving-pixel mask for the model.
+    if (
+        found is None
+        or float(np.prod(found[0][2:])) <= p.settle_area_factor * float(np.prod(distinct[0][2:]))
+        or not len(unmatched_boxes(found[0][None], tracks, p))
+    ):
+        return distinct
+    if stands_out(frame_bgr, found[0], p) and (
+        not p.birth_extent_better or similarity(found[0]) <= similarity(distinct[0])
+    ):
+        return found
+    if p.birth_extent_better and stands_out(frame_bgr, distinct[0], p):
+        return distinct
+    # Grown onto background of like colours: a part with a ghost, or an object half in view.
+    # A few frames on it may show better; then the part.
+    return None if waited < p.birth_extent_wait else distinct
+
+
 def motion_births(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -276,12 +324,14 @@ def motion_births(
         moved = float(np.linalg.norm(centre - birth.first_centre))
         if birth.frames >= p.birth_frames and moved >= p.birth_motion_px:
             distinct = distinct_box(frame_bgr, detections, box, p)
-            if (
-                distinct is not None
-                and changing(detections, distinct[0], p)
-                and stands_out(frame_bgr, distinct[0], p)
-            ):
-                starts.append(distinct)
+            if distinct is not None and changing(detections, distinct[0], p):
+                whole = whole_object(
+                    frame_bgr, distinct, tracks, p, waited=birth.frames - p.birth_frames
+                )
+                if whole is None:
+                    carried.append(birth)
+                elif stands_out(frame_bgr, whole[0], p):
+                    starts.append(whole)
         else:
             carried.append(birth)
     return MotionBirths(carried, reacquired, starts)

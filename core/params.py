@@ -912,6 +912,43 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "birth_extent_reach",
+        float,
+        (
+            "a new motion-born track's box grows to the pixels of its distinct colours connected "
+            "to it within this many times its longer side around it (an object there since the "
+            "first frames is in the background model and shows only slivers of motion; 0 = off)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
+        "birth_extent_min_share",
+        float,
+        "birth_extent_reach: a colour bin is the object's if it holds this share of its pixels",
+        0.001,
+        1,
+    ),
+    ParamSpec(
+        "birth_extent_better",
+        bool,
+        (
+            "birth_extent_reach: the grown box is taken only if it stands out from its "
+            "surroundings better than the moving part does (a whole object does; a part grown "
+            "onto background of like colours does not)"
+        ),
+    ),
+    ParamSpec(
+        "birth_extent_wait",
+        int,
+        (
+            "birth_extent_reach: a birth whose grown box does not stand out waits up to this many "
+            "frames for a better view, then starts from its moving part"
+        ),
+        0,
+        1000,
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1148,6 +1185,14 @@ class TrackerParams:
     reacquire_similarity: float = 0.7
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
+    # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
+    # 0.765 / 0.656, 0.582 -> 0.807 / 0.668, 0.674 (slow_plaza 0.66 / 0.67 -> 0.90 / 0.90);
+    # waiting 5 frames for a grown box that stands out cost four_movers_s1 0.78 -> 0.50, so 0.
+    # TUD-Stadtmitte motion births IDF1 seeds 0-2 0.095 / 0.046 / 0.112 -> 0.075 / 0.044 / 0.062.
+    birth_extent_reach: float = 1.0
+    birth_extent_min_share: float = 0.05
+    birth_extent_better: bool = True
+    birth_extent_wait: int = 0
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1215,6 +1260,7 @@ _PAPER = TrackerParams(
     reacquire_similarity=1.01,
     match_margin_pct=0.0,
     settle_frames=0,
+    birth_extent_reach=0.0,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,
