@@ -334,8 +334,9 @@ def test_unknown_job_ids_are_404(client: TestClient) -> None:
 def test_running_job_pause_step_retune_cancel(tmp_path: Path, samples_dir: Path) -> None:
     settings = make_settings(tmp_path, samples_dir, workers=1)
     with TestClient(create_app(settings)) as client:
-        # Paced at 20 fps the 40-frame clip takes 2 s: long enough to act on, short to wait for.
-        running = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 20}).json()
+        # Paced at 10 fps the 40-frame clip takes 4 s: long enough to act on (at 20 fps, on a
+        # loaded machine, it finished during the queued job's checks), and it is cancelled.
+        running = client.post("/api/jobs", json={"sample": "mover", "pace_fps": 10}).json()
         queued = client.post("/api/jobs", json={"sample": "mover"}).json()
         running = wait_job(client, running["job_id"], statuses=("running",))
         job_id = running["job_id"]
