@@ -94,56 +94,74 @@ def corner_matrix(stride: int) -> np.ndarray:
     return m
 
 
+_CORNER_SIGNS = np.array([1.0, -1.0, -1.0, 1.0])  # D - B - C + A of corners gathered as D, B, C, A
+_CORNER_SIGNS.flags.writeable = False
+
+
 class IntegralHistogram:
     """Histogram counts of any axis-aligned window of one region in O(n_bins) per window.
 
     Built once per frame over the search region only (Porikli, CVPR 2005): one
-    `cv2.integral` per bin. `integral[b, y, x]` counts pixels of bin b above and left of (x, y).
+    `cv2.integral` per bin. `integral[b, y, x]` counts pixels of bin b above and left of (x, y),
+    in float64 (every count is an integer, so exact; the window sums then need no conversion).
     """
 
     def __init__(self, bins: np.ndarray, n_bins: int, origin_xy: tuple[int, int] = (0, 0)) -> None:
         self.origin_xy = origin_xy
         self.height, self.width = bins.shape
         self.n_bins = n_bins
-        self.integral = np.empty((n_bins, self.height + 1, self.width + 1), dtype=np.int32)
+        self.integral = np.empty((n_bins, self.height + 1, self.width + 1), dtype=np.float64)
         is_bin = np.empty(bins.shape, bool)
         for b in range(n_bins):
             # Integer counts, written in place: the same values in any summation order.
             np.equal(bins, b, out=is_bin)
-            cv2.integral(is_bin.view(np.uint8), self.integral[b], sdepth=cv2.CV_32S)
+            cv2.integral(is_bin.view(np.uint8), self.integral[b], sdepth=cv2.CV_64F)
         self._flat = self.integral.reshape(n_bins, -1)
         self._origin = np.array([origin_xy[0], origin_xy[1]] * 2)
         self._limits = np.array([self.width, self.height] * 2)
-        self._corners = corner_matrix(self.width + 1)
+        self._corners = corner_matrix(self.width + 1).astype(np.float64)
 
-    def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
-        """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2), x2/y2
-        exclusive; windows are clipped to the region. Returns (N, n_bins) float64."""
+    def window_counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
+        """Counts per bin of windows given in frame pixels as integer (x1, y1, x2, y2) (in an
+        integer or a float array), x2/y2 exclusive, clipped to the region: (n_bins, N) float64,
+        bins first as gathered."""
         local = boxes_xyxy - self._origin
         # x1, y1 into [0, size]; x2, y2 into [x1, size], y1 likewise (maximum after minimum:
         # the same integers as clipping each to [start, size]).
         np.minimum(np.maximum(local, 0, out=local), self._limits, out=local)
         np.maximum(local[:, 2:], local[:, :2], out=local[:, 2:])
-        # One gather of the four corners of every window, (y2,x2) (y1,x2) (y2,x1) (y1,x1):
-        # D - B - C + A (integers: exact in any order).
-        d, b, c, a = np.take(self._flat, (local @ self._corners).T, axis=1).transpose(1, 0, 2)
-        counts = d - b
-        counts -= c
-        counts += a
-        # Windows first, bins second, in the layout the similarity's matrix product was
-        # measured with (its rounding depends on it).
-        return counts.T.astype(np.float64)
+        # One gather of the four corners of every window, (y2,x2) (y1,x2) (y2,x1) (y1,x1), and
+        # D - B - C + A as one product with (1, -1, -1, 1): integers in float64, exact in any
+        # order, as the flat indices are.
+        at = (local @ self._corners).astype(np.intp)
+        corners = np.take(self._flat, at, axis=1).reshape(-1, 4)
+        return (corners @ _CORNER_SIGNS).reshape(self.n_bins, len(at))
+
+    def counts(self, boxes_xyxy: np.ndarray) -> np.ndarray:
+        """`window_counts` as (N, n_bins): windows first, bins second."""
+        return self.window_counts(boxes_xyxy).T
+
+
+# (cx, cy, w, h) @ _HALF_SIZE = (cx - w/2, cy - h/2, cx + w/2, cy + h/2): every product is
+# exact (by 0, 1 or 0.5) and each sum has one term besides exact zeros, so one rounding, as
+# the subtraction and addition written out have.
+_HALF_SIZE = np.array(
+    [[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0], [-0.5, 0.0, 0.5, 0.0], [0.0, -0.5, 0.0, 0.5]]
+)
+_HALF_SIZE.flags.writeable = False
 
 
 def windows_to_xyxy(windows_cxcywh: np.ndarray) -> np.ndarray:
     """Float (cx, cy, w, h) windows as integer pixel rectangles (x1, y1, x2, y2).
 
     x2 and y2 are exclusive."""
-    centre, half = windows_cxcywh[:, :2], windows_cxcywh[:, 2:] / 2
-    corners = np.empty((len(windows_cxcywh), 4))
-    np.subtract(centre, half, out=corners[:, :2])
-    np.add(centre, half, out=corners[:, 2:])
-    return np.rint(corners, out=corners).astype(np.int64)
+    return rounded_corners(windows_cxcywh).astype(np.int64)
+
+
+def rounded_corners(windows_cxcywh: np.ndarray) -> np.ndarray:
+    """`windows_to_xyxy` left in float64 (integers, exact) for `window_counts`."""
+    corners = windows_cxcywh @ _HALF_SIZE
+    return np.rint(corners, out=corners)
 
 
 def window_similarity(
@@ -162,20 +180,26 @@ def window_similarity(
     """
     root_model = np.sqrt(model)
     if surround_weight <= 0:
-        return _coefficient_of_counts(integral.counts(windows_to_xyxy(windows_cxcywh)), root_model)
+        counts = integral.window_counts(rounded_corners(windows_cxcywh))
+        return _coefficient_of_counts(counts, root_model)
     grow = 1.0 + 2.0 * surround_pct / 100.0
     both = np.concatenate([windows_cxcywh, windows_cxcywh * np.array([1.0, 1.0, grow, grow])])
-    counts = integral.counts(windows_to_xyxy(both))
-    inner, outer = counts[: len(windows_cxcywh)], counts[len(windows_cxcywh) :]
+    counts = integral.window_counts(rounded_corners(both))
+    inner, outer = counts[:, : len(windows_cxcywh)], counts[:, len(windows_cxcywh) :]
     return _coefficient_of_counts(inner, root_model) - surround_weight * _coefficient_of_counts(
         outer - inner, root_model
     )
 
 
 def _coefficient_of_counts(counts: np.ndarray, root_model: np.ndarray) -> np.ndarray:
-    """BC (eq. 4) of raw counts (N, B) against a model given as its square root:
+    """BC (eq. 4) of raw counts (B, N), bins first, against a model given as its square root:
     sum_x sqrt(c_x / T * q_x) = (sqrt(c) . sqrt(q)) / sqrt(T), without normalising c."""
-    total = counts.sum(axis=1)
+    total = np.add.reduce(counts, axis=0)
+    # The windows-first view (column-major), the layout the product was measured with (its
+    # rounding depends on it).
     return np.divide(
-        np.sqrt(counts) @ root_model, np.sqrt(total), out=np.zeros(len(counts)), where=total > 0
+        np.sqrt(counts.T) @ root_model,
+        np.sqrt(total),
+        out=np.zeros(counts.shape[1]),
+        where=total > 0,
     )

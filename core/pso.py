@@ -76,32 +76,65 @@ def pso_step(
 
     pull: (2, N, D) this step's (c1 * phi1, c2 * phi2) when the caller drew them (run_pso
     draws every step's at once: the same numbers, in the same order, as one draw per step)."""
-    x, p = swarm.positions, swarm.best_positions
-    g = neighbourhood_best(p, swarm.best_fitness, settings.topology)
     if pull is None:
-        pull = rng.random((2, *x.shape)) * _coefficients(settings)
-    # eq. 1, term by term in place: c1 * phi1 * (p - x) is (c1 * phi1) * (p - x), so the same
-    # roundings as the sum written out; small arrays, so the cost is the number of numpy calls.
-    v = settings.inertia * swarm.velocities
-    toward = p - x
-    toward *= pull[0]
-    v += toward
-    np.subtract(g, x, out=toward)
-    toward *= pull[1]
-    v += toward
-    np.maximum(v, -settings.v_max, out=v)
-    np.minimum(v, settings.v_max, out=v)
-    moved = x + v  # eq. 2
-    # Absorbing walls: a particle that would leave the box stops on the wall in that dimension
-    # (outside the box is where clamping changed the position).
-    x = np.maximum(moved, settings.lower)
-    np.minimum(x, settings.upper, out=x)
-    np.copyto(v, 0.0, where=x != moved)
-    fitness = np.asarray(fitness_fn(x), dtype=np.float64)
-    improved = fitness > swarm.best_fitness
-    best_positions = np.where(improved[:, None], x, p)
-    best_fitness = np.where(improved, fitness, swarm.best_fitness)
-    return Swarm(x, v, best_positions, best_fitness), fitness
+        pull = rng.random((2, *swarm.positions.shape)) * _coefficients(settings)
+    state = _SwarmState(swarm, settings)
+    positions = np.empty_like(swarm.positions)
+    fitness = state.advance(fitness_fn, pull, positions)
+    return state.swarm(), fitness
+
+
+class _SwarmState:
+    """A swarm updated in place, step after step (the one implementation of eq. 1-2: small
+    arrays, so the cost is the number of numpy calls, and in place there are fewer)."""
+
+    def __init__(self, swarm: Swarm, settings: PsoSettings) -> None:
+        self.settings = settings
+        self.positions = swarm.positions
+        self.velocities = swarm.velocities.copy()
+        # (p_i, p_g): the personal bests and, filled each step, the neighbourhood's best.
+        self.targets = np.empty((2, *swarm.positions.shape))
+        self.targets[0] = swarm.best_positions
+        self.best_fitness = swarm.best_fitness.copy()
+        self._neg_v_max = -settings.v_max
+
+    def advance(self, fitness_fn: FitnessFn, pull: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """One iteration with `pull` (2, N, D), its new positions written into `out` (N, D);
+        returns their fitness."""
+        settings, x, v, targets = self.settings, self.positions, self.velocities, self.targets
+        if settings.topology == "global":
+            targets[1] = targets[0][self.best_fitness.argmax()]
+        else:
+            targets[1] = neighbourhood_best(targets[0], self.best_fitness, settings.topology)
+        # eq. 1 term by term: c1 * phi1 * (p - x) is (c1 * phi1) * (p - x), so the same
+        # roundings as the sum written out, (w v + c1 phi1 (p - x)) + c2 phi2 (g - x).
+        toward = targets - x
+        toward *= pull
+        v *= settings.inertia
+        v += toward[0]
+        v += toward[1]
+        np.maximum(v, self._neg_v_max, out=v)
+        np.minimum(v, settings.v_max, out=v)
+        moved = x + v  # eq. 2
+        # Absorbing walls: a particle that would leave the box stops on the wall in that dimension
+        # (outside the box is where clamping changed the position).
+        np.maximum(moved, settings.lower, out=out)
+        np.minimum(out, settings.upper, out=out)
+        np.copyto(v, 0.0, where=out != moved)
+        self.positions = out
+        fitness = np.asarray(fitness_fn(out), dtype=np.float64)
+        improved = fitness > self.best_fitness
+        np.copyto(targets[0], out, where=improved[:, None])
+        np.copyto(self.best_fitness, fitness, where=improved)
+        return fitness
+
+    def swarm(self) -> Swarm:
+        return Swarm(
+            self.positions.copy(),
+            self.velocities.copy(),
+            self.targets[0].copy(),
+            self.best_fitness.copy(),
+        )
 
 
 def _coefficients(settings: PsoSettings) -> np.ndarray:
@@ -127,7 +160,8 @@ def run_pso(
     history[0], history_fitness[0] = start, fitness
     pulls = rng.random((iterations, 2, *start.shape))
     pulls *= _coefficients(settings)
+    state = _SwarmState(swarm, settings)
     for t in range(1, iterations + 1):
-        swarm, fitness = pso_step(swarm, fitness_fn, settings, rng, pulls[t - 1])
-        history[t], history_fitness[t] = swarm.positions, fitness
-    return swarm, history, history_fitness
+        # Each step's positions are written straight into their row of the history.
+        history_fitness[t] = state.advance(fitness_fn, pulls[t - 1], history[t])
+    return state.swarm(), history, history_fitness
