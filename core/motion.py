@@ -122,7 +122,19 @@ def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) 
     lit = b > 16.0
     if not lit.any():
         return 1.0
-    return float(np.median(f[lit] / b[lit]))
+    return median_of(f[lit] / b[lit])
+
+
+def median_of(values: np.ndarray) -> float:
+    """np.median of a 1-D float array that holds no NaN (ratios of finite pixels): the middle
+    element, or the mean of the middle two in the array's type as np.mean takes it, by one
+    partition (np.median partitions for its NaN check too and averages through np.mean: about
+    3x the cost on the light check's 19 000 ratios)."""
+    half = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, half)[half])
+    low, high = np.partition(values, (half - 1, half))[half - 1 : half + 1]
+    return float((low + high) / 2)
 
 
 def still_blobs(mask: np.ndarray, changed: np.ndarray, *, min_share: float) -> np.ndarray:

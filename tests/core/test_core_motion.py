@@ -6,7 +6,13 @@ import cv2
 import numpy as np
 import pytest
 
-from core.motion import MotionDetector, global_gain, gradient_correlation, shadow_mask
+from core.motion import (
+    MotionDetector,
+    global_gain,
+    gradient_correlation,
+    median_of,
+    shadow_mask,
+)
 from core.params import PRESETS, ParamError, make_params
 
 H, W = 120, 160
@@ -223,3 +229,14 @@ def test_light_compensation_keeps_a_changing_light_out_of_the_mask(light: dict) 
         foreground[on] = max(np.count_nonzero(m) for m in masks) / masks[0].size
     assert foreground[False] > 0.05  # a 40 % light change outruns a 0.005 running average
     assert foreground[True] == 0.0
+
+
+@pytest.mark.parametrize("size", [1, 2, 7, 8, 19199, 19200])
+def test_median_of_is_numpys_median_to_the_last_bit(size: int) -> None:
+    rng = np.random.default_rng(size)
+    for _ in range(20):
+        ratios = rng.integers(0, 256, size).astype(np.float32) / rng.integers(17, 256, size).astype(
+            np.float32
+        )
+        assert median_of(ratios) == float(np.median(ratios))
+    assert median_of(np.array([3.0, 1.0, 2.0, 10.0])) == 2.5
