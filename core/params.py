@@ -298,6 +298,41 @@ _SPECS: tuple[ParamSpec, ...] = (
         20,
     ),
     ParamSpec(
+        "centre_fit_reach",
+        float,
+        (
+            "discriminative: on a confident match the centre is re-fitted to the best appearance "
+            "alone (the motion prior left out) on a grid within this share of the target's size "
+            "sqrt(w*h) of the swarm's (0 = off)"
+        ),
+        0,
+        2,
+    ),
+    ParamSpec(
+        "centre_fit_steps",
+        int,
+        "discriminative: grid points per side of the centre fit, up to centre_fit_reach",
+        1,
+        20,
+    ),
+    ParamSpec(
+        "centre_fit_rate",
+        float,
+        "discriminative: share of the centre fit's shift applied",
+        0,
+        1,
+    ),
+    ParamSpec(
+        "centre_fit_threshold",
+        float,
+        (
+            "discriminative: the centre is fitted only on a match at least this share of the "
+            "track's typical one (0 = every match)"
+        ),
+        0,
+        1.5,
+    ),
+    ParamSpec(
         "motion_penalty",
         float,
         (
@@ -1024,6 +1059,10 @@ class TrackerParams:
     # Dev seeds 0-5 0.732 -> 0.745, generated tuning single-target 0.780 -> 0.824 (README).
     scale_fit_rate: float = 0.5
     scale_fit_steps: int = 3
+    centre_fit_reach: float = 0.0
+    centre_fit_steps: int = 5
+    centre_fit_rate: float = 1.0
+    centre_fit_threshold: float = 0.95
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
     motion_prior_back: float = 0.0

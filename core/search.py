@@ -290,6 +290,22 @@ def fitted_scale(
     return float(scales[int(np.argmax(scorer.likelihood_excess(windows, level)))])
 
 
+def fitted_centre(
+    scorer: RegionScorer, centre: np.ndarray, size_wh: np.ndarray, *, reach_px: float, steps: int
+) -> np.ndarray:
+    """The centre, on a grid of `steps` per side up to +- `reach_px` around `centre`, of the
+    window (size `size_wh`) with the best fused appearance, the motion prior left out. Near the
+    optimum the appearance of a round target (VOT ball1) is flat to within the prior's slope
+    over +-10 px, so the prior decides the centre: the box carried on past a ball that stopped."""
+    offsets = np.arange(-steps, steps + 1) * (reach_px / steps)
+    dx, dy = (grid.ravel() for grid in np.meshgrid(offsets, offsets))
+    # Nearest to the centre first, so that a tie (a flat map) keeps it.
+    order = np.argsort(dx**2 + dy**2, kind="stable")
+    xy = centre[None, :2] + np.column_stack([dx[order], dy[order]])
+    windows = np.column_stack([xy, np.repeat(size_wh[None], len(xy), axis=0)])
+    return np.asarray(xy[int(np.argmax(scorer.appearance(windows)))])
+
+
 def pick_discriminative(
     outcome: SearchOutcome,
     track: TrackLike,
@@ -341,10 +357,21 @@ def pick_discriminative(
     )
     if chosen < 0:
         return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
-    best = outcome.best_xys[chosen]
+    best = outcome.best_xys[chosen].copy()
     # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
     # black) is object-coloured too, and a fitted box grew onto him and followed him.
     confident = typical <= 0 or outcome.best_appearance[chosen] >= p.update_threshold * typical
+    if p.centre_fit_reach > 0 and (
+        typical <= 0 or outcome.best_appearance[chosen] >= p.centre_fit_threshold * typical
+    ):
+        fitted_xy = fitted_centre(
+            outcome.scorer,
+            best,
+            size * best[2],
+            reach_px=p.centre_fit_reach * float(np.sqrt(size[0] * size[1])),
+            steps=p.centre_fit_steps,
+        )
+        best[:2] += p.centre_fit_rate * (fitted_xy - best[:2])
     if p.scale_fit_rate > 0 and fit_level > 0 and confident:
         fitted = fitted_scale(
             outcome.scorer,
