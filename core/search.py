@@ -358,12 +358,8 @@ def pick_discriminative(
     if chosen < 0:
         return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
     best = outcome.best_xys[chosen].copy()
-    # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
-    # black) is object-coloured too, and a fitted box grew onto him and followed him.
-    confident = typical <= 0 or outcome.best_appearance[chosen] >= p.update_threshold * typical
-    if p.centre_fit_reach > 0 and (
-        typical <= 0 or outcome.best_appearance[chosen] >= p.centre_fit_threshold * typical
-    ):
+    match = float(outcome.best_appearance[chosen])
+    if p.centre_fit_reach > 0 and (typical <= 0 or match >= p.centre_fit_threshold * typical):
         fitted_xy = fitted_centre(
             outcome.scorer,
             best,
@@ -372,6 +368,9 @@ def pick_discriminative(
             steps=p.centre_fit_steps,
         )
         best[:2] += p.centre_fit_rate * (fitted_xy - best[:2])
+    # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
+    # black) is object-coloured too, and a fitted box grew onto him and followed him.
+    confident = typical <= 0 or match >= p.update_threshold * typical
     if p.scale_fit_rate > 0 and fit_level > 0 and confident:
         fitted = fitted_scale(
             outcome.scorer,
