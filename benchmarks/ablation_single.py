@@ -42,6 +42,7 @@ ROWS: dict[str, dict[str, object]] = {
     "untruncated motion prior": {"motion_penalty_max": 20.0},
     "scale step 20 % (not 3 %)": {"scale_step_pct": 20.0},
     "no likelihood scale fit (scale_fit_rate 0)": {"scale_fit_rate": 0.0},
+    "no appearance centre fit (centre_fit_reach 0)": {"centre_fit_reach": 0.0},
     "learn from every frame (update_threshold 0)": {"update_threshold": 0.0},
     "never learn (learning_rate 0)": {"learning_rate": 0.0},
     "no re-detection seeds while lost (lost_seeds 0)": {"lost_seeds": 0},

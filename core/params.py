@@ -301,9 +301,9 @@ _SPECS: tuple[ParamSpec, ...] = (
         "centre_fit_reach",
         float,
         (
-            "discriminative: on a confident match the centre is re-fitted to the best appearance "
-            "alone (the motion prior left out) on a grid within this share of the target's size "
-            "sqrt(w*h) of the swarm's (0 = off)"
+            "discriminative: the found window's centre is re-fitted to the best appearance alone "
+            "(the motion prior left out) on a grid within this share of the target's size "
+            "sqrt(w*h) around the swarm's centre (0 = off)"
         ),
         0,
         2,
@@ -321,16 +321,6 @@ _SPECS: tuple[ParamSpec, ...] = (
         "discriminative: share of the centre fit's shift applied",
         0,
         1,
-    ),
-    ParamSpec(
-        "centre_fit_threshold",
-        float,
-        (
-            "discriminative: the centre is fitted only on a match at least this share of the "
-            "track's typical one (0 = every match)"
-        ),
-        0,
-        1.5,
     ),
     ParamSpec(
         "motion_penalty",
@@ -1059,10 +1049,12 @@ class TrackerParams:
     # Dev seeds 0-5 0.732 -> 0.745, generated tuning single-target 0.780 -> 0.824 (README).
     scale_fit_rate: float = 0.5
     scale_fit_steps: int = 3
-    centre_fit_reach: float = 0.0
+    # Dev seeds 0-5 0.745 -> 0.750 (ball1 0.748 -> 0.783, Walking2 0.649 -> 0.634; over seeds
+    # 0-11 0.615 -> 0.637, no seed lost to the man in black), generated tuning single-target
+    # 0.836 -> 0.841 (seed 0) and 0.834 -> 0.839 (seed 1); reach 0.1: Man 0.843 -> 0.822.
+    centre_fit_reach: float = 0.2
     centre_fit_steps: int = 5
     centre_fit_rate: float = 1.0
-    centre_fit_threshold: float = 0.95
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
     motion_prior_back: float = 0.0
@@ -1253,6 +1245,7 @@ _PAPER = TrackerParams(
     hidden_visible_carry=False,
     hidden_visible_pick=0.0,
     scale_fit_rate=0.0,
+    centre_fit_reach=0.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 

@@ -358,8 +358,10 @@ def pick_discriminative(
     if chosen < 0:
         return SearchResult(trace, None, float(outcome.best_appearance.max()), np.zeros(2))
     best = outcome.best_xys[chosen].copy()
-    match = float(outcome.best_appearance[chosen])
-    if p.centre_fit_reach > 0 and (typical <= 0 or match >= p.centre_fit_threshold * typical):
+    # Every found match, not only a confident one: the ball's matches are mostly under
+    # update_threshold (median 0.9 of the typical one), and gated so at 0.85 the fit gave
+    # ball1 0.760 against 0.783 (seeds 0-5).
+    if p.centre_fit_reach > 0:
         fitted_xy = fitted_centre(
             outcome.scorer,
             best,
@@ -370,7 +372,7 @@ def pick_discriminative(
         best[:2] += p.centre_fit_rate * (fitted_xy - best[:2])
     # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
     # black) is object-coloured too, and a fitted box grew onto him and followed him.
-    confident = typical <= 0 or match >= p.update_threshold * typical
+    confident = typical <= 0 or outcome.best_appearance[chosen] >= p.update_threshold * typical
     if p.scale_fit_rate > 0 and fit_level > 0 and confident:
         fitted = fitted_scale(
             outcome.scorer,

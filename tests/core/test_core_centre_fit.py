@@ -67,7 +67,6 @@ def test_the_fit_keeps_the_box_on_a_ball_where_the_motion_prior_decides() -> Non
         params = make_params(
             {
                 "centre_fit_reach": reach,
-                "centre_fit_threshold": 0.0,
                 "motion_penalty": 20.0,
                 "motion_penalty_max": 20.0,
             }
