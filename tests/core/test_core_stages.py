@@ -271,10 +271,14 @@ def test_held_shape_bounds_a_windows_aspect_and_area_by_the_model_box() -> None:
 
 
 class _SharesScorer:
-    """A scorer stand-in whose object share is set per window centre x."""
+    """A scorer stand-in whose object share is set per window centre x; its appearance is flat,
+    so the centre fit keeps every window where it is."""
 
     def __init__(self, share_by_x: dict[float, float]) -> None:
         self.share_by_x = share_by_x
+
+    def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        return np.zeros(len(windows_cxcywh))
 
     def object_share(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         return np.array([self.share_by_x[float(x)] for x in windows_cxcywh[:, 0]])
