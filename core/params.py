@@ -537,6 +537,27 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "uncertain_reach",
+        float,
+        (
+            "discriminative, a tracked target: a match under update_threshold of its typical one "
+            "is taken only within this multiple of the target's size sqrt(w*h) (plus "
+            "uncertain_speed_reach times its speed) of the predicted centre while the predicted "
+            "box still shows hidden_share of its typical "
+            "object-coloured pixels (a look-alike crossing it is not followed; a confident "
+            "match, or any once the target has left that box, goes anywhere; 0 = off)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
+        "uncertain_speed_reach",
+        float,
+        "discriminative: uncertain_reach's reach grows by this multiple of the target's speed",
+        0,
+        20,
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -916,6 +937,43 @@ _SPECS: tuple[ParamSpec, ...] = (
         1,
     ),
     ParamSpec(
+        "birth_extent_reach",
+        float,
+        (
+            "a new motion-born track's box grows to the pixels of its distinct colours connected "
+            "to it within this many times its longer side around it (an object there since the "
+            "first frames is in the background model and shows only slivers of motion; 0 = off)"
+        ),
+        0,
+        5,
+    ),
+    ParamSpec(
+        "birth_extent_min_share",
+        float,
+        "birth_extent_reach: a colour bin is the object's if it holds this share of its pixels",
+        0.001,
+        1,
+    ),
+    ParamSpec(
+        "birth_extent_better",
+        bool,
+        (
+            "birth_extent_reach: the grown box is taken only if it stands out from its "
+            "surroundings better than the moving part does (a whole object does; a part grown "
+            "onto background of like colours does not)"
+        ),
+    ),
+    ParamSpec(
+        "birth_extent_wait",
+        int,
+        (
+            "birth_extent_reach: a birth whose grown box does not stand out waits up to this many "
+            "frames for a better view, then starts from its moving part"
+        ),
+        0,
+        1000,
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1087,6 +1145,12 @@ class TrackerParams:
     # awning_flicker lock 0.87 -> 0.88 (0.91 at 0.7, 0.93 at 0.8, but there dev Walking2
     # 0.683 -> 0.679); dev 0.747 -> 0.747, the other generated tuning clips unchanged.
     hidden_visible_pick: float = 0.6
+    # Dev AUC (seeds 0-5) 0.745 -> 0.750 (Walking2 0.649 -> 0.666: the hop onto the man in
+    # black blocked in 2 of 6 seeds; 0.5 sizes: 0.643); without the speed term ball1 0.748 ->
+    # 0.694 (speed x3: 0.734); generated tuning single-target 0.836 -> 0.837, only grey_dancer
+    # moved (0.583/0.522 -> 0.587/0.538).
+    uncertain_reach: float = 0.3
+    uncertain_speed_reach: float = 5.0
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -1152,6 +1216,14 @@ class TrackerParams:
     reacquire_similarity: float = 0.7
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
+    # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
+    # 0.765 / 0.656, 0.582 -> 0.807 / 0.668, 0.674 (slow_plaza 0.66 / 0.67 -> 0.90 / 0.90);
+    # waiting 5 frames for a grown box that stands out cost four_movers_s1 0.78 -> 0.50, so 0.
+    # TUD-Stadtmitte motion births IDF1 seeds 0-2 0.095 / 0.046 / 0.112 -> 0.075 / 0.044 / 0.062.
+    birth_extent_reach: float = 1.0
+    birth_extent_min_share: float = 0.05
+    birth_extent_better: bool = True
+    birth_extent_wait: int = 0
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1219,6 +1291,7 @@ _PAPER = TrackerParams(
     reacquire_similarity=1.01,
     match_margin_pct=0.0,
     settle_frames=0,
+    birth_extent_reach=0.0,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,
@@ -1244,6 +1317,7 @@ _PAPER = TrackerParams(
     hidden_visible_threshold=False,
     hidden_visible_carry=False,
     hidden_visible_pick=0.0,
+    uncertain_reach=0.0,
     scale_fit_rate=0.0,
     centre_fit_reach=0.0,
 )
