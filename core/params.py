@@ -1108,8 +1108,8 @@ class TrackerParams:
     scale_fit_rate: float = 0.5
     scale_fit_steps: int = 3
     # Dev seeds 0-5 0.750 -> 0.759 with uncertain_reach on (ball1 0.748 -> 0.783, Walking2
-    # 0.666 -> 0.667); before it 0.745 -> 0.750. Generated tuning single-target 0.836 -> 0.841
-    # (seed 0) and 0.834 -> 0.839 (seed 1), before uncertain_reach; reach 0.1: Man 0.822.
+    # 0.666 -> 0.667); before it 0.745 -> 0.750. Generated tuning single-target 0.837 -> 0.841
+    # (seed 0; grey_dancer +0.04, fence_rising_light -0.01); reach 0.1: Man 0.843 -> 0.822.
     centre_fit_reach: float = 0.2
     centre_fit_steps: int = 5
     centre_fit_rate: float = 1.0
