@@ -298,6 +298,31 @@ _SPECS: tuple[ParamSpec, ...] = (
         20,
     ),
     ParamSpec(
+        "centre_fit_reach",
+        float,
+        (
+            "discriminative: the found window's centre is re-fitted to the best appearance alone "
+            "(the motion prior left out) on a grid within this share of the target's size "
+            "sqrt(w*h) around the swarm's centre (0 = off)"
+        ),
+        0,
+        2,
+    ),
+    ParamSpec(
+        "centre_fit_steps",
+        int,
+        "discriminative: grid points per side of the centre fit, up to centre_fit_reach",
+        1,
+        20,
+    ),
+    ParamSpec(
+        "centre_fit_rate",
+        float,
+        "discriminative: share of the centre fit's shift applied",
+        0,
+        1,
+    ),
+    ParamSpec(
         "motion_penalty",
         float,
         (
@@ -1082,6 +1107,12 @@ class TrackerParams:
     # Dev seeds 0-5 0.732 -> 0.745, generated tuning single-target 0.780 -> 0.824 (README).
     scale_fit_rate: float = 0.5
     scale_fit_steps: int = 3
+    # Dev seeds 0-5 0.750 -> 0.759 with uncertain_reach on (ball1 0.748 -> 0.783, Walking2
+    # 0.666 -> 0.667); before it 0.745 -> 0.750. Generated tuning single-target 0.837 -> 0.841
+    # (seed 0; grey_dancer +0.04, fence_rising_light -0.01); reach 0.1: Man 0.843 -> 0.822.
+    centre_fit_reach: float = 0.2
+    centre_fit_steps: int = 5
+    centre_fit_rate: float = 1.0
     motion_penalty: float = 3.0
     motion_penalty_max: float = 0.3
     motion_prior_back: float = 0.0
@@ -1288,6 +1319,7 @@ _PAPER = TrackerParams(
     hidden_visible_pick=0.0,
     uncertain_reach=0.0,
     scale_fit_rate=0.0,
+    centre_fit_reach=0.0,
 )
 PRESETS: dict[str, TrackerParams] = {"default": TrackerParams(), "paper": _PAPER}
 
