@@ -215,6 +215,38 @@ _SPECS: tuple[ParamSpec, ...] = (
         "fitness of tracks born from the object detector's boxes (births='detector' or 'both')",
         choices=("bhattacharyya", "centre_surround", "discriminative"),
     ),
+    ParamSpec(
+        "detector_iterations",
+        int,
+        (
+            "PSO iterations per frame of a track born from the object detector, whose boxes "
+            "correct it every detector_every frames (0 = iterations)"
+        ),
+        0,
+        100,
+    ),
+    ParamSpec(
+        "detector_region_px_max",
+        int,
+        (
+            "discriminative: region_px_max of a track born from the object detector, whose boxes "
+            "correct it every detector_every frames (0 = region_px_max)"
+        ),
+        0,
+        10_000_000,
+        unit="px",
+    ),
+    ParamSpec(
+        "detector_skip_search_iou",
+        float,
+        (
+            "on a frame the full-frame detector runs, a tracked detector-born track whose "
+            "predicted box a detection overlaps this much (IoU) skips its search and moves onto "
+            "the detection (0 = always search)"
+        ),
+        0,
+        1,
+    ),
     ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
     ParamSpec(
         "likelihood_surround",
@@ -1008,6 +1040,9 @@ class TrackerParams:
     motion_fitness: FitnessKind = "centre_surround"
     # TUD-Stadtmitte, births=detector every=1: IDF1 0.19 with centre_surround, 0.26 with this.
     detector_fitness: FitnessKind = "discriminative"
+    detector_iterations: int = 0
+    detector_region_px_max: int = 0
+    detector_skip_search_iou: float = 0.0
     surround_weight: float = 0.5
     surround_pct: float = 50.0
     rgb_bins: int = 16

@@ -48,6 +48,7 @@ from .search import (
     model_settings,
     partly_hidden_fix,
     pick_discriminative,
+    predicted_centre,
 )
 from .target_model import TargetModel, blend_models, build_model, edge_likelihood
 from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackLike, TrackOutput, TrackState
@@ -113,6 +114,35 @@ def _took_lowered_match(track: _Track, params: TrackerParams) -> bool:
     )
 
 
+def detected_fix(track: TrackLike, params: TrackerParams) -> TrackFix:
+    """A tracked track's state when a detection stands in for its search: at its predicted
+    centre, tracked, its match and typical match unchanged (_follow_detections then moves it
+    onto the detection and its model learns from it)."""
+    centre = predicted_centre(track, params)
+    return TrackFix(
+        centre,
+        track.size,
+        track.velocity,
+        centre.copy(),
+        track.reference_size,
+        0,
+        True,
+        track.fitness,
+        track.typical_fitness,
+    )
+
+
+def detector_track_search(params: TrackerParams) -> TrackerParams:
+    """The parameters of a detector-born track's search: `iterations` and `region_px_max`
+    replaced by their detector_ values when those are set (the same object when not)."""
+    changes: dict[str, int] = {}
+    if params.detector_iterations > 0:
+        changes["iterations"] = params.detector_iterations
+    if params.detector_region_px_max > 0:
+        changes["region_px_max"] = params.detector_region_px_max
+    return params.replace(changes) if changes else params
+
+
 class Tracker:
     """Tracks one target from `init_xywh`, or every moving object when it is None.
 
@@ -128,6 +158,7 @@ class Tracker:
         init_xywh: tuple[float, float, float, float] | None = None,
     ) -> None:
         self.params = params
+        self._detector_search = detector_track_search(params)
         self.width, self.height = frame_size
         self.rng = np.random.default_rng(params.seed)
         self.single_target = init_xywh is not None
@@ -167,6 +198,7 @@ class Tracker:
         )
         rebuild_target_models = model_settings(params) != model_settings(self.params)
         self.params = params
+        self._detector_search = detector_track_search(params)
         if self.detector is not None:
             self.detector.set_params(params)
         self._ensure_motion_detector()
@@ -288,9 +320,14 @@ class Tracker:
                     changed, track, self.frame_index, self.params
                 )
 
+    def _search_params(self, track: _Track) -> TrackerParams:
+        """The parameters a track searches with: detector-born tracks' own search effort
+        (detector_track_search), the tracker's parameters for every other track."""
+        return self._detector_search if track.from_detector else self.params
+
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
-        p = self.params
+        p = self._search_params(track)  # scored as its searches will score it
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
@@ -301,14 +338,30 @@ class Tracker:
 
     # -- search ------------------------------------------------------------------------------
 
-    def _shared_features(self, frame: np.ndarray) -> FrameFeatures | None:
-        """The frame's grey levels and colour bins, made once when two or more tracks run the
+    def _detected_instead(self, people: np.ndarray | None) -> set[int]:
+        """Ids of the tracks whose search this frame's detector boxes replace
+        (`detector_skip_search_iou`): tracked, detector-born tracks whose predicted box a
+        detection overlaps at least that much; _follow_detections then moves them onto it."""
+        p = self.params
+        if people is None or p.detector_skip_search_iou <= 0 or not len(people):
+            return set()
+        candidates = [t for t in self.tracks if t.tracked and t.from_detector]
+        if not candidates:
+            return set()
+        predicted = np.array(
+            [cxcywh_to_xywh(np.concatenate([predicted_centre(t, p), t.size])) for t in candidates]
+        )
+        link = assign_detections(predicted, people, min_iou=p.detector_skip_search_iou)
+        return {candidates[int(ti)].track_id for ti, _ in link.pairs}
+
+    def _shared_features(self, frame: np.ndarray, tracks: list[_Track]) -> FrameFeatures | None:
+        """The frame's grey levels and colour bins, made once when two or more of `tracks` run the
         discriminative search (their regions span most of a 640x480 frame each: TUD-Stadtmitte's
         people are half its height); None for one track, whose region is smaller than the frame.
         The same values as each region converting its own pixels."""
         searching = sum(
             1
-            for t in self.tracks
+            for t in tracks
             if t.target_model is not None and self._fitness_kind(t) == "discriminative"
         )
         return frame_features(frame, self.params) if searching >= 2 else None
@@ -318,7 +371,7 @@ class Tracker:
     ) -> SwarmTrace:
         """One track's search in this frame, stored as its new state; returns the search's trace.
         shared: the frame's features when several tracks search it (_shared_features)."""
-        p = self.params
+        p = self._search_params(track)
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
@@ -433,15 +486,23 @@ class Tracker:
         swarms: list[SwarmTrace] = []
         if self.single_target and p.light_normalise:
             frame_bgr = self._light_normalised(frame_bgr)
+        # The detector before the searches: a pure function of the frame (its place changes
+        # nothing), and its boxes can stand in for some tracks' searches.
+        people = self._object_detections(frame_bgr)
         if self._init_xywh is not None:
             self._start_track(frame_bgr, self._init_xywh, None)
             self._init_xywh = None
             if self.tracks:
                 self.tracks[0].fitness = self._fitness_here(self.tracks[0], frame_bgr)
         else:
-            shared = self._shared_features(frame_bgr)
-            swarms = [self._search_and_fix(track, frame_bgr, shared) for track in self.tracks]
-        people = self._object_detections(frame_bgr)
+            detected = self._detected_instead(people)
+            searching = [t for t in self.tracks if t.track_id not in detected]
+            shared = self._shared_features(frame_bgr, searching)
+            swarms = [self._search_and_fix(track, frame_bgr, shared) for track in searching]
+            for track in self.tracks:
+                if track.track_id in detected:
+                    self._store(track, detected_fix(track, p))
+                    track.hidden_frames = track.since_confident = 0
         if people is not None:
             self._follow_detections(frame_bgr, people)
         pending_found = None if people is not None else self._pending_detections(frame_bgr)

@@ -7,7 +7,7 @@ from core.params import make_params
 from core.people import HOG_WINDOW_PX, detect_people_near
 from core.search import model_settings
 from core.target_model import build_model
-from core.tracker import Tracker
+from core.tracker import Tracker, detector_track_search
 
 SIZE = (160, 160)  # the frame holds one HOG window (64 x 128)
 BACKGROUND = 90
@@ -139,3 +139,27 @@ def test_detector_births_keep_no_motion_detector_until_births_need_one() -> None
     tracker.set_params(tracker.params.replace({"births": "both"}))
     assert tracker.detector is not None
     assert tracker.update(_frame()).detections.foreground_mask is not None
+
+
+def test_detector_born_tracks_search_with_their_own_iterations_and_region_size() -> None:
+    tracker = _tracker(
+        _SeeingHog(),
+        detector_every=1,
+        birth_frames=1,
+        detector_iterations=2,
+        detector_region_px_max=0,
+        region_px_max=900,
+    )
+    tracker.update(_frame())
+    update = tracker.update(_frame())
+    assert len(update.swarms) == 1 and tracker.tracks[0].from_detector
+    # The start and 2 iterations, not the 3 of `iterations`.
+    assert update.swarms[0].positions_xywh.shape[0] == 3
+    search = tracker._search_params(tracker.tracks[0])
+    assert (search.iterations, search.region_px_max) == (2, 900)  # 0: region_px_max's own
+    tracker.set_params(tracker.params.replace({"detector_region_px_max": 400}))
+    assert tracker._search_params(tracker.tracks[0]).region_px_max == 400
+    tracker.set_params(tracker.params.replace({"detector_iterations": 0}))
+    assert tracker.update(_frame()).swarms[0].positions_xywh.shape[0] == 4  # iterations again
+    unchanged = make_params({"detector_iterations": 0, "detector_region_px_max": 0})
+    assert detector_track_search(unchanged) is unchanged  # nothing set: the same parameters

@@ -80,3 +80,27 @@ def test_hog_finds_the_people_of_tud_stadtmitte_frame_1() -> None:
     best = iou_matrix_xywh(truth.boxes_xywh, found.boxes_xywh).max(axis=1)
     # 7 people in frame 1; at 1x HOG finds 6 of them (IoU 0.41-0.64 with the gt, OpenCV 5.1).
     assert (best >= 0.4).sum() >= 4, best
+
+
+def test_downscaled_boxes_map_back_to_the_full_frame() -> None:
+    hog = _FakeHog()
+    found = detect_people(np.zeros((200, 250, 3), np.uint8), upscale=0.8, min_score=0.5, hog=hog)  # type: ignore[arg-type]
+    assert hog.shapes == [(160, 200, 3)]
+    # The shrunk window (19.6, 26.4, 44.8, 115.2) of the 0.8x image, divided by 0.8.
+    np.testing.assert_allclose(found.boxes_xywh, [[24.5, 33.0, 56.0, 144.0]])
+
+
+@pytest.mark.real_data(TUD.name)
+def test_hog_on_a_downscaled_tud_frame_finds_the_full_scale_people_where_they_are() -> None:
+    from core.evaluation.datasets import load_sequence
+    from core.evaluation.metrics import iou_matrix_xywh
+
+    frame = next(iter(load_sequence(TUD).open_frames()))
+    hog = people_hog()
+    full = detect_people(frame, hog=hog, scale_step=1.1, box_share=(0.56, 0.78))
+    small = detect_people(frame, hog=hog, upscale=0.8, scale_step=1.1, box_share=(0.56, 0.78))
+    # Frame 1's people are 128-226 px tall: at 0.8 their windows are still the detector's size
+    # or larger, so each person found at full scale is found again, in full-frame pixels.
+    assert len(full) >= 3
+    best = iou_matrix_xywh(full.boxes_xywh, small.boxes_xywh).max(axis=1)
+    assert (best >= 0.8).all(), best
