@@ -1040,8 +1040,12 @@ class TrackerParams:
     motion_fitness: FitnessKind = "centre_surround"
     # TUD-Stadtmitte, births=detector every=1: IDF1 0.19 with centre_surround, 0.26 with this.
     detector_fitness: FitnessKind = "discriminative"
-    detector_iterations: int = 0
-    detector_region_px_max: int = 0
+    # TUD every=5, seeds 0-5 (detector_upscale 0.8 as well): IDF1 0.634 -> 0.625 and MOTA
+    # 0.605 -> 0.597 with these two (iterations 12, region_px_max 100000 before), CPU ms/frame
+    # about 0.85x; iterations 6 alone: IDF1 0.598 (seeds 0-3); region 50000: IDF1 0.616.
+    detector_iterations: int = 8
+    detector_region_px_max: int = 60_000
+    # 0.5 on top of the above: a further 0.88x of the CPU, IDF1 0.625 -> 0.601 (seeds 0-5).
     detector_skip_search_iou: float = 0.0
     surround_weight: float = 0.5
     surround_pct: float = 50.0
@@ -1129,7 +1133,9 @@ class TrackerParams:
     min_area_px: int = 150
     births: BirthKind = "motion"
     detector_every: int = 5
-    detector_upscale: float = 1.0
+    # 0.8, not 1: the pyramid's full-size levels (people under ~125 px tall) go: HOG 0.55x the
+    # time, TUD every=5 seeds 0-5 IDF1 0.635 -> 0.634, MOTA 0.580 -> 0.605 (fewer false boxes).
+    detector_upscale: float = 0.8
     # 1.1, not OpenCV's 1.05: about 0.6 of the time, TUD every=5 IDF1 0.625 -> 0.628 (seeds 0-2).
     detector_scale_step: float = 1.1
     detector_min_score: float = 0.0
@@ -1215,6 +1221,9 @@ _PAPER = TrackerParams(
     fitness="bhattacharyya",
     motion_fitness="bhattacharyya",
     detector_fitness="bhattacharyya",
+    detector_iterations=0,
+    detector_region_px_max=0,
+    detector_upscale=1.0,
     fitness_threshold=1.5,
     birth_max_similarity=1.0,
     birth_change_share=0.0,

@@ -45,8 +45,16 @@ class _SeeingHog:
 
 
 def _tracker(hog: _SeeingHog, **changes: object) -> Tracker:
+    # The frame at full scale (detector_upscale 1): the stand-in finds the blob's exact pixels.
     params = make_params(
-        {"births": "detector", "particles": 8, "iterations": 3, "birth_frames": 3, **changes}
+        {
+            "births": "detector",
+            "particles": 8,
+            "iterations": 3,
+            "birth_frames": 3,
+            "detector_upscale": 1.0,
+            **changes,
+        }
     )
     tracker = Tracker(params, frame_size=SIZE)
     tracker._hog = hog  # type: ignore[assignment]
@@ -163,3 +171,17 @@ def test_detector_born_tracks_search_with_their_own_iterations_and_region_size()
     assert tracker.update(_frame()).swarms[0].positions_xywh.shape[0] == 4  # iterations again
     unchanged = make_params({"detector_iterations": 0, "detector_region_px_max": 0})
     assert detector_track_search(unchanged) is unchanged  # nothing set: the same parameters
+
+
+def test_a_detection_on_a_tracks_predicted_box_stands_in_for_its_search() -> None:
+    changes = {"detector_every": 2, "birth_frames": 1, "detection_weight": 1.0}
+    tracker = _tracker(_SeeingHog(), detector_skip_search_iou=0.5, **changes)
+    tracker.update(_frame())  # frame 0: born from the detection
+    assert len(tracker.update(_frame()).swarms) == 1  # frame 1: no detector run, a search
+    moved = (62, 30, 24, 60)
+    update = tracker.update(_frame(moved))  # frame 2: the detector runs and finds the person
+    assert update.swarms == ()  # no search: the detection moved the track
+    np.testing.assert_allclose(tracker.tracks[0].box_xywh(), moved, atol=1e-9)
+    assert tracker.tracks[0].tracked and tracker.tracks[0].lost_frames == 0
+    searching = _tracker(_SeeingHog(), detector_skip_search_iou=0.0, **changes)
+    assert [len(searching.update(_frame()).swarms) for _ in range(3)] == [0, 1, 1]
