@@ -240,9 +240,9 @@ _SPECS: tuple[ParamSpec, ...] = (
         "detector_skip_search_iou",
         float,
         (
-            "on a frame the full-frame detector runs, a tracked detector-born track whose "
-            "predicted box a detection overlaps this much (IoU) skips its search and moves onto "
-            "the detection (0 = always search)"
+            "on a frame the HOG people detector runs on whole, a tracked detector-born track "
+            "whose predicted box a detection overlaps this much (IoU) skips its search and moves "
+            "onto the detection (0 = always search)"
         ),
         0,
         1,
@@ -1045,8 +1045,9 @@ class TrackerParams:
     # about 0.85x; iterations 6 alone: IDF1 0.598 (seeds 0-3); region 50000: IDF1 0.616.
     detector_iterations: int = 8
     detector_region_px_max: int = 60_000
-    # 0.5 on top of the above: a further 0.88x of the CPU, IDF1 0.625 -> 0.601 (seeds 0-5).
-    detector_skip_search_iou: float = 0.0
+    # On top of the above, seeds 0-5: IDF1 0.625 -> 0.625, MOTA 0.597 -> 0.601, CPU 0.89x (same
+    # run); 0.6: IDF1 0.615, 0.5: 0.606 (a looser match moves tracks onto poorer boxes).
+    detector_skip_search_iou: float = 0.7
     surround_weight: float = 0.5
     surround_pct: float = 50.0
     rgb_bins: int = 16
@@ -1223,6 +1224,7 @@ _PAPER = TrackerParams(
     detector_fitness="bhattacharyya",
     detector_iterations=0,
     detector_region_px_max=0,
+    detector_skip_search_iou=0.0,
     detector_upscale=1.0,
     fitness_threshold=1.5,
     birth_max_similarity=1.0,

@@ -341,9 +341,16 @@ class Tracker:
     def _detected_instead(self, people: np.ndarray | None) -> set[int]:
         """Ids of the tracks whose search this frame's detector boxes replace
         (`detector_skip_search_iou`): tracked, detector-born tracks whose predicted box a
-        detection overlaps at least that much; _follow_detections then moves them onto it."""
+        detection overlaps at least that much; _follow_detections then moves them onto it.
+        Only on the HOG detector's full-frame runs: a detections file's boxes come every frame
+        (searching never again was not measured)."""
         p = self.params
-        if people is None or p.detector_skip_search_iou <= 0 or not len(people):
+        if (
+            people is None
+            or self.external_detections is not None
+            or p.detector_skip_search_iou <= 0
+            or not len(people)
+        ):
             return set()
         candidates = [t for t in self.tracks if t.tracked and t.from_detector]
         if not candidates:

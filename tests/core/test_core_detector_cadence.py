@@ -157,6 +157,7 @@ def test_detector_born_tracks_search_with_their_own_iterations_and_region_size()
         detector_iterations=2,
         detector_region_px_max=0,
         region_px_max=900,
+        detector_skip_search_iou=0.0,  # every frame a detector run: no search would be left
     )
     tracker.update(_frame())
     update = tracker.update(_frame())
