@@ -215,6 +215,38 @@ _SPECS: tuple[ParamSpec, ...] = (
         "fitness of tracks born from the object detector's boxes (births='detector' or 'both')",
         choices=("bhattacharyya", "centre_surround", "discriminative"),
     ),
+    ParamSpec(
+        "detector_iterations",
+        int,
+        (
+            "PSO iterations per frame of a track born from the object detector, whose boxes "
+            "correct it every detector_every frames (0 = iterations)"
+        ),
+        0,
+        100,
+    ),
+    ParamSpec(
+        "detector_region_px_max",
+        int,
+        (
+            "discriminative: region_px_max of a track born from the object detector, whose boxes "
+            "correct it every detector_every frames (0 = region_px_max)"
+        ),
+        0,
+        10_000_000,
+        unit="px",
+    ),
+    ParamSpec(
+        "detector_skip_search_iou",
+        float,
+        (
+            "on a frame the HOG people detector runs on whole, a tracked detector-born track "
+            "whose predicted box a detection overlaps this much (IoU) skips its search and moves "
+            "onto the detection (0 = always search)"
+        ),
+        0,
+        1,
+    ),
     ParamSpec("rgb_bins", int, "discriminative: joint colour bins per RGB channel", 2, 32),
     ParamSpec(
         "likelihood_surround",
@@ -1091,6 +1123,14 @@ class TrackerParams:
     motion_fitness: FitnessKind = "centre_surround"
     # TUD-Stadtmitte, births=detector every=1: IDF1 0.19 with centre_surround, 0.26 with this.
     detector_fitness: FitnessKind = "discriminative"
+    # TUD every=5, seeds 0-5 (detector_upscale 0.8 as well): IDF1 0.634 -> 0.625 and MOTA
+    # 0.605 -> 0.597 with these two (iterations 12, region_px_max 100000 before), CPU ms/frame
+    # about 0.85x; iterations 6 alone: IDF1 0.598 (seeds 0-3); region 50000: IDF1 0.616.
+    detector_iterations: int = 8
+    detector_region_px_max: int = 60_000
+    # On top of the above, seeds 0-5: IDF1 0.625 -> 0.625, MOTA 0.597 -> 0.601, CPU 0.89x (same
+    # run); 0.6: IDF1 0.615, 0.5: 0.606 (a looser match moves tracks onto poorer boxes).
+    detector_skip_search_iou: float = 0.7
     surround_weight: float = 0.5
     surround_pct: float = 50.0
     rgb_bins: int = 16
@@ -1189,7 +1229,9 @@ class TrackerParams:
     min_area_px: int = 150
     births: BirthKind = "motion"
     detector_every: int = 5
-    detector_upscale: float = 1.0
+    # 0.8, not 1: the pyramid's full-size levels (people under ~125 px tall) go: HOG 0.55x the
+    # time, TUD every=5 seeds 0-5 IDF1 0.635 -> 0.634, MOTA 0.580 -> 0.605 (fewer false boxes).
+    detector_upscale: float = 0.8
     # 1.1, not OpenCV's 1.05: about 0.6 of the time, TUD every=5 IDF1 0.625 -> 0.628 (seeds 0-2).
     detector_scale_step: float = 1.1
     detector_min_score: float = 0.0
@@ -1283,6 +1325,10 @@ _PAPER = TrackerParams(
     fitness="bhattacharyya",
     motion_fitness="bhattacharyya",
     detector_fitness="bhattacharyya",
+    detector_iterations=0,
+    detector_region_px_max=0,
+    detector_skip_search_iou=0.0,
+    detector_upscale=1.0,
     fitness_threshold=1.5,
     birth_max_similarity=1.0,
     birth_change_share=0.0,

@@ -7,7 +7,7 @@ from core.params import make_params
 from core.people import HOG_WINDOW_PX, detect_people_near
 from core.search import model_settings
 from core.target_model import build_model
-from core.tracker import Tracker
+from core.tracker import Tracker, detector_track_search
 
 SIZE = (160, 160)  # the frame holds one HOG window (64 x 128)
 BACKGROUND = 90
@@ -45,8 +45,16 @@ class _SeeingHog:
 
 
 def _tracker(hog: _SeeingHog, **changes: object) -> Tracker:
+    # The frame at full scale (detector_upscale 1): the stand-in finds the blob's exact pixels.
     params = make_params(
-        {"births": "detector", "particles": 8, "iterations": 3, "birth_frames": 3, **changes}
+        {
+            "births": "detector",
+            "particles": 8,
+            "iterations": 3,
+            "birth_frames": 3,
+            "detector_upscale": 1.0,
+            **changes,
+        }
     )
     tracker = Tracker(params, frame_size=SIZE)
     tracker._hog = hog  # type: ignore[assignment]
@@ -139,3 +147,42 @@ def test_detector_births_keep_no_motion_detector_until_births_need_one() -> None
     tracker.set_params(tracker.params.replace({"births": "both"}))
     assert tracker.detector is not None
     assert tracker.update(_frame()).detections.foreground_mask is not None
+
+
+def test_detector_born_tracks_search_with_their_own_iterations_and_region_size() -> None:
+    tracker = _tracker(
+        _SeeingHog(),
+        detector_every=1,
+        birth_frames=1,
+        detector_iterations=2,
+        detector_region_px_max=0,
+        region_px_max=900,
+        detector_skip_search_iou=0.0,  # every frame a detector run: no search would be left
+    )
+    tracker.update(_frame())
+    update = tracker.update(_frame())
+    assert len(update.swarms) == 1 and tracker.tracks[0].from_detector
+    # The start and 2 iterations, not the 3 of `iterations`.
+    assert update.swarms[0].positions_xywh.shape[0] == 3
+    search = tracker._search_params(tracker.tracks[0])
+    assert (search.iterations, search.region_px_max) == (2, 900)  # 0: region_px_max's own
+    tracker.set_params(tracker.params.replace({"detector_region_px_max": 400}))
+    assert tracker._search_params(tracker.tracks[0]).region_px_max == 400
+    tracker.set_params(tracker.params.replace({"detector_iterations": 0}))
+    assert tracker.update(_frame()).swarms[0].positions_xywh.shape[0] == 4  # iterations again
+    unchanged = make_params({"detector_iterations": 0, "detector_region_px_max": 0})
+    assert detector_track_search(unchanged) is unchanged  # nothing set: the same parameters
+
+
+def test_a_detection_on_a_tracks_predicted_box_stands_in_for_its_search() -> None:
+    changes = {"detector_every": 2, "birth_frames": 1, "detection_weight": 1.0}
+    tracker = _tracker(_SeeingHog(), detector_skip_search_iou=0.5, **changes)
+    tracker.update(_frame())  # frame 0: born from the detection
+    assert len(tracker.update(_frame()).swarms) == 1  # frame 1: no detector run, a search
+    moved = (62, 30, 24, 60)
+    update = tracker.update(_frame(moved))  # frame 2: the detector runs and finds the person
+    assert update.swarms == ()  # no search: the detection moved the track
+    np.testing.assert_allclose(tracker.tracks[0].box_xywh(), moved, atol=1e-9)
+    assert tracker.tracks[0].tracked and tracker.tracks[0].lost_frames == 0
+    searching = _tracker(_SeeingHog(), detector_skip_search_iou=0.0, **changes)
+    assert [len(searching.update(_frame()).swarms) for _ in range(3)] == [0, 1, 1]
