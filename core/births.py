@@ -84,14 +84,7 @@ def distinct_part(
     keep = moving & rare[np.minimum(bins, scheme.n_bins)]
     if np.count_nonzero(keep) < max(min_pixels, 1):
         return None
-    ys, xs = np.nonzero(keep)
-    box = np.array(
-        [xs.min() + x1, ys.min() + y1, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
-        dtype=np.float64,
-    )
-    mask = np.zeros(foreground.shape, np.uint8)
-    mask[y1:y2, x1:x2][keep] = 255
-    return box, mask
+    return _box_and_mask(keep, (x1, y1), foreground.shape)
 
 
 def colour_extent(
@@ -150,11 +143,20 @@ def colour_extent(
     touching = np.unique(labels[part])
     touching = touching[touching > 0]
     keep = np.isin(labels, touching) & (member_u8 > 0)
+    return _box_and_mask(keep, (ox0, oy0), part_mask.shape)
+
+
+def _box_and_mask(
+    keep: np.ndarray, origin_xy: tuple[int, int], shape: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The xywh box of the True pixels of `keep` (a crop at `origin_xy`, not empty), and a
+    full-frame uint8 mask of `shape` with them at 255."""
+    x0, y0 = origin_xy
     ys, xs = np.nonzero(keep)
     box = np.array(
-        [xs.min() + ox0, ys.min() + oy0, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
+        [xs.min() + x0, ys.min() + y0, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1],
         dtype=np.float64,
     )
-    mask = np.zeros(part_mask.shape, np.uint8)
-    mask[oy0:oy1, ox0:ox1][keep] = 255
+    mask = np.zeros(shape[:2], np.uint8)
+    mask[y0 : y0 + keep.shape[0], x0 : x0 + keep.shape[1]][keep] = 255
     return box, mask
