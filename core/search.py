@@ -316,8 +316,10 @@ def pick_discriminative(
     fit_level: float = 0.0,
 ) -> SearchResult:
     """The best posterior among personal bests whose appearance is at least `relative_threshold`
-    of the track's typical one (all of them before it has one); its scale change smoothed, or
-    re-fitted to the likelihood map (`scale_fit_rate`).
+    of the track's typical one (all of them before it has one), an uncertain one only near the
+    prediction (`uncertain_reach`); its centre re-fitted to appearance alone
+    (`centre_fit_reach`); its scale change smoothed, or re-fitted to the likelihood map
+    (`scale_fit_rate`).
     `hidden` (the track partly hidden or lost) with `hidden_visible_threshold`: the threshold
     scales with a window's share of object pixels against `typical_share`, since an occluder
     with gaps (a fence) hides that part of every cue; windows under `hidden_share` never count.
