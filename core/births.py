@@ -125,9 +125,9 @@ def colour_extent(
     region = np.zeros(bins.shape, bool)
     region[ry0 - oy0 : ry1 - oy0, rx0 - ox0 : rx1 - ox0] = True
     part = part_mask[oy0:oy1, ox0:ox1] > 0
-    ring = normalise(histogram(bins, scheme.n_bins, (~region).view(np.uint8)))
-    if not (~region).any():  # the region is the whole frame: no background to compare
+    if region.all():  # the region is the whole frame: no background to compare
         return None
+    ring = normalise(histogram(bins, scheme.n_bins, (~region).view(np.uint8)))
     own = normalise(histogram(bins, scheme.n_bins, part.view(np.uint8)))
     # The EXCLUDED bin value maps past the end: never the object's.
     colours = np.append((own >= min_share) & (ring < rare_share), False)
@@ -139,7 +139,7 @@ def colour_extent(
             region, 255, 0
         ).astype(np.uint8)
         member_u8[part] = 255
-    count, labels = cv2.connectedComponents(member_u8, connectivity=8)
+    _, labels = cv2.connectedComponents(member_u8, connectivity=8)
     touching = np.unique(labels[part])
     touching = touching[touching > 0]
     keep = np.isin(labels, touching) & (member_u8 > 0)

@@ -251,13 +251,15 @@ def whole_object(
     if p.birth_extent_reach <= 0:
         return distinct
 
+    scheme = bin_scheme(p)
+
     def similarity(box: np.ndarray) -> float:
-        return surround_similarity(frame_bgr, box, bin_scheme(p), surround_pct=p.surround_pct)
+        return surround_similarity(frame_bgr, box, scheme, surround_pct=p.surround_pct)
 
     found = colour_extent(
         frame_bgr,
         distinct[1],
-        bin_scheme(p),
+        scheme,
         reach=p.birth_extent_reach,
         rare_share=p.distinct_share if p.distinct_share > 0 else 0.1,
         min_share=p.birth_extent_min_share,

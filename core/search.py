@@ -481,6 +481,14 @@ def partly_hidden_fix(
     share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
     if share < p.hidden_share * typical_share:
         return None
+    return predicted_fix(track, p, result.fitness)
+
+
+def predicted_fix(track: TrackLike, params: TrackerParams, fitness: float) -> TrackFix:
+    """A tracked track's state moved on its predicted motion without a match of its own (partly
+    hidden, or a detection standing in for its search): tracked, with match `fitness`, its
+    typical match and model unchanged."""
+    predicted = predicted_centre(track, params)
     return TrackFix(
         predicted,
         track.size,
@@ -489,6 +497,6 @@ def partly_hidden_fix(
         track.reference_size,
         0,
         True,
-        result.fitness,
+        fitness,
         track.typical_fitness,
     )

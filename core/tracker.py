@@ -49,6 +49,7 @@ from .search import (
     partly_hidden_fix,
     pick_discriminative,
     predicted_centre,
+    predicted_fix,
 )
 from .target_model import TargetModel, blend_models, build_model, edge_likelihood
 from .types import Detections, FrameUpdate, SwarmTrace, TrackFix, TrackLike, TrackOutput, TrackState
@@ -111,24 +112,6 @@ def _took_lowered_match(track: _Track, params: TrackerParams) -> bool:
         track.tracked
         and track.typical_fitness > 0
         and track.fitness < params.relative_threshold * track.typical_fitness
-    )
-
-
-def detected_fix(track: TrackLike, params: TrackerParams) -> TrackFix:
-    """A tracked track's state when a detection stands in for its search: at its predicted
-    centre, tracked, its match and typical match unchanged (_follow_detections then moves it
-    onto the detection and its model learns from it)."""
-    centre = predicted_centre(track, params)
-    return TrackFix(
-        centre,
-        track.size,
-        track.velocity,
-        centre.copy(),
-        track.reference_size,
-        0,
-        True,
-        track.fitness,
-        track.typical_fitness,
     )
 
 
@@ -508,7 +491,8 @@ class Tracker:
             swarms = [self._search_and_fix(track, frame_bgr, shared) for track in searching]
             for track in self.tracks:
                 if track.track_id in detected:
-                    self._store(track, detected_fix(track, p))
+                    # _follow_detections then moves it onto the detection; its model learns.
+                    self._store(track, predicted_fix(track, p, track.fitness))
                     track.hidden_frames = track.since_confident = 0
         if people is not None:
             self._follow_detections(frame_bgr, people)
