@@ -393,15 +393,18 @@ export async function sendRetune(text) {
   const info = s.catalog && s.catalog.params.find((p) => p.name === s.retune.name);
   if (!job || !info) return;
   const from = valueInForce(s, info.name);
+  // The frames done when it was sent: the tracker applies it at that frame or a later one. The
+  // count known when the answer came could be past the frame it applied at (events overtake
+  // the answer), and the results' change would then never settle the pending line.
+  const sentAt = job.frames_done;
   try {
     const answer = await api(`/api/jobs/${job.job_id}/params`, {
       method: "PATCH", body: { [info.name]: parseValue(info, text.trim()) },
     });
     const to = answer.params[info.name];
-    const latest = getState().jobs.get(job.job_id) || job;
     setRetune({
       message: { text: `${info.name} = ${to} from the next frame on.`, kind: "ok", invalid: false },
-      pending: [...retune().pending, { jobId: job.job_id, name: info.name, from, to, frame: latest.frames_done }],
+      pending: [...retune().pending, { jobId: job.job_id, name: info.name, from, to, frame: sentAt }],
     });
   } catch (error) {
     setRetune({ message: { ...refusal(`Retuning ${info.name}`, error), invalid: true } });
