@@ -590,6 +590,19 @@ _SPECS: tuple[ParamSpec, ...] = (
         20,
     ),
     ParamSpec(
+        "look_change_share",
+        float,
+        (
+            "discriminative, a tracked target without a candidate: while its predicted box shows "
+            "between this and 2 minus this times its typical share of object-coloured pixels and "
+            "the swarm's best match is within uncertain_reach of it, its look changed (a pose), "
+            "it is not hidden: it coasts on, tracked, past max_hidden_frames and "
+            "hidden_recent_frames (0 = off)"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
         "max_hidden_frames",
         int,
         "discriminative: the most frames in a row a track is taken as partly hidden",
@@ -1191,6 +1204,10 @@ class TrackerParams:
     # moved (0.583/0.522 -> 0.587/0.538).
     uncertain_reach: float = 0.3
     uncertain_speed_reach: float = 5.0
+    # Generated tuning single-target AUC 0.841 -> 0.849, lock 0.939 -> 0.951 (grey_dancer
+    # 0.622/0.596 -> 0.728/0.678, no other clip moved); dev seeds 0-5 0.759 -> 0.759. Without
+    # the upper bound or the best-match test Walking2 fell 0.667 -> 0.49.
+    look_change_share: float = 0.9
     max_hidden_frames: int = 30
     hidden_recent_frames: int = 8
     detector: DetectorKind = "running_average"
@@ -1364,6 +1381,7 @@ _PAPER = TrackerParams(
     hidden_visible_carry=False,
     hidden_visible_pick=0.0,
     uncertain_reach=0.0,
+    look_change_share=0.0,
     scale_fit_rate=0.0,
     centre_fit_reach=0.0,
 )

@@ -22,6 +22,17 @@ from .types import SearchResult, SwarmTrace, TrackFix, TrackLike
 
 
 @dataclass(frozen=True)
+class UncertainGate:
+    """`uncertain_reach`: while the window at the predicted centre shows `min_share` of object
+    pixels, a match farther than `reach_px` from it counts only with an appearance of at least
+    `sure_appearance`."""
+
+    reach_px: float
+    sure_appearance: float
+    min_share: float
+
+
+@dataclass(frozen=True)
 class ScaleSearch:
     """How far and how the swarm searches (from TrackerParams; see params.py)."""
 
@@ -39,6 +50,7 @@ class ScaleSearch:
     prior_back_px: tuple[float, float] = (0.0, 0.0)  # the prior's free segment, from the prediction
     lost_seeds: int = 0  # particles started at the template's best matches while lost
     lost: bool = False
+    gate: UncertainGate | None = None
 
 
 @dataclass(frozen=True)
@@ -54,6 +66,8 @@ class SearchOutcome:
     best_appearance: np.ndarray
     region_xyxy: tuple[int, int, int, int]
     scorer: RegionScorer
+    gate: UncertainGate | None = None  # the search's gate, when it was closed (see run_search)
+    predicted_xy: np.ndarray | None = None  # where the search expected the target
 
 
 @dataclass(frozen=True)
@@ -148,6 +162,11 @@ def run_search(
         frame_bgr, grey, region, model, model_settings, size_wh, colour_bins=colour_bins
     )
     centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
+    gate = search.gate
+    if gate is not None:
+        window = np.concatenate([predicted, size_wh])[None]
+        if float(scorer.object_share(window)[0]) < gate.min_share:
+            gate = None  # the target has left the predicted box: any match may be taken
     lower = np.array([max(centre[0] - radius, 0.0), max(centre[1] - radius, 0.0), 1.0 - step])
     upper = np.array(
         [min(centre[0] + radius, width - 1.0), min(centre[1] + radius, height - 1.0), 1.0 + step]
@@ -188,6 +207,8 @@ def run_search(
         best_appearance,
         region,
         scorer,
+        gate,
+        np.asarray(predicted, dtype=np.float64),
     )
 
 
@@ -229,9 +250,11 @@ def discriminative_search(
     *,
     start_only: bool = False,
     colour_bins: np.ndarray | None = None,
+    typical_share: float = 0.0,
 ) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
-    where it was last seen, ever wider, while lost. `start_only` scores the prediction alone."""
+    where it was last seen, ever wider, while lost. `start_only` scores the prediction alone.
+    `typical_share`: the track's typical share of object pixels (its `uncertain_gate`)."""
     p = params
     widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
     predicted = predicted_centre(track, p)
@@ -254,6 +277,7 @@ def discriminative_search(
         lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames,
         lost_seeds=p.lost_seeds,
         lost=not track.tracked,
+        gate=uncertain_gate(track, p, typical_share),
     )
     return run_search(
         frame_bgr,
@@ -306,6 +330,27 @@ def fitted_centre(
     return np.asarray(xy[int(np.argmax(scorer.appearance(windows)))])
 
 
+def uncertain_gate(
+    track: TrackLike, params: TrackerParams, typical_share: float
+) -> UncertainGate | None:
+    """A tracked target's `uncertain_reach` gate: a look-alike crossing in front (OTB Walking2's
+    man in black, 0.5 px a frame) matched under the confident level 0.7-0.86 sizes away while
+    the target still showed where it was predicted, and the box followed him. A fast target's
+    prediction is less sure (a kicked ball's blurred matches are uncertain too, 0.85 sizes off
+    at 9 px a frame), so the reach grows with its speed. None: no gate."""
+    p = params
+    if p.uncertain_reach <= 0 or not track.tracked or track.typical_fitness <= 0:
+        return None
+    if typical_share <= 0:
+        return None
+    reach = p.uncertain_reach * np.sqrt(track.size.prod()) + p.uncertain_speed_reach * np.hypot(
+        *track.velocity
+    )
+    return UncertainGate(
+        float(reach), p.update_threshold * track.typical_fitness, p.hidden_share * typical_share
+    )
+
+
 def pick_discriminative(
     outcome: SearchOutcome,
     track: TrackLike,
@@ -345,22 +390,13 @@ def pick_discriminative(
         # lagging on an awning's stripes beat the one on the target's visible strip.
         most = float(visible[candidates].max())
         candidates = candidates[visible[candidates] >= p.hidden_visible_pick * most]
-    if p.uncertain_reach > 0 and track.tracked and typical > 0 and typical_share > 0:
-        # A look-alike crossing in front (OTB Walking2's man in black, 0.5 px a frame) matched
-        # under the confident level 0.7-0.86 sizes away while the target still showed where it
-        # was predicted, and the box followed him. A fast target's prediction is less sure (a
-        # kicked ball's blurred matches are uncertain too, 0.85 sizes off at 9 px a frame),
-        # and once it has left the predicted box any candidate may be taken.
-        predicted = predicted_centre(track, p)
-        share = float(outcome.scorer.object_share(np.concatenate([predicted, size])[None])[0])
-        if share >= p.hidden_share * typical_share:
-            offset = outcome.best_xys[candidates, :2] - predicted
-            reach = p.uncertain_reach * np.sqrt(size.prod()) + p.uncertain_speed_reach * np.hypot(
-                *track.velocity
-            )
-            near = np.hypot(offset[:, 0], offset[:, 1]) <= reach
-            sure = outcome.best_appearance[candidates] >= p.update_threshold * typical
-            candidates = candidates[near | sure]
+    gate = outcome.gate
+    if gate is not None and outcome.predicted_xy is not None:
+        # The search's uncertain_gate, closed: the target still shows where it was predicted.
+        offset = outcome.best_xys[candidates, :2] - outcome.predicted_xy
+        near = np.hypot(offset[:, 0], offset[:, 1]) <= gate.reach_px
+        sure = outcome.best_appearance[candidates] >= gate.sure_appearance
+        candidates = candidates[near | sure]
     chosen = int(candidates[np.argmax(outcome.best_fitness[candidates])]) if len(candidates) else -1
     rx1, ry1, rx2, ry2 = outcome.region_xyxy
     trace = SwarmTrace(
@@ -389,7 +425,8 @@ def pick_discriminative(
         )
         best[:2] += p.centre_fit_rate * (fitted_xy - best[:2])
     # Only a confident match is fitted: a passer-by crossing in front (OTB Walking2's man in
-    # black) is object-coloured too, and a fitted box grew onto him and followed him.
+    # black) is object-coloured too, and a fitted box grew onto him and followed him (fitting
+    # matches from 0.8 of the typical one: dev 0.759 -> 0.629, seeds 0-5).
     confident = typical <= 0 or outcome.best_appearance[chosen] >= p.update_threshold * typical
     if p.scale_fit_rate > 0 and fit_level > 0 and confident:
         fitted = fitted_scale(
@@ -473,13 +510,31 @@ def partly_hidden_fix(
         or typical_share <= 0
     ):
         return None
-    if hidden_frames >= p.max_hidden_frames or (
-        hidden_frames == 0 and since_confident > p.hidden_recent_frames
-    ):
-        return None
     predicted = predicted_centre(track, p)
     share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
     if share < p.hidden_share * typical_share:
+        return None
+    # A dancer's pose change put every match under the threshold for frames on end with all of
+    # its colours in the predicted box and its best match there too: a changed look, not a
+    # cover; it coasts as long as that. (A look-alike crossing in front, OTB Walking2's man in
+    # black, fills the box with object colours too, but the best match is on him, away.)
+    # Within as much above the typical share as under it: a box fuller of object colours than
+    # the target ever showed is on something else (after the slide onto Walking2's man, the
+    # box held 1.2 times the woman's typical share and coasted on him instead of being lost).
+    changed_look = (
+        p.look_change_share > 0
+        and p.look_change_share * typical_share
+        <= share
+        <= (2 - p.look_change_share) * typical_share
+    )
+    if changed_look:
+        best = outcome.best_xys[int(np.argmax(outcome.best_appearance)), :2]
+        gate = outcome.gate
+        changed_look = gate is not None and bool(np.hypot(*(best - predicted)) <= gate.reach_px)
+    if not changed_look and (
+        hidden_frames >= p.max_hidden_frames
+        or (hidden_frames == 0 and since_confident > p.hidden_recent_frames)
+    ):
         return None
     return predicted_fix(track, p, result.fitness)
 

@@ -372,6 +372,7 @@ class Tracker:
                 p,
                 self.rng,
                 colour_bins=None if shared is None else shared.colour_bins,
+                typical_share=track.typical_share,
             )
             # Only just lost: later, the widening search took a corner look-alike (tree_cloud).
             result = pick_discriminative(

@@ -21,7 +21,13 @@ from core.lifecycle import (
 )
 from core.motion import MotionDetector
 from core.params import make_params
-from core.search import SearchOutcome, discriminative_fix, pick_discriminative
+from core.search import (
+    SearchOutcome,
+    discriminative_fix,
+    partly_hidden_fix,
+    pick_discriminative,
+    uncertain_gate,
+)
 from core.types import Detections, SearchResult, SwarmTrace
 
 SIZE = (160, 120)
@@ -320,6 +326,12 @@ def test_an_uncertain_match_far_from_the_prediction_is_not_taken(
     # any once the target has left the predicted box, anywhere.
     best = np.array([[52.0, 50.0, 1.0], [75.0, 50.0, 1.0]])
     appearance = np.array([1.6, far_appearance])
+    p = make_params({"uncertain_reach": reach, "update_threshold": 0.95, "hidden_share": 0.15})
+    track = _track(1, 50, 50, typical_fitness=2.0)
+    gate = uncertain_gate(track, p, typical_share=0.5)  # type: ignore[arg-type]
+    assert gate is None or gate.reach_px == pytest.approx(reach * 20)
+    # run_search keeps the gate only while the predicted box shows the target.
+    shown = share_at_prediction >= 0.15 * 0.5
     outcome = SearchOutcome(
         positions_xys=best[None],
         fitness=appearance[None],
@@ -327,9 +339,60 @@ def test_an_uncertain_match_far_from_the_prediction_is_not_taken(
         best_fitness=appearance,
         best_appearance=appearance,
         region_xyxy=(0, 0, 100, 100),
-        scorer=_SharesScorer({50.0: share_at_prediction, 52.0: 0.5, 75.0: 0.5}),  # type: ignore[arg-type]
+        scorer=_SharesScorer({52.0: 0.5, 75.0: 0.5}),  # type: ignore[arg-type]
+        gate=gate if shown else None,
+        predicted_xy=np.array([50.0, 50.0]),
     )
-    p = make_params({"uncertain_reach": reach, "update_threshold": 0.95, "hidden_share": 0.15})
-    track = _track(1, 50, 50, typical_fitness=2.0)
     result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
     assert result.window_cxcywh is not None and result.window_cxcywh[0] == chosen_x
+
+
+@pytest.mark.parametrize(
+    ("look_change", "share", "best_x", "coasts"),
+    [
+        (0.0, 0.5, 52.0, False),
+        (0.9, 0.5, 52.0, True),
+        (0.9, 0.46, 52.0, True),
+        (0.9, 0.4, 52.0, False),
+        (0.9, 0.7, 52.0, False),
+        (0.9, 0.5, 90.0, False),
+    ],
+)
+def test_a_changed_look_with_all_its_colours_coasts_on(
+    look_change: float, share: float, best_x: float, coasts: bool
+) -> None:
+    # No candidate this frame, and none confident for 20 frames (past hidden_recent_frames 8):
+    # the track would be lost. Its predicted box (50, 50) shows `share` of object pixels, its
+    # typical share 0.5. Within 0.9-1.1 of it (0.45-0.55: a dancer's new pose) it coasts on,
+    # if the swarm's best match is there too (x 52), not on a look-alike 2 sizes away (x 90:
+    # out of uncertain_reach, 0.3 sizes); a box fuller of object colours (0.7) is on
+    # something else.
+    best = np.array([[best_x, 50.0, 1.0]])
+    appearance = np.array([1.2])
+    p = make_params({"look_change_share": look_change, "uncertain_reach": 0.3})
+    track = _track(1, 50, 50, typical_fitness=2.0)
+    outcome = SearchOutcome(
+        positions_xys=best[None],
+        fitness=appearance[None],
+        best_xys=best,
+        best_fitness=appearance,
+        best_appearance=appearance,
+        region_xyxy=(0, 0, 120, 100),
+        scorer=_SharesScorer({50.0: share}),  # type: ignore[arg-type]
+        gate=uncertain_gate(track, p, typical_share=0.5),  # type: ignore[arg-type]
+        predicted_xy=np.array([50.0, 50.0]),
+    )
+    result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
+    assert result.window_cxcywh is None
+    fix = partly_hidden_fix(
+        track,  # type: ignore[arg-type]
+        result,
+        outcome,
+        p,
+        hidden_frames=0,
+        since_confident=20,
+        typical_share=0.5,
+    )
+    assert (fix is not None) == coasts
+    if fix is not None:
+        assert fix.tracked and fix.centre.tolist() == [50.0, 50.0]

@@ -437,13 +437,14 @@ def test_a_target_seen_through_the_gaps_of_a_fence_stays_locked() -> None:
 
 
 def test_a_dancer_changing_its_pose_stays_locked_when_its_colours_are_all_there() -> None:
-    # Its arms and knees change the look, so matches fall under update_threshold and the
-    # model froze on the first pose; learning a match whose box shows the target's colours
-    # keeps the track on it.
-    # (0.80 -> 0.96 with uncertain_reach on, 0.61 -> 0.88 before it with hidden_visible_carry
-    # and _pick on, 0.70 -> 0.97 before them)
-    locked = _locked_share_off_and_on("grey_dancer", "learn_share", frames=100, values=(0.0, 0.9))
-    assert locked[True] >= 0.85 and locked[True] >= locked[False] + 0.1, locked
+    # Its arms and knees change the look, so every match falls under relative_threshold for
+    # frames on end while its box shows all of its colours; taken as hidden, it was lost after
+    # hidden_recent_frames without a confident match. A changed look coasts on (measured
+    # 0.59 -> 1.0; learn_share 0.9 instead, before look_change_share: 0.80 -> 0.96).
+    locked = _locked_share_off_and_on(
+        "grey_dancer", "look_change_share", frames=100, values=(0.0, 0.9)
+    )
+    assert locked[True] >= 0.9 and locked[True] >= locked[False] + 0.2, locked
 
 
 def test_a_target_tracked_through_a_fence_keeps_the_lowered_threshold() -> None:
