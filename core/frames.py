@@ -212,16 +212,17 @@ class VideoFileSource:
         if not self.path.is_file():
             raise VideoError(f"{self.path}: no such file")
         capture = self._open()
-        try:
-            ok, frame = capture.read()
-            if not ok or frame is None:
-                raise VideoError(f"{self.path}: not a readable video (no frame could be decoded)")
-            count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-            fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
-        finally:
+        ok, frame = capture.read()
+        if not ok or frame is None:
             capture.release()
+            raise VideoError(f"{self.path}: not a readable video (no frame could be decoded)")
+        count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
         fps = fps if 0 < fps < 1000 else 25.0
         self.info = VideoInfo(self.path.name, max(count, 0), frame.shape[1], frame.shape[0], fps)
+        # The first iteration goes on from here: opening the file again (and starting its
+        # decoder threads) cost a `psotrack track` process about 5 ms of CPU.
+        self._opened: tuple[cv2.VideoCapture, np.ndarray] | None = (capture, frame)
 
     def _open(self) -> cv2.VideoCapture:
         capture = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG)
@@ -231,8 +232,14 @@ class VideoFileSource:
         return capture
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        capture = self._open()
+        opened, self._opened = self._opened, None
+        if opened is None:
+            capture = self._open()
+        else:
+            capture, first = opened
         try:
+            if opened is not None:
+                yield first
             while True:
                 ok, frame = capture.read()
                 if not ok or frame is None:
@@ -240,6 +247,12 @@ class VideoFileSource:
                 yield frame
         finally:
             capture.release()
+
+    def close(self) -> None:
+        """Release the capture kept open for the first iteration (if it never ran)."""
+        opened, self._opened = self._opened, None
+        if opened is not None:
+            opened[0].release()
 
     def read(self, index: int) -> np.ndarray:
         if index < 0 or (self.info.frames and index >= self.info.frames):
@@ -277,6 +290,7 @@ class FrameReader:
         from collections import OrderedDict
 
         self._source = VideoFileSource(path)
+        self._source.close()  # reads open their own capture, where they seek
         self.info = self._source.info
         self._lock = threading.Lock()
         self._capture: cv2.VideoCapture | None = None

@@ -7,6 +7,7 @@ the web stack.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -59,6 +60,15 @@ def _add_engine_options(parser: argparse.ArgumentParser, *, workers_help: str) -
 # Commands that must start fast: they never need `eval`'s options, whose module imports
 # scipy (about 0.4 s of a `psotrack track` process, half its start-up).
 FAST_COMMANDS = ("track", "params")
+
+
+def _one_blas_thread() -> None:
+    """numpy's OpenBLAS on one thread, unless the environment chose: set before numpy loads.
+    A track process asks BLAS only for products of a few dozen numbers, which run on one
+    thread anyway, but each idle BLAS thread spins for a while at start-up and after calls:
+    with one per core, a `psotrack track` process spent about 0.05 s of CPU so."""
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def build_parser(*, eval_options: bool = True) -> argparse.ArgumentParser:
@@ -230,6 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     eval_options = not argv or argv[0] not in FAST_COMMANDS
     args = build_parser(eval_options=eval_options).parse_args(argv)
     if args.command == "track":
+        _one_blas_thread()
         from .track_cmd import run_track
 
         return run_track(args)

@@ -28,3 +28,18 @@ def test_reader_matches_seeking_in_any_order(clip: Path) -> None:
         reader.close()
     with pytest.raises(VideoError, match="frame index"):
         reader.read(60)
+
+
+def test_video_source_iterates_every_frame_each_time(clip: Path) -> None:
+    """The first pass goes on from the capture that read the video's size; later passes (and
+    one after `close`) open it again, and every pass gives the same 60 frames as seeking."""
+    source = VideoFileSource(clip)
+    first = list(source)
+    second = list(source)
+    assert len(first) == len(second) == 60
+    assert all(np.array_equal(a, b) for a, b in zip(first, second, strict=True))
+    assert np.array_equal(first[0], source.read(0))
+    assert np.array_equal(first[7], source.read(7))
+    closed = VideoFileSource(clip)
+    closed.close()
+    assert len(list(closed)) == 60
