@@ -5,10 +5,10 @@
 
 TUD-Stadtmitte (the shared data's one real MOT sequence) has about 4 people a frame; this
 benchmark has 8. It renders a generated 640x480 street (the tuning settings' textured
-background, corner distractors, blur and JPEG; not a held-out setting) in which 8 walkers
-150-180 px tall cross, meet and pass one another, writes it as an MP4 and tracks the decoded
-frames with `default` + `births=detector` (detector_every N), one OpenCV thread, glibc's
-allocator as `psotrack track` sets it.
+background, blur and JPEG; not a held-out setting) in which 8 walkers 150-180 px tall cross,
+meet and pass one another, writes it as an MP4 and tracks the decoded frames with `default` +
+`births=detector` (detector_every N), one OpenCV thread, glibc's allocator as `psotrack
+track` sets it.
 
 The detector: OpenCV's HOG people detector runs as the tracker calls it (the full frame every
 N frames, and around pending births in between), so its cost is paid as on real video. Its
@@ -16,10 +16,12 @@ boxes are then replaced by the walkers' true boxes: HOG finds none of the render
 (their blocky bodies are not its pedestrians), so its own boxes would start no track at all.
 This is an oracle at HOG's cost: it measures the speed of tracking 8 people, not detection.
 
-Prints per seed: fps and ms/frame (wall), process CPU ms/frame, tracked tracks a frame,
-searches a frame (tracks whose swarm ran), the HOG share of the wall time, the boxes HOG itself
-found a full-frame run, and MOTA / IDF1 against the walkers (a sanity check, not a score to tune:
-the detections are the truth). Timings depend on the machine's load: compare rows of one run.
+Prints per seed: fps and ms/frame (wall), process CPU ms/frame and the fps one core gives at
+that CPU time (what the goal counts: on a shared machine wall time also waits for other work),
+tracked tracks a frame, searches a frame (tracks whose swarm ran), the HOG share of the wall
+time, the boxes HOG itself found a full-frame run, and MOTA / IDF1 against the walkers (a sanity
+check, not a score to tune: the detections are the truth). Timings depend on the machine's
+load: compare rows of one run.
 """
 
 from __future__ import annotations
@@ -42,16 +44,11 @@ import core.tracker  # noqa: E402
 from core import make_params  # noqa: E402
 from core.evaluation.clips import load_frames, multi_clip  # noqa: E402
 from core.evaluation.datasets import load_sequence  # noqa: E402
-from core.evaluation.runs import MultiRun  # noqa: E402
 from core.evaluation.metrics import FramePrediction  # noqa: E402
-from core.evaluation.trackers import _tracked_pairs  # noqa: E402
+from core.evaluation.runs import MultiRun  # noqa: E402
 from core.synth import (  # noqa: E402
-    _LEGS_BGR,
-    _TORSO_BGR,
+    Mover,
     SceneSpec,
-    _corner_distractors,
-    _layout,
-    _walker,
     render_scene,
     write_mot_gt,
     write_seqinfo,
@@ -76,21 +73,40 @@ WALKS: tuple[tuple[tuple[float, float], tuple[float, float], float], ...] = (
 )
 
 
+# Torso and legs (BGR): navy, charcoal, brown, olive, maroon, grey, green, beige; the legs
+# dark, denim or khaki.
+TORSOS = (
+    (95, 62, 45),
+    (62, 62, 68),
+    (50, 72, 112),
+    (72, 96, 84),
+    (60, 50, 130),
+    (150, 150, 150),
+    (70, 110, 60),
+    (140, 170, 190),
+)
+LEGS = ((42, 42, 46), (112, 78, 52), (108, 132, 150), (78, 78, 82))
+
+
 def street_scene(seed: int, frames: int) -> SceneSpec:
-    """8 walkers on a textured street, as the tuning settings draw one (blur, JPEG)."""
+    """8 walkers (core.synth's walker pattern) on a textured street, blurred and JPEG-coded as
+    the tuning settings draw theirs."""
     rng = np.random.default_rng(seed)
+    span = max(frames - 1, 1)
     movers = []
     for i, (start, end, height) in enumerate(WALKS):
-        jitter = rng.uniform(-0.02, 0.02)
-        clothes = (_TORSO_BGR[i % len(_TORSO_BGR)], _LEGS_BGR[(3 * i + 1) % len(_LEGS_BGR)])
+        x0, y0 = start[0] * WIDTH, (start[1] + rng.uniform(-0.02, 0.02)) * HEIGHT
         movers.append(
-            _walker(
+            Mover(
                 i + 1,
-                clothes,
+                TORSOS[i],
+                LEGS[(3 * i + 1) % len(LEGS)],
                 (0.38 * height, height),
-                _layout(WIDTH, HEIGHT, frames, (start[0], start[1] + jitter), end),
-                float(rng.uniform(12, 18)),
-                bob_px=2.0,
+                (x0, y0),
+                ((end[0] * WIDTH - x0) / span, (end[1] * HEIGHT - y0) / span),
+                wiggle_px=(0.0, 2.0),
+                wiggle_period_frames=float(rng.uniform(12, 18)),
+                pattern="walker",
             )
         )
     return SceneSpec(
@@ -100,7 +116,7 @@ def street_scene(seed: int, frames: int) -> SceneSpec:
         25.0,
         tuple(movers),
         (),
-        _corner_distractors(WIDTH, HEIGHT),
+        (),
         background_seed=int(rng.integers(1 << 30)),
         bg_block_px=24,
         bg_luma_range=(0.75, 1.25),
@@ -170,10 +186,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.every}, one OpenCV thread{''.join(f', {item}' for item in args.set)}"
     )
     print(
-        "| seed | fps | ms/frame | CPU ms/frame | tracked a frame | searches a frame "
+        "| seed | fps (wall) | ms/frame | CPU ms/frame | fps on one core (CPU) "
+        "| tracked a frame | searches a frame "
         "| HOG ms/frame | HOG share | HOG's own boxes a run | MOTA | IDF1 |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for seed in (int(v) for v in args.seeds.split(",")):
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp) / f"street8_s{seed}"
@@ -198,7 +215,11 @@ def main(argv: list[str] | None = None) -> int:
             for index, frame in enumerate(clip.frames):
                 oracle.frame = index
                 update = tracker.update(frame)
-                preds.append(FramePrediction.from_pairs(_tracked_pairs(update)))
+                preds.append(
+                    FramePrediction.from_pairs(
+                        [(t.track_id, t.box_xywh) for t in update.tracks if t.state == "tracked"]
+                    )
+                )
                 tracked += sum(1 for t in update.tracks if t.state == "tracked")
                 searches += len(update.swarms)
             wall = time.perf_counter() - begun
@@ -210,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         scores = MultiRun(preds, 1000.0 * wall / n).scores(clip)
         print(
             f"| {seed} | {n / wall:.1f} | {1000 * wall / n:.1f} | {1000 * cpu / n:.1f} "
+            f"| {n / cpu:.1f} "
             f"| {tracked / n:.1f} | {searches / n:.1f} | {1000 * oracle.seconds / n:.1f} "
             f"| {oracle.seconds / wall:.0%} | {np.mean(oracle.hog_found):.1f} "
             f"| {scores.mota:.3f} | {scores.idf1:.3f} |",
