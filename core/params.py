@@ -590,6 +590,13 @@ _SPECS: tuple[ParamSpec, ...] = (
         20,
     ),
     ParamSpec(
+        "coasting_uncertain_reach",
+        float,
+        "discriminative: uncertain_reach for a track that coasted as partly hidden last frame",
+        0,
+        5,
+    ),
+    ParamSpec(
         "look_change_share",
         float,
         (
@@ -1204,6 +1211,10 @@ class TrackerParams:
     # moved (0.583/0.522 -> 0.587/0.538).
     uncertain_reach: float = 0.3
     uncertain_speed_reach: float = 5.0
+    # Dev seeds 0-5 0.759 -> 0.762 (Walking2 0.668 -> 0.677: the first match after coasting
+    # behind the man in black was taken at the reach's edge, on him, and the velocity followed;
+    # 0.15: 0.759, 0: 0.761); generated tuning single-target 0.849 -> 0.851 (worst 0.678 -> 0.703).
+    coasting_uncertain_reach: float = 0.05
     # Generated tuning single-target AUC 0.841 -> 0.849, lock 0.939 -> 0.951 (grey_dancer
     # 0.622/0.596 -> 0.728/0.678, no other clip moved); dev seeds 0-5 0.759 -> 0.759. Without
     # the upper bound or the best-match test Walking2 fell 0.667 -> 0.49.
@@ -1381,6 +1392,7 @@ _PAPER = TrackerParams(
     hidden_visible_carry=False,
     hidden_visible_pick=0.0,
     uncertain_reach=0.0,
+    coasting_uncertain_reach=0.0,
     look_change_share=0.0,
     scale_fit_rate=0.0,
     centre_fit_reach=0.0,

@@ -251,10 +251,12 @@ def discriminative_search(
     start_only: bool = False,
     colour_bins: np.ndarray | None = None,
     typical_share: float = 0.0,
+    coasting: bool = False,
 ) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
     where it was last seen, ever wider, while lost. `start_only` scores the prediction alone.
-    `typical_share`: the track's typical share of object pixels (its `uncertain_gate`)."""
+    `typical_share`, `coasting`: the track's typical share of object pixels, and whether it
+    coasted as partly hidden last frame (its `uncertain_gate`)."""
     p = params
     widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
     predicted = predicted_centre(track, p)
@@ -277,7 +279,7 @@ def discriminative_search(
         lost_travel_px=float(np.linalg.norm(track.velocity)) * track.lost_frames,
         lost_seeds=p.lost_seeds,
         lost=not track.tracked,
-        gate=uncertain_gate(track, p, typical_share),
+        gate=uncertain_gate(track, p, typical_share, coasting=coasting),
     )
     return run_search(
         frame_bgr,
@@ -331,7 +333,7 @@ def fitted_centre(
 
 
 def uncertain_gate(
-    track: TrackLike, params: TrackerParams, typical_share: float
+    track: TrackLike, params: TrackerParams, typical_share: float, *, coasting: bool = False
 ) -> UncertainGate | None:
     """A tracked target's `uncertain_reach` gate: a look-alike crossing in front (OTB Walking2's
     man in black, 0.5 px a frame) matched under the confident level 0.7-0.86 sizes away while
@@ -343,7 +345,8 @@ def uncertain_gate(
         return None
     if typical_share <= 0:
         return None
-    reach = p.uncertain_reach * np.sqrt(track.size.prod()) + p.uncertain_speed_reach * np.hypot(
+    size_reach = p.coasting_uncertain_reach if coasting else p.uncertain_reach
+    reach = size_reach * np.sqrt(track.size.prod()) + p.uncertain_speed_reach * np.hypot(
         *track.velocity
     )
     return UncertainGate(

@@ -373,6 +373,7 @@ class Tracker:
                 self.rng,
                 colour_bins=None if shared is None else shared.colour_bins,
                 typical_share=track.typical_share,
+                coasting=track.hidden_frames > 0,
             )
             # Only just lost: later, the widening search took a corner look-alike (tree_cloud).
             result = pick_discriminative(

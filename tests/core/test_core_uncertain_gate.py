@@ -28,7 +28,14 @@ def _frame(target: bool) -> np.ndarray:
 
 @pytest.mark.parametrize("shown", [True, False])
 def test_the_gate_holds_only_while_the_predicted_box_shows_the_target(shown: bool) -> None:
-    p = make_params({"uncertain_reach": 0.3, "uncertain_speed_reach": 5.0, "hidden_share": 0.15})
+    p = make_params(
+        {
+            "uncertain_reach": 0.3,
+            "coasting_uncertain_reach": 0.05,
+            "uncertain_speed_reach": 5.0,
+            "hidden_share": 0.15,
+        }
+    )
     settings = model_settings(p)
     model = build_model(_frame(True), np.array([39.5, 49.5, SIDE, SIDE]), settings)
     scorer = RegionScorer(_frame(True), None, (0, 0, 160, 120), model, settings, WINDOW[0, 2:])
@@ -39,6 +46,9 @@ def test_the_gate_holds_only_while_the_predicted_box_shows_the_target(shown: boo
     # 0.3 sizes plus 5 times the speed (5 px a frame).
     assert gate is not None and gate.reach_px == pytest.approx(0.3 * SIDE + 25.0)
     assert gate.sure_appearance == pytest.approx(0.95 * 2.0)
+    # Coasting as partly hidden last frame: the size term is coasting_uncertain_reach's.
+    coasting = uncertain_gate(track, p, typical_share, coasting=True)  # type: ignore[arg-type]
+    assert coasting is not None and coasting.reach_px == pytest.approx(0.05 * SIDE + 25.0)
     # The prediction moves on the velocity: a track last at (47, 56) is predicted at (50, 60).
     track.centre = np.array([47.0, 56.0])
     outcome = discriminative_search(
