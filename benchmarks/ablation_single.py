@@ -59,6 +59,10 @@ ROWS: dict[str, dict[str, object]] = {
     },
     "hidden target picked by posterior alone (hidden_visible_pick 0)": {"hidden_visible_pick": 0.0},
     "an uncertain match taken anywhere (uncertain_reach 0)": {"uncertain_reach": 0.0},
+    "after coasting, the full reach (coasting_uncertain_reach 0.3)": {
+        "coasting_uncertain_reach": 0.3
+    },
+    "a changed look is lost as a cover is (look_change_share 0)": {"look_change_share": 0.0},
 }
 
 
