@@ -87,6 +87,32 @@ def distinct_part(
     return _box_and_mask(keep, (x1, y1), foreground.shape)
 
 
+def changed_extent(
+    changed: np.ndarray, box_xywh: np.ndarray, *, margin_px: int, min_pixels: int
+) -> np.ndarray | None:
+    """A detection's box cut to the extent of the pixels that changed over the last two
+    frames (`changed` frame-sized, nonzero = changed) within it grown by `margin_px` on every
+    side, as xywh inside the box; None when fewer than `min_pixels` changed there.
+
+    A moving object changes at its leading edge and just behind its trailing one, which
+    bracket all of it (the margin holds the trailing edge of a detection that is the object
+    alone); the background it uncovered (a ghost merged into its detection) does not change,
+    so the side it is on is cut off. Where colours cannot tell the object from the ghost (an
+    object in its surroundings' colours), the change still can."""
+    x, y, w, h = _pixel_box(box_xywh)
+    height, width = changed.shape[:2]
+    x0, y0 = max(0, x - margin_px), max(0, y - margin_px)
+    x1, y1 = min(width, x + w + margin_px), min(height, y + h + margin_px)
+    ys, xs = np.nonzero(changed[y0:y1, x0:x1])
+    if len(xs) < max(min_pixels, 1):
+        return None
+    left, top = max(x, x0 + int(xs.min())), max(y, y0 + int(ys.min()))
+    right, bottom = min(x + w, x0 + int(xs.max()) + 1), min(y + h, y0 + int(ys.max()) + 1)
+    if right <= left or bottom <= top:
+        return None
+    return np.array([left, top, right - left, bottom - top], dtype=np.float64)
+
+
 def colour_extent(
     frame_bgr: np.ndarray,
     part_mask: np.ndarray,

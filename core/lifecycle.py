@@ -18,7 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .appearance import bhattacharyya
-from .births import colour_extent, distinct_part, share_set, surround_similarity
+from .births import (
+    changed_extent,
+    colour_extent,
+    distinct_part,
+    share_set,
+    surround_similarity,
+)
 from .boxes import cxcywh_to_xywh, iou_matrix_xywh, xywh_to_cxcywh
 from .hue_search import bin_scheme, reference_model
 from .params import TrackerParams
@@ -284,6 +290,24 @@ def whole_object(
     return None if waited < p.birth_extent_wait else distinct
 
 
+def changed_box(
+    detections: Detections,
+    box_xywh: np.ndarray,
+    part: tuple[np.ndarray, np.ndarray],
+    params: TrackerParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A new track's box cut from its detection to the extent of its changing pixels
+    (`birth_changed_box`, see births.changed_extent), with the part's mask: its distinct
+    colours cut off the ghost but also the body of an object in its surroundings' colours,
+    and its change does neither. The part itself when that is off or nothing changed."""
+    p = params
+    changed = detections.changed_mask
+    if not p.birth_changed_box or changed is None:
+        return part
+    box = changed_extent(changed, box_xywh, margin_px=p.close_px, min_pixels=p.min_area_px // 2)
+    return part if box is None else (box, part[1])
+
+
 def motion_births(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -330,6 +354,8 @@ def motion_births(
                 whole = whole_object(
                     frame_bgr, distinct, tracks, p, waited=birth.frames - p.birth_frames
                 )
+                if whole is distinct:  # not grown by colour: its change may show more
+                    whole = changed_box(detections, box, distinct, p)
                 if whole is None:
                     carried.append(birth)
                 elif stands_out(frame_bgr, whole[0], p):

@@ -1006,6 +1006,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         1000,
     ),
     ParamSpec(
+        "birth_changed_box",
+        bool,
+        (
+            "a new motion-born track not grown by birth_extent_reach takes the box of its "
+            "detection's pixels that changed over the last two frames, not of its distinct "
+            "colours' (those cut off the ghost, and also the body of an object in its "
+            "surroundings' colours; an object's moving edges bracket all of it, a ghost never "
+            "changes)"
+        ),
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1266,6 +1277,7 @@ class TrackerParams:
     birth_extent_min_share: float = 0.05
     birth_extent_better: bool = True
     birth_extent_wait: int = 0
+    birth_changed_box: bool = False
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1338,6 +1350,7 @@ _PAPER = TrackerParams(
     match_margin_pct=0.0,
     settle_frames=0,
     birth_extent_reach=0.0,
+    birth_changed_box=False,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,

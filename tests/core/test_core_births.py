@@ -4,7 +4,13 @@ sliver of motion grows to its whole object."""
 import numpy as np
 
 from core.appearance import BinScheme
-from core.births import colour_extent, distinct_part, share_set, surround_similarity
+from core.births import (
+    changed_extent,
+    colour_extent,
+    distinct_part,
+    share_set,
+    surround_similarity,
+)
 
 SCHEME = BinScheme(hue_bins=16, sat_min=60, val_min=40, grey_bins=4)
 
@@ -101,3 +107,40 @@ def test_colour_extent_stops_at_its_reach_and_needs_a_part() -> None:
         colour_extent(frame, empty, SCHEME, reach=1.0, rare_share=0.1, min_share=0.05, close_px=7)
         is None
     )
+
+
+def _changed_edges() -> np.ndarray:
+    """The changed mask of an object at x 50..79, y 40..69 moving right 4 px a frame: its
+    leading edge (x 76..79) and the background just behind it (x 46..49); its flat inside,
+    and the ghost at x 20..49 when its detection holds one, do not change."""
+    changed = np.zeros((120, 160), np.uint8)
+    changed[40:70, 76:80] = 255
+    changed[40:70, 46:50] = 255
+    changed[100:110, 100:120] = 255  # change far from the detection does not count
+    return changed
+
+
+def test_changed_extent_cuts_a_merged_ghost_off_by_change_not_colour() -> None:
+    box = changed_extent(
+        _changed_edges(), np.array([20.0, 40, 60, 30]), margin_px=7, min_pixels=20
+    )
+    assert box is not None and box.tolist() == [46, 40, 34, 30]
+
+
+def test_changed_extent_keeps_a_detection_of_the_object_alone() -> None:
+    # The trailing edge is just outside the object's own detection: in the margin.
+    box = changed_extent(
+        _changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=7, min_pixels=20
+    )
+    assert box is not None and box.tolist() == [50, 40, 30, 30]
+    # Without the margin only the leading edge is inside: the box is cut to it.
+    box = changed_extent(
+        _changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=0, min_pixels=20
+    )
+    assert box is not None and box.tolist() == [76, 40, 4, 30]
+
+
+def test_changed_extent_needs_min_pixels_of_change_around_the_detection() -> None:
+    box = np.array([20.0, 40, 60, 30])
+    assert changed_extent(_changed_edges(), box, margin_px=7, min_pixels=240) is not None
+    assert changed_extent(_changed_edges(), box, margin_px=7, min_pixels=241) is None
