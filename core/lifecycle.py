@@ -384,7 +384,8 @@ def settlement(
 ) -> Settlement | None:
     """For `settle_frames` after its birth a tracked track adopts the largest detection around
     its centre whose distinct part is more than `settle_area_factor` times its area and stands
-    out: a track born from a fragment of an object gets the whole object and its colours."""
+    out: a track born from a fragment of an object gets the whole object and its colours
+    (with `birth_changed_box`, the detection's changing extent: not the ghost merged into it)."""
     p = params
     if not len(detections) or p.settle_frames == 0:
         return None
@@ -398,7 +399,7 @@ def settlement(
     distinct = distinct_box(frame_bgr, detections, detections.boxes_xywh[best], p)
     if distinct is None:
         return None
-    box, mask = distinct
+    box, mask = changed_box(detections, detections.boxes_xywh[best], distinct, p)
     if box[2] * box[3] <= p.settle_area_factor * float(np.prod(track.size)) or not stands_out(
         frame_bgr, box, p
     ):

@@ -211,3 +211,40 @@ def test_without_birth_extent_the_track_starts_on_the_sliver() -> None:
         step = motion_births(frame, _sliver_detections(), [], pending, params)
         pending = step.pending
     assert [box.tolist() for box, _ in step.starts] == [[80, 30, 4, 60]]
+
+
+def _olive_walker() -> tuple[np.ndarray, Detections]:
+    """A walker (x 60..83, y 30..89) in the olive of half the grass around it, with a red
+    patch (x 72..83, y 40..59), moving right: its detection, foreground and changed masks
+    (its leading edge x 80..83 and the grass just behind it, x 56..59)."""
+    frame = _blank()
+    frame[::2, :] = (40, 80, 60)  # grass: grey and olive rows
+    frame[30:90, 60:84] = (40, 80, 60)
+    frame[40:60, 72:84] = (40, 40, 200)
+    foreground = np.zeros((SIZE[1], SIZE[0]), np.uint8)
+    foreground[30:90, 60:84] = 255
+    changed = np.zeros_like(foreground)
+    changed[30:90, 80:84] = 255
+    changed[30:90, 56:60] = 255
+    detections = Detections(
+        np.array([[60.0, 30, 24, 60]]),
+        np.array([24.0 * 60]),
+        foreground_mask=foreground,
+        changed_mask=changed,
+    )
+    return frame, detections
+
+
+_OLIVE = {"birth_motion_px": 0.0, "birth_frames": 3}
+
+
+def test_a_walker_in_its_surroundings_colours_is_born_on_its_changing_extent() -> None:
+    frame, detections = _olive_walker()
+    for changed_box, expected in ((False, [72, 40, 12, 20]), (True, [60, 30, 24, 60])):
+        params = make_params({**_OLIVE, "birth_changed_box": changed_box})
+        pending, starts = [], []
+        for _ in range(3):
+            step = motion_births(frame, detections, [], pending, params)
+            pending, starts = step.pending, starts + step.starts
+        # Its distinct colours are the patch alone; its change brackets all of it.
+        assert [box.tolist() for box, _ in starts] == [expected]
