@@ -112,6 +112,18 @@ def shadow_mask(
     return shadow & (ncc >= texture)
 
 
+def chroma_change(image_bgr: np.ndarray, background_bgr: np.ndarray) -> np.ndarray:
+    """Per pixel, how much its colour changed apart from its brightness: the largest
+    channel's difference from the mean of the three differences, (H, W) float32 >= 0.
+
+    0 where a pixel only brightened or darkened evenly (a person in grey clothes, a lamp);
+    large where a colour replaced another of the same grey level (magenta on a mid-grey
+    road), which a grey-level difference does not see."""
+    difference = image_bgr.astype(np.float32) - background_bgr
+    even = difference.mean(axis=2, keepdims=True)
+    return np.abs(difference - even).max(axis=2)
+
+
 def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) -> float:
     """The scene's brightness change from `background` to `image` (same shape, grey or
     colour): the median of their pixel ratios on a grid every `step_px` pixels, over
@@ -157,6 +169,7 @@ class MotionDetector:
         self.params = params
         self._background: np.ndarray | None = None
         self._colour_background: np.ndarray | None = None  # for the shadow test (float32 BGR)
+        self._chroma_background: np.ndarray | None = None  # blurred BGR, for chroma_difference
         self._mog2: cv2.BackgroundSubtractorMOG2 | None = None
         self._knn: cv2.BackgroundSubtractorKNN | None = None
         self._init_frames: list[np.ndarray] = []  # buffered for bg_init='median'
@@ -185,6 +198,7 @@ class MotionDetector:
                 None,
                 None,
             )
+            self._chroma_background = None
             self._reset_ghosts()
         self.params = params
 
@@ -219,15 +233,26 @@ class MotionDetector:
             self._recent_frames = []
         # Frame-to-frame change is taken in colour whatever the background uses: an object
         # can match its background's grey level and still change every pixel's colour.
-        self._update_changed(grey if p.colour_difference else self._blurred(frame_bgr))
+        blurred = grey if p.colour_difference else self._blurred(frame_bgr)
+        self._update_changed(blurred)
+        chroma = p.chroma_difference and not p.colour_difference
+        if chroma and (
+            self._chroma_background is None or self._chroma_background.shape != blurred.shape
+        ):
+            self._chroma_background = blurred.astype(np.float32)
         if p.light_compensation and self.frames_seen >= p.bg_init_frames:
             # The whole scene brightened or darkened: so does the model, at once, or every
             # lit surface would be read as motion while the running average caught up.
-            self._background *= np.float32(global_gain(grey, self._background))
+            gain = np.float32(global_gain(grey, self._background))
+            self._background *= gain
+            if chroma and self._chroma_background is not None:
+                self._chroma_background *= gain
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
             difference = _channel_max(difference)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
+        if chroma and self._chroma_background is not None:
+            mask[chroma_change(blurred, self._chroma_background) > p.fg_threshold] = 255
         # While the background is being built, average the first frames equally.
         rate = (
             max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1))
@@ -240,6 +265,8 @@ class MotionDetector:
             for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
                 learn[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = 0
         cv2.accumulateWeighted(grey, self._background, rate, learn)
+        if chroma and self._chroma_background is not None:
+            cv2.accumulateWeighted(blurred, self._chroma_background, rate, learn)
         if p.shadow_removal and not p.colour_difference:
             if self._colour_background is None or self._colour_background.shape != frame_bgr.shape:
                 self._colour_background = frame_bgr.astype(np.float32)

@@ -750,6 +750,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         "difference frames in colour (largest channel difference), not in grey level",
     ),
     ParamSpec(
+        "chroma_difference",
+        bool,
+        (
+            "with grey-level differencing, a pixel whose colour changed apart from its "
+            "brightness (its largest channel's difference from the mean of the three) by more "
+            "than fg_threshold is moving too: a colour on a background of its grey level"
+        ),
+    ),
+    ParamSpec(
         "blur_px",
         int,
         "Gaussian blur before differencing, to ignore sensor noise (0 = none)",
@@ -1233,6 +1242,7 @@ class TrackerParams:
     shadow_flat_grad: float = 4.0
     shadow_window_px: int = 7
     colour_difference: bool = False
+    chroma_difference: bool = False
     blur_px: int = 5
     fg_threshold: int = 25
     open_px: int = 3
@@ -1365,6 +1375,7 @@ _PAPER = TrackerParams(
     size_memory=0.0,
     bg_learning_rate=0.05,
     colour_difference=False,
+    chroma_difference=False,
     lost_search_growth=1.0,
     lost_search_max=1.0,
     aspect_change_max=0.0,

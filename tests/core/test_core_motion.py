@@ -8,6 +8,7 @@ import pytest
 
 from core.motion import (
     MotionDetector,
+    chroma_change,
     global_gain,
     gradient_correlation,
     median_of,
@@ -240,3 +241,27 @@ def test_median_of_is_numpys_median_to_the_last_bit(size: int) -> None:
         )
         assert median_of(ratios) == float(np.median(ratios))
     assert median_of(np.array([3.0, 1.0, 2.0, 10.0])) == 2.5
+
+
+def test_chroma_change_is_the_colour_change_apart_from_the_brightness() -> None:
+    background = np.full((1, 3, 3), 100, np.float32)
+    image = np.array([[[130, 130, 130], [160, 40, 100], [100, 100, 100]]], np.uint8)
+    # An even brightening is no colour change; (+60, -60, 0) around a mean of 0 is 60.
+    assert chroma_change(image, background).tolist() == [[0.0, 60.0, 0.0]]
+
+
+def test_chroma_difference_finds_a_colour_of_its_backgrounds_grey_level() -> None:
+    # Grey 106 is the grey level of BGR (200, 80, 120) (0.114, 0.587, 0.299): the grey
+    # difference is under 1, the colour change 200 - 133.3 = 66.7 > fg_threshold 25.
+    background = np.full((H, W, 3), 106, np.uint8)
+    frame = background.copy()
+    frame[40:80, 60:100] = (200, 80, 120)
+    found = {}
+    for on in (False, True):
+        detector = MotionDetector(make_params({"chroma_difference": on}))
+        for _ in range(6):
+            detector.apply(background)
+        detections = detector.apply(frame)
+        found[on] = [box.tolist() for box in detections.boxes_xywh]
+    assert found[False] == []
+    assert found[True] == [[60.0, 40.0, 40.0, 40.0]]
