@@ -1026,6 +1026,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         ),
     ),
     ParamSpec(
+        "settle_changing",
+        bool,
+        (
+            "a young track also adopts a larger detection around it (settle_frames) that does "
+            "not stand out from its surroundings if enough of it changes (birth_change_share): "
+            "an object in its surroundings' colours, not a ghost"
+        ),
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1288,6 +1297,7 @@ class TrackerParams:
     birth_extent_better: bool = True
     birth_extent_wait: int = 0
     birth_changed_box: bool = False
+    settle_changing: bool = False
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1361,6 +1371,7 @@ _PAPER = TrackerParams(
     settle_frames=0,
     birth_extent_reach=0.0,
     birth_changed_box=False,
+    settle_changing=False,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,

@@ -248,3 +248,33 @@ def test_a_walker_in_its_surroundings_colours_is_born_on_its_changing_extent() -
             pending, starts = step.pending, starts + step.starts
         # Its distinct colours are the patch alone; its change brackets all of it.
         assert [box.tolist() for box, _ in starts] == [expected]
+
+
+def _moved_walker(dx: int) -> tuple[np.ndarray, Detections]:
+    """The olive walker shifted right by dx px (its detection, masks and frame with it)."""
+    frame, detections = _olive_walker()
+
+    def shift(image: np.ndarray) -> np.ndarray:
+        return np.roll(image, dx, axis=1)
+
+    assert detections.foreground_mask is not None and detections.changed_mask is not None
+    return shift(frame), Detections(
+        detections.boxes_xywh + [dx, 0, 0, 0],
+        detections.areas_px,
+        foreground_mask=shift(detections.foreground_mask),
+        changed_mask=shift(detections.changed_mask),
+    )
+
+
+def test_a_ghost_that_never_moves_is_never_born_and_a_walker_is_after_birth_frames() -> None:
+    params = make_params({"birth_motion_px": 3.0, "birth_frames": 3, "birth_changed_box": True})
+    for step_px, first_start in ((0, None), (2, 2)):
+        pending, starts_at = [], None
+        for index in range(10):
+            frame, detections = _moved_walker(step_px * index)
+            step = motion_births(frame, detections, [], pending, params)
+            pending = step.pending
+            if step.starts and starts_at is None:
+                starts_at = index
+        # Still: it moves 0 px in any number of frames. 2 px a frame: 4 px by its third.
+        assert starts_at == first_start
