@@ -400,12 +400,8 @@ def settlement(
     if distinct is None:
         return None
     box, mask = changed_box(detections, detections.boxes_xywh[best], distinct, p)
-    if box[2] * box[3] <= p.settle_area_factor * float(np.prod(track.size)):
-        return None
-    # An object in its surroundings' colours does not stand out; that it changes shows it is
-    # no ghost (settle_changing).
-    if not stands_out(frame_bgr, box, p) and not (
-        p.settle_changing and changing(detections, box, p)
+    if box[2] * box[3] <= p.settle_area_factor * float(np.prod(track.size)) or not stands_out(
+        frame_bgr, box, p
     ):
         return None
     x1, y1 = int(box[0]), int(box[1])

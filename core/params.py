@@ -1026,15 +1026,6 @@ _SPECS: tuple[ParamSpec, ...] = (
         ),
     ),
     ParamSpec(
-        "settle_changing",
-        bool,
-        (
-            "a young track also adopts a larger detection around it (settle_frames) that does "
-            "not stand out from its surroundings if enough of it changes (birth_change_share): "
-            "an object in its surroundings' colours, not a ghost"
-        ),
-    ),
-    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1251,7 +1242,12 @@ class TrackerParams:
     shadow_flat_grad: float = 4.0
     shadow_window_px: int = 7
     colour_difference: bool = False
-    chroma_difference: bool = False
+    # Generated tuning multi clips (12 settings x seeds 0-3, with birth_changed_box), IDF1 mean
+    # / worst: 0.788 / 0.63 -> 0.864 / 0.69 (magenta, green and striped movers of the road's grey
+    # level were born late or never: four_movers_s3 0.71 -> 0.97); colour_difference instead:
+    # 0.886 / 0.69, but TUD-Stadtmitte motion births IDF1 (seeds 0-5) 0.101 -> 0.038 (people
+    # merge into one blob), with this 0.088.
+    chroma_difference: bool = True
     blur_px: int = 5
     fg_threshold: int = 25
     open_px: int = 3
@@ -1296,8 +1292,11 @@ class TrackerParams:
     birth_extent_min_share: float = 0.05
     birth_extent_better: bool = True
     birth_extent_wait: int = 0
-    birth_changed_box: bool = False
-    settle_changing: bool = False
+    # Generated tuning multi clips (seeds 0-3) IDF1 mean 0.782 -> 0.788 alone, 0.864 with
+    # chroma_difference (0.806 with colour_difference alone -> 0.886 with it: births and settling
+    # no longer take the ghost of a mover there from frame 1, fp_part_big 692 -> 147);
+    # TUD-Stadtmitte motion births IDF1 (seeds 0-5) 0.064 -> 0.101.
+    birth_changed_box: bool = True
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1371,7 +1370,6 @@ _PAPER = TrackerParams(
     settle_frames=0,
     birth_extent_reach=0.0,
     birth_changed_box=False,
-    settle_changing=False,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,
