@@ -113,7 +113,9 @@ def diagnose(run: dict[str, object], *, show_frames: bool) -> Counter[str]:
         pairs: dict[int, int] = {}
         if iou is not None:
             rows, cols = linear_sum_assignment(-iou)
-            pairs = {int(r): int(c) for r, c in zip(rows, cols, strict=True) if iou[r, c] >= MATCH_IOU}
+            pairs = {
+                int(r): int(c) for r, c in zip(rows, cols, strict=True) if iou[r, c] >= MATCH_IOU
+            }
         matched_tracks = {c: r for r, c in pairs.items()}
         for g, gid in enumerate(int(x) for x in scored.ids):
             if g in pairs:
@@ -149,7 +151,9 @@ def diagnose(run: dict[str, object], *, show_frames: bool) -> Counter[str]:
                 cause = f"fp_part_{shape}"
             elif len(first_boxes) and iou_matrix_xywh(box[None], np.array(first_boxes)).max() > 0.2:
                 cause = "fp_ghost"
-            elif recent and iou_matrix_xywh(box[None], np.array([b for _, b in recent])).max() > 0.2:
+            elif (
+                recent and iou_matrix_xywh(box[None], np.array([b for _, b in recent])).max() > 0.2
+            ):
                 cause = "fp_linger"
             else:
                 cause = "fp_stray"

@@ -112,16 +112,31 @@ def shadow_mask(
     return shadow & (ncc >= texture)
 
 
-def chroma_change(image_bgr: np.ndarray, background_bgr: np.ndarray) -> np.ndarray:
-    """Per pixel, how much its colour changed apart from its brightness: the largest
-    channel's difference from the mean of the three differences, (H, W) float32 >= 0.
+def chroma(image_bgr: np.ndarray) -> np.ndarray:
+    """Each channel less the mean of the three, (H, W, 3) float32: what is left of a colour
+    apart from its brightness. Linear, so a running average of it is its running average's."""
+    return cv2.transform(image_bgr.astype(np.float32), _LESS_MEAN)
 
-    0 where a pixel only brightened or darkened evenly (a person in grey clothes, a lamp);
-    large where a colour replaced another of the same grey level (magenta on a mid-grey
-    road), which a grey-level difference does not see."""
-    difference = image_bgr.astype(np.float32) - background_bgr
-    even = difference.mean(axis=2, keepdims=True)
-    return np.abs(difference - even).max(axis=2)
+
+_LESS_MEAN = (np.eye(3) - 1.0 / 3.0).astype(np.float32)
+
+
+def chroma_moving(
+    image_chroma: np.ndarray, background_chroma: np.ndarray, threshold: float
+) -> np.ndarray:
+    """Pixels whose colour changed apart from their brightness (`chroma` of frame and of
+    background) by more than `threshold` in some channel, (H, W) uint8 0/255.
+
+    Not a pixel that only brightened or darkened evenly (a person in grey clothes, a lamp);
+    a colour that replaced another of the same grey level (magenta on a mid-grey road), which
+    a grey-level difference does not see."""
+    # One inRange for "every channel within the threshold": numpy's reductions over the
+    # channel axis, or cv2.split, cost several times as much at 640x480.
+    bound = (float(threshold),) * 3
+    inside = cv2.inRange(
+        cv2.subtract(image_chroma, background_chroma), tuple(-b for b in bound), bound
+    )
+    return cv2.bitwise_not(inside)
 
 
 def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) -> float:
@@ -169,7 +184,7 @@ class MotionDetector:
         self.params = params
         self._background: np.ndarray | None = None
         self._colour_background: np.ndarray | None = None  # for the shadow test (float32 BGR)
-        self._chroma_background: np.ndarray | None = None  # blurred BGR, for chroma_difference
+        self._chroma_background: np.ndarray | None = None  # chroma() of it: chroma_difference
         self._mog2: cv2.BackgroundSubtractorMOG2 | None = None
         self._knn: cv2.BackgroundSubtractorKNN | None = None
         self._init_frames: list[np.ndarray] = []  # buffered for bg_init='median'
@@ -235,24 +250,24 @@ class MotionDetector:
         # can match its background's grey level and still change every pixel's colour.
         blurred = grey if p.colour_difference else self._blurred(frame_bgr)
         self._update_changed(blurred)
-        chroma = p.chroma_difference and not p.colour_difference
-        if chroma and (
-            self._chroma_background is None or self._chroma_background.shape != blurred.shape
+        frame_chroma = chroma(blurred) if p.chroma_difference and not p.colour_difference else None
+        if frame_chroma is not None and (
+            self._chroma_background is None or self._chroma_background.shape != frame_chroma.shape
         ):
-            self._chroma_background = blurred.astype(np.float32)
+            self._chroma_background = frame_chroma.copy()
         if p.light_compensation and self.frames_seen >= p.bg_init_frames:
             # The whole scene brightened or darkened: so does the model, at once, or every
             # lit surface would be read as motion while the running average caught up.
             gain = np.float32(global_gain(grey, self._background))
             self._background *= gain
-            if chroma and self._chroma_background is not None:
+            if frame_chroma is not None and self._chroma_background is not None:
                 self._chroma_background *= gain
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
             difference = _channel_max(difference)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
-        if chroma and self._chroma_background is not None:
-            mask[chroma_change(blurred, self._chroma_background) > p.fg_threshold] = 255
+        if frame_chroma is not None and self._chroma_background is not None:
+            mask |= chroma_moving(frame_chroma, self._chroma_background, p.fg_threshold)
         # While the background is being built, average the first frames equally.
         rate = (
             max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1))
@@ -265,8 +280,8 @@ class MotionDetector:
             for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
                 learn[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = 0
         cv2.accumulateWeighted(grey, self._background, rate, learn)
-        if chroma and self._chroma_background is not None:
-            cv2.accumulateWeighted(blurred, self._chroma_background, rate, learn)
+        if frame_chroma is not None and self._chroma_background is not None:
+            cv2.accumulateWeighted(frame_chroma, self._chroma_background, rate, learn)
         if p.shadow_removal and not p.colour_difference:
             if self._colour_background is None or self._colour_background.shape != frame_bgr.shape:
                 self._colour_background = frame_bgr.astype(np.float32)

@@ -121,22 +121,16 @@ def _changed_edges() -> np.ndarray:
 
 
 def test_changed_extent_cuts_a_merged_ghost_off_by_change_not_colour() -> None:
-    box = changed_extent(
-        _changed_edges(), np.array([20.0, 40, 60, 30]), margin_px=7, min_pixels=20
-    )
+    box = changed_extent(_changed_edges(), np.array([20.0, 40, 60, 30]), margin_px=7, min_pixels=20)
     assert box is not None and box.tolist() == [46, 40, 34, 30]
 
 
 def test_changed_extent_keeps_a_detection_of_the_object_alone() -> None:
     # The trailing edge is just outside the object's own detection: in the margin.
-    box = changed_extent(
-        _changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=7, min_pixels=20
-    )
+    box = changed_extent(_changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=7, min_pixels=20)
     assert box is not None and box.tolist() == [50, 40, 30, 30]
     # Without the margin only the leading edge is inside: the box is cut to it.
-    box = changed_extent(
-        _changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=0, min_pixels=20
-    )
+    box = changed_extent(_changed_edges(), np.array([50.0, 40, 30, 30]), margin_px=0, min_pixels=20)
     assert box is not None and box.tolist() == [76, 40, 4, 30]
 
 

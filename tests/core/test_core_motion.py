@@ -8,7 +8,8 @@ import pytest
 
 from core.motion import (
     MotionDetector,
-    chroma_change,
+    chroma,
+    chroma_moving,
     global_gain,
     gradient_correlation,
     median_of,
@@ -243,11 +244,12 @@ def test_median_of_is_numpys_median_to_the_last_bit(size: int) -> None:
     assert median_of(np.array([3.0, 1.0, 2.0, 10.0])) == 2.5
 
 
-def test_chroma_change_is_the_colour_change_apart_from_the_brightness() -> None:
-    background = np.full((1, 3, 3), 100, np.float32)
-    image = np.array([[[130, 130, 130], [160, 40, 100], [100, 100, 100]]], np.uint8)
+def test_chroma_moving_is_a_colour_change_apart_from_the_brightness() -> None:
+    background = chroma(np.full((1, 3, 3), 100, np.uint8))
+    image = chroma(np.array([[[130, 130, 130], [160, 40, 100], [100, 100, 100]]], np.uint8))
     # An even brightening is no colour change; (+60, -60, 0) around a mean of 0 is 60.
-    assert chroma_change(image, background).tolist() == [[0.0, 60.0, 0.0]]
+    assert chroma_moving(image, background, 59.5).tolist() == [[0, 255, 0]]
+    assert chroma_moving(image, background, 60.5).tolist() == [[0, 0, 0]]
 
 
 def test_chroma_difference_finds_a_colour_of_its_backgrounds_grey_level() -> None:
