@@ -296,10 +296,11 @@ def changed_box(
     part: tuple[np.ndarray, np.ndarray],
     params: TrackerParams,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A new track's box cut from its detection to the extent of its changing pixels
-    (`birth_changed_box`, see births.changed_extent), with the part's mask: its distinct
-    colours cut off the ghost but also the body of an object in its surroundings' colours,
-    and its change does neither. The part itself when that is off or nothing changed."""
+    """The box a birth or a settling track takes from a detection: the detection cut to the
+    extent of its changing pixels (`birth_changed_box`, see births.changed_extent), with its
+    distinct part's mask. The distinct colours cut off the ghost but also the body of an
+    object in its surroundings' colours; its change does neither. The part itself when that
+    is off or too little changed."""
     p = params
     changed = detections.changed_mask
     if not p.birth_changed_box or changed is None:

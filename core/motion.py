@@ -7,6 +7,8 @@ and KNN are the alternative models. On any of them three optional steps apply:
   so an object present from frame 1 that moves during them is not baked in;
 - moving cast shadows are removed by Cucchiara's HSV test paired with a gradient-texture
   test (`shadow_removal`), so a dark but textured object survives;
+- with grey-level differencing, a colour change apart from the brightness counts as motion
+  too (`chroma_difference`), so a colour of its background's grey level is seen;
 - blobs that show no frame-to-frame change for `ghost_frames` (background uncovered by an
   object that was in the first frames) are masked out until the model learns them.
 """
@@ -112,13 +114,13 @@ def shadow_mask(
     return shadow & (ncc >= texture)
 
 
+_LESS_MEAN = (np.eye(3) - 1.0 / 3.0).astype(np.float32)  # each channel less the mean of three
+
+
 def chroma(image_bgr: np.ndarray) -> np.ndarray:
     """Each channel less the mean of the three, (H, W, 3) float32: what is left of a colour
     apart from its brightness. Linear, so a running average of it is its running average's."""
     return cv2.transform(image_bgr.astype(np.float32), _LESS_MEAN)
-
-
-_LESS_MEAN = (np.eye(3) - 1.0 / 3.0).astype(np.float32)
 
 
 def chroma_moving(

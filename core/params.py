@@ -1018,11 +1018,11 @@ _SPECS: tuple[ParamSpec, ...] = (
         "birth_changed_box",
         bool,
         (
-            "a new motion-born track not grown by birth_extent_reach takes the box of its "
-            "detection's pixels that changed over the last two frames, not of its distinct "
-            "colours' (those cut off the ghost, and also the body of an object in its "
-            "surroundings' colours; an object's moving edges bracket all of it, a ghost never "
-            "changes)"
+            "a new motion-born track not grown by birth_extent_reach, and a young track "
+            "settling, take the box of their detection's pixels that changed over the last two "
+            "frames, not of its distinct colours' (those cut off the ghost, and also the body "
+            "of an object in its surroundings' colours; an object's moving edges bracket all "
+            "of it, a ghost never changes)"
         ),
     ),
     ParamSpec(
