@@ -7,6 +7,8 @@ and KNN are the alternative models. On any of them three optional steps apply:
   so an object present from frame 1 that moves during them is not baked in;
 - moving cast shadows are removed by Cucchiara's HSV test paired with a gradient-texture
   test (`shadow_removal`), so a dark but textured object survives;
+- with grey-level differencing, a colour change apart from the brightness counts as motion
+  too (`chroma_difference`), so a colour of its background's grey level is seen;
 - blobs that show no frame-to-frame change for `ghost_frames` (background uncovered by an
   object that was in the first frames) are masked out until the model learns them.
 """
@@ -112,6 +114,33 @@ def shadow_mask(
     return shadow & (ncc >= texture)
 
 
+_LESS_MEAN = (np.eye(3) - 1.0 / 3.0).astype(np.float32)  # each channel less the mean of three
+
+
+def chroma(image_bgr: np.ndarray) -> np.ndarray:
+    """Each channel less the mean of the three, (H, W, 3) float32: what is left of a colour
+    apart from its brightness. Linear, so a running average of it is its running average's."""
+    return cv2.transform(image_bgr.astype(np.float32), _LESS_MEAN)
+
+
+def chroma_moving(
+    image_chroma: np.ndarray, background_chroma: np.ndarray, threshold: float
+) -> np.ndarray:
+    """Pixels whose colour changed apart from their brightness (`chroma` of frame and of
+    background) by more than `threshold` in some channel, (H, W) uint8 0/255.
+
+    Not a pixel that only brightened or darkened evenly (a person in grey clothes, a lamp);
+    a colour that replaced another of the same grey level (magenta on a mid-grey road), which
+    a grey-level difference does not see."""
+    # One inRange for "every channel within the threshold": numpy's reductions over the
+    # channel axis, or cv2.split, cost several times as much at 640x480.
+    bound = (float(threshold),) * 3
+    inside = cv2.inRange(
+        cv2.subtract(image_chroma, background_chroma), tuple(-b for b in bound), bound
+    )
+    return cv2.bitwise_not(inside)
+
+
 def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) -> float:
     """The scene's brightness change from `background` to `image` (same shape, grey or
     colour): the median of their pixel ratios on a grid every `step_px` pixels, over
@@ -157,6 +186,7 @@ class MotionDetector:
         self.params = params
         self._background: np.ndarray | None = None
         self._colour_background: np.ndarray | None = None  # for the shadow test (float32 BGR)
+        self._chroma_background: np.ndarray | None = None  # chroma() of it: chroma_difference
         self._mog2: cv2.BackgroundSubtractorMOG2 | None = None
         self._knn: cv2.BackgroundSubtractorKNN | None = None
         self._init_frames: list[np.ndarray] = []  # buffered for bg_init='median'
@@ -185,6 +215,7 @@ class MotionDetector:
                 None,
                 None,
             )
+            self._chroma_background = None
             self._reset_ghosts()
         self.params = params
 
@@ -219,15 +250,26 @@ class MotionDetector:
             self._recent_frames = []
         # Frame-to-frame change is taken in colour whatever the background uses: an object
         # can match its background's grey level and still change every pixel's colour.
-        self._update_changed(grey if p.colour_difference else self._blurred(frame_bgr))
+        blurred = grey if p.colour_difference else self._blurred(frame_bgr)
+        self._update_changed(blurred)
+        frame_chroma = chroma(blurred) if p.chroma_difference and not p.colour_difference else None
+        if frame_chroma is not None and (
+            self._chroma_background is None or self._chroma_background.shape != frame_chroma.shape
+        ):
+            self._chroma_background = frame_chroma.copy()
         if p.light_compensation and self.frames_seen >= p.bg_init_frames:
             # The whole scene brightened or darkened: so does the model, at once, or every
             # lit surface would be read as motion while the running average caught up.
-            self._background *= np.float32(global_gain(grey, self._background))
+            gain = np.float32(global_gain(grey, self._background))
+            self._background *= gain
+            if frame_chroma is not None and self._chroma_background is not None:
+                self._chroma_background *= gain
         difference = cv2.absdiff(grey, cv2.convertScaleAbs(self._background))
         if grey.ndim == 3:
             difference = _channel_max(difference)
         mask = np.where(difference > p.fg_threshold, 255, 0).astype(np.uint8)
+        if frame_chroma is not None and self._chroma_background is not None:
+            mask |= chroma_moving(frame_chroma, self._chroma_background, p.fg_threshold)
         # While the background is being built, average the first frames equally.
         rate = (
             max(p.bg_learning_rate, 1.0 / (self.frames_seen + 1))
@@ -240,6 +282,8 @@ class MotionDetector:
             for x, y, w, h in np.asarray(hold_xywh, dtype=np.int64):
                 learn[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = 0
         cv2.accumulateWeighted(grey, self._background, rate, learn)
+        if frame_chroma is not None and self._chroma_background is not None:
+            cv2.accumulateWeighted(frame_chroma, self._chroma_background, rate, learn)
         if p.shadow_removal and not p.colour_difference:
             if self._colour_background is None or self._colour_background.shape != frame_bgr.shape:
                 self._colour_background = frame_bgr.astype(np.float32)

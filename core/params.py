@@ -770,6 +770,15 @@ _SPECS: tuple[ParamSpec, ...] = (
         "difference frames in colour (largest channel difference), not in grey level",
     ),
     ParamSpec(
+        "chroma_difference",
+        bool,
+        (
+            "with grey-level differencing, a pixel whose colour changed apart from its "
+            "brightness (its largest channel's difference from the mean of the three) by more "
+            "than fg_threshold is moving too: a colour on a background of its grey level"
+        ),
+    ),
+    ParamSpec(
         "blur_px",
         int,
         "Gaussian blur before differencing, to ignore sensor noise (0 = none)",
@@ -1026,6 +1035,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         1000,
     ),
     ParamSpec(
+        "birth_changed_box",
+        bool,
+        (
+            "a new motion-born track not grown by birth_extent_reach, and a young track "
+            "settling, take the box of their detection's pixels that changed over the last two "
+            "frames, not of its distinct colours' (those cut off the ghost, and also the body "
+            "of an object in its surroundings' colours; an object's moving edges bracket all "
+            "of it, a ghost never changes)"
+        ),
+    ),
+    ParamSpec(
         "settle_frames",
         int,
         (
@@ -1250,6 +1270,12 @@ class TrackerParams:
     shadow_flat_grad: float = 4.0
     shadow_window_px: int = 7
     colour_difference: bool = False
+    # Generated tuning multi clips (12 settings x seeds 0-3, with birth_changed_box), IDF1 mean
+    # / worst: 0.788 / 0.63 -> 0.864 / 0.69 (magenta, green and striped movers of the road's grey
+    # level were born late or never: four_movers_s3 0.71 -> 0.97); colour_difference instead:
+    # 0.886 / 0.69, but TUD-Stadtmitte motion births IDF1 (seeds 0-5) 0.101 -> 0.038 (people
+    # merge into one blob), with this 0.088.
+    chroma_difference: bool = True
     blur_px: int = 5
     fg_threshold: int = 25
     open_px: int = 3
@@ -1294,6 +1320,11 @@ class TrackerParams:
     birth_extent_min_share: float = 0.05
     birth_extent_better: bool = True
     birth_extent_wait: int = 0
+    # Generated tuning multi clips (seeds 0-3) IDF1 mean 0.782 -> 0.788 alone, 0.864 with
+    # chroma_difference (0.806 with colour_difference alone -> 0.886 with it: births and settling
+    # no longer take the ghost of a mover there from frame 1, fp_part_big 692 -> 147);
+    # TUD-Stadtmitte motion births IDF1 (seeds 0-5) 0.064 -> 0.101.
+    birth_changed_box: bool = True
     settle_frames: int = 30
     settle_area_factor: float = 1.3
     max_still_frames: int = 40
@@ -1366,6 +1397,7 @@ _PAPER = TrackerParams(
     match_margin_pct=0.0,
     settle_frames=0,
     birth_extent_reach=0.0,
+    birth_changed_box=False,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,
@@ -1380,6 +1412,7 @@ _PAPER = TrackerParams(
     size_memory=0.0,
     bg_learning_rate=0.05,
     colour_difference=False,
+    chroma_difference=False,
     lost_search_growth=1.0,
     lost_search_max=1.0,
     aspect_change_max=0.0,
