@@ -23,6 +23,7 @@ from core.motion import MotionDetector
 from core.params import make_params
 from core.search import (
     SearchOutcome,
+    UncertainGate,
     discriminative_fix,
     partly_hidden_fix,
     pick_discriminative,
@@ -290,6 +291,28 @@ class _SharesScorer:
         return np.array([self.share_by_x[float(x)] for x in windows_cxcywh[:, 0]])
 
 
+def _outcome(
+    best: np.ndarray,
+    appearance: np.ndarray,
+    shares: dict[float, float],
+    *,
+    gate: UncertainGate | None = None,
+) -> SearchOutcome:
+    """A search's outcome whose personal bests `best` (N, 3) score `appearance` (posterior and
+    appearance alike), over a 120 x 100 region, predicted at (50, 50)."""
+    return SearchOutcome(
+        positions_xys=best[None],
+        fitness=appearance[None],
+        best_xys=best,
+        best_fitness=appearance,
+        best_appearance=appearance,
+        region_xyxy=(0, 0, 120, 100),
+        scorer=_SharesScorer(shares),  # type: ignore[arg-type]
+        gate=gate,
+        predicted_xy=np.array([50.0, 50.0]),
+    )
+
+
 @pytest.mark.parametrize(("pick", "chosen_x"), [(0.0, 40.0), (0.8, 58.0)])
 def test_a_hidden_target_is_picked_among_the_windows_showing_most_of_it(
     pick: float, chosen_x: float
@@ -297,15 +320,7 @@ def test_a_hidden_target_is_picked_among_the_windows_showing_most_of_it(
     # Two personal bests, both over their lowered thresholds (0.75 * 2.0 * visible share):
     # x 40 scores higher (the occluder's stripes) but shows 0.2 of the target, x 58 shows 0.35.
     best = np.array([[40.0, 50.0, 1.0], [58.0, 50.0, 1.0]])
-    outcome = SearchOutcome(
-        positions_xys=best[None],
-        fitness=np.array([[1.3, 1.1]]),
-        best_xys=best,
-        best_fitness=np.array([1.3, 1.1]),
-        best_appearance=np.array([1.3, 1.1]),
-        region_xyxy=(0, 0, 100, 100),
-        scorer=_SharesScorer({40.0: 0.2, 58.0: 0.35}),  # type: ignore[arg-type]
-    )
+    outcome = _outcome(best, np.array([1.3, 1.1]), {40.0: 0.2, 58.0: 0.35})
     p = make_params({"hidden_visible_pick": pick, "hidden_share": 0.15, "uncertain_reach": 0.0})
     track = _track(1, 50, 50, 20, 40, typical_fitness=2.0)
     result = pick_discriminative(outcome, track, p, hidden=True, typical_share=1.0)  # type: ignore[arg-type]
@@ -332,17 +347,7 @@ def test_an_uncertain_match_far_from_the_prediction_is_not_taken(
     assert gate is None or gate.reach_px == pytest.approx(reach * 20)
     # run_search keeps the gate only while the predicted box shows the target.
     shown = share_at_prediction >= 0.15 * 0.5
-    outcome = SearchOutcome(
-        positions_xys=best[None],
-        fitness=appearance[None],
-        best_xys=best,
-        best_fitness=appearance,
-        best_appearance=appearance,
-        region_xyxy=(0, 0, 100, 100),
-        scorer=_SharesScorer({52.0: 0.5, 75.0: 0.5}),  # type: ignore[arg-type]
-        gate=gate if shown else None,
-        predicted_xy=np.array([50.0, 50.0]),
-    )
+    outcome = _outcome(best, appearance, {52.0: 0.5, 75.0: 0.5}, gate=gate if shown else None)
     result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
     assert result.window_cxcywh is not None and result.window_cxcywh[0] == chosen_x
 
@@ -371,17 +376,8 @@ def test_a_changed_look_with_all_its_colours_coasts_on(
     appearance = np.array([1.2])
     p = make_params({"look_change_share": look_change, "uncertain_reach": 0.3})
     track = _track(1, 50, 50, typical_fitness=2.0)
-    outcome = SearchOutcome(
-        positions_xys=best[None],
-        fitness=appearance[None],
-        best_xys=best,
-        best_fitness=appearance,
-        best_appearance=appearance,
-        region_xyxy=(0, 0, 120, 100),
-        scorer=_SharesScorer({50.0: share}),  # type: ignore[arg-type]
-        gate=uncertain_gate(track, p, typical_share=0.5),  # type: ignore[arg-type]
-        predicted_xy=np.array([50.0, 50.0]),
-    )
+    gate = uncertain_gate(track, p, typical_share=0.5)  # type: ignore[arg-type]
+    outcome = _outcome(best, appearance, {50.0: share}, gate=gate)
     result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
     assert result.window_cxcywh is None
     fix = partly_hidden_fix(
