@@ -504,7 +504,8 @@ def partly_hidden_fix(
     when its predicted box still shows at least `hidden_share` of its typical share of object
     pixels: the box moves on its predicted motion and stays tracked, learning nothing. Only for
     `max_hidden_frames` in a row, and only within `hidden_recent_frames` of a confident match
-    (a track already drifting on a look-alike is lost instead). None: not partly hidden."""
+    (a track already drifting on a look-alike is lost instead), unless its look changed
+    (`look_change_share`). None: not partly hidden."""
     p = params
     if (
         result.window_cxcywh is not None
