@@ -486,6 +486,18 @@ def tracks_to_end(
         )
         for i in range(len(tracked)):
             for j in range(i + 1, len(tracked)):
-                if overlap[i, j] > p.duplicate_iou:
+                if overlap[i, j] > p.duplicate_iou and _move_together(tracked[i], tracked[j], p):
                     ended.add(max(tracked[i].track_id, tracked[j].track_id))
     return tuple(sorted(ended))
+
+
+def _move_together(a: TrackLike, b: TrackLike, params: TrackerParams) -> bool:
+    """Whether two overlapping tracks move alike (`duplicate_speed_share`): two tracks on one
+    object do; two people crossing do not (the younger was ended at the crossing and the
+    person reborn under a new id when they parted: six_movers_flicker_s0 f78-f86)."""
+    share = params.duplicate_speed_share
+    if share <= 0:
+        return True
+    difference = float(np.hypot(*(a.velocity - b.velocity)))
+    faster = max(float(np.hypot(*a.velocity)), float(np.hypot(*b.velocity)))
+    return difference <= share * faster + 1.0

@@ -1127,6 +1127,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         0.05,
         1,
     ),
+    ParamSpec(
+        "duplicate_speed_share",
+        float,
+        (
+            "two overlapping tracks are one object only if their velocities differ by at most "
+            "this share of the faster one's speed (plus 1 px a frame): two people crossing move "
+            "apart, two tracks on one object together (0 = any overlap is a duplicate)"
+        ),
+        0,
+        10,
+    ),
 )
 PARAM_SPECS: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
 
@@ -1336,6 +1347,11 @@ class TrackerParams:
     ghost_travel: float = 1.0
     border_px: int = 0
     duplicate_iou: float = 0.5
+    # Generated tuning multi clips (6 settings x renders 0-3) IDF1 0.864 -> 0.872 (only
+    # six_movers_flicker moved: s0 0.837 -> 0.923, s3 0.809 -> 0.900, two walkers crossing);
+    # TUD-Stadtmitte, HOG births every 5th frame, seeds 0-5: IDF1 0.628 -> 0.632, MOTA 0.590 ->
+    # 0.605 (seed 0: 0.618 / 0.602 -> 0.625 / 0.595); motion births unchanged. 1.0: 0.868.
+    duplicate_speed_share: float = 0.5
 
     def __post_init__(self) -> None:
         for spec in _SPECS:
@@ -1398,6 +1414,7 @@ _PAPER = TrackerParams(
     settle_frames=0,
     birth_extent_reach=0.0,
     birth_changed_box=False,
+    duplicate_speed_share=0.0,
     max_still_frames=0,
     ghost_track_frames=0,
     distinct_share=0.0,

@@ -109,6 +109,29 @@ def test_tracks_end_when_lost_too_long_lost_outside_still_or_duplicated() -> Non
     assert [t.track_id for t in tracks] == [1, 2, 3, 4, 5, 6, 7]  # read, not written
 
 
+@pytest.mark.parametrize(
+    ("velocities", "ends"),
+    [
+        (((2.0, 0.0), (2.5, 0.0)), (9,)),  # one object: 0.5 px a frame apart, the younger ends
+        (((2.0, 0.0), (-2.0, 0.0)), ()),  # two people crossing: 4 px a frame apart, both stay
+        (((0.0, 0.0), (0.8, 0.0)), (9,)),  # slow: within the 1 px a frame floor
+    ],
+)
+def test_overlapping_tracks_are_one_object_only_if_they_move_together(
+    velocities: tuple[tuple[float, float], tuple[float, float]], ends: tuple[int, ...]
+) -> None:
+    # Overlapping at IoU 0.9; duplicate_speed_share 0.5: a duplicate's velocity differs by at
+    # most half the faster speed plus 1 px a frame (1 + 0.5 * 2.5 = 2.25 for the first pair).
+    p = make_params({"duplicate_iou": 0.5, "duplicate_speed_share": 0.5})
+    tracks = [
+        _track(8, 80, 90, velocity=np.array(velocities[0])),
+        _track(9, 81, 90, velocity=np.array(velocities[1])),
+    ]
+    assert tracks_to_end(tracks, p, SIZE) == ends
+    off = make_params({"duplicate_iou": 0.5, "duplicate_speed_share": 0.0})
+    assert tracks_to_end(tracks, off, SIZE) == (9,)
+
+
 def test_outside_frame_counts_the_border() -> None:
     assert not outside_frame(np.array([-3.0, 10]), SIZE, 5)
     assert outside_frame(np.array([-6.0, 10]), SIZE, 5)
