@@ -500,4 +500,4 @@ def _move_together(a: TrackLike, b: TrackLike, params: TrackerParams) -> bool:
         return True
     difference = float(np.hypot(*(a.velocity - b.velocity)))
     faster = max(float(np.hypot(*a.velocity)), float(np.hypot(*b.velocity)))
-    return difference <= share * faster + 1.0
+    return difference <= share * faster + params.duplicate_speed_floor

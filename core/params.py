@@ -1132,11 +1132,22 @@ _SPECS: tuple[ParamSpec, ...] = (
         float,
         (
             "two overlapping tracks are one object only if their velocities differ by at most "
-            "this share of the faster one's speed (plus 1 px a frame): two people crossing move "
-            "apart, two tracks on one object together (0 = any overlap is a duplicate)"
+            "this share of the faster one's speed plus duplicate_speed_floor: two people "
+            "crossing move apart, two tracks on one object together (0 = any overlap is a "
+            "duplicate)"
         ),
         0,
         10,
+    ),
+    ParamSpec(
+        "duplicate_speed_floor",
+        float,
+        (
+            "px a frame two overlapping tracks' velocities may always differ by and still be one "
+            "object (young tracks' velocities are still settling)"
+        ),
+        0,
+        100,
     ),
 )
 PARAM_SPECS: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
@@ -1352,6 +1363,7 @@ class TrackerParams:
     # TUD-Stadtmitte, HOG births every 5th frame, seeds 0-5: IDF1 0.628 -> 0.632, MOTA 0.590 ->
     # 0.605 (seed 0: 0.618 / 0.602 -> 0.625 / 0.595); motion births unchanged. 1.0: 0.868.
     duplicate_speed_share: float = 0.5
+    duplicate_speed_floor: float = 1.0
 
     def __post_init__(self) -> None:
         for spec in _SPECS:

@@ -122,7 +122,9 @@ def test_overlapping_tracks_are_one_object_only_if_they_move_together(
 ) -> None:
     # Overlapping at IoU 0.9; duplicate_speed_share 0.5: a duplicate's velocity differs by at
     # most half the faster speed plus 1 px a frame (1 + 0.5 * 2.5 = 2.25 for the first pair).
-    p = make_params({"duplicate_iou": 0.5, "duplicate_speed_share": 0.5})
+    p = make_params(
+        {"duplicate_iou": 0.5, "duplicate_speed_share": 0.5, "duplicate_speed_floor": 1.0}
+    )
     tracks = [
         _track(8, 80, 90, velocity=np.array(velocities[0])),
         _track(9, 81, 90, velocity=np.array(velocities[1])),
