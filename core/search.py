@@ -66,8 +66,9 @@ class SearchOutcome:
     best_appearance: np.ndarray
     region_xyxy: tuple[int, int, int, int]
     scorer: RegionScorer
+    predicted_xy: np.ndarray  # where the search expected the target
+    predicted_share: float  # the share of object pixels a window of the target's size shows there
     gate: UncertainGate | None = None  # the search's gate, when it was closed (see run_search)
-    predicted_xy: np.ndarray | None = None  # where the search expected the target
 
 
 @dataclass(frozen=True)
@@ -162,11 +163,10 @@ def run_search(
         frame_bgr, grey, region, model, model_settings, size_wh, colour_bins=colour_bins
     )
     centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
+    predicted_share = float(scorer.object_share(np.concatenate([predicted, size_wh])[None])[0])
     gate = search.gate
-    if gate is not None:
-        window = np.concatenate([predicted, size_wh])[None]
-        if float(scorer.object_share(window)[0]) < gate.min_share:
-            gate = None  # the target has left the predicted box: any match may be taken
+    if gate is not None and predicted_share < gate.min_share:
+        gate = None  # the target has left the predicted box: any match may be taken
     lower = np.array([max(centre[0] - radius, 0.0), max(centre[1] - radius, 0.0), 1.0 - step])
     upper = np.array(
         [min(centre[0] + radius, width - 1.0), min(centre[1] + radius, height - 1.0), 1.0 + step]
@@ -207,8 +207,9 @@ def run_search(
         best_appearance,
         region,
         scorer,
-        gate,
         np.asarray(predicted, dtype=np.float64),
+        predicted_share,
+        gate,
     )
 
 
@@ -394,7 +395,7 @@ def pick_discriminative(
         most = float(visible[candidates].max())
         candidates = candidates[visible[candidates] >= p.hidden_visible_pick * most]
     gate = outcome.gate
-    if gate is not None and outcome.predicted_xy is not None:
+    if gate is not None:
         # The search's uncertain_gate, closed: the target still shows where it was predicted.
         offset = outcome.best_xys[candidates, :2] - outcome.predicted_xy
         near = np.hypot(offset[:, 0], offset[:, 1]) <= gate.reach_px
@@ -514,8 +515,8 @@ def partly_hidden_fix(
         or typical_share <= 0
     ):
         return None
-    predicted = predicted_centre(track, p)
-    share = float(outcome.scorer.object_share(np.concatenate([predicted, track.size])[None])[0])
+    # The search's own measure at its prediction (discriminative_search: the track's).
+    predicted, share = outcome.predicted_xy, outcome.predicted_share
     if share < p.hidden_share * typical_share:
         return None
     # A dancer's pose change put every match under the threshold for frames on end with all of

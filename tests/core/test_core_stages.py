@@ -322,9 +322,11 @@ def _outcome(
     shares: dict[float, float],
     *,
     gate: UncertainGate | None = None,
+    predicted_share: float = 0.0,
 ) -> SearchOutcome:
     """A search's outcome whose personal bests `best` (N, 3) score `appearance` (posterior and
-    appearance alike), over a 120 x 100 region, predicted at (50, 50)."""
+    appearance alike), over a 120 x 100 region, predicted at (50, 50) where a window shows
+    `predicted_share` of object pixels."""
     return SearchOutcome(
         positions_xys=best[None],
         fitness=appearance[None],
@@ -333,8 +335,9 @@ def _outcome(
         best_appearance=appearance,
         region_xyxy=(0, 0, 120, 100),
         scorer=_SharesScorer(shares),  # type: ignore[arg-type]
-        gate=gate,
         predicted_xy=np.array([50.0, 50.0]),
+        predicted_share=predicted_share,
+        gate=gate,
     )
 
 
@@ -402,7 +405,7 @@ def test_a_changed_look_with_all_its_colours_coasts_on(
     p = make_params({"look_change_share": look_change, "uncertain_reach": 0.3})
     track = _track(1, 50, 50, typical_fitness=2.0)
     gate = uncertain_gate(track, p, typical_share=0.5)  # type: ignore[arg-type]
-    outcome = _outcome(best, appearance, {50.0: share}, gate=gate)
+    outcome = _outcome(best, appearance, {50.0: share}, gate=gate, predicted_share=share)
     result = pick_discriminative(outcome, track, p, typical_share=0.5)  # type: ignore[arg-type]
     assert result.window_cxcywh is None
     fix = partly_hidden_fix(
