@@ -63,6 +63,7 @@ ROWS: dict[str, dict[str, object]] = {
         "coasting_uncertain_reach": 0.3
     },
     "a changed look is lost as a cover is (look_change_share 0)": {"look_change_share": 0.0},
+    "no changed-pixel cue in the first frames (start_motion_frames 0)": {"start_motion_frames": 0},
 }
 
 

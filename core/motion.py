@@ -141,6 +141,12 @@ def chroma_moving(
     return cv2.bitwise_not(inside)
 
 
+def changed_pixels(grey: np.ndarray, earlier_grey: np.ndarray, level: int) -> np.ndarray:
+    """(H, W) float32: 1 where the grey level differs from `earlier_grey` by more than `level`,
+    else 0 (a frame difference: no background model, so nothing to learn first)."""
+    return (cv2.absdiff(grey, earlier_grey) > level).astype(np.float32)
+
+
 def global_gain(image: np.ndarray, background: np.ndarray, *, step_px: int = 4) -> float:
     """The scene's brightness change from `background` to `image` (same shape, grey or
     colour): the median of their pixel ratios on a grid every `step_px` pixels, over

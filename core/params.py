@@ -290,6 +290,41 @@ _SPECS: tuple[ParamSpec, ...] = (
         5,
     ),
     ParamSpec(
+        "start_motion_frames",
+        int,
+        (
+            "discriminative, a boxed target: for this many frames after its first box a window "
+            "also scores its share of changed pixels less that of its ring (the user's box holds "
+            "background and neighbours; what moves in it is the target; 0 = off)"
+        ),
+        0,
+        100_000,
+        unit="frames",
+    ),
+    ParamSpec(
+        "start_motion_weight",
+        float,
+        "discriminative: weight of that changed-pixel cue",
+        0,
+        5,
+    ),
+    ParamSpec(
+        "start_motion_level",
+        int,
+        "discriminative: grey-level difference from start_motion_lag frames before that counts "
+        "as a changed pixel",
+        1,
+        255,
+    ),
+    ParamSpec(
+        "start_motion_lag",
+        int,
+        "discriminative: frames between the two grey images whose difference is that cue",
+        1,
+        30,
+        unit="frames",
+    ),
+    ParamSpec(
         "search_radius",
         float,
         (
@@ -1203,6 +1238,13 @@ class TrackerParams:
     template_px: int = 24
     region_px_max: int = 100_000
     template_weight: float = 0.5
+    # Per-identity single-target runs on dev TUD-Stadtmitte (9 people, seeds 0-3) AUC 0.276 ->
+    # 0.385 (CSRT 0.431): a box drawn over a walker and a man standing beside him stayed on the
+    # man. Dev seeds 0-3 0.762 -> 0.762; generated tuning single-target 0.851 -> 0.849.
+    start_motion_frames: int = 20
+    start_motion_weight: float = 0.5
+    start_motion_level: int = 15
+    start_motion_lag: int = 2
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
     scale_smoothing: float = 0.2
@@ -1456,6 +1498,7 @@ _PAPER = TrackerParams(
     uncertain_reach=0.0,
     coasting_uncertain_reach=0.0,
     look_change_share=0.0,
+    start_motion_frames=0,
     scale_fit_rate=0.0,
     centre_fit_reach=0.0,
 )

@@ -149,10 +149,12 @@ def run_search(
     rng: np.random.Generator,
     *,
     colour_bins: np.ndarray | None = None,
+    changed: np.ndarray | None = None,
 ) -> SearchOutcome:
     """One frame's swarm search for one target predicted at `predicted` (cx, cy) of size `size_wh`
     (`grey`, `colour_bins`: the frame in grey levels and colour_bin_image if the caller has
-    them, see FrameFeatures; otherwise the region is converted)."""
+    them, see FrameFeatures; otherwise the region is converted; `changed`: the frame's
+    changed-pixel map when the change cue is on, see RegionScorer)."""
     height, width = frame_bgr.shape[:2]
     radius = search_radius_px(size_wh, search)
     step = search.scale_step_pct / 100.0
@@ -160,7 +162,14 @@ def run_search(
         predicted, size_wh, radius, step, model_settings.surround_pct, (width, height)
     )
     scorer = RegionScorer(
-        frame_bgr, grey, region, model, model_settings, size_wh, colour_bins=colour_bins
+        frame_bgr,
+        grey,
+        region,
+        model,
+        model_settings,
+        size_wh,
+        colour_bins=colour_bins,
+        changed=changed,
     )
     centre = np.clip(predicted, 0.0, [width - 1.0, height - 1.0])
     predicted_share = float(scorer.object_share(np.concatenate([predicted, size_wh])[None])[0])
@@ -230,6 +239,7 @@ def model_settings(params: TrackerParams) -> ModelSettings:
         params.template_weight,
         params.object_likelihood,
         params.region_px_max,
+        params.start_motion_weight,
     )
 
 
@@ -253,11 +263,12 @@ def discriminative_search(
     colour_bins: np.ndarray | None = None,
     typical_share: float = 0.0,
     coasting: bool = False,
+    changed: np.ndarray | None = None,
 ) -> SearchOutcome:
     """The search around where the track is expected: moving on its velocity while tracked;
     where it was last seen, ever wider, while lost. `start_only` scores the prediction alone.
     `typical_share`, `coasting`: the track's typical share of object pixels, and whether it
-    coasted as partly hidden last frame (its `uncertain_gate`)."""
+    coasted as partly hidden last frame (its `uncertain_gate`); `changed`: see run_search."""
     p = params
     widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
     predicted = predicted_centre(track, p)
@@ -292,6 +303,7 @@ def discriminative_search(
         search,
         rng,
         colour_bins=colour_bins,
+        changed=changed,
     )
 
 

@@ -38,6 +38,7 @@ class ModelSettings:
     template_weight: float
     object_likelihood: float = 0.6
     region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
+    change_weight: float = 0.0  # weight of the changed-pixel cue, when a scorer is given one
 
 
 @dataclass(frozen=True)
@@ -254,7 +255,9 @@ class RegionScorer:
     `appearance(windows_cxcywh)` scores windows (N, 4) in frame pixels:
     colour = mean likelihood in the window - surround_weight * mean in its ring;
     + gradient_weight * cosine of cell orientation histograms;
-    + template_weight * NCC of the grey template (at the region's template scale).
+    + template_weight * NCC of the grey template (at the region's template scale);
+    + change_weight * (share of changed pixels in the window - that in its ring), when a
+      changed-pixel map is given (a boxed target's first frames: what moves is the target).
     """
 
     def __init__(
@@ -267,9 +270,12 @@ class RegionScorer:
         window_wh: np.ndarray,
         *,
         colour_bins: np.ndarray | None = None,
+        changed: np.ndarray | None = None,
     ) -> None:
         """grey / colour_bins: the whole frame's grey levels / colour_bin_image when the caller
-        made them once for several regions (crops of them are the region's own values)."""
+        made them once for several regions (crops of them are the region's own values).
+        changed: the whole frame's (H, W) float32 changed-pixel map (motion.changed_pixels) for
+        the change cue; None leaves it out."""
         x1, y1, x2, y2 = region_xyxy
         self.origin = np.array([x1, y1, x1, y1])
         self.settings = settings
@@ -327,6 +333,14 @@ class RegionScorer:
             if self._gradient is None
             else np.moveaxis(self._gradient, 0, 2).reshape(-1, settings.gradient_bins)
         )
+        self._changed_flat: np.ndarray | None = None
+        if changed is not None and settings.change_weight > 0:
+            region_changed = changed[y1:y2, x1:x2]
+            if self._factor is not None:
+                region_changed = cv2.resize(
+                    region_changed, (self._width, self._height), interpolation=cv2.INTER_AREA
+                )
+            self._changed_flat = cv2.integral(region_changed, sdepth=cv2.CV_64F).reshape(-1)
         self._ncc: np.ndarray | None = None
         if settings.template_weight > 0:
             th, tw = model.template.shape
@@ -372,7 +386,11 @@ class RegionScorer:
         np.add(centre, ring_half, out=corners[n:, 2:])
         return self._to_work(corners)
 
-    def _colour_of(self, local: np.ndarray) -> np.ndarray:
+    def _centre_surround(
+        self, integral_flat: np.ndarray, local: np.ndarray, surround_weight: float
+    ) -> np.ndarray:
+        """Mean of an integral image's values in each window less `surround_weight` times their
+        mean in its ring; `local`: _window_and_ring's (2N, 4)."""
         n = len(local) // 2
         # Windows have x2 >= x1 and y2 >= y1, so clipping each coordinate to the region is
         # clipped_corners' result (a new array: the gradient still needs the windows unclipped).
@@ -380,13 +398,16 @@ class RegionScorer:
         np.minimum(box, self._limits, out=box)
         wh = box[:, 2:] - box[:, :2]
         area = (wh[:, 0] * wh[:, 1]).astype(np.float64)
-        v = np.take(self._colour_flat, box @ self._corners)
+        v = np.take(integral_flat, box @ self._corners)
         sums = v[:, 0] - v[:, 1] - v[:, 2] + v[:, 3]  # D - B - C + A
         # The ring: the grown window's sum and area less the window's.
         sums[n:] -= sums[:n]
         area[n:] -= area[:n]
         means = np.divide(sums, area, out=np.zeros(2 * n), where=area > 0)
-        return means[:n] - self.settings.surround_weight * means[n:]
+        return means[:n] - surround_weight * means[n:]
+
+    def _colour_of(self, local: np.ndarray) -> np.ndarray:
+        return self._centre_surround(self._colour_flat, local, self.settings.surround_weight)
 
     def _gradient_of(self, inner_local: np.ndarray) -> np.ndarray:
         rows = self._gradient_rows
@@ -481,6 +502,8 @@ class RegionScorer:
             score = score + s.gradient_weight * self._gradient_of(local[: len(windows_cxcywh)])
         if s.template_weight > 0:
             score = score + s.template_weight * self.template(windows_cxcywh)
+        if self._changed_flat is not None:
+            score = score + s.change_weight * self._centre_surround(self._changed_flat, local, 1.0)
         return score
 
 

@@ -37,7 +37,7 @@ from .lifecycle import (
     tracks_to_end,
     unchanged_frames_after,
 )
-from .motion import MotionDetector, global_gain
+from .motion import MotionDetector, changed_pixels, global_gain
 from .params import TrackerParams
 from .people import detect_people, detect_people_near, people_hog
 from .search import (
@@ -162,6 +162,8 @@ class Tracker:
         self._pending: list[PendingBirth] = []
         self._hog: cv2.HOGDescriptor | None = None
         self._light_reference: np.ndarray | None = None  # grey of the boxed target's first frame
+        self._start_greys: list[np.ndarray] = []  # a boxed target's last frames, for `changed`
+        self._changed: np.ndarray | None = None  # this frame's changed pixels (start_motion_*)
 
     def _fitness_kind(self, track: _Track | None = None, *, from_detector: bool = False) -> str:
         """The fitness of a track: one for a target the user boxed, one for tracks born from
@@ -374,6 +376,7 @@ class Tracker:
                 colour_bins=None if shared is None else shared.colour_bins,
                 typical_share=track.typical_share,
                 coasting=track.hidden_frames > 0,
+                changed=self._changed,
             )
             # Only just lost: later, the widening search took a corner look-alike (tree_cloud).
             result = pick_discriminative(
@@ -478,6 +481,7 @@ class Tracker:
         swarms: list[SwarmTrace] = []
         if self.single_target and p.light_normalise:
             frame_bgr = self._light_normalised(frame_bgr)
+        self._changed = self._start_changed(frame_bgr)
         # The detector before the searches: a pure function of the frame (its place changes
         # nothing), and its boxes can stand in for some tracks' searches.
         people = self._object_detections(frame_bgr)
@@ -513,6 +517,28 @@ class Tracker:
         update = FrameUpdate(self.frame_index, outputs, tuple(swarms), detections, p, ended)
         self.frame_index += 1
         return update
+
+    def _start_changed(self, frame_bgr: np.ndarray) -> np.ndarray | None:
+        """The pixels changed since `start_motion_lag` frames before, in a boxed target's first
+        `start_motion_frames` frames (None otherwise, and in the first `start_motion_lag`)."""
+        p = self.params
+        if not (
+            self.single_target
+            and p.fitness == "discriminative"
+            and p.start_motion_weight > 0
+            and self.frame_index < p.start_motion_frames
+        ):
+            self._start_greys = []
+            return None
+        grey = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        earlier = self._start_greys
+        changed = (
+            changed_pixels(grey, earlier[-p.start_motion_lag], p.start_motion_level)
+            if len(earlier) >= p.start_motion_lag
+            else None
+        )
+        self._start_greys = [*earlier, grey][-p.start_motion_lag :]
+        return changed
 
     def _light_normalised(self, frame_bgr: np.ndarray) -> np.ndarray:
         """The frame brought back to the light of the first frame when the scene's brightness

@@ -246,3 +246,70 @@ def test_model_settings_come_from_the_parameters() -> None:
     assert settings.rgb_bins == 8 and settings.template_px == 20
     with pytest.raises(ValueError, match="rgb_bins must be int in"):
         make_params({"rgb_bins": 40})
+
+
+def test_the_change_cue_adds_the_windows_changed_share_less_its_rings() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    changed = np.zeros((120, 160), np.float32)
+    changed[40:70, 60:80] = 1.0  # the target's pixels changed, nothing else
+    weighted = dataclasses.replace(SETTINGS, change_weight=0.5)
+    region = (0, 0, 160, 120)
+    wh = np.array([20.0, 30.0])
+    plain = RegionScorer(frame, grey, region, model, weighted, wh)
+    cued = RegionScorer(frame, grey, region, model, weighted, wh, changed=changed)
+    windows = np.array(
+        [[70.0, 55.0, 20.0, 30.0], [75.0, 55.0, 20.0, 30.0], [30.0, 60.0, 20.0, 30.0]]
+    )
+    ring = 1.0 + 2.0 * weighted.surround_pct / 100.0
+    expected = []
+    for cx, cy, w, h in windows:
+        inner = changed[int(cy - h / 2) : int(cy + h / 2), int(cx - w / 2) : int(cx + w / 2)]
+        y1, y2 = int(round(cy - h * ring / 2)), int(round(cy + h * ring / 2))
+        x1, x2 = int(round(cx - w * ring / 2)), int(round(cx + w * ring / 2))
+        outer = changed[max(y1, 0) : y2, max(x1, 0) : x2]
+        ring_mean = (outer.sum() - inner.sum()) / (outer.size - inner.size)
+        expected.append(0.5 * (inner.mean() - ring_mean))
+    np.testing.assert_allclose(
+        cued.appearance(windows) - plain.appearance(windows), expected, atol=1e-9
+    )
+    assert expected[0] == pytest.approx(0.5)  # the whole target changed, no ring pixel did
+
+
+@pytest.mark.parametrize("moving_x", [40, 80])
+def test_between_two_look_alikes_the_change_cue_takes_the_one_that_moved(moving_x: int) -> None:
+    """The user's box held a still person beside the target (TUD-Stadtmitte): two identical
+    targets either side of the prediction; the swarm takes the one whose pixels changed."""
+    frame = np.full((120, 160, 3), 115, np.uint8)
+    for x in (40, 80):
+        frame[45:75, x : x + 20] = (30, 30, 200)
+        frame[50:75:10, x : x + 20] = (200, 60, 30)
+    model = build_model(frame, np.array([40.0, 45.0, 20.0, 30.0]), SETTINGS)
+    changed = np.zeros((120, 160), np.float32)
+    changed[45:75, moving_x : moving_x + 20] = 1.0
+    search = ScaleSearch(
+        particles=24,
+        iterations=12,
+        pso=(0.7298, 1.49618, 1.49618),
+        velocity_clamp=0.5,
+        topology="global",
+        search_radius=1.0,
+        scale_step_pct=3.0,
+        motion_penalty=0.0,
+        motion_penalty_max=0.0,
+        widen=1.0,
+    )
+    outcome = run_search(
+        frame,
+        cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY),
+        np.array([70.0, 60.0]),  # halfway
+        np.array([20.0, 30.0]),
+        model,
+        dataclasses.replace(SETTINGS, change_weight=0.5),
+        search,
+        np.random.default_rng(0),
+        changed=changed,
+    )
+    best = outcome.best_xys[np.argmax(outcome.best_fitness)]
+    assert abs(best[0] - (moving_x + 10)) <= 2 and abs(best[1] - 60) <= 2
