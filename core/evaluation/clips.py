@@ -91,6 +91,34 @@ def single_clip(sequence: Sequence, frames: list[np.ndarray]) -> SingleClip | No
     return SingleClip(sequence.name, frames, start, box, truth_xywh, truth_valid)
 
 
+def identity_clips(
+    sequence: Sequence, frames: list[np.ndarray], min_frames: int = 30
+) -> list[SingleClip]:
+    """Each identity of a MOT-layout `sequence` as a single-target clip on its decoded `frames`:
+    from its first scored box to its last, if that spans at least `min_frames` frames (a
+    crowd's people are single-target tests with occlusions and look-alikes; clip names are
+    `<sequence>#<id>`)."""
+    clips = []
+    for track_id in sequence.track_ids():
+        truth_xywh, truth_valid = single_truth_arrays(sequence.truth[: len(frames)], track_id)
+        scored = np.flatnonzero(truth_valid)
+        if not len(scored) or scored[-1] + 1 - scored[0] < min_frames:
+            continue
+        first, end = int(scored[0]), int(scored[-1]) + 1
+        b = truth_xywh[first]
+        clips.append(
+            SingleClip(
+                f"{sequence.name}#{track_id}",
+                frames[first:end],
+                0,
+                (float(b[0]), float(b[1]), float(b[2]), float(b[3])),
+                truth_xywh[first:end],
+                truth_valid[first:end],
+            )
+        )
+    return clips
+
+
 def multi_clip(sequence: Sequence, frames: list[np.ndarray]) -> MultiClip:
     """The multi-target clip of `sequence` on its decoded `frames`."""
     return MultiClip(sequence.name, frames, tuple(sequence.truth[: len(frames)]))

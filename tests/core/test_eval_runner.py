@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from core.evaluation.clips import SingleClip
+from core.evaluation.clips import SingleClip, identity_clips, load_frames
 from core.evaluation.datasets import load_sequence
 from core.evaluation.metrics import score_single
 from core.evaluation.peers import IouLinker, PeerUnavailable, make_peer, peer_availability
@@ -300,3 +300,26 @@ def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "psotrack eval: unsplit mean AUC (1 seq): gt 0.952" in err
     assert "psotrack eval: unsplit mean MOTA/IDF1 (1 seq): gt 1.000/1.000" in err
     assert (tmp_path / "o" / "report.md").is_file()
+
+
+def test_each_identity_of_a_mot_clip_is_a_single_target_clip_over_its_span(
+    tmp_path: Path,
+) -> None:
+    seq = tmp_path / "crowd"
+    (seq / "img1").mkdir(parents=True)
+    for i in range(8):
+        cv2.imwrite(str(seq / "img1" / f"{i + 1:06d}.jpg"), np.full((24, 32, 3), 10 * i, np.uint8))
+    (seq / "gt").mkdir()
+    rows = [f"{f},1,{f},2,5,6,1,-1,-1,-1" for f in range(1, 9)]  # id 1 in frames 1-8
+    rows += ["3,2,1,1,4,4,1,-1,-1,-1", "4,2,2,1,4,4,0,-1,-1,-1", "6,2,3,1,4,4,1,-1,-1,-1"]
+    rows += ["5,3,1,1,4,4,1,-1,-1,-1"]  # id 3: one frame, under min_frames
+    (seq / "gt" / "gt.txt").write_text("\n".join(rows) + "\n")
+    sequence = load_sequence(seq)
+    clips = identity_clips(sequence, load_frames(sequence), min_frames=3)
+    assert [c.name for c in clips] == [f"{sequence.name}#1", f"{sequence.name}#2"]
+    one, two = clips
+    assert len(one.frames) == 8 and one.box == (1.0, 2.0, 5.0, 6.0) and one.truth_valid.all()
+    # Id 2 from MOT frame 3 to 6: frame 4 is conf 0 (not scored), frame 5 has no box.
+    assert len(two.frames) == 4 and two.start == 0 and two.box == (1.0, 1.0, 4.0, 4.0)
+    assert two.truth_valid.tolist() == [True, False, False, True]
+    assert float(two.frames[0][0, 0, 0]) == pytest.approx(20, abs=2)  # MOT frame 3's image
