@@ -283,6 +283,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="px",
     ),
     ParamSpec(
+        "gradient_px_max",
+        int,
+        (
+            "discriminative: the gradient cue alone is computed on the search region shrunk to "
+            "at most this many pixels (its cost is per pixel; 0 = on the colour cue's pixels)"
+        ),
+        0,
+        10_000_000,
+        unit="px",
+    ),
+    ParamSpec(
         "template_weight",
         float,
         "discriminative: weight of the grey template's NCC (0 = off)",
@@ -1202,6 +1213,7 @@ class TrackerParams:
     gradient_weight: float = 1.0
     template_px: int = 24
     region_px_max: int = 100_000
+    gradient_px_max: int = 0
     template_weight: float = 0.5
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
@@ -1414,6 +1426,7 @@ _PAPER = TrackerParams(
     detector_fitness="bhattacharyya",
     detector_iterations=0,
     detector_region_px_max=0,
+    gradient_px_max=0,
     detector_skip_search_iou=0.0,
     detector_upscale=1.0,
     fitness_threshold=1.5,

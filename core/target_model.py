@@ -38,6 +38,7 @@ class ModelSettings:
     template_weight: float
     object_likelihood: float = 0.6
     region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
+    gradient_px_max: int = 0  # the gradient cue alone on the region shrunk to this many pixels
 
 
 @dataclass(frozen=True)
@@ -129,11 +130,13 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
     magnitude, angle = cv2.cartToPolar(gx, gy)  # angle in [0, 2 pi)
     # The angle mod pi, then its bin: one subtraction where needed (exact, Sterbenz), as
-    # np.mod gives it but a seventh of its cost; a bin of n_bins (rounding) wraps to 0.
+    # np.mod gives it but a seventh of its cost; a bin of n_bins (rounding) wraps to 0. In
+    # place on cartToPolar's own array: the same float32 values as np.where's copies, at half
+    # the cost.
     half_turn = np.float32(np.pi)
-    index = (np.where(angle >= half_turn, angle - half_turn, angle) * (n_bins / np.pi)).astype(
-        np.uint8
-    )
+    np.subtract(angle, half_turn, out=angle, where=angle >= half_turn)
+    angle *= n_bins / np.pi
+    index = angle.astype(np.uint8)
     index[index >= n_bins] -= n_bins
     # Each pixel's magnitude into its bin's channel: one flat assignment (np.put_along_axis
     # writes the same values at three times the cost).
@@ -310,7 +313,23 @@ class RegionScorer:
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
         self._corners = corner_matrix(self._stride)
-        self._line_limits = np.array([[self._width], [self._height]])
+        # The gradient cue on fewer pixels still (gradient_px_max): Sobel, orientations and the
+        # nine-channel integral cost per pixel, and a cell's orientation histogram keeps its
+        # shape at a coarser grid. None: on the colour cue's pixels.
+        self._gradient_factor: np.ndarray | None = None
+        work_pixels = self._height * self._width
+        if settings.gradient_weight > 0 and 0 < settings.gradient_px_max < work_pixels:
+            shrink = np.sqrt(settings.gradient_px_max / pixels)
+            gradient_wh = (
+                max(1, int(round(patch.shape[1] * shrink))),
+                max(1, int(round(patch.shape[0] * shrink))),
+            )
+            self._gradient_factor = np.array(
+                [gradient_wh[0] / patch.shape[1], gradient_wh[1] / patch.shape[0]] * 2
+            )
+            work_grey = cv2.resize(grey_patch, gradient_wh, interpolation=cv2.INTER_AREA)
+        self._gradient_stride = work_grey.shape[1] + 1
+        self._line_limits = np.array([[work_grey.shape[1]], [work_grey.shape[0]]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._colour_flat = self._colour.reshape(-1)
         self._object_pixels = cv2.integral(
@@ -359,8 +378,19 @@ class RegionScorer:
             return np.rint(corners_xyxy).astype(np.int64) - self.origin
         return np.rint((corners_xyxy - self.origin) * self._factor).astype(np.int64)
 
+    def _gradient_windows(self, corners_xyxy: np.ndarray, work: np.ndarray) -> np.ndarray:
+        """The windows (N, 4) in the gradient cue's pixels: `work` (their _to_work) unless the
+        gradient is on a coarser grid than the colour (gradient_px_max)."""
+        if self._gradient_factor is None:
+            return work
+        return np.rint((corners_xyxy - self.origin) * self._gradient_factor).astype(np.int64)
+
     def _window_and_ring(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """(2N, 4) region pixels of the windows, then of the windows grown by their ring."""
+        return self._to_work(self._window_and_ring_corners(windows_cxcywh))
+
+    def _window_and_ring_corners(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        """(2N, 4) frame pixels (float) of the windows, then of the windows grown by their ring."""
         n = len(windows_cxcywh)
         centre, size = windows_cxcywh[:, :2], windows_cxcywh[:, 2:]
         half = size * 0.5
@@ -370,7 +400,7 @@ class RegionScorer:
         np.add(centre, half, out=corners[:n, 2:])
         np.subtract(centre, ring_half, out=corners[n:, :2])
         np.add(centre, ring_half, out=corners[n:, 2:])
-        return self._to_work(corners)
+        return corners
 
     def _colour_of(self, local: np.ndarray) -> np.ndarray:
         n = len(local) // 2
@@ -402,7 +432,7 @@ class RegionScorer:
         lines += start
         lines = np.rint(lines, out=lines).astype(np.int64)  # (N, 2, cells+1)
         np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
-        points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
+        points = (lines[:, 1] * self._gradient_stride)[:, :, None] + lines[:, 0, None, :]
         p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
         # D - B - C + A per cell, (y2, x2) (y1, x2) (y2, x1) (y1, x1), cells row-major.
         sums = p[:, 1:, 1:] - p[:, :-1, 1:] - p[:, 1:, :-1] + p[:, :-1, :-1]
@@ -430,7 +460,9 @@ class RegionScorer:
         )
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
-        return self._gradient_of(self._local(windows_cxcywh))
+        half = windows_cxcywh[:, 2:] / 2
+        corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], 1)
+        return self._gradient_of(self._gradient_windows(corners, self._to_work(corners)))
 
     def likelihood_excess(self, windows_cxcywh: np.ndarray, level: float) -> np.ndarray:
         """Sum over each window (N, 4) of P(object | colour) - `level`, in the scored region's
@@ -475,10 +507,13 @@ class RegionScorer:
     def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """The fused score of windows (N, 4): every cue from one set of corners."""
         s = self.settings
-        local = self._window_and_ring(windows_cxcywh)
+        n = len(windows_cxcywh)
+        corners = self._window_and_ring_corners(windows_cxcywh)
+        local = self._to_work(corners)
         score = self._colour_of(local)
         if s.gradient_weight > 0:
-            score = score + s.gradient_weight * self._gradient_of(local[: len(windows_cxcywh)])
+            inner = self._gradient_windows(corners[:n], local[:n])
+            score = score + s.gradient_weight * self._gradient_of(inner)
         if s.template_weight > 0:
             score = score + s.template_weight * self.template(windows_cxcywh)
         return score
