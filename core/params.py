@@ -294,6 +294,17 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="px",
     ),
     ParamSpec(
+        "gradient_target_px",
+        float,
+        (
+            "discriminative: the gradient cue (the model's and the search region's) is computed "
+            "at the scale where the target's size sqrt(w*h) is at most this (0 = full resolution)"
+        ),
+        0,
+        1000,
+        unit="px",
+    ),
+    ParamSpec(
         "template_weight",
         float,
         "discriminative: weight of the grey template's NCC (0 = off)",
@@ -1214,6 +1225,7 @@ class TrackerParams:
     template_px: int = 24
     region_px_max: int = 100_000
     gradient_px_max: int = 0
+    gradient_target_px: float = 0.0
     template_weight: float = 0.5
     search_radius: float = 1.0
     scale_step_pct: float = 3.0
@@ -1427,6 +1439,7 @@ _PAPER = TrackerParams(
     detector_iterations=0,
     detector_region_px_max=0,
     gradient_px_max=0,
+    gradient_target_px=0.0,
     detector_skip_search_iou=0.0,
     detector_upscale=1.0,
     fitness_threshold=1.5,

@@ -231,6 +231,7 @@ def model_settings(params: TrackerParams) -> ModelSettings:
         params.object_likelihood,
         params.region_px_max,
         params.gradient_px_max,
+        params.gradient_target_px,
     )
 
 

@@ -39,6 +39,7 @@ class ModelSettings:
     object_likelihood: float = 0.6
     region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
     gradient_px_max: int = 0  # the gradient cue alone on the region shrunk to this many pixels
+    gradient_target_px: float = 0.0  # the gradient cue where the target is this size sqrt(w*h)
 
 
 @dataclass(frozen=True)
@@ -83,14 +84,24 @@ def _box_xyxy(
 
 
 def colour_likelihood(
-    frame_bgr: np.ndarray, box_cxcywh: np.ndarray, settings: ModelSettings
+    frame_bgr: np.ndarray,
+    box_cxcywh: np.ndarray,
+    settings: ModelSettings,
+    *,
+    colour_bins: np.ndarray | None = None,
 ) -> np.ndarray:
-    """P(object | joint colour bin) of the target in `box_cxcywh` against its surround."""
+    """P(object | joint colour bin) of the target in `box_cxcywh` against its surround.
+    colour_bins: the whole frame's colour_bin_image, when the caller made it (a crop of it is
+    the surround's own bins)."""
     height, width = frame_bgr.shape[:2]
     n_bins = settings.rgb_bins**3
     sx1, sy1, sx2, sy2 = _box_xyxy(box_cxcywh, settings.likelihood_surround, width, height)
     ox1, oy1, ox2, oy2 = _box_xyxy(box_cxcywh, 1.0, width, height)
-    bins = colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
+    bins = (
+        colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
+        if colour_bins is None
+        else colour_bins[sy1:sy2, sx1:sx2]
+    )
     surround = np.bincount(bins.ravel(), minlength=n_bins).astype(np.float32)
     inner = bins[oy1 - sy1 : oy2 - sy1, ox1 - sx1 : ox2 - sx1]
     obj = np.bincount(inner.ravel(), minlength=n_bins).astype(np.float32)
@@ -214,22 +225,66 @@ def template_size(box_wh: np.ndarray, template_px: int) -> tuple[int, int]:
     return template_px, max(4, int(round(template_px * h / max(w, 1e-6))))
 
 
+def gradient_scale(target_wh: np.ndarray, settings: ModelSettings) -> float:
+    """The scale the gradient cue is computed at for a target of size `target_wh`: where its
+    size sqrt(w * h) is at most `gradient_target_px` (1: at full resolution)."""
+    if settings.gradient_target_px <= 0:
+        return 1.0
+    size = float(np.sqrt(max(float(target_wh[0]) * float(target_wh[1]), 1e-12)))
+    return min(1.0, settings.gradient_target_px / size)
+
+
 def build_model(
-    frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings
+    frame_bgr: np.ndarray,
+    box_xywh: np.ndarray,
+    settings: ModelSettings,
+    *,
+    grey: np.ndarray | None = None,
+    colour_bins: np.ndarray | None = None,
 ) -> TargetModel:
     """The target model of the object in `box_xywh` of this frame (only the box is converted
-    to grey levels)."""
+    to grey levels). grey / colour_bins: the whole frame's grey levels / colour_bin_image when
+    the caller made them (crops of them are the box's own values)."""
     box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
     height, width = frame_bgr.shape[:2]
     x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
-    patch = cv2.cvtColor(frame_bgr[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY)
-    integrals = orientation_integrals(patch, settings.gradient_bins)
-    gradient = gradient_descriptors(
-        integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells
-    )[0]
+    patch = (
+        cv2.cvtColor(frame_bgr[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY)
+        if grey is None
+        else grey[y1:y2, x1:x2]
+    )
+    scale = gradient_scale(box[2:], settings)
+    if scale >= 1.0:
+        integrals = orientation_integrals(patch, settings.gradient_bins)
+        window = np.array([[0, 0, x2 - x1, y2 - y1]])
+    else:
+        # The gradient at the scale the search scores it at (gradient_target_px), from the box
+        # and two coarse pixels around it, shrunk as the search region is: the box's edges
+        # keep their neighbours, as in the region, not a reflected border.
+        margin = int(np.ceil(2.0 / scale))
+        cx1, cy1 = max(0, x1 - margin), max(0, y1 - margin)
+        cx2, cy2 = min(width, x2 + margin), min(height, y2 + margin)
+        around = (
+            cv2.cvtColor(frame_bgr[cy1:cy2, cx1:cx2], cv2.COLOR_BGR2GRAY)
+            if grey is None
+            else grey[cy1:cy2, cx1:cx2]
+        )
+        small_wh = (
+            max(1, int(round((cx2 - cx1) * scale))),
+            max(1, int(round((cy2 - cy1) * scale))),
+        )
+        small = cv2.resize(around, small_wh, interpolation=cv2.INTER_AREA)
+        fx, fy = small_wh[0] / (cx2 - cx1), small_wh[1] / (cy2 - cy1)
+        integrals = orientation_integrals(small, settings.gradient_bins)
+        window = np.rint(
+            np.array([[(x1 - cx1) * fx, (y1 - cy1) * fy, (x2 - cx1) * fx, (y2 - cy1) * fy]])
+        ).astype(np.int64)
+    gradient = gradient_descriptors(integrals, window, settings.gradient_cells)[0]
     tw, th = template_size(box[2:], settings.template_px)
     template = cv2.resize(patch, (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
-    return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient, template)
+    return TargetModel(
+        colour_likelihood(frame_bgr, box, settings, colour_bins=colour_bins), gradient, template
+    )
 
 
 def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
@@ -298,8 +353,9 @@ class RegionScorer:
         pixels = patch.shape[0] * patch.shape[1]
         self._factor: np.ndarray | None = None
         work_grey = grey_patch
+        shrink = 1.0
         if 0 < settings.region_px_max < pixels:
-            shrink = np.sqrt(settings.region_px_max / pixels)
+            shrink = float(np.sqrt(settings.region_px_max / pixels))
             small_wh = (
                 max(1, int(round(patch.shape[1] * shrink))),
                 max(1, int(round(patch.shape[0] * shrink))),
@@ -308,26 +364,34 @@ class RegionScorer:
                 [small_wh[0] / patch.shape[1], small_wh[1] / patch.shape[0]] * 2
             )
             likelihood = cv2.resize(likelihood, small_wh, interpolation=cv2.INTER_AREA)
-            work_grey = cv2.resize(grey_patch, small_wh, interpolation=cv2.INTER_AREA)
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
         self._corners = corner_matrix(self._stride)
-        # The gradient cue on fewer pixels still (gradient_px_max): Sobel, orientations and the
-        # nine-channel integral cost per pixel, and a cell's orientation histogram keeps its
-        # shape at a coarser grid. None: on the colour cue's pixels.
+        # The gradient cue on fewer pixels still (gradient_px_max, gradient_target_px): Sobel,
+        # orientations and the nine-channel integral cost per pixel, and a cell's orientation
+        # histogram keeps its shape on a coarser grid. None: on the colour cue's pixels.
         self._gradient_factor: np.ndarray | None = None
-        work_pixels = self._height * self._width
-        if settings.gradient_weight > 0 and 0 < settings.gradient_px_max < work_pixels:
-            shrink = np.sqrt(settings.gradient_px_max / pixels)
+        gradient_shrink = shrink
+        if settings.gradient_weight > 0:
+            if 0 < settings.gradient_px_max < pixels:
+                gradient_shrink = min(
+                    gradient_shrink, float(np.sqrt(settings.gradient_px_max / pixels))
+                )
+            gradient_shrink = min(gradient_shrink, gradient_scale(window_wh, settings))
+        if gradient_shrink < shrink:
             gradient_wh = (
-                max(1, int(round(patch.shape[1] * shrink))),
-                max(1, int(round(patch.shape[0] * shrink))),
+                max(1, int(round(patch.shape[1] * gradient_shrink))),
+                max(1, int(round(patch.shape[0] * gradient_shrink))),
             )
             self._gradient_factor = np.array(
                 [gradient_wh[0] / patch.shape[1], gradient_wh[1] / patch.shape[0]] * 2
             )
             work_grey = cv2.resize(grey_patch, gradient_wh, interpolation=cv2.INTER_AREA)
+        elif self._factor is not None:
+            work_grey = cv2.resize(
+                grey_patch, (self._width, self._height), interpolation=cv2.INTER_AREA
+            )
         self._gradient_stride = work_grey.shape[1] + 1
         self._line_limits = np.array([[work_grey.shape[1]], [work_grey.shape[0]]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
@@ -439,8 +503,10 @@ class RegionScorer:
         desc = sums.reshape(n, -1)
         # np.linalg.norm's own sum for one axis, without its dispatch.
         norm = np.sqrt(np.add.reduce(desc * desc, axis=1, keepdims=True))
-        unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
-        return unit @ self.model.gradient
+        # A window without edges scores 0: its norm made infinite, its row divides to zeros
+        # (the other rows' quotients as np.divide's where= gives them, at a third of its cost).
+        norm[norm <= 1e-9] = np.inf
+        return (desc / norm) @ self.model.gradient
 
     def colour(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         return self._colour_of(self._window_and_ring(windows_cxcywh))

@@ -428,7 +428,13 @@ class Tracker:
                 if share is None:
                     share = float(outcome.scorer.object_share(box)[0])
                 track.typical_share = typical_after(track.typical_share, share, p.fitness_memory)
-                fresh = build_model(frame, track.box_xywh(), model_settings(p))
+                fresh = build_model(
+                    frame,
+                    track.box_xywh(),
+                    model_settings(p),
+                    grey=None if shared is None else shared.grey,
+                    colour_bins=None if shared is None else shared.colour_bins,
+                )
                 track.target_model = blend_models(track.target_model, fresh, p.learning_rate)
         else:
             result = run_hue_search(

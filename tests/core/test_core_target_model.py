@@ -138,6 +138,58 @@ def test_a_region_over_region_px_max_is_scored_shrunk_and_still_peaks_on_the_tar
     assert scorer.colour(on_target)[0] == pytest.approx(full.colour(on_target)[0], abs=0.05)
 
 
+def test_a_model_from_the_whole_frames_features_is_the_model_from_the_boxs_pixels() -> None:
+    # The frame's grey levels and colour bins, made once for several tracks and cropped, give
+    # each learned model bit for bit, for a box inside the frame and one at its edge.
+    frame = _scene()
+    features = frame_features(frame, make_params({"rgb_bins": SETTINGS.rgb_bins}))
+    for box in (np.array([60.0, 40.0, 20.0, 30.0]), np.array([150.0, 100.0, 20.0, 30.0])):
+        own = build_model(frame, box, SETTINGS)
+        shared = build_model(
+            frame, box, SETTINGS, grey=features.grey, colour_bins=features.colour_bins
+        )
+        assert np.array_equal(own.colour_likelihood, shared.colour_likelihood)
+        assert np.array_equal(own.gradient, shared.gradient)
+        assert np.array_equal(own.template, shared.template)
+
+
+def _edge_texture(seed: int = 0) -> np.ndarray:
+    """A 240x320 frame of random blocks 6 px wide: strong edges at every block side."""
+    rng = np.random.default_rng(seed)
+    blocks = rng.integers(0, 255, size=(40, 54, 3), dtype=np.uint8)
+    return cv2.resize(blocks, (324, 240), interpolation=cv2.INTER_NEAREST)[:, :320].copy()
+
+
+def test_gradient_target_px_scores_the_gradient_at_the_models_scale() -> None:
+    frame = _edge_texture()
+    box = np.array([100.0, 80.0, 48.0, 72.0])  # size sqrt(48 * 72) = 58.8 px
+    coarse = dataclasses.replace(SETTINGS, gradient_target_px=20.0)
+    wh = np.array([48.0, 72.0])
+    full = RegionScorer(frame, None, (0, 0, 320, 240), build_model(frame, box, SETTINGS), SETTINGS, wh)
+    model = build_model(frame, box, coarse)
+    scorer = RegionScorer(frame, None, (0, 0, 320, 240), model, coarse, wh)
+    # The gradient integrals cover the region at 20 / 58.8 of its side, the colour's all of it.
+    scale = 20.0 / np.sqrt(48 * 72)
+    assert scorer._gradient.shape[1:] == (round(240 * scale) + 1, round(320 * scale) + 1)
+    assert scorer._colour.shape == (241, 321)
+    # The model's own window matches its descriptor (cosine near 1, as at full resolution:
+    # the model is shrunk with its surroundings, as the region is), and the same descriptor
+    # computed directly on the shrunk grey region agrees.
+    on_target = np.array([[124.0, 116.0, 48.0, 72.0]])
+    assert scorer.gradient(on_target)[0] == pytest.approx(1.0, abs=0.05)
+    assert full.gradient(on_target)[0] == pytest.approx(1.0, abs=0.01)
+    grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    small_wh = (round(320 * scale), round(240 * scale))
+    small = cv2.resize(grey, small_wh, interpolation=cv2.INTER_AREA)
+    fx, fy = small_wh[0] / 320, small_wh[1] / 240
+    window = np.rint(np.array([[100 * fx, 80 * fy, 148 * fx, 152 * fy]])).astype(np.int64)
+    direct = gradient_descriptors(orientation_integrals(small, 9), window, SETTINGS.gradient_cells)
+    assert scorer.gradient(on_target)[0] == pytest.approx(float(direct[0] @ model.gradient))
+    # Elsewhere on the texture the descriptor differs.
+    away = np.array([[240.0, 60.0, 48.0, 72.0]])
+    assert scorer.gradient(away)[0] < 0.9 * scorer.gradient(on_target)[0]
+
+
 def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
     frame = _scene()
     model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
