@@ -165,7 +165,9 @@ def test_gradient_target_px_scores_the_gradient_at_the_models_scale() -> None:
     box = np.array([100.0, 80.0, 48.0, 72.0])  # size sqrt(48 * 72) = 58.8 px
     coarse = dataclasses.replace(SETTINGS, gradient_target_px=20.0)
     wh = np.array([48.0, 72.0])
-    full = RegionScorer(frame, None, (0, 0, 320, 240), build_model(frame, box, SETTINGS), SETTINGS, wh)
+    full = RegionScorer(
+        frame, None, (0, 0, 320, 240), build_model(frame, box, SETTINGS), SETTINGS, wh
+    )
     model = build_model(frame, box, coarse)
     scorer = RegionScorer(frame, None, (0, 0, 320, 240), model, coarse, wh)
     # The gradient integrals cover the region at 20 / 58.8 of its side, the colour's all of it.
