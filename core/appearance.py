@@ -195,11 +195,10 @@ def _coefficient_of_counts(counts: np.ndarray, root_model: np.ndarray) -> np.nda
     """BC (eq. 4) of raw counts (B, N), bins first, against a model given as its square root:
     sum_x sqrt(c_x / T * q_x) = (sqrt(c) . sqrt(q)) / sqrt(T), without normalising c."""
     total = np.add.reduce(counts, axis=0)
+    # An empty window scores 0: its root total made infinite, its product (0) divides to 0
+    # (the other quotients as np.divide's where= gives them, at a fraction of its cost).
+    root_total = np.sqrt(total)
+    root_total[total <= 0] = np.inf
     # The windows-first view (column-major), the layout the product was measured with (its
     # rounding depends on it).
-    return np.divide(
-        np.sqrt(counts.T) @ root_model,
-        np.sqrt(total),
-        out=np.zeros(counts.shape[1]),
-        where=total > 0,
-    )
+    return (np.sqrt(counts.T) @ root_model) / root_total

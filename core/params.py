@@ -283,15 +283,13 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="px",
     ),
     ParamSpec(
-        "gradient_px_max",
-        int,
+        "colour_full_resolution",
+        bool,
         (
-            "discriminative: the gradient cue alone is computed on the search region shrunk to "
-            "at most this many pixels (its cost is per pixel; 0 = on the colour cue's pixels)"
+            "discriminative: the colour cue keeps a search region's full resolution when "
+            "region_px_max shrinks the region for the gradient cue (its integral image costs "
+            "less than shrinking it would)"
         ),
-        0,
-        10_000_000,
-        unit="px",
     ),
     ParamSpec(
         "gradient_target_px",
@@ -1224,7 +1222,7 @@ class TrackerParams:
     gradient_weight: float = 1.0
     template_px: int = 24
     region_px_max: int = 100_000
-    gradient_px_max: int = 0
+    colour_full_resolution: bool = False
     gradient_target_px: float = 0.0
     template_weight: float = 0.5
     search_radius: float = 1.0
@@ -1438,7 +1436,7 @@ _PAPER = TrackerParams(
     detector_fitness="bhattacharyya",
     detector_iterations=0,
     detector_region_px_max=0,
-    gradient_px_max=0,
+    colour_full_resolution=False,
     gradient_target_px=0.0,
     detector_skip_search_iou=0.0,
     detector_upscale=1.0,

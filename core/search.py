@@ -230,7 +230,7 @@ def model_settings(params: TrackerParams) -> ModelSettings:
         params.template_weight,
         params.object_likelihood,
         params.region_px_max,
-        params.gradient_px_max,
+        params.colour_full_resolution,
         params.gradient_target_px,
     )
 

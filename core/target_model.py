@@ -38,7 +38,7 @@ class ModelSettings:
     template_weight: float
     object_likelihood: float = 0.6
     region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
-    gradient_px_max: int = 0  # the gradient cue alone on the region shrunk to this many pixels
+    colour_full_resolution: bool = False  # region_px_max shrinks the gradient cue alone
     gradient_target_px: float = 0.0  # the gradient cue where the target is this size sqrt(w*h)
 
 
@@ -353,9 +353,15 @@ class RegionScorer:
         pixels = patch.shape[0] * patch.shape[1]
         self._factor: np.ndarray | None = None
         work_grey = grey_patch
-        shrink = 1.0
-        if 0 < settings.region_px_max < pixels:
-            shrink = float(np.sqrt(settings.region_px_max / pixels))
+        region_shrink = (
+            float(np.sqrt(settings.region_px_max / pixels))
+            if 0 < settings.region_px_max < pixels
+            else 1.0
+        )
+        # colour_full_resolution: the colour cue's integral over every pixel costs less than
+        # shrinking the likelihood (cv2.resize's INTER_AREA at a fractional scale).
+        shrink = 1.0 if settings.colour_full_resolution else region_shrink
+        if shrink < 1.0:
             small_wh = (
                 max(1, int(round(patch.shape[1] * shrink))),
                 max(1, int(round(patch.shape[0] * shrink))),
@@ -368,17 +374,14 @@ class RegionScorer:
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
         self._corners = corner_matrix(self._stride)
-        # The gradient cue on fewer pixels still (gradient_px_max, gradient_target_px): Sobel,
-        # orientations and the nine-channel integral cost per pixel, and a cell's orientation
-        # histogram keeps its shape on a coarser grid. None: on the colour cue's pixels.
+        # The gradient cue on fewer pixels than the colour (colour_full_resolution,
+        # gradient_target_px): Sobel, orientations and the nine-channel integral cost per
+        # pixel, and a cell's orientation histogram keeps its shape on a coarser grid. None: on
+        # the colour cue's pixels.
         self._gradient_factor: np.ndarray | None = None
         gradient_shrink = shrink
         if settings.gradient_weight > 0:
-            if 0 < settings.gradient_px_max < pixels:
-                gradient_shrink = min(
-                    gradient_shrink, float(np.sqrt(settings.gradient_px_max / pixels))
-                )
-            gradient_shrink = min(gradient_shrink, gradient_scale(window_wh, settings))
+            gradient_shrink = min(region_shrink, gradient_scale(window_wh, settings))
         if gradient_shrink < shrink:
             gradient_wh = (
                 max(1, int(round(patch.shape[1] * gradient_shrink))),
@@ -444,7 +447,7 @@ class RegionScorer:
 
     def _gradient_windows(self, corners_xyxy: np.ndarray, work: np.ndarray) -> np.ndarray:
         """The windows (N, 4) in the gradient cue's pixels: `work` (their _to_work) unless the
-        gradient is on a coarser grid than the colour (gradient_px_max)."""
+        gradient is on a coarser grid than the colour."""
         if self._gradient_factor is None:
             return work
         return np.rint((corners_xyxy - self.origin) * self._gradient_factor).astype(np.int64)
