@@ -138,6 +138,29 @@ def test_a_region_over_region_px_max_is_scored_shrunk_and_still_peaks_on_the_tar
     assert scorer.colour(on_target)[0] == pytest.approx(full.colour(on_target)[0], abs=0.05)
 
 
+def test_colour_full_resolution_shrinks_the_gradient_cue_alone() -> None:
+    frame = _scene()
+    model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
+    moved = _scene(seed=2, target_xy=(75, 50))
+    grey = cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY)
+    region, wh = (0, 0, 160, 120), np.array([20.0, 30.0])
+    shrunk = dataclasses.replace(SETTINGS, region_px_max=6000)
+    both = RegionScorer(moved, grey, region, model, shrunk, wh)
+    gradient_only = RegionScorer(
+        moved, grey, region, model, dataclasses.replace(shrunk, colour_full_resolution=True), wh
+    )
+    unshrunk = RegionScorer(moved, grey, region, model, SETTINGS, wh)
+    assert gradient_only._colour.shape == (121, 161)
+    assert gradient_only._gradient.shape == both._gradient.shape
+    xs, ys = np.meshgrid(np.arange(40, 121, 3.0), np.arange(30, 91, 3.0))
+    windows = np.column_stack(
+        [xs.ravel(), ys.ravel(), np.full(xs.size, 20.0), np.full(xs.size, 30.0)]
+    )
+    # The colour cue is the full-resolution one, the gradient cue the shrunk one, exactly.
+    np.testing.assert_array_equal(gradient_only.colour(windows), unshrunk.colour(windows))
+    np.testing.assert_array_equal(gradient_only.gradient(windows), both.gradient(windows))
+
+
 def test_a_model_from_the_whole_frames_features_is_the_model_from_the_boxs_pixels() -> None:
     # The frame's grey levels and colour bins, made once for several tracks and cropped, give
     # each learned model bit for bit, for a box inside the frame and one at its edge.
