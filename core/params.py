@@ -1222,7 +1222,13 @@ class TrackerParams:
     gradient_weight: float = 1.0
     template_px: int = 24
     region_px_max: int = 100_000
+    # Speed knobs, off: each costs TUD-Stadtmitte tracks. On, bench_multi8 seeds 0-2 CPU fps
+    # 19.3 -> 20.6 (same run); TUD HOG births seeds 0-5 IDF1 0.632 -> 0.615, MOTA 0.605 ->
+    # 0.596; dev seeds 0-5 0.762 -> 0.762.
     colour_full_resolution: bool = False
+    # 40: dev seeds 0-5 0.762 -> 0.770 (Walking2 0.677 -> 0.711), 28: 0.736, 20: 0.722;
+    # TUD seeds 0-5 IDF1 0.632 -> 0.616 (40), 0.605 (64), 0.616 (90); bench_multi8 CPU fps
+    # 19.3 -> 21.0 (40). Both knobs: 22.4 fps, TUD IDF1 0.595 (seeds 6-11: 0.616 -> 0.580).
     gradient_target_px: float = 0.0
     template_weight: float = 0.5
     search_radius: float = 1.0
