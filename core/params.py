@@ -283,6 +283,26 @@ _SPECS: tuple[ParamSpec, ...] = (
         unit="px",
     ),
     ParamSpec(
+        "colour_full_resolution",
+        bool,
+        (
+            "discriminative: the colour cue keeps a search region's full resolution when "
+            "region_px_max shrinks the region for the gradient cue (its integral image costs "
+            "less than shrinking it would)"
+        ),
+    ),
+    ParamSpec(
+        "gradient_target_px",
+        float,
+        (
+            "discriminative: the gradient cue (the model's and the search region's) is computed "
+            "at the scale where the target's size sqrt(w*h) is at most this (0 = full resolution)"
+        ),
+        0,
+        1000,
+        unit="px",
+    ),
+    ParamSpec(
         "template_weight",
         float,
         "discriminative: weight of the grey template's NCC (0 = off)",
@@ -1237,6 +1257,14 @@ class TrackerParams:
     gradient_weight: float = 1.0
     template_px: int = 24
     region_px_max: int = 100_000
+    # Speed knobs, off: each costs TUD-Stadtmitte tracks. On, bench_multi8 seeds 0-2 CPU fps
+    # 19.3 -> 20.6 (same run); TUD HOG births seeds 0-5 IDF1 0.632 -> 0.615, MOTA 0.605 ->
+    # 0.596; dev seeds 0-5 0.762 -> 0.762.
+    colour_full_resolution: bool = False
+    # 40: dev seeds 0-5 0.762 -> 0.770 (Walking2 0.677 -> 0.711), 28: 0.736, 20: 0.722;
+    # TUD seeds 0-5 IDF1 0.632 -> 0.616 (40), 0.605 (64), 0.616 (90); bench_multi8 CPU fps
+    # 19.3 -> 21.0 (40). Both knobs: 22.4 fps, TUD IDF1 0.595 (seeds 6-11: 0.616 -> 0.580).
+    gradient_target_px: float = 0.0
     template_weight: float = 0.5
     # Per-identity single-target runs on dev TUD-Stadtmitte (9 people, seeds 0-3) AUC 0.276 ->
     # 0.385 (CSRT 0.431): a box drawn over a walker and a man standing beside him stayed on the
@@ -1457,6 +1485,8 @@ _PAPER = TrackerParams(
     detector_fitness="bhattacharyya",
     detector_iterations=0,
     detector_region_px_max=0,
+    colour_full_resolution=False,
+    gradient_target_px=0.0,
     detector_skip_search_iou=0.0,
     detector_upscale=1.0,
     fitness_threshold=1.5,

@@ -38,6 +38,8 @@ class ModelSettings:
     template_weight: float
     object_likelihood: float = 0.6
     region_px_max: int = 0  # colour and gradient cues on the region shrunk to this many pixels
+    colour_full_resolution: bool = False  # region_px_max shrinks the gradient cue alone
+    gradient_target_px: float = 0.0  # the gradient cue where the target is this size sqrt(w*h)
     change_weight: float = 0.0  # weight of the changed-pixel cue, when a scorer is given one
 
 
@@ -83,14 +85,24 @@ def _box_xyxy(
 
 
 def colour_likelihood(
-    frame_bgr: np.ndarray, box_cxcywh: np.ndarray, settings: ModelSettings
+    frame_bgr: np.ndarray,
+    box_cxcywh: np.ndarray,
+    settings: ModelSettings,
+    *,
+    colour_bins: np.ndarray | None = None,
 ) -> np.ndarray:
-    """P(object | joint colour bin) of the target in `box_cxcywh` against its surround."""
+    """P(object | joint colour bin) of the target in `box_cxcywh` against its surround.
+    colour_bins: the whole frame's colour_bin_image, when the caller made it (a crop of it is
+    the surround's own bins)."""
     height, width = frame_bgr.shape[:2]
     n_bins = settings.rgb_bins**3
     sx1, sy1, sx2, sy2 = _box_xyxy(box_cxcywh, settings.likelihood_surround, width, height)
     ox1, oy1, ox2, oy2 = _box_xyxy(box_cxcywh, 1.0, width, height)
-    bins = colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
+    bins = (
+        colour_bin_image(frame_bgr[sy1:sy2, sx1:sx2], settings.rgb_bins)
+        if colour_bins is None
+        else colour_bins[sy1:sy2, sx1:sx2]
+    )
     surround = np.bincount(bins.ravel(), minlength=n_bins).astype(np.float32)
     inner = bins[oy1 - sy1 : oy2 - sy1, ox1 - sx1 : ox2 - sx1]
     obj = np.bincount(inner.ravel(), minlength=n_bins).astype(np.float32)
@@ -130,11 +142,13 @@ def orientation_integrals(grey: np.ndarray, n_bins: int) -> np.ndarray:
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
     magnitude, angle = cv2.cartToPolar(gx, gy)  # angle in [0, 2 pi)
     # The angle mod pi, then its bin: one subtraction where needed (exact, Sterbenz), as
-    # np.mod gives it but a seventh of its cost; a bin of n_bins (rounding) wraps to 0.
+    # np.mod gives it but a seventh of its cost; a bin of n_bins (rounding) wraps to 0. In
+    # place on cartToPolar's own array: the same float32 values as np.where's copies, at half
+    # the cost.
     half_turn = np.float32(np.pi)
-    index = (np.where(angle >= half_turn, angle - half_turn, angle) * (n_bins / np.pi)).astype(
-        np.uint8
-    )
+    np.subtract(angle, half_turn, out=angle, where=angle >= half_turn)
+    angle *= n_bins / np.pi
+    index = angle.astype(np.uint8)
     index[index >= n_bins] -= n_bins
     # Each pixel's magnitude into its bin's channel: one flat assignment (np.put_along_axis
     # writes the same values at three times the cost).
@@ -212,22 +226,66 @@ def template_size(box_wh: np.ndarray, template_px: int) -> tuple[int, int]:
     return template_px, max(4, int(round(template_px * h / max(w, 1e-6))))
 
 
+def gradient_scale(target_wh: np.ndarray, settings: ModelSettings) -> float:
+    """The scale the gradient cue is computed at for a target of size `target_wh`: where its
+    size sqrt(w * h) is at most `gradient_target_px` (1: at full resolution)."""
+    if settings.gradient_target_px <= 0:
+        return 1.0
+    size = float(np.sqrt(max(float(target_wh[0]) * float(target_wh[1]), 1e-12)))
+    return min(1.0, settings.gradient_target_px / size)
+
+
 def build_model(
-    frame_bgr: np.ndarray, box_xywh: np.ndarray, settings: ModelSettings
+    frame_bgr: np.ndarray,
+    box_xywh: np.ndarray,
+    settings: ModelSettings,
+    *,
+    grey: np.ndarray | None = None,
+    colour_bins: np.ndarray | None = None,
 ) -> TargetModel:
     """The target model of the object in `box_xywh` of this frame (only the box is converted
-    to grey levels)."""
+    to grey levels). grey / colour_bins: the whole frame's grey levels / colour_bin_image when
+    the caller made them (crops of them are the box's own values)."""
     box = xywh_to_cxcywh(np.asarray(box_xywh, dtype=np.float64))
     height, width = frame_bgr.shape[:2]
     x1, y1, x2, y2 = _box_xyxy(box, 1.0, width, height)
-    patch = cv2.cvtColor(frame_bgr[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY)
-    integrals = orientation_integrals(patch, settings.gradient_bins)
-    gradient = gradient_descriptors(
-        integrals, np.array([[0, 0, x2 - x1, y2 - y1]]), settings.gradient_cells
-    )[0]
+    patch = (
+        cv2.cvtColor(frame_bgr[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY)
+        if grey is None
+        else grey[y1:y2, x1:x2]
+    )
+    scale = gradient_scale(box[2:], settings)
+    if scale >= 1.0:
+        integrals = orientation_integrals(patch, settings.gradient_bins)
+        window = np.array([[0, 0, x2 - x1, y2 - y1]])
+    else:
+        # The gradient at the scale the search scores it at (gradient_target_px), from the box
+        # and two coarse pixels around it, shrunk as the search region is: the box's edges
+        # keep their neighbours, as in the region, not a reflected border.
+        margin = int(np.ceil(2.0 / scale))
+        cx1, cy1 = max(0, x1 - margin), max(0, y1 - margin)
+        cx2, cy2 = min(width, x2 + margin), min(height, y2 + margin)
+        around = (
+            cv2.cvtColor(frame_bgr[cy1:cy2, cx1:cx2], cv2.COLOR_BGR2GRAY)
+            if grey is None
+            else grey[cy1:cy2, cx1:cx2]
+        )
+        small_wh = (
+            max(1, int(round((cx2 - cx1) * scale))),
+            max(1, int(round((cy2 - cy1) * scale))),
+        )
+        small = cv2.resize(around, small_wh, interpolation=cv2.INTER_AREA)
+        fx, fy = small_wh[0] / (cx2 - cx1), small_wh[1] / (cy2 - cy1)
+        integrals = orientation_integrals(small, settings.gradient_bins)
+        window = np.rint(
+            np.array([[(x1 - cx1) * fx, (y1 - cy1) * fy, (x2 - cx1) * fx, (y2 - cy1) * fy]])
+        ).astype(np.int64)
+    gradient = gradient_descriptors(integrals, window, settings.gradient_cells)[0]
     tw, th = template_size(box[2:], settings.template_px)
     template = cv2.resize(patch, (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
-    return TargetModel(colour_likelihood(frame_bgr, box, settings), gradient, template)
+    return TargetModel(
+        colour_likelihood(frame_bgr, box, settings, colour_bins=colour_bins), gradient, template
+    )
 
 
 def blend_models(old: TargetModel, new: TargetModel, rate: float) -> TargetModel:
@@ -301,8 +359,15 @@ class RegionScorer:
         pixels = patch.shape[0] * patch.shape[1]
         self._factor: np.ndarray | None = None
         work_grey = grey_patch
-        if 0 < settings.region_px_max < pixels:
-            shrink = np.sqrt(settings.region_px_max / pixels)
+        region_shrink = (
+            float(np.sqrt(settings.region_px_max / pixels))
+            if 0 < settings.region_px_max < pixels
+            else 1.0
+        )
+        # colour_full_resolution: the colour cue's integral over every pixel costs less than
+        # shrinking the likelihood (cv2.resize's INTER_AREA at a fractional scale).
+        shrink = 1.0 if settings.colour_full_resolution else region_shrink
+        if shrink < 1.0:
             small_wh = (
                 max(1, int(round(patch.shape[1] * shrink))),
                 max(1, int(round(patch.shape[0] * shrink))),
@@ -311,12 +376,33 @@ class RegionScorer:
                 [small_wh[0] / patch.shape[1], small_wh[1] / patch.shape[0]] * 2
             )
             likelihood = cv2.resize(likelihood, small_wh, interpolation=cv2.INTER_AREA)
-            work_grey = cv2.resize(grey_patch, small_wh, interpolation=cv2.INTER_AREA)
         self._height, self._width = likelihood.shape[:2]
         self._stride = self._width + 1
         self._limits = np.array([self._width, self._height] * 2)
         self._corners = corner_matrix(self._stride)
-        self._line_limits = np.array([[self._width], [self._height]])
+        # The gradient cue on fewer pixels than the colour (colour_full_resolution,
+        # gradient_target_px): Sobel, orientations and the nine-channel integral cost per
+        # pixel, and a cell's orientation histogram keeps its shape on a coarser grid. None: on
+        # the colour cue's pixels.
+        self._gradient_factor: np.ndarray | None = None
+        gradient_shrink = shrink
+        if settings.gradient_weight > 0:
+            gradient_shrink = min(region_shrink, gradient_scale(window_wh, settings))
+        if gradient_shrink < shrink:
+            gradient_wh = (
+                max(1, int(round(patch.shape[1] * gradient_shrink))),
+                max(1, int(round(patch.shape[0] * gradient_shrink))),
+            )
+            self._gradient_factor = np.array(
+                [gradient_wh[0] / patch.shape[1], gradient_wh[1] / patch.shape[0]] * 2
+            )
+            work_grey = cv2.resize(grey_patch, gradient_wh, interpolation=cv2.INTER_AREA)
+        elif self._factor is not None:
+            work_grey = cv2.resize(
+                grey_patch, (self._width, self._height), interpolation=cv2.INTER_AREA
+            )
+        self._gradient_stride = work_grey.shape[1] + 1
+        self._line_limits = np.array([[work_grey.shape[1]], [work_grey.shape[0]]])
         self._colour = cv2.integral(likelihood, sdepth=cv2.CV_64F)
         self._colour_flat = self._colour.reshape(-1)
         self._object_pixels = cv2.integral(
@@ -373,8 +459,19 @@ class RegionScorer:
             return np.rint(corners_xyxy).astype(np.int64) - self.origin
         return np.rint((corners_xyxy - self.origin) * self._factor).astype(np.int64)
 
+    def _gradient_windows(self, corners_xyxy: np.ndarray, work: np.ndarray) -> np.ndarray:
+        """The windows (N, 4) in the gradient cue's pixels: `work` (their _to_work) unless the
+        gradient is on a coarser grid than the colour."""
+        if self._gradient_factor is None:
+            return work
+        return np.rint((corners_xyxy - self.origin) * self._gradient_factor).astype(np.int64)
+
     def _window_and_ring(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """(2N, 4) region pixels of the windows, then of the windows grown by their ring."""
+        return self._to_work(self._window_and_ring_corners(windows_cxcywh))
+
+    def _window_and_ring_corners(self, windows_cxcywh: np.ndarray) -> np.ndarray:
+        """(2N, 4) frame pixels (float) of the windows, then of the windows grown by their ring."""
         n = len(windows_cxcywh)
         centre, size = windows_cxcywh[:, :2], windows_cxcywh[:, 2:]
         half = size * 0.5
@@ -384,7 +481,7 @@ class RegionScorer:
         np.add(centre, half, out=corners[:n, 2:])
         np.subtract(centre, ring_half, out=corners[n:, :2])
         np.add(centre, ring_half, out=corners[n:, 2:])
-        return self._to_work(corners)
+        return corners
 
     def _centre_surround(
         self, integral_flat: np.ndarray, local: np.ndarray, surround_weight: float
@@ -423,15 +520,17 @@ class RegionScorer:
         lines += start
         lines = np.rint(lines, out=lines).astype(np.int64)  # (N, 2, cells+1)
         np.minimum(np.maximum(lines, 0, out=lines), self._line_limits, out=lines)
-        points = (lines[:, 1] * self._stride)[:, :, None] + lines[:, 0, None, :]
+        points = (lines[:, 1] * self._gradient_stride)[:, :, None] + lines[:, 0, None, :]
         p = np.take(rows, points.ravel(), axis=0).reshape(n, cells + 1, cells + 1, -1)
         # D - B - C + A per cell, (y2, x2) (y1, x2) (y2, x1) (y1, x1), cells row-major.
         sums = p[:, 1:, 1:] - p[:, :-1, 1:] - p[:, 1:, :-1] + p[:, :-1, :-1]
         desc = sums.reshape(n, -1)
         # np.linalg.norm's own sum for one axis, without its dispatch.
         norm = np.sqrt(np.add.reduce(desc * desc, axis=1, keepdims=True))
-        unit = np.divide(desc, norm, out=np.zeros_like(desc), where=norm > 1e-9)
-        return unit @ self.model.gradient
+        # A window without edges scores 0: its norm made infinite, its row divides to zeros
+        # (the other rows' quotients as np.divide's where= gives them, at a third of its cost).
+        norm[norm <= 1e-9] = np.inf
+        return (desc / norm) @ self.model.gradient
 
     def colour(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         return self._colour_of(self._window_and_ring(windows_cxcywh))
@@ -451,7 +550,9 @@ class RegionScorer:
         )
 
     def gradient(self, windows_cxcywh: np.ndarray) -> np.ndarray:
-        return self._gradient_of(self._local(windows_cxcywh))
+        half = windows_cxcywh[:, 2:] / 2
+        corners = np.concatenate([windows_cxcywh[:, :2] - half, windows_cxcywh[:, :2] + half], 1)
+        return self._gradient_of(self._gradient_windows(corners, self._to_work(corners)))
 
     def likelihood_excess(self, windows_cxcywh: np.ndarray, level: float) -> np.ndarray:
         """Sum over each window (N, 4) of P(object | colour) - `level`, in the scored region's
@@ -496,10 +597,13 @@ class RegionScorer:
     def appearance(self, windows_cxcywh: np.ndarray) -> np.ndarray:
         """The fused score of windows (N, 4): every cue from one set of corners."""
         s = self.settings
-        local = self._window_and_ring(windows_cxcywh)
+        n = len(windows_cxcywh)
+        corners = self._window_and_ring_corners(windows_cxcywh)
+        local = self._to_work(corners)
         score = self._colour_of(local)
         if s.gradient_weight > 0:
-            score = score + s.gradient_weight * self._gradient_of(local[: len(windows_cxcywh)])
+            inner = self._gradient_windows(corners[:n], local[:n])
+            score = score + s.gradient_weight * self._gradient_of(inner)
         if s.template_weight > 0:
             score = score + s.template_weight * self.template(windows_cxcywh)
         if self._changed_flat is not None:
