@@ -13,7 +13,7 @@ Pure functions of the frame, the detections (with the motion detector's masks), 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -141,12 +141,14 @@ class MotionBirths:
 
     pending: the births carried to the next frame; reacquired: (track index, detection box
     xywh) in the order found, each lost track to move onto that detection (a later pair for
-    the same track wins); starts: (box xywh, frame-sized 0/255 mask) of the tracks to start.
+    the same track wins); starts: (box xywh, frame-sized 0/255 mask) of the tracks to start;
+    followed: (track index, detection box xywh) of the lost tracks following a detection.
     """
 
     pending: list[MotionBirth]
     reacquired: list[tuple[int, np.ndarray]]
     starts: list[tuple[np.ndarray, np.ndarray]]
+    followed: list[tuple[int, np.ndarray]] = field(default_factory=list)
 
 
 def _contains(box_xywh: np.ndarray, point: np.ndarray) -> bool:
@@ -196,6 +198,16 @@ def distinct_box(
     )
 
 
+def detection_model(
+    frame_bgr: np.ndarray, detections: Detections, box_xywh: np.ndarray, params: TrackerParams
+) -> np.ndarray:
+    """The hue histogram of a detection's moving pixels (all its pixels without a mask)."""
+    x, y, w, h = (int(v) for v in box_xywh)
+    foreground = detections.foreground_mask
+    mask = None if foreground is None else foreground[y : y + h, x : x + w]
+    return reference_model(frame_bgr[y : y + h, x : x + w], mask, bin_scheme(params))
+
+
 def reacquired_track(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -209,10 +221,7 @@ def reacquired_track(
     lost = [i for i, t in enumerate(tracks) if not t.tracked]
     if not lost or p.reacquire_similarity > 1.0 or not changing(detections, box_xywh, p):
         return None
-    x, y, w, h = (int(v) for v in box_xywh)
-    foreground = detections.foreground_mask
-    mask = None if foreground is None else foreground[y : y + h, x : x + w]
-    observed = reference_model(frame_bgr[y : y + h, x : x + w], mask, bin_scheme(p))
+    observed = detection_model(frame_bgr, detections, box_xywh, p)
     similarity = np.array([float(bhattacharyya(observed, tracks[i].model)) for i in lost])
     best = int(np.argmax(similarity))
     if similarity[best] < p.reacquire_similarity:
@@ -309,6 +318,64 @@ def changed_box(
     return part if box is None else (box, part[1])
 
 
+def follow_reach_px(track: TrackLike, params: TrackerParams) -> float:
+    """How far from a lost track's centre a detection it follows may be: `lost_follow_reach`
+    times its longer side, widened with the frames it has been lost as its search is."""
+    p = params
+    widen = min(p.lost_search_growth**track.lost_frames, p.lost_search_max)
+    return p.lost_follow_reach * float(max(track.size)) * widen
+
+
+def followed_detections(
+    frame_bgr: np.ndarray,
+    detections: Detections,
+    tracks: Sequence[TrackLike],
+    params: TrackerParams,
+) -> list[tuple[int, np.ndarray]]:
+    """(track index, detection box xywh) pairs, one to one: lost motion-born tracks and the
+    changing detections they follow. A detection is a candidate for a lost track when it
+    belongs to no tracked track, its centre is within `follow_reach_px` of the track's and
+    its moving pixels' colours match the track's model at least `lost_follow_similarity`
+    (BC); the most similar pairs are taken first. The search cannot confirm a person seen
+    through a fence (its window's colours are half pickets) while their motion is plain."""
+    p = params
+    if p.lost_follow_similarity > 1.0 or not len(detections):
+        return []
+    lost = [i for i, t in enumerate(tracks) if not t.tracked and not t.from_detector]
+    if not lost:
+        return []
+    tracked = [t for t in tracks if t.tracked]
+    boxes = [
+        box
+        for box in unmatched_boxes(detections.boxes_xywh, tracked, p)
+        if changing(detections, box, p)
+    ]
+    candidates: list[tuple[float, int, int]] = []
+    for b, box in enumerate(boxes):
+        centre = box[:2] + box[2:] / 2
+        near = [
+            i
+            for i in lost
+            if np.linalg.norm(centre - tracks[i].centre) <= follow_reach_px(tracks[i], p)
+        ]
+        if not near:
+            continue
+        observed = detection_model(frame_bgr, detections, box, p)
+        for i in near:
+            similarity = float(bhattacharyya(observed, tracks[i].model))
+            if similarity >= p.lost_follow_similarity:
+                candidates.append((similarity, i, b))
+    pairs: list[tuple[int, np.ndarray]] = []
+    taken_tracks: set[int] = set()
+    taken_boxes: set[int] = set()
+    for _, i, b in sorted(candidates, key=lambda c: (-c[0], c[1], c[2])):
+        if i not in taken_tracks and b not in taken_boxes:
+            taken_tracks.add(i)
+            taken_boxes.add(b)
+            pairs.append((i, boxes[b]))
+    return pairs
+
+
 def motion_births(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -317,12 +384,19 @@ def motion_births(
     params: TrackerParams,
 ) -> MotionBirths:
     """Unmatched detections that persist and move for `birth_frames` frames start tracks;
-    a changing one that matches a lost track's model re-acquires that track instead."""
+    one a lost track follows (followed_detections) is that track's, and a changing one
+    that matches a lost track's model re-acquires that track instead."""
     p = params
+    followed = followed_detections(frame_bgr, detections, tracks, p)
+    following = {i for i, _ in followed}
     reacquired: list[tuple[int, np.ndarray]] = []
     fresh: list[np.ndarray] = []
     for box in unmatched_boxes(detections.boxes_xywh, tracks, p):
+        if any(np.array_equal(box, seen) for _, seen in followed):
+            continue
         index = reacquired_track(frame_bgr, detections, box, tracks, p)
+        if index in following:
+            index = None  # that track follows another detection: this one is someone else
         if index is None:
             fresh.append(box)
         else:
@@ -363,7 +437,7 @@ def motion_births(
                     starts.append(whole)
         else:
             carried.append(birth)
-    return MotionBirths(carried, reacquired, starts)
+    return MotionBirths(carried, reacquired, starts, followed)
 
 
 @dataclass(frozen=True)

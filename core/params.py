@@ -980,6 +980,32 @@ _SPECS: tuple[ParamSpec, ...] = (
         1.01,
     ),
     ParamSpec(
+        "lost_follow_similarity",
+        float,
+        (
+            "a lost motion-born track follows a changing motion detection near it (within "
+            "lost_follow_reach) this similar (BC) to its model: it moves there and its lost count "
+            "starts again, so a person behind a fence keeps their id (above 1 = never)"
+        ),
+        0,
+        1.01,
+    ),
+    ParamSpec(
+        "lost_follow_reach",
+        float,
+        (
+            "how far from a lost track's centre a detection it follows may be, in track sides "
+            "(the longer of width and height), widened as its search is (lost_search_growth)"
+        ),
+        0,
+        20,
+    ),
+    ParamSpec(
+        "lost_follow_found",
+        bool,
+        "a lost track following a detection (lost_follow_similarity) is tracked there again",
+    ),
+    ParamSpec(
         "match_margin_pct",
         float,
         "detections within this margin around a track's window belong to it",
@@ -1332,6 +1358,9 @@ class TrackerParams:
     birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
+    lost_follow_similarity: float = 1.01
+    lost_follow_reach: float = 1.0
+    lost_follow_found: bool = False
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
     # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
@@ -1422,6 +1451,7 @@ _PAPER = TrackerParams(
     bg_hold_tracks=False,
     birth_size_change=10.0,
     reacquire_similarity=1.01,
+    lost_follow_similarity=1.01,
     match_margin_pct=0.0,
     settle_frames=0,
     birth_extent_reach=0.0,

@@ -266,6 +266,8 @@ class Tracker:
     def _motion_births(self, frame: np.ndarray, detections: Detections) -> None:
         """Births, and re-acquisitions of lost tracks, from this frame's motion detections."""
         step = motion_births(frame, detections, self.tracks, self._births, self.params)
+        for index, box in step.followed:
+            self._follow_lost(self.tracks[index], box)
         for index, box in step.reacquired:
             track = self.tracks[index]
             track.centre = xywh_to_cxcywh(box)[:2].copy()
@@ -273,6 +275,18 @@ class Tracker:
         for box, mask in step.starts:
             self._start_track(frame, box, mask)
         self._births = step.pending
+
+    def _follow_lost(self, track: _Track, box_xywh: np.ndarray) -> None:
+        """A lost track moves onto the motion detection it follows: seen there now (its lost
+        count starts again), at the smoothed shift per frame since it was last seen; it stays
+        lost (reports no box) until its search finds it again."""
+        centre = xywh_to_cxcywh(box_xywh)[:2]
+        shift = (centre - track.last_centre) / max(track.lost_frames, 1)
+        smoothing = self.params.motion_smoothing
+        track.velocity = smoothing * shift + (1 - smoothing) * track.velocity
+        track.centre, track.last_centre = centre.copy(), centre.copy()
+        track.lost_frames = 0
+        track.tracked = self.params.lost_follow_found
 
     def _settle(self, frame: np.ndarray, detections: Detections) -> None:
         """Young tracks adopt a larger detection around them (see lifecycle.settlement)."""
