@@ -326,6 +326,18 @@ def follow_reach_px(track: TrackLike, params: TrackerParams) -> float:
     return p.lost_follow_reach * float(max(track.size)) * widen
 
 
+def _like_size(box_xywh: np.ndarray, track: TrackLike, params: TrackerParams) -> bool:
+    """Whether a detection's area is within `area_change_max` times a track's (its search's
+    bound on a window; true when that is off): a track grown over its surroundings follows
+    no person (six_movers_flicker_s2: a 72x105 box on a 56x38 mover, reported for 100 frames
+    instead of the person's rebirth)."""
+    factor = params.area_change_max
+    if factor <= 0:
+        return True
+    ratio = float(box_xywh[2] * box_xywh[3]) / max(float(np.prod(track.size)), 1.0)
+    return 1.0 / factor <= ratio <= factor
+
+
 def followed_detections(
     frame_bgr: np.ndarray,
     detections: Detections,
@@ -334,8 +346,8 @@ def followed_detections(
 ) -> list[tuple[int, np.ndarray]]:
     """(track index, detection box xywh) pairs, one to one: lost motion-born tracks and the
     changing detections they follow. A detection is a candidate for a lost track when it
-    belongs to no tracked track, its centre is within `follow_reach_px` of the track's and
-    its moving pixels' colours match the track's model at least `lost_follow_similarity`
+    belongs to no tracked track, its centre is within `follow_reach_px` of the track's, its
+    area is like the track's (_like_size) and its moving pixels' colours match the track's model at least `lost_follow_similarity`
     (BC); the most similar pairs are taken first. The search cannot confirm a person seen
     through a fence (its window's colours are half pickets) while their motion is plain."""
     p = params
@@ -357,6 +369,7 @@ def followed_detections(
             i
             for i in lost
             if np.linalg.norm(centre - tracks[i].centre) <= follow_reach_px(tracks[i], p)
+            and _like_size(box, tracks[i], p)
         ]
         if not near:
             continue

@@ -2211,6 +2211,73 @@ def _striped_pause_park_design(
     )
 
 
+def _lookalike_walkers_design(
+    rng: np.random.Generator, width: int, height: int, frames: int
+) -> SceneSpec:
+    # Upright walkers in like clothes whose paths cross: a pair in the same clothes head-on,
+    # a pair a shade apart at an angle drawn per seed (30-75 degrees), and a third in the
+    # first pair's clothes crossing both slowly from the top; speeds drawn per seed. A park
+    # whose light falls to 0.85, a slight blur, JPEG.
+    s = width / 640
+    size = (26 * s, 70 * s)
+    first, second = rng.choice(len(_TORSO_BGR), 2, replace=False)
+    torso_a, torso_b = _TORSO_BGR[int(first)], _TORSO_BGR[int(second)]
+    shade_b = tuple(int(np.clip(c + 14, 0, 255)) for c in torso_b)
+    legs = _LEGS_BGR[int(rng.integers(len(_LEGS_BGR)))]
+
+    def start_at(meet: tuple[float, float], velocity: tuple[float, float], at: int) -> tuple:
+        # The start centre that reaches `meet` (px) at frame `at`.
+        return (meet[0] - velocity[0] * at, meet[1] - velocity[1] * at)
+
+    meet_a = (rng.uniform(0.4, 0.6) * width, rng.uniform(0.3, 0.4) * height)
+    at_a = round(rng.uniform(0.35, 0.5) * frames)
+    right = (rng.uniform(1.8, 3.2) * s, rng.uniform(-0.3, 0.3) * s)
+    left = (-rng.uniform(1.2, 2.6) * s, rng.uniform(-0.3, 0.3) * s)
+    meet_b = (rng.uniform(0.35, 0.65) * width, rng.uniform(0.62, 0.72) * height)
+    at_b = round(rng.uniform(0.55, 0.7) * frames)
+    angle = np.deg2rad(rng.uniform(30, 75))
+    speed = rng.uniform(1.5, 2.8) * s
+    slant = (speed * float(np.cos(angle)), speed * float(np.sin(angle)))
+    across = (-rng.uniform(1.5, 2.8) * s, 0.0)
+    down = (0.0, rng.uniform(1.0, 1.6) * s)
+    x_down = meet_a[0] + rng.uniform(-0.15, 0.15) * width
+
+    def walker(mover_id: int, torso: BGR, start: tuple, velocity: tuple) -> Mover:
+        return Mover(
+            mover_id,
+            torso,
+            legs,
+            size,
+            start,
+            velocity,
+            wiggle_px=(0.0, 1.5 * s),
+            wiggle_period_frames=14.0,
+        )
+
+    movers = (
+        walker(1, torso_a, start_at(meet_a, right, at_a), right),
+        walker(2, torso_a, start_at(meet_a, left, at_a), left),
+        walker(3, torso_b, start_at(meet_b, slant, at_b), slant),
+        walker(4, shade_b, start_at(meet_b, across, at_b), across),
+        walker(5, torso_a, (x_down, -0.05 * height), down),
+    )
+    return SceneSpec(
+        width,
+        height,
+        frames,
+        25.0,
+        movers,
+        (),
+        _corner_distractors(width, height),
+        background_seed=_bg_seed(rng),
+        bg_block_px=12,
+        bg_luma_range=(0.75, 1.25),
+        light_ramp=0.85,
+        blur_sigma_px=0.6,
+        jpeg_quality=int(rng.integers(55, 75)),
+    )
+
+
 GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
     g.name: g
     for g in (
@@ -2360,6 +2427,15 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             "one half the grass's colour), one standing 45 frames, one stopping 35; coarse "
             "low-contrast texture, light rising to 1.2, blur, JPEG",
             _striped_pause_park_design,
+        ),
+        GeneratedSetting(
+            "lookalike_walkers",
+            "tuning",
+            "multi",
+            "count 5: walkers in like clothes crossing (a pair head-on, a pair a shade apart at "
+            "an angle drawn per seed, a third crossing slowly from the top); light falling to "
+            "0.85, blur, JPEG",
+            _lookalike_walkers_design,
         ),
         GeneratedSetting(
             "pole",

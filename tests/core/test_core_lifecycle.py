@@ -5,9 +5,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from core.hue_search import bin_scheme, reference_model
 from core.lifecycle import (
     assign_detections,
     confirm_births,
+    followed_detections,
     motion_births,
     tracks_to_end,
     unchanged_frames_after,
@@ -278,3 +280,113 @@ def test_a_ghost_that_never_moves_is_never_born_and_a_walker_is_after_birth_fram
                 starts_at = index
         # Still: it moves 0 px in any number of frames. 2 px a frame: 4 px by its third.
         assert starts_at == first_start
+
+
+# -- lost tracks following motion detections (lost_follow_similarity) ----------------------
+
+
+def _red_person_at(x: int) -> tuple[np.ndarray, Detections]:
+    """The red person (24x60, a light patch) at column x on grey: the frame and its changing
+    motion detection (foreground and changed masks over the whole box)."""
+    frame = _blank()
+    frame[30:90, x : x + 24] = (40, 40, 200)
+    frame[30:50, x + 6 : x + 18] = (150, 200, 230)
+    mask = np.zeros((SIZE[1], SIZE[0]), np.uint8)
+    mask[30:90, x : x + 24] = 255
+    return frame, Detections(
+        np.array([[float(x), 30, 24, 60]]),
+        np.array([24.0 * 60]),
+        foreground_mask=mask,
+        changed_mask=mask.copy(),
+    )
+
+
+def _lost_red_track(centre_x: float, **fields: object) -> SimpleNamespace:
+    """A lost motion-born track of the red person's colours, 24x60, centred at (centre_x, 60)."""
+    frame, _ = _red_person_at(60)
+    params = make_params({})
+    model = reference_model(frame[30:90, 60:84], None, bin_scheme(params))
+    centre = np.array([centre_x, 60.0])
+    values: dict[str, object] = {
+        "centre": centre,
+        "size": np.array([24.0, 60.0]),
+        "model": model,
+        "tracked": False,
+        "lost_frames": 5,
+        "box_xywh": lambda: np.array([centre[0] - 12, 30, 24, 60]),
+    }
+    return _motion_track(**{**values, **fields})
+
+
+_FOLLOW = {"lost_follow_similarity": 0.5, "lost_follow_reach": 1.0, "lost_search_growth": 1.0}
+
+
+def test_a_lost_track_follows_a_like_detection_within_its_reach_and_no_other() -> None:
+    params = make_params(_FOLLOW)
+    frame, detections = _red_person_at(100)  # centred at x 112
+    # Reach: 1.0 x its 60 px side. 52 px away: followed; 62 px away: not.
+    near, far = _lost_red_track(60.0), _lost_red_track(50.0)
+    pairs = followed_detections(frame, detections, [near], params)
+    assert [(i, box.tolist()) for i, box in pairs] == [(0, [100.0, 30.0, 24.0, 60.0])]
+    assert followed_detections(frame, detections, [far], params) == []
+    # Not lost, born from the detector, or the feature off: nothing follows.
+    for track, changes in (
+        (_lost_red_track(60.0, tracked=True), {}),
+        (_lost_red_track(60.0, from_detector=True), {}),
+        (near, {"lost_follow_similarity": 1.01}),
+    ):
+        assert followed_detections(frame, detections, [track], params.replace(changes)) == []
+
+
+def test_a_lost_track_does_not_follow_another_colour_a_size_unlike_its_own_or_a_tracked_ones():
+    params = make_params(_FOLLOW)
+    frame, detections = _red_person_at(100)
+    frame[30:90, 100:124] = (200, 120, 40)  # a blue person there instead
+    assert followed_detections(frame, detections, [_lost_red_track(60.0)], params) == []
+    frame, detections = _red_person_at(100)
+    grown = _lost_red_track(60.0, size=np.array([60.0, 60.0]))  # 2.5x the detection's area
+    assert followed_detections(frame, detections, [grown], params.replace({})) == []
+    # The detection is a tracked track's (holds its centre): the lost one does not take it.
+    owner = _motion_track(centre=np.array([112.0, 60.0]), size=np.array([24.0, 60.0]))
+    owner.box_xywh = lambda: np.array([100.0, 30, 24, 60])
+    assert followed_detections(frame, detections, [_lost_red_track(60.0), owner], params) == []
+
+
+def test_a_followed_detection_starts_no_track_and_reaches_the_tracker_once() -> None:
+    params = make_params({**_FOLLOW, "birth_frames": 1, "birth_motion_px": 0.0})
+    frame, detections = _red_person_at(100)
+    step = motion_births(frame, detections, [_lost_red_track(60.0)], [], params)
+    assert step.starts == [] and step.reacquired == [] and len(step.followed) == 1
+    unfollowed = motion_births(
+        frame, detections, [_lost_red_track(60.0)], [], params.replace({"lost_follow_reach": 0.5})
+    )
+    assert unfollowed.followed == [] and len(unfollowed.reacquired) == 1  # the colour rule's
+
+
+def test_the_tracker_moves_a_following_track_there_and_its_lost_count_starts_again() -> None:
+    for found in (False, True):
+        tracker = Tracker(
+            make_params({**_FOLLOW, "lost_follow_found": found, "motion_smoothing": 0.5}),
+            frame_size=SIZE,
+        )
+        frame, _ = _red_person_at(60)
+        tracker._start_track(frame, np.array([60.0, 30, 24, 60]), None)
+        track = tracker.tracks[0]
+        track.tracked, track.lost_frames = False, 4
+        track.velocity = np.array([1.0, 0.0])  # last seen at x 72, 4 frames ago
+        tracker._follow_lost(track, np.array([88.0, 30, 24, 60]))  # centred at x 100
+        assert track.centre.tolist() == [100.0, 60.0] and track.last_centre.tolist() == [100, 60]
+        assert track.velocity.tolist() == [0.5 * 7.0 + 0.5 * 1.0, 0.0]  # (100 - 72) / 4 = 7
+        assert track.lost_frames == 0 and track.tracked is found
+
+
+def test_a_followed_lost_track_ends_max_lost_frames_plus_one_after_the_last_follow() -> None:
+    params = make_params({"max_lost_frames": 3})
+    track = _lost_red_track(60.0, lost_frames=0)  # just followed
+    ended_at = None
+    for frame in range(1, 10):
+        track.lost_frames += 1  # its search found nothing, nothing followed
+        if tracks_to_end([track], params, SIZE):
+            ended_at = frame
+            break
+    assert ended_at == 3 + 1
