@@ -347,9 +347,10 @@ def followed_detections(
     """(track index, detection box xywh) pairs, one to one: lost motion-born tracks and the
     changing detections they follow. A detection is a candidate for a lost track when it
     belongs to no tracked track, its centre is within `follow_reach_px` of the track's, its
-    area is like the track's (_like_size) and its moving pixels' colours match the track's model at least `lost_follow_similarity`
-    (BC); the most similar pairs are taken first. The search cannot confirm a person seen
-    through a fence (its window's colours are half pickets) while their motion is plain."""
+    area is like the track's (_like_size) and its moving pixels' colours match the track's
+    model at least `lost_follow_similarity` (BC); the most similar pairs are taken first.
+    The search cannot confirm a person seen through a fence (its window's colours are half
+    pickets) while their motion is plain."""
     p = params
     if p.lost_follow_similarity > 1.0 or not len(detections):
         return []
