@@ -589,3 +589,22 @@ def _move_together(a: TrackLike, b: TrackLike, params: TrackerParams) -> bool:
     difference = float(np.hypot(*(a.velocity - b.velocity)))
     faster = max(float(np.hypot(*a.velocity)), float(np.hypot(*b.velocity)))
     return difference <= share * faster + params.duplicate_speed_floor
+
+
+def crossing_ids(tracks: Sequence[TrackLike], params: TrackerParams) -> set[int]:
+    """Ids of the tracked tracks moving faster than `duplicate_speed_floor` whose box overlaps
+    another such track's more than `crossing_iou` (empty when that is 0). A track that has
+    not moved yet (just born) is never crossing: it learns its velocity, and the duplicate
+    rule can still end it on an object another track holds."""
+    p = params
+    if p.crossing_iou <= 0:
+        return set()
+    moving = [
+        t for t in tracks if t.tracked and float(np.hypot(*t.velocity)) > p.duplicate_speed_floor
+    ]
+    if len(moving) < 2:
+        return set()
+    boxes = np.array([t.box_xywh() for t in moving])
+    overlap = iou_matrix_xywh(boxes, boxes)
+    np.fill_diagonal(overlap, 0.0)
+    return {moving[i].track_id for i in np.flatnonzero((overlap > p.crossing_iou).any(axis=1))}

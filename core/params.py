@@ -980,6 +980,24 @@ _SPECS: tuple[ParamSpec, ...] = (
         1.01,
     ),
     ParamSpec(
+        "crossing_iou",
+        float,
+        (
+            "two moving tracked tracks whose boxes overlap more than this are crossing: each "
+            "keeps its velocity and picks by motion with crossing_motion_sigma_px (0 = off)"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
+        "crossing_motion_sigma_px",
+        float,
+        "the Bayes pick's motion spread while crossing (see motion_sigma_px)",
+        0.5,
+        200,
+        unit="px",
+    ),
+    ParamSpec(
         "lost_follow_similarity",
         float,
         (
@@ -1358,6 +1376,8 @@ class TrackerParams:
     birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
+    crossing_iou: float = 0.0
+    crossing_motion_sigma_px: float = 3.0
     lost_follow_similarity: float = 1.01
     lost_follow_reach: float = 1.0
     lost_follow_found: bool = False

@@ -29,6 +29,7 @@ from .lifecycle import (
     MotionBirth,
     PendingBirth,
     assign_detections,
+    crossing_ids,
     detector_births,
     followed_box,
     motion_births,
@@ -371,11 +372,31 @@ class Tracker:
         return frame_features(frame, self.params) if searching >= 2 else None
 
     def _search_and_fix(
-        self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None = None
+        self,
+        track: _Track,
+        frame: np.ndarray,
+        shared: FrameFeatures | None = None,
+        *,
+        crossing: bool = False,
     ) -> SwarmTrace:
         """One track's search in this frame, stored as its new state; returns the search's trace.
-        shared: the frame's features when several tracks search it (_shared_features)."""
+        shared: the frame's features when several tracks search it (_shared_features);
+        crossing: it overlaps another moving track (crossing_ids): its pick weighs motion
+        more and it keeps its velocity."""
+        held = track.velocity.copy()
+        trace = self._search_and_store(track, frame, shared, crossing=crossing)
+        if crossing and track.tracked:
+            # Two look-alikes overlapping: the picks settle on their union and the velocities
+            # fall towards each other's; their motion before is what tells them apart.
+            track.velocity = held
+        return trace
+
+    def _search_and_store(
+        self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None, *, crossing: bool
+    ) -> SwarmTrace:
         p = self._search_params(track)
+        if crossing:
+            p = p.replace({"motion_sigma_px": p.crossing_motion_sigma_px})
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
@@ -504,7 +525,11 @@ class Tracker:
             detected = self._detected_instead(people)
             searching = [t for t in self.tracks if t.track_id not in detected]
             shared = self._shared_features(frame_bgr, searching)
-            swarms = [self._search_and_fix(track, frame_bgr, shared) for track in searching]
+            crossing = crossing_ids(self.tracks, p)
+            swarms = [
+                self._search_and_fix(track, frame_bgr, shared, crossing=track.track_id in crossing)
+                for track in searching
+            ]
             for track in self.tracks:
                 if track.track_id in detected:
                     # _follow_detections then moves it onto the detection; its model learns.

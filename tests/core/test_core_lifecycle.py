@@ -9,6 +9,7 @@ from core.hue_search import bin_scheme, reference_model
 from core.lifecycle import (
     assign_detections,
     confirm_births,
+    crossing_ids,
     followed_detections,
     motion_births,
     tracks_to_end,
@@ -390,3 +391,47 @@ def test_a_followed_lost_track_ends_max_lost_frames_plus_one_after_the_last_foll
             ended_at = frame
             break
     assert ended_at == 3 + 1
+
+
+# -- crossing tracks (crossing_iou) -----------------------------------------------------------
+
+
+def _walker_track(track_id: int, x: float, vx: float, **fields: object) -> SimpleNamespace:
+    """A tracked 20x40 track with its left edge at x, moving vx px a frame."""
+    box = np.array([x, 30.0, 20, 40])
+    values: dict[str, object] = {
+        "track_id": track_id,
+        "centre": box[:2] + box[2:] / 2,
+        "size": box[2:].copy(),
+        "velocity": np.array([vx, 0.0]),
+        "box_xywh": lambda: box,
+    }
+    return _motion_track(**{**values, **fields})
+
+
+def test_crossing_tracks_are_the_moving_ones_overlapping_more_than_crossing_iou() -> None:
+    params = make_params({"crossing_iou": 0.1, "duplicate_speed_floor": 1.0})
+    # Boxes 20 wide, 10 px apart: IoU 10/30 = 0.33; 18 px apart: 2/38 = 0.05.
+    left, right, far = (
+        _walker_track(1, 40, 2.0),
+        _walker_track(2, 50, -2.0),
+        _walker_track(3, 68, -2.0),
+    )
+    assert crossing_ids([left, right], params) == {1, 2}
+    assert crossing_ids([left, far], params) == set()
+    assert crossing_ids([left, right], params.replace({"crossing_iou": 0.0})) == set()
+    # A track that has not moved yet (0.5 px a frame, under the floor) or is lost: no pair.
+    assert crossing_ids([left, _walker_track(2, 50, -0.5)], params) == set()
+    assert crossing_ids([left, _walker_track(2, 50, -2.0, tracked=False)], params) == set()
+
+
+def test_a_crossing_track_keeps_its_velocity_through_its_search() -> None:
+    frame, _ = _red_person_at(60)  # the person stands at x 60..83
+    for crossing, kept in ((True, True), (False, False)):
+        tracker = Tracker(make_params({"particles": 8, "iterations": 3}), frame_size=SIZE)
+        tracker._start_track(frame, np.array([60.0, 30, 24, 60]), None)
+        track = tracker.tracks[0]
+        track.velocity = np.array([4.0, 0.0])
+        tracker._search_and_fix(track, frame, crossing=crossing)
+        assert track.tracked
+        assert (track.velocity.tolist() == [4.0, 0.0]) is kept
