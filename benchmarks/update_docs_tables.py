@@ -109,6 +109,7 @@ GENERATED_VARIES = {
     "stop_and_go": "4 movers, two stopping, a fence, a passing cloud",
     "slow_plaza": "4 tall movers, two there from frame 1 creeping 0.5 px/frame; fine grey, JPEG",
     "striped_pause_park": "4 movers, two striped, one standing 45 frames; coarse, light rising",
+    "lookalike_crossings": "5 upright movers in like clothes crossing head-on and at angles",
     "fence_rising_light": "a picket fence off the bottom edge, light rising",
     "awning_flicker": "a striped awning off the top edge, flickering light",
     "tree_cloud": "wholly behind a tree's crown, a passing cloud",

@@ -1376,11 +1376,22 @@ class TrackerParams:
     birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
-    crossing_iou: float = 0.0
+    # Generated tuning multi clips, renders 0-3, with lost_follow: IDF1 0.888 -> 0.889 (six
+    # settings; 0.1: 0.887) and lookalike_crossings 0.394 -> 0.400 (another render of it, 0.445
+    # -> 0.518: the velocities of two look-alikes crossing head-on fell towards each other's
+    # and the duplicate rule ended one); sigma 1.5 / 6 / 10 there: 0.493 / 0.497 / 0.466 (0.518
+    # at 3). Holding position and size too (coasting through the crossing): 0.425, dropped.
+    crossing_iou: float = 0.01
     crossing_motion_sigma_px: float = 3.0
-    lost_follow_similarity: float = 1.01
+    # Generated tuning multi clips (6 settings x renders 0-3) IDF1 mean 0.872 -> 0.888, worst
+    # 0.688 -> 0.726 (stop_and_go s0-s3 0.838/0.797/0.852/0.688 -> 0.909/0.869/0.944/0.764: a
+    # mover behind the low fence was lost 60 frames, ended, reborn; striped_pause_park_s3
+    # 0.797 -> 0.892; three_movers_tree -0.01 to -0.02); 0.5: 0.881 (before the size check),
+    # 0.3: 0.888; lost_follow_found off (followed, but no box until the search finds it):
+    # stop_and_go s0/s1/s3 0.860/0.818/0.706. Births from the HOG detector are unaffected.
+    lost_follow_similarity: float = 0.4
     lost_follow_reach: float = 1.0
-    lost_follow_found: bool = False
+    lost_follow_found: bool = True
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
     # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
@@ -1472,6 +1483,7 @@ _PAPER = TrackerParams(
     birth_size_change=10.0,
     reacquire_similarity=1.01,
     lost_follow_similarity=1.01,
+    crossing_iou=0.0,
     match_margin_pct=0.0,
     settle_frames=0,
     birth_extent_reach=0.0,

@@ -2211,21 +2211,24 @@ def _striped_pause_park_design(
     )
 
 
-def _lookalike_walkers_design(
+def _lookalike_crossings_design(
     rng: np.random.Generator, width: int, height: int, frames: int
 ) -> SceneSpec:
-    # Upright walkers in like clothes whose paths cross: a pair in the same clothes head-on,
-    # a pair a shade apart at an angle drawn per seed (30-75 degrees), and a third in the
-    # first pair's clothes crossing both slowly from the top; speeds drawn per seed. A park
-    # whose light falls to 0.85, a slight blur, JPEG.
+    # Upright two-tone movers (26x70) in like muted clothes whose paths cross: a pair in the
+    # same clothes head-on, a pair a shade apart at an angle drawn per seed (30-75 degrees),
+    # and a third in the first pair's clothes coming down from the top; speeds drawn per seed.
+    # A park whose light falls to 0.85, a slight blur, JPEG. (With the `walker` pattern, its
+    # legs in the background's greys, births took the torso alone: IDF1 0.34, renders 0-3.)
     s = width / 640
     size = (26 * s, 70 * s)
     first, second = rng.choice(len(_TORSO_BGR), 2, replace=False)
     torso_a, torso_b = _TORSO_BGR[int(first)], _TORSO_BGR[int(second)]
-    shade_b = tuple(int(np.clip(c + 14, 0, 255)) for c in torso_b)
+    shade_b: BGR = (min(torso_b[0] + 14, 255), min(torso_b[1] + 14, 255), min(torso_b[2] + 14, 255))
     legs = _LEGS_BGR[int(rng.integers(len(_LEGS_BGR)))]
 
-    def start_at(meet: tuple[float, float], velocity: tuple[float, float], at: int) -> tuple:
+    def start_at(
+        meet: tuple[float, float], velocity: tuple[float, float], at: int
+    ) -> tuple[float, float]:
         # The start centre that reaches `meet` (px) at frame `at`.
         return (meet[0] - velocity[0] * at, meet[1] - velocity[1] * at)
 
@@ -2242,7 +2245,9 @@ def _lookalike_walkers_design(
     down = (0.0, rng.uniform(1.0, 1.6) * s)
     x_down = meet_a[0] + rng.uniform(-0.15, 0.15) * width
 
-    def walker(mover_id: int, torso: BGR, start: tuple, velocity: tuple) -> Mover:
+    def mover(
+        mover_id: int, torso: BGR, start: tuple[float, float], velocity: tuple[float, float]
+    ) -> Mover:
         return Mover(
             mover_id,
             torso,
@@ -2255,11 +2260,11 @@ def _lookalike_walkers_design(
         )
 
     movers = (
-        walker(1, torso_a, start_at(meet_a, right, at_a), right),
-        walker(2, torso_a, start_at(meet_a, left, at_a), left),
-        walker(3, torso_b, start_at(meet_b, slant, at_b), slant),
-        walker(4, shade_b, start_at(meet_b, across, at_b), across),
-        walker(5, torso_a, (x_down, -0.05 * height), down),
+        mover(1, torso_a, start_at(meet_a, right, at_a), right),
+        mover(2, torso_a, start_at(meet_a, left, at_a), left),
+        mover(3, torso_b, start_at(meet_b, slant, at_b), slant),
+        mover(4, shade_b, start_at(meet_b, across, at_b), across),
+        mover(5, torso_a, (x_down, -0.05 * height), down),
     )
     return SceneSpec(
         width,
@@ -2429,13 +2434,13 @@ GENERATED_SETTINGS: dict[str, GeneratedSetting] = {
             _striped_pause_park_design,
         ),
         GeneratedSetting(
-            "lookalike_walkers",
+            "lookalike_crossings",
             "tuning",
             "multi",
-            "count 5: walkers in like clothes crossing (a pair head-on, a pair a shade apart at "
-            "an angle drawn per seed, a third crossing slowly from the top); light falling to "
-            "0.85, blur, JPEG",
-            _lookalike_walkers_design,
+            "count 5: upright movers in like muted clothes crossing (a pair alike head-on, a pair "
+            "a shade apart at an angle drawn per seed, a third coming down from the top); light "
+            "falling to 0.85, blur, JPEG",
+            _lookalike_crossings_design,
         ),
         GeneratedSetting(
             "pole",

@@ -423,6 +423,7 @@ def test_crossing_tracks_are_the_moving_ones_overlapping_more_than_crossing_iou(
     # A track that has not moved yet (0.5 px a frame, under the floor) or is lost: no pair.
     assert crossing_ids([left, _walker_track(2, 50, -0.5)], params) == set()
     assert crossing_ids([left, _walker_track(2, 50, -2.0, tracked=False)], params) == set()
+    assert crossing_ids([left, _walker_track(2, 50, -2.0, from_detector=True)], params) == set()
 
 
 def test_a_crossing_track_keeps_its_velocity_through_its_search() -> None:
