@@ -1388,7 +1388,8 @@ class TrackerParams:
     # mover behind the low fence was lost 60 frames, ended, reborn; striped_pause_park_s3
     # 0.797 -> 0.892; three_movers_tree -0.01 to -0.02); 0.5: 0.881 (before the size check),
     # 0.3: 0.888; lost_follow_found off (followed, but no box until the search finds it):
-    # stop_and_go s0/s1/s3 0.860/0.818/0.706. Births from the HOG detector are unaffected.
+    # stop_and_go s0/s1/s3 0.860/0.818/0.706. samples/three_movers 0.966 -> 0.962. Births from
+    # the HOG detector and single-target tracks are unaffected (golden_tracks).
     lost_follow_similarity: float = 0.4
     lost_follow_reach: float = 1.0
     lost_follow_found: bool = True
