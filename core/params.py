@@ -1380,7 +1380,9 @@ class TrackerParams:
     # settings; 0.1: 0.887) and lookalike_crossings 0.394 -> 0.400 (another render of it, 0.445
     # -> 0.518: the velocities of two look-alikes crossing head-on fell towards each other's
     # and the duplicate rule ended one); sigma 1.5 / 6 / 10 there: 0.493 / 0.497 / 0.466 (0.518
-    # at 3). Holding position and size too (coasting through the crossing): 0.425, dropped.
+    # at 3). Holding position and size too (coasting through the crossing): 0.425, dropped; at
+    # most 10 / 20 frames in a row (so that the duplicate rule can end one that followed the
+    # other's person): 0.397 / 0.390, dropped.
     crossing_iou: float = 0.01
     crossing_motion_sigma_px: float = 3.0
     # Generated tuning multi clips (6 settings x renders 0-3) IDF1 mean 0.872 -> 0.888, worst
@@ -1388,8 +1390,9 @@ class TrackerParams:
     # mover behind the low fence was lost 60 frames, ended, reborn; striped_pause_park_s3
     # 0.797 -> 0.892; three_movers_tree -0.01 to -0.02); 0.5: 0.881 (before the size check),
     # 0.3: 0.888; lost_follow_found off (followed, but no box until the search finds it):
-    # stop_and_go s0/s1/s3 0.860/0.818/0.706. samples/three_movers 0.966 -> 0.962. Births from
-    # the HOG detector and single-target tracks are unaffected (golden_tracks).
+    # stop_and_go s0/s1/s3 0.860/0.818/0.706. samples/three_movers 0.966 -> 0.962. TUD-Stadtmitte
+    # motion births (seeds 0-5, with crossing_iou) IDF1 0.088 -> 0.090, MOTA -0.018 -> -0.013.
+    # Births from the HOG detector and single-target tracks are unaffected (golden_tracks).
     lost_follow_similarity: float = 0.4
     lost_follow_reach: float = 1.0
     lost_follow_found: bool = True
