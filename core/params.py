@@ -1416,8 +1416,13 @@ class TrackerParams:
     max_still_frames: int = 40
     still_coverage: float = 0.02
     # Young motion-born tracks on background uncovered by an object present from frame 1 (tuning
-    # clips: four_movers_s1 IDF1 0.64 -> 0.76, the others unchanged; samples unchanged).
-    ghost_track_frames: int = 8
+    # clips: four_movers_s1 IDF1 0.64 -> 0.76, the others unchanged; samples unchanged). 16, not
+    # 8: a mover coming slowly down from the top edge (1-1.6 px/frame) changes only at its lower
+    # edge, under birth_change_share, and was ended every ~10 frames and reborn
+    # (lookalike_crossings renders 0-3 IDF1 0.400 -> 0.502, s1 0.522 -> 0.640); the six other
+    # tuning multi settings 0.889 -> 0.891 (12: 0.891, lookalike 0.490); TUD-Stadtmitte motion
+    # births seeds 0-5 IDF1 0.090 -> 0.089; samples/three_movers unchanged.
+    ghost_track_frames: int = 16
     ghost_check_frames: int = 30
     ghost_travel: float = 1.0
     border_px: int = 0
