@@ -72,8 +72,10 @@ def test_patch_retunes_a_running_stream_and_the_tracker_uses_it(
     )
     assert before
     # No candidate reaches a fitness threshold of 1000 (1/D of two histograms, capped
-    # there): from the frame the change applies on, no track stays tracked.
-    response = api.patch(f"/api/jobs/{stream_job}/params", json={"fitness_threshold": 1000})
+    # there): from the frame the change applies on, no track stays tracked (lost tracks
+    # following a motion detection of their colours would be tracked there: off too).
+    retune = {"fitness_threshold": 1000, "lost_follow_found": False}
+    response = api.patch(f"/api/jobs/{stream_job}/params", json=retune)
     assert response.status_code == 200, response.text
     assert response.json()["params"]["fitness_threshold"] == 1000
     posted_before = results(api, stream_job)["next_since"]
@@ -83,7 +85,7 @@ def test_patch_retunes_a_running_stream_and_the_tracker_uses_it(
         30,
         interval_s=0.1,
     )[-1]
-    assert change["params"] == {"fitness_threshold": 1000}
+    assert change["params"] == retune
     assert change["frame"] >= posted_before
     applied = change["frame"]
     after = wait_until(
