@@ -1394,6 +1394,9 @@ class TrackerParams:
     # motion births (seeds 0-5, with crossing_iou) IDF1 0.088 -> 0.090, MOTA -0.018 -> -0.013.
     # Births from the HOG detector and single-target tracks are unaffected (golden_tracks).
     lost_follow_similarity: float = 0.4
+    # With ghost_track_frames 16, tuning multi / lookalike_crossings IDF1 at reach 0.5 / 1 / 1.5
+    # / 2: 0.891 / 0.891 / 0.891 / 0.894 (six_movers_flicker_s1 0.80 -> 0.88) and - / 0.502 /
+    # 0.478 / 0.478 (s3 0.35 -> 0.25).
     lost_follow_reach: float = 1.0
     lost_follow_found: bool = True
     match_margin_pct: float = 25.0
