@@ -1035,6 +1035,50 @@ _SPECS: tuple[ParamSpec, ...] = (
         1.01,
     ),
     ParamSpec(
+        "crossing_iou",
+        float,
+        (
+            "two moving tracked tracks whose boxes overlap more than this are crossing: each "
+            "keeps its velocity and picks by motion with crossing_motion_sigma_px (0 = off)"
+        ),
+        0,
+        1,
+    ),
+    ParamSpec(
+        "crossing_motion_sigma_px",
+        float,
+        "the Bayes pick's motion spread while crossing (see motion_sigma_px)",
+        0.5,
+        200,
+        unit="px",
+    ),
+    ParamSpec(
+        "lost_follow_similarity",
+        float,
+        (
+            "a lost motion-born track follows a changing motion detection near it (within "
+            "lost_follow_reach) this similar (BC) to its model: it moves there and its lost count "
+            "starts again, so a person behind a fence keeps their id (above 1 = never)"
+        ),
+        0,
+        1.01,
+    ),
+    ParamSpec(
+        "lost_follow_reach",
+        float,
+        (
+            "how far from a lost track's centre a detection it follows may be, in track sides "
+            "(the longer of width and height), widened as its search is (lost_search_growth)"
+        ),
+        0,
+        20,
+    ),
+    ParamSpec(
+        "lost_follow_found",
+        bool,
+        "a lost track following a detection (lost_follow_similarity) is tracked there again",
+    ),
+    ParamSpec(
         "match_margin_pct",
         float,
         "detections within this margin around a track's window belong to it",
@@ -1403,6 +1447,29 @@ class TrackerParams:
     birth_change_share: float = 0.03
     birth_max_similarity: float = 0.8
     reacquire_similarity: float = 0.7
+    # Generated tuning multi clips, renders 0-3, with lost_follow: IDF1 0.888 -> 0.889 (six
+    # settings; 0.1: 0.887) and lookalike_crossings 0.394 -> 0.400 (another render of it, 0.445
+    # -> 0.518: the velocities of two look-alikes crossing head-on fell towards each other's
+    # and the duplicate rule ended one); sigma 1.5 / 6 / 10 there: 0.493 / 0.497 / 0.466 (0.518
+    # at 3). Holding position and size too (coasting through the crossing): 0.425, dropped; at
+    # most 10 / 20 frames in a row (so that the duplicate rule can end one that followed the
+    # other's person): 0.397 / 0.390, dropped.
+    crossing_iou: float = 0.01
+    crossing_motion_sigma_px: float = 3.0
+    # Generated tuning multi clips (6 settings x renders 0-3) IDF1 mean 0.872 -> 0.888, worst
+    # 0.688 -> 0.726 (stop_and_go s0-s3 0.838/0.797/0.852/0.688 -> 0.909/0.869/0.944/0.764: a
+    # mover behind the low fence was lost 60 frames, ended, reborn; striped_pause_park_s3
+    # 0.797 -> 0.892; three_movers_tree -0.01 to -0.02); 0.5: 0.881 (before the size check),
+    # 0.3: 0.888; lost_follow_found off (followed, but no box until the search finds it):
+    # stop_and_go s0/s1/s3 0.860/0.818/0.706. samples/three_movers 0.966 -> 0.962. TUD-Stadtmitte
+    # motion births (seeds 0-5, with crossing_iou) IDF1 0.088 -> 0.090, MOTA -0.018 -> -0.013.
+    # Births from the HOG detector and single-target tracks are unaffected (golden_tracks).
+    lost_follow_similarity: float = 0.4
+    # With ghost_track_frames 16, tuning multi / lookalike_crossings IDF1 at reach 0.5 / 1 / 1.5
+    # / 2: 0.891 / 0.891 / 0.891 / 0.894 (six_movers_flicker_s1 0.80 -> 0.88) and - / 0.502 /
+    # 0.478 / 0.478 (s3 0.35 -> 0.25).
+    lost_follow_reach: float = 1.0
+    lost_follow_found: bool = True
     match_margin_pct: float = 25.0
     distinct_share: float = 0.1
     # Generated tuning multi clips (12, seeds 0 1, eval of the MP4s), IDF1 mean / worst, MOTA:
@@ -1423,8 +1490,13 @@ class TrackerParams:
     max_still_frames: int = 40
     still_coverage: float = 0.02
     # Young motion-born tracks on background uncovered by an object present from frame 1 (tuning
-    # clips: four_movers_s1 IDF1 0.64 -> 0.76, the others unchanged; samples unchanged).
-    ghost_track_frames: int = 8
+    # clips: four_movers_s1 IDF1 0.64 -> 0.76, the others unchanged; samples unchanged). 16, not
+    # 8: a mover coming slowly down from the top edge (1-1.6 px/frame) changes only at its lower
+    # edge, under birth_change_share, and was ended every ~10 frames and reborn
+    # (lookalike_crossings renders 0-3 IDF1 0.400 -> 0.502, s1 0.522 -> 0.640); the six other
+    # tuning multi settings 0.889 -> 0.891 (12: 0.891, lookalike 0.490); TUD-Stadtmitte motion
+    # births seeds 0-5 IDF1 0.090 -> 0.089; samples/three_movers unchanged.
+    ghost_track_frames: int = 16
     ghost_check_frames: int = 30
     ghost_travel: float = 1.0
     border_px: int = 0
@@ -1495,6 +1567,8 @@ _PAPER = TrackerParams(
     bg_hold_tracks=False,
     birth_size_change=10.0,
     reacquire_similarity=1.01,
+    lost_follow_similarity=1.01,
+    crossing_iou=0.0,
     match_margin_pct=0.0,
     settle_frames=0,
     birth_extent_reach=0.0,

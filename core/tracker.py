@@ -29,6 +29,7 @@ from .lifecycle import (
     MotionBirth,
     PendingBirth,
     assign_detections,
+    crossing_ids,
     detector_births,
     followed_box,
     motion_births,
@@ -268,6 +269,8 @@ class Tracker:
     def _motion_births(self, frame: np.ndarray, detections: Detections) -> None:
         """Births, and re-acquisitions of lost tracks, from this frame's motion detections."""
         step = motion_births(frame, detections, self.tracks, self._births, self.params)
+        for index, box in step.followed:
+            self._follow_lost(self.tracks[index], box)
         for index, box in step.reacquired:
             track = self.tracks[index]
             track.centre = xywh_to_cxcywh(box)[:2].copy()
@@ -275,6 +278,18 @@ class Tracker:
         for box, mask in step.starts:
             self._start_track(frame, box, mask)
         self._births = step.pending
+
+    def _follow_lost(self, track: _Track, box_xywh: np.ndarray) -> None:
+        """A lost track moves onto the motion detection it follows: seen there now (its lost
+        count starts again), at the smoothed shift per frame since it was last seen; it stays
+        lost (reports no box) until its search finds it again."""
+        centre = xywh_to_cxcywh(box_xywh)[:2]
+        shift = (centre - track.last_centre) / max(track.lost_frames, 1)
+        smoothing = self.params.motion_smoothing
+        track.velocity = smoothing * shift + (1 - smoothing) * track.velocity
+        track.centre, track.last_centre = centre.copy(), centre.copy()
+        track.lost_frames = 0
+        track.tracked = self.params.lost_follow_found
 
     def _settle(self, frame: np.ndarray, detections: Detections) -> None:
         """Young tracks adopt a larger detection around them (see lifecycle.settlement)."""
@@ -359,11 +374,31 @@ class Tracker:
         return frame_features(frame, self.params) if searching >= 2 else None
 
     def _search_and_fix(
-        self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None = None
+        self,
+        track: _Track,
+        frame: np.ndarray,
+        shared: FrameFeatures | None = None,
+        *,
+        crossing: bool = False,
     ) -> SwarmTrace:
         """One track's search in this frame, stored as its new state; returns the search's trace.
-        shared: the frame's features when several tracks search it (_shared_features)."""
+        shared: the frame's features when several tracks search it (_shared_features);
+        crossing: it overlaps another moving track (crossing_ids): its pick weighs motion
+        more and it keeps its velocity."""
+        held = track.velocity.copy()
+        trace = self._search_and_store(track, frame, shared, crossing=crossing)
+        if crossing and track.tracked:
+            # Two look-alikes overlapping: the picks settle on their union and the velocities
+            # fall towards each other's; their motion before is what tells them apart.
+            track.velocity = held
+        return trace
+
+    def _search_and_store(
+        self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None, *, crossing: bool
+    ) -> SwarmTrace:
         p = self._search_params(track)
+        if crossing:
+            p = p.replace({"motion_sigma_px": p.crossing_motion_sigma_px})
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
@@ -500,7 +535,11 @@ class Tracker:
             detected = self._detected_instead(people)
             searching = [t for t in self.tracks if t.track_id not in detected]
             shared = self._shared_features(frame_bgr, searching)
-            swarms = [self._search_and_fix(track, frame_bgr, shared) for track in searching]
+            crossing = crossing_ids(self.tracks, p)
+            swarms = [
+                self._search_and_fix(track, frame_bgr, shared, crossing=track.track_id in crossing)
+                for track in searching
+            ]
             for track in self.tracks:
                 if track.track_id in detected:
                     # _follow_detections then moves it onto the detection; its model learns.
