@@ -281,8 +281,9 @@ class Tracker:
 
     def _follow_lost(self, track: _Track, box_xywh: np.ndarray) -> None:
         """A lost track moves onto the motion detection it follows: seen there now (its lost
-        count starts again), at the smoothed shift per frame since it was last seen; it stays
-        lost (reports no box) until its search finds it again."""
+        count starts again), at the smoothed shift per frame since it was last seen. With
+        `lost_follow_found` it is tracked again (reports its box); without, it stays lost until
+        its search finds it."""
         centre = xywh_to_cxcywh(box_xywh)[:2]
         shift = (centre - track.last_centre) / max(track.lost_frames, 1)
         smoothing = self.params.motion_smoothing
