@@ -23,6 +23,19 @@ from core.target_model import (
 from core.tracker import Tracker, model_settings
 
 SETTINGS = SMALL_MODEL
+# A swarm search of the default's size without a motion prior: the appearance alone decides.
+SEARCH = ScaleSearch(
+    particles=24,
+    iterations=12,
+    pso=(0.7298, 1.49618, 1.49618),
+    velocity_clamp=0.5,
+    topology="global",
+    search_radius=1.0,
+    scale_step_pct=3.0,
+    motion_penalty=0.0,
+    motion_penalty_max=0.0,
+    widen=1.0,
+)
 
 
 def _scene(seed: int = 0, target_xy: tuple[int, int] = (60, 40)) -> np.ndarray:
@@ -219,18 +232,7 @@ def test_swarm_search_finds_the_known_optimum_and_holds_the_aspect() -> None:
     frame = _scene()
     model = build_model(frame, np.array([60.0, 40.0, 20.0, 30.0]), SETTINGS)
     moved = _scene(seed=3, target_xy=(68, 46))
-    search = ScaleSearch(
-        particles=24,
-        iterations=12,
-        pso=(0.7298, 1.49618, 1.49618),
-        velocity_clamp=0.5,
-        topology="global",
-        search_radius=1.0,
-        scale_step_pct=3.0,
-        motion_penalty=0.0,
-        motion_penalty_max=0.0,
-        widen=1.0,
-    )
+    search = SEARCH
     outcome = run_search(
         moved,
         cv2.cvtColor(moved, cv2.COLOR_BGR2GRAY),
@@ -365,18 +367,7 @@ def test_between_two_look_alikes_the_change_cue_takes_the_one_that_moved(moving_
     model = build_model(frame, np.array([40.0, 45.0, 20.0, 30.0]), SETTINGS)
     changed = np.zeros((120, 160), np.float32)
     changed[45:75, moving_x : moving_x + 20] = 1.0
-    search = ScaleSearch(
-        particles=24,
-        iterations=12,
-        pso=(0.7298, 1.49618, 1.49618),
-        velocity_clamp=0.5,
-        topology="global",
-        search_radius=1.0,
-        scale_step_pct=3.0,
-        motion_penalty=0.0,
-        motion_penalty_max=0.0,
-        widen=1.0,
-    )
+    search = SEARCH
     outcome = run_search(
         frame,
         cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY),
