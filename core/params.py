@@ -1310,10 +1310,11 @@ class TrackerParams:
     # 19.3 -> 21.0 (40). Both knobs: 22.4 fps, TUD IDF1 0.595 (seeds 6-11: 0.616 -> 0.580).
     gradient_target_px: float = 0.0
     template_weight: float = 0.5
-    # Per-identity single-target runs on dev TUD-Stadtmitte (9 people, seeds 0-3) AUC 0.276 ->
-    # 0.385 (CSRT 0.431): a box drawn over a walker and a man standing beside him stayed on the
-    # man. Dev seeds 0-3 0.762 -> 0.762; generated tuning single-target 0.851 -> 0.849. A narrow
-    # peak: 15 or 30 frames give TUD 0.365 / 0.363, weight 0.75 0.357 (README).
+    # The people of dev TUD-Stadtmitte as single-target clips (bench_mot_people.py, seeds 0-3)
+    # AUC 0.276 -> 0.391 (CSRT 0.431): a box drawn over a walker and a man standing beside him
+    # stayed on the man. Dev seeds 0-3 0.762 -> 0.762, 0-5 0.762 -> 0.759; generated tuning
+    # single-target 0.851 -> 0.849. A narrow peak: 15 or 30 frames give TUD 0.365 / 0.363,
+    # weight 0.75 0.357 (README).
     start_motion_frames: int = 20
     start_motion_weight: float = 0.5
     start_motion_level: int = 15
