@@ -226,6 +226,12 @@ def template_size(box_wh: np.ndarray, template_px: int) -> tuple[int, int]:
     return template_px, max(4, int(round(template_px * h / max(w, 1e-6))))
 
 
+def shrunk_wh(shape: tuple[int, ...], scale: float) -> tuple[int, int]:
+    """(w, h) of an image of `shape` (rows, columns, ...) scaled by `scale`, at least 1 px
+    each: the size cv2.resize is given."""
+    return max(1, int(round(shape[1] * scale))), max(1, int(round(shape[0] * scale)))
+
+
 def gradient_scale(target_wh: np.ndarray, settings: ModelSettings) -> float:
     """The scale the gradient cue is computed at for a target of size `target_wh`: where its
     size sqrt(w * h) is at most `gradient_target_px` (1: at full resolution)."""
@@ -270,10 +276,7 @@ def build_model(
             if grey is None
             else grey[cy1:cy2, cx1:cx2]
         )
-        small_wh = (
-            max(1, int(round((cx2 - cx1) * scale))),
-            max(1, int(round((cy2 - cy1) * scale))),
-        )
+        small_wh = shrunk_wh(around.shape, scale)
         small = cv2.resize(around, small_wh, interpolation=cv2.INTER_AREA)
         fx, fy = small_wh[0] / (cx2 - cx1), small_wh[1] / (cy2 - cy1)
         integrals = orientation_integrals(small, settings.gradient_bins)
@@ -368,10 +371,7 @@ class RegionScorer:
         # shrinking the likelihood (cv2.resize's INTER_AREA at a fractional scale).
         shrink = 1.0 if settings.colour_full_resolution else region_shrink
         if shrink < 1.0:
-            small_wh = (
-                max(1, int(round(patch.shape[1] * shrink))),
-                max(1, int(round(patch.shape[0] * shrink))),
-            )
+            small_wh = shrunk_wh(patch.shape, shrink)
             self._factor = np.array(
                 [small_wh[0] / patch.shape[1], small_wh[1] / patch.shape[0]] * 2
             )
@@ -389,10 +389,7 @@ class RegionScorer:
         if settings.gradient_weight > 0:
             gradient_shrink = min(region_shrink, gradient_scale(window_wh, settings))
         if gradient_shrink < shrink:
-            gradient_wh = (
-                max(1, int(round(patch.shape[1] * gradient_shrink))),
-                max(1, int(round(patch.shape[0] * gradient_shrink))),
-            )
+            gradient_wh = shrunk_wh(patch.shape, gradient_shrink)
             self._gradient_factor = np.array(
                 [gradient_wh[0] / patch.shape[1], gradient_wh[1] / patch.shape[0]] * 2
             )
