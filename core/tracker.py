@@ -143,6 +143,7 @@ class Tracker:
     ) -> None:
         self.params = params
         self._detector_search = detector_track_search(params)
+        self._crossing_search: TrackerParams | None = None  # made on first use (_crossing_params)
         self.width, self.height = frame_size
         self.rng = np.random.default_rng(params.seed)
         self.single_target = init_xywh is not None
@@ -185,6 +186,7 @@ class Tracker:
         rebuild_target_models = model_settings(params) != model_settings(self.params)
         self.params = params
         self._detector_search = detector_track_search(params)
+        self._crossing_search = None
         if self.detector is not None:
             self.detector.set_params(params)
         self._ensure_motion_detector()
@@ -326,6 +328,15 @@ class Tracker:
         (detector_track_search), the tracker's parameters for every other track."""
         return self._detector_search if track.from_detector else self.params
 
+    def _crossing_params(self) -> TrackerParams:
+        """The parameters of a crossing motion-born track's search (crossing_ids: never a
+        detector-born one): the pick's motion spread is `crossing_motion_sigma_px`. Made once
+        per parameter set, not per search (a replace validates every parameter, ~0.3 ms)."""
+        if self._crossing_search is None:
+            p = self.params
+            self._crossing_search = p.replace({"motion_sigma_px": p.crossing_motion_sigma_px})
+        return self._crossing_search
+
     def _fitness_here(self, track: _Track, frame: np.ndarray) -> float:
         """Fitness of a track's current window in this frame (its score on the frame it starts)."""
         p = self._search_params(track)  # scored as its searches will score it
@@ -397,9 +408,7 @@ class Tracker:
     def _search_and_store(
         self, track: _Track, frame: np.ndarray, shared: FrameFeatures | None, *, crossing: bool
     ) -> SwarmTrace:
-        p = self._search_params(track)
-        if crossing:
-            p = p.replace({"motion_sigma_px": p.crossing_motion_sigma_px})
+        p = self._crossing_params() if crossing else self._search_params(track)
         target_model = track.target_model
         if self._fitness_kind(track) == "discriminative" and target_model is not None:
             outcome = discriminative_search(
